@@ -1,0 +1,58 @@
+cmake_minimum_required(VERSION 3.22)
+project(posecast VERSION 0.1.0 LANGUAGES CXX C)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(POSECAST_BUILD_TESTS "Build the unit, integration and data-driven tests" ON)
+option(POSECAST_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(POSECAST_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
+message(STATUS "posecast: POSECAST_BUILD_TESTS=${POSECAST_BUILD_TESTS}")
+message(STATUS "posecast: POSECAST_BUILD_BENCHMARKS=${POSECAST_BUILD_BENCHMARKS}")
+message(STATUS "posecast: POSECAST_BUILD_FUZZERS=${POSECAST_BUILD_FUZZERS}")
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+  set(CMAKE_C_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(PosecastHelpers)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(absl REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(Threads REQUIRED)
+
+# Where the real mocap corpus lives (data-driven tests skip when it is absent).
+set(POSECAST_SHARED_DATA "${CMAKE_CURRENT_SOURCE_DIR}/../shared/data" CACHE PATH
+    "Folder holding the real motion-capture corpus (MANIFEST.tsv, cmu/, bandai/)")
+
+if(POSECAST_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "POSECAST_BUILD_FUZZERS needs clang (CXX=clang++)")
+  endif()
+  # Instrument every library for coverage; only the fuzzer executables link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+add_subdirectory(core)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/database_tools/CMakeLists.txt)
+  add_subdirectory(database_tools)
+endif()
+if(POSECAST_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
+endif()
+
+if(POSECAST_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

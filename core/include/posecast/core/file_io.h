@@ -1,0 +1,29 @@
+// Reading whole files, transparently decompressing gzip (detected by its magic bytes), and
+// helpers shared by the text parsers.
+#ifndef POSECAST_CORE_FILE_IO_H_
+#define POSECAST_CORE_FILE_IO_H_
+
+#include <string>
+#include <string_view>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+
+namespace posecast {
+
+// The file's bytes; gunzipped when it starts with the gzip magic. Errors name the path.
+absl::StatusOr<std::string> ReadFileBytes(const std::string& path);
+
+// Gunzips `bytes` (one or more concatenated gzip members). `source` names it in errors.
+absl::StatusOr<std::string> Gunzip(std::string_view bytes, std::string_view source);
+
+// Writes `bytes` to `path` atomically (temporary file + rename).
+absl::Status WriteFileBytes(const std::string& path, std::string_view bytes);
+
+// The file name without folders and without the extensions .gz and then the format extension:
+// "a/b/02_01.amc.gz" → "02_01".
+std::string StemOf(std::string_view path);
+
+}  // namespace posecast
+
+#endif  // POSECAST_CORE_FILE_IO_H_

@@ -1,0 +1,88 @@
+#include "posecast/core/file_io.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <zlib.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace posecast {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string GzipBytes(std::string_view data) {
+  z_stream s{};
+  deflateInit2(&s, 9, Z_DEFLATED, 16 + MAX_WBITS, 8, Z_DEFAULT_STRATEGY);
+  std::string out(deflateBound(&s, data.size()) + 32, '\0');
+  s.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
+  s.avail_in = static_cast<uInt>(data.size());
+  s.next_out = reinterpret_cast<Bytef*>(out.data());
+  s.avail_out = static_cast<uInt>(out.size());
+  deflate(&s, Z_FINISH);
+  out.resize(s.total_out);
+  deflateEnd(&s);
+  return out;
+}
+
+std::string TempPath(const std::string& name) {
+  return (std::filesystem::temp_directory_path() /
+          ("posecast_file_io_" + std::to_string(::getpid()) + "_" + name))
+      .string();
+}
+
+TEST(FileIoTest, MissingFileNamesPath) {
+  auto bytes = ReadFileBytes("/nonexistent/dir/x.amc");
+  ASSERT_FALSE(bytes.ok());
+  EXPECT_THAT(bytes.status().message(), HasSubstr("/nonexistent/dir/x.amc: cannot open"));
+}
+
+TEST(FileIoTest, TruncatedGzipIsAnError) {
+  std::string gz = GzipBytes(std::string(10000, 'a') + "end");
+  gz.resize(gz.size() / 2);
+  auto out = Gunzip(gz, "t.gz");
+  ASSERT_FALSE(out.ok());
+  EXPECT_THAT(out.status().message(), HasSubstr("t.gz: corrupt or truncated gzip data"));
+}
+
+TEST(FileIoTest, CorruptGzipIsAnError) {
+  std::string gz = GzipBytes("hello world, hello world, hello world");
+  gz[12] ^= 0x5a;
+  gz[13] ^= 0x33;
+  EXPECT_FALSE(Gunzip(gz, "c.gz").ok());
+}
+
+TEST(FileIoTest, ReadsPlainAndGzip) {
+  const std::string text = "line 1\r\nline 2\n";
+  const std::string plain = TempPath("plain.txt");
+  const std::string gz = TempPath("g.txt.gz");
+  ASSERT_TRUE(WriteFileBytes(plain, text).ok());
+  ASSERT_TRUE(WriteFileBytes(gz, GzipBytes(text)).ok());
+  EXPECT_EQ(*ReadFileBytes(plain), text);
+  EXPECT_EQ(*ReadFileBytes(gz), text);
+  std::filesystem::remove(plain);
+  std::filesystem::remove(gz);
+}
+
+TEST(FileIoTest, ConcatenatedGzipMembers) {
+  const std::string joined = GzipBytes("first ") + GzipBytes("second");
+  EXPECT_EQ(*Gunzip(joined, "j.gz"), "first second");
+}
+
+TEST(FileIoTest, WriteFailsInMissingFolder) {
+  auto status = WriteFileBytes("/nonexistent/dir/out.bin", "x");
+  EXPECT_FALSE(status.ok());
+  EXPECT_THAT(status.message(), HasSubstr("/nonexistent/dir/out.bin: cannot create"));
+}
+
+TEST(FileIoTest, StemOf) {
+  EXPECT_EQ(StemOf("a/b/02_01.amc.gz"), "02_01");
+  EXPECT_EQ(StemOf("02.asf"), "02");
+  EXPECT_EQ(StemOf("dir.v2/file"), "file");
+  EXPECT_EQ(StemOf("x.bvh"), "x");
+  EXPECT_EQ(StemOf(".hidden"), ".hidden");
+}
+
+}  // namespace
+}  // namespace posecast

@@ -1,0 +1,10 @@
+# libFuzzer targets. Configure a separate build with clang and -DPOSECAST_BUILD_FUZZERS=ON
+# (scripts/fuzz.sh does this); every *_fuzzer.cc here becomes one target.
+file(GLOB POSECAST_FUZZERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzzer.cc)
+foreach(source ${POSECAST_FUZZERS})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE posecast::core)
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+endforeach()
