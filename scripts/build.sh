@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Configures (once) and builds posecast into build/ with Ninja (and ccache when present).
+# Usage: scripts/build.sh [ninja targets...]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD_DIR=${POSECAST_BUILD_DIR:-build}
+if [ ! -f "$BUILD_DIR/build.ninja" ]; then
+  cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo
+fi
+cmake --build "$BUILD_DIR" -- -j"$(nproc)" "$@"
