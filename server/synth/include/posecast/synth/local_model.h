@@ -1,0 +1,69 @@
+// Local models: from the K nearest database windows, a Gaussian prior over the next normalised
+// pose (docs/synthesis.md). Four implementations behind one interface:
+//   kOurs  — Liu et al. 2014 eqs. 4–8: PCA of the joint input–output matrix [X Y], regression in
+//            the principal subspace, residual σ per DOF.
+//   kLpcr  — Liu et al. 2011: principal component regression (PCA of X, least squares to Y).
+//   kLpca  — Chai & Hodgins 2005: PCA of the neighbours' poses, prior in that subspace (dense
+//            square-root information), no regression.
+//   kIk    — no database: a weak smoothness prior around the previous pose.
+// Fit() allocates nothing once the workspace was made for (max_k, d_in, n).
+#ifndef POSECAST_SYNTH_LOCAL_MODEL_H_
+#define POSECAST_SYNTH_LOCAL_MODEL_H_
+
+#include <Eigen/Core>
+#include <memory>
+#include <optional>
+#include <string_view>
+
+#include "absl/status/statusor.h"
+
+namespace posecast::synth {
+
+enum class LocalModelKind { kOurs, kLpcr, kLpca, kIk };
+std::string_view LocalModelName(LocalModelKind kind);  // "ours", "lpcr", "lpca", "ik"
+std::optional<LocalModelKind> ParseLocalModel(std::string_view name);
+
+// prior residual = [inv_sigma ⊙ (q − mean); sqrt_info.topRows(sqrt_info_rows) · (q − mean)].
+struct Prior {
+  Prior() = default;
+  explicit Prior(int num_dofs);
+  Eigen::VectorXd mean;
+  Eigen::VectorXd inv_sigma;
+  Eigen::MatrixXd sqrt_info;  // capacity num_dofs × num_dofs
+  int sqrt_info_rows = 0;
+};
+
+struct LocalModelOptions {
+  // Principal components kept: the smallest number explaining `energy` of the variance, at most
+  // max_components.
+  double energy = 0.98;
+  int max_components = 24;
+  double ridge = 1e-6;            // Tikhonov term in the subspace regressions
+  double sigma_floor_rad = 0.01;  // lower bound on every per-DOF σ (radians; metres for root)
+  double ik_smoothness_sigma_rad = 0.2;  // kIk: σ of the smoothness prior around the previous pose
+};
+
+class LocalModel {
+ public:
+  virtual ~LocalModel() = default;
+  virtual LocalModelKind kind() const = 0;
+  // X: K × d_in inputs, Y: K × n outputs (rows are neighbours, 1 ≤ K ≤ max_k), x: the query input,
+  // previous: the previous normalised pose (used by kIk only; kIk ignores X, Y, x). Fills `prior`
+  // (resized once if it was not made for n DOFs). No allocation for any K ≤ max_k, provided the
+  // arguments are plain column-major storage (an Eigen::Ref to a strided expression copies).
+  // kOurs/kLpcr: diagonal inv_sigma only. kLpca: inv_sigma = 0 and n dense rows (the symmetric
+  // square root of the subspace information, docs in local_model.cc). kIk: diagonal only.
+  virtual void Fit(const Eigen::Ref<const Eigen::MatrixXd>& X,
+                   const Eigen::Ref<const Eigen::MatrixXd>& Y,
+                   const Eigen::Ref<const Eigen::VectorXd>& x,
+                   const Eigen::Ref<const Eigen::VectorXd>& previous, Prior* prior) = 0;
+};
+
+// Creates a model with its workspace preallocated for up to max_k neighbours.
+absl::StatusOr<std::unique_ptr<LocalModel>> CreateLocalModel(LocalModelKind kind, int max_k,
+                                                             int input_dim, int num_dofs,
+                                                             const LocalModelOptions& options);
+
+}  // namespace posecast::synth
+
+#endif  // POSECAST_SYNTH_LOCAL_MODEL_H_

@@ -1,0 +1,480 @@
+// The four local models behind LocalModel (docs/synthesis.md, "Local models").
+//
+// Every data-driven model works in the K-dimensional "kernel" space of the neighbours: with the
+// neighbour rows centred, the K×K Gram matrix of the rows has the same non-zero spectrum as the
+// (much larger) covariance, and all projections onto principal directions V = Dᵀ·U·Λ^{-1/2} can be
+// expressed through Gram matrices and the query's inner products with the K rows. This keeps the
+// work at O(K²·(d_in + n) + K³) and every buffer sized by (max_k, d_in, n) up front.
+//
+// The symmetric eigen-decomposition uses Eigen's own building blocks (Householder
+// tridiagonalisation, in-place accumulation of Q, implicit symmetric QR) on caller-owned buffers:
+// Eigen::SelfAdjointEigenSolver::compute allocates a Householder workspace on every call (and
+// resizes to the problem size), which would break the no-allocation-per-frame guarantee.
+#include "posecast/synth/local_model.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+#include <Eigen/Householder>
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <memory>
+#include <optional>
+#include <string_view>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "posecast/core/str_cat.h"
+
+namespace posecast::synth {
+
+std::string_view LocalModelName(LocalModelKind kind) {
+  switch (kind) {
+    case LocalModelKind::kOurs:
+      return "ours";
+    case LocalModelKind::kLpcr:
+      return "lpcr";
+    case LocalModelKind::kLpca:
+      return "lpca";
+    case LocalModelKind::kIk:
+      return "ik";
+  }
+  return "unknown";
+}
+
+std::optional<LocalModelKind> ParseLocalModel(std::string_view name) {
+  for (LocalModelKind kind :
+       {LocalModelKind::kOurs, LocalModelKind::kLpcr, LocalModelKind::kLpca, LocalModelKind::kIk}) {
+    if (name == LocalModelName(kind)) return kind;
+  }
+  return std::nullopt;
+}
+
+Prior::Prior(int num_dofs)
+    : mean(Eigen::VectorXd::Zero(num_dofs)),
+      inv_sigma(Eigen::VectorXd::Zero(num_dofs)),
+      sqrt_info(Eigen::MatrixXd::Zero(num_dofs, num_dofs)) {}
+
+namespace {
+
+using MapMatrix = Eigen::Map<Eigen::MatrixXd>;
+using MapVector = Eigen::Map<Eigen::VectorXd>;
+
+// Components whose Gram eigenvalue is below this fraction of the largest are numerical noise
+// (their directions, divided by sqrt(λ), would be dominated by rounding errors).
+constexpr double kRelativeEigenvalueFloor = 1e-10;
+// Eigen's default budget of implicit QR sweeps per matrix row.
+constexpr int kMaxQrIterationsPerRow = 30;
+
+// PCA of K centred rows through their K×K Gram matrix, on buffers sized for max_k rows.
+class GramPca {
+ public:
+  GramPca(int max_k, int max_components)
+      : max_r_(std::max(1, std::min(max_components, max_k - 1))),
+        gram_(max_k * max_k),
+        diag_(max_k),
+        subdiag_(max_k),
+        hcoeffs_(max_k),
+        householder_workspace_(max_k),
+        weights_(max_k, max_r_),
+        eigenvalues_(max_r_) {}
+
+  // The K×K Gram matrix; the caller fills its lower triangle before Decompose(k, ...). Contiguous
+  // (stride K), as Eigen's tridiagonal QR step requires.
+  MapMatrix gram(int k) { return MapMatrix(gram_.data(), k, k); }
+
+  // Decomposes gram(k) (destroyed) and keeps the smallest number of leading components that
+  // reaches `energy` of the total variance, at most max_components and K − 1. Returns that number
+  // r; 0 when the rows have no variance or the decomposition failed (non-finite input).
+  int Decompose(int k, double energy) {
+    r_ = 0;
+    if (k < 2) return 0;
+    MapMatrix a = gram(k);
+    // A Gram matrix is positive semi-definite: its largest entry is on the diagonal.
+    const double total = a.diagonal().sum();
+    const double scale = a.diagonal().maxCoeff();
+    if (!std::isfinite(total) || !(total > 0.0) || !(scale > 0.0)) return 0;
+    for (int j = 0; j < k; ++j) a.col(j).tail(k - j) /= scale;
+
+    MapVector diag(diag_.data(), k);
+    MapVector subdiag(subdiag_.data(), k - 1);
+    MapVector hcoeffs(hcoeffs_.data(), k - 1);
+    MapVector workspace(householder_workspace_.data(), k);
+    Eigen::internal::tridiagonalization_inplace(a, hcoeffs);
+    diag = a.diagonal();
+    subdiag = a.diagonal<-1>();
+    Eigen::HouseholderSequence<MapMatrix, MapVector> q(a, hcoeffs);
+    q.setLength(k - 1).setShift(1);
+    q.evalTo(a, workspace);  // in place: `a` becomes Q
+    if (Eigen::internal::computeFromTridiagonal_impl(diag, subdiag, kMaxQrIterationsPerRow,
+                                                     /*computeEigenvectors=*/true,
+                                                     a) != Eigen::Success) {
+      return 0;
+    }
+    diag *= scale;  // ascending eigenvalues; the eigenvectors are the columns of `a`
+
+    const double largest = diag(k - 1);
+    if (!(largest > 0.0)) return 0;
+    const int max_r = std::min(max_r_, k - 1);
+    double captured = 0.0;
+    while (r_ < max_r) {
+      const double lambda = diag(k - 1 - r_);
+      if (lambda <= kRelativeEigenvalueFloor * largest) break;
+      weights_.col(r_).head(k) = a.col(k - 1 - r_) / std::sqrt(lambda);
+      eigenvalues_(r_) = lambda;
+      captured += lambda;
+      ++r_;
+      if (captured >= energy * total) break;
+    }
+    return r_;
+  }
+
+  int max_components() const { return max_r_; }
+  // K × r, column i = u_i / sqrt(λ_i): Dᵀ·weights are the orthonormal principal directions of the
+  // centred rows D, and D·x projected on them is weightsᵀ·(D·x).
+  auto weights(int k) const { return weights_.topLeftCorner(k, r_); }
+  // The kept Gram eigenvalues λ_i (K × the variance along component i), descending.
+  auto eigenvalues() const { return eigenvalues_.head(r_); }
+
+ private:
+  int max_r_;
+  int r_ = 0;
+  Eigen::VectorXd gram_;  // max_k² storage so that gram(k) is contiguous for every k
+  Eigen::VectorXd diag_;
+  Eigen::VectorXd subdiag_;
+  Eigen::VectorXd hcoeffs_;
+  Eigen::VectorXd householder_workspace_;
+  Eigen::MatrixXd weights_;
+  Eigen::VectorXd eigenvalues_;
+};
+
+// Shared state of the data-driven models: centred neighbours and residual bookkeeping.
+class DataModel : public LocalModel {
+ public:
+  DataModel(int max_k, int input_dim, int num_dofs, const LocalModelOptions& options,
+            bool needs_inputs)
+      : max_k_(max_k),
+        d_in_(input_dim),
+        n_(num_dofs),
+        options_(options),
+        mu_x_(needs_inputs ? input_dim : 0),
+        mu_y_(num_dofs),
+        xc_(needs_inputs ? max_k : 0, needs_inputs ? input_dim : 0),
+        yc_(max_k, num_dofs),
+        query_(needs_inputs ? input_dim : 0),
+        query_gram_(max_k),
+        query_scores_(std::max(1, std::min(options.max_components, max_k - 1))),
+        residual_(max_k, num_dofs),
+        pca_(max_k, options.max_components) {}
+
+ protected:
+  // Checks shapes (programmer errors), makes `prior` the right size (allocates only when it was
+  // not), centres the neighbours and returns K.
+  int Prepare(const Eigen::Ref<const Eigen::MatrixXd>& X,
+              const Eigen::Ref<const Eigen::MatrixXd>& Y,
+              const Eigen::Ref<const Eigen::VectorXd>& x, bool use_inputs, Prior* prior) {
+    const int k = static_cast<int>(Y.rows());
+    assert(k >= 1 && k <= max_k_);
+    assert(Y.cols() == n_);
+    if (use_inputs) {
+      assert(X.rows() == k && X.cols() == d_in_ && x.size() == d_in_);
+    }
+    if (prior->mean.size() != n_ || prior->inv_sigma.size() != n_ ||
+        prior->sqrt_info.rows() != n_ || prior->sqrt_info.cols() != n_) {
+      *prior = Prior(n_);
+    }
+    mu_y_.noalias() = Y.colwise().mean().transpose();
+    yc_.topRows(k) = Y.rowwise() - mu_y_.transpose();
+    if (use_inputs) {
+      mu_x_.noalias() = X.colwise().mean().transpose();
+      xc_.topRows(k) = X.rowwise() - mu_x_.transpose();
+      query_ = x - mu_x_;
+      // Inner products of the query with the centred neighbour inputs: every projection of the
+      // query onto a principal direction V_x = X_cᵀ·W is Wᵀ·(X_c·x).
+      query_gram_.head(k).noalias() = xc_.topRows(k) * query_;
+    }
+    return k;
+  }
+
+  // σ_d = sqrt(RMS_k(residual_kd)² + floor²) for the first k rows of residual_.
+  void WriteResidualSigma(int k, Prior* prior) const {
+    const double floor2 = options_.sigma_floor_rad * options_.sigma_floor_rad;
+    for (int d = 0; d < n_; ++d) {
+      const double mean_square = residual_.col(d).head(k).squaredNorm() / k;
+      prior->inv_sigma(d) = 1.0 / std::sqrt(mean_square + floor2);
+    }
+    prior->sqrt_info_rows = 0;
+  }
+
+  // No usable subspace (identical neighbours, K = 1, non-finite data): the neighbours' mean with
+  // their spread as σ.
+  void FitMeanOnly(int k, Prior* prior) {
+    prior->mean = mu_y_;
+    residual_.topRows(k) = yc_.topRows(k);
+    WriteResidualSigma(k, prior);
+  }
+
+  int max_k_;
+  int d_in_;
+  int n_;
+  LocalModelOptions options_;
+  Eigen::VectorXd mu_x_;
+  Eigen::VectorXd mu_y_;
+  Eigen::MatrixXd xc_;            // centred inputs X − μ_x (first K rows)
+  Eigen::MatrixXd yc_;            // centred outputs Y − μ_y (first K rows)
+  Eigen::VectorXd query_;         // x − μ_x
+  Eigen::VectorXd query_gram_;    // X_c·(x − μ_x)
+  Eigen::VectorXd query_scores_;  // the query's coordinates in the principal subspace
+  Eigen::MatrixXd residual_;      // training residuals (first K rows)
+  GramPca pca_;
+};
+
+// Liu et al. 2014 eqs. 4–8: PCA of the joint matrix [X Y], regression in the principal subspace.
+// With the principal directions V = [V_x; V_y] (orthonormal columns), a query x is explained by the
+// subspace coordinates z minimising ‖V_x·z − (x − μ_x)‖² + ridge·‖z‖², and the prediction is
+// μ_y + V_y·z. σ per DOF is the RMS of the same mapping's error on the K training rows.
+class OursModel final : public DataModel {
+ public:
+  OursModel(int max_k, int input_dim, int num_dofs, const LocalModelOptions& options)
+      : DataModel(max_k, input_dim, num_dofs, options, /*needs_inputs=*/true),
+        gram_x_(max_k, max_k),
+        train_scores_(max_k, pca_.max_components()),
+        normal_(pca_.max_components(), pca_.max_components()),
+        solved_scores_(pca_.max_components(), max_k),
+        v_y_(num_dofs, pca_.max_components()) {}
+
+  LocalModelKind kind() const override { return LocalModelKind::kOurs; }
+
+  void Fit(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& Y,
+           const Eigen::Ref<const Eigen::VectorXd>& x,
+           const Eigen::Ref<const Eigen::VectorXd>& previous, Prior* prior) override {
+    const int k = Prepare(X, Y, x, /*use_inputs=*/true, prior);
+    auto xc = xc_.topRows(k);
+    auto yc = yc_.topRows(k);
+    // G = X_c X_cᵀ + Y_c Y_cᵀ; the input part is kept to map training inputs into the subspace.
+    auto gram_x = gram_x_.topLeftCorner(k, k);
+    gram_x.triangularView<Eigen::Lower>().setZero();
+    gram_x.selfadjointView<Eigen::Lower>().rankUpdate(xc);
+    MapMatrix gram = pca_.gram(k);
+    gram.triangularView<Eigen::Lower>() = gram_x;
+    gram.selfadjointView<Eigen::Lower>().rankUpdate(yc);
+    const int r = pca_.Decompose(k, options_.energy);
+    if (r == 0) return FitMeanOnly(k, prior);
+    const auto w = pca_.weights(k);
+
+    // Rows of T are V_xᵀ·(x_k − μ_x) = Wᵀ·X_c·(x_k − μ_x): T = G_x·W. VᵀV_x = Wᵀ·G_x·W.
+    auto t = train_scores_.topLeftCorner(k, r);
+    t.noalias() = gram_x.selfadjointView<Eigen::Lower>() * w;
+    auto normal = normal_.topLeftCorner(r, r);
+    normal.noalias() = w.transpose() * t;
+    normal.diagonal().array() += options_.ridge;
+    Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(normal);
+    if (llt.info() != Eigen::Success) return FitMeanOnly(k, prior);
+
+    // Subspace coordinates of every training row (columns), then the training predictions.
+    auto z = solved_scores_.topLeftCorner(r, k);
+    z = t.transpose();
+    llt.solveInPlace(z);
+    auto v_y = v_y_.leftCols(r);
+    v_y.noalias() = yc.transpose() * w;
+    residual_.topRows(k) = yc;
+    residual_.topRows(k).noalias() -= z.transpose() * v_y.transpose();
+    WriteResidualSigma(k, prior);
+
+    auto s = query_scores_.head(r);
+    s.noalias() = w.transpose() * query_gram_.head(k);
+    llt.solveInPlace(s);
+    prior->mean = mu_y_;
+    prior->mean.noalias() += v_y * s;
+  }
+
+ private:
+  Eigen::MatrixXd gram_x_;
+  Eigen::MatrixXd train_scores_;
+  Eigen::MatrixXd normal_;
+  Eigen::MatrixXd solved_scores_;
+  Eigen::MatrixXd v_y_;
+};
+
+// Liu et al. 2011: principal component regression. PCA of the centred inputs; the training scores
+// are S = X_c·V_x = U·Λ^{1/2} (so SᵀS = Λ), B = (SᵀS + ridge·I)⁻¹·SᵀY_c, prediction
+// μ_y + Bᵀ·V_xᵀ·(x − μ_x).
+class LpcrModel final : public DataModel {
+ public:
+  LpcrModel(int max_k, int input_dim, int num_dofs, const LocalModelOptions& options)
+      : DataModel(max_k, input_dim, num_dofs, options, /*needs_inputs=*/true),
+        scores_(max_k, pca_.max_components()),
+        coefficients_(pca_.max_components(), num_dofs) {}
+
+  LocalModelKind kind() const override { return LocalModelKind::kLpcr; }
+
+  void Fit(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& Y,
+           const Eigen::Ref<const Eigen::VectorXd>& x,
+           const Eigen::Ref<const Eigen::VectorXd>& previous, Prior* prior) override {
+    const int k = Prepare(X, Y, x, /*use_inputs=*/true, prior);
+    auto yc = yc_.topRows(k);
+    MapMatrix gram = pca_.gram(k);
+    gram.triangularView<Eigen::Lower>().setZero();
+    gram.selfadjointView<Eigen::Lower>().rankUpdate(xc_.topRows(k));
+    const int r = pca_.Decompose(k, options_.energy);
+    if (r == 0) return FitMeanOnly(k, prior);
+    const auto w = pca_.weights(k);
+    const auto lambda = pca_.eigenvalues();
+
+    auto scores = scores_.topLeftCorner(k, r);
+    scores = w * lambda.asDiagonal();
+    auto b = coefficients_.topRows(r);
+    b.noalias() = scores.transpose() * yc;
+    b = (lambda.array() + options_.ridge).inverse().matrix().asDiagonal() * b;
+    residual_.topRows(k) = yc;
+    residual_.topRows(k).noalias() -= scores * b;
+    WriteResidualSigma(k, prior);
+
+    auto s = query_scores_.head(r);
+    s.noalias() = w.transpose() * query_gram_.head(k);
+    prior->mean = mu_y_;
+    prior->mean.noalias() += b.transpose() * s;
+  }
+
+ private:
+  Eigen::MatrixXd scores_;
+  Eigen::MatrixXd coefficients_;
+};
+
+// Chai & Hodgins 2005: the pose should stay in the principal subspace U (n × r) of the neighbours'
+// poses. Information = U·diag(1/(λ_i/K + σ_f²))·Uᵀ + (1/σ_⊥²)·(I − UUᵀ) with σ_⊥ = σ_f: each
+// component is as loose as its own spread, everything outside the subspace is held at the floor.
+// In-subspace information is the smaller of the two, so it cannot be written as a diagonal
+// 1/σ_⊥ plus r real rows; the exact symmetric square root
+// S = (1/σ_⊥)·I + U·diag(1/sqrt(λ_i/K + σ_f²) − 1/σ_⊥)·Uᵀ (SᵀS = information) fills all n dense
+// rows and inv_sigma is 0.
+class LpcaModel final : public DataModel {
+ public:
+  LpcaModel(int max_k, int input_dim, int num_dofs, const LocalModelOptions& options)
+      : DataModel(max_k, input_dim, num_dofs, options, /*needs_inputs=*/false),
+        directions_(num_dofs, pca_.max_components()),
+        scaled_directions_(num_dofs, pca_.max_components()) {}
+
+  LocalModelKind kind() const override { return LocalModelKind::kLpca; }
+
+  void Fit(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& Y,
+           const Eigen::Ref<const Eigen::VectorXd>& x,
+           const Eigen::Ref<const Eigen::VectorXd>& previous, Prior* prior) override {
+    const int k = Prepare(X, Y, x, /*use_inputs=*/false, prior);
+    const auto yc = yc_.topRows(k);
+    MapMatrix gram = pca_.gram(k);
+    gram.triangularView<Eigen::Lower>().setZero();
+    gram.selfadjointView<Eigen::Lower>().rankUpdate(yc);
+    const int r = pca_.Decompose(k, options_.energy);
+
+    const double inv_sigma_perp = 1.0 / options_.sigma_floor_rad;
+    const double floor2 = options_.sigma_floor_rad * options_.sigma_floor_rad;
+    prior->mean = mu_y_;
+    prior->inv_sigma.setZero();
+    prior->sqrt_info_rows = n_;
+    auto sqrt_info = prior->sqrt_info.topRows(n_);
+    if (r == 0) {
+      sqrt_info.setZero();
+    } else {
+      auto u = directions_.leftCols(r);
+      u.noalias() = yc.transpose() * pca_.weights(k);
+      auto scaled = scaled_directions_.leftCols(r);
+      const auto lambda = pca_.eigenvalues();
+      for (int i = 0; i < r; ++i) {
+        const double variance = lambda(i) / k;
+        scaled.col(i) = (1.0 / std::sqrt(variance + floor2) - inv_sigma_perp) * u.col(i);
+      }
+      sqrt_info.noalias() = scaled * u.transpose();
+    }
+    sqrt_info.diagonal().array() += inv_sigma_perp;
+  }
+
+ private:
+  Eigen::MatrixXd directions_;
+  Eigen::MatrixXd scaled_directions_;
+};
+
+// The IK-only baseline: no database, a weak isotropic smoothness prior around the previous pose.
+class IkModel final : public LocalModel {
+ public:
+  IkModel(int num_dofs, const LocalModelOptions& options)
+      : n_(num_dofs), inv_sigma_(1.0 / options.ik_smoothness_sigma_rad) {}
+
+  LocalModelKind kind() const override { return LocalModelKind::kIk; }
+
+  void Fit(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& Y,
+           const Eigen::Ref<const Eigen::VectorXd>& x,
+           const Eigen::Ref<const Eigen::VectorXd>& previous, Prior* prior) override {
+    assert(previous.size() == n_);
+    if (prior->mean.size() != n_ || prior->inv_sigma.size() != n_ ||
+        prior->sqrt_info.rows() != n_ || prior->sqrt_info.cols() != n_) {
+      *prior = Prior(n_);
+    }
+    prior->mean = previous;
+    prior->inv_sigma.setConstant(inv_sigma_);
+    prior->sqrt_info_rows = 0;
+  }
+
+ private:
+  int n_;
+  double inv_sigma_;
+};
+
+absl::Status ValidateOptions(const LocalModelOptions& options) {
+  if (!(options.energy > 0.0 && options.energy <= 1.0)) {
+    return absl::InvalidArgumentError(
+        StrCat("local model: energy must be in (0, 1], got ", options.energy));
+  }
+  if (options.max_components < 1) {
+    return absl::InvalidArgumentError(
+        StrCat("local model: max_components must be at least 1, got ", options.max_components));
+  }
+  if (!(options.ridge >= 0.0) || !std::isfinite(options.ridge)) {
+    return absl::InvalidArgumentError(
+        StrCat("local model: ridge must be finite and non-negative, got ", options.ridge));
+  }
+  if (!(options.sigma_floor_rad > 0.0) || !std::isfinite(options.sigma_floor_rad)) {
+    return absl::InvalidArgumentError(StrCat(
+        "local model: sigma_floor_rad must be finite and positive, got ", options.sigma_floor_rad));
+  }
+  if (!(options.ik_smoothness_sigma_rad > 0.0) || !std::isfinite(options.ik_smoothness_sigma_rad)) {
+    return absl::InvalidArgumentError(
+        StrCat("local model: ik_smoothness_sigma_rad must be finite and positive, got ",
+               options.ik_smoothness_sigma_rad));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<LocalModel>> CreateLocalModel(LocalModelKind kind, int max_k,
+                                                             int input_dim, int num_dofs,
+                                                             const LocalModelOptions& options) {
+  if (max_k < 2) {
+    return absl::InvalidArgumentError(
+        StrCat("local model: max_k must be at least 2 (PCA of centred neighbours), got ", max_k));
+  }
+  if (input_dim <= 0) {
+    return absl::InvalidArgumentError(
+        StrCat("local model: input_dim must be positive, got ", input_dim));
+  }
+  if (num_dofs <= 0) {
+    return absl::InvalidArgumentError(
+        StrCat("local model: num_dofs must be positive, got ", num_dofs));
+  }
+  if (absl::Status status = ValidateOptions(options); !status.ok()) return status;
+  switch (kind) {
+    case LocalModelKind::kOurs:
+      return std::make_unique<OursModel>(max_k, input_dim, num_dofs, options);
+    case LocalModelKind::kLpcr:
+      return std::make_unique<LpcrModel>(max_k, input_dim, num_dofs, options);
+    case LocalModelKind::kLpca:
+      return std::make_unique<LpcaModel>(max_k, input_dim, num_dofs, options);
+    case LocalModelKind::kIk:
+      return std::make_unique<IkModel>(num_dofs, options);
+  }
+  return absl::InvalidArgumentError("local model: unknown kind");
+}
+
+}  // namespace posecast::synth
