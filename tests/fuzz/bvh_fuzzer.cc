@@ -1,0 +1,30 @@
+// ParseBvh on arbitrary bytes; whatever parses must write back to a BVH that parses again with
+// the same layout.
+#include <cstddef>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <string_view>
+
+#include "posecast/core/bvh.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  const std::string_view text(reinterpret_cast<const char*>(data), size);
+  absl::StatusOr<posecast::Motion> motion = posecast::ParseBvh(text, "fuzz.bvh");
+  if (!motion.ok()) return 0;
+  const std::string written = posecast::WriteBvh(*motion);
+  absl::StatusOr<posecast::Motion> again = posecast::ParseBvh(written, "rewritten.bvh");
+  if (!again.ok()) {
+    std::fprintf(stderr, "re-parse failed: %s\n--- written ---\n%s\n",
+                 std::string(again.status().message()).c_str(), written.c_str());
+    std::abort();
+  }
+  if (again->num_dofs() != motion->num_dofs() || again->num_frames() != motion->num_frames() ||
+      again->skeleton.num_joints() != motion->skeleton.num_joints() ||
+      again->skeleton.num_end_sites() != motion->skeleton.num_end_sites()) {
+    std::fprintf(stderr, "re-parse changed the layout\n--- written ---\n%s\n", written.c_str());
+    std::abort();
+  }
+  return 0;
+}
