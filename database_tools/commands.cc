@@ -1,0 +1,47 @@
+#include "database_tools/commands.h"
+
+#include <string_view>
+
+namespace posecast::dbtools {
+namespace {
+
+constexpr std::string_view kMainUsage =
+    "Usage: posecast-db COMMAND [options]\n"
+    "\n"
+    "Builds, inspects, exports and compares posecast motion databases.\n"
+    "\n"
+    "Commands:\n"
+    "  import       import ASF/AMC and BVH files or folders into a database\n"
+    "  info         print what a database holds\n"
+    "  export-bvh   write one sequence as BVH\n"
+    "  export-amc   write one sequence as AMC (+ its ASF)\n"
+    "  compare      joint position / angle errors between two motions\n"
+    "  generate     write the procedural default database\n"
+    "\n"
+    "Run 'posecast-db COMMAND --help' for a command's options. See docs/posecast-db.md.\n";
+
+}  // namespace
+
+int RunPosecastDb(const Args& args, std::ostream& out, std::ostream& err) {
+  if (args.empty()) {
+    err << kMainUsage;
+    return kExitUsage;
+  }
+  const std::string& command = args[0];
+  const Args rest(args.begin() + 1, args.end());
+  if (command == "--help" || command == "-h" || command == "help") {
+    out << kMainUsage;
+    return kExitOk;
+  }
+  if (command == "import") return RunImport(rest, out, err);
+  if (command == "info") return RunInfo(rest, out, err);
+  if (command == "export-bvh") return RunExportBvh(rest, out, err);
+  if (command == "export-amc") return RunExportAmc(rest, out, err);
+  if (command == "compare") return RunCompare(rest, out, err);
+  if (command == "generate") return RunGenerate(rest, out, err);
+  err << "posecast-db: unknown command '" << command << "'\n"
+      << "Run 'posecast-db --help' for the list of commands.\n";
+  return kExitUsage;
+}
+
+}  // namespace posecast::dbtools

@@ -1,0 +1,174 @@
+// posecast-db export-bvh / export-amc: one database sequence → a motion file.
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <system_error>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "database_tools/commands.h"
+#include "database_tools/flags.h"
+#include "database_tools/inputs.h"
+#include "posecast/core/amc.h"
+#include "posecast/core/asf.h"
+#include "posecast/core/bvh.h"
+#include "posecast/core/file_io.h"
+#include "posecast/core/motion_database.h"
+
+namespace posecast::dbtools {
+namespace {
+
+const CommandSpec& ExportBvhSpec() {
+  static const CommandSpec* const kSpec = new CommandSpec{
+      "export-bvh",
+      "Usage: posecast-db export-bvh DB --sequence NAME --out FILE\n"
+      "\n"
+      "Writes one sequence of a database as a BVH file (lengths in centimetres; joint frames\n"
+      "world-aligned, so that global joint positions are reproduced exactly).\n"
+      "\n"
+      "Options:\n"
+      "  --sequence NAME   the sequence to export (required; see 'posecast-db info')\n"
+      "  --out FILE        the BVH file to write (required)\n"
+      "  --help            show this help\n"
+      "\n"
+      "Example:\n"
+      "  posecast-db export-bvh cmu.pcdb --sequence 02_01 --out 02_01.bvh\n",
+      {{"sequence"}, {"out"}},
+      1,
+      1,
+      "DB (the database file)"};
+  return *kSpec;
+}
+
+const CommandSpec& ExportAmcSpec() {
+  static const CommandSpec* const kSpec = new CommandSpec{
+      "export-amc",
+      "Usage: posecast-db export-amc DB --sequence NAME --out FILE [--asf FILE]\n"
+      "\n"
+      "Writes one sequence of a database as an AMC file (degrees, frames numbered from 1) and\n"
+      "its skeleton as an ASF file. Only sequences whose skeleton came from an ASF can be\n"
+      "written as AMC.\n"
+      "\n"
+      "Options:\n"
+      "  --sequence NAME   the sequence to export (required; see 'posecast-db info')\n"
+      "  --out FILE        the AMC file to write (required)\n"
+      "  --asf FILE        the ASF file to write (default: FILE with the extension .asf)\n"
+      "  --help            show this help\n"
+      "\n"
+      "Example:\n"
+      "  posecast-db export-amc cmu.pcdb --sequence 02_01 --out out/02_01.amc --asf out/02.asf\n",
+      {{"sequence"}, {"out"}, {"asf"}},
+      1,
+      1,
+      "DB (the database file)"};
+  return *kSpec;
+}
+
+// Opens the database and finds the sequence; on failure prints the message and returns nullopt.
+std::optional<int> FindSequenceOrReport(const CommandSpec& spec, const MotionDatabase& db,
+                                        const std::string& db_path, const std::string& name,
+                                        std::ostream& err) {
+  if (std::optional<int> s = db.FindSequence(name)) return s;
+  std::vector<std::string> names;
+  for (const SequenceInfo& info : db.sequences()) names.push_back(info.name);
+  Failure(spec,
+          absl::StrCat(db_path, ": no sequence named '", name,
+                       "'; close names: ", absl::StrJoin(CloseNames(name, names), ", ")),
+          err);
+  return std::nullopt;
+}
+
+// Writes a file, creating its folder first.
+absl::Status WriteOutput(const std::string& path, std::string_view bytes) {
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  if (!parent.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(parent, ec);
+    if (ec) {
+      return absl::UnavailableError(
+          absl::StrCat(path, ": cannot create folder ", parent.string(), ": ", ec.message()));
+    }
+  }
+  return WriteFileBytes(path, bytes);
+}
+
+}  // namespace
+
+int RunExportBvh(const Args& args, std::ostream& out, std::ostream& err) {
+  const CommandSpec& spec = ExportBvhSpec();
+  int exit_code = kExitOk;
+  std::optional<ParsedFlags> flags =
+      ParseCommandLine(spec, args, {"sequence", "out"}, out, err, &exit_code);
+  if (!flags) return exit_code;
+  const std::string& db_path = flags->positional[0];
+  absl::StatusOr<MotionDatabase> db = MotionDatabase::Open(db_path);
+  if (!db.ok()) return Failure(spec, db.status(), err);
+  const std::string name = *flags->Value("sequence");
+  const std::optional<int> s = FindSequenceOrReport(spec, *db, db_path, name, err);
+  if (!s) return kExitFailure;
+  const Motion motion = db->ExtractMotion(*s);
+  const std::string out_path = *flags->Value("out");
+  if (absl::Status st = WriteOutput(out_path, WriteBvh(motion)); !st.ok()) {
+    return Failure(spec, st, err);
+  }
+  out << "wrote " << out_path << ": sequence " << name << ", " << motion.num_frames()
+      << " frames at " << motion.fps << " fps\n";
+  return kExitOk;
+}
+
+int RunExportAmc(const Args& args, std::ostream& out, std::ostream& err) {
+  const CommandSpec& spec = ExportAmcSpec();
+  int exit_code = kExitOk;
+  std::optional<ParsedFlags> flags =
+      ParseCommandLine(spec, args, {"sequence", "out"}, out, err, &exit_code);
+  if (!flags) return exit_code;
+  const std::string& db_path = flags->positional[0];
+  absl::StatusOr<MotionDatabase> db = MotionDatabase::Open(db_path);
+  if (!db.ok()) return Failure(spec, db.status(), err);
+  const std::string name = *flags->Value("sequence");
+  const std::optional<int> s = FindSequenceOrReport(spec, *db, db_path, name, err);
+  if (!s) return kExitFailure;
+  const Motion motion = db->ExtractMotion(*s);
+  const std::string out_path = *flags->Value("out");
+  std::string asf_path;
+  if (auto v = flags->Value("asf")) {
+    asf_path = *v;
+  } else {
+    std::filesystem::path p(out_path);
+    asf_path = p.extension() == ".amc" ? p.replace_extension(".asf").string() : out_path + ".asf";
+  }
+  absl::StatusOr<std::string> amc = WriteAmc(motion);
+  if (!amc.ok()) {
+    return Failure(spec,
+                   absl::StrCat("sequence '", name,
+                                "' cannot be written as AMC: its skeleton has no ASF data (was it "
+                                "imported from BVH? use export-bvh): ",
+                                amc.status().message()),
+                   err);
+  }
+  absl::StatusOr<std::string> asf = WriteAsf(motion.skeleton);
+  if (!asf.ok()) {
+    return Failure(spec,
+                   absl::StrCat("sequence '", name, "': its skeleton cannot be written as ASF: ",
+                                asf.status().message()),
+                   err);
+  }
+  if (absl::Status st = WriteOutput(asf_path, *asf); !st.ok()) {
+    return Failure(spec, st, err);
+  }
+  if (absl::Status st = WriteOutput(out_path, *amc); !st.ok()) {
+    return Failure(spec, st, err);
+  }
+  out << "wrote " << out_path << " and " << asf_path << ": sequence " << name << ", "
+      << motion.num_frames() << " frames at " << motion.fps << " fps\n";
+  if (motion.fps != kCmuAmcFps) {
+    // AMC has no frame-rate field; readers assume the CMU rate.
+    out << "note: AMC files carry no frame rate and are read as " << kCmuAmcFps
+        << " fps by default; read it back with --amc-fps " << motion.fps << "\n";
+  }
+  return kExitOk;
+}
+
+}  // namespace posecast::dbtools

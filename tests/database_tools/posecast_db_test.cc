@@ -1,0 +1,595 @@
+// End-to-end tests of the posecast-db executable: each test runs the real binary in a fresh
+// temporary folder and checks its exit code, its messages and its JSON output.
+#include <fcntl.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+extern char** environ;
+
+namespace posecast {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using ::testing::Not;
+using ::testing::StartsWith;
+
+constexpr double kRoundTripPositionTolMm = 0.5;  // float32 storage + text formats
+constexpr double kRoundTripAngleTolDeg = 0.05;
+
+struct ToolResult {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string ReadText(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void WriteText(const fs::path& path, const std::string& text) {
+  fs::create_directories(path.parent_path());
+  std::ofstream(path, std::ios::binary) << text;
+}
+
+class PosecastDbTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::path(::testing::TempDir()) / ("posecast_db_" + std::string(info->test_suite_name()) +
+                                             "_" + info->name() + "_" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(dir_);
+  }
+
+  // Runs posecast-db with `args`, capturing stdout and stderr.
+  ToolResult Run(const std::vector<std::string>& args) {
+    const std::string out_path = (dir_ / "stdout.txt").string();
+    const std::string err_path = (dir_ / "stderr.txt").string();
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
+                                     0644);
+    posix_spawn_file_actions_addopen(&actions, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
+                                     0644);
+    std::vector<std::string> argv_strings = {POSECAST_DB_TOOL};
+    argv_strings.insert(argv_strings.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (std::string& a : argv_strings) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    pid_t pid = 0;
+    ToolResult result;
+    const int spawn = posix_spawn(&pid, POSECAST_DB_TOOL, &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    if (spawn != 0) {
+      ADD_FAILURE() << "cannot start " << POSECAST_DB_TOOL;
+      return result;
+    }
+    int status = 0;
+    waitpid(pid, &status, 0);
+    result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    result.out = ReadText(out_path);
+    result.err = ReadText(err_path);
+    return result;
+  }
+
+  nlohmann::json RunJson(const std::vector<std::string>& args) {
+    const ToolResult r = Run(args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    nlohmann::json j = nlohmann::json::parse(r.out, nullptr, /*allow_exceptions=*/false);
+    EXPECT_FALSE(j.is_discarded()) << "not JSON: " << r.out;
+    return j;
+  }
+
+  // Copies the hand-written fixtures into the test folder (so that no MANIFEST.tsv from the
+  // source tree's ancestors is involved).
+  fs::path CopyFixtures() {
+    const fs::path from = fs::path(POSECAST_TEST_DATA) / "tools";
+    const fs::path to = dir_ / "fixtures";
+    fs::copy(from, to, fs::copy_options::recursive);
+    return to;
+  }
+
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+
+  fs::path dir_;
+};
+
+const std::vector<std::string> kCommands = {"import",     "info",    "export-bvh",
+                                            "export-amc", "compare", "generate"};
+
+// ---- usage errors first ----------------------------------------------------------------------
+
+TEST_F(PosecastDbTest, NoArgumentsIsAUsageError) {
+  const ToolResult r = Run({});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("Usage: posecast-db COMMAND"));
+}
+
+TEST_F(PosecastDbTest, UnknownCommandIsAUsageError) {
+  const ToolResult r = Run({"frobnicate"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("unknown command 'frobnicate'"));
+}
+
+TEST_F(PosecastDbTest, UnknownFlagIsNamed) {
+  for (const std::string& command : kCommands) {
+    const ToolResult r = Run({command, "--no-such-flag", "x"});
+    EXPECT_EQ(r.exit_code, 2) << command;
+    EXPECT_THAT(r.err, HasSubstr("unknown flag '--no-such-flag'")) << command;
+    EXPECT_THAT(r.err, HasSubstr("posecast-db " + command + " --help")) << command;
+    EXPECT_EQ(r.out, "") << command;
+  }
+}
+
+TEST_F(PosecastDbTest, MissingFlagValueIsNamed) {
+  const ToolResult r = Run({"import", "some/folder", "--out"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("flag '--out' needs a value"));
+}
+
+TEST_F(PosecastDbTest, MissingRequiredFlagIsNamed) {
+  ToolResult r = Run({"import", "some/folder"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("missing required flag --out"));
+  r = Run({"generate"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("missing required flag --out"));
+  r = Run({"export-bvh", "db.pcdb", "--out", "x.bvh"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("missing required flag --sequence"));
+  r = Run({"export-amc", "db.pcdb", "--sequence", "s"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("missing required flag --out"));
+}
+
+TEST_F(PosecastDbTest, MissingPositionalArgumentIsNamed) {
+  ToolResult r = Run({"import", "--out", Path("a.pcdb")});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("missing argument PATH"));
+  r = Run({"info"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("missing argument DB"));
+  r = Run({"compare", "a.bvh"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("missing argument A and B"));
+  r = Run({"info", "a.pcdb", "b.pcdb"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("unexpected argument 'b.pcdb'"));
+}
+
+TEST_F(PosecastDbTest, MalformedNumbersAreUsageErrors) {
+  ToolResult r = Run({"generate", "--out", Path("g.pcdb"), "--fps", "fast"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--fps expects a positive number"));
+  r = Run({"generate", "--out", Path("g.pcdb"), "--variations", "0"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--variations expects an integer from 1 to 1000, got '0'"));
+  r = Run({"import", "--out", Path("g.pcdb"), "--fps=-4", Path("x")});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--fps expects a positive number, got '-4'"));
+  r = Run({"info", "--json=yes", "x"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("flag '--json' takes no value"));
+  EXPECT_FALSE(fs::exists(Path("g.pcdb")));
+}
+
+TEST_F(PosecastDbTest, HelpPrintsUsageAndSucceeds) {
+  for (const std::string& command : kCommands) {
+    const ToolResult r = Run({command, "--help"});
+    EXPECT_EQ(r.exit_code, 0) << command;
+    EXPECT_THAT(r.out, StartsWith("Usage: posecast-db " + command)) << command;
+    EXPECT_THAT(r.out, HasSubstr("Example")) << command;
+    EXPECT_EQ(r.err, "") << command;
+  }
+  const ToolResult r = Run({"--help"});
+  EXPECT_EQ(r.exit_code, 0);
+  for (const std::string& command : kCommands) EXPECT_THAT(r.out, HasSubstr(command));
+}
+
+// ---- runtime errors --------------------------------------------------------------------------
+
+TEST_F(PosecastDbTest, InfoOnMissingOrBrokenDatabaseFails) {
+  ToolResult r = Run({"info", Path("missing.pcdb")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("missing.pcdb"));
+  WriteText(dir_ / "junk.pcdb", "this is not a motion database\n");
+  r = Run({"info", Path("junk.pcdb")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("junk.pcdb"));
+}
+
+TEST_F(PosecastDbTest, ImportOfMissingPathFails) {
+  const ToolResult r = Run({"import", "--out", Path("a.pcdb"), Path("nowhere")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("nowhere: no such file or directory"));
+  EXPECT_FALSE(fs::exists(Path("a.pcdb")));
+}
+
+TEST_F(PosecastDbTest, ImportOfUnsupportedFileFails) {
+  WriteText(dir_ / "notes.txt", "hello\n");
+  const ToolResult r = Run({"import", "--out", Path("a.pcdb"), Path("notes.txt")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("notes.txt: unsupported file type"));
+}
+
+TEST_F(PosecastDbTest, ImportOfAmcWithoutSkeletonFails) {
+  const fs::path fixtures = CopyFixtures();
+  fs::create_directories(dir_ / "lonely");
+  fs::copy_file(fixtures / "asf_amc" / "tiny_01.amc", dir_ / "lonely" / "tiny_01.amc");
+  const ToolResult r = Run({"import", "--out", Path("a.pcdb"), Path("lonely")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("tiny_01.amc: no skeleton for this AMC: expected tiny.asf"));
+  EXPECT_FALSE(fs::exists(Path("a.pcdb")));
+}
+
+// AMC lines: 1 ":FULLY-SPECIFIED", 2 ":DEGREES", then 6 lines per frame; frame 3's lfemur line
+// is line 17.
+std::string FixtureAmcWithLine17(const fs::path& fixtures, const std::string& line17,
+                                 bool truncate_after) {
+  std::istringstream in(ReadText(fixtures / "asf_amc" / "tiny_01.amc"));
+  std::string line, out;
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (n == 17) {
+      out += line17 + "\n";
+      if (truncate_after) break;
+      continue;
+    }
+    out += line + "\n";
+  }
+  return out;
+}
+
+TEST_F(PosecastDbTest, ImportOfTruncatedAmcFailsNamingFileAndLineAndWritesNothing) {
+  const fs::path fixtures = CopyFixtures();
+  fs::create_directories(dir_ / "bad");
+  fs::copy_file(fixtures / "asf_amc" / "tiny.asf", dir_ / "bad" / "tiny.asf");
+  // The file ends in the middle of frame 3's lfemur line.
+  WriteText(dir_ / "bad" / "tiny_02.amc", FixtureAmcWithLine17(fixtures, "lfemur -16", true));
+  fs::copy_file(fixtures / "asf_amc" / "tiny_01.amc", dir_ / "bad" / "tiny_01.amc");
+  const ToolResult r = Run({"import", "--out", Path("bad.pcdb"), Path("bad")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("tiny_02.amc:17:"));
+  EXPECT_FALSE(fs::exists(Path("bad.pcdb")));
+}
+
+TEST_F(PosecastDbTest, ImportOfCorruptedAmcFailsNamingFileAndLineAndWritesNothing) {
+  const fs::path fixtures = CopyFixtures();
+  fs::create_directories(dir_ / "bad");
+  fs::copy_file(fixtures / "asf_amc" / "tiny.asf", dir_ / "bad" / "tiny.asf");
+  WriteText(dir_ / "bad" / "tiny_03.amc",
+            FixtureAmcWithLine17(fixtures, "lfemur -16 2x -18", false));
+  const ToolResult r = Run({"import", "--out", Path("bad.pcdb"), Path("bad")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("tiny_03.amc:17:"));
+  EXPECT_FALSE(fs::exists(Path("bad.pcdb")));
+}
+
+TEST_F(PosecastDbTest, FailedAppendLeavesTheExistingDatabaseUntouched) {
+  const fs::path fixtures = CopyFixtures();
+  ASSERT_EQ(
+      Run({"import", "--out", Path("a.pcdb"), "--fps", "120", (fixtures / "asf_amc").string()})
+          .exit_code,
+      0);
+  const std::string before = ReadText(Path("a.pcdb"));
+  fs::create_directories(dir_ / "bad");
+  fs::copy_file(fixtures / "asf_amc" / "tiny.asf", dir_ / "bad" / "tiny.asf");
+  WriteText(dir_ / "bad" / "tiny_03.amc",
+            FixtureAmcWithLine17(fixtures, "lfemur -16 2x -18", false));
+  const ToolResult r = Run({"import", "--append", "--out", Path("a.pcdb"), Path("bad")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(ReadText(Path("a.pcdb")), before);
+}
+
+TEST_F(PosecastDbTest, MismatchedTopologyIsRefusedNamingTheFile) {
+  const fs::path fixtures = CopyFixtures();
+  const ToolResult r =
+      Run({"import", "--out", Path("mixed.pcdb"), (fixtures / "asf_amc" / "tiny_01.amc").string(),
+           (fixtures / "bvh" / "tiny_walk.bvh").string()});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("tiny_walk.bvh"));
+  EXPECT_FALSE(fs::exists(Path("mixed.pcdb")));
+}
+
+// ---- valid runs ------------------------------------------------------------------------------
+
+TEST_F(PosecastDbTest, GenerateThenInfoReportsTheDefaultDatabase) {
+  const ToolResult g =
+      Run({"generate", "--out", Path("default.pcdb"), "--seconds", "2", "--variations", "2"});
+  ASSERT_EQ(g.exit_code, 0) << g.err;
+  EXPECT_THAT(g.out, HasSubstr("10 synthetic sequences"));
+  const nlohmann::json j = RunJson({"info", "--json", Path("default.pcdb")});
+  EXPECT_EQ(j["format_version"], 1);
+  EXPECT_EQ(j["sequences"], 10);
+  EXPECT_EQ(j["frames"], 10 * 80);
+  EXPECT_EQ(j["dofs"], 62);
+  EXPECT_EQ(j["dof_names"].size(), 62u);
+  EXPECT_EQ(j["dof_names"][0], "root.tx");
+  EXPECT_EQ(j["fps"], nlohmann::json::array({40.0}));
+  for (const char* label : {"walk", "run", "boxing", "golf", "basketball"}) {
+    ASSERT_TRUE(j["labels"].contains(label)) << label;
+    EXPECT_EQ(j["labels"][label]["sequences"], 2) << label;
+    EXPECT_EQ(j["labels"][label]["frames"], 160) << label;
+  }
+  EXPECT_EQ(j["subjects"], nlohmann::json::array({"synthetic"}));
+  EXPECT_EQ(j["skeletons"], 1);
+  ASSERT_EQ(j["sequence_list"].size(), 10u);
+  EXPECT_EQ(j["sequence_list"][0]["name"], "synthetic_walk_01");
+  EXPECT_EQ(j["sequence_list"][0]["label"], "walk");
+  EXPECT_EQ(j["sequence_list"][0]["subject"], "synthetic");
+  EXPECT_EQ(j["sequence_list"][0]["frames"], 80);
+
+  const ToolResult text = Run({"info", Path("default.pcdb")});
+  EXPECT_EQ(text.exit_code, 0);
+  EXPECT_THAT(text.out, HasSubstr("dofs:           62"));
+  EXPECT_THAT(text.out, HasSubstr("golf"));
+}
+
+TEST_F(PosecastDbTest, GenerateIsDeterministic) {
+  ASSERT_EQ(Run({"generate", "--out", Path("a.pcdb"), "--seconds", "1", "--seed", "7"}).exit_code,
+            0);
+  ASSERT_EQ(Run({"generate", "--out", Path("b.pcdb"), "--seconds", "1", "--seed", "7"}).exit_code,
+            0);
+  ASSERT_EQ(Run({"generate", "--out", Path("c.pcdb"), "--seconds", "1", "--seed", "8"}).exit_code,
+            0);
+  EXPECT_EQ(ReadText(Path("a.pcdb")), ReadText(Path("b.pcdb")));
+  EXPECT_NE(ReadText(Path("a.pcdb")), ReadText(Path("c.pcdb")));
+}
+
+TEST_F(PosecastDbTest, ImportsFixturesWithLabelsAndSubjects) {
+  const fs::path fixtures = CopyFixtures();
+  nlohmann::json s = RunJson({"import", "--json", "--out", Path("amc.pcdb"), "--fps", "120",
+                              fixtures.string() + "/asf_amc"});
+  EXPECT_EQ(s["sequences_added"], 1);
+  EXPECT_EQ(s["frames_added"], 6);
+  EXPECT_EQ(s["skeleton_files"], 1);
+  nlohmann::json j = RunJson({"info", "--json", Path("amc.pcdb")});
+  EXPECT_EQ(j["sequences"], 1);
+  EXPECT_EQ(j["frames"], 6);
+  EXPECT_EQ(j["dofs"], 6 + 3 + 1 + 3 + 1);
+  EXPECT_EQ(j["sequence_list"][0]["name"], "tiny_01");
+  EXPECT_EQ(j["sequence_list"][0]["label"], "");
+  EXPECT_EQ(j["sequence_list"][0]["subject"], "CMU-tiny");
+
+  // The default 40 fps keeps every third 120 fps frame.
+  j = RunJson({"import", "--json", "--out", Path("amc40.pcdb"), "--label", "kick",
+               (fixtures / "asf_amc" / "tiny_01.amc").string()});
+  EXPECT_EQ(j["frames_added"], 2);
+  j = RunJson({"info", "--json", Path("amc40.pcdb")});
+  EXPECT_EQ(j["fps"], nlohmann::json::array({40.0}));
+  EXPECT_EQ(j["labels"]["kick"]["sequences"], 1);
+
+  // A MANIFEST.tsv above the files labels them; BVH subjects default to the folder name.
+  WriteText(fixtures / "MANIFEST.tsv",
+            "subject\tpath\tformat\tbehaviour\n"
+            "Tiny-7\tasf_amc/tiny_01.amc\tAMC\twalk\n");
+  ASSERT_EQ(Run({"import", "--out", Path("m.pcdb"), fixtures.string() + "/asf_amc"}).exit_code, 0);
+  j = RunJson({"info", "--json", Path("m.pcdb")});
+  EXPECT_EQ(j["sequence_list"][0]["label"], "walk");
+  EXPECT_EQ(j["sequence_list"][0]["subject"], "Tiny-7");
+
+  // --labels wins over the manifest.
+  WriteText(dir_ / "labels.tsv", "path\tbehaviour\nfixtures/bvh/tiny_walk.bvh\tstroll\n");
+  ASSERT_EQ(Run({"import", "--out", Path("b.pcdb"), "--labels", Path("labels.tsv"),
+                 (fixtures / "bvh").string()})
+                .exit_code,
+            0);
+  j = RunJson({"info", "--json", Path("b.pcdb")});
+  EXPECT_EQ(j["sequence_list"][0]["name"], "tiny_walk");
+  EXPECT_EQ(j["sequence_list"][0]["label"], "stroll");
+  EXPECT_EQ(j["sequence_list"][0]["subject"], "bvh");
+  EXPECT_EQ(j["frames"], 4);  // 40 fps already
+  EXPECT_EQ(j["dofs"], 15);
+}
+
+TEST_F(PosecastDbTest, AppendAddsToAnExistingDatabase) {
+  ASSERT_EQ(
+      Run({"generate", "--out", Path("a.pcdb"), "--seconds", "1", "--variations", "1"}).exit_code,
+      0);
+  ASSERT_EQ(Run({"export-amc", Path("a.pcdb"), "--sequence", "synthetic_golf_01", "--out",
+                 Path("x/golf_copy.amc")})
+                .exit_code,
+            0);
+  ToolResult r = Run(
+      {"import", "--append", "--out", Path("a.pcdb"), "--label", "golf", Path("x/golf_copy.amc")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  nlohmann::json j = RunJson({"info", "--json", Path("a.pcdb")});
+  EXPECT_EQ(j["sequences"], 6);
+  EXPECT_EQ(j["labels"]["golf"]["sequences"], 2);
+  // A second append of the same file collides on the sequence name.
+  r = Run({"import", "--append", "--out", Path("a.pcdb"), Path("x/golf_copy.amc")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("golf_copy"));
+}
+
+TEST_F(PosecastDbTest, ExportUnknownSequenceListsCloseNames) {
+  ASSERT_EQ(
+      Run({"generate", "--out", Path("a.pcdb"), "--seconds", "1", "--variations", "2"}).exit_code,
+      0);
+  ToolResult r =
+      Run({"export-bvh", Path("a.pcdb"), "--sequence", "synthetic_walk_9", "--out", Path("w.bvh")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("no sequence named 'synthetic_walk_9'"));
+  EXPECT_THAT(r.err, HasSubstr("synthetic_walk_01"));
+  EXPECT_FALSE(fs::exists(Path("w.bvh")));
+  r = Run({"compare", Path("a.pcdb") + ":nope", Path("a.pcdb") + ":synthetic_run_01"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("no sequence named 'nope'"));
+}
+
+TEST_F(PosecastDbTest, ExportAmcOfBvhSkeletonExplainsWhy) {
+  const fs::path fixtures = CopyFixtures();
+  ASSERT_EQ(Run({"import", "--out", Path("b.pcdb"), (fixtures / "bvh").string()}).exit_code, 0);
+  const ToolResult r =
+      Run({"export-amc", Path("b.pcdb"), "--sequence", "tiny_walk", "--out", Path("t.amc")});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("has no ASF data"));
+  EXPECT_FALSE(fs::exists(Path("t.amc")));
+}
+
+TEST_F(PosecastDbTest, ExportReimportCompareRoundTripsWithNearZeroError) {
+  ASSERT_EQ(
+      Run({"generate", "--out", Path("a.pcdb"), "--seconds", "2", "--variations", "1"}).exit_code,
+      0);
+  const std::string seq = Path("a.pcdb") + ":synthetic_walk_01";
+  // AMC + ASF.
+  ToolResult r = Run({"export-amc", Path("a.pcdb"), "--sequence", "synthetic_walk_01", "--out",
+                      Path("amc/synthetic_walk_01.amc")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("read it back with --amc-fps 40"));
+  EXPECT_TRUE(fs::exists(Path("amc/synthetic_walk_01.asf")));
+  // BVH.
+  r = Run({"export-bvh", Path("a.pcdb"), "--sequence", "synthetic_walk_01", "--out",
+           Path("bvh/synthetic_walk_01.bvh")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+
+  // Compare each exported file with the database sequence.
+  // AMC files carry no frame rate: it has to be given when reading them back.
+  nlohmann::json c =
+      RunJson({"compare", "--json", "--amc-fps", "40", seq, Path("amc/synthetic_walk_01.amc")});
+  EXPECT_EQ(c["frames"], 80);
+  EXPECT_LT(c["mean_position_mm"].get<double>(), kRoundTripPositionTolMm);
+  EXPECT_LT(c["max_position_mm"].get<double>(), kRoundTripPositionTolMm);
+  EXPECT_LT(c["mean_angle_deg"].get<double>(), kRoundTripAngleTolDeg);
+  EXPECT_EQ(c["per_frame_position_mm"].size(), 80u);
+  EXPECT_EQ(c["dofs"].size(), 56u + 3u);  // every rotation DOF, root included
+  c = RunJson({"compare", "--json", seq, Path("bvh/synthetic_walk_01.bvh")});
+  EXPECT_EQ(c["frames"], 80);
+  EXPECT_LT(c["max_position_mm"].get<double>(), kRoundTripPositionTolMm);
+
+  // Re-import both and compare database against database.
+  r = Run({"import", "--out", Path("back.pcdb"), "--label", "walk", Path("amc"), Path("bvh")});
+  // Different topologies (ASF bones vs BVH joints) cannot share a database.
+  EXPECT_EQ(r.exit_code, 1);
+  ASSERT_EQ(Run({"import", "--out", Path("amc.pcdb"), "--amc-fps", "40", Path("amc")}).exit_code,
+            0);
+  ASSERT_EQ(Run({"import", "--out", Path("bvh.pcdb"), Path("bvh")}).exit_code, 0);
+  c = RunJson({"compare", "--json", seq, Path("amc.pcdb") + ":synthetic_walk_01"});
+  EXPECT_LT(c["max_position_mm"].get<double>(), kRoundTripPositionTolMm);
+  EXPECT_LT(c["mean_angle_deg"].get<double>(), kRoundTripAngleTolDeg);
+  c = RunJson({"compare", "--json", Path("bvh.pcdb") + ":synthetic_walk_01", seq});
+  EXPECT_LT(c["max_position_mm"].get<double>(), kRoundTripPositionTolMm);
+
+  // Text output names the figures.
+  r = Run({"compare", seq, Path("bvh/synthetic_walk_01.bvh")});
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_THAT(r.out, HasSubstr("frames compared:      80"));
+  EXPECT_THAT(r.out, HasSubstr("joint position error: mean"));
+}
+
+TEST_F(PosecastDbTest, CompareSeesARealDifference) {
+  ASSERT_EQ(
+      Run({"generate", "--out", Path("a.pcdb"), "--seconds", "2", "--variations", "1"}).exit_code,
+      0);
+  const nlohmann::json c = RunJson({"compare", "--json", Path("a.pcdb") + ":synthetic_walk_01",
+                                    Path("a.pcdb") + ":synthetic_run_01"});
+  EXPECT_GT(c["mean_position_mm"].get<double>(), 50.0);
+  EXPECT_GT(c["mean_angle_deg"].get<double>(), 1.0);
+}
+
+// ---- the real corpus (skipped when absent) ---------------------------------------------------
+
+std::optional<fs::path> SharedData() {
+  const fs::path dir = POSECAST_SHARED_DATA;
+  if (fs::exists(dir / "MANIFEST.tsv")) return dir;
+  return std::nullopt;
+}
+
+#define REQUIRE_CORPUS(var)                                                                    \
+  const std::optional<fs::path> var##_opt = SharedData();                                      \
+  if (!var##_opt) {                                                                            \
+    GTEST_SKIP() << "real mocap corpus not found at " POSECAST_SHARED_DATA                     \
+                 << " (expected ../shared/data with MANIFEST.tsv); skipping data-driven test"; \
+  }                                                                                            \
+  const fs::path var = *var##_opt
+
+// Behaviour per sequence stem, from the manifest, for one format.
+std::map<std::string, std::string> ManifestBehaviours(const fs::path& data,
+                                                      const std::string& format_prefix) {
+  std::map<std::string, std::string> out;
+  std::istringstream in(ReadText(data / "MANIFEST.tsv"));
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, '\t')) cells.push_back(cell);
+    if (cells.size() < 4 || cells[1].rfind(format_prefix, 0) != 0) continue;
+    std::string stem = fs::path(cells[0]).filename().string();
+    stem = stem.substr(0, stem.find('.'));
+    out[stem] = cells[3];
+  }
+  return out;
+}
+
+TEST_F(PosecastDbTest, ImportsTheCmuCorpusWithManifestLabels) {
+  REQUIRE_CORPUS(data);
+  const ToolResult r =
+      Run({"import", "--out", Path("cmu.pcdb"), "--fps", "40", (data / "cmu").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json j = RunJson({"info", "--json", Path("cmu.pcdb")});
+  const std::map<std::string, std::string> expected = ManifestBehaviours(data, "AMC");
+  EXPECT_EQ(j["sequences"], 171);
+  EXPECT_EQ(j["sequences"].get<size_t>(), expected.size());
+  EXPECT_EQ(j["dofs"], 62);
+  EXPECT_EQ(j["fps"], nlohmann::json::array({40.0}));
+  std::set<std::string> labels;
+  for (const auto& [label, counts] : j["labels"].items()) labels.insert(label);
+  EXPECT_EQ(labels, (std::set<std::string>{"basketball", "boxing", "golf", "jump", "kick", "run",
+                                           "walk", "walk_stylized"}));
+  for (const auto& s : j["sequence_list"]) {
+    const std::string name = s["name"];
+    ASSERT_TRUE(expected.count(name)) << name;
+    EXPECT_EQ(s["label"], expected.at(name)) << name;
+    EXPECT_THAT(s["subject"].get<std::string>(), StartsWith("CMU-")) << name;
+  }
+}
+
+TEST_F(PosecastDbTest, ImportsEveryBandaiBvh) {
+  REQUIRE_CORPUS(data);
+  const fs::path bandai = data / "bandai" / "data";
+  if (!fs::exists(bandai)) GTEST_SKIP() << bandai << " not found";
+  const ToolResult r = Run({"import", "--out", Path("bandai.pcdb"), bandai.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json j = RunJson({"info", "--json", Path("bandai.pcdb")});
+  EXPECT_EQ(j["sequences"], 174);
+  // The five Bandai skeletons share one hierarchy (22 joints with 6 channels each; they differ
+  // in offsets only), so every file goes into the same database.
+  EXPECT_EQ(j["dofs"], 22 * 6);
+  EXPECT_GE(j["skeletons"].get<int>(), 5);
+  const std::map<std::string, std::string> expected = ManifestBehaviours(data, "BVH");
+  EXPECT_EQ(expected.size(), 174u);
+  std::set<std::string> subjects;
+  for (const auto& s : j["sequence_list"]) {
+    const std::string name = s["name"];
+    ASSERT_TRUE(expected.count(name)) << name;
+    EXPECT_EQ(s["label"], expected.at(name)) << name;
+    EXPECT_EQ(s["fps"], 40.0) << name;
+    subjects.insert(s["subject"].get<std::string>());
+  }
+  EXPECT_EQ(subjects.size(), 5u);
+  EXPECT_TRUE(subjects.count("Bandai-ds1-skeleton-E"));
+}
+
+}  // namespace
+}  // namespace posecast
