@@ -5,6 +5,8 @@ find_package(nlohmann_json 3 REQUIRED)
 add_library(posecast_dbtools
   commands.cc
   compare_command.cc
+  eval_command.cc
+  eval_outputs.cc
   export_commands.cc
   flags.cc
   generate_command.cc
@@ -13,9 +15,11 @@ add_library(posecast_dbtools
   inputs.cc)
 add_library(posecast::dbtools ALIAS posecast_dbtools)
 target_include_directories(posecast_dbtools PUBLIC ${PROJECT_SOURCE_DIR})
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 target_link_libraries(posecast_dbtools
-  PUBLIC posecast::core
-  PRIVATE nlohmann_json::nlohmann_json)
+  PUBLIC posecast::core posecast::synth nlohmann_json::nlohmann_json
+  PRIVATE PkgConfig::CAIRO)
 posecast_target_defaults(posecast_dbtools)
 
 add_executable(posecast-db main.cc)

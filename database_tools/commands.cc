@@ -17,6 +17,7 @@ constexpr std::string_view kMainUsage =
     "  export-amc   write one sequence as AMC (+ its ASF)\n"
     "  compare      joint position / angle errors between two motions\n"
     "  generate     write the procedural default database\n"
+    "  eval         synthesise test motions from simulated sensors and measure the errors\n"
     "\n"
     "Run 'posecast-db COMMAND --help' for a command's options. See docs/posecast-db.md.\n";
 
@@ -39,6 +40,7 @@ int RunPosecastDb(const Args& args, std::ostream& out, std::ostream& err) {
   if (command == "export-amc") return RunExportAmc(rest, out, err);
   if (command == "compare") return RunCompare(rest, out, err);
   if (command == "generate") return RunGenerate(rest, out, err);
+  if (command == "eval") return RunEval(rest, out, err);
   err << "posecast-db: unknown command '" << command << "'\n"
       << "Run 'posecast-db --help' for the list of commands.\n";
   return kExitUsage;

@@ -1,4 +1,4 @@
-// The `posecast-db` subcommands (import, info, export-bvh, export-amc, compare, generate) as
+// The `posecast-db` subcommands (import, info, export-bvh, export-amc, compare, generate, eval) as
 // library functions, so that the executable is a thin main() and tests can run them in-process.
 //
 // Every command takes its arguments (without the program and subcommand names), writes its
@@ -26,6 +26,7 @@ int RunExportBvh(const Args& args, std::ostream& out, std::ostream& err);
 int RunExportAmc(const Args& args, std::ostream& out, std::ostream& err);
 int RunCompare(const Args& args, std::ostream& out, std::ostream& err);
 int RunGenerate(const Args& args, std::ostream& out, std::ostream& err);
+int RunEval(const Args& args, std::ostream& out, std::ostream& err);
 
 // Dispatches on args[0] (the subcommand); `posecast-db --help` lists the subcommands.
 int RunPosecastDb(const Args& args, std::ostream& out, std::ostream& err);

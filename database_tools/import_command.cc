@@ -64,10 +64,6 @@ const CommandSpec& ImportSpec() {
   return *kSpec;
 }
 
-struct InputFile {
-  std::string path;
-  InputKind kind;
-};
 
 }  // namespace
 
@@ -109,42 +105,10 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
     label_table = *std::move(table);
   }
 
-  // Collect the inputs: explicit files in argument order, folders expanded in sorted order.
-  std::vector<InputFile> inputs;
-  std::set<std::string> seen;
-  int skipped = 0;
-  for (const std::string& path : flags->positional) {
-    std::error_code ec;
-    const fs::file_status status = fs::status(path, ec);
-    if (ec || !fs::exists(status)) return Failure(spec, path + ": no such file or directory", err);
-    if (fs::is_directory(status)) {
-      std::vector<std::string> found;
-      for (fs::recursive_directory_iterator it(path, ec), end; !ec && it != end; it.increment(ec)) {
-        if (!it->is_regular_file(ec)) continue;
-        found.push_back(it->path().string());
-      }
-      if (ec) return Failure(spec, path + ": cannot list folder: " + ec.message(), err);
-      std::sort(found.begin(), found.end());
-      for (const std::string& file : found) {
-        const InputKind kind = ClassifyPath(file);
-        if (kind == InputKind::kOther) {
-          ++skipped;
-        } else if (seen.insert(NormalPath(file)).second) {
-          inputs.push_back({file, kind});
-        }
-      }
-    } else {
-      const InputKind kind = ClassifyPath(path);
-      if (kind == InputKind::kOther) {
-        return Failure(spec,
-                       path +
-                           ": unsupported file type (expected .asf, .amc, .amc.gz, .bvh or "
-                           ".bvh.gz)",
-                       err);
-      }
-      if (seen.insert(NormalPath(path)).second) inputs.push_back({path, kind});
-    }
-  }
+  absl::StatusOr<ExpandedInputs> expanded = ExpandInputPaths(flags->positional);
+  if (!expanded.ok()) return Failure(spec, expanded.status(), err);
+  const std::vector<InputFile>& inputs = expanded->files;
+  const int skipped = expanded->skipped;
 
   MotionDatabaseBuilder builder;
   if (flags->Has("append")) {

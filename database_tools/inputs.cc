@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <set>
 #include <system_error>
 #include <utility>
 
@@ -129,6 +130,46 @@ absl::StatusOr<Motion> LoadMotionFile(const std::string& path, SkeletonCache* sk
   }
   return absl::InvalidArgumentError(absl::StrCat(
       path, ": unsupported file type (expected .asf, .amc, .amc.gz, .bvh or .bvh.gz)"));
+}
+
+absl::StatusOr<ExpandedInputs> ExpandInputPaths(const std::vector<std::string>& paths) {
+  ExpandedInputs expanded;
+  std::set<std::string> seen;
+  for (const std::string& path : paths) {
+    std::error_code ec;
+    const fs::file_status status = fs::status(path, ec);
+    if (ec || !fs::exists(status)) {
+      return absl::NotFoundError(absl::StrCat(path, ": no such file or directory"));
+    }
+    if (fs::is_directory(status)) {
+      std::vector<std::string> found;
+      for (fs::recursive_directory_iterator it(path, ec), end; !ec && it != end; it.increment(ec)) {
+        if (!it->is_regular_file(ec)) continue;
+        found.push_back(it->path().string());
+      }
+      if (ec) {
+        return absl::PermissionDeniedError(
+            absl::StrCat(path, ": cannot list folder: ", ec.message()));
+      }
+      std::sort(found.begin(), found.end());
+      for (const std::string& file : found) {
+        const InputKind kind = ClassifyPath(file);
+        if (kind == InputKind::kOther) {
+          ++expanded.skipped;
+        } else if (seen.insert(NormalPath(file)).second) {
+          expanded.files.push_back({file, kind});
+        }
+      }
+      continue;
+    }
+    const InputKind kind = ClassifyPath(path);
+    if (kind == InputKind::kOther) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          path, ": unsupported file type (expected .asf, .amc, .amc.gz, .bvh or .bvh.gz)"));
+    }
+    if (seen.insert(NormalPath(path)).second) expanded.files.push_back({path, kind});
+  }
+  return expanded;
 }
 
 absl::StatusOr<Motion> LoadMotionSpec(const std::string& spec, SkeletonCache* skeletons,

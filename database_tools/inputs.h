@@ -22,6 +22,21 @@ enum class InputKind { kAsf, kAmc, kBvh, kOther };
 // By file name (case-insensitive): .asf[.gz], .amc[.gz], .bvh[.gz].
 InputKind ClassifyPath(std::string_view path);
 
+struct InputFile {
+  std::string path;
+  InputKind kind;
+};
+
+struct ExpandedInputs {
+  std::vector<InputFile> files;  // explicit files in argument order, folders expanded sorted
+  int skipped = 0;               // files in folders that are not motion or skeleton files
+};
+
+// Expands files and folders (recursively) into the ASF/AMC/BVH files they hold, each once (by
+// NormalPath). Fails naming the path when one does not exist, a folder cannot be listed, or an
+// explicitly named file is not of a supported type.
+absl::StatusOr<ExpandedInputs> ExpandInputPaths(const std::vector<std::string>& paths);
+
 // The absolute, normalised form of `path` (symlinks resolved where the file exists), so that
 // the same file named two ways compares equal.
 std::string NormalPath(const std::string& path);

@@ -204,7 +204,9 @@ bool SameBits(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 bool IdenticalSkeletons(const Skeleton& sa, const Skeleton& sb) {
   const RawSkeleton& a = sa.raw();
   const RawSkeleton& b = sb.raw();
-  if (a.name != b.name || !SameBits(a.units.length_to_m, b.units.length_to_m) ||
+  // Names are not compared: two files of the same body (BVH skeletons are named after their
+  // file) share one stored skeleton.
+  if (!SameBits(a.units.length_to_m, b.units.length_to_m) ||
       a.units.angles_in_degrees != b.units.angles_in_degrees ||
       a.joints.size() != b.joints.size() || a.end_sites.size() != b.end_sites.size()) {
     return false;

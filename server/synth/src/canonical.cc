@@ -144,7 +144,9 @@ void PoseConverter::FromCanonical(std::span<const double> canonical_pose,
                                     source_reference[slots[2]]);
     angles = QuaternionToEulerNear(root.rotation_order, local, reference);
   } else {
-    angles = QuaternionToEuler(root.rotation_order, local);
+    // Without a reference, the branch nearest to zero: an upright body turned beyond 90° keeps
+    // small tilt angles (as mocap files write it) instead of two angles near ±180°.
+    angles = QuaternionToEulerNear(root.rotation_order, local, Eigen::Vector3d::Zero());
   }
   for (int slot = 0; slot < 3; ++slot) source_pose[slots[slot]] = angles[slot];
   for (size_t d = kNumRootDofs; d < canonical_pose.size(); ++d) {

@@ -1,0 +1,94 @@
+// The evaluation protocol of DESIGN.md §4 (our Table 2): ground-truth test motions → synthesised
+// sensor signals (the same signals for every method) → each method × control mode synthesises the
+// motion from the signals alone → errors against the ground truth.
+//
+// Metrics, per sequence, per behaviour label and overall (frame-weighted):
+//   mean_deg  — the paper's metric: mean absolute joint-angle error in degrees per rotation DOF
+//               per frame (root translation excluded; angles wrapped);
+//   mpjpe_cm  — mean per-joint global position error (joints and end sites), centimetres;
+//   mpjre_deg — mean per-joint geodesic error of the local joint rotations, degrees;
+//   jitter    — mean joint acceleration magnitude of the synthesised motion, m/s² (gt_jitter: of
+//               the ground truth, for reference).
+#ifndef POSECAST_SYNTH_EVALUATION_H_
+#define POSECAST_SYNTH_EVALUATION_H_
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "posecast/core/motion.h"
+#include "posecast/core/motion_database.h"
+#include "posecast/core/sensor_signals.h"
+#include "posecast/synth/synthesizer.h"
+
+namespace posecast::synth {
+
+struct EvalSequence {
+  std::string name;
+  std::string label;
+  Motion truth;          // on the test subject's own skeleton (database topology), database fps
+  int db_sequence = -1;  // its index in the database (removed with leave_one_out), or -1
+};
+
+struct EvalOptions {
+  std::vector<LocalModelKind> methods = {LocalModelKind::kOurs, LocalModelKind::kLpcr,
+                                         LocalModelKind::kLpca, LocalModelKind::kIk};
+  std::vector<ControlMode> controls = {ControlMode::kPositionOrientation};
+  SignalOptions signals;
+  bool leave_one_out = false;
+  SynthesisOptions synthesis;
+  bool keep_poses = false;  // keep every reconstructed pose (for --save and plots)
+};
+
+struct Metrics {
+  int64_t frames = 0;
+  double mean_deg = 0.0;
+  double mpjpe_cm = 0.0;
+  double mpjre_deg = 0.0;
+  double jitter = 0.0;
+  double gt_jitter = 0.0;
+};
+
+struct SequenceResult {
+  std::string name;
+  std::string label;
+  Metrics metrics;
+  std::vector<double> per_frame_deg;  // mean_deg of each frame
+  std::vector<double> poses;          // reconstructed, frame-major (when keep_poses)
+  int cold_starts = 0;
+  int restarts = 0;
+};
+
+struct MethodResult {
+  LocalModelKind method = LocalModelKind::kOurs;
+  ControlMode controls = ControlMode::kPositionOrientation;
+  Metrics overall;
+  std::map<std::string, Metrics> by_label;
+  double mean_over_labels = 0.0;  // plain average of the per-label mean_deg
+  double fps = 0.0;               // synthesis frames per second on one core
+  std::vector<SequenceResult> sequences;
+};
+
+struct EvalReport {
+  int64_t db_poses = 0;
+  int64_t test_frames = 0;
+  std::vector<MethodResult> results;
+  std::vector<std::vector<SensorFrame>> signals;  // per test sequence
+};
+
+// Per-frame and aggregate metrics of a reconstruction (frame-major poses on truth's skeleton).
+Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
+                       std::vector<double>* per_frame_deg = nullptr);
+
+using EvalProgress = std::function<void(const std::string& message)>;
+
+absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSequence> tests,
+                                    const EvalOptions& options,
+                                    const EvalProgress& progress = nullptr);
+
+}  // namespace posecast::synth
+
+#endif  // POSECAST_SYNTH_EVALUATION_H_

@@ -1,0 +1,241 @@
+#include "posecast/synth/evaluation.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "posecast/core/forward_kinematics.h"
+#include "posecast/core/str_cat.h"
+
+namespace posecast::synth {
+namespace {
+
+struct Accumulator {
+  double frames = 0, deg = 0, mpjpe = 0, mpjre = 0, jitter = 0, gt_jitter = 0;
+  void Add(const Metrics& m) {
+    const double f = static_cast<double>(m.frames);
+    frames += f;
+    deg += m.mean_deg * f;
+    mpjpe += m.mpjpe_cm * f;
+    mpjre += m.mpjre_deg * f;
+    jitter += m.jitter * f;
+    gt_jitter += m.gt_jitter * f;
+  }
+  Metrics Mean() const {
+    Metrics m;
+    m.frames = static_cast<int64_t>(frames);
+    if (frames == 0) return m;
+    m.mean_deg = deg / frames;
+    m.mpjpe_cm = mpjpe / frames;
+    m.mpjre_deg = mpjre / frames;
+    m.jitter = jitter / frames;
+    m.gt_jitter = gt_jitter / frames;
+    return m;
+  }
+};
+
+// Global positions of every joint and end site, frame-major.
+std::vector<Eigen::Vector3d> Positions(const Skeleton& skeleton, std::span<const double> poses,
+                                       int frames) {
+  GlobalPose global(skeleton);
+  const int points = skeleton.num_joints() + skeleton.num_end_sites();
+  std::vector<Eigen::Vector3d> out(static_cast<size_t>(frames) * points);
+  for (int f = 0; f < frames; ++f) {
+    ForwardKinematics(skeleton, poses.subspan(static_cast<size_t>(f) * skeleton.num_dofs(),
+                                              skeleton.num_dofs()),
+                      &global);
+    for (int j = 0; j < skeleton.num_joints(); ++j) {
+      out[static_cast<size_t>(f) * points + j] = global.joints[j].translation_m;
+    }
+    for (int e = 0; e < skeleton.num_end_sites(); ++e) {
+      out[static_cast<size_t>(f) * points + skeleton.num_joints() + e] = global.end_sites_m[e];
+    }
+  }
+  return out;
+}
+
+double MeanAcceleration(const std::vector<Eigen::Vector3d>& positions, int points, int frames,
+                        double fps) {
+  if (frames < 3) return 0.0;
+  double sum = 0.0;
+  for (int f = 1; f + 1 < frames; ++f) {
+    for (int p = 0; p < points; ++p) {
+      const auto at = [&](int g) { return positions[static_cast<size_t>(g) * points + p]; };
+      sum += (at(f + 1) - 2.0 * at(f) + at(f - 1)).norm();
+    }
+  }
+  return sum / (static_cast<double>(frames - 2) * points) * fps * fps;
+}
+
+}  // namespace
+
+Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
+                       std::vector<double>* per_frame_deg) {
+  const Skeleton& skeleton = truth.skeleton;
+  const int n = skeleton.num_dofs();
+  const int frames = std::min<int>(truth.num_frames(), static_cast<int>(poses.size() / n));
+  Metrics metrics;
+  metrics.frames = frames;
+  if (per_frame_deg) per_frame_deg->assign(frames, 0.0);
+  if (frames == 0) return metrics;
+
+  std::vector<int> rotation_dofs;
+  for (int d = 0; d < n; ++d) {
+    if (IsRotation(skeleton.dofs()[d].type)) rotation_dofs.push_back(d);
+  }
+  std::vector<int> rotating_joints;
+  for (int j = 0; j < skeleton.num_joints(); ++j) {
+    const auto& slots = skeleton.rotation_dofs(j);
+    if (slots[0] >= 0 || slots[1] >= 0 || slots[2] >= 0) rotating_joints.push_back(j);
+  }
+  double deg_sum = 0.0;
+  double rot_sum = 0.0;
+  for (int f = 0; f < frames; ++f) {
+    const std::span<const double> a = truth.frame(f);
+    const std::span<const double> b = poses.subspan(static_cast<size_t>(f) * n, n);
+    double frame_sum = 0.0;
+    for (int d : rotation_dofs) frame_sum += std::abs(RadToDeg(AngleDifference(b[d], a[d])));
+    const double frame_mean = rotation_dofs.empty() ? 0.0 : frame_sum / rotation_dofs.size();
+    if (per_frame_deg) (*per_frame_deg)[f] = frame_mean;
+    deg_sum += frame_mean;
+    double joint_sum = 0.0;
+    for (int j : rotating_joints) {
+      joint_sum += RadToDeg(GeodesicAngle(LocalJointTransform(skeleton, j, a).rotation,
+                                          LocalJointTransform(skeleton, j, b).rotation));
+    }
+    rot_sum += rotating_joints.empty() ? 0.0 : joint_sum / rotating_joints.size();
+  }
+  metrics.mean_deg = deg_sum / frames;
+  metrics.mpjre_deg = rot_sum / frames;
+
+  const int points = skeleton.num_joints() + skeleton.num_end_sites();
+  const auto truth_positions = Positions(skeleton, truth.poses, frames);
+  const auto positions = Positions(skeleton, poses, frames);
+  double distance = 0.0;
+  for (size_t i = 0; i < positions.size(); ++i) {
+    distance += (positions[i] - truth_positions[i]).norm();
+  }
+  metrics.mpjpe_cm = 100.0 * distance / static_cast<double>(positions.size());
+  metrics.jitter = MeanAcceleration(positions, points, frames, truth.fps);
+  metrics.gt_jitter = MeanAcceleration(truth_positions, points, frames, truth.fps);
+  return metrics;
+}
+
+absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSequence> tests,
+                                    const EvalOptions& options, const EvalProgress& progress) {
+  if (tests.empty()) return absl::InvalidArgumentError("no test sequences");
+  if (options.methods.empty() || options.controls.empty()) {
+    return absl::InvalidArgumentError("no methods or no control modes to evaluate");
+  }
+  absl::StatusOr<SensorLayout> reference_layout = SensorLayout::DefaultFor(db.skeleton());
+  if (!reference_layout.ok()) return reference_layout.status();
+
+  EvalReport report;
+  report.db_poses = db.num_frames();
+  std::vector<SensorLayout> layouts;
+  for (size_t i = 0; i < tests.size(); ++i) {
+    const EvalSequence& test = tests[i];
+    std::string difference;
+    if (!db.skeleton().SameTopology(test.truth.skeleton, &difference)) {
+      return absl::InvalidArgumentError(StrCat("test sequence '", test.name,
+                                               "': skeleton does not match the database: ",
+                                               difference));
+    }
+    if (std::abs(test.truth.fps - db.sequence(0).fps) > 1e-6) {
+      return absl::InvalidArgumentError(
+          StrCat("test sequence '", test.name, "' is at ", test.truth.fps,
+                 " fps but the database at ", db.sequence(0).fps, " fps; resample it first"));
+    }
+    absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(test.truth.skeleton);
+    if (!layout.ok()) return layout.status();
+    SignalOptions signal_options = options.signals;
+    signal_options.seed = options.signals.seed + 7919 * i;
+    absl::StatusOr<std::vector<SensorFrame>> signals =
+        SynthesizeSignals(test.truth, *layout, signal_options);
+    if (!signals.ok()) return signals.status();
+    report.signals.push_back(*std::move(signals));
+    layouts.push_back(*std::move(layout));
+    report.test_frames += test.truth.num_frames();
+  }
+
+  for (LocalModelKind method : options.methods) {
+    for (ControlMode controls : options.controls) {
+      MethodResult result;
+      result.method = method;
+      result.controls = controls;
+      result.sequences.resize(tests.size());
+      report.results.push_back(std::move(result));
+    }
+  }
+  std::vector<double> synthesis_seconds(report.results.size(), 0.0);
+
+  std::shared_ptr<const SynthesisModel> shared_model;
+  for (size_t i = 0; i < tests.size(); ++i) {
+    const EvalSequence& test = tests[i];
+    std::shared_ptr<const SynthesisModel> model;
+    if (options.leave_one_out && test.db_sequence >= 0) {
+      const int excluded[] = {test.db_sequence};
+      absl::StatusOr<std::shared_ptr<const SynthesisModel>> built =
+          SynthesisModel::Build(db, *reference_layout, options.synthesis, excluded);
+      if (!built.ok()) return built.status();
+      model = *std::move(built);
+    } else {
+      if (!shared_model) {
+        absl::StatusOr<std::shared_ptr<const SynthesisModel>> built =
+            SynthesisModel::Build(db, *reference_layout, options.synthesis);
+        if (!built.ok()) return built.status();
+        shared_model = *std::move(built);
+      }
+      model = shared_model;
+    }
+    const int n = test.truth.num_dofs();
+    const int frames = test.truth.num_frames();
+    std::vector<double> poses(static_cast<size_t>(frames) * n);
+    for (size_t r = 0; r < report.results.size(); ++r) {
+      MethodResult& result = report.results[r];
+      absl::StatusOr<std::unique_ptr<Synthesizer>> synthesizer = Synthesizer::Create(
+          model, test.truth.skeleton, layouts[i], result.method, result.controls);
+      if (!synthesizer.ok()) return synthesizer.status();
+      SequenceResult& sequence = result.sequences[i];
+      sequence.name = test.name;
+      sequence.label = test.label;
+      double seconds = 0.0;
+      for (int f = 0; f < frames; ++f) {
+        const StepStats stats = (*synthesizer)->Step(
+            report.signals[i][f], std::span<double>(poses).subspan(static_cast<size_t>(f) * n, n));
+        seconds += stats.total_s;
+        sequence.cold_starts += stats.cold_start ? 1 : 0;
+        sequence.restarts += stats.restarted ? 1 : 0;
+      }
+      synthesis_seconds[r] += seconds;
+      sequence.metrics = ComputeMetrics(test.truth, poses, &sequence.per_frame_deg);
+      if (options.keep_poses) sequence.poses = poses;
+      if (progress) {
+        progress(StrCat(test.name, " [", test.label, "] ", LocalModelName(result.method), " ",
+                        ControlModeName(result.controls), ": ", sequence.metrics.mean_deg,
+                        " deg, ", sequence.metrics.mpjpe_cm, " cm, ",
+                        seconds > 0 ? frames / seconds : 0.0, " fps"));
+      }
+    }
+  }
+
+  for (size_t r = 0; r < report.results.size(); ++r) {
+    MethodResult& result = report.results[r];
+    Accumulator overall;
+    std::map<std::string, Accumulator> by_label;
+    for (const SequenceResult& sequence : result.sequences) {
+      overall.Add(sequence.metrics);
+      by_label[sequence.label].Add(sequence.metrics);
+    }
+    result.overall = overall.Mean();
+    double label_sum = 0.0;
+    for (const auto& [label, accumulator] : by_label) {
+      result.by_label[label] = accumulator.Mean();
+      label_sum += result.by_label[label].mean_deg;
+    }
+    result.mean_over_labels = by_label.empty() ? 0.0 : label_sum / by_label.size();
+    result.fps = synthesis_seconds[r] > 0 ? result.overall.frames / synthesis_seconds[r] : 0.0;
+  }
+  return report;
+}
+
+}  // namespace posecast::synth
