@@ -15,6 +15,8 @@ PACKAGES=(
   libspdlog-dev libcpp-httplib-dev libcairo2-dev nlohmann-json3-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev googletest libbenchmark-dev python3
+  # service integration tests (self-signed TLS certificates)
+  openssl
 )
 
 missing=()

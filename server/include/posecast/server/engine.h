@@ -1,0 +1,118 @@
+// The service's core, independent of gRPC: the loaded database and shared synthesis model, the
+// actor registry, ingest (validate → actor's input slot) and the synthesis worker pool that turns
+// each actor's newest frame into a PoseFrame and fans it out to the actor's subscribers.
+#ifndef POSECAST_SERVER_ENGINE_H_
+#define POSECAST_SERVER_ENGINE_H_
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "posecast/core/motion_database.h"
+#include "posecast/core/sensor_model.h"
+#include "posecast/server/actor.h"
+#include "posecast/server/metrics.h"
+#include "posecast/synth/synthesizer.h"
+#include "posecast/v1/posecast.pb.h"
+
+namespace posecast::server {
+
+// Wall-clock nanoseconds since the Unix epoch (the wire timestamps' clock).
+int64_t NowNs();
+
+struct EngineOptions {
+  bool auto_create_actors = true;
+  int max_actors = 1024;
+  int workers = 1;
+};
+
+class Engine {
+ public:
+  Engine(EngineOptions options, ServiceMetrics* metrics);
+  ~Engine();
+  Engine(const Engine&) = delete;
+  Engine& operator=(const Engine&) = delete;
+
+  // Opens (memory-maps) `db_path`, or builds the embedded default database when empty, then
+  // builds the shared synthesis model and starts the workers. Call once.
+  absl::Status Load(const std::string& db_path);
+  bool ready() const { return ready_.load(std::memory_order_acquire); }
+
+  // Valid once ready().
+  const MotionDatabase& database() const { return *db_; }
+  const Skeleton& skeleton() const { return db_->skeleton(); }
+  const SensorLayout& layout() const { return *layout_; }
+  int workers() const { return static_cast<int>(threads_.size()); }
+
+  std::shared_ptr<Actor> FindActor(const std::string& name) const;
+  // The existing actor, or a new one (regardless of auto-create). Fails with
+  // INVALID_ARGUMENT / RESOURCE_EXHAUSTED on a bad name / too many actors.
+  absl::StatusOr<std::shared_ptr<Actor>> GetOrCreateActor(const std::string& name,
+                                                          bool* created = nullptr);
+  std::vector<std::shared_ptr<Actor>> Actors() const;  // sorted by name
+  bool auto_create_actors() const { return options_.auto_create_actors; }
+
+  uint64_t NewStreamId() { return next_stream_id_.fetch_add(1) + 1; }
+
+  struct IngestResult {
+    v1::RejectReason reason = v1::REJECT_REASON_UNSPECIFIED;
+    std::string message;
+    std::shared_ptr<Actor> actor;  // set when the actor exists (accepted or sequence-rejected)
+  };
+  // Validates the frame, finds/creates the actor, applies its sequence checks, stores the frame
+  // in its input slot and schedules synthesis. Counts accepts and rejects. Never blocks on
+  // synthesis.
+  IngestResult Ingest(const v1::SensorFrame& frame, uint64_t stream_id, int64_t received_ns);
+
+  // Stops accepting frames (Ingest rejects with NOT_READY from now on).
+  void StopIngest() { accepting_.store(false, std::memory_order_release); }
+  // Waits until no actor has a pending or running frame, or the deadline passes.
+  bool WaitIdle(std::chrono::steady_clock::time_point deadline);
+  void DrainSubscribers();
+  // Joins the workers (pending frames are abandoned).
+  void Stop();
+
+  // Fills a SkeletonInfo for the reference skeleton (actor == nullptr) or an actor.
+  void FillSkeleton(const Actor* actor, v1::SkeletonInfo* out) const;
+
+ private:
+  void WorkerLoop();
+  void Schedule(std::shared_ptr<Actor> actor);
+  // Synthesises the actor's pending frame; false when there was none.
+  bool Process(Actor& actor);
+
+  const EngineOptions options_;
+  ServiceMetrics* const metrics_;
+  std::optional<MotionDatabase> db_;
+  std::optional<SensorLayout> layout_;
+  std::shared_ptr<const synth::SynthesisModel> model_;
+  std::atomic<bool> ready_{false};
+  std::atomic<bool> accepting_{true};
+  std::atomic<uint64_t> next_stream_id_{0};
+
+  mutable std::mutex actors_mu_;
+  std::map<std::string, std::shared_ptr<Actor>, std::less<>> actors_;
+
+  std::mutex queue_mu_;
+  std::condition_variable queue_cv_;
+  std::condition_variable idle_cv_;
+  std::deque<std::shared_ptr<Actor>> queue_;
+  int busy_workers_ = 0;
+  bool stopping_ = false;
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace posecast::server
+
+#endif  // POSECAST_SERVER_ENGINE_H_

@@ -1,0 +1,109 @@
+// The service's counters, gauges and latency histograms (docs/metrics.md), lock-free to update
+// from reactors and workers, rendered in the Prometheus text exposition format (version 0.0.4).
+// All latencies are in seconds; every metric name starts with "posecast_".
+#ifndef POSECAST_SERVER_METRICS_H_
+#define POSECAST_SERVER_METRICS_H_
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace posecast::server {
+
+class Counter {
+ public:
+  void Add(uint64_t n = 1) { value_.fetch_add(n, std::memory_order_relaxed); }
+  uint64_t value() const { return value_.load(std::memory_order_relaxed); }
+
+ private:
+  std::atomic<uint64_t> value_{0};
+};
+
+class Gauge {
+ public:
+  void Add(int64_t n) { value_.fetch_add(n, std::memory_order_relaxed); }
+  void Set(int64_t n) { value_.store(n, std::memory_order_relaxed); }
+  int64_t value() const { return value_.load(std::memory_order_relaxed); }
+
+ private:
+  std::atomic<int64_t> value_{0};
+};
+
+// Fixed upper bounds (seconds) shared by every latency histogram: 25 µs … 2.5 s.
+std::span<const double> LatencyBucketBounds();
+
+class Histogram {
+ public:
+  static constexpr int kMaxBuckets = 24;
+  struct Snapshot {
+    std::array<uint64_t, kMaxBuckets + 1> counts{};  // per bucket (not cumulative); last = +Inf
+    uint64_t count = 0;
+    double sum_s = 0.0;
+    Snapshot Minus(const Snapshot& earlier) const;
+    // Linear interpolation inside the bucket holding quantile q; 0 when empty. The +Inf bucket
+    // reports the largest finite bound.
+    double Quantile(double q) const;
+    // Upper bound of the highest non-empty bucket (largest finite bound for +Inf); 0 when empty.
+    double MaxBound() const;
+    double Mean() const { return count == 0 ? 0.0 : sum_s / static_cast<double>(count); }
+  };
+
+  // Negative values (clock steps between machines) count as 0.
+  void Observe(double seconds);
+  Snapshot Take() const;
+
+ private:
+  std::array<std::atomic<uint64_t>, kMaxBuckets + 1> counts_{};
+  std::atomic<uint64_t> sum_ns_{0};
+};
+
+// Why a frame or a call was refused; the label value of posecast_rejects_total{reason}.
+enum class RejectKind : int {
+  kNonFinite = 0,
+  kWrongSiteCount,
+  kNonUnitQuaternion,
+  kStaleSequence,
+  kDuplicateSequence,
+  kUnknownActor,
+  kInvalidActorName,
+  kTooManyActors,
+  kNotReady,
+  kOversized,         // call ends RESOURCE_EXHAUSTED
+  kUnauthenticated,   // call ends UNAUTHENTICATED
+  kPermissionDenied,  // call ends PERMISSION_DENIED
+  kCount
+};
+std::string_view RejectKindName(RejectKind kind);  // "non_finite", ...
+
+enum class Stage : int { kIngest = 0, kQueueWait, kSolve, kFanout, kEndToEnd, kCount };
+std::string_view StageName(Stage stage);  // "ingest", "queue_wait", "solve", "fanout", "end_to_end"
+
+struct ServiceMetrics {
+  Counter frames_in;       // accepted sensor frames
+  Counter frames_solved;   // poses synthesised
+  Counter frames_out;      // pose frames written to subscribers
+  Counter frames_dropped;  // superseded in an actor's input slot (newest wins)
+  Counter frames_missed;   // discarded from subscriber queues (slow subscriber)
+  Counter solve_failures;  // synthesiser could not be created or rejected the input
+  std::array<Counter, static_cast<int>(RejectKind::kCount)> rejects;
+  Gauge actors;
+  Gauge subscribers;
+  Gauge publishers;
+  Gauge ready;  // 1 once the database and the synthesis model are loaded
+  Gauge workers;
+  std::array<Histogram, static_cast<int>(Stage::kCount)> stages;
+
+  Counter& reject(RejectKind k) { return rejects[static_cast<int>(k)]; }
+  Histogram& stage(Stage s) { return stages[static_cast<int>(s)]; }
+  uint64_t frame_rejects() const;  // sum of the per-frame reasons (not the call statuses)
+
+  std::string RenderPrometheus() const;
+};
+
+}  // namespace posecast::server
+
+#endif  // POSECAST_SERVER_METRICS_H_

@@ -1,0 +1,128 @@
+// The gRPC face of the engine: posecast.v1.PoseCast as callback-API reactors (one read and one
+// write in flight per stream, the next write started from OnWriteDone, OnDone deletes), bearer
+// token checks, and the conversion of errors to grpc::Status. Reactions never synthesise: ingest
+// only validates and hands the frame to the actor's input slot.
+#ifndef POSECAST_SERVER_SERVICE_H_
+#define POSECAST_SERVER_SERVICE_H_
+
+#include <grpcpp/grpcpp.h>
+
+#include <array>
+#include <atomic>
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <string>
+#include <thread>
+
+#include "posecast/server/engine.h"
+#include "posecast/server/metrics.h"
+#include "posecast/server/tokens.h"
+#include "posecast/v1/posecast.grpc.pb.h"
+
+namespace posecast::server {
+
+struct ServiceOptions {
+  int max_frame_bytes = 16 * 1024;
+  int default_queue_size = 32;
+  int max_queue_size = 1024;
+};
+
+class PublishReactor;
+class StatsReactor;
+
+// Counter and histogram values at one instant, for the interval figures of WatchStats.
+struct StatsSnapshot {
+  int64_t time_ns = 0;
+  uint64_t frames_in = 0;
+  uint64_t frames_out = 0;
+  std::array<Histogram::Snapshot, static_cast<int>(Stage::kCount)> stages;
+};
+
+class PoseCastService final : public v1::PoseCast::CallbackService {
+ public:
+  // `tokens` null: no authentication.
+  PoseCastService(ServiceOptions options, Engine* engine, ServiceMetrics* metrics,
+                  const TokenTable* tokens);
+  ~PoseCastService() override;
+
+  // Ends every Publish stream (UNAVAILABLE) and stops ingest.
+  void StopPublishers();
+  // Subscribers finish once their queues are written; stats watchers finish now.
+  void DrainStreams();
+
+  grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck>* Publish(
+      grpc::CallbackServerContext* context) override;
+  grpc::ServerWriteReactor<v1::PoseFrame>* Subscribe(grpc::CallbackServerContext* context,
+                                                     const v1::SubscribeRequest* request) override;
+  grpc::ServerUnaryReactor* ListActors(grpc::CallbackServerContext* context,
+                                       const v1::ListActorsRequest* request,
+                                       v1::ListActorsResponse* response) override;
+  grpc::ServerUnaryReactor* GetActor(grpc::CallbackServerContext* context,
+                                     const v1::GetActorRequest* request,
+                                     v1::ActorInfo* response) override;
+  grpc::ServerUnaryReactor* CreateActor(grpc::CallbackServerContext* context,
+                                        const v1::CreateActorRequest* request,
+                                        v1::ActorInfo* response) override;
+  grpc::ServerUnaryReactor* GetSkeleton(grpc::CallbackServerContext* context,
+                                        const v1::GetSkeletonRequest* request,
+                                        v1::SkeletonInfo* response) override;
+  grpc::ServerUnaryReactor* StartCalibration(grpc::CallbackServerContext* context,
+                                             const v1::StartCalibrationRequest* request,
+                                             v1::StartCalibrationResponse* response) override;
+  grpc::ServerUnaryReactor* CapturePose(grpc::CallbackServerContext* context,
+                                        const v1::CapturePoseRequest* request,
+                                        v1::CapturePoseResponse* response) override;
+  grpc::ServerUnaryReactor* FinishCalibration(grpc::CallbackServerContext* context,
+                                              const v1::FinishCalibrationRequest* request,
+                                              v1::CalibrationResult* response) override;
+  grpc::ServerUnaryReactor* CancelCalibration(grpc::CallbackServerContext* context,
+                                              const v1::CancelCalibrationRequest* request,
+                                              v1::CancelCalibrationResponse* response) override;
+  grpc::ServerWriteReactor<v1::ServerStats>* WatchStats(
+      grpc::CallbackServerContext* context, const v1::WatchStatsRequest* request) override;
+
+  // Used by the reactors.
+  struct Caller {
+    grpc::Status status;                // not OK: refuse the call with it
+    const TokenGrant* grant = nullptr;  // null when authentication is off
+  };
+  Caller Authenticate(const grpc::CallbackServerContext* context);
+  grpc::Status Forbidden(std::string what);
+  StatsSnapshot TakeSnapshot() const;
+  void FillStats(const StatsSnapshot& previous, const StatsSnapshot& now, bool include_actors,
+                 v1::ServerStats* out) const;
+
+  Engine* engine() { return engine_; }
+  ServiceMetrics* metrics() { return metrics_; }
+  const ServiceOptions& options() const { return options_; }
+  void Unregister(PublishReactor* r);
+  void Unregister(StatsReactor* r);
+
+ private:
+  void TickerLoop();
+  grpc::ServerUnaryReactor* Refuse(grpc::CallbackServerContext* context, grpc::Status status);
+
+  const ServiceOptions options_;
+  Engine* const engine_;
+  ServiceMetrics* const metrics_;
+  const TokenTable* const tokens_;
+  const int64_t start_ns_;
+
+  std::mutex live_mu_;
+  std::set<PublishReactor*> publishers_;
+  std::set<StatsReactor*> watchers_;
+  bool publishers_stopped_ = false;
+  bool watchers_stopped_ = false;
+
+  std::mutex ticker_mu_;
+  std::condition_variable ticker_cv_;
+  bool ticker_stop_ = false;
+  std::thread ticker_;
+};
+
+}  // namespace posecast::server
+
+#endif  // POSECAST_SERVER_SERVICE_H_

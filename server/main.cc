@@ -1,0 +1,21 @@
+// posecast-server: flags → ServerOptions → RunServer (docs/service.md).
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "posecast/server/options.h"
+#include "posecast/server/server.h"
+
+int main(int argc, char** argv) {
+  std::vector<std::string> args(argv, argv + argc);
+  absl::StatusOr<posecast::server::ServerOptions> options =
+      posecast::server::ParseServerFlags(args);
+  if (!options.ok()) {
+    bool help = options.status().code() == absl::StatusCode::kNotFound;
+    std::fprintf(help ? stdout : stderr, "%s%s\n",
+                 help ? "" : "posecast-server: ", std::string(options.status().message()).c_str());
+    return help ? 0 : 2;
+  }
+  posecast::server::ConfigureLogging(options->log_json, options->log_level);
+  return posecast::server::RunServer(*options);
+}

@@ -1,0 +1,110 @@
+#include "posecast/server/actor.h"
+
+#include <algorithm>
+
+#include "posecast/core/str_cat.h"
+
+namespace posecast::server {
+
+Actor::Actor(std::string name, int64_t created_ns)
+    : name_(std::move(name)), created_ns_(created_ns) {}
+
+Actor::IngestOutcome Actor::Ingest(PendingFrame frame, uint64_t stream_id) {
+  IngestOutcome out;
+  std::lock_guard lock(slot_mu_);
+  if (has_sequence_ && stream_id == last_stream_id_) {
+    if (frame.sequence == last_sequence_) {
+      out.reason = v1::REJECT_REASON_DUPLICATE_SEQUENCE;
+      out.message = StrCat("sequence ", frame.sequence, " was already accepted");
+    } else if (frame.sequence < last_sequence_) {
+      out.reason = v1::REJECT_REASON_STALE_SEQUENCE;
+      out.message =
+          StrCat("sequence ", frame.sequence, " is older than the last accepted ", last_sequence_);
+    }
+    if (out.reason != v1::REJECT_REASON_UNSPECIFIED) {
+      frames_rejected_.fetch_add(1, std::memory_order_relaxed);
+      return out;
+    }
+  }
+  has_sequence_ = true;
+  last_stream_id_ = stream_id;
+  last_sequence_ = frame.sequence;
+  last_sequence_seen_.store(frame.sequence, std::memory_order_relaxed);
+  last_frame_ns_.store(frame.received_ns, std::memory_order_relaxed);
+  frames_received_.fetch_add(1, std::memory_order_relaxed);
+  if (pending_.has_value()) {
+    out.superseded = true;
+    frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+  }
+  pending_ = std::move(frame);
+  if (!scheduled_) {
+    scheduled_ = true;
+    out.schedule = true;
+  }
+  return out;
+}
+
+bool Actor::TakePending(PendingFrame* out) {
+  std::lock_guard lock(slot_mu_);
+  if (!pending_.has_value()) {
+    scheduled_ = false;
+    return false;
+  }
+  *out = std::move(*pending_);
+  pending_.reset();
+  busy_ = true;
+  return true;
+}
+
+bool Actor::FinishWork() {
+  std::lock_guard lock(slot_mu_);
+  busy_ = false;
+  if (pending_.has_value()) return true;
+  scheduled_ = false;
+  return false;
+}
+
+void Actor::AddSubscriber(PoseSink* sink) {
+  std::lock_guard lock(subscribers_mu_);
+  subscribers_.push_back(sink);
+  if (sink->wants_globals()) wants_globals_.fetch_add(1, std::memory_order_relaxed);
+}
+
+void Actor::RemoveSubscriber(PoseSink* sink) {
+  std::lock_guard lock(subscribers_mu_);
+  auto it = std::find(subscribers_.begin(), subscribers_.end(), sink);
+  if (it == subscribers_.end()) return;
+  subscribers_.erase(it);
+  if (sink->wants_globals()) wants_globals_.fetch_sub(1, std::memory_order_relaxed);
+}
+
+int Actor::num_subscribers() const {
+  std::lock_guard lock(subscribers_mu_);
+  return static_cast<int>(subscribers_.size());
+}
+
+void Actor::Deliver(const std::shared_ptr<const SolvedFrame>& frame) {
+  std::lock_guard lock(subscribers_mu_);
+  for (PoseSink* sink : subscribers_) sink->Offer(frame);
+}
+
+void Actor::DrainSubscribers() {
+  std::lock_guard lock(subscribers_mu_);
+  for (PoseSink* sink : subscribers_) sink->Drain();
+}
+
+void Actor::FillInfo(v1::ActorInfo* info) const {
+  info->set_name(name_);
+  info->set_publishers(publishers_.load(std::memory_order_relaxed));
+  info->set_subscribers(num_subscribers());
+  info->set_frames_received(frames_received_.load(std::memory_order_relaxed));
+  info->set_frames_rejected(frames_rejected_.load(std::memory_order_relaxed));
+  info->set_frames_dropped(frames_dropped_.load(std::memory_order_relaxed));
+  info->set_frames_synthesized(frames_synthesized_.load(std::memory_order_relaxed));
+  info->set_last_sequence(last_sequence_seen_.load(std::memory_order_relaxed));
+  info->set_last_frame_ns(last_frame_ns_.load(std::memory_order_relaxed));
+  info->set_created_ns(created_ns_);
+  info->set_calibrated(false);
+}
+
+}  // namespace posecast::server

@@ -1,0 +1,382 @@
+#include "posecast/server/engine.h"
+
+#include <algorithm>
+
+#include "posecast/core/procedural.h"
+#include "posecast/core/str_cat.h"
+#include "posecast/server/frame_validation.h"
+#include "spdlog/spdlog.h"
+
+namespace posecast::server {
+namespace {
+
+void SetVec3(const Eigen::Vector3d& v, v1::Vec3* out) {
+  out->set_x(v.x());
+  out->set_y(v.y());
+  out->set_z(v.z());
+}
+
+void SetQuat(const Eigen::Quaterniond& q, v1::Quat* out) {
+  out->set_w(q.w());
+  out->set_x(q.x());
+  out->set_y(q.y());
+  out->set_z(q.z());
+}
+
+void SetTransform(const RigidTransform& t, v1::Transform* out) {
+  SetQuat(t.rotation, out->mutable_rotation());
+  SetVec3(t.translation_m, out->mutable_translation_m());
+}
+
+RejectKind KindOf(v1::RejectReason reason) {
+  switch (reason) {
+    case v1::REJECT_REASON_NON_FINITE:
+      return RejectKind::kNonFinite;
+    case v1::REJECT_REASON_WRONG_SITE_COUNT:
+      return RejectKind::kWrongSiteCount;
+    case v1::REJECT_REASON_NON_UNIT_QUATERNION:
+      return RejectKind::kNonUnitQuaternion;
+    case v1::REJECT_REASON_STALE_SEQUENCE:
+      return RejectKind::kStaleSequence;
+    case v1::REJECT_REASON_DUPLICATE_SEQUENCE:
+      return RejectKind::kDuplicateSequence;
+    case v1::REJECT_REASON_UNKNOWN_ACTOR:
+      return RejectKind::kUnknownActor;
+    case v1::REJECT_REASON_INVALID_ACTOR_NAME:
+      return RejectKind::kInvalidActorName;
+    case v1::REJECT_REASON_TOO_MANY_ACTORS:
+      return RejectKind::kTooManyActors;
+    default:
+      return RejectKind::kNotReady;
+  }
+}
+
+// ASF bone length when known, else the distance to the first child joint or end site.
+double BoneLength(const Skeleton& skeleton, int j) {
+  const RawJoint& joint = skeleton.joint(j);
+  if (joint.asf.has_value()) return joint.asf->length_m;
+  std::span<const int> children = skeleton.children(j);
+  if (!children.empty()) return skeleton.joint(children.front()).offset_m.norm();
+  for (int e = 0; e < skeleton.num_end_sites(); ++e) {
+    if (skeleton.end_site(e).parent == j) return skeleton.end_site(e).offset_m.norm();
+  }
+  return 0.0;
+}
+
+}  // namespace
+
+int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+Engine::Engine(EngineOptions options, ServiceMetrics* metrics)
+    : options_(options), metrics_(metrics) {}
+
+Engine::~Engine() { Stop(); }
+
+absl::Status Engine::Load(const std::string& db_path) {
+  auto t0 = std::chrono::steady_clock::now();
+  absl::StatusOr<MotionDatabase> db =
+      db_path.empty() ? BuildDefaultDatabase() : MotionDatabase::Open(db_path);
+  if (!db.ok()) return db.status();
+  db_.emplace(std::move(*db));
+  auto t1 = std::chrono::steady_clock::now();
+  spdlog::info("database {}: {} sequences, {} frames, {} DOFs, loaded in {:.3f} s",
+               db_path.empty() ? std::string("<embedded default>") : db_path, db_->num_sequences(),
+               db_->num_frames(), db_->num_dofs(), std::chrono::duration<double>(t1 - t0).count());
+  absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(db_->skeleton());
+  if (!layout.ok()) {
+    return absl::FailedPreconditionError(
+        StrCat("the database skeleton has no default sensor layout: ", layout.status().message()));
+  }
+  layout_.emplace(std::move(*layout));
+  absl::StatusOr<std::shared_ptr<const synth::SynthesisModel>> model =
+      synth::SynthesisModel::Build(*db_, *layout_, synth::SynthesisOptions{});
+  if (!model.ok()) return model.status();
+  model_ = std::move(*model);
+  spdlog::info("synthesis model built in {:.3f} s",
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
+
+  int workers = std::max(1, options_.workers);
+  for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { WorkerLoop(); });
+  metrics_->workers.Set(workers);
+  ready_.store(true, std::memory_order_release);
+  metrics_->ready.Set(1);
+  return absl::OkStatus();
+}
+
+std::shared_ptr<Actor> Engine::FindActor(const std::string& name) const {
+  std::lock_guard lock(actors_mu_);
+  auto it = actors_.find(name);
+  return it == actors_.end() ? nullptr : it->second;
+}
+
+absl::StatusOr<std::shared_ptr<Actor>> Engine::GetOrCreateActor(const std::string& name,
+                                                                bool* created) {
+  if (created != nullptr) *created = false;
+  if (!IsValidActorName(name)) {
+    return absl::InvalidArgumentError(
+        StrCat("actor name must be 1-", kMaxActorNameLength, " characters from [A-Za-z0-9_.-]"));
+  }
+  std::lock_guard lock(actors_mu_);
+  auto it = actors_.find(name);
+  if (it != actors_.end()) return it->second;
+  if (static_cast<int>(actors_.size()) >= options_.max_actors) {
+    return absl::ResourceExhaustedError(
+        StrCat("the server already has the maximum of ", options_.max_actors, " actors"));
+  }
+  auto actor = std::make_shared<Actor>(name, NowNs());
+  actors_.emplace(name, actor);
+  metrics_->actors.Set(static_cast<int64_t>(actors_.size()));
+  if (created != nullptr) *created = true;
+  spdlog::info("actor '{}' created", name);
+  return actor;
+}
+
+std::vector<std::shared_ptr<Actor>> Engine::Actors() const {
+  std::lock_guard lock(actors_mu_);
+  std::vector<std::shared_ptr<Actor>> out;
+  out.reserve(actors_.size());
+  for (const auto& [name, actor] : actors_) out.push_back(actor);
+  return out;
+}
+
+Engine::IngestResult Engine::Ingest(const v1::SensorFrame& frame, uint64_t stream_id,
+                                    int64_t received_ns) {
+  IngestResult result;
+  auto reject = [&](v1::RejectReason reason, std::string message) {
+    result.reason = reason;
+    result.message = std::move(message);
+    metrics_->reject(KindOf(reason)).Add();
+    if (result.actor) result.actor->CountReject();
+    return result;
+  };
+  if (!ready() || !accepting_.load(std::memory_order_acquire)) {
+    return reject(v1::REJECT_REASON_NOT_READY,
+                  ready() ? "the server is shutting down" : "the database is still loading");
+  }
+  PendingFrame pending;
+  pending.sequence = frame.sequence();
+  pending.received_ns = received_ns;
+  pending.capture_ns = frame.t_capture_ns() > 0 ? frame.t_capture_ns() : received_ns;
+  std::string message;
+  v1::RejectReason reason =
+      ValidateSensorFrame(frame, pending.capture_ns, &pending.frame, &message);
+  if (reason == v1::REJECT_REASON_UNSPECIFIED) {
+    result.actor = FindActor(frame.actor());
+  }
+  if (reason != v1::REJECT_REASON_UNSPECIFIED) return reject(reason, std::move(message));
+
+  if (!result.actor) {
+    if (!options_.auto_create_actors) {
+      return reject(v1::REJECT_REASON_UNKNOWN_ACTOR,
+                    StrCat("actor '", frame.actor(),
+                           "' does not exist and the server does not create actors on publish"));
+    }
+    absl::StatusOr<std::shared_ptr<Actor>> actor = GetOrCreateActor(frame.actor());
+    if (!actor.ok()) {
+      return reject(v1::REJECT_REASON_TOO_MANY_ACTORS, std::string(actor.status().message()));
+    }
+    result.actor = *actor;
+  }
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    pending.site_missing[s] =
+        !pending.frame.sites[s].position_valid && !pending.frame.sites[s].orientation_valid;
+  }
+  Actor::IngestOutcome outcome = result.actor->Ingest(std::move(pending), stream_id);
+  if (outcome.reason != v1::REJECT_REASON_UNSPECIFIED) {
+    result.reason = outcome.reason;
+    result.message = std::move(outcome.message);
+    metrics_->reject(KindOf(outcome.reason)).Add();
+    return result;
+  }
+  metrics_->frames_in.Add();
+  if (outcome.superseded) metrics_->frames_dropped.Add();
+  if (outcome.schedule) Schedule(result.actor);
+  return result;
+}
+
+void Engine::Schedule(std::shared_ptr<Actor> actor) {
+  {
+    std::lock_guard lock(queue_mu_);
+    queue_.push_back(std::move(actor));
+  }
+  queue_cv_.notify_one();
+}
+
+void Engine::WorkerLoop() {
+  while (true) {
+    std::shared_ptr<Actor> actor;
+    {
+      std::unique_lock lock(queue_mu_);
+      queue_cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      if (stopping_) return;
+      actor = std::move(queue_.front());
+      queue_.pop_front();
+      ++busy_workers_;
+    }
+    // Another frame arrived while this one was synthesised: requeue behind the other actors.
+    bool again = Process(*actor) && actor->FinishWork();
+    {
+      std::lock_guard lock(queue_mu_);
+      --busy_workers_;
+      if (again) queue_.push_back(std::move(actor));
+    }
+    if (again) queue_cv_.notify_one();
+    idle_cv_.notify_all();
+  }
+}
+
+bool Engine::Process(Actor& actor) {
+  PendingFrame frame;
+  if (!actor.TakePending(&frame)) return false;
+  const int64_t dequeued_ns = NowNs();
+  metrics_->stage(Stage::kQueueWait).Observe((dequeued_ns - frame.received_ns) * 1e-9);
+  const Skeleton& skeleton = db_->skeleton();
+  Actor::Workspace& ws = actor.workspace();
+  if (!ws.synthesizer) {
+    if (ws.creation_failed) {
+      metrics_->solve_failures.Add();
+      return true;
+    }
+    absl::StatusOr<std::unique_ptr<synth::Synthesizer>> synthesizer =
+        synth::Synthesizer::Create(model_, skeleton, *layout_);
+    if (!synthesizer.ok()) {
+      spdlog::error("actor '{}': cannot create its synthesiser: {}", actor.name(),
+                    std::string(synthesizer.status().message()));
+      ws.creation_failed = true;
+      metrics_->solve_failures.Add();
+      return true;
+    }
+    ws.synthesizer = std::move(*synthesizer);
+    ws.pose.assign(skeleton.num_dofs(), 0.0);
+    ws.global = GlobalPose(skeleton);
+  }
+  synth::StepStats stats = ws.synthesizer->Step(frame.frame, ws.pose);
+  if (!stats.solver.valid_input) metrics_->solve_failures.Add();
+  ForwardKinematics(skeleton, ws.pose, &ws.global);
+
+  auto solved = std::make_shared<SolvedFrame>();
+  v1::PoseFrame& pf = solved->base;
+  pf.set_actor(actor.name());
+  pf.set_sequence(frame.sequence);
+  pf.mutable_dof_values()->Add(ws.pose.begin(), ws.pose.end());
+  SetTransform(ws.global.joints[0], pf.mutable_root());
+  v1::PoseStatus* status = pf.mutable_status();
+  int missing = 0;
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    if (frame.site_missing[s]) {
+      ++missing;
+      status->add_missing_sites(static_cast<v1::SensorSite>(s + 1));
+    }
+  }
+  status->set_sites_valid(kNumSensorSites - missing);
+  status->set_sites_missing(missing);
+  status->set_prior_only(stats.prior_only);
+  status->set_cold_start(stats.cold_start);
+  status->set_restarted(stats.restarted);
+  status->set_neighbours(stats.neighbours);
+  status->set_position_error_m(stats.position_error_m);
+  v1::SolverStats* solver = status->mutable_solver();
+  solver->set_iterations(stats.solver.iterations);
+  solver->set_initial_cost(stats.solver.initial_cost);
+  solver->set_final_cost(stats.solver.final_cost);
+  solver->set_control_cost(stats.solver.control_cost);
+  solver->set_prior_cost(stats.solver.prior_cost);
+  solver->set_sites_used(stats.solver.sites_used);
+  solver->set_converged(stats.solver.converged);
+  status->set_knn_s(stats.knn_s);
+  status->set_model_s(stats.model_s);
+  status->set_solve_s(stats.solve_s);
+  status->set_synth_total_s(stats.total_s);
+  if (actor.any_wants_globals()) {
+    solved->has_globals = true;
+    for (const RigidTransform& t : ws.global.joints) {
+      SetTransform(t, solved->globals.add_global_transforms());
+    }
+  }
+  solved->capture_ns = frame.capture_ns;
+  solved->solved_ns = NowNs();
+  v1::StageTimestamps* ts = pf.mutable_timestamps();
+  ts->set_capture_ns(frame.capture_ns);
+  ts->set_received_ns(frame.received_ns);
+  ts->set_dequeued_ns(dequeued_ns);
+  ts->set_solved_ns(solved->solved_ns);
+  metrics_->stage(Stage::kSolve).Observe((solved->solved_ns - dequeued_ns) * 1e-9);
+  metrics_->frames_solved.Add();
+  actor.CountSolved();
+  actor.Deliver(solved);
+  return true;
+}
+
+bool Engine::WaitIdle(std::chrono::steady_clock::time_point deadline) {
+  std::unique_lock lock(queue_mu_);
+  return idle_cv_.wait_until(lock, deadline,
+                             [&] { return stopping_ || (queue_.empty() && busy_workers_ == 0); });
+}
+
+void Engine::DrainSubscribers() {
+  for (const std::shared_ptr<Actor>& actor : Actors()) actor->DrainSubscribers();
+}
+
+void Engine::Stop() {
+  {
+    std::lock_guard lock(queue_mu_);
+    if (stopping_ && threads_.empty()) return;
+    stopping_ = true;
+  }
+  queue_cv_.notify_all();
+  idle_cv_.notify_all();
+  for (std::thread& t : threads_) t.join();
+  threads_.clear();
+}
+
+void Engine::FillSkeleton(const Actor* actor, v1::SkeletonInfo* out) const {
+  const Skeleton& skeleton = db_->skeleton();
+  out->set_name(skeleton.name());
+  if (actor != nullptr) out->set_actor(actor->name());
+  for (int j = 0; j < skeleton.num_joints(); ++j) {
+    const RawJoint& raw = skeleton.joint(j);
+    v1::Joint* joint = out->add_joints();
+    joint->set_name(raw.name);
+    joint->set_parent(raw.parent);
+    SetVec3(raw.offset_m, joint->mutable_offset_m());
+    SetQuat(raw.pre_rotation, joint->mutable_pre_rotation());
+    joint->set_rotation_order(
+        static_cast<v1::EulerOrder>(static_cast<int>(raw.rotation_order) + 1));
+    joint->set_first_dof(skeleton.first_dof(j));
+    joint->set_dof_count(skeleton.dof_count(j));
+    joint->set_bone_length_m(BoneLength(skeleton, j));
+  }
+  std::span<const Dof> dofs = skeleton.dofs();
+  for (size_t d = 0; d < dofs.size(); ++d) {
+    v1::Dof* dof = out->add_dofs();
+    dof->set_name(skeleton.dof_names()[d]);
+    dof->set_type(static_cast<v1::DofType>(static_cast<int>(dofs[d].type) + 1));
+    dof->set_joint(dofs[d].joint);
+    dof->set_limit_min(dofs[d].limit_min);
+    dof->set_limit_max(dofs[d].limit_max);
+  }
+  for (int e = 0; e < skeleton.num_end_sites(); ++e) {
+    const RawEndSite& site = skeleton.end_site(e);
+    v1::EndSite* end_site = out->add_end_sites();
+    end_site->set_name(site.name);
+    end_site->set_parent(site.parent);
+    SetVec3(site.offset_m, end_site->mutable_offset_m());
+  }
+  std::vector<double> rest = skeleton.RestPose();
+  out->mutable_rest_pose()->Add(rest.begin(), rest.end());
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    SensorSite site = static_cast<SensorSite>(s);
+    v1::SiteAttachment* a = out->mutable_sensor_layout()->add_sites();
+    a->set_site(static_cast<v1::SensorSite>(s + 1));
+    a->set_joint(layout_->site(site).joint_name);
+    a->set_joint_index(layout_->joint(site));
+    SetTransform(layout_->site(site).offset, a->mutable_offset());
+  }
+  out->mutable_calibration()->set_calibrated(false);
+}
+
+}  // namespace posecast::server

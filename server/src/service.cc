@@ -1,0 +1,732 @@
+#include "posecast/server/service.h"
+
+#include <algorithm>
+#include <deque>
+
+#include "posecast/core/str_cat.h"
+#include "spdlog/spdlog.h"
+
+namespace posecast::server {
+namespace {
+
+constexpr size_t kMaxPendingAcks = 64;  // reading pauses beyond this (back-pressure)
+constexpr std::chrono::milliseconds kTickerPeriod{20};
+
+// A stream refused before it started.
+template <typename Response>
+class RefusedWriter : public grpc::ServerWriteReactor<Response> {
+ public:
+  explicit RefusedWriter(const grpc::Status& status) { this->Finish(status); }
+  void OnDone() override { delete this; }
+};
+
+class RefusedBidi : public grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck> {
+ public:
+  explicit RefusedBidi(const grpc::Status& status) { Finish(status); }
+  void OnDone() override { delete this; }
+};
+
+grpc::Status NotReady() {
+  return grpc::Status(grpc::StatusCode::UNAVAILABLE, "the database is still loading");
+}
+
+bool MayView(const TokenGrant* grant, std::string_view actor) {
+  return grant == nullptr || grant->MayView(actor);
+}
+bool IsViewer(const TokenGrant* grant) { return grant == nullptr || grant->IsViewerOrAdmin(); }
+bool MayAdminister(const TokenGrant* grant, std::string_view actor) {
+  return grant == nullptr || grant->MayAdminister(actor);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Publish: one read and one write (ack) in flight; acks are queued in frame order; reading pauses
+// while kMaxPendingAcks acks wait, so a client that never reads its acks is slowed, not the
+// server's memory grown.
+class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck> {
+ public:
+  PublishReactor(PoseCastService* service, const TokenGrant* grant)
+      : service_(service), grant_(grant), stream_id_(service->engine()->NewStreamId()) {
+    service_->metrics()->publishers.Add(1);
+    StartRead(&in_);
+  }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) {
+      std::unique_lock lock(mu_);
+      reads_done_ = true;
+      MaybeFinishLocked(std::move(lock), grpc::Status::OK);
+      return;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const int64_t received_ns = NowNs();
+    ServiceMetrics* m = service_->metrics();
+    size_t bytes = in_.ByteSizeLong();
+    if (bytes > static_cast<size_t>(service_->options().max_frame_bytes)) {
+      m->reject(RejectKind::kOversized).Add();
+      RequestFinish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                 StrCat("sensor frame of ", bytes, " bytes exceeds the limit of ",
+                                        service_->options().max_frame_bytes, " bytes")));
+      return;
+    }
+    if (grant_ != nullptr && !grant_->MayPublish(in_.actor())) {
+      m->reject(RejectKind::kPermissionDenied).Add();
+      RequestFinish(grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
+                                 StrCat("this token may not publish actor '", in_.actor(), "'")));
+      return;
+    }
+    Engine::IngestResult result = service_->engine()->Ingest(in_, stream_id_, received_ns);
+    if (result.actor && !actors_.count(result.actor.get())) {
+      result.actor->AddPublisher(1);
+      actors_.emplace(result.actor.get(), result.actor);
+    }
+    v1::PublishAck ack;
+    ack.set_actor(in_.actor());
+    ack.set_sequence(in_.sequence());
+    ack.set_accepted(result.reason == v1::REJECT_REASON_UNSPECIFIED);
+    ack.set_reason(result.reason);
+    ack.set_message(result.message);
+    ack.set_t_received_ns(received_ns);
+    if (result.actor) ack.set_actor_frames_dropped(result.actor->frames_dropped());
+    m->stage(Stage::kIngest)
+        .Observe(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+
+    bool write = false;
+    bool read = false;
+    {
+      std::lock_guard lock(mu_);
+      if (finishing_ || finish_requested_) return;
+      acks_.push_back(std::move(ack));
+      if (!write_in_flight_) {
+        write = true;
+        write_in_flight_ = true;
+        out_ = std::move(acks_.front());
+        acks_.pop_front();
+      }
+      if (acks_.size() < kMaxPendingAcks) {
+        read = true;
+      } else {
+        read_paused_ = true;
+      }
+    }
+    if (write) StartWrite(&out_);
+    if (read) StartRead(&in_);
+  }
+
+  void OnWriteDone(bool ok) override {
+    std::unique_lock lock(mu_);
+    write_in_flight_ = false;
+    if (!ok) {
+      acks_.clear();
+      finish_requested_ = true;
+      pending_status_ = grpc::Status(grpc::StatusCode::CANCELLED, "the client went away");
+      MaybeFinishLocked(std::move(lock), pending_status_);
+      return;
+    }
+    if (!acks_.empty()) {
+      write_in_flight_ = true;
+      out_ = std::move(acks_.front());
+      acks_.pop_front();
+      bool resume = read_paused_ && acks_.size() < kMaxPendingAcks / 2 && !finish_requested_;
+      if (resume) read_paused_ = false;
+      lock.unlock();
+      StartWrite(&out_);
+      if (resume) StartRead(&in_);
+      return;
+    }
+    if (read_paused_ && !finish_requested_) {
+      read_paused_ = false;
+      lock.unlock();
+      StartRead(&in_);
+      return;
+    }
+    MaybeFinishLocked(std::move(lock), pending_status_);
+  }
+
+  // Finishes with `status` once the queued acks are written. Safe from any thread.
+  void RequestFinish(grpc::Status status) {
+    std::unique_lock lock(mu_);
+    if (finish_requested_ || finishing_) return;
+    finish_requested_ = true;
+    pending_status_ = std::move(status);
+    MaybeFinishLocked(std::move(lock), pending_status_);
+  }
+
+  void OnDone() override {
+    service_->Unregister(this);
+    for (auto& [ptr, actor] : actors_) actor->AddPublisher(-1);
+    service_->metrics()->publishers.Add(-1);
+    delete this;
+  }
+
+ private:
+  // Finishes when nothing is being written and either the client half-closed or a finish was
+  // requested. Finish runs outside the lock.
+  void MaybeFinishLocked(std::unique_lock<std::mutex> lock, grpc::Status status) {
+    if (finishing_ || write_in_flight_ || !acks_.empty()) return;
+    if (!reads_done_ && !finish_requested_) return;
+    finishing_ = true;
+    grpc::Status final_status = finish_requested_ ? pending_status_ : status;
+    lock.unlock();
+    Finish(final_status);
+  }
+
+  PoseCastService* const service_;
+  const TokenGrant* const grant_;
+  const uint64_t stream_id_;
+  v1::SensorFrame in_;
+  // Touched only by OnReadDone (reads are serialised) and OnDone.
+  std::map<const Actor*, std::shared_ptr<Actor>> actors_;
+
+  std::mutex mu_;
+  v1::PublishAck out_;
+  std::deque<v1::PublishAck> acks_;
+  bool write_in_flight_ = false;
+  bool reads_done_ = false;
+  bool read_paused_ = false;
+  bool finish_requested_ = false;
+  bool finishing_ = false;
+  grpc::Status pending_status_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Subscribe: the actor's worker offers each pose; the queue keeps the newest `capacity` frames,
+// counting the ones it discards; one write in flight, the next from OnWriteDone.
+class SubscribeReactor : public grpc::ServerWriteReactor<v1::PoseFrame>, public PoseSink {
+ public:
+  SubscribeReactor(PoseCastService* service, std::shared_ptr<Actor> actor, bool globals,
+                   size_t capacity)
+      : service_(service), actor_(std::move(actor)), globals_(globals), capacity_(capacity) {
+    service_->metrics()->subscribers.Add(1);
+    actor_->AddSubscriber(this);
+  }
+
+  bool wants_globals() const override { return globals_; }
+
+  void Offer(const std::shared_ptr<const SolvedFrame>& frame) override {
+    {
+      std::lock_guard lock(mu_);
+      if (finishing_ || cancelled_) return;
+      if (queue_.size() >= capacity_) {
+        queue_.pop_front();
+        ++missed_since_last_;
+        service_->metrics()->frames_missed.Add();
+      }
+      queue_.push_back(frame);
+      if (write_in_flight_) return;
+      write_in_flight_ = true;
+      PrepareLocked();
+    }
+    StartWrite(&out_);
+  }
+
+  void Drain() override {
+    std::unique_lock lock(mu_);
+    drain_ = true;
+    MaybeFinishLocked(std::move(lock), grpc::Status::OK);
+  }
+
+  void OnWriteDone(bool ok) override {
+    std::unique_lock lock(mu_);
+    write_in_flight_ = false;
+    if (!ok) {
+      cancelled_ = true;
+      queue_.clear();
+      MaybeFinishLocked(std::move(lock), grpc::Status::CANCELLED);
+      return;
+    }
+    service_->metrics()->frames_out.Add();
+    if (!queue_.empty() && !cancelled_) {
+      write_in_flight_ = true;
+      PrepareLocked();
+      lock.unlock();
+      StartWrite(&out_);
+      return;
+    }
+    MaybeFinishLocked(std::move(lock), grpc::Status::OK);
+  }
+
+  void OnCancel() override {
+    std::unique_lock lock(mu_);
+    cancelled_ = true;
+    queue_.clear();
+    MaybeFinishLocked(std::move(lock), grpc::Status::CANCELLED);
+  }
+
+  void OnDone() override {
+    actor_->RemoveSubscriber(this);
+    service_->metrics()->subscribers.Add(-1);
+    delete this;
+  }
+
+ private:
+  void PrepareLocked() {
+    std::shared_ptr<const SolvedFrame> frame = std::move(queue_.front());
+    queue_.pop_front();
+    out_.CopyFrom(frame->base);
+    if (globals_ && frame->has_globals) out_.MergeFrom(frame->globals);
+    ++delivered_total_;
+    missed_total_ += missed_since_last_;
+    out_.set_missed(missed_since_last_);
+    out_.set_delivered_total(delivered_total_);
+    out_.set_missed_total(missed_total_);
+    missed_since_last_ = 0;
+    const int64_t sent_ns = NowNs();
+    out_.mutable_timestamps()->set_sent_ns(sent_ns);
+    ServiceMetrics* m = service_->metrics();
+    m->stage(Stage::kFanout).Observe((sent_ns - frame->solved_ns) * 1e-9);
+    m->stage(Stage::kEndToEnd).Observe((sent_ns - frame->capture_ns) * 1e-9);
+  }
+
+  void MaybeFinishLocked(std::unique_lock<std::mutex> lock, grpc::Status status) {
+    if (finishing_ || write_in_flight_) return;
+    if (!cancelled_ && !(drain_ && queue_.empty())) return;
+    finishing_ = true;
+    lock.unlock();
+    Finish(status);
+  }
+
+  PoseCastService* const service_;
+  const std::shared_ptr<Actor> actor_;
+  const bool globals_;
+  const size_t capacity_;
+
+  std::mutex mu_;
+  std::deque<std::shared_ptr<const SolvedFrame>> queue_;
+  v1::PoseFrame out_;
+  bool write_in_flight_ = false;
+  bool finishing_ = false;
+  bool cancelled_ = false;
+  bool drain_ = false;
+  uint64_t missed_since_last_ = 0;
+  uint64_t missed_total_ = 0;
+  uint64_t delivered_total_ = 0;
+};
+
+// ---------------------------------------------------------------------------------------------
+// WatchStats: the service's ticker calls Tick(); a figure is written when the interval is due
+// and no write is in flight.
+class StatsReactor : public grpc::ServerWriteReactor<v1::ServerStats> {
+ public:
+  StatsReactor(PoseCastService* service, std::chrono::milliseconds interval, bool include_actors)
+      : service_(service), interval_(interval), include_actors_(include_actors) {
+    previous_ = service_->TakeSnapshot();
+    next_due_ = std::chrono::steady_clock::now() + interval_;
+  }
+
+  void Tick(std::chrono::steady_clock::time_point now) {
+    {
+      std::lock_guard lock(mu_);
+      if (finishing_ || write_in_flight_ || now < next_due_) return;
+      next_due_ = now + interval_;
+      write_in_flight_ = true;
+      StatsSnapshot snapshot = service_->TakeSnapshot();
+      out_.Clear();
+      service_->FillStats(previous_, snapshot, include_actors_, &out_);
+      previous_ = snapshot;
+    }
+    StartWrite(&out_);
+  }
+
+  void Stop() {
+    std::unique_lock lock(mu_);
+    stop_ = true;
+    MaybeFinishLocked(std::move(lock), grpc::Status::OK);
+  }
+
+  void OnWriteDone(bool ok) override {
+    std::unique_lock lock(mu_);
+    write_in_flight_ = false;
+    if (!ok) stop_ = true;
+    MaybeFinishLocked(std::move(lock), ok ? grpc::Status::OK : grpc::Status::CANCELLED);
+  }
+
+  void OnCancel() override {
+    std::unique_lock lock(mu_);
+    stop_ = true;
+    MaybeFinishLocked(std::move(lock), grpc::Status::CANCELLED);
+  }
+
+  void OnDone() override {
+    service_->Unregister(this);
+    delete this;
+  }
+
+ private:
+  void MaybeFinishLocked(std::unique_lock<std::mutex> lock, grpc::Status status) {
+    if (!stop_ || finishing_ || write_in_flight_) return;
+    finishing_ = true;
+    lock.unlock();
+    Finish(status);
+  }
+
+  PoseCastService* const service_;
+  const std::chrono::milliseconds interval_;
+  const bool include_actors_;
+  std::mutex mu_;
+  StatsSnapshot previous_;
+  std::chrono::steady_clock::time_point next_due_;
+  v1::ServerStats out_;
+  bool write_in_flight_ = false;
+  bool stop_ = false;
+  bool finishing_ = false;
+};
+
+// ---------------------------------------------------------------------------------------------
+
+PoseCastService::PoseCastService(ServiceOptions options, Engine* engine, ServiceMetrics* metrics,
+                                 const TokenTable* tokens)
+    : options_(options),
+      engine_(engine),
+      metrics_(metrics),
+      tokens_(tokens),
+      start_ns_(NowNs()),
+      ticker_([this] { TickerLoop(); }) {}
+
+PoseCastService::~PoseCastService() {
+  {
+    std::lock_guard lock(ticker_mu_);
+    ticker_stop_ = true;
+  }
+  ticker_cv_.notify_all();
+  ticker_.join();
+}
+
+void PoseCastService::TickerLoop() {
+  std::unique_lock lock(ticker_mu_);
+  while (!ticker_stop_) {
+    ticker_cv_.wait_for(lock, kTickerPeriod);
+    if (ticker_stop_) break;
+    lock.unlock();
+    {
+      std::lock_guard live(live_mu_);
+      auto now = std::chrono::steady_clock::now();
+      for (StatsReactor* r : watchers_) r->Tick(now);
+    }
+    lock.lock();
+  }
+}
+
+PoseCastService::Caller PoseCastService::Authenticate(const grpc::CallbackServerContext* context) {
+  Caller caller;
+  if (tokens_ == nullptr) return caller;
+  const auto& metadata = context->client_metadata();
+  auto it = metadata.find("authorization");
+  if (it == metadata.end()) {
+    metrics_->reject(RejectKind::kUnauthenticated).Add();
+    caller.status = grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
+                                 "missing 'authorization: Bearer <token>' metadata");
+    return caller;
+  }
+  std::string_view value(it->second.data(), it->second.size());
+  std::optional<std::string_view> token = ParseBearer(value);
+  if (!token) {
+    metrics_->reject(RejectKind::kUnauthenticated).Add();
+    caller.status =
+        grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "expected 'authorization: Bearer <token>'");
+    return caller;
+  }
+  caller.grant = tokens_->Find(*token);
+  if (caller.grant == nullptr) {
+    metrics_->reject(RejectKind::kUnauthenticated).Add();
+    caller.status = grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "unknown token");
+  }
+  return caller;
+}
+
+grpc::Status PoseCastService::Forbidden(std::string what) {
+  metrics_->reject(RejectKind::kPermissionDenied).Add();
+  return grpc::Status(grpc::StatusCode::PERMISSION_DENIED, std::move(what));
+}
+
+grpc::ServerUnaryReactor* PoseCastService::Refuse(grpc::CallbackServerContext* context,
+                                                  grpc::Status status) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  reactor->Finish(std::move(status));
+  return reactor;
+}
+
+void PoseCastService::Unregister(PublishReactor* r) {
+  std::lock_guard lock(live_mu_);
+  publishers_.erase(r);
+}
+
+void PoseCastService::Unregister(StatsReactor* r) {
+  std::lock_guard lock(live_mu_);
+  watchers_.erase(r);
+}
+
+void PoseCastService::StopPublishers() {
+  engine_->StopIngest();
+  std::lock_guard lock(live_mu_);
+  publishers_stopped_ = true;
+  for (PublishReactor* r : publishers_) {
+    r->RequestFinish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the server is shutting down"));
+  }
+}
+
+void PoseCastService::DrainStreams() {
+  engine_->DrainSubscribers();
+  std::lock_guard lock(live_mu_);
+  watchers_stopped_ = true;
+  for (StatsReactor* r : watchers_) r->Stop();
+}
+
+grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck>* PoseCastService::Publish(
+    grpc::CallbackServerContext* context) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return new RefusedBidi(caller.status);
+  if (caller.grant != nullptr && caller.grant->role == Role::kViewer) {
+    return new RefusedBidi(Forbidden("a viewer token may not publish"));
+  }
+  std::lock_guard lock(live_mu_);
+  if (publishers_stopped_) {
+    return new RefusedBidi(
+        grpc::Status(grpc::StatusCode::UNAVAILABLE, "the server is shutting down"));
+  }
+  auto* reactor = new PublishReactor(this, caller.grant);
+  publishers_.insert(reactor);
+  return reactor;
+}
+
+grpc::ServerWriteReactor<v1::PoseFrame>* PoseCastService::Subscribe(
+    grpc::CallbackServerContext* context, const v1::SubscribeRequest* request) {
+  using Refused = RefusedWriter<v1::PoseFrame>;
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return new Refused(caller.status);
+  if (!IsViewer(caller.grant)) {
+    return new Refused(Forbidden("subscribing needs a viewer or admin token"));
+  }
+  if (!engine_->ready()) return new Refused(NotReady());
+  std::lock_guard lock(live_mu_);
+  if (publishers_stopped_) {
+    return new Refused(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the server is shutting down"));
+  }
+  std::shared_ptr<Actor> actor = engine_->FindActor(request->actor());
+  if (!actor) {
+    if (!request->wait_for_actor() || !engine_->auto_create_actors()) {
+      return new Refused(grpc::Status(grpc::StatusCode::NOT_FOUND,
+                                      StrCat("no actor named '", request->actor(), "'")));
+    }
+    absl::StatusOr<std::shared_ptr<Actor>> created = engine_->GetOrCreateActor(request->actor());
+    if (!created.ok()) {
+      return new Refused(grpc::Status(created.status().code() == absl::StatusCode::kInvalidArgument
+                                          ? grpc::StatusCode::INVALID_ARGUMENT
+                                          : grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                      std::string(created.status().message())));
+    }
+    actor = *created;
+  }
+  size_t capacity = request->queue_size() == 0
+                        ? options_.default_queue_size
+                        : std::min<size_t>(request->queue_size(), options_.max_queue_size);
+  return new SubscribeReactor(this, std::move(actor), request->include_global_transforms(),
+                              capacity);
+}
+
+grpc::ServerUnaryReactor* PoseCastService::ListActors(grpc::CallbackServerContext* context,
+                                                      const v1::ListActorsRequest* request,
+                                                      v1::ListActorsResponse* response) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return Refuse(context, caller.status);
+  if (!IsViewer(caller.grant)) {
+    return Refuse(context, Forbidden("listing actors needs a viewer or admin token"));
+  }
+  for (const std::shared_ptr<Actor>& actor : engine_->Actors()) {
+    v1::ActorInfo* info = response->add_actors();
+    actor->FillInfo(info);
+    if (engine_->ready()) {
+      info->set_skeleton_name(engine_->skeleton().name());
+      info->set_num_dofs(engine_->skeleton().num_dofs());
+    }
+  }
+  return Refuse(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* PoseCastService::GetActor(grpc::CallbackServerContext* context,
+                                                    const v1::GetActorRequest* request,
+                                                    v1::ActorInfo* response) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return Refuse(context, caller.status);
+  if (!MayView(caller.grant, request->actor())) {
+    return Refuse(context,
+                  Forbidden(StrCat("this token may not read actor '", request->actor(), "'")));
+  }
+  std::shared_ptr<Actor> actor = engine_->FindActor(request->actor());
+  if (!actor) {
+    return Refuse(context, grpc::Status(grpc::StatusCode::NOT_FOUND,
+                                        StrCat("no actor named '", request->actor(), "'")));
+  }
+  actor->FillInfo(response);
+  if (engine_->ready()) {
+    response->set_skeleton_name(engine_->skeleton().name());
+    response->set_num_dofs(engine_->skeleton().num_dofs());
+  }
+  return Refuse(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* PoseCastService::CreateActor(grpc::CallbackServerContext* context,
+                                                       const v1::CreateActorRequest* request,
+                                                       v1::ActorInfo* response) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return Refuse(context, caller.status);
+  if (caller.grant != nullptr && caller.grant->role != Role::kAdmin) {
+    return Refuse(context, Forbidden("creating actors needs the admin token"));
+  }
+  if (!engine_->ready()) return Refuse(context, NotReady());
+  bool created = false;
+  absl::StatusOr<std::shared_ptr<Actor>> actor =
+      engine_->GetOrCreateActor(request->actor(), &created);
+  if (!actor.ok()) {
+    bool bad_name = actor.status().code() == absl::StatusCode::kInvalidArgument;
+    return Refuse(context, grpc::Status(bad_name ? grpc::StatusCode::INVALID_ARGUMENT
+                                                 : grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                        std::string(actor.status().message())));
+  }
+  if (!created) {
+    return Refuse(context, grpc::Status(grpc::StatusCode::ALREADY_EXISTS,
+                                        StrCat("actor '", request->actor(), "' already exists")));
+  }
+  (*actor)->FillInfo(response);
+  response->set_skeleton_name(engine_->skeleton().name());
+  response->set_num_dofs(engine_->skeleton().num_dofs());
+  return Refuse(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* PoseCastService::GetSkeleton(grpc::CallbackServerContext* context,
+                                                       const v1::GetSkeletonRequest* request,
+                                                       v1::SkeletonInfo* response) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return Refuse(context, caller.status);
+  // The reference skeleton is readable by every authenticated caller.
+  if (!request->actor().empty() && !MayView(caller.grant, request->actor())) {
+    return Refuse(context,
+                  Forbidden(StrCat("this token may not read actor '", request->actor(), "'")));
+  }
+  if (!engine_->ready()) return Refuse(context, NotReady());
+  std::shared_ptr<Actor> actor;
+  if (!request->actor().empty()) {
+    actor = engine_->FindActor(request->actor());
+    if (!actor) {
+      return Refuse(context, grpc::Status(grpc::StatusCode::NOT_FOUND,
+                                          StrCat("no actor named '", request->actor(), "'")));
+    }
+  }
+  engine_->FillSkeleton(actor.get(), response);
+  return Refuse(context, grpc::Status::OK);
+}
+
+namespace {
+constexpr char kCalibrationUnimplemented[] =
+    "calibration is not available yet: it arrives with the calibration issue (paper section 4, "
+    "bone lengths and sensor offsets from calibration poses); until then every actor uses the "
+    "database skeleton and the default sensor layout (docs/service.md, Calibration)";
+}  // namespace
+
+#define POSECAST_CALIBRATION_RPC(Method, Request, Response, ActorExpr)                            \
+  grpc::ServerUnaryReactor* PoseCastService::Method(                                              \
+      grpc::CallbackServerContext* context, const v1::Request* request, v1::Response* response) { \
+    Caller caller = Authenticate(context);                                                        \
+    if (!caller.status.ok()) return Refuse(context, caller.status);                               \
+    if (caller.grant != nullptr && caller.grant->role == Role::kViewer) {                         \
+      return Refuse(context, Forbidden("calibration needs the admin or a publish token"));        \
+    }                                                                                             \
+    std::string actor_name = ActorExpr;                                                           \
+    if (!actor_name.empty() && !MayAdminister(caller.grant, actor_name)) {                        \
+      return Refuse(context,                                                                      \
+                    Forbidden(StrCat("this token may not calibrate actor '", actor_name, "'")));  \
+    }                                                                                             \
+    return Refuse(context,                                                                        \
+                  grpc::Status(grpc::StatusCode::UNIMPLEMENTED, kCalibrationUnimplemented));      \
+  }
+
+POSECAST_CALIBRATION_RPC(StartCalibration, StartCalibrationRequest, StartCalibrationResponse,
+                         request->actor())
+POSECAST_CALIBRATION_RPC(CapturePose, CapturePoseRequest, CapturePoseResponse, std::string())
+POSECAST_CALIBRATION_RPC(FinishCalibration, FinishCalibrationRequest, CalibrationResult,
+                         std::string())
+POSECAST_CALIBRATION_RPC(CancelCalibration, CancelCalibrationRequest, CancelCalibrationResponse,
+                         std::string())
+#undef POSECAST_CALIBRATION_RPC
+
+grpc::ServerWriteReactor<v1::ServerStats>* PoseCastService::WatchStats(
+    grpc::CallbackServerContext* context, const v1::WatchStatsRequest* request) {
+  using Refused = RefusedWriter<v1::ServerStats>;
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return new Refused(caller.status);
+  if (!IsViewer(caller.grant)) {
+    return new Refused(Forbidden("watching stats needs a viewer or admin token"));
+  }
+  uint32_t ms = request->interval_ms() == 0 ? 1000 : request->interval_ms();
+  ms = std::clamp<uint32_t>(ms, 100, 60000);
+  std::lock_guard lock(live_mu_);
+  if (watchers_stopped_) {
+    return new Refused(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the server is shutting down"));
+  }
+  auto* reactor = new StatsReactor(this, std::chrono::milliseconds(ms), request->include_actors());
+  watchers_.insert(reactor);
+  return reactor;
+}
+
+StatsSnapshot PoseCastService::TakeSnapshot() const {
+  StatsSnapshot s;
+  s.time_ns = NowNs();
+  s.frames_in = metrics_->frames_in.value();
+  s.frames_out = metrics_->frames_out.value();
+  for (int i = 0; i < static_cast<int>(Stage::kCount); ++i)
+    s.stages[i] = metrics_->stages[i].Take();
+  return s;
+}
+
+void PoseCastService::FillStats(const StatsSnapshot& previous, const StatsSnapshot& now,
+                                bool include_actors, v1::ServerStats* out) const {
+  double interval_s = std::max(1e-9, (now.time_ns - previous.time_ns) * 1e-9);
+  out->set_time_ns(now.time_ns);
+  out->set_uptime_s((now.time_ns - start_ns_) * 1e-9);
+  out->set_interval_s(interval_s);
+  out->set_actors(static_cast<int32_t>(metrics_->actors.value()));
+  out->set_subscribers(static_cast<int32_t>(metrics_->subscribers.value()));
+  out->set_workers(static_cast<int32_t>(metrics_->workers.value()));
+  out->set_frames_in(now.frames_in);
+  out->set_frames_out(now.frames_out);
+  out->set_frames_dropped(metrics_->frames_dropped.value());
+  out->set_frames_missed(metrics_->frames_missed.value());
+  out->set_frames_rejected(metrics_->frame_rejects());
+  static constexpr std::array<v1::RejectReason, 9> kReasons = {
+      v1::REJECT_REASON_NON_FINITE,
+      v1::REJECT_REASON_WRONG_SITE_COUNT,
+      v1::REJECT_REASON_NON_UNIT_QUATERNION,
+      v1::REJECT_REASON_STALE_SEQUENCE,
+      v1::REJECT_REASON_DUPLICATE_SEQUENCE,
+      v1::REJECT_REASON_UNKNOWN_ACTOR,
+      v1::REJECT_REASON_INVALID_ACTOR_NAME,
+      v1::REJECT_REASON_TOO_MANY_ACTORS,
+      v1::REJECT_REASON_NOT_READY};
+  for (size_t k = 0; k < kReasons.size(); ++k) {
+    v1::RejectCount* rc = out->add_rejects();
+    rc->set_reason(kReasons[k]);
+    rc->set_count(metrics_->rejects[k].value());
+  }
+  out->set_frames_in_per_s(static_cast<double>(now.frames_in - previous.frames_in) / interval_s);
+  out->set_frames_out_per_s(static_cast<double>(now.frames_out - previous.frames_out) / interval_s);
+  for (int i = 0; i < static_cast<int>(Stage::kCount); ++i) {
+    Histogram::Snapshot d = now.stages[i].Minus(previous.stages[i]);
+    v1::StageStats* st = out->add_stages();
+    st->set_stage(std::string(StageName(static_cast<Stage>(i))));
+    st->set_count(d.count);
+    st->set_mean_s(d.Mean());
+    st->set_p50_s(d.Quantile(0.5));
+    st->set_p90_s(d.Quantile(0.9));
+    st->set_p99_s(d.Quantile(0.99));
+    st->set_max_s(d.MaxBound());
+  }
+  if (include_actors) {
+    for (const std::shared_ptr<Actor>& actor : engine_->Actors()) {
+      actor->FillInfo(out->add_actor_stats());
+    }
+  }
+  out->set_serving(engine_->ready());
+}
+
+}  // namespace posecast::server

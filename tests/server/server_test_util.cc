@@ -1,0 +1,316 @@
+#include "tests/server/server_test_util.h"
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "posecast/core/procedural.h"
+#include "posecast/core/sensor_model.h"
+#include "posecast/core/sensor_signals.h"
+// After Eigen: <resolv.h> (via httplib) defines a `_res` macro that clashes with Eigen.
+#include <httplib.h>
+
+namespace posecast::testing {
+namespace {
+
+pid_t Spawn(const std::vector<std::string>& args, const std::string& log_path) {
+  pid_t pid = fork();
+  if (pid != 0) return pid;
+  int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd >= 0) {
+    dup2(fd, STDOUT_FILENO);
+    dup2(fd, STDERR_FILENO);
+    close(fd);
+  }
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  execv(argv[0], argv.data());
+  _exit(127);
+}
+
+// waitpid with a timeout; returns the exit code, or -1 (signalled / timed out → SIGKILL).
+int WaitExit(pid_t pid, std::chrono::milliseconds timeout) {
+  auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (true) {
+    int status = 0;
+    pid_t r = waitpid(pid, &status, WNOHANG);
+    if (r == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    if (r < 0) return -1;
+    if (std::chrono::steady_clock::now() > deadline) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+      return -1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+}
+
+}  // namespace
+
+TempDir::TempDir() {
+  std::string pattern =
+      (std::filesystem::temp_directory_path() / "posecast_server_XXXXXX").string();
+  char* made = mkdtemp(pattern.data());
+  path_ = made != nullptr ? made : "";
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  if (!path_.empty()) std::filesystem::remove_all(path_, ec);
+}
+
+void WriteFile(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+ServerProcess::ServerProcess(std::vector<std::string> extra_args, std::string listen) {
+  std::vector<std::string> args = {POSECAST_SERVER_BIN, "--listen",    listen,
+                                   "--metrics-listen",  "127.0.0.1:0", "--port-file",
+                                   dir_.File("ports"),  "--workers",   "2"};
+  args.insert(args.end(), extra_args.begin(), extra_args.end());
+  pid_ = Spawn(args, dir_.File("server.log"));
+  auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < deadline) {
+    std::string ports = ReadFile(dir_.File("ports"));
+    if (!ports.empty()) {
+      std::sscanf(ports.c_str(), "grpc_port=%d\nmetrics_port=%d", &grpc_port_, &metrics_port_);
+      return;
+    }
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      pid_ = -1;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ADD_FAILURE() << "posecast-server did not start; log:\n" << log();
+}
+
+ServerProcess::~ServerProcess() {
+  if (pid_ > 0) Stop();
+}
+
+int ServerProcess::Stop(std::chrono::milliseconds timeout) {
+  if (pid_ <= 0) return -1;
+  kill(pid_, SIGTERM);
+  int code = WaitExit(pid_, timeout);
+  pid_ = -1;
+  return code;
+}
+
+std::string ServerProcess::log() const { return ReadFile(dir_.File("server.log")); }
+
+int RunServerToExit(const std::vector<std::string>& args, std::string* output,
+                    std::chrono::milliseconds timeout) {
+  TempDir dir;
+  std::vector<std::string> full = {POSECAST_SERVER_BIN};
+  full.insert(full.end(), args.begin(), args.end());
+  pid_t pid = Spawn(full, dir.File("log"));
+  int code = WaitExit(pid, timeout);
+  *output = ReadFile(dir.File("log"));
+  return code;
+}
+
+grpc::health::v1::HealthCheckResponse::ServingStatus CheckHealth(grpc::Channel* channel,
+                                                                 const std::string& service) {
+  auto stub = grpc::health::v1::Health::NewStub(
+      std::shared_ptr<grpc::Channel>(channel, [](grpc::Channel*) {}));
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  grpc::health::v1::HealthCheckRequest request;
+  request.set_service(service);
+  grpc::health::v1::HealthCheckResponse response;
+  grpc::Status status = stub->Check(&context, request, &response);
+  if (!status.ok()) return grpc::health::v1::HealthCheckResponse::UNKNOWN;
+  return response.status();
+}
+
+bool WaitServing(grpc::Channel* channel, std::chrono::seconds timeout) {
+  auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (CheckHealth(channel, "") == grpc::health::v1::HealthCheckResponse::SERVING) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return false;
+}
+
+std::shared_ptr<grpc::Channel> InsecureChannel(const std::string& address,
+                                               const grpc::ChannelArguments& args) {
+  return grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+}
+
+void Prepare(grpc::ClientContext* context, const std::string& token,
+             std::chrono::milliseconds deadline) {
+  if (!token.empty()) context->AddMetadata("authorization", "Bearer " + token);
+  context->set_deadline(std::chrono::system_clock::now() + deadline);
+}
+
+std::vector<v1::SensorFrame> SimulatedFrames(const std::string& actor, int n) {
+  ProceduralOptions options;
+  options.seconds_per_sequence = 1.0 + n / options.fps;
+  options.variations_per_behaviour = 1;
+  std::vector<LabelledMotion> motions = GenerateDefaultMotions(options);
+  const Motion& motion = motions.front().motion;
+  absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(motion.skeleton);
+  EXPECT_TRUE(layout.ok()) << layout.status();
+  absl::StatusOr<std::vector<SensorFrame>> signals =
+      SynthesizeSignals(motion, *layout, SignalOptions{});
+  EXPECT_TRUE(signals.ok()) << signals.status();
+  std::vector<v1::SensorFrame> frames;
+  const auto now = std::chrono::system_clock::now().time_since_epoch();
+  const int64_t t0 = std::chrono::duration_cast<std::chrono::nanoseconds>(now).count();
+  for (int i = 0; i < n && i < static_cast<int>(signals->size()); ++i) {
+    const SensorFrame& s = (*signals)[i];
+    v1::SensorFrame f;
+    f.set_actor(actor);
+    f.set_sequence(static_cast<uint64_t>(i + 1));
+    f.set_t_capture_ns(t0 + static_cast<int64_t>(s.time_s * 1e9));
+    for (const SiteReading& r : s.sites) {
+      v1::SiteReading* out = f.add_sites();
+      out->mutable_position_m()->set_x(r.position_m.x());
+      out->mutable_position_m()->set_y(r.position_m.y());
+      out->mutable_position_m()->set_z(r.position_m.z());
+      out->mutable_orientation()->set_w(r.orientation.w());
+      out->mutable_orientation()->set_x(r.orientation.x());
+      out->mutable_orientation()->set_y(r.orientation.y());
+      out->mutable_orientation()->set_z(r.orientation.z());
+      out->set_position_valid(r.position_valid);
+      out->set_orientation_valid(r.orientation_valid);
+      out->set_status(v1::TRACKER_STATUS_OK);
+    }
+    frames.push_back(std::move(f));
+  }
+  EXPECT_EQ(static_cast<int>(frames.size()), n);
+  return frames;
+}
+
+std::string HttpGet(int port, const std::string& path, int* status) {
+  httplib::Client client("127.0.0.1", port);
+  client.set_connection_timeout(5);
+  client.set_read_timeout(5);
+  auto res = client.Get(path.c_str());
+  if (status != nullptr) *status = res ? res->status : -1;
+  return res ? res->body : std::string();
+}
+
+double MetricValue(const std::string& exposition, const std::string& sample) {
+  std::istringstream lines(exposition);
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (line.size() > sample.size() && line.compare(0, sample.size(), sample) == 0 &&
+        line[sample.size()] == ' ') {
+      return std::strtod(line.c_str() + sample.size() + 1, nullptr);
+    }
+  }
+  return -1;
+}
+
+Publisher::Publisher(v1::PoseCast::Stub* stub, const std::string& token) {
+  if (!token.empty()) context_.AddMetadata("authorization", "Bearer " + token);
+  context_.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  stream_ = stub->Publish(&context_);
+}
+
+bool Publisher::Send(const v1::SensorFrame& frame, v1::PublishAck* ack) {
+  if (!stream_->Write(frame)) return false;
+  return stream_->Read(ack);
+}
+
+grpc::Status Publisher::Finish() {
+  stream_->WritesDone();
+  v1::PublishAck ack;
+  while (stream_->Read(&ack)) {
+  }
+  return stream_->Finish();
+}
+
+Subscriber::Subscriber(v1::PoseCast::Stub* stub, const v1::SubscribeRequest& request,
+                       const std::string& token, bool start_paused)
+    : context_(std::make_unique<grpc::ClientContext>()), paused_(start_paused) {
+  if (!token.empty()) context_->AddMetadata("authorization", "Bearer " + token);
+  context_->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(90));
+  reader_ = stub->Subscribe(context_.get(), request);
+  thread_ = std::thread([this] { Run(); });
+}
+
+Subscriber::~Subscriber() { Close(); }
+
+void Subscriber::Run() {
+  {
+    std::unique_lock lock(mu_);
+    cv_.wait(lock, [&] { return !paused_; });
+  }
+  v1::PoseFrame frame;
+  while (reader_->Read(&frame)) {
+    Received r{frame.sequence(), frame.missed(), frame.dof_values_size(),
+               frame.global_transforms_size(), frame.timestamps()};
+    std::lock_guard lock(mu_);
+    received_.push_back(r);
+    cv_.notify_all();
+  }
+  grpc::Status status = reader_->Finish();
+  std::lock_guard lock(mu_);
+  status_ = status;
+  ended_ = true;
+  cv_.notify_all();
+}
+
+void Subscriber::Resume() {
+  std::lock_guard lock(mu_);
+  paused_ = false;
+  cv_.notify_all();
+}
+
+bool Subscriber::WaitFor(uint64_t seq, std::chrono::milliseconds timeout) {
+  std::unique_lock lock(mu_);
+  return cv_.wait_for(
+             lock, timeout,
+             [&] { return ended_ || (!received_.empty() && received_.back().sequence >= seq); }) &&
+         !received_.empty() && received_.back().sequence >= seq;
+}
+
+std::vector<Subscriber::Received> Subscriber::received() const {
+  std::lock_guard lock(mu_);
+  return received_;
+}
+
+grpc::Status Subscriber::Close() {
+  if (thread_.joinable()) {
+    context_->TryCancel();
+    Resume();
+    thread_.join();
+  }
+  std::lock_guard lock(mu_);
+  return status_;
+}
+
+grpc::Status Subscriber::WaitEnd(std::chrono::milliseconds timeout) {
+  {
+    std::unique_lock lock(mu_);
+    if (!cv_.wait_for(lock, timeout, [&] { return ended_; })) {
+      return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, "stream did not end");
+    }
+  }
+  thread_.join();
+  std::lock_guard lock(mu_);
+  return status_;
+}
+
+}  // namespace posecast::testing
