@@ -1,0 +1,241 @@
+// The posecast client SDK for renderers and game clients: connect to a posecast-server, list
+// actors, fetch an actor's skeleton, and subscribe to its pose stream with a callback or a pull
+// queue. Subscriptions reconnect by themselves (exponential backoff with jitter, see backoff.h)
+// and resume streaming the same actor after a server restart.
+//
+// Units and frames follow the wire protocol (proto/posecast/v1/posecast.proto): metres,
+// radians, world frame Y up; timestamps are nanoseconds since the Unix epoch (CLOCK_REALTIME),
+// so a pose's latency (client receive time − capture time) is meaningful when the agent's and
+// the client's clocks agree (always on one machine).
+//
+// Threading: Client methods may be called from any thread. Pose callbacks run on the SDK's
+// network threads, one at a time per subscription, in stream order; they must return quickly
+// (copy what is needed) and must not destroy or Stop() their own subscription.
+#ifndef POSECAST_CLIENT_CLIENT_H_
+#define POSECAST_CLIENT_CLIENT_H_
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "posecast/client/backoff.h"
+#include "posecast/core/forward_kinematics.h"
+#include "posecast/core/sensor_model.h"
+#include "posecast/core/skeleton.h"
+
+namespace posecast::client {
+
+struct TlsOptions {
+  bool enabled = false;
+  std::string root_ca_pem;  // PEM text; empty: the system's roots
+  // Both or neither: a client certificate for servers started with --tls-client-ca.
+  std::string client_cert_pem;
+  std::string client_key_pem;
+  // Name to check in the server certificate instead of the host in `server` (test certificates).
+  std::string server_name_override;
+};
+
+struct ClientOptions {
+  std::string server;  // "host:port"
+  std::string token;   // bearer token (viewer, publish or admin); empty: none
+  TlsOptions tls;
+  std::chrono::milliseconds rpc_timeout{5000};      // deadline of unary calls
+  std::chrono::milliseconds connect_timeout{5000};  // Connect() waits this long for the server
+  BackoffOptions reconnect;                         // stream reconnect schedule
+  // Open a TCP connection of this client's own instead of sharing one with other clients of
+  // the process that talk to the same server (load tools simulating separate machines).
+  bool dedicated_connection = false;
+
+  // Fails on an empty server, non-positive timeouts, half a client key pair, bad backoff.
+  absl::Status Validate() const;
+};
+
+// The first line of a token file, surrounding whitespace removed. Fails naming the file when
+// it cannot be read or holds no token.
+absl::StatusOr<std::string> ReadTokenFile(const std::string& path);
+
+struct ActorInfo {
+  std::string name;
+  int publishers = 0;
+  int subscribers = 0;
+  uint64_t frames_received = 0;
+  uint64_t frames_rejected = 0;
+  uint64_t frames_dropped = 0;  // superseded before synthesis (newest frame wins)
+  uint64_t frames_synthesized = 0;
+  uint64_t last_sequence = 0;
+  bool calibrated = false;
+  std::string skeleton_name;
+  int num_dofs = 0;
+};
+
+// An actor's skeleton as the server holds it (calibrated bone lengths once calibrated).
+struct ActorSkeleton {
+  std::string actor;  // empty for the database's reference skeleton
+  Skeleton skeleton;  // built with BuildSkeleton, so core FK and writers (WriteBvh) work on it
+  std::vector<double> rest_pose;
+  std::vector<SiteAttachment> sensor_sites;  // in SensorSite order, when the server sent them
+  bool calibrated = false;
+};
+
+struct PoseStatus {
+  int sites_valid = 0;
+  int sites_missing = 0;
+  bool prior_only = false;  // no valid site: the motion model's prediction alone
+  bool cold_start = false;
+  bool restarted = false;
+  int solver_iterations = 0;
+  double solver_final_cost = 0.0;
+  bool solver_converged = false;
+  double position_error_m = 0.0;
+  double synth_total_s = 0.0;
+};
+
+// Stage timestamps, ns since the Unix epoch (0 when the server did not set one).
+struct StageTimes {
+  int64_t capture_ns = 0;
+  int64_t received_ns = 0;
+  int64_t dequeued_ns = 0;
+  int64_t solved_ns = 0;
+  int64_t sent_ns = 0;
+  int64_t client_received_ns = 0;  // stamped by the SDK when the frame was read
+};
+
+struct Pose {
+  std::string actor;
+  uint64_t sequence = 0;
+  std::vector<double> dof_values;  // skeleton DOF order
+  RigidTransform root;
+  // Joint frame → world per joint, skeleton order; empty unless SubscribeOptions asked for them.
+  std::vector<RigidTransform> global_joints;
+  bool global_joints_from_server = false;
+  PoseStatus status;
+  StageTimes times;
+  uint64_t missed = 0;  // poses this subscriber lost (queue overflow) since its previous pose
+  uint64_t delivered_total = 0;
+  uint64_t missed_total = 0;
+  double latency_s = 0.0;  // client_received_ns − capture_ns, seconds
+};
+
+using PoseCallback = std::function<void(const Pose&)>;
+
+struct SubscribeOptions {
+  std::string actor;
+  // Fill Pose::global_joints. Computed on the client with core FK from the fetched skeleton
+  // unless `server_global_transforms` asks the server to send them (costs bandwidth).
+  bool global_transforms = false;
+  bool server_global_transforms = false;
+  uint32_t server_queue_size = 0;   // 0: the server's default
+  bool wait_for_actor = true;       // subscribe before the actor's first frame
+  size_t pull_queue_capacity = 64;  // pull mode: the oldest pose is dropped when full
+  // Called (on an SDK thread) whenever the stream ends other than by Stop(), with the reason.
+  std::function<void(const absl::Status&)> on_disconnect;
+};
+
+struct SubscriptionStats {
+  uint64_t poses = 0;          // delivered to the callback or the pull queue
+  uint64_t server_missed = 0;  // sum of Pose::missed
+  uint64_t sequence_gaps = 0;  // sequences skipped within a stream and not counted as missed
+  uint64_t pull_dropped = 0;   // pull queue overflow
+  uint64_t fk_failures = 0;    // pose size did not match the fetched skeleton
+  int streams_started = 0;
+  int reconnects = 0;       // streams started after the first
+  bool connected = false;   // a stream is open and has delivered data
+  bool finished = false;    // stopped, or ended by a permanent error (see last_error)
+  absl::Status last_error;  // why the most recent stream ended
+};
+
+class Subscription {
+ public:
+  struct State;
+  explicit Subscription(std::shared_ptr<State> state);
+  ~Subscription();  // Stop()
+  Subscription(const Subscription&) = delete;
+  Subscription& operator=(const Subscription&) = delete;
+
+  // Ends the stream and waits until no callback is running; no callback starts afterwards.
+  void Stop();
+  // Pull mode: the oldest queued pose, waiting up to `timeout`. nullopt on timeout, after the
+  // subscription finished (queue drained), or in callback mode.
+  std::optional<Pose> Pop(std::chrono::milliseconds timeout);
+  // Waits until a stream is open and has delivered a pose or the server's headers.
+  bool WaitConnected(std::chrono::milliseconds timeout);
+  SubscriptionStats stats() const;
+  const std::string& actor() const;
+
+ private:
+  std::shared_ptr<State> state_;
+};
+
+class Publisher;
+
+class Client {
+ public:
+  struct Core;
+  // Opens the channel and waits up to options.connect_timeout for the server to answer.
+  // UNAVAILABLE / DEADLINE_EXCEEDED when it does not; INVALID_ARGUMENT for bad options.
+  static absl::StatusOr<std::unique_ptr<Client>> Connect(const ClientOptions& options);
+  ~Client();
+
+  absl::StatusOr<std::vector<ActorInfo>> ListActors();
+  absl::StatusOr<ActorInfo> GetActor(const std::string& actor);
+  // Empty `actor`: the database's reference skeleton.
+  absl::StatusOr<ActorSkeleton> GetSkeleton(const std::string& actor);
+
+  // Streams poses to `callback` until the subscription is stopped or destroyed. Returns at once;
+  // the stream (and any skeleton fetch) happens on SDK threads. A subscription may outlive its
+  // Client. Permanent errors (UNAUTHENTICATED, PERMISSION_DENIED, INVALID_ARGUMENT, NOT_FOUND)
+  // finish the subscription; any other error is retried with backoff.
+  absl::StatusOr<std::unique_ptr<Subscription>> Subscribe(const SubscribeOptions& options,
+                                                          PoseCallback callback);
+  // The same, queuing poses for Subscription::Pop().
+  absl::StatusOr<std::unique_ptr<Subscription>> SubscribePull(const SubscribeOptions& options);
+
+  // A sensor-frame publisher for `actor` (simulated agents, tools and tests).
+  absl::StatusOr<std::unique_ptr<Publisher>> Publish(const std::string& actor);
+
+ private:
+  explicit Client(std::shared_ptr<Core> core);
+  std::shared_ptr<Core> core_;
+};
+
+struct PublisherStats {
+  uint64_t sent = 0;
+  uint64_t acked = 0;
+  uint64_t accepted = 0;
+  uint64_t rejected = 0;
+  std::string last_reject;  // the server's message for the most recent reject
+};
+
+// One Publish stream. Send() blocks until the frame is handed to the transport; acks are read on
+// a background thread. Not thread-safe: one sending thread at a time.
+class Publisher {
+ public:
+  struct State;
+  explicit Publisher(std::unique_ptr<State> state);
+  ~Publisher();  // Finish()
+
+  // `t_capture_ns` 0: the server stamps its receive time. Fails once the stream has broken.
+  absl::Status Send(const SensorFrame& frame, uint64_t sequence, int64_t t_capture_ns);
+  // Closes the stream, waits for the remaining acks, and returns the stream's final status.
+  absl::Status Finish();
+  // Waits until `n` acks arrived (or the stream ended); false on timeout.
+  bool WaitForAcks(uint64_t n, std::chrono::milliseconds timeout);
+  PublisherStats stats() const;
+
+ private:
+  std::unique_ptr<State> state_;
+};
+
+// Nanoseconds since the Unix epoch, the clock of every wire timestamp.
+int64_t NowUnixNs();
+
+}  // namespace posecast::client
+
+#endif  // POSECAST_CLIENT_CLIENT_H_

@@ -1,0 +1,513 @@
+#include "posecast/client/client.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <deque>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+#include <thread>
+#include <utility>
+
+#include "posecast/core/str_cat.h"
+#include "posecast/v1/posecast.grpc.pb.h"
+#include "proto_convert.h"
+
+namespace posecast::client {
+namespace pb = posecast::v1;
+using internal::FromGrpcStatus;
+
+int64_t NowUnixNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+absl::Status ClientOptions::Validate() const {
+  if (server.empty()) return absl::InvalidArgumentError("client: server (HOST:PORT) is empty");
+  if (rpc_timeout.count() <= 0) {
+    return absl::InvalidArgumentError(
+        StrCat("client: rpc_timeout must be > 0 ms, got ", rpc_timeout.count()));
+  }
+  if (connect_timeout.count() <= 0) {
+    return absl::InvalidArgumentError(
+        StrCat("client: connect_timeout must be > 0 ms, got ", connect_timeout.count()));
+  }
+  if (tls.client_cert_pem.empty() != tls.client_key_pem.empty()) {
+    return absl::InvalidArgumentError(
+        "client: a TLS client certificate needs both client_cert_pem and client_key_pem");
+  }
+  if (!tls.enabled && (!tls.root_ca_pem.empty() || !tls.client_cert_pem.empty())) {
+    return absl::InvalidArgumentError("client: TLS certificates given but tls.enabled is false");
+  }
+  return reconnect.Validate();
+}
+
+absl::StatusOr<std::string> ReadTokenFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(StrCat(path, ": cannot open token file"));
+  std::string line;
+  std::getline(in, line);
+  const auto is_space = [](unsigned char c) { return std::isspace(c) != 0; };
+  line.erase(line.begin(), std::find_if_not(line.begin(), line.end(), is_space));
+  line.erase(std::find_if_not(line.rbegin(), line.rend(), is_space).base(), line.end());
+  if (line.empty()) {
+    return absl::InvalidArgumentError(StrCat(path, ":1: expected a token on the first line"));
+  }
+  return line;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+struct Client::Core {
+  ClientOptions options;
+  std::shared_ptr<grpc::Channel> channel;
+  std::unique_ptr<pb::PoseCast::Stub> stub;
+
+  void Prepare(grpc::ClientContext* context, bool unary) const {
+    if (!options.token.empty()) context->AddMetadata("authorization", "Bearer " + options.token);
+    if (unary) context->set_deadline(std::chrono::system_clock::now() + options.rpc_timeout);
+  }
+
+  absl::StatusOr<ActorSkeleton> GetSkeleton(const std::string& actor) const {
+    grpc::ClientContext context;
+    Prepare(&context, true);
+    pb::GetSkeletonRequest request;
+    request.set_actor(actor);
+    pb::SkeletonInfo info;
+    grpc::Status status = stub->GetSkeleton(&context, request, &info);
+    if (!status.ok()) return FromGrpcStatus(status, StrCat("GetSkeleton('", actor, "')"));
+    return internal::SkeletonFromProto(info);
+  }
+};
+
+absl::StatusOr<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
+  if (absl::Status status = options.Validate(); !status.ok()) return status;
+  std::shared_ptr<grpc::ChannelCredentials> credentials;
+  grpc::ChannelArguments args;
+  if (options.tls.enabled) {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = options.tls.root_ca_pem;
+    ssl.pem_cert_chain = options.tls.client_cert_pem;
+    ssl.pem_private_key = options.tls.client_key_pem;
+    credentials = grpc::SslCredentials(ssl);
+    if (!options.tls.server_name_override.empty()) {
+      args.SetSslTargetNameOverride(options.tls.server_name_override);
+    }
+  } else {
+    credentials = grpc::InsecureChannelCredentials();
+  }
+  // A restarted server should be found again within about a second, not gRPC's default 2 min
+  // maximum backoff; the SDK's own jittered backoff paces the stream retries on top.
+  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 20000);
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
+  args.SetInt(GRPC_ARG_MAX_RECEIVE_MESSAGE_LENGTH, 16 << 20);
+  if (options.dedicated_connection) args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+  auto core = std::make_shared<Core>();
+  core->options = options;
+  core->channel = grpc::CreateCustomChannel(options.server, credentials, args);
+  core->stub = pb::PoseCast::NewStub(core->channel);
+  if (!core->channel->WaitForConnected(std::chrono::system_clock::now() +
+                                       options.connect_timeout)) {
+    return absl::UnavailableError(StrCat("cannot reach posecast server at ", options.server,
+                                         " within ", options.connect_timeout.count(), " ms"));
+  }
+  return std::unique_ptr<Client>(new Client(std::move(core)));
+}
+
+Client::Client(std::shared_ptr<Core> core) : core_(std::move(core)) {}
+Client::~Client() = default;
+
+absl::StatusOr<std::vector<ActorInfo>> Client::ListActors() {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::ListActorsResponse response;
+  grpc::Status status = core_->stub->ListActors(&context, pb::ListActorsRequest(), &response);
+  if (!status.ok()) return FromGrpcStatus(status, "ListActors");
+  std::vector<ActorInfo> actors;
+  for (const pb::ActorInfo& a : response.actors())
+    actors.push_back(internal::ActorInfoFromProto(a));
+  return actors;
+}
+
+absl::StatusOr<ActorInfo> Client::GetActor(const std::string& actor) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::GetActorRequest request;
+  request.set_actor(actor);
+  pb::ActorInfo info;
+  grpc::Status status = core_->stub->GetActor(&context, request, &info);
+  if (!status.ok()) return FromGrpcStatus(status, StrCat("GetActor('", actor, "')"));
+  return internal::ActorInfoFromProto(info);
+}
+
+absl::StatusOr<ActorSkeleton> Client::GetSkeleton(const std::string& actor) {
+  return core_->GetSkeleton(actor);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Subscriptions: a supervisor thread per subscription runs one callback-API stream at a time
+// and sleeps the backoff between streams; frames are delivered from gRPC's reactor threads.
+
+namespace {
+
+bool IsPermanent(absl::StatusCode code) {
+  switch (code) {
+    case absl::StatusCode::kUnauthenticated:
+    case absl::StatusCode::kPermissionDenied:
+    case absl::StatusCode::kInvalidArgument:
+    case absl::StatusCode::kNotFound:
+    case absl::StatusCode::kUnimplemented:
+      return true;
+    default:
+      return false;
+  }
+}
+
+}  // namespace
+
+struct Subscription::State {
+  std::shared_ptr<Client::Core> core;
+  SubscribeOptions options;
+  PoseCallback callback;  // empty in pull mode
+  bool pull = false;
+
+  mutable std::mutex mu;
+  std::condition_variable cv;
+  bool stop = false;
+  SubscriptionStats stats;
+  std::deque<Pose> queue;
+  grpc::ClientContext* active_context = nullptr;  // the open stream's, for Stop()
+  std::thread supervisor;
+
+  // Touched only by the supervisor between streams and by the one reaction in flight.
+  std::optional<ActorSkeleton> skeleton;
+  GlobalPose global;
+  Pose pose;
+  bool have_last_sequence = false;
+  uint64_t last_sequence = 0;
+
+  void MarkConnected() {
+    std::lock_guard<std::mutex> lock(mu);
+    stats.connected = true;
+    cv.notify_all();
+  }
+
+  void Deliver(const pb::PoseFrame& frame) {
+    internal::PoseFromProto(frame, NowUnixNs(), &pose);
+    bool fk_failed = false;
+    if (options.global_transforms && !pose.global_joints_from_server) {
+      if (skeleton.has_value() &&
+          ForwardKinematics(skeleton->skeleton, std::span<const double>(pose.dof_values),
+                            &global)) {
+        pose.global_joints.assign(global.joints.begin(), global.joints.end());
+      } else {
+        fk_failed = true;
+      }
+    }
+    uint64_t gap = 0;
+    if (have_last_sequence && pose.sequence > last_sequence + 1) {
+      const uint64_t skipped = pose.sequence - last_sequence - 1;
+      gap = skipped > pose.missed ? skipped - pose.missed : 0;
+    }
+    have_last_sequence = true;
+    last_sequence = pose.sequence;
+    std::unique_lock<std::mutex> lock(mu);
+    ++stats.poses;
+    stats.server_missed += pose.missed;
+    stats.sequence_gaps += gap;
+    if (fk_failed) ++stats.fk_failures;
+    stats.connected = true;
+    if (pull) {
+      if (queue.size() >= std::max<size_t>(1, options.pull_queue_capacity)) {
+        queue.pop_front();
+        ++stats.pull_dropped;
+      }
+      queue.push_back(pose);
+      cv.notify_all();
+      return;
+    }
+    cv.notify_all();
+    lock.unlock();
+    callback(pose);
+  }
+
+  void Run();
+};
+
+namespace {
+
+class SubscribeReactor : public grpc::ClientReadReactor<pb::PoseFrame> {
+ public:
+  SubscribeReactor(Subscription::State* state, const pb::SubscribeRequest& request)
+      : state_(state), request_(request) {
+    state_->core->Prepare(&context_, false);
+  }
+
+  grpc::ClientContext* context() { return &context_; }
+
+  void Start() {
+    state_->core->stub->async()->Subscribe(&context_, &request_, this);
+    StartRead(&frame_);
+    StartCall();
+  }
+
+  void OnReadInitialMetadataDone(bool ok) override {
+    if (ok) state_->MarkConnected();
+  }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) return;  // OnDone follows with the status
+    state_->Deliver(frame_);
+    StartRead(&frame_);
+  }
+
+  void OnDone(const grpc::Status& status) override {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    status_ = status;
+    done_ = true;
+    state_->cv.notify_all();
+  }
+
+  // Call with state_->mu held.
+  bool done() const { return done_; }
+  const grpc::Status& status() const { return status_; }
+
+ private:
+  Subscription::State* state_;
+  grpc::ClientContext context_;
+  pb::SubscribeRequest request_;
+  pb::PoseFrame frame_;
+  bool done_ = false;
+  grpc::Status status_;
+};
+
+}  // namespace
+
+void Subscription::State::Run() {
+  Backoff backoff(core->options.reconnect);
+  pb::SubscribeRequest request;
+  request.set_actor(options.actor);
+  request.set_include_global_transforms(options.global_transforms &&
+                                        options.server_global_transforms);
+  request.set_queue_size(options.server_queue_size);
+  request.set_wait_for_actor(options.wait_for_actor);
+  const bool need_skeleton = options.global_transforms && !options.server_global_transforms;
+
+  while (true) {
+    absl::Status result;
+    uint64_t poses_before = 0;
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      if (stop) break;
+      poses_before = stats.poses;
+    }
+    if (need_skeleton) {
+      // Per stream, as a calibration applied while we were away changes bone lengths.
+      absl::StatusOr<ActorSkeleton> fetched = core->GetSkeleton(options.actor);
+      if (!fetched.ok() && fetched.status().code() == absl::StatusCode::kNotFound) {
+        fetched = core->GetSkeleton("");  // actor not created yet: the reference skeleton
+      }
+      if (fetched.ok()) {
+        global = GlobalPose(fetched->skeleton);
+        skeleton = *std::move(fetched);
+      } else {
+        result = fetched.status();
+      }
+    }
+    if (result.ok()) {
+      auto reactor = std::make_unique<SubscribeReactor>(this, request);
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        if (stop) break;
+        active_context = reactor->context();
+        ++stats.streams_started;
+        if (stats.streams_started > 1) ++stats.reconnects;
+      }
+      have_last_sequence = false;
+      reactor->Start();
+      std::unique_lock<std::mutex> lock(mu);
+      cv.wait(lock, [&] { return reactor->done(); });
+      active_context = nullptr;
+      stats.connected = false;
+      result = reactor->status().ok()
+                   ? absl::UnavailableError("Subscribe: the server ended the stream")
+                   : FromGrpcStatus(reactor->status(), "Subscribe");
+      if (stats.poses > poses_before) backoff.Reset();
+    }
+    bool permanent = false;
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      if (stop) break;
+      stats.last_error = result;
+      permanent = IsPermanent(result.code());
+      if (permanent) {
+        stats.finished = true;
+        cv.notify_all();
+      }
+    }
+    if (options.on_disconnect) options.on_disconnect(result);
+    if (permanent) return;
+    std::unique_lock<std::mutex> lock(mu);
+    cv.wait_for(lock, backoff.NextDelay(), [&] { return stop; });
+  }
+  std::lock_guard<std::mutex> lock(mu);
+  stats.finished = true;
+  stats.connected = false;
+  cv.notify_all();
+}
+
+Subscription::Subscription(std::shared_ptr<State> state) : state_(std::move(state)) {}
+
+Subscription::~Subscription() { Stop(); }
+
+void Subscription::Stop() {
+  {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    state_->stop = true;
+    if (state_->active_context != nullptr) state_->active_context->TryCancel();
+    state_->cv.notify_all();
+  }
+  if (state_->supervisor.joinable()) state_->supervisor.join();
+}
+
+std::optional<Pose> Subscription::Pop(std::chrono::milliseconds timeout) {
+  if (!state_->pull) return std::nullopt;
+  std::unique_lock<std::mutex> lock(state_->mu);
+  state_->cv.wait_for(lock, timeout,
+                      [&] { return !state_->queue.empty() || state_->stats.finished; });
+  if (state_->queue.empty()) return std::nullopt;
+  Pose pose = std::move(state_->queue.front());
+  state_->queue.pop_front();
+  return pose;
+}
+
+bool Subscription::WaitConnected(std::chrono::milliseconds timeout) {
+  std::unique_lock<std::mutex> lock(state_->mu);
+  return state_->cv.wait_for(lock, timeout, [&] { return state_->stats.connected; });
+}
+
+SubscriptionStats Subscription::stats() const {
+  std::lock_guard<std::mutex> lock(state_->mu);
+  return state_->stats;
+}
+
+const std::string& Subscription::actor() const { return state_->options.actor; }
+
+absl::StatusOr<std::unique_ptr<Subscription>> Client::Subscribe(const SubscribeOptions& options,
+                                                                PoseCallback callback) {
+  if (options.actor.empty()) return absl::InvalidArgumentError("Subscribe: actor is empty");
+  if (!callback) return absl::InvalidArgumentError("Subscribe: callback is empty");
+  auto state = std::make_shared<Subscription::State>();
+  state->core = core_;
+  state->options = options;
+  state->callback = std::move(callback);
+  state->supervisor = std::thread([s = state.get()] { s->Run(); });
+  return std::make_unique<Subscription>(std::move(state));
+}
+
+absl::StatusOr<std::unique_ptr<Subscription>> Client::SubscribePull(
+    const SubscribeOptions& options) {
+  if (options.actor.empty()) return absl::InvalidArgumentError("SubscribePull: actor is empty");
+  if (options.pull_queue_capacity == 0) {
+    return absl::InvalidArgumentError("SubscribePull: pull_queue_capacity must be > 0");
+  }
+  auto state = std::make_shared<Subscription::State>();
+  state->core = core_;
+  state->options = options;
+  state->pull = true;
+  state->supervisor = std::thread([s = state.get()] { s->Run(); });
+  return std::make_unique<Subscription>(std::move(state));
+}
+
+// ---------------------------------------------------------------------------------------------
+
+struct Publisher::State {
+  std::shared_ptr<Client::Core> core;
+  std::string actor;
+  grpc::ClientContext context;
+  std::unique_ptr<grpc::ClientReaderWriter<pb::SensorFrame, pb::PublishAck>> stream;
+  std::thread reader;
+  pb::SensorFrame message;
+  bool finished = false;
+  grpc::Status final_status;
+
+  mutable std::mutex mu;
+  std::condition_variable cv;
+  PublisherStats stats;
+  bool reader_done = false;
+
+  void ReadAcks() {
+    pb::PublishAck ack;
+    while (stream->Read(&ack)) {
+      std::lock_guard<std::mutex> lock(mu);
+      ++stats.acked;
+      if (ack.accepted()) {
+        ++stats.accepted;
+      } else {
+        ++stats.rejected;
+        stats.last_reject = ack.message();
+      }
+      cv.notify_all();
+    }
+    std::lock_guard<std::mutex> lock(mu);
+    reader_done = true;
+    cv.notify_all();
+  }
+};
+
+absl::StatusOr<std::unique_ptr<Publisher>> Client::Publish(const std::string& actor) {
+  if (actor.empty()) return absl::InvalidArgumentError("Publish: actor is empty");
+  auto state = std::make_unique<Publisher::State>();
+  state->core = core_;
+  state->actor = actor;
+  core_->Prepare(&state->context, false);
+  state->stream = core_->stub->Publish(&state->context);
+  if (state->stream == nullptr) return absl::UnavailableError("Publish: cannot open the stream");
+  state->reader = std::thread([s = state.get()] { s->ReadAcks(); });
+  return std::make_unique<Publisher>(std::move(state));
+}
+
+Publisher::Publisher(std::unique_ptr<State> state) : state_(std::move(state)) {}
+
+Publisher::~Publisher() { Finish().IgnoreError(); }
+
+absl::Status Publisher::Send(const SensorFrame& frame, uint64_t sequence, int64_t t_capture_ns) {
+  if (state_->finished) return absl::FailedPreconditionError("Publish: stream already finished");
+  internal::SensorFrameToProto(frame, state_->actor, sequence, t_capture_ns, &state_->message);
+  if (!state_->stream->Write(state_->message)) {
+    return absl::UnavailableError("Publish: the stream is broken (server gone?)");
+  }
+  std::lock_guard<std::mutex> lock(state_->mu);
+  ++state_->stats.sent;
+  return absl::OkStatus();
+}
+
+absl::Status Publisher::Finish() {
+  if (!state_->finished) {
+    state_->finished = true;
+    state_->stream->WritesDone();
+    state_->reader.join();
+    state_->final_status = state_->stream->Finish();
+  }
+  return FromGrpcStatus(state_->final_status, "Publish");
+}
+
+bool Publisher::WaitForAcks(uint64_t n, std::chrono::milliseconds timeout) {
+  std::unique_lock<std::mutex> lock(state_->mu);
+  return state_->cv.wait_for(lock, timeout, [&] {
+    return state_->stats.acked >= n || state_->reader_done;
+  }) && state_->stats.acked >= n;
+}
+
+PublisherStats Publisher::stats() const {
+  std::lock_guard<std::mutex> lock(state_->mu);
+  return state_->stats;
+}
+
+}  // namespace posecast::client

@@ -1,0 +1,399 @@
+// The C API: thin wrappers that translate handles and absl::Status into the C types.
+#include "posecast/client/posecast_c.h"
+
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "posecast/client/client.h"
+#include "posecast/core/forward_kinematics.h"
+
+using posecast::client::Client;
+using posecast::client::Pose;
+using posecast::client::Subscription;
+
+struct posecast_client {
+  std::unique_ptr<Client> client;
+};
+
+struct posecast_actor_list {
+  std::vector<std::string> names;
+};
+
+struct posecast_skeleton {
+  posecast::client::ActorSkeleton skeleton;
+};
+
+struct posecast_subscription {
+  std::unique_ptr<Subscription> subscription;
+  // Pull mode: the popped pose that the caller's posecast_pose points into.
+  Pose last;
+  std::vector<posecast_transform> last_globals;
+  // Callback mode.
+  posecast_pose_callback callback = nullptr;
+  void* user_data = nullptr;
+};
+
+namespace {
+
+thread_local std::string last_error;
+
+posecast_status Fail(posecast_status status, std::string message) {
+  last_error = std::move(message);
+  return status;
+}
+
+posecast_status FromStatus(const absl::Status& status) {
+  if (status.ok()) return POSECAST_OK;
+  posecast_status code = POSECAST_ERROR_INTERNAL;
+  switch (status.code()) {
+    case absl::StatusCode::kInvalidArgument:
+    case absl::StatusCode::kFailedPrecondition:
+      code = POSECAST_ERROR_INVALID_ARGUMENT;
+      break;
+    case absl::StatusCode::kNotFound:
+      code = POSECAST_ERROR_NOT_FOUND;
+      break;
+    case absl::StatusCode::kUnavailable:
+    case absl::StatusCode::kCancelled:
+      code = POSECAST_ERROR_UNAVAILABLE;
+      break;
+    case absl::StatusCode::kUnauthenticated:
+      code = POSECAST_ERROR_UNAUTHENTICATED;
+      break;
+    case absl::StatusCode::kPermissionDenied:
+      code = POSECAST_ERROR_PERMISSION_DENIED;
+      break;
+    case absl::StatusCode::kDeadlineExceeded:
+      code = POSECAST_ERROR_TIMEOUT;
+      break;
+    case absl::StatusCode::kOutOfRange:
+      code = POSECAST_ERROR_OUT_OF_RANGE;
+      break;
+    default:
+      break;
+  }
+  return Fail(code, std::string(status.message()));
+}
+
+std::string Str(const char* s) { return s == nullptr ? std::string() : std::string(s); }
+
+posecast_transform ToC(const posecast::RigidTransform& t) {
+  posecast_transform out;
+  out.rotation = {t.rotation.w(), t.rotation.x(), t.rotation.y(), t.rotation.z()};
+  out.translation_m = {t.translation_m.x(), t.translation_m.y(), t.translation_m.z()};
+  return out;
+}
+
+// `globals` backs out->global_joints and must outlive the use of *out.
+void FillPose(const Pose& pose, std::vector<posecast_transform>* globals, posecast_pose* out) {
+  globals->resize(pose.global_joints.size());
+  for (size_t j = 0; j < pose.global_joints.size(); ++j) (*globals)[j] = ToC(pose.global_joints[j]);
+  out->actor = pose.actor.c_str();
+  out->sequence = pose.sequence;
+  out->dof_values = pose.dof_values.data();
+  out->num_dofs = static_cast<int>(pose.dof_values.size());
+  out->root = ToC(pose.root);
+  out->global_joints = globals->empty() ? nullptr : globals->data();
+  out->num_global_joints = static_cast<int>(globals->size());
+  out->sites_valid = pose.status.sites_valid;
+  out->prior_only = pose.status.prior_only ? 1 : 0;
+  out->missed = pose.missed;
+  out->latency_s = pose.latency_s;
+  out->capture_ns = pose.times.capture_ns;
+  out->received_ns = pose.times.received_ns;
+  out->solved_ns = pose.times.solved_ns;
+  out->sent_ns = pose.times.sent_ns;
+  out->client_received_ns = pose.times.client_received_ns;
+}
+
+posecast_status ToSubscribeOptions(const posecast_subscribe_options* in,
+                                   posecast::client::SubscribeOptions* out) {
+  if (in == nullptr) return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "subscribe: options is NULL");
+  if (in->actor == nullptr || in->actor[0] == '\0') {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "subscribe: options.actor is empty");
+  }
+  if (in->pull_queue_capacity <= 0) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "subscribe: options.pull_queue_capacity must be > 0, got " +
+                    std::to_string(in->pull_queue_capacity));
+  }
+  out->actor = in->actor;
+  out->global_transforms = in->global_transforms != 0;
+  out->server_global_transforms = in->server_global_transforms != 0;
+  out->wait_for_actor = in->wait_for_actor != 0;
+  out->pull_queue_capacity = static_cast<size_t>(in->pull_queue_capacity);
+  return POSECAST_OK;
+}
+
+}  // namespace
+
+extern "C" {
+
+void posecast_client_options_init(posecast_client_options* options) {
+  if (options == nullptr) return;
+  *options = posecast_client_options{};
+  options->rpc_timeout_ms = 5000;
+  options->connect_timeout_ms = 5000;
+}
+
+void posecast_subscribe_options_init(posecast_subscribe_options* options) {
+  if (options == nullptr) return;
+  *options = posecast_subscribe_options{};
+  options->wait_for_actor = 1;
+  options->pull_queue_capacity = 64;
+}
+
+const char* posecast_last_error(void) { return last_error.c_str(); }
+
+const char* posecast_status_name(posecast_status status) {
+  switch (status) {
+    case POSECAST_OK:
+      return "OK";
+    case POSECAST_ERROR_INVALID_ARGUMENT:
+      return "INVALID_ARGUMENT";
+    case POSECAST_ERROR_NOT_FOUND:
+      return "NOT_FOUND";
+    case POSECAST_ERROR_UNAVAILABLE:
+      return "UNAVAILABLE";
+    case POSECAST_ERROR_UNAUTHENTICATED:
+      return "UNAUTHENTICATED";
+    case POSECAST_ERROR_PERMISSION_DENIED:
+      return "PERMISSION_DENIED";
+    case POSECAST_ERROR_TIMEOUT:
+      return "TIMEOUT";
+    case POSECAST_ERROR_OUT_OF_RANGE:
+      return "OUT_OF_RANGE";
+    case POSECAST_ERROR_FINISHED:
+      return "FINISHED";
+    case POSECAST_ERROR_WRONG_MODE:
+      return "WRONG_MODE";
+    case POSECAST_ERROR_INTERNAL:
+      return "INTERNAL";
+  }
+  return "UNKNOWN";
+}
+
+posecast_status posecast_connect(const posecast_client_options* options, posecast_client** out) {
+  if (out == nullptr) return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "connect: out is NULL");
+  *out = nullptr;
+  if (options == nullptr) return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "connect: options is NULL");
+  if (options->server == nullptr || options->server[0] == '\0') {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "connect: options.server is empty");
+  }
+  posecast::client::ClientOptions o;
+  o.server = options->server;
+  o.token = Str(options->token);
+  o.tls.enabled = options->use_tls != 0;
+  o.tls.root_ca_pem = Str(options->root_ca_pem);
+  o.tls.client_cert_pem = Str(options->client_cert_pem);
+  o.tls.client_key_pem = Str(options->client_key_pem);
+  o.tls.server_name_override = Str(options->server_name_override);
+  o.rpc_timeout = std::chrono::milliseconds(options->rpc_timeout_ms);
+  o.connect_timeout = std::chrono::milliseconds(options->connect_timeout_ms);
+  absl::StatusOr<std::unique_ptr<Client>> client = Client::Connect(o);
+  if (!client.ok()) return FromStatus(client.status());
+  *out = new posecast_client{*std::move(client)};
+  return POSECAST_OK;
+}
+
+void posecast_client_destroy(posecast_client* client) { delete client; }
+
+posecast_status posecast_list_actors(posecast_client* client, posecast_actor_list** out) {
+  if (client == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "list_actors: client or out is NULL");
+  }
+  *out = nullptr;
+  auto actors = client->client->ListActors();
+  if (!actors.ok()) return FromStatus(actors.status());
+  auto* list = new posecast_actor_list;
+  for (const auto& a : *actors) list->names.push_back(a.name);
+  *out = list;
+  return POSECAST_OK;
+}
+
+int posecast_actor_list_size(const posecast_actor_list* list) {
+  return list == nullptr ? 0 : static_cast<int>(list->names.size());
+}
+
+const char* posecast_actor_list_name(const posecast_actor_list* list, int index) {
+  if (list == nullptr || index < 0 || index >= static_cast<int>(list->names.size())) {
+    return nullptr;
+  }
+  return list->names[index].c_str();
+}
+
+void posecast_actor_list_destroy(posecast_actor_list* list) { delete list; }
+
+posecast_status posecast_get_skeleton(posecast_client* client, const char* actor,
+                                      posecast_skeleton** out) {
+  if (client == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "get_skeleton: client or out is NULL");
+  }
+  *out = nullptr;
+  auto skeleton = client->client->GetSkeleton(Str(actor));
+  if (!skeleton.ok()) return FromStatus(skeleton.status());
+  *out = new posecast_skeleton{*std::move(skeleton)};
+  return POSECAST_OK;
+}
+
+int posecast_skeleton_num_joints(const posecast_skeleton* s) {
+  return s == nullptr ? 0 : s->skeleton.skeleton.num_joints();
+}
+
+int posecast_skeleton_num_dofs(const posecast_skeleton* s) {
+  return s == nullptr ? 0 : s->skeleton.skeleton.num_dofs();
+}
+
+const char* posecast_skeleton_joint_name(const posecast_skeleton* s, int joint) {
+  if (s == nullptr || joint < 0 || joint >= s->skeleton.skeleton.num_joints()) return nullptr;
+  return s->skeleton.skeleton.joint_name(joint).c_str();
+}
+
+int posecast_skeleton_joint_parent(const posecast_skeleton* s, int joint) {
+  if (s == nullptr || joint < 0 || joint >= s->skeleton.skeleton.num_joints()) return -1;
+  return s->skeleton.skeleton.parent(joint);
+}
+
+const char* posecast_skeleton_dof_name(const posecast_skeleton* s, int dof) {
+  if (s == nullptr || dof < 0 || dof >= s->skeleton.skeleton.num_dofs()) return nullptr;
+  return s->skeleton.skeleton.dof_names()[dof].c_str();
+}
+
+posecast_status posecast_skeleton_forward_kinematics(const posecast_skeleton* s,
+                                                     const double* dof_values, int num_dofs,
+                                                     posecast_transform* out, int out_capacity) {
+  if (s == nullptr || dof_values == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "forward_kinematics: skeleton, dof_values or out is NULL");
+  }
+  const posecast::Skeleton& skeleton = s->skeleton.skeleton;
+  if (num_dofs != skeleton.num_dofs()) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "forward_kinematics: expected " + std::to_string(skeleton.num_dofs()) +
+                    " DOF values, got " + std::to_string(num_dofs));
+  }
+  if (out_capacity < skeleton.num_joints()) {
+    return Fail(POSECAST_ERROR_OUT_OF_RANGE, "forward_kinematics: out holds " +
+                                                 std::to_string(out_capacity) +
+                                                 " transforms, the skeleton has " +
+                                                 std::to_string(skeleton.num_joints()) + " joints");
+  }
+  posecast::GlobalPose global(skeleton);
+  if (!posecast::ForwardKinematics(
+          skeleton, std::span<const double>(dof_values, static_cast<size_t>(num_dofs)), &global)) {
+    return Fail(POSECAST_ERROR_INTERNAL, "forward_kinematics failed");
+  }
+  for (int j = 0; j < skeleton.num_joints(); ++j) out[j] = ToC(global.joints[j]);
+  return POSECAST_OK;
+}
+
+void posecast_skeleton_destroy(posecast_skeleton* skeleton) { delete skeleton; }
+
+posecast_status posecast_subscribe(posecast_client* client,
+                                   const posecast_subscribe_options* options,
+                                   posecast_pose_callback callback, void* user_data,
+                                   posecast_subscription** out) {
+  if (client == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "subscribe: client or out is NULL");
+  }
+  *out = nullptr;
+  if (callback == nullptr)
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "subscribe: callback is NULL");
+  posecast::client::SubscribeOptions o;
+  if (posecast_status s = ToSubscribeOptions(options, &o); s != POSECAST_OK) return s;
+  auto handle = std::make_unique<posecast_subscription>();
+  handle->callback = callback;
+  handle->user_data = user_data;
+  posecast_subscription* raw = handle.get();
+  // Per-callback scratch lives in the lambda: callbacks of one subscription never overlap.
+  auto globals = std::make_shared<std::vector<posecast_transform>>();
+  auto subscription = client->client->Subscribe(o, [raw, globals](const Pose& pose) {
+    posecast_pose c;
+    FillPose(pose, globals.get(), &c);
+    raw->callback(&c, raw->user_data);
+  });
+  if (!subscription.ok()) return FromStatus(subscription.status());
+  handle->subscription = *std::move(subscription);
+  *out = handle.release();
+  return POSECAST_OK;
+}
+
+posecast_status posecast_subscribe_pull(posecast_client* client,
+                                        const posecast_subscribe_options* options,
+                                        posecast_subscription** out) {
+  if (client == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "subscribe_pull: client or out is NULL");
+  }
+  *out = nullptr;
+  posecast::client::SubscribeOptions o;
+  if (posecast_status s = ToSubscribeOptions(options, &o); s != POSECAST_OK) return s;
+  auto subscription = client->client->SubscribePull(o);
+  if (!subscription.ok()) return FromStatus(subscription.status());
+  auto* handle = new posecast_subscription;
+  handle->subscription = *std::move(subscription);
+  *out = handle;
+  return POSECAST_OK;
+}
+
+posecast_status posecast_subscription_pop(posecast_subscription* subscription, int timeout_ms,
+                                          posecast_pose* out) {
+  if (subscription == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "subscription_pop: subscription or out is NULL");
+  }
+  if (subscription->callback != nullptr) {
+    return Fail(POSECAST_ERROR_WRONG_MODE,
+                "subscription_pop: this subscription delivers to a callback");
+  }
+  std::optional<Pose> pose =
+      subscription->subscription->Pop(std::chrono::milliseconds(timeout_ms < 0 ? 0 : timeout_ms));
+  if (!pose.has_value()) {
+    const auto stats = subscription->subscription->stats();
+    if (stats.finished) {
+      return Fail(POSECAST_ERROR_FINISHED,
+                  "subscription_pop: subscription finished: " + stats.last_error.ToString());
+    }
+    return Fail(POSECAST_ERROR_TIMEOUT,
+                "subscription_pop: no pose within " + std::to_string(timeout_ms) + " ms");
+  }
+  subscription->last = *std::move(pose);
+  FillPose(subscription->last, &subscription->last_globals, out);
+  return POSECAST_OK;
+}
+
+posecast_status posecast_subscription_wait_connected(posecast_subscription* subscription,
+                                                     int timeout_ms) {
+  if (subscription == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "wait_connected: subscription is NULL");
+  }
+  if (!subscription->subscription->WaitConnected(
+          std::chrono::milliseconds(timeout_ms < 0 ? 0 : timeout_ms))) {
+    return Fail(POSECAST_ERROR_TIMEOUT,
+                "wait_connected: not connected within " + std::to_string(timeout_ms) + " ms");
+  }
+  return POSECAST_OK;
+}
+
+posecast_status posecast_subscription_stats_get(const posecast_subscription* subscription,
+                                                posecast_subscription_stats* out) {
+  if (subscription == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "subscription_stats: subscription or out is NULL");
+  }
+  const auto s = subscription->subscription->stats();
+  out->poses = s.poses;
+  out->server_missed = s.server_missed;
+  out->pull_dropped = s.pull_dropped;
+  out->reconnects = s.reconnects;
+  out->connected = s.connected ? 1 : 0;
+  out->finished = s.finished ? 1 : 0;
+  return POSECAST_OK;
+}
+
+void posecast_subscription_destroy(posecast_subscription* subscription) {
+  if (subscription == nullptr) return;
+  subscription->subscription.reset();  // stops the stream before the callback data goes
+  delete subscription;
+}
+
+}  // extern "C"

@@ -1,0 +1,102 @@
+#include "tool_flags.h"
+
+#include <charconv>
+#include <cmath>
+#include <cstdlib>
+
+#include "posecast/core/str_cat.h"
+
+namespace posecast::client {
+
+absl::StatusOr<ToolFlags> ToolFlags::Parse(const std::vector<std::string>& args,
+                                           const std::set<std::string>& valued,
+                                           const std::set<std::string>& switches) {
+  ToolFlags flags;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (arg.rfind("--", 0) != 0 || arg.size() == 2) {
+      return absl::InvalidArgumentError(StrCat("unexpected argument '", arg, "'"));
+    }
+    std::string name = arg.substr(2);
+    std::optional<std::string> value;
+    if (const size_t eq = name.find('='); eq != std::string::npos) {
+      value = name.substr(eq + 1);
+      name = name.substr(0, eq);
+    }
+    if (switches.count(name) > 0) {
+      if (value.has_value()) {
+        return absl::InvalidArgumentError(StrCat("--", name, " takes no value"));
+      }
+      flags.values_[name] = "true";
+      continue;
+    }
+    if (valued.count(name) == 0) {
+      return absl::InvalidArgumentError(StrCat("unknown flag --", name));
+    }
+    if (!value.has_value()) {
+      if (i + 1 >= args.size()) {
+        return absl::InvalidArgumentError(StrCat("--", name, " needs a value"));
+      }
+      value = args[++i];
+    }
+    flags.values_[name] = *value;
+  }
+  return flags;
+}
+
+std::string ToolFlags::GetString(const std::string& name, const std::string& fallback) const {
+  auto it = values_.find(name);
+  return it == values_.end() ? fallback : it->second;
+}
+
+absl::StatusOr<int64_t> ToolFlags::GetInt(const std::string& name, int64_t fallback, int64_t min,
+                                          int64_t max) const {
+  auto it = values_.find(name);
+  if (it == values_.end()) return fallback;
+  const std::string& text = it->second;
+  int64_t value = 0;
+  auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec != std::errc() || end != text.data() + text.size()) {
+    return absl::InvalidArgumentError(
+        StrCat("--", name, ": expected an integer, got '", text, "'"));
+  }
+  if (value < min || value > max) {
+    return absl::InvalidArgumentError(
+        StrCat("--", name, ": expected a value in [", min, ", ", max, "], got ", value));
+  }
+  return value;
+}
+
+absl::StatusOr<double> ToolFlags::GetDouble(const std::string& name, double fallback, double min,
+                                            double max) const {
+  auto it = values_.find(name);
+  if (it == values_.end()) return fallback;
+  const std::string& text = it->second;
+  char* end = nullptr;
+  const double value = std::strtod(text.c_str(), &end);
+  if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(value)) {
+    return absl::InvalidArgumentError(StrCat("--", name, ": expected a number, got '", text, "'"));
+  }
+  if (value < min || value > max) {
+    return absl::InvalidArgumentError(
+        StrCat("--", name, ": expected a value in [", min, ", ", max, "], got ", text));
+  }
+  return value;
+}
+
+absl::Status ToolFlags::Require(const std::vector<std::string>& names) const {
+  for (const std::string& name : names) {
+    if (!Has(name)) return absl::InvalidArgumentError(StrCat("--", name, " is required"));
+  }
+  return absl::OkStatus();
+}
+
+bool IsLoopbackTarget(const std::string& target) {
+  const size_t colon = target.rfind(':');
+  if (colon == std::string::npos) return false;
+  const std::string host = target.substr(0, colon);
+  return host == "127.0.0.1" || host == "localhost" || host == "[::1]" || host == "::1" ||
+         host.rfind("127.", 0) == 0;
+}
+
+}  // namespace posecast::client

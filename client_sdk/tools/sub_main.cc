@@ -1,0 +1,233 @@
+// posecast-sub: subscribe to one actor from the command line; prints the live pose rate and
+// latency percentiles, and optionally writes per-frame latencies (JSON), the stream as BVH, and
+// the latest pose as a stick-figure PNG.
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pose_recorder.h"
+#include "posecast/client/client.h"
+#include "posecast/client/latency_stats.h"
+#include "posecast/core/bvh.h"
+#include "posecast/core/file_io.h"
+#include "stick_figure.h"
+#include "tool_flags.h"
+
+namespace {
+
+using namespace posecast;          // NOLINT
+using namespace posecast::client;  // NOLINT
+using Clock = std::chrono::steady_clock;
+
+constexpr char kUsage[] =
+    "usage: posecast-sub --server HOST:PORT --actor NAME [--token-file F] [--count N]\n"
+    "                    [--seconds T] [--json FILE] [--bvh FILE] [--png FILE]\n"
+    "                    [--tls-ca F [--tls-server-name NAME]] [--quiet]\n"
+    "Stops after N poses or T seconds (whichever first; neither: until Ctrl-C).\n";
+
+std::atomic<bool> interrupted{false};
+void OnSignal(int) { interrupted = true; }
+
+struct FrameRecord {
+  uint64_t sequence;
+  int64_t capture_ns;
+  int64_t client_received_ns;
+  double latency_ms;
+  uint64_t missed;
+};
+
+int Fail(const std::string& message) {
+  std::cerr << "posecast-sub: " << message << "\n";
+  return 1;
+}
+
+int Run(const std::vector<std::string>& args) {
+  auto flags = ToolFlags::Parse(args,
+                                {"server", "actor", "token-file", "count", "seconds", "json", "bvh",
+                                 "png", "tls-ca", "tls-server-name"},
+                                {"quiet", "help"});
+  if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage);
+  if (flags->Has("help")) {
+    std::cout << kUsage;
+    return 0;
+  }
+  if (auto s = flags->Require({"server", "actor"}); !s.ok()) {
+    return Fail(std::string(s.message()) + "\n" + kUsage);
+  }
+  auto count = flags->GetInt("count", 0, 1, int64_t{1} << 40);
+  if (!count.ok()) return Fail(std::string(count.status().message()));
+  auto seconds = flags->GetDouble("seconds", 0.0, 0.001, 1e7);
+  if (!seconds.ok()) return Fail(std::string(seconds.status().message()));
+  const bool quiet = flags->Has("quiet");
+
+  ClientOptions options;
+  options.server = flags->GetString("server");
+  if (flags->Has("token-file")) {
+    auto token = ReadTokenFile(flags->GetString("token-file"));
+    if (!token.ok()) return Fail(std::string(token.status().message()));
+    options.token = *token;
+  }
+  if (flags->Has("tls-ca")) {
+    auto pem = ReadFileBytes(flags->GetString("tls-ca"));
+    if (!pem.ok()) return Fail(std::string(pem.status().message()));
+    options.tls.enabled = true;
+    options.tls.root_ca_pem = *pem;
+    options.tls.server_name_override = flags->GetString("tls-server-name");
+  }
+  auto client = Client::Connect(options);
+  if (!client.ok()) return Fail(client.status().ToString());
+
+  const std::string actor = flags->GetString("actor");
+  const bool want_skeleton = flags->Has("bvh") || flags->Has("png");
+  std::optional<ActorSkeleton> skeleton;
+  if (want_skeleton) {
+    auto fetched = (*client)->GetSkeleton(actor);
+    if (!fetched.ok() && fetched.status().code() == absl::StatusCode::kNotFound) {
+      fetched = (*client)->GetSkeleton("");  // not created yet: the reference skeleton
+    }
+    if (!fetched.ok()) return Fail(fetched.status().ToString());
+    skeleton = *std::move(fetched);
+  }
+
+  SubscribeOptions sub_options;
+  sub_options.actor = actor;
+  sub_options.pull_queue_capacity = 1024;
+  auto subscription = (*client)->SubscribePull(sub_options);
+  if (!subscription.ok()) return Fail(subscription.status().ToString());
+
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  std::optional<PoseRecorder> recorder;
+  if (flags->Has("bvh")) recorder.emplace(skeleton->skeleton);
+  std::vector<FrameRecord> frames;
+  LatencyStats all_ms;
+  LatencyStats window_ms;
+  std::optional<Pose> last;
+  uint64_t received = 0, missed = 0, window_poses = 0, bvh_mismatch = 0;
+  const Clock::time_point start = Clock::now();
+  Clock::time_point window_start = start;
+  const std::optional<Clock::time_point> deadline =
+      flags->Has("seconds")
+          ? std::optional<Clock::time_point>(start + std::chrono::duration_cast<Clock::duration>(
+                                                         std::chrono::duration<double>(*seconds)))
+          : std::nullopt;
+  while (!interrupted) {
+    if (flags->Has("count") && received >= static_cast<uint64_t>(*count)) break;
+    const Clock::time_point now = Clock::now();
+    if (deadline.has_value() && now >= *deadline) break;
+    if (now - window_start >= std::chrono::seconds(1)) {
+      const double dt = std::chrono::duration<double>(now - window_start).count();
+      const LatencySummary s = window_ms.Summarize();
+      if (!quiet) {
+        std::fprintf(stderr,
+                     "%s: %.1f poses/s  latency ms p50 %.2f p90 %.2f p99 %.2f max %.2f  "
+                     "(total %llu, missed %llu, reconnects %d)\n",
+                     actor.c_str(), window_poses / dt, s.p50, s.p90, s.p99, s.max,
+                     static_cast<unsigned long long>(received),
+                     static_cast<unsigned long long>(missed), (*subscription)->stats().reconnects);
+      }
+      window_ms.Clear();
+      window_poses = 0;
+      window_start = now;
+    }
+    std::chrono::milliseconds wait(200);
+    if (deadline.has_value()) {
+      wait = std::min(wait, std::chrono::duration_cast<std::chrono::milliseconds>(*deadline - now) +
+                                std::chrono::milliseconds(1));
+    }
+    std::optional<Pose> pose = (*subscription)->Pop(wait);
+    if (!pose.has_value()) {
+      const SubscriptionStats stats = (*subscription)->stats();
+      if (stats.finished) return Fail("subscription ended: " + stats.last_error.ToString());
+      continue;
+    }
+    ++received;
+    ++window_poses;
+    missed += pose->missed;
+    const double ms = pose->latency_s * 1e3;
+    all_ms.Add(ms);
+    window_ms.Add(ms);
+    if (flags->Has("json")) {
+      frames.push_back({pose->sequence, pose->times.capture_ns, pose->times.client_received_ns, ms,
+                        pose->missed});
+    }
+    if (recorder.has_value() && !recorder->Add(*pose)) ++bvh_mismatch;
+    last = std::move(pose);
+  }
+  const SubscriptionStats stats = (*subscription)->stats();
+  (*subscription)->Stop();
+  const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+  const LatencySummary summary = all_ms.Summarize();
+  std::fprintf(stderr,
+               "%s: %llu poses in %.2f s (%.1f/s), missed %llu, reconnects %d; latency ms p50 "
+               "%.3f p90 %.3f p99 %.3f max %.3f\n",
+               actor.c_str(), static_cast<unsigned long long>(received), elapsed,
+               received / std::max(elapsed, 1e-9), static_cast<unsigned long long>(missed),
+               stats.reconnects, summary.p50, summary.p90, summary.p99, summary.max);
+
+  if (flags->Has("json")) {
+    nlohmann::json j;
+    j["server"] = options.server;
+    j["actor"] = actor;
+    j["poses"] = received;
+    j["missed"] = missed;
+    j["reconnects"] = stats.reconnects;
+    j["seconds"] = elapsed;
+    j["latency_ms"] = {{"p50", summary.p50},
+                       {"p90", summary.p90},
+                       {"p99", summary.p99},
+                       {"max", summary.max},
+                       {"mean", summary.mean}};
+    nlohmann::json list = nlohmann::json::array();
+    for (const FrameRecord& f : frames) {
+      list.push_back({{"sequence", f.sequence},
+                      {"capture_ns", f.capture_ns},
+                      {"client_received_ns", f.client_received_ns},
+                      {"latency_ms", f.latency_ms},
+                      {"missed", f.missed}});
+    }
+    j["frames"] = std::move(list);
+    std::ofstream out(flags->GetString("json"));
+    out << j.dump(1) << "\n";
+    if (!out) return Fail(flags->GetString("json") + ": cannot write");
+  }
+  if (recorder.has_value()) {
+    if (bvh_mismatch > 0) {
+      std::cerr << "posecast-sub: " << bvh_mismatch
+                << " poses did not match the skeleton's DOF count and were not recorded\n";
+    }
+    std::ofstream out(flags->GetString("bvh"));
+    out << WriteBvh(recorder->ToMotion(actor));
+    if (!out) return Fail(flags->GetString("bvh") + ": cannot write");
+  }
+  if (flags->Has("png")) {
+    if (!last.has_value()) return Fail("--png: no pose received");
+    GlobalPose global(skeleton->skeleton);
+    if (!ForwardKinematics(skeleton->skeleton, std::span<const double>(last->dof_values),
+                           &global)) {
+      return Fail("--png: the pose does not match the skeleton");
+    }
+    StickFigureOptions png;
+    png.caption = actor + " #" + std::to_string(last->sequence);
+    if (auto s = RenderStickFigurePng(skeleton->skeleton, global, flags->GetString("png"), png);
+        !s.ok()) {
+      return Fail(std::string(s.message()));
+    }
+  }
+  if (flags->Has("count") && received < static_cast<uint64_t>(*count)) {
+    std::cerr << "posecast-sub: only " << received << " of " << *count << " poses arrived\n";
+    return 2;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return Run(std::vector<std::string>(argv + 1, argv + argc)); }

@@ -1,0 +1,194 @@
+// The tools' helpers: flag parsing, BVH recording of a stream, the stick-figure PNG.
+#include <cairo.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "pose_recorder.h"
+#include "posecast/core/bvh.h"
+#include "posecast/core/procedural.h"
+#include "stick_figure.h"
+#include "tool_flags.h"
+
+namespace posecast::client {
+namespace {
+
+using ::testing::HasSubstr;
+
+absl::StatusOr<ToolFlags> Parse(std::vector<std::string> args) {
+  return ToolFlags::Parse(args, {"server", "count", "rate"}, {"quiet"});
+}
+
+TEST(ToolFlagsTest, RejectsUnknownFlag) {
+  EXPECT_THAT(Parse({"--sever", "x"}).status().message(), HasSubstr("unknown flag --sever"));
+}
+
+TEST(ToolFlagsTest, RejectsPositionalArgument) {
+  EXPECT_THAT(Parse({"server"}).status().message(), HasSubstr("unexpected argument 'server'"));
+  EXPECT_THAT(Parse({"--"}).status().message(), HasSubstr("unexpected argument '--'"));
+}
+
+TEST(ToolFlagsTest, RejectsMissingValue) {
+  EXPECT_THAT(Parse({"--server"}).status().message(), HasSubstr("--server needs a value"));
+}
+
+TEST(ToolFlagsTest, RejectsValueOnSwitch) {
+  EXPECT_THAT(Parse({"--quiet=1"}).status().message(), HasSubstr("--quiet takes no value"));
+}
+
+TEST(ToolFlagsTest, RejectsBadNumbers) {
+  auto f = Parse({"--count", "12x", "--rate", "fast"});
+  ASSERT_TRUE(f.ok());
+  EXPECT_THAT(f->GetInt("count", 0, 0, 100).status().message(),
+              HasSubstr("--count: expected an integer, got '12x'"));
+  EXPECT_THAT(f->GetDouble("rate", 0, 0, 100).status().message(),
+              HasSubstr("--rate: expected a number, got 'fast'"));
+  auto g = Parse({"--count=500", "--rate=nan"});
+  ASSERT_TRUE(g.ok());
+  EXPECT_THAT(g->GetInt("count", 0, 0, 100).status().message(),
+              HasSubstr("--count: expected a value in [0, 100], got 500"));
+  EXPECT_FALSE(g->GetDouble("rate", 0, 0, 100).ok());
+}
+
+TEST(ToolFlagsTest, RequireNamesTheMissingFlag) {
+  auto f = Parse({"--count", "3"});
+  ASSERT_TRUE(f.ok());
+  EXPECT_THAT(f->Require({"count", "server"}).message(), HasSubstr("--server is required"));
+}
+
+TEST(ToolFlagsTest, ParsesBothSpellingsAndDefaults) {
+  auto f = Parse({"--server", "127.0.0.1:5", "--count=7", "--quiet"});
+  ASSERT_TRUE(f.ok()) << f.status();
+  EXPECT_EQ(f->GetString("server"), "127.0.0.1:5");
+  EXPECT_EQ(*f->GetInt("count", 0, 0, 100), 7);
+  EXPECT_EQ(*f->GetDouble("rate", 40.0, 0, 100), 40.0);
+  EXPECT_TRUE(f->Has("quiet"));
+  EXPECT_FALSE(f->Has("rate"));
+}
+
+TEST(ToolFlagsTest, LoopbackTargets) {
+  EXPECT_TRUE(IsLoopbackTarget("127.0.0.1:50051"));
+  EXPECT_TRUE(IsLoopbackTarget("localhost:1"));
+  EXPECT_TRUE(IsLoopbackTarget("[::1]:50051"));
+  EXPECT_FALSE(IsLoopbackTarget("10.0.0.2:50051"));
+  EXPECT_FALSE(IsLoopbackTarget("example.com:443"));
+  EXPECT_FALSE(IsLoopbackTarget("127.0.0.1"));
+}
+
+Pose MakePose(const Skeleton& skeleton, int64_t capture_ns, double phase) {
+  Pose pose;
+  pose.dof_values = skeleton.RestPose();
+  for (size_t d = 6; d < pose.dof_values.size(); ++d)
+    pose.dof_values[d] = 0.2 * std::sin(phase + d);
+  pose.times.capture_ns = capture_ns;
+  return pose;
+}
+
+TEST(PoseRecorderTest, RejectsPoseOfAnotherSize) {
+  PoseRecorder recorder(MakeDefaultSkeleton());
+  Pose pose;
+  pose.dof_values = {1.0, 2.0};
+  EXPECT_FALSE(recorder.Add(pose));
+  EXPECT_EQ(recorder.num_frames(), 0);
+}
+
+TEST(PoseRecorderTest, FpsFromTheMedianCaptureStep) {
+  const Skeleton skeleton = MakeDefaultSkeleton();
+  PoseRecorder recorder(skeleton);
+  EXPECT_EQ(recorder.EstimateFps(40.0), 40.0);  // no frames: the default
+  int64_t t = 1'000'000'000;
+  for (int i = 0; i < 9; ++i) {
+    ASSERT_TRUE(recorder.Add(MakePose(skeleton, t, i)));
+    t += (i == 4) ? 200'000'000 : 20'000'000;  // one long gap must not move the estimate
+  }
+  EXPECT_NEAR(recorder.EstimateFps(40.0), 50.0, 1e-9);
+}
+
+TEST(PoseRecorderTest, BvhOfTheRecordingReadsBackWithTheSamePoses) {
+  const Skeleton skeleton = MakeDefaultSkeleton();
+  PoseRecorder recorder(skeleton);
+  std::vector<Pose> poses;
+  for (int i = 0; i < 5; ++i) {
+    poses.push_back(MakePose(skeleton, 1'000'000'000 + i * 25'000'000LL, 0.3 * i));
+    ASSERT_TRUE(recorder.Add(poses.back()));
+  }
+  const Motion motion = recorder.ToMotion("alice");
+  EXPECT_EQ(motion.num_frames(), 5);
+  EXPECT_NEAR(motion.fps, 40.0, 1e-9);
+  auto read = ParseBvh(WriteBvh(motion), "recorded.bvh");
+  ASSERT_TRUE(read.ok()) << read.status();
+  ASSERT_EQ(read->num_frames(), 5);
+  // BVH re-expresses joint frames, so compare what a renderer sees: global joint positions.
+  GlobalPose a(skeleton), b(read->skeleton);
+  for (int f = 0; f < 5; ++f) {
+    ASSERT_TRUE(ForwardKinematics(skeleton, std::span<const double>(poses[f].dof_values), &a));
+    ASSERT_TRUE(ForwardKinematics(read->skeleton, read->frame(f), &b));
+    for (int j = 0; j < skeleton.num_joints(); ++j) {
+      const auto jb = read->skeleton.FindJoint(skeleton.joint_name(j));
+      ASSERT_TRUE(jb.has_value()) << skeleton.joint_name(j);
+      EXPECT_LT((a.joints[j].translation_m - b.joints[*jb].translation_m).norm(), 1e-4)
+          << "frame " << f << " joint " << skeleton.joint_name(j);
+    }
+  }
+}
+
+TEST(StickFigureTest, RejectsBadOptionsAndMismatchedPose) {
+  const Skeleton skeleton = MakeDefaultSkeleton();
+  GlobalPose global(skeleton);
+  StickFigureOptions tiny;
+  tiny.width = 4;
+  EXPECT_THAT(RenderStickFigurePng(skeleton, global, "/tmp/x.png", tiny).message(),
+              HasSubstr("/tmp/x.png: image size must be 16..8192 px"));
+  GlobalPose wrong;
+  EXPECT_THAT(RenderStickFigurePng(skeleton, wrong, "/tmp/x.png").message(),
+              HasSubstr("pose was not computed for this skeleton"));
+  EXPECT_THAT(RenderStickFigurePng(skeleton, global, "/nonexistent-dir/figure.png").message(),
+              HasSubstr("/nonexistent-dir/figure.png: cannot write PNG"));
+}
+
+TEST(StickFigureTest, FigureFitsTheImageUprightAndIsDrawn) {
+  const Skeleton skeleton = MakeDefaultSkeleton();
+  GlobalPose global(skeleton);
+  ASSERT_TRUE(ForwardKinematics(skeleton, std::span<const double>(skeleton.RestPose()), &global));
+  StickFigureOptions options;
+  options.width = 200;
+  options.height = 300;
+  const auto px = ProjectStickFigure(skeleton, global, options);
+  ASSERT_EQ(static_cast<int>(px.size()), skeleton.num_joints() + skeleton.num_end_sites());
+  for (const auto& p : px) {
+    EXPECT_GE(p.x(), 200 * 0.08 - 1e-9);
+    EXPECT_LE(p.x(), 200 * 0.92 + 1e-9);
+    EXPECT_GE(p.y(), 300 * 0.08 - 1e-9);
+    EXPECT_LE(p.y(), 300 * 0.92 + 1e-9);
+  }
+  // Y up in the world is up in the image: the head is above the feet.
+  const int head = *skeleton.FindJoint("head");
+  const int foot = *skeleton.FindJoint("lfoot");
+  EXPECT_LT(px[head].y(), px[foot].y());
+
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("stick_" + std::to_string(getpid()) + ".png"))
+          .string();
+  ASSERT_TRUE(RenderStickFigurePng(skeleton, global, path, options).ok());
+  cairo_surface_t* image = cairo_image_surface_create_from_png(path.c_str());
+  ASSERT_EQ(cairo_surface_status(image), CAIRO_STATUS_SUCCESS);
+  EXPECT_EQ(cairo_image_surface_get_width(image), 200);
+  EXPECT_EQ(cairo_image_surface_get_height(image), 300);
+  // The head joint's pixel is painted (not the white background).
+  cairo_surface_flush(image);
+  const unsigned char* data = cairo_image_surface_get_data(image);
+  const int stride = cairo_image_surface_get_stride(image);
+  const uint32_t pixel = *reinterpret_cast<const uint32_t*>(
+      data + static_cast<int>(px[head].y()) * stride + static_cast<int>(px[head].x()) * 4);
+  EXPECT_NE(pixel & 0xFFFFFFu, 0xFFFFFFu);
+  const uint32_t corner = *reinterpret_cast<const uint32_t*>(data + 2 * stride + (200 - 3) * 4);
+  EXPECT_EQ(corner & 0xFFFFFFu, 0xFFFFFFu);
+  cairo_surface_destroy(image);
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace posecast::client
