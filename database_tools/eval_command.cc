@@ -60,10 +60,13 @@ const CommandSpec& EvalSpec() {
       "  --solver dense|ceres  LM back end (default dense)\n"
       "  --pos-sigma-m S       solver: position measurement sigma (default 0.01)\n"
       "  --ori-sigma-deg S     solver: orientation measurement sigma (default 2)\n"
-      "  --loss-scale S        solver: Cauchy scale in sigmas (default 3)\n"
-      "  --sigma-floor-deg S   local model: lower bound of the prior sigmas (default 0.57)\n"
+      "  --loss-scale S        solver: Cauchy scale in sigmas (default 10)\n"
+      "  --sigma-floor-deg S   local model: lower bound of the prior sigmas (default 6)\n"
       "  --energy E            local model: PCA energy kept (default 0.98)\n"
-      "  --max-components N    local model: at most N principal components (default 24)\n"
+      "  --max-components N    local model: at most N principal components (default 4)\n"
+
+      "  --sensor-query W      weight of the current sensor features in the KNN query (0: the\n"
+      "                        paper's history-only query; default 3)\n"
       "  --json FILE           write the results as JSON\n"
       "  --plots DIR           write PNG charts (error per method and behaviour; per-frame error)\n"
       "  --save DIR            write every reconstruction as AMC on the test skeleton, plus the\n"
@@ -98,6 +101,8 @@ const CommandSpec& EvalSpec() {
        {"sigma-floor-deg"},
        {"energy"},
        {"max-components"},
+       {"sensor-query"},
+
        {"json"},
        {"plots"},
        {"save"},
@@ -194,7 +199,9 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
       !NumberFlag(spec, *flags, "sigma-floor-deg", 1e-4, 90, &floor_deg, err, &exit_code) ||
       !NumberFlag(spec, *flags, "energy", 0.01, 1, &options.synthesis.local.energy, err,
                   &exit_code) ||
-      !NumberFlag(spec, *flags, "max-components", 1, 1000, &max_components, err, &exit_code)) {
+      !NumberFlag(spec, *flags, "max-components", 1, 1000, &max_components, err, &exit_code) ||
+      !NumberFlag(spec, *flags, "sensor-query", 0, 1000, &options.synthesis.sensor_query_weight,
+                  err, &exit_code)) {
     return exit_code;
   }
   options.synthesis.solver.orientation_sigma_rad = DegToRad(ori_sigma_deg);

@@ -26,3 +26,55 @@ if(POSECAST_BUILD_BENCHMARKS)
   target_link_libraries(core_bench PRIVATE posecast::core benchmark::benchmark benchmark::benchmark_main)
   target_compile_definitions(core_bench PRIVATE POSECAST_SHARED_DATA="${POSECAST_SHARED_DATA}")
 endif()
+
+file(GLOB POSECAST_SYNTH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/synth/*_test.cc)
+if(POSECAST_SYNTH_TEST_SOURCES AND TARGET posecast_synth)
+  posecast_add_test(synth_test
+    SOURCES ${POSECAST_SYNTH_TEST_SOURCES} core/test_util.cc core/alloc_counter_test.cc
+    LIBS posecast::synth
+    LABELS synth)
+  target_include_directories(synth_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+endif()
+
+file(GLOB POSECAST_SYNTH_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/synth_*.cc)
+if(POSECAST_BUILD_BENCHMARKS AND POSECAST_SYNTH_BENCH_SOURCES AND TARGET posecast_synth)
+  add_executable(synth_bench ${POSECAST_SYNTH_BENCH_SOURCES})
+  target_link_libraries(synth_bench PRIVATE posecast::synth benchmark::benchmark benchmark::benchmark_main)
+  target_compile_definitions(synth_bench PRIVATE POSECAST_SHARED_DATA="${POSECAST_SHARED_DATA}")
+endif()
+
+# Service integration tests: the real posecast-server process on loopback.
+if(TARGET posecast-server)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(POSECAST_TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+  posecast_add_test(server_test
+    SOURCES server/server_integration_test.cc server/server_test_util.cc
+    LIBS posecast::core posecast::proto PkgConfig::POSECAST_TEST_HTTPLIB
+    LABELS server)
+  target_include_directories(server_test PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(server_test PRIVATE
+      POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>")
+  add_dependencies(server_test posecast-server)
+endif()
+
+# Client SDK: unit tests (no server) and integration tests against the real posecast-server.
+if(TARGET posecast_client)
+  posecast_add_test(client_test
+    SOURCES client/backoff_test.cc client/latency_stats_test.cc client/proto_convert_test.cc
+            client/c_api_test.cc client/c_api_check.c client/tools_test.cc
+    LIBS posecast::client posecast_client_tools posecast::proto
+    LABELS client)
+  target_include_directories(client_test PRIVATE ${PROJECT_SOURCE_DIR}/client_sdk/src)
+  if(TARGET posecast-server)
+    find_package(nlohmann_json 3 REQUIRED)
+    posecast_add_test(client_integration_test
+      SOURCES client/client_integration_test.cc client/client_test_util.cc
+      LIBS posecast::client posecast::proto nlohmann_json::nlohmann_json
+      LABELS client)
+    target_compile_definitions(client_integration_test PRIVATE
+        POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
+        POSECAST_SUB_BIN="$<TARGET_FILE:posecast-sub>"
+        POSECAST_BENCH_BIN="$<TARGET_FILE:posecast-bench>")
+    add_dependencies(client_integration_test posecast-server posecast-sub posecast-bench)
+  endif()
+endif()

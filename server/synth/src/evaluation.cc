@@ -87,11 +87,31 @@ Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
     const auto& slots = skeleton.rotation_dofs(j);
     if (slots[0] >= 0 || slots[1] >= 0 || slots[2] >= 0) rotating_joints.push_back(j);
   }
+  // A joint with three rotation DOFs has two Euler representations of every rotation; the
+  // reconstruction is compared on the branch nearest the truth's, so the metric measures the
+  // pose, not the representation (root headings beyond 90° are written either way in mocap).
+  std::vector<int> euler_joints;
+  for (int j : rotating_joints) {
+    const auto& slots = skeleton.rotation_dofs(j);
+    if (slots[0] >= 0 && slots[1] >= 0 && slots[2] >= 0) euler_joints.push_back(j);
+  }
+  std::vector<double> branch(n);
   double deg_sum = 0.0;
   double rot_sum = 0.0;
   for (int f = 0; f < frames; ++f) {
     const std::span<const double> a = truth.frame(f);
-    const std::span<const double> b = poses.subspan(static_cast<size_t>(f) * n, n);
+    const std::span<const double> raw = poses.subspan(static_cast<size_t>(f) * n, n);
+    std::copy(raw.begin(), raw.end(), branch.begin());
+    for (int j : euler_joints) {
+      const auto& slots = skeleton.rotation_dofs(j);
+      const EulerOrder order = skeleton.joint(j).rotation_order;
+      const Eigen::Vector3d near = QuaternionToEulerNear(
+          order, EulerToQuaternion(order, Eigen::Vector3d(raw[slots[0]], raw[slots[1]],
+                                                          raw[slots[2]])),
+          Eigen::Vector3d(a[slots[0]], a[slots[1]], a[slots[2]]));
+      for (int s = 0; s < 3; ++s) branch[slots[s]] = near[s];
+    }
+    const std::span<const double> b = branch;
     double frame_sum = 0.0;
     for (int d : rotation_dofs) frame_sum += std::abs(RadToDeg(AngleDifference(b[d], a[d])));
     const double frame_mean = rotation_dofs.empty() ? 0.0 : frame_sum / rotation_dofs.size();

@@ -166,7 +166,9 @@ class DataModel : public LocalModel {
         query_gram_(max_k),
         query_scores_(std::max(1, std::min(options.max_components, max_k - 1))),
         residual_(max_k, num_dofs),
-        pca_(max_k, options.max_components) {}
+        pca_(max_k, options.max_components),
+        directions_(num_dofs, pca_.max_components()),
+        scaled_directions_(num_dofs, pca_.max_components()) {}
 
  protected:
   // Checks shapes (programmer errors), makes `prior` the right size (allocates only when it was
@@ -207,6 +209,38 @@ class DataModel : public LocalModel {
     prior->sqrt_info_rows = 0;
   }
 
+  // A Gaussian prior whose covariance is the spread of the first k rows of `rows` (centred, n
+  // columns) plus σ_f²·I: information = U·diag(1/(λ_i/K + σ_f²))·Uᵀ + (1/σ_f²)·(I − UUᵀ) with U the
+  // rows' principal directions. In-subspace information is the smaller, so it is written as the
+  // exact symmetric square root S = (1/σ_f)·I + U·diag(1/sqrt(λ_i/K + σ_f²) − 1/σ_f)·Uᵀ in all n
+  // dense rows, and inv_sigma is 0. The mean is left to the caller.
+  void WriteSubspaceInformation(const Eigen::Ref<const Eigen::MatrixXd>& rows, int k,
+                                Prior* prior) {
+    MapMatrix gram = pca_.gram(k);
+    gram.triangularView<Eigen::Lower>().setZero();
+    gram.selfadjointView<Eigen::Lower>().rankUpdate(rows);
+    const int r = pca_.Decompose(k, options_.energy);
+    const double inv_sigma_perp = 1.0 / options_.sigma_floor_rad;
+    const double floor2 = options_.sigma_floor_rad * options_.sigma_floor_rad;
+    prior->inv_sigma.setZero();
+    prior->sqrt_info_rows = n_;
+    auto sqrt_info = prior->sqrt_info.topRows(n_);
+    if (r == 0) {
+      sqrt_info.setZero();
+    } else {
+      auto u = directions_.leftCols(r);
+      u.noalias() = rows.transpose() * pca_.weights(k);
+      auto scaled = scaled_directions_.leftCols(r);
+      const auto lambda = pca_.eigenvalues();
+      for (int i = 0; i < r; ++i) {
+        const double variance = lambda(i) / k;
+        scaled.col(i) = (1.0 / std::sqrt(variance + floor2) - inv_sigma_perp) * u.col(i);
+      }
+      sqrt_info.noalias() = scaled * u.transpose();
+    }
+    sqrt_info.diagonal().array() += inv_sigma_perp;
+  }
+
   // No usable subspace (identical neighbours, K = 1, non-finite data): the neighbours' mean with
   // their spread as σ.
   void FitMeanOnly(int k, Prior* prior) {
@@ -228,6 +262,8 @@ class DataModel : public LocalModel {
   Eigen::VectorXd query_scores_;  // the query's coordinates in the principal subspace
   Eigen::MatrixXd residual_;      // training residuals (first K rows)
   GramPca pca_;
+  Eigen::MatrixXd directions_;         // principal directions for WriteSubspaceInformation
+  Eigen::MatrixXd scaled_directions_;
 };
 
 // Liu et al. 2014 eqs. 4–8: PCA of the joint matrix [X Y], regression in the principal subspace.
@@ -352,9 +388,7 @@ class LpcrModel final : public DataModel {
 class LpcaModel final : public DataModel {
  public:
   LpcaModel(int max_k, int input_dim, int num_dofs, const LocalModelOptions& options)
-      : DataModel(max_k, input_dim, num_dofs, options, /*needs_inputs=*/false),
-        directions_(num_dofs, pca_.max_components()),
-        scaled_directions_(num_dofs, pca_.max_components()) {}
+      : DataModel(max_k, input_dim, num_dofs, options, /*needs_inputs=*/false) {}
 
   LocalModelKind kind() const override { return LocalModelKind::kLpca; }
 
@@ -362,37 +396,9 @@ class LpcaModel final : public DataModel {
            const Eigen::Ref<const Eigen::VectorXd>& x,
            const Eigen::Ref<const Eigen::VectorXd>& previous, Prior* prior) override {
     const int k = Prepare(X, Y, x, /*use_inputs=*/false, prior);
-    const auto yc = yc_.topRows(k);
-    MapMatrix gram = pca_.gram(k);
-    gram.triangularView<Eigen::Lower>().setZero();
-    gram.selfadjointView<Eigen::Lower>().rankUpdate(yc);
-    const int r = pca_.Decompose(k, options_.energy);
-
-    const double inv_sigma_perp = 1.0 / options_.sigma_floor_rad;
-    const double floor2 = options_.sigma_floor_rad * options_.sigma_floor_rad;
     prior->mean = mu_y_;
-    prior->inv_sigma.setZero();
-    prior->sqrt_info_rows = n_;
-    auto sqrt_info = prior->sqrt_info.topRows(n_);
-    if (r == 0) {
-      sqrt_info.setZero();
-    } else {
-      auto u = directions_.leftCols(r);
-      u.noalias() = yc.transpose() * pca_.weights(k);
-      auto scaled = scaled_directions_.leftCols(r);
-      const auto lambda = pca_.eigenvalues();
-      for (int i = 0; i < r; ++i) {
-        const double variance = lambda(i) / k;
-        scaled.col(i) = (1.0 / std::sqrt(variance + floor2) - inv_sigma_perp) * u.col(i);
-      }
-      sqrt_info.noalias() = scaled * u.transpose();
-    }
-    sqrt_info.diagonal().array() += inv_sigma_perp;
+    WriteSubspaceInformation(yc_.topRows(k), k, prior);
   }
-
- private:
-  Eigen::MatrixXd directions_;
-  Eigen::MatrixXd scaled_directions_;
 };
 
 // The IK-only baseline: no database, a weak isotropic smoothness prior around the previous pose.

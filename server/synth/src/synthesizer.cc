@@ -41,7 +41,19 @@ absl::StatusOr<std::shared_ptr<const SynthesisModel>> SynthesisModel::Build(
   absl::StatusOr<WindowDatabase> windows =
       WindowDatabase::Build(db, layout, options.windows, excluded_sequences);
   if (!windows.ok()) return windows.status();
-  absl::StatusOr<KnnIndex> window_index = KnnIndex::Build(windows->inputs(), options.knn);
+  absl::StatusOr<KnnIndex> window_index = [&]() -> absl::StatusOr<KnnIndex> {
+    if (options.sensor_query_weight <= 0.0) return KnnIndex::Build(windows->inputs(), options.knn);
+    // Rows: [window input, weight × sensor features of the window's output frame].
+    const int d_in = windows->input_dim();
+    KnnIndex::RowMatrix rows(windows->num_windows(), d_in + kSensorFeatureDim);
+    const float weight = static_cast<float>(options.sensor_query_weight);
+    for (int w = 0; w < windows->num_windows(); ++w) {
+      rows.row(w).head(d_in) = windows->inputs().row(w);
+      rows.row(w).tail(kSensorFeatureDim) =
+          weight * windows->sensor_features().row(windows->window_end_frame(w));
+    }
+    return KnnIndex::Build(rows, options.knn);
+  }();
   if (!window_index.ok()) return window_index.status();
   absl::StatusOr<KnnIndex> sensor_index =
       KnnIndex::Build(windows->sensor_features(), options.sensor_knn);
@@ -75,6 +87,7 @@ struct Synthesizer::Impl {
     X.resize(k, d_in);
     Y.resize(k, n);
     query.resize(d_in);
+    knn_query.resize(options.sensor_query_weight > 0.0 ? d_in + kSensorFeatureDim : d_in);
     previous_normalized.resize(n);
     prior = Prior(n);
     history.assign(static_cast<size_t>(m) * n, 0.0);
@@ -106,7 +119,7 @@ struct Synthesizer::Impl {
   std::vector<int> rows;
   std::vector<float> distances;
   Eigen::MatrixXd X, Y;
-  Eigen::VectorXd query, previous_normalized, mean, second_moment;
+  Eigen::VectorXd query, knn_query, previous_normalized, mean, second_moment;
   Prior prior;
   // History ring of canonical poses: slot (head - i) mod m holds the i-th newest.
   std::vector<double> history;
@@ -268,10 +281,17 @@ struct Synthesizer::Impl {
       for (int i = 0; i < m; ++i) history_spans[i] = HistorySlot(i);
       windows.BuildInput(history_spans, std::span<double>(query.data(), query.size()));
       const bool ik = options.model == LocalModelKind::kIk;
-      const int found =
-          ik ? 0
-             : model->window_index().Search(std::span<const double>(query.data(), query.size()),
-                                            options.k, &window_ws, rows, distances);
+      knn_query.head(query.size()) = query;
+      if (knn_query.size() > query.size()) {
+        SensorFeatures(frame, sensor_features);
+        for (int i = 0; i < kSensorFeatureDim; ++i) {
+          knn_query[query.size() + i] = options.sensor_query_weight * sensor_features[i];
+        }
+      }
+      const int found = ik ? 0
+                           : model->window_index().Search(
+                                 std::span<const double>(knn_query.data(), knn_query.size()),
+                                 options.k, &window_ws, rows, distances);
       t_knn = Clock::now();
       stats.neighbours = found;
       if (ik) {

@@ -37,9 +37,9 @@ struct LocalModelOptions {
   // Principal components kept: the smallest number explaining `energy` of the variance, at most
   // max_components.
   double energy = 0.98;
-  int max_components = 24;
+  int max_components = 4;
   double ridge = 1e-6;            // Tikhonov term in the subspace regressions
-  double sigma_floor_rad = 0.01;  // lower bound on every per-DOF σ (radians; metres for root)
+  double sigma_floor_rad = 0.105;  // lower bound on every per-DOF σ (radians; metres for root)
   double ik_smoothness_sigma_rad = 0.2;  // kIk: σ of the smoothness prior around the previous pose
 };
 

@@ -34,6 +34,10 @@ struct SynthesisOptions {
   LocalModelKind model = LocalModelKind::kOurs;
   ControlMode controls = ControlMode::kPositionOrientation;
   int k = 40;             // neighbours for the local model
+  // Weight of the current frame's heading-invariant sensor features in the window KNN query,
+  // next to the last m poses (Chai & Hodgins also query with the control signals). 0 gives
+  // the paper's history-only query.
+  double sensor_query_weight = 3.0;
   int cold_start_k = 16;  // sensor-feature neighbours for the cold start
   WindowOptions windows;  // history m
   KnnOptions knn;
