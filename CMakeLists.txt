@@ -17,8 +17,10 @@ message(STATUS "posecast: POSECAST_BUILD_BENCHMARKS=${POSECAST_BUILD_BENCHMARKS}
 message(STATUS "posecast: POSECAST_BUILD_FUZZERS=${POSECAST_BUILD_FUZZERS}")
 
 # The hot paths (KNN distances, normal equations) are Eigen matrix-vector work that AVX2/FMA
-# speeds up markedly; binaries built this way run on the build machine's CPU family only.
-option(POSECAST_MARCH_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
+# would speed up, but Debian's Ceres is built for baseline x86-64: mixing the two changes the
+# alignment Eigen assumes for the types that cross into Ceres and crashes (seen in the gradient
+# checks). Only turn this on with every Eigen-using dependency built the same way.
+option(POSECAST_MARCH_NATIVE "Compile for the build machine's CPU (-march=native)" OFF)
 message(STATUS "posecast: POSECAST_MARCH_NATIVE=${POSECAST_MARCH_NATIVE}")
 if(POSECAST_MARCH_NATIVE AND NOT POSECAST_BUILD_FUZZERS)
   add_compile_options(-march=native)
