@@ -1,5 +1,7 @@
 #include "database_tools/commands.h"
 
+#include "database_tools/calibration_commands.h"
+
 #include <string_view>
 
 namespace posecast::dbtools {
@@ -18,6 +20,9 @@ constexpr std::string_view kMainUsage =
     "  compare      joint position / angle errors between two motions\n"
     "  generate     write the procedural default database\n"
     "  eval         synthesise test motions from simulated sensors and measure the errors\n"
+    "  skeleton-model        learn a bone-length model from ASF skeletons\n"
+    "  simulate-calibration  write a simulated eight-pose calibration recording\n"
+    "  calibrate             fit bone lengths and sensor offsets to a calibration recording\n"
     "\n"
     "Run 'posecast-db COMMAND --help' for a command's options. See docs/posecast-db.md.\n";
 
@@ -41,6 +46,9 @@ int RunPosecastDb(const Args& args, std::ostream& out, std::ostream& err) {
   if (command == "compare") return RunCompare(rest, out, err);
   if (command == "generate") return RunGenerate(rest, out, err);
   if (command == "eval") return RunEval(rest, out, err);
+  if (command == "skeleton-model") return RunSkeletonModel(rest, out, err);
+  if (command == "simulate-calibration") return RunSimulateCalibration(rest, out, err);
+  if (command == "calibrate") return RunCalibrate(rest, out, err);
   err << "posecast-db: unknown command '" << command << "'\n"
       << "Run 'posecast-db --help' for the list of commands.\n";
   return kExitUsage;

@@ -1,0 +1,289 @@
+// posecast-db skeleton-model, simulate-calibration and calibrate.
+#include "database_tools/calibration_commands.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "database_tools/flags.h"
+#include "posecast/core/asf.h"
+#include "posecast/core/file_io.h"
+#include "posecast/core/rotation.h"
+#include "posecast/core/str_cat.h"
+#include "posecast/synth/calibration.h"
+#include "posecast/synth/calibration_simulation.h"
+#include "posecast/synth/skeleton_model.h"
+
+namespace posecast::dbtools {
+namespace {
+
+const CommandSpec& SkeletonModelSpec() {
+  static const CommandSpec* const kSpec = new CommandSpec{
+      "skeleton-model",
+      "Usage: posecast-db skeleton-model --out MODEL ASF...\n"
+      "\n"
+      "Learns the calibration prior: the mean bone lengths and their principal components\n"
+      "(left/right bones tied) over the given ASF skeletons. Each ASF argument is a file or a\n"
+      "folder searched recursively for *.asf. All skeletons must share one topology.\n"
+      "\n"
+      "Options:\n"
+      "  --out MODEL   the model file to write (JSON)\n"
+      "  --help        show this help\n"
+      "\n"
+      "Example:\n"
+      "  posecast-db skeleton-model --out cmu.skm ../shared/data/cmu/subjects\n",
+      {{"out"}},
+      1,
+      -1,
+      "ASF (files or folders)"};
+  return *kSpec;
+}
+
+const CommandSpec& SimulateSpec() {
+  static const CommandSpec* const kSpec = new CommandSpec{
+      "simulate-calibration",
+      "Usage: posecast-db simulate-calibration --asf SUBJECT.asf --seed N --out REC "
+      "--truth TRUTH.json\n"
+      "\n"
+      "Simulates a calibration session: the subject goes through the eight calibration poses\n"
+      "(2 s holds, 1 s transitions, 40 Hz) with sensors placed up to 5 cm and 20 degrees off\n"
+      "their nominal spots, each pose held up to 5 degrees off per DOF, IS-900-like noise and 2 %\n"
+      "ultrasonic outliers. Writes the recording and the truth (bone lengths by ASF bone name,\n"
+      "sensor offsets).\n"
+      "\n"
+      "Options:\n"
+      "  --asf FILE      the subject's skeleton\n"
+      "  --seed N        random seed (default 1)\n"
+      "  --out REC       recording to write\n"
+      "  --truth FILE    truth JSON to write\n"
+      "  --help          show this help\n",
+      {{"asf"}, {"seed"}, {"out"}, {"truth"}},
+      0,
+      0,
+      ""};
+  return *kSpec;
+}
+
+const CommandSpec& CalibrateSpec() {
+  static const CommandSpec* const kSpec = new CommandSpec{
+      "calibrate",
+      "Usage: posecast-db calibrate --model MODEL --recording REC --json OUT [--asf-out FILE]\n"
+      "\n"
+      "Finds the eight held calibration poses in the recording and solves for the actor's bone\n"
+      "lengths and every sensor's local offset. Prints and writes per-bone lengths (m, by ASF\n"
+      "bone name) with uncertainties, sensor offsets (translation m, rotation as quaternion\n"
+      "w x y z and degrees), residuals and convergence. A recording that cannot determine the\n"
+      "unknowns (missing pose, dead sensor, poses not held) is rejected: exit 1 and a message\n"
+      "saying which.\n"
+      "\n"
+      "Options:\n"
+      "  --model MODEL     skeleton model from 'skeleton-model'\n"
+      "  --recording REC   calibration recording\n"
+      "  --json OUT        result JSON to write\n"
+      "  --asf-out FILE    also write the calibrated skeleton as ASF\n"
+      "  --help            show this help\n",
+      {{"model"}, {"recording"}, {"json"}, {"asf-out"}},
+      0,
+      0,
+      ""};
+  return *kSpec;
+}
+
+nlohmann::ordered_json OffsetJson(const std::string& joint, const RigidTransform& t) {
+  const Eigen::Quaterniond q = t.rotation.normalized();
+  return {{"joint", joint},
+          {"translation_m", {t.translation_m.x(), t.translation_m.y(), t.translation_m.z()}},
+          {"rotation_wxyz", {q.w(), q.x(), q.y(), q.z()}},
+          {"rotation_deg", RadToDeg(GeodesicAngle(q, Eigen::Quaterniond::Identity()))}};
+}
+
+}  // namespace
+
+int RunSkeletonModel(const Args& args, std::ostream& out, std::ostream& err) {
+  const CommandSpec& spec = SkeletonModelSpec();
+  int exit_code = kExitOk;
+  std::optional<ParsedFlags> flags = ParseCommandLine(spec, args, {"out"}, out, err, &exit_code);
+  if (!flags) return exit_code;
+  std::vector<std::string> files;
+  for (const std::string& arg : flags->positional) {
+    std::error_code ec;
+    if (std::filesystem::is_directory(arg, ec)) {
+      std::vector<std::string> found;
+      for (const auto& entry : std::filesystem::recursive_directory_iterator(arg, ec)) {
+        if (entry.is_regular_file() && entry.path().extension() == ".asf") {
+          found.push_back(entry.path().string());
+        }
+      }
+      std::sort(found.begin(), found.end());
+      if (found.empty()) return Failure(spec, StrCat(arg, ": no .asf files in this folder"), err);
+      files.insert(files.end(), found.begin(), found.end());
+    } else {
+      files.push_back(arg);
+    }
+  }
+  std::vector<Skeleton> subjects;
+  for (const std::string& f : files) {
+    absl::StatusOr<Skeleton> s = ReadAsf(f);
+    if (!s.ok()) return Failure(spec, s.status(), err);
+    subjects.push_back(*std::move(s));
+  }
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
+  if (!model.ok()) return Failure(spec, model.status(), err);
+  if (absl::Status s = model->Save(*flags->Value("out")); !s.ok()) return Failure(spec, s, err);
+  out << absl::StrFormat(
+      "skeleton model: %d subjects, %d bones in %d tied groups, %d components, "
+      "residual sd %.2f %%\n",
+      model->num_subjects(), model->num_bones(), model->num_groups(),
+      static_cast<int>(model->components().rows()), 100 * model->residual_sd());
+  for (int k = 0; k < model->components().rows(); ++k) {
+    out << absl::StrFormat("  component %d: sd %.2f %%\n", k + 1, 100 * model->component_sd()[k]);
+  }
+  out << "wrote " << *flags->Value("out") << "\n";
+  return kExitOk;
+}
+
+int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& err) {
+  const CommandSpec& spec = SimulateSpec();
+  int exit_code = kExitOk;
+  std::optional<ParsedFlags> flags =
+      ParseCommandLine(spec, args, {"asf", "out", "truth"}, out, err, &exit_code);
+  if (!flags) return exit_code;
+  CalibrationSimulationOptions options;
+  if (auto v = flags->Value("seed")) {
+    std::optional<long long> n = ParseInteger(*v);
+    if (!n || *n < 0)
+      return UsageError(spec, "--seed expects a non-negative integer, got '" + *v + "'", err);
+    options.seed = static_cast<uint64_t>(*n);
+  }
+  absl::StatusOr<Skeleton> truth = ReadAsf(*flags->Value("asf"));
+  if (!truth.ok()) return Failure(spec, truth.status(), err);
+  absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(*truth, options);
+  if (!sim.ok()) return Failure(spec, sim.status(), err);
+  if (absl::Status s = SaveCalibrationRecording(*flags->Value("out"), sim->recording); !s.ok()) {
+    return Failure(spec, s, err);
+  }
+  nlohmann::ordered_json j;
+  j["asf"] = *flags->Value("asf");
+  j["seed"] = options.seed;
+  nlohmann::ordered_json bones = nlohmann::ordered_json::object();
+  const std::vector<std::string> names = *BoneNames(*truth);
+  const std::vector<double> lengths = *BoneLengths(*truth);
+  for (size_t b = 0; b < names.size(); ++b) bones[names[b]] = lengths[b];
+  j["bone_lengths_m"] = bones;
+  nlohmann::ordered_json sensors = nlohmann::ordered_json::object();
+  for (SensorSite site : kAllSensorSites) {
+    const SiteAttachment& a = sim->layout.site(site);
+    sensors[std::string(SensorSiteName(site))] = OffsetJson(a.joint_name, a.offset);
+  }
+  j["sensors"] = sensors;
+  if (absl::Status s = WriteFileBytes(*flags->Value("truth"), j.dump(2) + "\n"); !s.ok()) {
+    return Failure(spec, s, err);
+  }
+  out << absl::StrFormat("wrote %s (%d frames at %g Hz) and %s\n", *flags->Value("out"),
+                         sim->recording.frames.size(), sim->recording.fps, *flags->Value("truth"));
+  return kExitOk;
+}
+
+int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
+  const CommandSpec& spec = CalibrateSpec();
+  int exit_code = kExitOk;
+  std::optional<ParsedFlags> flags =
+      ParseCommandLine(spec, args, {"model", "recording", "json"}, out, err, &exit_code);
+  if (!flags) return exit_code;
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(*flags->Value("model"));
+  if (!model.ok()) return Failure(spec, model.status(), err);
+  absl::StatusOr<CalibrationRecording> recording =
+      ReadCalibrationRecording(*flags->Value("recording"));
+  if (!recording.ok()) return Failure(spec, recording.status(), err);
+  absl::StatusOr<CalibrationResult> r = CalibrateRecording(*model, *recording);
+  if (!r.ok()) return Failure(spec, r.status(), err);
+
+  nlohmann::ordered_json j;
+  j["converged"] = r->converged;
+  j["iterations"] = r->iterations;
+  j["termination"] = r->termination;
+  j["initial_cost"] = r->initial_cost;
+  j["final_cost"] = r->final_cost;
+  j["seconds"] = r->total_seconds;
+  nlohmann::ordered_json bones = nlohmann::ordered_json::object();
+  for (size_t b = 0; b < r->bone_names.size(); ++b) {
+    bones[r->bone_names[b]] = {{"length_m", r->bone_lengths_m[b]},
+                               {"sd_m", r->bone_length_sd_m[b]},
+                               {"model_mean_m", r->prior_lengths_m[b]},
+                               {"observed", static_cast<bool>(r->bone_observed[b])}};
+  }
+  j["bones"] = bones;
+  nlohmann::ordered_json sensors = nlohmann::ordered_json::object();
+  for (const SensorCalibration& s : r->sensors) {
+    nlohmann::ordered_json o = OffsetJson(s.joint, s.offset);
+    o["translation_sd_m"] = {s.translation_sd_m.x(), s.translation_sd_m.y(),
+                             s.translation_sd_m.z()};
+    o["rotation_sd_deg"] = s.rotation_sd_deg;
+    o["poses_used"] = s.poses_used;
+    sensors[std::string(SensorSiteName(s.site))] = o;
+  }
+  j["sensors"] = sensors;
+  nlohmann::ordered_json poses = nlohmann::ordered_json::array();
+  absl::StatusOr<std::vector<CalibrationPose>> targets =
+      CalibrationPoses(model->template_skeleton());
+  for (size_t i = 0; i < r->observations.size(); ++i) {
+    const PoseObservation& o = r->observations[i];
+    nlohmann::ordered_json pos = nlohmann::ordered_json::object(),
+                           ori = nlohmann::ordered_json::object();
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      const std::string name(SensorSiteName(kAllSensorSites[s]));
+      const double p = r->position_residual_mm[i][s], a = r->orientation_residual_deg[i][s];
+      pos[name] = std::isfinite(p) ? nlohmann::ordered_json(p) : nlohmann::ordered_json();
+      ori[name] = std::isfinite(a) ? nlohmann::ordered_json(a) : nlohmann::ordered_json();
+    }
+    poses.push_back({{"pose", targets.ok() ? (*targets)[o.pose].name : std::to_string(o.pose)},
+                     {"start_s", o.start_s},
+                     {"end_s", o.end_s},
+                     {"position_residual_mm", pos},
+                     {"orientation_residual_deg", ori}});
+  }
+  j["poses"] = poses;
+  j["rms_position_mm"] = r->rms_position_mm;
+  j["rms_orientation_deg"] = r->rms_orientation_deg;
+  j["warnings"] = r->warnings;
+  if (absl::Status s = WriteFileBytes(*flags->Value("json"), j.dump(2) + "\n"); !s.ok()) {
+    return Failure(spec, s, err);
+  }
+  if (auto path = flags->Value("asf-out")) {
+    absl::StatusOr<std::string> asf = WriteAsf(r->skeleton);
+    if (!asf.ok()) return Failure(spec, asf.status(), err);
+    if (absl::Status s = WriteFileBytes(*path, *asf); !s.ok()) return Failure(spec, s, err);
+  }
+
+  out << absl::StrFormat("calibration %s after %d iterations in %.3f s (cost %.4g -> %.4g)\n",
+                         r->converged ? "converged" : "did NOT converge", r->iterations,
+                         r->total_seconds, r->initial_cost, r->final_cost);
+  out << absl::StrFormat("residuals: rms position %.2f mm, rms orientation %.3f deg\n",
+                         r->rms_position_mm, r->rms_orientation_deg);
+  out << "bone lengths (m):\n";
+  for (size_t b = 0; b < r->bone_names.size(); ++b) {
+    out << absl::StrFormat("  %-12s %.4f +- %.4f  (model mean %.4f)%s\n", r->bone_names[b],
+                           r->bone_lengths_m[b], r->bone_length_sd_m[b], r->prior_lengths_m[b],
+                           r->bone_observed[b] ? "" : "  [prior only]");
+  }
+  out << "sensor offsets:\n";
+  for (const SensorCalibration& s : r->sensors) {
+    const Eigen::Quaterniond q = s.offset.rotation;
+    out << absl::StrFormat(
+        "  %-11s on %-7s t = (%+.4f %+.4f %+.4f) m +- %.1f mm, q = (%.4f %.4f %.4f %.4f) "
+        "%.2f deg +- %.2f\n",
+        SensorSiteName(s.site), s.joint, s.offset.translation_m.x(), s.offset.translation_m.y(),
+        s.offset.translation_m.z(), 1e3 * s.translation_sd_m.norm(), q.w(), q.x(), q.y(), q.z(),
+        RadToDeg(GeodesicAngle(q, Eigen::Quaterniond::Identity())), s.rotation_sd_deg);
+  }
+  for (const std::string& w : r->warnings) out << "warning: " << w << "\n";
+  out << "wrote " << *flags->Value("json") << "\n";
+  return kExitOk;
+}
+
+}  // namespace posecast::dbtools
