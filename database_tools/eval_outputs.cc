@@ -105,6 +105,24 @@ absl::Status WritePng(cairo_surface_t* surface, const std::string& path) {
   return absl::OkStatus();
 }
 
+// Draws the method legend at legend_y, writes the PNG and frees the surface.
+absl::Status FinishChart(cairo_surface_t* surface, cairo_t* cr,
+                         const std::vector<const synth::MethodResult*>& results, double left,
+                         double legend_y, const std::string& path) {
+  for (size_t r = 0; r < results.size(); ++r) {
+    const double x = left + r * 110;
+    SetMethodColour(cr, results[r]->method);
+    cairo_rectangle(cr, x, legend_y, 14, 14);
+    cairo_fill(cr);
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    Text(cr, x + 20, legend_y + 12, std::string(synth::LocalModelName(results[r]->method)), 12);
+  }
+  cairo_destroy(cr);
+  absl::Status status = WritePng(surface, path);
+  cairo_surface_destroy(surface);
+  return status;
+}
+
 absl::Status BarChart(const synth::EvalReport& report, synth::ControlMode controls,
                       const std::string& path) {
   std::vector<const synth::MethodResult*> results;
@@ -155,18 +173,7 @@ absl::Status BarChart(const synth::EvalReport& report, synth::ControlMode contro
     cairo_set_source_rgb(cr, 0, 0, 0);
     Text(cr, left + (g + 0.5) * group_w, top + plot_h + 18, groups[g], 12, true);
   }
-  for (size_t r = 0; r < results.size(); ++r) {
-    const double x = left + r * 110;
-    SetMethodColour(cr, results[r]->method);
-    cairo_rectangle(cr, x, height - 36, 14, 14);
-    cairo_fill(cr);
-    cairo_set_source_rgb(cr, 0, 0, 0);
-    Text(cr, x + 20, height - 24, std::string(synth::LocalModelName(results[r]->method)), 12);
-  }
-  cairo_destroy(cr);
-  absl::Status status = WritePng(surface, path);
-  cairo_surface_destroy(surface);
-  return status;
+  return FinishChart(surface, cr, results, left, height - 36, path);
 }
 
 absl::Status FrameCurves(const synth::EvalReport& report, synth::ControlMode controls,
@@ -212,18 +219,7 @@ absl::Status FrameCurves(const synth::EvalReport& report, synth::ControlMode con
     }
     cairo_stroke(cr);
   }
-  for (size_t r = 0; r < results.size(); ++r) {
-    const double x = left + r * 110;
-    SetMethodColour(cr, results[r]->method);
-    cairo_rectangle(cr, x, height - 30, 14, 14);
-    cairo_fill(cr);
-    cairo_set_source_rgb(cr, 0, 0, 0);
-    Text(cr, x + 20, height - 18, std::string(synth::LocalModelName(results[r]->method)), 12);
-  }
-  cairo_destroy(cr);
-  absl::Status status = WritePng(surface, path);
-  cairo_surface_destroy(surface);
-  return status;
+  return FinishChart(surface, cr, results, left, height - 30, path);
 }
 
 // AMC plus its ASF (named after the AMC, so posecast-db finds it) when the skeleton came from an
