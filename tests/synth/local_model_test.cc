@@ -18,6 +18,16 @@
 namespace posecast::synth {
 namespace {
 
+// The options these tests' expectations were derived for: a tight prior floor and enough
+// components for the synthetic subspaces (the library defaults are tuned for real motion).
+LocalModelOptions TestOptions() {
+  LocalModelOptions options;
+  options.sigma_floor_rad = 0.01;
+  options.max_components = 24;
+  return options;
+}
+
+
 using ::posecast::testing::AllocationScope;
 using ::posecast::testing::VectorNear;
 using ::testing::HasSubstr;
@@ -74,7 +84,7 @@ struct LinearDynamics {
 };
 
 std::unique_ptr<LocalModel> Create(LocalModelKind kind, int max_k, int d_in, int n,
-                                   const LocalModelOptions& options = {}) {
+                                   const LocalModelOptions& options = TestOptions()) {
   auto model = CreateLocalModel(kind, max_k, d_in, n, options);
   EXPECT_TRUE(model.ok()) << model.status();
   return model.ok() ? std::move(*model) : nullptr;
@@ -129,30 +139,30 @@ TEST(LocalModelTest, CreateRejectsNonPositiveDimensions) {
 
 TEST(LocalModelTest, CreateRejectsInvalidOptions) {
   struct Case {
-    LocalModelOptions options;
+    LocalModelOptions options = TestOptions();
     const char* message;
   };
   std::vector<Case> cases;
   for (double energy : {0.0, -0.5, 1.5, std::nan("")}) {
-    LocalModelOptions o;
+    LocalModelOptions o = TestOptions();
     o.energy = energy;
     cases.push_back({o, "energy must be in (0, 1]"});
   }
   {
-    LocalModelOptions o;
+    LocalModelOptions o = TestOptions();
     o.max_components = 0;
     cases.push_back({o, "max_components must be at least 1"});
   }
   for (double ridge : {-1e-3, std::nan(""), std::numeric_limits<double>::infinity()}) {
-    LocalModelOptions o;
+    LocalModelOptions o = TestOptions();
     o.ridge = ridge;
     cases.push_back({o, "ridge must be finite and non-negative"});
   }
   for (double sigma : {0.0, -0.1, std::nan("")}) {
-    LocalModelOptions o;
+    LocalModelOptions o = TestOptions();
     o.sigma_floor_rad = sigma;
     cases.push_back({o, "sigma_floor_rad must be finite and positive"});
-    LocalModelOptions p;
+    LocalModelOptions p = TestOptions();
     p.ik_smoothness_sigma_rad = sigma;
     cases.push_back({p, "ik_smoothness_sigma_rad must be finite and positive"});
   }
@@ -194,7 +204,7 @@ TEST_P(RegressionModelTest, RecoversNoiseFreeLinearDynamicsExactly) {
   Eigen::MatrixXd x, y;
   dynamics.Sample(kK, 0.0, &rng, &x, &y);
 
-  LocalModelOptions options;
+  LocalModelOptions options = TestOptions();
   options.energy = 1.0;  // keep every numerically non-zero component (3 here)
   options.ridge = 0.0;
   auto model = Create(GetParam(), kK, kDin, kN, options);
@@ -234,7 +244,7 @@ TEST_P(RegressionModelTest, EstimatesNoiseSigmaPerDof) {
   Eigen::MatrixXd x, y;
   dynamics.Sample(kK, kNoise, &rng, &x, &y);
 
-  LocalModelOptions options;  // default energy 0.98 keeps the 3 signal directions
+  LocalModelOptions options = TestOptions();  // default energy 0.98 keeps the 3 signal directions
   auto model = Create(GetParam(), kK, kDin, kN, options);
   ASSERT_NE(model, nullptr);
   Prior prior(kN);
@@ -260,7 +270,7 @@ TEST_P(RegressionModelTest, IdenticalNeighboursGiveTheirPoseAtTheFloor) {
   Prior prior(kN);
   model->Fit(x, y, Eigen::Vector4d(5, 6, 7, 8), Eigen::VectorXd::Zero(kN), &prior);
   EXPECT_THAT(prior.mean, VectorNear(Eigen::Vector3d(0.1, -0.2, 0.3), 1e-12));
-  const LocalModelOptions defaults;
+  const LocalModelOptions defaults = TestOptions();
   EXPECT_THAT(prior.inv_sigma,
               VectorNear(Eigen::Vector3d::Constant(1.0 / defaults.sigma_floor_rad), 1e-6));
 }
@@ -280,7 +290,7 @@ TEST(LocalModelTest, OursKeepsLowVarianceInputsThatDriveTheOutput) {
   Eigen::MatrixXd y = Eigen::MatrixXd::Zero(kK, kN);
   y.col(0) = 100.0 * x.col(5);
   y.col(1) = x.col(0);
-  LocalModelOptions options;
+  LocalModelOptions options = TestOptions();
   options.energy = 0.98;
   auto ours = Create(LocalModelKind::kOurs, kK, kDin, kN, options);
   auto lpcr = Create(LocalModelKind::kLpcr, kK, kDin, kN, options);
@@ -347,7 +357,7 @@ TEST(LocalModelTest, LpcaInformationMatchesExplicitConstruction) {
   Eigen::VectorXd scales(5);
   scales << 1.0, 0.6, 0.3, 0.05, 0.02;
   const Eigen::MatrixXd y = SubspacePoses(kK, kN, scales, 0.002, &rng, &basis, &mu);
-  LocalModelOptions options;
+  LocalModelOptions options = TestOptions();
   options.energy = 0.95;
   options.sigma_floor_rad = 0.02;
   auto model = Create(LocalModelKind::kLpca, kK, 1, kN, options);
@@ -387,7 +397,7 @@ TEST(LocalModelTest, LpcaInformationMatchesExplicitConstruction) {
 
 TEST(LocalModelTest, IkFollowsThePreviousPoseWithoutData) {
   constexpr int kN = 7;
-  LocalModelOptions options;
+  LocalModelOptions options = TestOptions();
   options.ik_smoothness_sigma_rad = 0.25;
   auto model = Create(LocalModelKind::kIk, 10, 21, kN, options);
   ASSERT_NE(model, nullptr);

@@ -150,6 +150,9 @@ double MaxOrientationError(const SensorFrame& a, const SensorFrame& b) {
 
 SolverOptions TightOptions(SolverBackend backend) {
   SolverOptions options;
+  // The Cauchy scale these recovery tests were written for (the library default is wider).
+  options.position_loss_scale = 3.0;
+  options.orientation_loss_scale = 3.0;
   options.backend = backend;
   options.max_iterations = 100;
   options.function_tolerance = 1e-14;

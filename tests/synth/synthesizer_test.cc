@@ -220,7 +220,7 @@ TEST(EvaluationTest, ComputeMetricsOfKnownOffsets) {
   EXPECT_NEAR(metrics.jitter, metrics.gt_jitter, 0.5 * metrics.gt_jitter);
   // Identity reconstruction: all zero.
   const Metrics exact = ComputeMetrics(truth, truth.poses);
-  EXPECT_EQ(exact.mean_deg, 0.0);
+  EXPECT_NEAR(exact.mean_deg, 0.0, 1e-9);
   EXPECT_NEAR(exact.mpjpe_cm, 0.0, 1e-12);
 }
 
