@@ -3,7 +3,7 @@ find_package(nlohmann_json 3 REQUIRED)
 file(GLOB POSECAST_CORE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*_test.cc)
 posecast_add_test(core_test
   SOURCES ${POSECAST_CORE_TEST_SOURCES} core/test_util.cc
-  LIBS posecast::core
+  LIBS posecast::core ZLIB::ZLIB
   LABELS core)
 target_include_directories(core_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
@@ -31,7 +31,7 @@ file(GLOB POSECAST_SYNTH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_D
 if(POSECAST_SYNTH_TEST_SOURCES AND TARGET posecast_synth)
   posecast_add_test(synth_test
     SOURCES ${POSECAST_SYNTH_TEST_SOURCES} core/test_util.cc core/alloc_counter_test.cc
-    LIBS posecast::synth
+    LIBS posecast::synth ZLIB::ZLIB
     LABELS synth)
   target_include_directories(synth_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endif()

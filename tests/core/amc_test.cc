@@ -261,32 +261,6 @@ TEST(ParseAmcTest, CrlfEqualsLf) {
   EXPECT_EQ(lf->poses, crlf->poses);
 }
 
-// A gzip member with stored deflate blocks (see asf_test.cc).
-std::string GzipStored(const std::string& data) {
-  uint32_t crc = 0xffffffffu;
-  for (unsigned char c : data) {
-    crc ^= c;
-    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
-  }
-  crc ^= 0xffffffffu;
-  std::string out = {'\x1f', '\x8b', '\x08', '\0', '\0', '\0', '\0', '\0', '\0', '\xff'};
-  size_t pos = 0;
-  do {
-    const size_t n = std::min<size_t>(data.size() - pos, 65535);
-    out.push_back(pos + n == data.size() ? '\x01' : '\x00');
-    out.push_back(static_cast<char>(n & 0xff));
-    out.push_back(static_cast<char>(n >> 8));
-    out.push_back(static_cast<char>(~n & 0xff));
-    out.push_back(static_cast<char>((~n >> 8) & 0xff));
-    out.append(data, pos, n);
-    pos += n;
-  } while (pos < data.size());
-  for (uint32_t v : {crc, static_cast<uint32_t>(data.size())}) {
-    for (int k = 0; k < 4; ++k) out.push_back(static_cast<char>((v >> (8 * k)) & 0xff));
-  }
-  return out;
-}
-
 TEST(ReadAmcTest, ReadsGzipAndNamesItByStem) {
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / ("posecast_amc_gz_" + std::to_string(getpid()));
@@ -294,7 +268,7 @@ TEST(ReadAmcTest, ReadsGzipAndNamesItByStem) {
   const std::string path = (dir / "tiny_walk.amc.gz").string();
   absl::StatusOr<std::string> text = ReadFileBytes(FixturePath("tiny.amc"));
   ASSERT_TRUE(text.ok());
-  ASSERT_TRUE(WriteFileBytes(path, GzipStored(*text)).ok());
+  ASSERT_TRUE(WriteFileBytes(path, posecast::testing::GzipBytes(*text)).ok());
   const Skeleton tiny = Tiny();
   absl::StatusOr<Motion> gz = ReadAmc(path, tiny, 30.0);
   std::filesystem::remove_all(dir);

@@ -673,40 +673,13 @@ TEST(ParseAsfTest, CrlfEqualsLf) {
   }
 }
 
-// A gzip member holding `data` in stored (uncompressed) deflate blocks; written here so that the
-// test does not depend on the reader's zlib to produce its input.
-std::string GzipStored(const std::string& data) {
-  uint32_t crc = 0xffffffffu;
-  for (unsigned char c : data) {
-    crc ^= c;
-    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
-  }
-  crc ^= 0xffffffffu;
-  std::string out = {'\x1f', '\x8b', '\x08', '\0', '\0', '\0', '\0', '\0', '\0', '\xff'};
-  size_t pos = 0;
-  do {
-    const size_t n = std::min<size_t>(data.size() - pos, 65535);
-    const bool last = pos + n == data.size();
-    out.push_back(last ? '\x01' : '\x00');
-    out.push_back(static_cast<char>(n & 0xff));
-    out.push_back(static_cast<char>(n >> 8));
-    out.push_back(static_cast<char>(~n & 0xff));
-    out.push_back(static_cast<char>((~n >> 8) & 0xff));
-    out.append(data, pos, n);
-    pos += n;
-  } while (pos < data.size());
-  for (uint32_t v : {crc, static_cast<uint32_t>(data.size())}) {
-    for (int k = 0; k < 4; ++k) out.push_back(static_cast<char>((v >> (8 * k)) & 0xff));
-  }
-  return out;
-}
-
 TEST(ReadAsfTest, ReadsGzip) {
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / ("posecast_asf_gz_" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string path = (dir / "tiny.asf.gz").string();
-  ASSERT_TRUE(WriteFileBytes(path, GzipStored(ReadText(FixturePath("tiny.asf")))).ok());
+  ASSERT_TRUE(
+      WriteFileBytes(path, posecast::testing::GzipBytes(ReadText(FixturePath("tiny.asf")))).ok());
   absl::StatusOr<Skeleton> gz = ReadAsf(path);
   absl::StatusOr<Skeleton> plain = ReadAsf(FixturePath("tiny.asf"));
   std::filesystem::remove_all(dir);
@@ -720,7 +693,8 @@ TEST(ReadAsfTest, ErrorsInGzipNameTheFile) {
       std::filesystem::temp_directory_path() / ("posecast_asf_gz_err_" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string path = (dir / "bad.asf.gz").string();
-  ASSERT_TRUE(WriteFileBytes(path, GzipStored(Mini({{19, "    length 0"}}))).ok());
+  ASSERT_TRUE(
+      WriteFileBytes(path, posecast::testing::GzipBytes(Mini({{19, "    length 0"}}))).ok());
   absl::StatusOr<Skeleton> s = ReadAsf(path);
   std::filesystem::remove_all(dir);
   ASSERT_FALSE(s.ok());

@@ -7,24 +7,12 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/test_util.h"
+
 namespace posecast {
 namespace {
 
 using ::testing::HasSubstr;
-
-std::string GzipBytes(std::string_view data) {
-  z_stream s{};
-  deflateInit2(&s, 9, Z_DEFLATED, 16 + MAX_WBITS, 8, Z_DEFAULT_STRATEGY);
-  std::string out(deflateBound(&s, data.size()) + 32, '\0');
-  s.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
-  s.avail_in = static_cast<uInt>(data.size());
-  s.next_out = reinterpret_cast<Bytef*>(out.data());
-  s.avail_out = static_cast<uInt>(out.size());
-  deflate(&s, Z_FINISH);
-  out.resize(s.total_out);
-  deflateEnd(&s);
-  return out;
-}
 
 std::string TempPath(const std::string& name) {
   return (std::filesystem::temp_directory_path() /
@@ -39,7 +27,7 @@ TEST(FileIoTest, MissingFileNamesPath) {
 }
 
 TEST(FileIoTest, TruncatedGzipIsAnError) {
-  std::string gz = GzipBytes(std::string(10000, 'a') + "end");
+  std::string gz = posecast::testing::GzipBytes(std::string(10000, 'a') + "end");
   gz.resize(gz.size() / 2);
   auto out = Gunzip(gz, "t.gz");
   ASSERT_FALSE(out.ok());
@@ -47,7 +35,7 @@ TEST(FileIoTest, TruncatedGzipIsAnError) {
 }
 
 TEST(FileIoTest, CorruptGzipIsAnError) {
-  std::string gz = GzipBytes("hello world, hello world, hello world");
+  std::string gz = posecast::testing::GzipBytes("hello world, hello world, hello world");
   gz[12] ^= 0x5a;
   gz[13] ^= 0x33;
   EXPECT_FALSE(Gunzip(gz, "c.gz").ok());
@@ -58,7 +46,7 @@ TEST(FileIoTest, ReadsPlainAndGzip) {
   const std::string plain = TempPath("plain.txt");
   const std::string gz = TempPath("g.txt.gz");
   ASSERT_TRUE(WriteFileBytes(plain, text).ok());
-  ASSERT_TRUE(WriteFileBytes(gz, GzipBytes(text)).ok());
+  ASSERT_TRUE(WriteFileBytes(gz, posecast::testing::GzipBytes(text)).ok());
   EXPECT_EQ(*ReadFileBytes(plain), text);
   EXPECT_EQ(*ReadFileBytes(gz), text);
   std::filesystem::remove(plain);
@@ -66,7 +54,8 @@ TEST(FileIoTest, ReadsPlainAndGzip) {
 }
 
 TEST(FileIoTest, ConcatenatedGzipMembers) {
-  const std::string joined = GzipBytes("first ") + GzipBytes("second");
+  const std::string joined =
+      posecast::testing::GzipBytes("first ") + posecast::testing::GzipBytes("second");
   EXPECT_EQ(*Gunzip(joined, "j.gz"), "first second");
 }
 

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "posecast/core/motion.h"
@@ -45,6 +46,9 @@ struct ManifestRow {
   int64_t frames = -1;  // -1 when the column is empty
 };
 std::vector<ManifestRow> ReadManifest(const std::string& data_dir);
+
+// `data` as a gzip file (zlib, level 9), for tests of the readers' .gz support.
+std::string GzipBytes(std::string_view data);
 
 // A small random humanoid-like chain skeleton: `num_joints` joints, random parents (each parent
 // earlier), random offsets, pre-rotations, Euler orders and 0–3 rotation DOFs; root has 6 DOFs.
