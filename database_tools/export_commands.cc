@@ -94,22 +94,47 @@ absl::Status WriteOutput(const std::string& path, std::string_view bytes) {
   return WriteFileBytes(path, bytes);
 }
 
+// What both exports start from: the parsed flags and the named sequence of DB.
+struct ExportInput {
+  ParsedFlags flags;
+  std::string name;
+  std::string out_path;
+  Motion motion;
+};
+
+// Parses the command line, opens the database and extracts --sequence. On failure returns
+// nullopt with *exit_code set (after printing the message or --help).
+std::optional<ExportInput> LoadExportInput(const CommandSpec& spec, const Args& args,
+                                           std::ostream& out, std::ostream& err, int* exit_code) {
+  std::optional<ParsedFlags> flags =
+      ParseCommandLine(spec, args, {"sequence", "out"}, out, err, exit_code);
+  if (!flags) return std::nullopt;
+  const std::string& db_path = flags->positional[0];
+  absl::StatusOr<MotionDatabase> db = MotionDatabase::Open(db_path);
+  if (!db.ok()) {
+    *exit_code = Failure(spec, db.status(), err);
+    return std::nullopt;
+  }
+  const std::string name = *flags->Value("sequence");
+  const std::optional<int> s = FindSequenceOrReport(spec, *db, db_path, name, err);
+  if (!s) {
+    *exit_code = kExitFailure;
+    return std::nullopt;
+  }
+  ExportInput input{*flags, name, *flags->Value("out"), db->ExtractMotion(*s)};
+  return input;
+}
+
 }  // namespace
 
 int RunExportBvh(const Args& args, std::ostream& out, std::ostream& err) {
   const CommandSpec& spec = ExportBvhSpec();
   int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags =
-      ParseCommandLine(spec, args, {"sequence", "out"}, out, err, &exit_code);
-  if (!flags) return exit_code;
-  const std::string& db_path = flags->positional[0];
-  absl::StatusOr<MotionDatabase> db = MotionDatabase::Open(db_path);
-  if (!db.ok()) return Failure(spec, db.status(), err);
-  const std::string name = *flags->Value("sequence");
-  const std::optional<int> s = FindSequenceOrReport(spec, *db, db_path, name, err);
-  if (!s) return kExitFailure;
-  const Motion motion = db->ExtractMotion(*s);
-  const std::string out_path = *flags->Value("out");
+  std::optional<ExportInput> input = LoadExportInput(spec, args, out, err, &exit_code);
+  if (!input) return exit_code;
+  const Motion& motion = input->motion;
+  const std::string& name = input->name;
+  const std::string& out_path = input->out_path;
   if (absl::Status st = WriteOutput(out_path, WriteBvh(motion)); !st.ok()) {
     return Failure(spec, st, err);
   }
@@ -121,17 +146,12 @@ int RunExportBvh(const Args& args, std::ostream& out, std::ostream& err) {
 int RunExportAmc(const Args& args, std::ostream& out, std::ostream& err) {
   const CommandSpec& spec = ExportAmcSpec();
   int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags =
-      ParseCommandLine(spec, args, {"sequence", "out"}, out, err, &exit_code);
-  if (!flags) return exit_code;
-  const std::string& db_path = flags->positional[0];
-  absl::StatusOr<MotionDatabase> db = MotionDatabase::Open(db_path);
-  if (!db.ok()) return Failure(spec, db.status(), err);
-  const std::string name = *flags->Value("sequence");
-  const std::optional<int> s = FindSequenceOrReport(spec, *db, db_path, name, err);
-  if (!s) return kExitFailure;
-  const Motion motion = db->ExtractMotion(*s);
-  const std::string out_path = *flags->Value("out");
+  std::optional<ExportInput> input = LoadExportInput(spec, args, out, err, &exit_code);
+  if (!input) return exit_code;
+  const Motion& motion = input->motion;
+  const std::string& name = input->name;
+  const std::string& out_path = input->out_path;
+  const ParsedFlags* flags = &input->flags;
   std::string asf_path;
   if (auto v = flags->Value("asf")) {
     asf_path = *v;
