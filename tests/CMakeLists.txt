@@ -78,3 +78,11 @@ if(TARGET posecast_client)
     add_dependencies(client_integration_test posecast-server posecast-sub posecast-bench)
   endif()
 endif()
+
+# Sensor agent tests: tests/agent/is900 (protocol library) and tests/agent (agent, uplink, CLI).
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/agent/is900/CMakeLists.txt AND TARGET posecast_is900)
+  add_subdirectory(agent/is900)
+endif()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/agent/CMakeLists.txt AND TARGET posecast-agent)
+  add_subdirectory(agent)
+endif()
