@@ -43,7 +43,7 @@ const CommandSpec& EvalSpec() {
       "  --test PATH           a test motion (more may follow as positional arguments)\n"
       "  --leave-one-out       remove each test sequence from the database it is evaluated on\n"
       "                        (a test matches a database sequence of the same name)\n"
-      "  --methods LIST        of ours,lpcr,lpca,ik (default: all four)\n"
+      "  --methods LIST        of ours,paper,lpcr,lpca,ik (default: all five)\n"
       "  --controls LIST       of pos+ori,ori,pos (default: pos+ori)\n"
       "  --noise-pos-m S       position noise sigma in metres (default 0.003)\n"
       "  --noise-ori-deg S     orientation noise sigma in degrees (default 0.5)\n"
@@ -63,7 +63,12 @@ const CommandSpec& EvalSpec() {
       "  --loss-scale S        solver: Cauchy scale in sigmas (default 10)\n"
       "  --sigma-floor-deg S   local model: lower bound of the prior sigmas (default 6)\n"
       "  --energy E            local model: PCA energy kept (default 0.98)\n"
-      "  --max-components N    local model: at most N principal components (default 4)\n"
+      "  --max-components N    local model: at most N principal components (default 8)\n"
+      "  --ours-ridge R        ours: ridge of the subspace regression (default 1)\n"
+      "  --ours-carry C        ours: share of the previous pose's own deviation kept (default "
+      "0.3)\n"
+      "  --regression-sensors W  ours: weight of the sensor features in the regression input\n"
+      "                        (0: history only; default 3)\n"
 
       "  --sensor-query W      weight of the current sensor features in the KNN query (0: the\n"
       "                        paper's history-only query; default 3)\n"
@@ -101,6 +106,9 @@ const CommandSpec& EvalSpec() {
        {"sigma-floor-deg"},
        {"energy"},
        {"max-components"},
+       {"ours-ridge"},
+       {"ours-carry"},
+       {"regression-sensors"},
        {"sensor-query"},
 
        {"json"},
@@ -148,8 +156,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
       std::optional<LocalModelKind> kind = synth::ParseLocalModel(name);
       if (!kind) {
         return UsageError(
-            spec,
-            "--methods: unknown method '" + name + "' (expected ours, lpcr, lpca, ik)",
+            spec, "--methods: unknown method '" + name + "' (expected ours, paper, lpcr, lpca, ik)",
             err);
       }
       options.methods.push_back(*kind);
@@ -160,10 +167,9 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
     for (const std::string& name : SplitList(*v)) {
       std::optional<ControlMode> mode = synth::ParseControlMode(name);
       if (!mode) {
-        return UsageError(spec,
-                          "--controls: unknown control mode '" + name +
-                              "' (expected pos+ori, ori, pos)",
-                          err);
+        return UsageError(
+            spec, "--controls: unknown control mode '" + name + "' (expected pos+ori, ori, pos)",
+            err);
       }
       options.controls.push_back(*mode);
     }
@@ -200,6 +206,12 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
       !NumberFlag(spec, *flags, "energy", 0.01, 1, &options.synthesis.local.energy, err,
                   &exit_code) ||
       !NumberFlag(spec, *flags, "max-components", 1, 1000, &max_components, err, &exit_code) ||
+      !NumberFlag(spec, *flags, "ours-ridge", 0, 1e6, &options.synthesis.local.ours_ridge, err,
+                  &exit_code) ||
+      !NumberFlag(spec, *flags, "ours-carry", 0, 1, &options.synthesis.local.ours_carry, err,
+                  &exit_code) ||
+      !NumberFlag(spec, *flags, "regression-sensors", 0, 1000,
+                  &options.synthesis.regression_sensor_weight, err, &exit_code) ||
       !NumberFlag(spec, *flags, "sensor-query", 0, 1000, &options.synthesis.sensor_query_weight,
                   err, &exit_code)) {
     return exit_code;

@@ -49,6 +49,9 @@ void SetMethodColour(cairo_t* cr, synth::LocalModelKind kind) {
     case synth::LocalModelKind::kOurs:
       cairo_set_source_rgb(cr, 0.80, 0.15, 0.15);
       break;
+    case synth::LocalModelKind::kPaper:
+      cairo_set_source_rgb(cr, 0.95, 0.60, 0.10);
+      break;
     case synth::LocalModelKind::kLpcr:
       cairo_set_source_rgb(cr, 0.15, 0.45, 0.80);
       break;

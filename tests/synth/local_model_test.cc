@@ -27,14 +27,14 @@ LocalModelOptions TestOptions() {
   return options;
 }
 
-
 using ::posecast::testing::AllocationScope;
 using ::posecast::testing::VectorNear;
 using ::testing::HasSubstr;
 
 constexpr double kExactTol = 1e-8;
-constexpr LocalModelKind kAllKinds[] = {LocalModelKind::kOurs, LocalModelKind::kLpcr,
-                                        LocalModelKind::kLpca, LocalModelKind::kIk};
+constexpr LocalModelKind kAllKinds[] = {LocalModelKind::kOurs, LocalModelKind::kPaper,
+                                        LocalModelKind::kLpcr, LocalModelKind::kLpca,
+                                        LocalModelKind::kIk};
 
 Eigen::MatrixXd Gaussian(int rows, int cols, std::mt19937* rng, double sigma = 1.0) {
   std::normal_distribution<double> normal(0.0, sigma);
@@ -158,6 +158,16 @@ TEST(LocalModelTest, CreateRejectsInvalidOptions) {
     o.ridge = ridge;
     cases.push_back({o, "ridge must be finite and non-negative"});
   }
+  for (double ridge : {-1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    LocalModelOptions o = TestOptions();
+    o.ours_ridge = ridge;
+    cases.push_back({o, "ours_ridge must be finite and non-negative"});
+  }
+  for (double carry : {-0.1, 1.5, std::nan("")}) {
+    LocalModelOptions o = TestOptions();
+    o.ours_carry = carry;
+    cases.push_back({o, "ours_carry must be in [0, 1]"});
+  }
   for (double sigma : {0.0, -0.1, std::nan("")}) {
     LocalModelOptions o = TestOptions();
     o.sigma_floor_rad = sigma;
@@ -184,6 +194,7 @@ TEST(LocalModelTest, NamesRoundTrip) {
     EXPECT_EQ(model->kind(), kind);
   }
   EXPECT_EQ(LocalModelName(LocalModelKind::kOurs), "ours");
+  EXPECT_EQ(LocalModelName(LocalModelKind::kPaper), "paper");
   EXPECT_EQ(LocalModelName(LocalModelKind::kLpcr), "lpcr");
   EXPECT_EQ(LocalModelName(LocalModelKind::kLpca), "lpca");
   EXPECT_EQ(LocalModelName(LocalModelKind::kIk), "ik");
@@ -276,13 +287,13 @@ TEST_P(RegressionModelTest, IdenticalNeighboursGiveTheirPoseAtTheFloor) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Models, RegressionModelTest,
-                         ::testing::Values(LocalModelKind::kOurs, LocalModelKind::kLpcr),
+                         ::testing::Values(LocalModelKind::kPaper, LocalModelKind::kLpcr),
                          [](const auto& info) { return std::string(LocalModelName(info.param)); });
 
 // The joint PCA sees an input direction's effect on the outputs: an input direction with little
-// variance of its own that drives an output is kept by ours, truncated away by PCR's input-only
-// PCA (the reason the paper prefers the joint model).
-TEST(LocalModelTest, OursKeepsLowVarianceInputsThatDriveTheOutput) {
+// variance of its own that drives an output is kept by the paper's model, truncated away by PCR's
+// input-only PCA (the reason the paper prefers the joint model).
+TEST(LocalModelTest, PaperKeepsLowVarianceInputsThatDriveTheOutput) {
   constexpr int kK = 80, kDin = 6, kN = 4;
   std::mt19937 rng(21);
   Eigen::MatrixXd x = Gaussian(kK, kDin, &rng);
@@ -292,7 +303,7 @@ TEST(LocalModelTest, OursKeepsLowVarianceInputsThatDriveTheOutput) {
   y.col(1) = x.col(0);
   LocalModelOptions options = TestOptions();
   options.energy = 0.98;
-  auto ours = Create(LocalModelKind::kOurs, kK, kDin, kN, options);
+  auto ours = Create(LocalModelKind::kPaper, kK, kDin, kN, options);
   auto lpcr = Create(LocalModelKind::kLpcr, kK, kDin, kN, options);
   ASSERT_NE(ours, nullptr);
   ASSERT_NE(lpcr, nullptr);
@@ -306,6 +317,94 @@ TEST(LocalModelTest, OursKeepsLowVarianceInputsThatDriveTheOutput) {
   EXPECT_NEAR(p_lpcr.mean(0) - mean0, 0.0, 0.3);
   // LPCR knows it cannot explain that DOF: its σ there is the DOF's whole spread.
   EXPECT_GT(1.0 / p_lpcr.inv_sigma(0), 0.5);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ours: the paper's regression, shrunk, carrying the actor's own deviation, with the neighbours'
+// covariance.
+
+TEST(LocalModelTest, OursRejectsAnInputWithoutThePreviousPose) {
+  auto model = CreateLocalModel(LocalModelKind::kOurs, 10, 2, 3, TestOptions());
+  ASSERT_FALSE(model.ok());
+  EXPECT_EQ(model.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(model.status().message(), HasSubstr("ours needs the previous pose in its input"));
+}
+
+// Random neighbours whose first n input columns play the previous pose.
+struct OursFixture {
+  static constexpr int kK = 40, kDin = 12, kN = 6;
+  OursFixture() : rng(17) {
+    const LinearDynamics dynamics(kDin, kN, &rng);
+    dynamics.Sample(kK, 0.05, &rng, &x, &y);
+    query = dynamics.Input(&rng) + Gaussian(kDin, 1, &rng, 0.3);  // partly off the subspace
+  }
+  Prior Fit(LocalModelKind kind, const LocalModelOptions& options) {
+    auto model = Create(kind, kK, kDin, kN, options);
+    Prior prior(kN);
+    if (model) model->Fit(x, y, query, query.head(kN), &prior);
+    return prior;
+  }
+  std::mt19937 rng;
+  Eigen::MatrixXd x, y;
+  Eigen::VectorXd query;
+};
+
+TEST(LocalModelTest, OursWithoutShrinkOrCarryPredictsThePapersMeanWithLpcaCovariance) {
+  OursFixture f;
+  LocalModelOptions options = TestOptions();
+  options.ours_ridge = options.ridge;
+  options.ours_carry = 0.0;
+  const Prior ours = f.Fit(LocalModelKind::kOurs, options);
+  const Prior paper = f.Fit(LocalModelKind::kPaper, options);
+  const Prior lpca = f.Fit(LocalModelKind::kLpca, options);
+  EXPECT_THAT(ours.mean, VectorNear(paper.mean, 1e-9));
+  EXPECT_GT((ours.mean - lpca.mean).norm(), 1e-3);  // the regression moved it
+  EXPECT_EQ(ours.sqrt_info_rows, OursFixture::kN);
+  const Eigen::MatrixXd info = PriorInformation(ours);
+  const Eigen::MatrixXd expected = PriorInformation(lpca);
+  EXPECT_LT(MaxAbsDiff(info, expected), 1e-9 * expected.cwiseAbs().maxCoeff());
+}
+
+TEST(LocalModelTest, OursRidgeShrinksThePredictionTowardsTheNeighboursMean) {
+  OursFixture f;
+  LocalModelOptions options = TestOptions();
+  options.ours_carry = 0.0;
+  const Eigen::VectorXd mu = f.y.colwise().mean().transpose();
+  double previous_distance = std::numeric_limits<double>::infinity();
+  for (double ridge : {1e-6, 0.1, 1.0, 10.0, 1e8}) {
+    options.ours_ridge = ridge;
+    const double distance = (f.Fit(LocalModelKind::kOurs, options).mean - mu).norm();
+    EXPECT_LT(distance, previous_distance) << "ridge " << ridge;
+    previous_distance = distance;
+  }
+  EXPECT_LT(previous_distance, 1e-6);
+}
+
+TEST(LocalModelTest, OursCarriesAShareOfThePreviousPosesUnexplainedDeviation) {
+  OursFixture f;
+  LocalModelOptions options = TestOptions();
+  options.ours_carry = 0.0;
+  const Eigen::VectorXd base = f.Fit(LocalModelKind::kOurs, options).mean;
+  options.ours_carry = 0.5;
+  const Eigen::VectorXd half = f.Fit(LocalModelKind::kOurs, options).mean;
+  options.ours_carry = 1.0;
+  const Eigen::VectorXd full = f.Fit(LocalModelKind::kOurs, options).mean;
+  // Linear in the carry, nothing on the root translation (the first three DOFs), something
+  // elsewhere since the query is off the neighbours' subspace.
+  EXPECT_THAT(Eigen::VectorXd(full - base),
+              VectorNear(Eigen::VectorXd(2.0 * (half - base)), 1e-12));
+  EXPECT_THAT(Eigen::VectorXd((full - base).head(3)), VectorNear(Eigen::VectorXd::Zero(3), 0.0));
+  EXPECT_GT((full - base).tail(OursFixture::kN - 3).norm(), 1e-3);
+  // A query that is a neighbour's own input is explained: (almost) nothing to carry.
+  f.query = f.x.row(0).transpose();
+  options.ours_ridge = 1e-9;
+  options.max_components = OursFixture::kK;
+  options.energy = 1.0;
+  options.ours_carry = 0.0;
+  const Eigen::VectorXd explained0 = f.Fit(LocalModelKind::kOurs, options).mean;
+  options.ours_carry = 1.0;
+  const Eigen::VectorXd explained1 = f.Fit(LocalModelKind::kOurs, options).mean;
+  EXPECT_LT((explained1 - explained0).norm(), 1e-6);
 }
 
 // ---------------------------------------------------------------------------------------------

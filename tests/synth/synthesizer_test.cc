@@ -124,8 +124,8 @@ TEST(SynthesizerTest, HeadingAndFloorInvariance) {
     pose[2] = t.z();
     Eigen::Vector3d angles;
     for (int s = 0; s < 3; ++s) angles[s] = pose[slots[s]];
-    const Eigen::Quaterniond r = turn * root.pre_rotation * EulerToQuaternion(root.rotation_order,
-                                                                              angles);
+    const Eigen::Quaterniond r =
+        turn * root.pre_rotation * EulerToQuaternion(root.rotation_order, angles);
     const Eigen::Vector3d back =
         QuaternionToEuler(root.rotation_order, root.pre_rotation.conjugate() * r);
     for (int s = 0; s < 3; ++s) pose[slots[s]] = back[s];
@@ -196,8 +196,8 @@ TEST(SynthesizerTest, ColdStartAndRecoveryAfterResetAndDropout) {
   // Well after the dropout, tracking is back.
   Motion tail = truth;
   tail.poses.assign(truth.poses.begin() + (blind_end + 20) * n, truth.poses.end());
-  const Metrics metrics = ComputeMetrics(
-      tail, std::span<const double>(poses).subspan((blind_end + 20) * n));
+  const Metrics metrics =
+      ComputeMetrics(tail, std::span<const double>(poses).subspan((blind_end + 20) * n));
   EXPECT_LT(metrics.mean_deg, 3.0);
 }
 
@@ -242,7 +242,7 @@ TEST(EvaluationTest, EvaluateRunsEveryMethodOnTheSameSignals) {
   options.controls = {ControlMode::kPositionOrientation, ControlMode::kOrientation};
   auto report = Evaluate(db, tests, options);
   ASSERT_TRUE(report.ok()) << report.status();
-  EXPECT_EQ(report->results.size(), 8u);
+  EXPECT_EQ(report->results.size(), 10u);  // 5 methods × 2 control modes
   EXPECT_EQ(report->test_frames, 120);
   EXPECT_EQ(report->db_poses, db.num_frames());
   for (const MethodResult& r : report->results) {

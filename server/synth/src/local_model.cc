@@ -33,6 +33,8 @@ std::string_view LocalModelName(LocalModelKind kind) {
   switch (kind) {
     case LocalModelKind::kOurs:
       return "ours";
+    case LocalModelKind::kPaper:
+      return "paper";
     case LocalModelKind::kLpcr:
       return "lpcr";
     case LocalModelKind::kLpca:
@@ -44,8 +46,8 @@ std::string_view LocalModelName(LocalModelKind kind) {
 }
 
 std::optional<LocalModelKind> ParseLocalModel(std::string_view name) {
-  for (LocalModelKind kind :
-       {LocalModelKind::kOurs, LocalModelKind::kLpcr, LocalModelKind::kLpca, LocalModelKind::kIk}) {
+  for (LocalModelKind kind : {LocalModelKind::kOurs, LocalModelKind::kPaper, LocalModelKind::kLpcr,
+                              LocalModelKind::kLpca, LocalModelKind::kIk}) {
     if (name == LocalModelName(kind)) return kind;
   }
   return std::nullopt;
@@ -262,29 +264,40 @@ class DataModel : public LocalModel {
   Eigen::VectorXd query_scores_;  // the query's coordinates in the principal subspace
   Eigen::MatrixXd residual_;      // training residuals (first K rows)
   GramPca pca_;
-  Eigen::MatrixXd directions_;         // principal directions for WriteSubspaceInformation
+  Eigen::MatrixXd directions_;  // principal directions for WriteSubspaceInformation
   Eigen::MatrixXd scaled_directions_;
 };
 
 // Liu et al. 2014 eqs. 4–8: PCA of the joint matrix [X Y], regression in the principal subspace.
 // With the principal directions V = [V_x; V_y] (orthonormal columns), a query x is explained by the
 // subspace coordinates z minimising ‖V_x·z − (x − μ_x)‖² + ridge·‖z‖², and the prediction is
-// μ_y + V_y·z. σ per DOF is the RMS of the same mapping's error on the K training rows.
-class OursModel final : public DataModel {
+// μ_y + V_y·z. kPaper: σ per DOF is the RMS of the same mapping's error on the K training rows.
+// kOurs: ridge = ours_ridge, the part of the previous pose that V_x·z does not reconstruct is
+// carried (ours_carry), and the covariance is the neighbours' output spread (as kLpca's) around
+// that prediction.
+class JointRegressionModel final : public DataModel {
  public:
-  OursModel(int max_k, int input_dim, int num_dofs, const LocalModelOptions& options)
+  JointRegressionModel(LocalModelKind kind, int max_k, int input_dim, int num_dofs,
+                       const LocalModelOptions& options)
       : DataModel(max_k, input_dim, num_dofs, options, /*needs_inputs=*/true),
+        kind_(kind),
         gram_x_(max_k, max_k),
         train_scores_(max_k, pca_.max_components()),
         normal_(pca_.max_components(), pca_.max_components()),
         solved_scores_(pca_.max_components(), max_k),
-        v_y_(num_dofs, pca_.max_components()) {}
+        v_y_(num_dofs, pca_.max_components()),
+        neighbour_weights_(max_k),
+        reconstruction_(kind == LocalModelKind::kOurs ? num_dofs : 0) {
+    assert(kind == LocalModelKind::kOurs || kind == LocalModelKind::kPaper);
+    assert(kind == LocalModelKind::kPaper || input_dim >= num_dofs);
+  }
 
-  LocalModelKind kind() const override { return LocalModelKind::kOurs; }
+  LocalModelKind kind() const override { return kind_; }
 
   void Fit(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& Y,
            const Eigen::Ref<const Eigen::VectorXd>& x,
            const Eigen::Ref<const Eigen::VectorXd>& previous, Prior* prior) override {
+    const bool ours = kind_ == LocalModelKind::kOurs;
     const int k = Prepare(X, Y, x, /*use_inputs=*/true, prior);
     auto xc = xc_.topRows(k);
     auto yc = yc_.topRows(k);
@@ -296,7 +309,7 @@ class OursModel final : public DataModel {
     gram.triangularView<Eigen::Lower>() = gram_x;
     gram.selfadjointView<Eigen::Lower>().rankUpdate(yc);
     const int r = pca_.Decompose(k, options_.energy);
-    if (r == 0) return FitMeanOnly(k, prior);
+    if (r == 0) return ours ? FitNeighbourSpread(k, prior) : FitMeanOnly(k, prior);
     const auto w = pca_.weights(k);
 
     // Rows of T are V_xᵀ·(x_k − μ_x) = Wᵀ·X_c·(x_k − μ_x): T = G_x·W. VᵀV_x = Wᵀ·G_x·W.
@@ -304,33 +317,60 @@ class OursModel final : public DataModel {
     t.noalias() = gram_x.selfadjointView<Eigen::Lower>() * w;
     auto normal = normal_.topLeftCorner(r, r);
     normal.noalias() = w.transpose() * t;
-    normal.diagonal().array() += options_.ridge;
+    normal.diagonal().array() += ours ? options_.ours_ridge : options_.ridge;
     Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(normal);
-    if (llt.info() != Eigen::Success) return FitMeanOnly(k, prior);
-
-    // Subspace coordinates of every training row (columns), then the training predictions.
-    auto z = solved_scores_.topLeftCorner(r, k);
-    z = t.transpose();
-    llt.solveInPlace(z);
+    if (llt.info() != Eigen::Success) {
+      return ours ? FitNeighbourSpread(k, prior) : FitMeanOnly(k, prior);
+    }
     auto v_y = v_y_.leftCols(r);
     v_y.noalias() = yc.transpose() * w;
-    residual_.topRows(k) = yc;
-    residual_.topRows(k).noalias() -= z.transpose() * v_y.transpose();
-    WriteResidualSigma(k, prior);
 
     auto s = query_scores_.head(r);
     s.noalias() = w.transpose() * query_gram_.head(k);
     llt.solveInPlace(s);
     prior->mean = mu_y_;
     prior->mean.noalias() += v_y * s;
+
+    if (ours) {
+      // V_x·z = X_cᵀ·(W·z): the previous pose's reconstruction from the subspace coordinates.
+      auto combination = neighbour_weights_.head(k);
+      combination.noalias() = w * s;
+      reconstruction_.noalias() = xc.leftCols(n_).transpose() * combination;
+      for (int d = kFirstCarriedDof; d < n_; ++d) {
+        prior->mean(d) += options_.ours_carry * (query_(d) - reconstruction_(d));
+      }
+      // The covariance of the neighbours' outputs (this reuses pca_, which is no longer needed).
+      WriteSubspaceInformation(yc, k, prior);
+      return;
+    }
+
+    // Subspace coordinates of every training row (columns), then the training predictions.
+    auto z = solved_scores_.topLeftCorner(r, k);
+    z = t.transpose();
+    llt.solveInPlace(z);
+    residual_.topRows(k) = yc;
+    residual_.topRows(k).noalias() -= z.transpose() * v_y.transpose();
+    WriteResidualSigma(k, prior);
   }
 
  private:
+  // Canonical poses start with the root translation (docs/synthesis.md): not carried.
+  static constexpr int kFirstCarriedDof = 3;
+
+  // No usable regression: the neighbours' mean with their covariance.
+  void FitNeighbourSpread(int k, Prior* prior) {
+    prior->mean = mu_y_;
+    WriteSubspaceInformation(yc_.topRows(k), k, prior);
+  }
+
+  LocalModelKind kind_;
   Eigen::MatrixXd gram_x_;
   Eigen::MatrixXd train_scores_;
   Eigen::MatrixXd normal_;
   Eigen::MatrixXd solved_scores_;
   Eigen::MatrixXd v_y_;
+  Eigen::VectorXd neighbour_weights_;
+  Eigen::VectorXd reconstruction_;
 };
 
 // Liu et al. 2011: principal component regression. PCA of the centred inputs; the training scores
@@ -436,6 +476,14 @@ absl::Status ValidateOptions(const LocalModelOptions& options) {
     return absl::InvalidArgumentError(
         StrCat("local model: max_components must be at least 1, got ", options.max_components));
   }
+  if (!(options.ours_ridge >= 0.0) || !std::isfinite(options.ours_ridge)) {
+    return absl::InvalidArgumentError(StrCat(
+        "local model: ours_ridge must be finite and non-negative, got ", options.ours_ridge));
+  }
+  if (!(options.ours_carry >= 0.0 && options.ours_carry <= 1.0)) {
+    return absl::InvalidArgumentError(
+        StrCat("local model: ours_carry must be in [0, 1], got ", options.ours_carry));
+  }
   if (!(options.ridge >= 0.0) || !std::isfinite(options.ridge)) {
     return absl::InvalidArgumentError(
         StrCat("local model: ridge must be finite and non-negative, got ", options.ridge));
@@ -472,7 +520,14 @@ absl::StatusOr<std::unique_ptr<LocalModel>> CreateLocalModel(LocalModelKind kind
   if (absl::Status status = ValidateOptions(options); !status.ok()) return status;
   switch (kind) {
     case LocalModelKind::kOurs:
-      return std::make_unique<OursModel>(max_k, input_dim, num_dofs, options);
+      if (input_dim < num_dofs) {
+        return absl::InvalidArgumentError(
+            StrCat("local model: ours needs the previous pose in its input (input_dim ", input_dim,
+                   " < num_dofs ", num_dofs, ")"));
+      }
+      [[fallthrough]];
+    case LocalModelKind::kPaper:
+      return std::make_unique<JointRegressionModel>(kind, max_k, input_dim, num_dofs, options);
     case LocalModelKind::kLpcr:
       return std::make_unique<LpcrModel>(max_k, input_dim, num_dofs, options);
     case LocalModelKind::kLpca:

@@ -22,8 +22,7 @@ double YawOf(const Eigen::Quaterniond& q) { return QuaternionToEuler(EulerOrder:
 }  // namespace
 
 SynthesisModel::SynthesisModel(SynthesisOptions options, SensorLayout layout,
-                               WindowDatabase windows, KnnIndex window_index,
-                               KnnIndex sensor_index)
+                               WindowDatabase windows, KnnIndex window_index, KnnIndex sensor_index)
     : options_(std::move(options)),
       layout_(std::move(layout)),
       windows_(std::move(windows)),
@@ -34,6 +33,11 @@ absl::StatusOr<std::shared_ptr<const SynthesisModel>> SynthesisModel::Build(
     const MotionDatabase& db, const SensorLayout& layout, const SynthesisOptions& options,
     std::span<const int> excluded_sequences) {
   if (options.k < 2) return absl::InvalidArgumentError(StrCat("k must be ≥ 2, got ", options.k));
+  if (!(options.regression_sensor_weight >= 0.0) ||
+      !std::isfinite(options.regression_sensor_weight)) {
+    return absl::InvalidArgumentError(StrCat(
+        "regression_sensor_weight must be finite and ≥ 0, got ", options.regression_sensor_weight));
+  }
   if (options.cold_start_k < 1) {
     return absl::InvalidArgumentError(
         StrCat("cold_start_k must be ≥ 1, got ", options.cold_start_k));
@@ -58,15 +62,26 @@ absl::StatusOr<std::shared_ptr<const SynthesisModel>> SynthesisModel::Build(
   absl::StatusOr<KnnIndex> sensor_index =
       KnnIndex::Build(windows->sensor_features(), options.sensor_knn);
   if (!sensor_index.ok()) return sensor_index.status();
-  return std::shared_ptr<const SynthesisModel>(
-      new SynthesisModel(options, layout, *std::move(windows), *std::move(window_index),
-                         *std::move(sensor_index)));
+  return std::shared_ptr<const SynthesisModel>(new SynthesisModel(
+      options, layout, *std::move(windows), *std::move(window_index), *std::move(sensor_index)));
 }
+
+namespace {
+
+bool UsesSensorRegression(const SynthesisOptions& options) {
+  return options.model == LocalModelKind::kOurs && options.regression_sensor_weight > 0.0;
+}
+
+// Width of the local model's input rows: the window input, plus the sensor features for kOurs.
+int RegressionInputDim(const SynthesisOptions& options, int window_input_dim) {
+  return window_input_dim + (UsesSensorRegression(options) ? kSensorFeatureDim : 0);
+}
+
+}  // namespace
 
 struct Synthesizer::Impl {
   Impl(std::shared_ptr<const SynthesisModel> shared_model, SynthesisOptions actor_options,
-       PoseConverter converter, const SensorLayout& actor_layout,
-       std::unique_ptr<LocalModel> local)
+       PoseConverter converter, const SensorLayout& actor_layout, std::unique_ptr<LocalModel> local)
       : model(std::move(shared_model)),
         options(std::move(actor_options)),
         windows(model->windows()),
@@ -84,9 +99,13 @@ struct Synthesizer::Impl {
     const int d_in = windows.input_dim();
     rows.resize(std::max(k, options.cold_start_k));
     distances.resize(rows.size());
-    X.resize(k, d_in);
+    regression_sensor_weight =
+        UsesSensorRegression(options) ? options.regression_sensor_weight : 0.0;
+    X.resize(k, RegressionInputDim(options, d_in));
     Y.resize(k, n);
     query.resize(d_in);
+    regression_query.resize(X.cols());
+    regression_mask.resize(kSensorFeatureDim);
     knn_query.resize(options.sensor_query_weight > 0.0 ? d_in + kSensorFeatureDim : d_in);
     previous_normalized.resize(n);
     prior = Prior(n);
@@ -116,6 +135,9 @@ struct Synthesizer::Impl {
 
   int n = 0;
   int m = 0;
+  double regression_sensor_weight = 0.0;  // 0: the local model sees the history only
+  Eigen::VectorXd regression_query;       // [query, weight × masked sensor features]
+  std::vector<double> regression_mask;
   std::vector<int> rows;
   std::vector<float> distances;
   Eigen::MatrixXd X, Y;
@@ -298,14 +320,30 @@ struct Synthesizer::Impl {
         // No database: a weak smoothness prior around the previous pose, started from it.
         local_model->Fit(X.topRows(0), Y.topRows(0), query, previous_normalized, &prior);
         have_prior = true;
-        std::copy(previous_normalized.data(), previous_normalized.data() + n,
-                  normalized.begin());
+        std::copy(previous_normalized.data(), previous_normalized.data() + n, normalized.begin());
       } else if (found >= 2) {
+        const int d_in = static_cast<int>(query.size());
+        regression_query.head(d_in) = query;
+        if (regression_sensor_weight > 0.0) {
+          SensorFeatures(frame, sensor_features);
+          SensorFeatureMask(frame, regression_mask);
+          for (int i = 0; i < kSensorFeatureDim; ++i) {
+            regression_query[d_in + i] =
+                regression_sensor_weight * regression_mask[i] * sensor_features[i];
+          }
+        }
         for (int i = 0; i < found; ++i) {
-          X.row(i) = windows.inputs().row(rows[i]).cast<double>();
+          X.row(i).head(d_in) = windows.inputs().row(rows[i]).cast<double>();
+          if (regression_sensor_weight > 0.0) {
+            const auto features = windows.sensor_features().row(windows.window_end_frame(rows[i]));
+            for (int j = 0; j < kSensorFeatureDim; ++j) {
+              X(i, d_in + j) = regression_sensor_weight * regression_mask[j] * features[j];
+            }
+          }
           Y.row(i) = windows.outputs().row(rows[i]).cast<double>();
         }
-        local_model->Fit(X.topRows(found), Y.topRows(found), query, previous_normalized, &prior);
+        local_model->Fit(X.topRows(found), Y.topRows(found), regression_query, previous_normalized,
+                         &prior);
         have_prior = true;
         // Initialise from the nearest database example.
         for (int d = 0; d < n; ++d) normalized[d] = Y(0, d);
@@ -376,12 +414,12 @@ absl::StatusOr<std::unique_ptr<Synthesizer>> Synthesizer::Create(
   SynthesisOptions options = model->options();
   if (method) options.model = *method;
   if (controls) options.controls = *controls;
-  absl::StatusOr<std::unique_ptr<LocalModel>> local =
-      CreateLocalModel(options.model, options.k, model->windows().input_dim(),
-                       actor_skeleton.num_dofs(), options.local);
+  absl::StatusOr<std::unique_ptr<LocalModel>> local = CreateLocalModel(
+      options.model, options.k, RegressionInputDim(options, model->windows().input_dim()),
+      actor_skeleton.num_dofs(), options.local);
   if (!local.ok()) return local.status();
-  auto impl = std::make_unique<Impl>(std::move(model), options, *std::move(converter),
-                                     actor_layout, *std::move(local));
+  auto impl = std::make_unique<Impl>(std::move(model), options, *std::move(converter), actor_layout,
+                                     *std::move(local));
   return std::unique_ptr<Synthesizer>(new Synthesizer(std::move(impl)));
 }
 

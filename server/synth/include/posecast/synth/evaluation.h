@@ -34,8 +34,9 @@ struct EvalSequence {
 };
 
 struct EvalOptions {
-  std::vector<LocalModelKind> methods = {LocalModelKind::kOurs, LocalModelKind::kLpcr,
-                                         LocalModelKind::kLpca, LocalModelKind::kIk};
+  std::vector<LocalModelKind> methods = {LocalModelKind::kOurs, LocalModelKind::kPaper,
+                                         LocalModelKind::kLpcr, LocalModelKind::kLpca,
+                                         LocalModelKind::kIk};
   std::vector<ControlMode> controls = {ControlMode::kPositionOrientation};
   SignalOptions signals;
   bool leave_one_out = false;

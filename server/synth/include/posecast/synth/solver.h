@@ -33,7 +33,7 @@ struct SolverOptions {
   int max_iterations = 10;
   double position_sigma_m = 0.01;        // measurement σ: position residuals are divided by it
   double orientation_sigma_rad = 0.035;  // measurement σ for orientation residuals
-  double position_loss_scale = 10.0;      // Cauchy scale, in σ units (outliers beyond this fade)
+  double position_loss_scale = 10.0;     // Cauchy scale, in σ units (outliers beyond this fade)
   double orientation_loss_scale = 10.0;
   double initial_lambda = 1e-3;
   double function_tolerance = 1e-7;  // relative cost decrease that ends the iteration

@@ -33,11 +33,16 @@ namespace posecast::synth {
 struct SynthesisOptions {
   LocalModelKind model = LocalModelKind::kOurs;
   ControlMode controls = ControlMode::kPositionOrientation;
-  int k = 40;             // neighbours for the local model
+  int k = 40;  // neighbours for the local model
   // Weight of the current frame's heading-invariant sensor features in the window KNN query,
   // next to the last m poses (Chai & Hodgins also query with the control signals). 0 gives
   // the paper's history-only query.
   double sensor_query_weight = 3.0;
+  // kOurs: weight of the current frame's sensor features appended to the local regression's
+  // input (so the prediction conditions on the controls, not only on the history); features of
+  // sites invalid in the frame are masked out of the query and the neighbours alike. 0 = history
+  // only.
+  double regression_sensor_weight = 3.0;
   int cold_start_k = 16;  // sensor-feature neighbours for the cold start
   WindowOptions windows;  // history m
   KnnOptions knn;
