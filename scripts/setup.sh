@@ -17,6 +17,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev googletest libbenchmark-dev python3
   # service integration tests (self-signed TLS certificates)
   openssl
+  # operations tests (tests/ops: prometheus, promtool)
+  prometheus
 )
 
 missing=()

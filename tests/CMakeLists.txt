@@ -86,3 +86,9 @@ endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/agent/CMakeLists.txt AND TARGET posecast-agent)
   add_subdirectory(agent)
 endif()
+
+# Operations: deploy/ monitoring config against real posecast-server, posecast-bench, Prometheus.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/ops/CMakeLists.txt AND TARGET posecast-server
+   AND TARGET posecast-bench)
+  add_subdirectory(ops)
+endif()

@@ -1,0 +1,129 @@
+# Alerting rules for posecast-server (docs/operations.md#monitor). Check with:
+#   promtool check rules alerts.yml
+#
+# Windows assume the 5 s scrape interval of prometheus.yml. The server exports every counter
+# (and every reject reason) from start-up, so rate() is defined as soon as two scrapes exist.
+#
+# Latency budget: DESIGN.md §5 holds the service to p99 <= 20 ms end to end (capture on the
+# agent -> write to the subscriber) for 16 actors x 16 subscribers at 40 Hz on a 2-core machine,
+# and p99 <= 5 ms for one actor on loopback. 20 ms (one IS-900 frame at 50 Hz; 0.8 of a 40 Hz
+# frame period) is the page-worthy budget; 0.02 is a histogram bucket bound, so the estimate is
+# exact at the threshold.
+groups:
+  - name: posecast
+    rules:
+      - alert: PosecastEndToEndLatencyP99High
+        expr: |
+          histogram_quantile(0.99,
+            sum by (job, instance, le) (rate(posecast_end_to_end_seconds_bucket[1m])))
+          > 0.020
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast p99 end-to-end latency {{ $value | humanizeDuration }} on {{ $labels.instance }} (budget 20ms)"
+          description: >-
+            Capture-to-subscriber p99 over the last minute is above the 20 ms budget for 5 minutes.
+            The per-stage panels of the posecast dashboard show where the time goes: queue_wait
+            (add --workers or cores), solve (database size), fanout (slow subscribers), ingest
+            (network or agent clock offset; end-to-end uses the agent's clock for capture).
+
+      - alert: PosecastFramesRejected
+        expr: sum by (job, instance, reason) (rate(posecast_rejects_total[1m])) > 0
+        for: 1m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast rejects {{ $labels.reason }} frames or calls on {{ $labels.instance }} ({{ $value | humanize }}/s)"
+          description: >-
+            Frames refused in the PublishAck (non_finite, wrong_site_count, non_unit_quaternion,
+            stale_sequence, duplicate_sequence, unknown_actor, invalid_actor_name, too_many_actors,
+            not_ready) or calls refused with a status (oversized, unauthenticated,
+            permission_denied) for a minute. docs/service.md lists what each reason means.
+
+      - alert: PosecastFramesDropped
+        expr: sum by (job, instance) (rate(posecast_frames_dropped_total[1m])) > 0
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast drops {{ $value | humanize }} input frames/s before synthesis on {{ $labels.instance }}"
+          description: >-
+            Sensor frames were superseded in their actor's input slot before a worker took them
+            (newest frame wins) for 5 minutes: synthesis is falling behind the input rate. Add
+            --workers / cores or spread actors over more servers (docs/operations.md#size).
+
+      - alert: PosecastSubscriberFramesMissed
+        expr: sum by (job, instance) (rate(posecast_frames_missed_total[1m])) > 0
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast subscribers miss {{ $value | humanize }} poses/s on {{ $labels.instance }}"
+          description: >-
+            Poses were discarded from full subscriber queues for 5 minutes: at least one
+            subscriber (or its network) does not keep up. Other subscribers are not affected.
+
+      - alert: PosecastSolveFailures
+        expr: sum by (job, instance) (rate(posecast_solve_failures_total[1m])) > 0
+        for: 2m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast synthesis fails {{ $value | humanize }} frames/s on {{ $labels.instance }}"
+          description: The synthesiser could not process frames for 2 minutes; see the server log.
+
+      # The server has no per-actor metrics, so input stalls are detected per server: publish
+      # streams are open but no frame arrived for 30 s (+ 30 s for), or an actor has no
+      # publisher. A single stalled actor among several live ones is not visible here; use
+      # WatchStats with per-actor ActorInfo (docs/service.md) for that.
+      - alert: PosecastInputStalled
+        expr: |
+          sum by (job, instance) (posecast_publishers) > 0
+          and on (job, instance)
+          sum by (job, instance) (increase(posecast_frames_in_total[30s])) == 0
+        for: 30s
+        labels:
+          severity: critical
+        annotations:
+          summary: "posecast receives no sensor frames on {{ $labels.instance }} although publishers are connected"
+          description: >-
+            Publish streams are open but no frame was accepted for a minute: the agents'
+            trackers stopped delivering (serial link, tracker power) or every frame is rejected
+            (see PosecastFramesRejected).
+
+      - alert: PosecastActorWithoutPublisher
+        expr: |
+          sum by (job, instance) (posecast_actors)
+          > sum by (job, instance) (posecast_publishers)
+        for: 2m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast on {{ $labels.instance }} has more actors than publish streams"
+          description: >-
+            At least one actor's agent disconnected (or never started) 2 minutes ago: its
+            subscribers get no new poses. Actors stay in the registry until the server restarts,
+            so this clears when the agent reconnects or the server is restarted without it.
+            ListActors shows the publishers of each actor.
+
+      - alert: PosecastNotReady
+        expr: posecast_ready == 0
+        for: 2m
+        labels:
+          severity: critical
+        annotations:
+          summary: "posecast on {{ $labels.instance }} is not ready (health NOT_SERVING)"
+          description: >-
+            The server has not finished loading its database and synthesis model after 2
+            minutes; it rejects frames with NOT_READY. Loading takes seconds; check the log for
+            a database or memory problem.
+
+      - alert: PosecastDown
+        expr: up{job=~"posecast.*"} == 0
+        for: 1m
+        labels:
+          severity: critical
+        annotations:
+          summary: "posecast metrics endpoint {{ $labels.instance }} is unreachable"
+          description: Prometheus could not scrape /metrics for a minute; the server is down or its --metrics-listen address is wrong.

@@ -1,0 +1,235 @@
+# Unit tests of alerts.yml on synthetic series (tests/ops runs them in CI):
+#   promtool test rules alerts_test.yml
+# Each case feeds series sampled every 5 s (the scrape interval of prometheus.yml) and states
+# which alerts fire at a given time; an empty exp_alerts means none fires.
+rule_files:
+  - alerts.yml
+
+evaluation_interval: 5s
+
+tests:
+  # p99 end to end: every observation in the (20 ms, 50 ms] bucket -> p99 ~ 49.7 ms > 20 ms
+  # on instance slow; every observation under 5 ms on instance fast.
+  - interval: 5s
+    input_series:
+      - series: 'posecast_end_to_end_seconds_bucket{job="posecast",instance="slow:9464",le="0.005"}'
+        values: '0+0x120'
+      - series: 'posecast_end_to_end_seconds_bucket{job="posecast",instance="slow:9464",le="0.02"}'
+        values: '0+0x120'
+      - series: 'posecast_end_to_end_seconds_bucket{job="posecast",instance="slow:9464",le="0.05"}'
+        values: '0+200x120'
+      - series: 'posecast_end_to_end_seconds_bucket{job="posecast",instance="slow:9464",le="+Inf"}'
+        values: '0+200x120'
+      - series: 'posecast_end_to_end_seconds_bucket{job="posecast",instance="fast:9464",le="0.005"}'
+        values: '0+200x120'
+      - series: 'posecast_end_to_end_seconds_bucket{job="posecast",instance="fast:9464",le="0.02"}'
+        values: '0+200x120'
+      - series: 'posecast_end_to_end_seconds_bucket{job="posecast",instance="fast:9464",le="0.05"}'
+        values: '0+200x120'
+      - series: 'posecast_end_to_end_seconds_bucket{job="posecast",instance="fast:9464",le="+Inf"}'
+        values: '0+200x120'
+    promql_expr_test:
+      - expr: |
+          histogram_quantile(0.99,
+            sum by (instance, le) (rate(posecast_end_to_end_seconds_bucket[1m])))
+        eval_time: 2m
+        exp_samples:
+          - labels: '{instance="slow:9464"}'
+            value: 0.0497
+          - labels: '{instance="fast:9464"}'
+            value: 0.00495
+    alert_rule_test:
+      - alertname: PosecastEndToEndLatencyP99High
+        eval_time: 4m  # pending only: the budget must be exceeded for 5 minutes
+        exp_alerts: []
+      - alertname: PosecastEndToEndLatencyP99High
+        eval_time: 7m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: slow:9464
+            exp_annotations:
+              summary: "posecast p99 end-to-end latency 49.7ms on slow:9464 (budget 20ms)"
+              description: >-
+                Capture-to-subscriber p99 over the last minute is above the 20 ms budget for 5 minutes.
+                The per-stage panels of the posecast dashboard show where the time goes: queue_wait
+                (add --workers or cores), solve (database size), fanout (slow subscribers), ingest
+                (network or agent clock offset; end-to-end uses the agent's clock for capture).
+
+  # Rejects by reason: non_finite frames arrive from minute 1 at 2/s, unauthenticated stays 0.
+  - interval: 5s
+    input_series:
+      - series: 'posecast_rejects_total{job="posecast",instance="a:9464",reason="non_finite"}'
+        values: '0x12 0+10x60'
+      - series: 'posecast_rejects_total{job="posecast",instance="a:9464",reason="unauthenticated"}'
+        values: '0x72'
+    alert_rule_test:
+      - alertname: PosecastFramesRejected
+        eval_time: 1m30s
+        exp_alerts: []
+      - alertname: PosecastFramesRejected
+        eval_time: 3m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+              reason: non_finite
+            exp_annotations:
+              summary: "posecast rejects non_finite frames or calls on a:9464 (2/s)"
+              description: >-
+                Frames refused in the PublishAck (non_finite, wrong_site_count, non_unit_quaternion,
+                stale_sequence, duplicate_sequence, unknown_actor, invalid_actor_name, too_many_actors,
+                not_ready) or calls refused with a status (oversized, unauthenticated,
+                permission_denied) for a minute. docs/service.md lists what each reason means.
+
+  # Drops, misses and solve failures: 1 per 5 s (0.2/s) for 10 minutes.
+  - interval: 5s
+    input_series:
+      - series: 'posecast_frames_dropped_total{job="posecast",instance="a:9464"}'
+        values: '0+1x120'
+      - series: 'posecast_frames_missed_total{job="posecast",instance="a:9464"}'
+        values: '0+1x120'
+      - series: 'posecast_solve_failures_total{job="posecast",instance="a:9464"}'
+        values: '0+1x120'
+    alert_rule_test:
+      - alertname: PosecastFramesDropped
+        eval_time: 4m
+        exp_alerts: []
+      - alertname: PosecastFramesDropped
+        eval_time: 7m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast drops 200m input frames/s before synthesis on a:9464"
+              description: >-
+                Sensor frames were superseded in their actor's input slot before a worker took them
+                (newest frame wins) for 5 minutes: synthesis is falling behind the input rate. Add
+                --workers / cores or spread actors over more servers (docs/operations.md#size).
+      - alertname: PosecastSubscriberFramesMissed
+        eval_time: 7m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast subscribers miss 200m poses/s on a:9464"
+              description: >-
+                Poses were discarded from full subscriber queues for 5 minutes: at least one
+                subscriber (or its network) does not keep up. Other subscribers are not affected.
+      - alertname: PosecastSolveFailures
+        eval_time: 3m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast synthesis fails 200m frames/s on a:9464"
+              description: The synthesiser could not process frames for 2 minutes; see the server log.
+
+  # Input stall: on instance a frames flow for 2 minutes, then stop while the publisher stays
+  # connected; instance b has no publisher and no frames (idle, not stalled).
+  - interval: 5s
+    input_series:
+      - series: 'posecast_publishers{job="posecast",instance="a:9464"}'
+        values: '1x60'
+      - series: 'posecast_frames_in_total{job="posecast",instance="a:9464"}'
+        values: '0+200x24 4800x36'
+      - series: 'posecast_publishers{job="posecast",instance="b:9464"}'
+        values: '0x60'
+      - series: 'posecast_frames_in_total{job="posecast",instance="b:9464"}'
+        values: '0x60'
+    alert_rule_test:
+      - alertname: PosecastInputStalled
+        eval_time: 1m55s
+        exp_alerts: []
+      - alertname: PosecastInputStalled
+        eval_time: 2m40s  # stalled, but pending for less than 30 s
+        exp_alerts: []
+      - alertname: PosecastInputStalled
+        eval_time: 3m  # frames stopped at 2m: ~30 s window + 30 s for
+        exp_alerts:
+          - exp_labels:
+              severity: critical
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast receives no sensor frames on a:9464 although publishers are connected"
+              description: >-
+                Publish streams are open but no frame was accepted for a minute: the agents'
+                trackers stopped delivering (serial link, tracker power) or every frame is rejected
+                (see PosecastFramesRejected).
+
+  # Two actors, two publishers; one agent disconnects at minute 5.
+  - interval: 5s
+    input_series:
+      - series: 'posecast_actors{job="posecast",instance="a:9464"}'
+        values: '2x120'
+      - series: 'posecast_publishers{job="posecast",instance="a:9464"}'
+        values: '2x60 1x60'
+    alert_rule_test:
+      - alertname: PosecastActorWithoutPublisher
+        eval_time: 6m
+        exp_alerts: []
+      - alertname: PosecastActorWithoutPublisher
+        eval_time: 8m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast on a:9464 has more actors than publish streams"
+              description: >-
+                At least one actor's agent disconnected (or never started) 2 minutes ago: its
+                subscribers get no new poses. Actors stay in the registry until the server restarts,
+                so this clears when the agent reconnects or the server is restarted without it.
+                ListActors shows the publishers of each actor.
+
+  # Readiness and reachability: instance a never becomes ready; instance b stops answering.
+  - interval: 5s
+    input_series:
+      - series: 'posecast_ready{job="posecast",instance="a:9464"}'
+        values: '0x60'
+      - series: 'posecast_ready{job="posecast",instance="b:9464"}'
+        values: '1x60'
+      - series: 'up{job="posecast",instance="a:9464"}'
+        values: '1x60'
+      - series: 'up{job="posecast",instance="b:9464"}'
+        values: '1x12 0x48'
+    alert_rule_test:
+      - alertname: PosecastNotReady
+        eval_time: 1m
+        exp_alerts: []
+      - alertname: PosecastNotReady
+        eval_time: 3m
+        exp_alerts:
+          - exp_labels:
+              severity: critical
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast on a:9464 is not ready (health NOT_SERVING)"
+              description: >-
+                The server has not finished loading its database and synthesis model after 2
+                minutes; it rejects frames with NOT_READY. Loading takes seconds; check the log for
+                a database or memory problem.
+      - alertname: PosecastDown
+        eval_time: 1m30s
+        exp_alerts: []
+      - alertname: PosecastDown
+        eval_time: 3m
+        exp_alerts:
+          - exp_labels:
+              severity: critical
+              job: posecast
+              instance: b:9464
+            exp_annotations:
+              summary: "posecast metrics endpoint b:9464 is unreachable"
+              description: Prometheus could not scrape /metrics for a minute; the server is down or its --metrics-listen address is wrong.
