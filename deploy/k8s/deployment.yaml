@@ -87,8 +87,8 @@ spec:
             timeoutSeconds: 3
             failureThreshold: 3
           # Measured with posecast-bench (docs/operations.md#size): 16 actors x 2 subscribers
-          # at 40 Hz take 0.43 cores and 63 MiB RSS with the embedded database (~0.025 cores
-          # and ~0.6 MiB per actor over a 54 MiB base). A memory-mapped corpus database adds
+          # at 40 Hz take 0.43 cores and 62 MiB RSS with the embedded database (~0.025 cores
+          # and ~0.6 MiB per actor over a 52 MiB base). A memory-mapped corpus database adds
           # the part of the file it touches. The request below is twice the measured CPU of 16
           # actors, for latency headroom. No CPU limit: CFS throttling shows up directly as
           # latency tails.
