@@ -106,4 +106,30 @@ std::string FormatStatusRecord(const StatusRecord& record, bool later_firmware) 
   return out;
 }
 
+std::string FormatStationStates(const StationStates& enabled) {
+  std::string out = "2 l";
+  for (bool e : enabled) out.push_back(e ? '1' : '0');
+  out += "\r\n";
+  return out;
+}
+
+std::optional<StationStates> FindStationStates(std::string_view bytes, size_t* end) {
+  for (size_t i = 0; i + kStationStatesLength <= bytes.size(); ++i) {
+    if (bytes[i] != '2' || bytes[i + 2] != 'l') continue;
+    if (bytes[i + 1] != ' ' && !StationFromChar(bytes[i + 1])) continue;
+    StationStates states{};
+    bool ok = bytes[i + 15] == '\r' && bytes[i + 16] == '\n';
+    for (int s = 0; ok && s < kMaxStations; ++s) {
+      const char c = bytes[i + 3 + size_t(s)];
+      ok = c == '0' || c == '1';
+      states[size_t(s)] = c == '1';
+    }
+    if (ok) {
+      *end = i + kStationStatesLength;
+      return states;
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace posecast::is900

@@ -8,10 +8,17 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
 #include <random>
+#include <thread>
 #include <vector>
 
+#include "posecast/is900/emulator.h"
 #include "posecast/is900/encoder.h"
+#include "posecast/is900/link.h"
 #include "posecast/is900/protocol.h"
 
 namespace posecast::is900::testing {
@@ -54,6 +61,74 @@ inline double QuatAngle(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b
   const double d = std::min(1.0, std::abs(a.normalized().dot(b.normalized())));
   return 2.0 * std::acos(d);
 }
+
+// A PoseSource for the emulator that makes a deterministic, smoothly moving pose per station and
+// remembers what it sent by tracker time (milliseconds), so decoded frames can be checked.
+class RecordingPoseSource {
+ public:
+  explicit RecordingPoseSource(int num_stations = 6) : num_stations_(num_stations) {}
+
+  static StationPose PoseFor(int station, uint64_t cycle) {
+    const double a = 0.05 * double(cycle) + station;
+    StationPose p;
+    p.present = true;
+    p.position_m = Eigen::Vector3d(0.3 * station + 0.2 * std::sin(a), -0.5 + 0.1 * std::cos(a),
+                                   1.0 + 0.05 * station);
+    p.orientation =
+        Eigen::Quaterniond(Eigen::AngleAxisd(a, Eigen::Vector3d(0.3, 0.5, 0.8).normalized()));
+    p.tracking_status = uint8_t(100 + station);
+    p.buttons = uint8_t(cycle & 0xFF);
+    return p;
+  }
+
+  PoseSource AsSource() {
+    return [this](const CycleInfo& info, StationPoses* poses) {
+      for (int s = 1; s <= num_stations_; ++s) (*poses)[size_t(s - 1)] = PoseFor(s, info.cycle);
+      std::lock_guard<std::mutex> lock(mu_);
+      by_time_ms_[std::llround(info.tracker_time_s * 1000.0)] = *poses;
+      ++cycles_;
+      return max_cycles_ == 0 || cycles_ < max_cycles_;
+    };
+  }
+  void set_max_cycles(uint64_t n) { max_cycles_ = n; }
+
+  std::optional<StationPoses> Lookup(double tracker_time_s) const {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto it = by_time_ms_.find(std::llround(tracker_time_s * 1000.0));
+    if (it == by_time_ms_.end()) return std::nullopt;
+    return it->second;
+  }
+
+ private:
+  int num_stations_;
+  mutable std::mutex mu_;
+  std::map<int64_t, StationPoses> by_time_ms_;
+  uint64_t cycles_ = 0;
+  uint64_t max_cycles_ = 0;
+};
+
+// Runs an emulator on a link in a thread; stops and joins on destruction.
+class EmulatorThread {
+ public:
+  EmulatorThread(const EmulatorOptions& options, PoseSource source, std::unique_ptr<Link> link)
+      : emulator_(options, std::move(source)), link_(std::move(link)) {
+    thread_ = std::thread([this] { status_ = emulator_.Run(link_.get(), &stop_); });
+  }
+  ~EmulatorThread() { Stop(); }
+  absl::Status Stop() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+    return status_;
+  }
+  const Is900Emulator& emulator() const { return emulator_; }
+
+ private:
+  Is900Emulator emulator_;
+  std::unique_ptr<Link> link_;
+  std::atomic<bool> stop_{false};
+  absl::Status status_;
+  std::thread thread_;
+};
 
 }  // namespace posecast::is900::testing
 

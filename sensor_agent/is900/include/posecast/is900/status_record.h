@@ -20,6 +20,7 @@
 #ifndef POSECAST_IS900_STATUS_RECORD_H_
 #define POSECAST_IS900_STATUS_RECORD_H_
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -64,6 +65,14 @@ std::optional<StatusRecord> FindStatusRecord(std::string_view bytes, size_t* end
 // Writes a status record: 55 characters (CR LF), or 54 when `later_firmware` (LF only). The
 // identification and version are padded or cut to their widths.
 std::string FormatStatusRecord(const StatusRecord& record, bool later_firmware);
+
+// The reply to `l*` (modelled, see docs/is900-driver.md): '2', a space, 'l', one '1' (enabled)
+// or '0' per station 1…12, CR LF — 17 characters.
+inline constexpr int kStationStatesLength = 17;
+using StationStates = std::array<bool, kMaxStations>;
+std::string FormatStationStates(const StationStates& enabled);
+// Finds the first station-state reply in `bytes`; sets *end past its LF.
+std::optional<StationStates> FindStationStates(std::string_view bytes, size_t* end);
 
 }  // namespace posecast::is900
 
