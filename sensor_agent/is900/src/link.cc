@@ -37,6 +37,7 @@ class FdLink final : public Link {
       : fd_(fd), description_(std::move(description)), write_timeout_(write_timeout) {
     const int flags = fcntl(fd_, F_GETFL);
     if (flags >= 0) fcntl(fd_, F_SETFL, flags | O_NONBLOCK);
+    is_tty_ = isatty(fd_) == 1;
   }
   ~FdLink() override { close(fd_); }
 
@@ -65,26 +66,30 @@ class FdLink final : public Link {
   }
 
   absl::StatusOr<size_t> Read(std::span<uint8_t> buffer, absl::Duration timeout) override {
+    // Poll first: a raw tty (VMIN = VTIME = 0) reads 0 bytes when idle, so a 0 only means
+    // "closed" when poll reported a hang-up (or on a socket).
     const absl::Time deadline = absl::Now() + timeout;
     while (true) {
-      const ssize_t n = ::read(fd_, buffer.data(), buffer.size());
-      if (n > 0) return size_t(n);
-      if (n == 0 && !buffer.empty()) {
-        return absl::UnavailableError(StrCat(description_, ": closed by the peer"));
-      }
-      if (n < 0 && errno == EINTR) continue;
-      if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK) {
-        return absl::UnavailableError(StrCat(description_, ": read failed: ", Errno()));
-      }
-      const absl::Duration left = deadline - absl::Now();
-      if (left <= absl::ZeroDuration()) return size_t{0};
       pollfd p{fd_, POLLIN, 0};
-      const int r = poll(&p, 1, ToPollMs(left));
+      const int r = poll(&p, 1, ToPollMs(deadline - absl::Now()));
+      if (r < 0 && errno == EINTR) continue;
+      if (r < 0) return absl::UnavailableError(StrCat(description_, ": poll failed: ", Errno()));
       if (r == 0) return size_t{0};
-      if (r > 0 && (p.revents & (POLLERR | POLLNVAL))) {
+      if (p.revents & (POLLERR | POLLNVAL)) {
         return absl::UnavailableError(StrCat(description_, ": link error"));
       }
-      // POLLIN or POLLHUP: the next read returns data, 0 (closed) or an error.
+      const ssize_t n = ::read(fd_, buffer.data(), buffer.size());
+      if (n > 0) return size_t(n);
+      if (n == 0 && ((p.revents & POLLHUP) || !is_tty_)) {
+        return absl::UnavailableError(StrCat(description_, ": closed by the peer"));
+      }
+      if (n < 0 && errno == EIO) {
+        return absl::UnavailableError(StrCat(description_, ": closed by the peer (EIO)"));
+      }
+      if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) {
+        return absl::UnavailableError(StrCat(description_, ": read failed: ", Errno()));
+      }
+      if (absl::Now() >= deadline) return size_t{0};
     }
   }
 
@@ -92,6 +97,7 @@ class FdLink final : public Link {
 
  private:
   int fd_;
+  bool is_tty_ = false;
   std::string description_;
   absl::Duration write_timeout_;
 };

@@ -67,6 +67,8 @@ inline double QuatAngle(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b
 class RecordingPoseSource {
  public:
   explicit RecordingPoseSource(int num_stations = 6) : num_stations_(num_stations) {}
+  // Records what `inner` generates instead of the built-in poses.
+  explicit RecordingPoseSource(PoseSource inner) : num_stations_(0), inner_(std::move(inner)) {}
 
   static StationPose PoseFor(int station, uint64_t cycle) {
     const double a = 0.05 * double(cycle) + station;
@@ -83,6 +85,7 @@ class RecordingPoseSource {
 
   PoseSource AsSource() {
     return [this](const CycleInfo& info, StationPoses* poses) {
+      if (inner_ && !inner_(info, poses)) return false;
       for (int s = 1; s <= num_stations_; ++s) (*poses)[size_t(s - 1)] = PoseFor(s, info.cycle);
       std::lock_guard<std::mutex> lock(mu_);
       by_time_ms_[std::llround(info.tracker_time_s * 1000.0)] = *poses;
@@ -101,6 +104,7 @@ class RecordingPoseSource {
 
  private:
   int num_stations_;
+  PoseSource inner_;
   mutable std::mutex mu_;
   std::map<int64_t, StationPoses> by_time_ms_;
   uint64_t cycles_ = 0;
