@@ -69,6 +69,9 @@ absl::Status DeviceOptions::Validate() const {
         "IS-900 options: reply_timeout, quiet_period and silence_timeout must be positive and "
         "drain_limit ≥ quiet_period");
   }
+  if (!(same_cycle_time_s >= 0)) {
+    return absl::InvalidArgumentError("IS-900 options: same_cycle_time_s must be ≥ 0");
+  }
   if (min_tracking_status < 0 || min_tracking_status > 255) {
     return absl::InvalidArgumentError(
         StrCat("IS-900 options: min_tracking_status ", min_tracking_status, " not in 0..255"));
@@ -339,7 +342,19 @@ void Is900Device::OnRecord(const StationRecord& record, int64_t arrival_ns) {
   const size_t i = size_t(record.station - 1);
   StationState& st = stations_[i];
   if (!st.enabled) return;
-  if (pending_.stations[i].fresh) CompletePending(arrival_ns);
+  // A new cycle begins when this station already reported, when its timestamp belongs to
+  // another cycle, or (without timestamps) when the station order wraps: the tracker sends the
+  // stations of a cycle in ascending order.
+  const bool timed = record.has_timestamp && record.timestamp_valid;
+  bool boundary = pending_.stations[i].fresh;
+  if (pending_any_ && timed && pending_.has_tracker_time) {
+    boundary = boundary || std::abs(record.tracker_time_s - pending_.tracker_time_s) >
+                               options_.same_cycle_time_s;
+  } else if (pending_any_ && !timed) {
+    boundary = boundary || record.station <= pending_last_station_;
+  }
+  if (boundary) CompletePending(arrival_ns);
+  pending_last_station_ = record.station;
   st.record = record;
   st.arrival_ns = arrival_ns;
   st.ever_seen = true;
@@ -356,14 +371,14 @@ void Is900Device::OnRecord(const StationRecord& record, int64_t arrival_ns) {
   if (PendingComplete()) CompletePending(arrival_ns);
 }
 
-void Is900Device::UpdateWatchdog(int64_t now_ns) {
+void Is900Device::UpdateWatchdog(int64_t reference_ns) {
   const int64_t limit = absl::ToInt64Nanoseconds(options_.silence_timeout);
   for (StationState& st : stations_) {
     if (!st.enabled) continue;
     const int64_t last = st.ever_seen ? st.arrival_ns : streaming_since_ns_;
-    st.silent = now_ns - last > limit;
+    st.silent = reference_ns - last > limit;
   }
-  if (pending_any_ && PendingComplete()) CompletePending(now_ns);
+  if (pending_any_ && PendingComplete()) CompletePending(reference_ns);
 }
 
 absl::Status Is900Device::ReadCycle(absl::Duration timeout, CycleFrame* frame) {
@@ -377,9 +392,18 @@ absl::Status Is900Device::ReadCycle(absl::Duration timeout, CycleFrame* frame) {
       --ready_count_;
       return absl::OkStatus();
     }
+    // Feed what was read earlier, a chunk at a time, before reading more.
+    if (unfed_begin_ < unfed_end_) {
+      while (unfed_begin_ < unfed_end_ && ready_count_ < kQueue / 2) {
+        const size_t n = std::min(kFeedChunk, unfed_end_ - unfed_begin_);
+        decoder_.Feed(std::span<const uint8_t>(read_buffer_.data() + unfed_begin_, n),
+                      [&](const StationRecord& r) { OnRecord(r, unfed_arrival_ns_); });
+        unfed_begin_ += n;
+      }
+      UpdateWatchdog(newest_arrival_ns_);
+      continue;
+    }
     const int64_t now = host_clock_();
-    UpdateWatchdog(now);
-    if (ready_count_ > 0) continue;
     if (now >= deadline_ns) {
       return absl::DeadlineExceededError(StrCat(
           "IS-900 on ", link_->Describe(), ": no complete cycle within ", DurationText(timeout),
@@ -388,12 +412,17 @@ absl::Status Is900Device::ReadCycle(absl::Duration timeout, CycleFrame* frame) {
     const absl::Duration wait = std::min(absl::Nanoseconds(deadline_ns - now), tick);
     absl::StatusOr<size_t> n = link_->Read(read_buffer_, wait);
     if (!n.ok()) return n.status();
-    if (*n == 0) continue;
+    if (*n == 0) {
+      UpdateWatchdog(host_clock_());  // the link is idle: judge silence against the clock
+      continue;
+    }
     const int64_t arrival = host_clock_();
     last_byte_ns_ = arrival;
+    newest_arrival_ns_ = arrival;
     stats_.bytes_read += *n;
-    decoder_.Feed(std::span<const uint8_t>(read_buffer_.data(), *n),
-                  [&](const StationRecord& r) { OnRecord(r, arrival); });
+    unfed_begin_ = 0;
+    unfed_end_ = *n;
+    unfed_arrival_ns_ = arrival;
   }
 }
 

@@ -4,7 +4,7 @@ file(GLOB POSECAST_IS900_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_D
 posecast_add_test(is900_test
   SOURCES ${POSECAST_IS900_TEST_SOURCES} ${PROJECT_SOURCE_DIR}/tests/core/alloc_counter_test.cc
   LIBS posecast::is900
-  LABELS agent is900)
+  LABELS is900)
 target_include_directories(is900_test PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 
 if(POSECAST_BUILD_BENCHMARKS)

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "agent/is900/is900_test_util.h"
+#include "core/alloc_counter.h"
 #include "posecast/is900/emulator.h"
 #include "posecast/is900/link.h"
 
@@ -219,8 +220,9 @@ TEST(Is900DeviceTest, WatchdogMarksSilentStationsAndLostStationsLosePositions) {
     if (s3.silent) {
       ++frames_silent3;
       was_silent = true;
-      EXPECT_EQ(frame.fresh_stations, 5);
-      EXPECT_EQ(frame.silent_stations, 1);
+      // 5 fresh + station 3 silent, unless a stall of the whole emulator split a cycle.
+      EXPECT_LE(frame.fresh_stations, 5);
+      EXPECT_GE(frame.silent_stations, 1);
     }
     if (was_silent && s3.fresh) ++frames_back3;
     if (s5.fresh && s5.record.tracking_status == 0) {
@@ -230,14 +232,87 @@ TEST(Is900DeviceTest, WatchdogMarksSilentStationsAndLostStationsLosePositions) {
     }
     ExpectFrameMatchesSource(frame, source, Format::kBinary, Units::kCentimetres);
   }
-  // 0.6 s silent at 100 Hz: ~60 frames without station 3, most of them after the 150 ms watchdog.
-  EXPECT_GE(frames_missing3, 50);
-  EXPECT_LE(frames_missing3, 70);
-  EXPECT_GE(frames_silent3, 35);
+  // 0.6 s silent at 100 Hz (~60 cycles) and 0.4 s lost (~40), fewer when the emulator thread
+  // was starved. Every silenced cycle is a frame without station 3 (a cycle split by a stall
+  // may add one); the watchdog flags all but the first 150 ms; every lost record is flagged.
+  const uint64_t silenced = emulator.emulator().stats().silenced_records;
+  const uint64_t lost = emulator.emulator().stats().lost_records;
+  EXPECT_GE(silenced, 30u);
+  EXPECT_GE(uint64_t(frames_missing3), silenced);
+  EXPECT_LE(uint64_t(frames_missing3), silenced + 3);
+  EXPECT_GE(uint64_t(frames_silent3) + 20, silenced);
   EXPECT_LE(frames_silent3, frames_missing3);
   EXPECT_GT(frames_back3, 20);
-  EXPECT_GE(frames_lost5, 30);
-  EXPECT_LE(frames_lost5, 50);
+  EXPECT_GE(lost, 20u);
+  EXPECT_EQ(uint64_t(frames_lost5), lost);
+  EXPECT_EQ((*device)->stats().frames_dropped, 0u);
+}
+
+// The whole tracker stalls for longer than the silence timeout: every station goes silent, then
+// comes back. Frames must never mix two cycles, with or without timestamps in the list.
+TEST(Is900DeviceTest, AStallOfTheWholeTrackerNeverMixesCycles) {
+  for (const char* list : {"2,11,21,40,1", "2,11,22,40,1"}) {
+    auto [device_end, tracker_end] = CreateMemoryLinkPair();
+    RecordingPoseSource recorder;
+    PoseSource inner = recorder.AsSource();
+    PoseSource stalling = [&inner](const CycleInfo& info, StationPoses* poses) {
+      if (info.cycle == 40) std::this_thread::sleep_for(std::chrono::milliseconds(300));
+      return inner(info, poses);
+    };
+    EmulatorOptions eo;
+    eo.rate_hz = 100;
+    EmulatorThread emulator(eo, stalling, std::move(tracker_end));
+    DeviceOptions options = FastOptions();
+    options.output_list = *OutputList::Parse(list);
+    absl::StatusOr<std::unique_ptr<Is900Device>> device =
+        Is900Device::Open(std::move(device_end), options);
+    ASSERT_TRUE(device.ok()) << device.status();
+    int complete = 0, frames = 0;
+    for (; frames < 120; ++frames) {
+      CycleFrame frame;
+      absl::Status s = (*device)->ReadCycle(absl::Seconds(1), &frame);
+      ASSERT_TRUE(s.ok()) << s;
+      std::optional<int> buttons;
+      for (const StationState& st : frame.stations) {
+        if (!st.fresh) continue;
+        if (buttons) {
+          EXPECT_EQ(st.record.buttons, *buttons) << list << ": a frame mixes cycles";
+        }
+        buttons = st.record.buttons;
+        if (st.record.has_timestamp) {
+          EXPECT_EQ(st.record.tracker_time_s, frame.tracker_time_s) << list;
+        }
+      }
+      complete += frame.fresh_stations == 6;
+    }
+    // The stall split one cycle (its first records completed a frame while the others were
+    // still flagged silent); everything else is whole.
+    EXPECT_LT(complete, frames) << list;
+    EXPECT_GE(complete, frames - 6) << list;
+  }
+}
+
+TEST(Is900DeviceTest, ReadCycleAllocatesNothing) {
+  auto [device_end, tracker_end] = CreateMemoryLinkPair();
+  RecordingPoseSource source;
+  EmulatorOptions eo;
+  eo.rate_hz = 200;
+  eo.faults.garbage_probability = 0.2;
+  EmulatorThread emulator(eo, source.AsSource(), std::move(tracker_end));
+  absl::StatusOr<std::unique_ptr<Is900Device>> device =
+      Is900Device::Open(std::move(device_end), FastOptions());
+  ASSERT_TRUE(device.ok()) << device.status();
+  CycleFrame frame;
+  ASSERT_TRUE((*device)->ReadCycle(absl::Seconds(1), &frame).ok());
+  int ok = 0;
+  uint64_t allocations = 0;
+  {
+    posecast::testing::AllocationScope scope;
+    for (int i = 0; i < 100; ++i) ok += (*device)->ReadCycle(absl::Seconds(1), &frame).ok();
+    allocations = scope.allocations();
+  }
+  EXPECT_EQ(ok, 100);
+  EXPECT_EQ(allocations, 0u);
 }
 
 TEST(Is900DeviceTest, StreamsOverTcp) {

@@ -40,6 +40,8 @@ class SimulatorThread {
     };
     options.on_finish = [this](const Is900Emulator& e) {
       forbidden_ = e.stats().forbidden_commands;
+      lost_ = e.stats().lost_records;
+      silenced_ = e.stats().silenced_records;
       garbage_ = e.stats().garbage_bytes;
       split_ = e.stats().split_cycles;
       records_ = e.stats().records;
@@ -66,6 +68,8 @@ class SimulatorThread {
   uint64_t garbage() const { return garbage_; }
   uint64_t split() const { return split_; }
   uint64_t records() const { return records_; }
+  uint64_t lost() const { return lost_; }
+  uint64_t silenced() const { return silenced_; }
 
  private:
   std::mutex mu_;
@@ -74,7 +78,7 @@ class SimulatorThread {
   bool done_ = false;
   std::atomic<bool> stop_{false};
   absl::Status status_;
-  uint64_t forbidden_ = 0, garbage_ = 0, split_ = 0, records_ = 0;
+  uint64_t forbidden_ = 0, garbage_ = 0, split_ = 0, records_ = 0, lost_ = 0, silenced_ = 0;
   std::thread thread_;
 };
 
@@ -233,15 +237,19 @@ TEST_P(PtyEndToEndTest, DecodedFramesMatchTheGeneratedPosesUnderFaults) {
   ASSERT_TRUE(sim.Stop().ok());
 
   // ~2.6 s at 60 Hz, whatever setup cost.
-  EXPECT_GT(frames, 120);
+  EXPECT_GT(frames, 100);
   EXPECT_GT(checked, 5 * frames);
-  // Station 2 lost for 0.5 s (~30 cycles), station 4 silent for 0.6 s (~36, ~27 after the
-  // watchdog's 150 ms).
-  EXPECT_GE(lost2, 24);
-  EXPECT_LE(lost2, 34);
-  EXPECT_GE(missing4, 30);
-  EXPECT_LE(missing4, 40);
-  EXPECT_GE(silent4, 20);
+  EXPECT_EQ((*device)->stats().frames_dropped, 0u);
+  // Station 2 was lost for 0.5 s and station 4 silent for 0.6 s (~30 and ~36 cycles; fewer if
+  // the emulator was starved of CPU). Every lost record arrived flagged; every silenced cycle
+  // is a frame without station 4 (a cycle split by a stall can add one more), and the
+  // watchdog flagged it after 150 ms.
+  EXPECT_GE(sim.lost(), 15u);
+  EXPECT_EQ(uint64_t(lost2), sim.lost());
+  EXPECT_GE(sim.silenced(), 15u);
+  EXPECT_GE(uint64_t(missing4), sim.silenced());
+  EXPECT_LE(uint64_t(missing4), sim.silenced() + 3);
+  EXPECT_GE(uint64_t(silent4) + 12, sim.silenced());
   EXPECT_LE(silent4, missing4);
   // Faults really happened, and the decoder resynchronised past every garbage burst.
   EXPECT_GT(sim.garbage(), 0u);

@@ -17,10 +17,16 @@
 //   11 P                poll one record set: it must decode with the configured lists
 //   12 C                continuous output
 //
-// Cycle grouping: the tracker sends the enabled stations in turn each cycle. A frame is
-// complete when every enabled, non-silent station has reported, or when a station reports a
-// second time (the next cycle began). A station is silent when no record arrived for
-// `silence_timeout`; it stays in frames with fresh = false and silent = true.
+// Cycle grouping: the tracker sends the enabled stations of a cycle in ascending order. A frame
+// is complete when every enabled, non-silent station has reported, or when the next cycle
+// begins: a station reports a second time, a record's timestamp differs from the frame's by more
+// than `same_cycle_time_s`, or (records without timestamps) the station number does not
+// increase. A frame therefore never mixes two cycles; a stall of the whole tracker longer than
+// the silence timeout can split one cycle into two frames. A station is silent when its last record
+// is `silence_timeout` older than the newest record of any station (while data flows), or than now
+// (when the link is idle); it stays in frames with fresh = false and silent = true. Judging
+// against the newest arrival keeps a reader that fell behind (a burst of buffered cycles) from
+// declaring live stations silent.
 //
 // Times: host times are nanoseconds of std::chrono::steady_clock (or the injected clock).
 #ifndef POSECAST_IS900_DEVICE_H_
@@ -55,6 +61,9 @@ struct DeviceOptions {
   absl::Duration drain_limit = absl::Seconds(2);          // … within this time
   absl::Duration silence_timeout = absl::Milliseconds(250);
   int min_tracking_status = 1;
+  // Records whose timestamps differ by at most this belong to the same cycle (assumption: the
+  // stations of a cycle share, or nearly share, a timestamp; cycles are ≥ 5 ms apart).
+  double same_cycle_time_s = 0.002;
   TrackerClockOptions clock;
   // Fails naming the field: no or invalid/duplicate stations, empty list, list without
   // position or orientation, non-positive timeouts, clock options.
@@ -129,7 +138,8 @@ class Is900Device {
   absl::Status Send(std::string_view command);
   void OnRecord(const StationRecord& record, int64_t arrival_ns);
   void CompletePending(int64_t now_ns);
-  void UpdateWatchdog(int64_t now_ns);
+  // Marks stations silent relative to `reference_ns` (newest arrival, or now when idle).
+  void UpdateWatchdog(int64_t reference_ns);
   bool PendingComplete() const;
 
   std::unique_ptr<Link> link_;
@@ -144,11 +154,18 @@ class Is900Device {
   std::array<StationState, kMaxStations> stations_{};
   CycleFrame pending_;
   bool pending_any_ = false;
-  static constexpr int kQueue = 8;
+  int pending_last_station_ = 0;
+  // Bytes are fed in chunks of kFeedChunk while fewer than kQueue / 2 frames wait, so a chunk
+  // (≤ 4 records of the shortest list, plus one buffered) can never overflow the queue.
+  static constexpr int kQueue = 32;
+  static constexpr size_t kFeedChunk = 16;
   std::array<CycleFrame, kQueue> ready_{};
   int ready_head_ = 0, ready_count_ = 0;
   uint64_t next_sequence_ = 0;
   std::array<uint8_t, 4096> read_buffer_{};
+  size_t unfed_begin_ = 0, unfed_end_ = 0;  // read but not yet fed to the decoder
+  int64_t unfed_arrival_ns_ = 0;
+  int64_t newest_arrival_ns_ = 0;
 };
 
 }  // namespace posecast::is900
