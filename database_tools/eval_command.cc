@@ -63,7 +63,8 @@ const CommandSpec& EvalSpec() {
       "  --loss-scale S        solver: Cauchy scale in sigmas (default 10)\n"
       "  --sigma-floor-deg S   local model: lower bound of the prior sigmas (default 6)\n"
       "  --energy E            local model: PCA energy kept (default 0.98)\n"
-      "  --max-components N    local model: at most N principal components (default 8)\n"
+      "  --max-components N    local model: at most N principal components (default: each\n"
+      "                        method's validated setting, ours/lpca 8, paper/lpcr 4)\n"
       "  --ours-ridge R        ours: ridge of the subspace regression (default 1)\n"
       "  --ours-carry C        ours: share of the previous pose's own deviation kept (default "
       "0.3)\n"
@@ -205,7 +206,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
       !NumberFlag(spec, *flags, "sigma-floor-deg", 1e-4, 90, &floor_deg, err, &exit_code) ||
       !NumberFlag(spec, *flags, "energy", 0.01, 1, &options.synthesis.local.energy, err,
                   &exit_code) ||
-      !NumberFlag(spec, *flags, "max-components", 1, 1000, &max_components, err, &exit_code) ||
+      !NumberFlag(spec, *flags, "max-components", 0, 1000, &max_components, err, &exit_code) ||
       !NumberFlag(spec, *flags, "ours-ridge", 0, 1e6, &options.synthesis.local.ours_ridge, err,
                   &exit_code) ||
       !NumberFlag(spec, *flags, "ours-carry", 0, 1, &options.synthesis.local.ours_carry, err,

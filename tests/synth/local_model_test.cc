@@ -150,8 +150,8 @@ TEST(LocalModelTest, CreateRejectsInvalidOptions) {
   }
   {
     LocalModelOptions o = TestOptions();
-    o.max_components = 0;
-    cases.push_back({o, "max_components must be at least 1"});
+    o.max_components = -1;
+    cases.push_back({o, "max_components must be at least 1 (or 0 for the method's default)"});
   }
   for (double ridge : {-1e-3, std::nan(""), std::numeric_limits<double>::infinity()}) {
     LocalModelOptions o = TestOptions();
@@ -636,6 +636,34 @@ TEST_P(AllModelsTest, ResidualIsWhatTheInformationImplies) {
 
 INSTANTIATE_TEST_SUITE_P(Models, AllModelsTest, ::testing::ValuesIn(kAllKinds),
                          [](const auto& info) { return std::string(LocalModelName(info.param)); });
+
+TEST(LocalModelTest, DefaultComponentsAreEachMethodsValidatedSetting) {
+  EXPECT_EQ(DefaultMaxComponents(LocalModelKind::kOurs), 8);
+  EXPECT_EQ(DefaultMaxComponents(LocalModelKind::kLpca), 8);
+  EXPECT_EQ(DefaultMaxComponents(LocalModelKind::kPaper), 4);
+  EXPECT_EQ(DefaultMaxComponents(LocalModelKind::kLpcr), 4);
+  // 0 picks the default: with 12 independent directions of equal variance, at most 8 (or 4)
+  // are kept, visible in LPCA's information as 8 loose directions.
+  constexpr int kK = 60, kN = 12;
+  std::mt19937 rng(9);
+  Eigen::MatrixXd basis;
+  Eigen::VectorXd mu;
+  const Eigen::MatrixXd y =
+      SubspacePoses(kK, kN, Eigen::VectorXd::Ones(kN), 0.0, &rng, &basis, &mu);
+  LocalModelOptions options = TestOptions();
+  options.max_components = 0;
+  options.energy = 1.0;
+  auto lpca = Create(LocalModelKind::kLpca, kK, 1, kN, options);
+  ASSERT_NE(lpca, nullptr);
+  Prior prior(kN);
+  lpca->Fit(Eigen::MatrixXd::Zero(kK, 1), y, Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(kN),
+            &prior);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(PriorInformation(prior));
+  const double floor_information = 1.0 / (options.sigma_floor_rad * options.sigma_floor_rad);
+  int loose = 0;
+  for (int i = 0; i < kN; ++i) loose += eig.eigenvalues()(i) < 0.5 * floor_information ? 1 : 0;
+  EXPECT_EQ(loose, 8);
+}
 
 }  // namespace
 }  // namespace posecast::synth

@@ -53,6 +53,20 @@ std::optional<LocalModelKind> ParseLocalModel(std::string_view name) {
   return std::nullopt;
 }
 
+int DefaultMaxComponents(LocalModelKind kind) {
+  switch (kind) {
+    case LocalModelKind::kOurs:
+    case LocalModelKind::kLpca:
+      return 8;
+    case LocalModelKind::kPaper:
+    case LocalModelKind::kLpcr:
+      return 4;
+    case LocalModelKind::kIk:
+      return 1;
+  }
+  return 1;
+}
+
 Prior::Prior(int num_dofs)
     : mean(Eigen::VectorXd::Zero(num_dofs)),
       inv_sigma(Eigen::VectorXd::Zero(num_dofs)),
@@ -472,9 +486,10 @@ absl::Status ValidateOptions(const LocalModelOptions& options) {
     return absl::InvalidArgumentError(
         StrCat("local model: energy must be in (0, 1], got ", options.energy));
   }
-  if (options.max_components < 1) {
-    return absl::InvalidArgumentError(
-        StrCat("local model: max_components must be at least 1, got ", options.max_components));
+  if (options.max_components < 0) {
+    return absl::InvalidArgumentError(StrCat(
+        "local model: max_components must be at least 1 (or 0 for the method's default), got ",
+        options.max_components));
   }
   if (!(options.ours_ridge >= 0.0) || !std::isfinite(options.ours_ridge)) {
     return absl::InvalidArgumentError(StrCat(
@@ -502,9 +517,9 @@ absl::Status ValidateOptions(const LocalModelOptions& options) {
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<LocalModel>> CreateLocalModel(LocalModelKind kind, int max_k,
-                                                             int input_dim, int num_dofs,
-                                                             const LocalModelOptions& options) {
+absl::StatusOr<std::unique_ptr<LocalModel>> CreateLocalModel(
+    LocalModelKind kind, int max_k, int input_dim, int num_dofs,
+    const LocalModelOptions& given_options) {
   if (max_k < 2) {
     return absl::InvalidArgumentError(
         StrCat("local model: max_k must be at least 2 (PCA of centred neighbours), got ", max_k));
@@ -517,7 +532,9 @@ absl::StatusOr<std::unique_ptr<LocalModel>> CreateLocalModel(LocalModelKind kind
     return absl::InvalidArgumentError(
         StrCat("local model: num_dofs must be positive, got ", num_dofs));
   }
-  if (absl::Status status = ValidateOptions(options); !status.ok()) return status;
+  if (absl::Status status = ValidateOptions(given_options); !status.ok()) return status;
+  LocalModelOptions options = given_options;
+  if (options.max_components == 0) options.max_components = DefaultMaxComponents(kind);
   switch (kind) {
     case LocalModelKind::kOurs:
       if (input_dim < num_dofs) {

@@ -38,11 +38,16 @@ struct Prior {
   int sqrt_info_rows = 0;
 };
 
+// Principal components each method keeps by default, each chosen on the validation motions
+// (docs/evaluation.md): ours and lpca 8, paper and lpcr 4 (ik has no subspace: 1).
+int DefaultMaxComponents(LocalModelKind kind);
+
 struct LocalModelOptions {
   // Principal components kept: the smallest number explaining `energy` of the variance, at most
   // max_components.
   double energy = 0.98;
-  int max_components = 8;
+  // 0 = the method's validated default, DefaultMaxComponents(kind).
+  int max_components = 0;
   double ridge = 1e-6;  // Tikhonov term in the subspace regressions (kPaper, kLpcr)
   // kOurs: Tikhonov term of its subspace regression. The normal matrix VₓᵀVₓ has entries ≤ 1 (the
   // joint directions are orthonormal), so 1 shrinks the prediction well towards the neighbours'
