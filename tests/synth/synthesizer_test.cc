@@ -3,6 +3,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <random>
+#include <utility>
+
 #include "core/alloc_counter.h"
 #include "core/test_util.h"
 #include "posecast/core/procedural.h"
@@ -84,6 +87,51 @@ TEST(SynthesizerTest, RejectsBadOptions) {
   auto model = SynthesisModel::Build(SmallDatabase(), *layout, options);
   ASSERT_FALSE(model.ok());
   EXPECT_THAT(model.status().message(), HasSubstr("k must be"));
+}
+
+// A control mode's synthesiser reads only its channels: scrambling the other channel (or marking
+// it invalid) leaves every pose bit-identical, cold start included; and the result still tracks.
+TEST(SynthesizerTest, ControlModesNeverReadTheOtherChannel) {
+  const Motion truth = SmallDatabase().ExtractMotion(1);
+  auto layout = SensorLayout::DefaultFor(truth.skeleton);
+  ASSERT_TRUE(layout.ok());
+  auto signals = SynthesizeSignals(truth, *layout, SignalOptions{});
+  ASSERT_TRUE(signals.ok()) << signals.status();
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> uniform(-3.0, 3.0);
+  for (ControlMode mode : {ControlMode::kOrientation, ControlMode::kPosition}) {
+    SCOPED_TRACE(std::string(ControlModeName(mode)));
+    SynthesisOptions options = FastOptions();
+    options.controls = mode;
+    auto model = BuildModel(options);
+    std::vector<SensorFrame> scrambled = *signals;
+    for (SensorFrame& frame : scrambled) {
+      for (SiteReading& site : frame.sites) {
+        if (mode == ControlMode::kOrientation) {
+          site.position_m = Eigen::Vector3d(uniform(rng), uniform(rng), uniform(rng));
+        } else {
+          site.orientation = Eigen::Quaterniond(Eigen::AngleAxisd(
+              uniform(rng), Eigen::Vector3d(uniform(rng), 1.0, 0.5).normalized()));
+        }
+      }
+    }
+    const int n = truth.num_dofs();
+    std::vector<double> a(truth.poses.size()), b(truth.poses.size());
+    for (const auto& [frames, poses] : {std::pair{&*signals, &a}, std::pair{&scrambled, &b}}) {
+      auto synthesizer = Synthesizer::Create(model, truth.skeleton, *layout);
+      ASSERT_TRUE(synthesizer.ok()) << synthesizer.status();
+      for (int f = 0; f < truth.num_frames(); ++f) {
+        (*synthesizer)->Step((*frames)[f], std::span<double>(*poses).subspan(f * n, n));
+      }
+    }
+    EXPECT_EQ(a, b);
+    EXPECT_LT(ComputeMetrics(truth, a).mean_deg, 10.0);
+    // A synthesiser cannot use a model indexed for another mode.
+    auto wrong = Synthesizer::Create(model, truth.skeleton, *layout, std::nullopt,
+                                     ControlMode::kPositionOrientation);
+    ASSERT_FALSE(wrong.ok());
+    EXPECT_THAT(wrong.status().message(), HasSubstr("build one for pos+ori"));
+  }
 }
 
 TEST(SynthesizerTest, NoiseFreeSensorsOnDatabaseMotionReproduceIt) {

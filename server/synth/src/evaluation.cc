@@ -1,5 +1,6 @@
 #include "posecast/synth/evaluation.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -40,9 +41,9 @@ std::vector<Eigen::Vector3d> Positions(const Skeleton& skeleton, std::span<const
   const int points = skeleton.num_joints() + skeleton.num_end_sites();
   std::vector<Eigen::Vector3d> out(static_cast<size_t>(frames) * points);
   for (int f = 0; f < frames; ++f) {
-    ForwardKinematics(skeleton, poses.subspan(static_cast<size_t>(f) * skeleton.num_dofs(),
-                                              skeleton.num_dofs()),
-                      &global);
+    ForwardKinematics(
+        skeleton, poses.subspan(static_cast<size_t>(f) * skeleton.num_dofs(), skeleton.num_dofs()),
+        &global);
     for (int j = 0; j < skeleton.num_joints(); ++j) {
       out[static_cast<size_t>(f) * points + j] = global.joints[j].translation_m;
     }
@@ -106,8 +107,8 @@ Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
       const auto& slots = skeleton.rotation_dofs(j);
       const EulerOrder order = skeleton.joint(j).rotation_order;
       const Eigen::Vector3d near = QuaternionToEulerNear(
-          order, EulerToQuaternion(order, Eigen::Vector3d(raw[slots[0]], raw[slots[1]],
-                                                          raw[slots[2]])),
+          order,
+          EulerToQuaternion(order, Eigen::Vector3d(raw[slots[0]], raw[slots[1]], raw[slots[2]])),
           Eigen::Vector3d(a[slots[0]], a[slots[1]], a[slots[2]]));
       for (int s = 0; s < 3; ++s) branch[slots[s]] = near[s];
     }
@@ -156,14 +157,13 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
     const EvalSequence& test = tests[i];
     std::string difference;
     if (!db.skeleton().SameTopology(test.truth.skeleton, &difference)) {
-      return absl::InvalidArgumentError(StrCat("test sequence '", test.name,
-                                               "': skeleton does not match the database: ",
-                                               difference));
+      return absl::InvalidArgumentError(StrCat(
+          "test sequence '", test.name, "': skeleton does not match the database: ", difference));
     }
     if (std::abs(test.truth.fps - db.sequence(0).fps) > 1e-6) {
-      return absl::InvalidArgumentError(
-          StrCat("test sequence '", test.name, "' is at ", test.truth.fps,
-                 " fps but the database at ", db.sequence(0).fps, " fps; resample it first"));
+      return absl::InvalidArgumentError(StrCat("test sequence '", test.name, "' is at ",
+                                               test.truth.fps, " fps but the database at ",
+                                               db.sequence(0).fps, " fps; resample it first"));
     }
     absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(test.truth.skeleton);
     if (!layout.ok()) return layout.status();
@@ -188,40 +188,48 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
   }
   std::vector<double> synthesis_seconds(report.results.size(), 0.0);
 
-  std::shared_ptr<const SynthesisModel> shared_model;
+  // One model per control mode: its indices hold only the sensor channels that mode provides.
+  const size_t modes = options.controls.size();
+  std::vector<std::shared_ptr<const SynthesisModel>> shared_models(modes);
+  std::vector<std::shared_ptr<const SynthesisModel>> models(modes);
   for (size_t i = 0; i < tests.size(); ++i) {
     const EvalSequence& test = tests[i];
-    std::shared_ptr<const SynthesisModel> model;
-    if (options.leave_one_out && test.db_sequence >= 0) {
+    const bool exclude = options.leave_one_out && test.db_sequence >= 0;
+    for (size_t c = 0; c < modes; ++c) {
+      if (!exclude && shared_models[c]) {
+        models[c] = shared_models[c];
+        continue;
+      }
+      SynthesisOptions synthesis = options.synthesis;
+      synthesis.controls = options.controls[c];
       const int excluded[] = {test.db_sequence};
       absl::StatusOr<std::shared_ptr<const SynthesisModel>> built =
-          SynthesisModel::Build(db, *reference_layout, options.synthesis, excluded);
+          SynthesisModel::Build(db, *reference_layout, synthesis,
+                                exclude ? std::span<const int>(excluded) : std::span<const int>());
       if (!built.ok()) return built.status();
-      model = *std::move(built);
-    } else {
-      if (!shared_model) {
-        absl::StatusOr<std::shared_ptr<const SynthesisModel>> built =
-            SynthesisModel::Build(db, *reference_layout, options.synthesis);
-        if (!built.ok()) return built.status();
-        shared_model = *std::move(built);
-      }
-      model = shared_model;
+      models[c] = *std::move(built);
+      if (!exclude) shared_models[c] = models[c];
     }
     const int n = test.truth.num_dofs();
     const int frames = test.truth.num_frames();
     std::vector<double> poses(static_cast<size_t>(frames) * n);
     for (size_t r = 0; r < report.results.size(); ++r) {
       MethodResult& result = report.results[r];
+      const size_t mode = static_cast<size_t>(
+          std::find(options.controls.begin(), options.controls.end(), result.controls) -
+          options.controls.begin());
       absl::StatusOr<std::unique_ptr<Synthesizer>> synthesizer = Synthesizer::Create(
-          model, test.truth.skeleton, layouts[i], result.method, result.controls);
+          models[mode], test.truth.skeleton, layouts[i], result.method, result.controls);
       if (!synthesizer.ok()) return synthesizer.status();
       SequenceResult& sequence = result.sequences[i];
       sequence.name = test.name;
       sequence.label = test.label;
       double seconds = 0.0;
       for (int f = 0; f < frames; ++f) {
-        const StepStats stats = (*synthesizer)->Step(
-            report.signals[i][f], std::span<double>(poses).subspan(static_cast<size_t>(f) * n, n));
+        const StepStats stats =
+            (*synthesizer)
+                ->Step(report.signals[i][f],
+                       std::span<double>(poses).subspan(static_cast<size_t>(f) * n, n));
         seconds += stats.total_s;
         sequence.cold_starts += stats.cold_start ? 1 : 0;
         sequence.restarts += stats.restarted ? 1 : 0;
@@ -231,9 +239,9 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
       if (options.keep_poses) sequence.poses = poses;
       if (progress) {
         progress(StrCat(test.name, " [", test.label, "] ", LocalModelName(result.method), " ",
-                        ControlModeName(result.controls), ": ", sequence.metrics.mean_deg,
-                        " deg, ", sequence.metrics.mpjpe_cm, " cm, ",
-                        seconds > 0 ? frames / seconds : 0.0, " fps"));
+                        ControlModeName(result.controls), ": ", sequence.metrics.mean_deg, " deg, ",
+                        sequence.metrics.mpjpe_cm, " cm, ", seconds > 0 ? frames / seconds : 0.0,
+                        " fps"));
       }
     }
   }

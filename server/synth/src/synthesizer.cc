@@ -1,8 +1,11 @@
 #include "posecast/synth/synthesizer.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <limits>
+#include <numbers>
 
 #include "posecast/core/str_cat.h"
 #include "posecast/synth/features.h"
@@ -19,6 +22,10 @@ double Seconds(Clock::time_point a, Clock::time_point b) {
 // Yaw (about world Y) of an orientation: the Y angle of its YXZ decomposition.
 double YawOf(const Eigen::Quaterniond& q) { return QuaternionToEuler(EulerOrder::kYXZ, q)[0]; }
 
+constexpr int kTorsoSite = static_cast<int>(SensorSite::kTorso);
+// Headings tried by a position-only cold start (30° apart; the solve refines the best).
+constexpr int kHeadingCandidates = 12;
+
 }  // namespace
 
 SynthesisModel::SynthesisModel(SynthesisOptions options, SensorLayout layout,
@@ -27,7 +34,9 @@ SynthesisModel::SynthesisModel(SynthesisOptions options, SensorLayout layout,
       layout_(std::move(layout)),
       windows_(std::move(windows)),
       window_index_(std::move(window_index)),
-      sensor_index_(std::move(sensor_index)) {}
+      sensor_index_(std::move(sensor_index)) {
+  ControlFeatureMask(options_.controls, feature_mask_);
+}
 
 absl::StatusOr<std::shared_ptr<const SynthesisModel>> SynthesisModel::Build(
     const MotionDatabase& db, const SensorLayout& layout, const SynthesisOptions& options,
@@ -45,6 +54,13 @@ absl::StatusOr<std::shared_ptr<const SynthesisModel>> SynthesisModel::Build(
   absl::StatusOr<WindowDatabase> windows =
       WindowDatabase::Build(db, layout, options.windows, excluded_sequences);
   if (!windows.ok()) return windows.status();
+  // Only the feature entries the control mode provides are indexed (orientation-only control
+  // never matches on positions, position-only never on orientations).
+  std::array<double, kSensorFeatureDim> control_mask;
+  ControlFeatureMask(options.controls, control_mask);
+  KnnIndex::RowMatrix features = windows->sensor_features();
+  for (int c = 0; c < kSensorFeatureDim; ++c)
+    features.col(c) *= static_cast<float>(control_mask[c]);
   absl::StatusOr<KnnIndex> window_index = [&]() -> absl::StatusOr<KnnIndex> {
     if (options.sensor_query_weight <= 0.0) return KnnIndex::Build(windows->inputs(), options.knn);
     // Rows: [window input, weight × sensor features of the window's output frame].
@@ -53,14 +69,12 @@ absl::StatusOr<std::shared_ptr<const SynthesisModel>> SynthesisModel::Build(
     const float weight = static_cast<float>(options.sensor_query_weight);
     for (int w = 0; w < windows->num_windows(); ++w) {
       rows.row(w).head(d_in) = windows->inputs().row(w);
-      rows.row(w).tail(kSensorFeatureDim) =
-          weight * windows->sensor_features().row(windows->window_end_frame(w));
+      rows.row(w).tail(kSensorFeatureDim) = weight * features.row(windows->window_end_frame(w));
     }
     return KnnIndex::Build(rows, options.knn);
   }();
   if (!window_index.ok()) return window_index.status();
-  absl::StatusOr<KnnIndex> sensor_index =
-      KnnIndex::Build(windows->sensor_features(), options.sensor_knn);
+  absl::StatusOr<KnnIndex> sensor_index = KnnIndex::Build(features, options.sensor_knn);
   if (!sensor_index.ok()) return sensor_index.status();
   return std::shared_ptr<const SynthesisModel>(new SynthesisModel(
       options, layout, *std::move(windows), *std::move(window_index), *std::move(sensor_index)));
@@ -105,7 +119,7 @@ struct Synthesizer::Impl {
     Y.resize(k, n);
     query.resize(d_in);
     regression_query.resize(X.cols());
-    regression_mask.resize(kSensorFeatureDim);
+    feature_defined.resize(kSensorFeatureDim);
     knn_query.resize(options.sensor_query_weight > 0.0 ? d_in + kSensorFeatureDim : d_in);
     previous_normalized.resize(n);
     prior = Prior(n);
@@ -137,7 +151,8 @@ struct Synthesizer::Impl {
   int m = 0;
   double regression_sensor_weight = 0.0;  // 0: the local model sees the history only
   Eigen::VectorXd regression_query;       // [query, weight × masked sensor features]
-  std::vector<double> regression_mask;
+  std::vector<double> feature_defined;    // CurrentFeatures(): 1 where sensor_features is defined
+  SensorFrame controlled;                 // the input frame limited to the control mode
   std::vector<int> rows;
   std::vector<float> distances;
   Eigen::MatrixXd X, Y;
@@ -206,6 +221,14 @@ struct Synthesizer::Impl {
     const Eigen::Vector3d torso_from_root =
         AxisRotation(Axis::kY, -pose[kRootYaw]) * (model_torso.position_m - root_model);
     const double yaw = YawOf(torso.orientation) - yaw_offset;
+    if (!torso.position_valid) {
+      // Orientation-only control: nothing places the body on the floor; keep it at the origin at
+      // the example's height.
+      reference->yaw_rad = yaw;
+      reference->x_m = reference->z_m = 0.0;
+      *root_height = pose[kRootTy];
+      return;
+    }
     const Eigen::Vector3d root = torso.position_m - AxisRotation(Axis::kY, yaw) * torso_from_root;
     reference->yaw_rad = yaw;
     reference->x_m = root.x();
@@ -213,26 +236,94 @@ struct Synthesizer::Impl {
     *root_height = root.y();
   }
 
+  // Yaw (YXZ) of the torso sensor predicted on the last synthesised pose.
+  double LastTorsoYaw() {
+    PredictSites(converter.canonical(), layout, HistorySlot(0), &actor_workspace, &predicted);
+    return YawOf(predicted.sites[kTorsoSite].orientation);
+  }
+
+  static void SetYaw(double yaw_rad, SiteReading* site) {
+    site->orientation = Eigen::Quaterniond(Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitY()));
+    site->orientation_valid = true;
+  }
+
+  // The current frame's sensor features as the model indexed them (its control mode), in
+  // sensor_features, and which entries are defined, in feature_defined. Without a torso
+  // orientation (position-only control) the positions are turned by the last pose's heading.
+  void CurrentFeatures(const SensorFrame& frame) {
+    if (frame.sites[kTorsoSite].orientation_valid || history_count == 0) {
+      SensorFeatures(frame, sensor_features);
+      SensorFeatureMask(frame, feature_defined);
+    } else {
+      SensorFeaturesAtHeading(frame, LastTorsoYaw(), sensor_features, feature_defined);
+    }
+    const std::span<const double> control = model->feature_mask();
+    for (int i = 0; i < kSensorFeatureDim; ++i) {
+      feature_defined[i] *= control[i];
+      sensor_features[i] *= feature_defined[i];
+    }
+  }
+
+  // Position-only cold start: the torso heading is unknown, so the sensor index is searched at
+  // kHeadingCandidates headings and the best match wins; `anchor` gets that heading. Returns the
+  // neighbours found at it (rows, distances).
+  int SearchHeadings(const SensorFrame& frame, SiteReading* anchor) {
+    const std::span<const double> control = model->feature_mask();
+    double best_distance = std::numeric_limits<double>::infinity();
+    double best_yaw = 0.0;
+    for (int c = 0; c < kHeadingCandidates; ++c) {
+      const double yaw = 2.0 * std::numbers::pi * c / kHeadingCandidates;
+      SensorFeaturesAtHeading(frame, yaw, sensor_features);
+      for (int i = 0; i < kSensorFeatureDim; ++i) sensor_features[i] *= control[i];
+      if (model->sensor_index().Search(sensor_features, 1, &sensor_ws, rows, distances) == 1 &&
+          distances[0] < best_distance) {
+        best_distance = distances[0];
+        best_yaw = yaw;
+      }
+    }
+    if (!std::isfinite(best_distance)) return 0;
+    SensorFeaturesAtHeading(frame, best_yaw, sensor_features);
+    for (int i = 0; i < kSensorFeatureDim; ++i) sensor_features[i] *= control[i];
+    SetYaw(best_yaw, anchor);
+    return model->sensor_index().Search(sensor_features, options.cold_start_k, &sensor_ws, rows,
+                                        distances);
+  }
+
   // Cold start: prior and heading frame from the sensors alone — the database frames whose
   // predicted sensor features are nearest to the measured ones (or, for the IK baseline, which
   // has no database, the actor's rest pose), aligned to the measured torso sensor. Returns false
   // when the torso sensor is not usable.
   bool ColdPrior(const SensorFrame& frame, HeadingFrame* reference, StepStats* stats) {
-    const SiteReading& torso = frame.sites[static_cast<int>(SensorSite::kTorso)];
-    if (!torso.position_valid || !torso.orientation_valid) return false;
+    const SiteReading& torso = frame.sites[kTorsoSite];
+    // The torso sensor anchors the body: its orientation gives the heading (or, under
+    // position-only control, a search over headings does), its position the floor placement
+    // (which orientation-only control cannot have).
+    if (!torso.orientation_valid && !torso.position_valid) return false;
+    if (!torso.position_valid && options.controls != ControlMode::kOrientation) return false;
+    SiteReading anchor = torso;
     const double floor = options.local.sigma_floor_rad;
     double root_height = 0.0;
     if (options.model == LocalModelKind::kIk) {
+      if (!anchor.orientation_valid) {
+        // No database to search headings with: the last pose's heading, else facing +Z.
+        SetYaw(history_count > 0 ? LastTorsoYaw() : 0.0, &anchor);
+      }
       converter.ToCanonical(converter.source().RestPose(), scratch);
-      Align(torso, scratch, converter.canonical(), layout, &actor_workspace, reference,
+      Align(anchor, scratch, converter.canonical(), layout, &actor_workspace, reference,
             &root_height);
       Normalize(scratch, HeadingOf(scratch), normalized);
       mean = Eigen::Map<const Eigen::VectorXd>(normalized.data(), n);
       prior.inv_sigma.setConstant(1.0 / options.local.ik_smoothness_sigma_rad);
     } else {
-      SensorFeatures(frame, sensor_features);
-      const int found = model->sensor_index().Search(sensor_features, options.cold_start_k,
-                                                     &sensor_ws, rows, distances);
+      int found = 0;
+      if (anchor.orientation_valid || history_count > 0) {
+        CurrentFeatures(frame);
+        found = model->sensor_index().Search(sensor_features, options.cold_start_k, &sensor_ws,
+                                             rows, distances);
+        if (!anchor.orientation_valid) SetYaw(LastTorsoYaw(), &anchor);
+      } else {
+        found = SearchHeadings(frame, &anchor);
+      }
       if (found == 0) return false;
       stats->neighbours = found;
       // Mean and spread of the neighbours, each normalised to its own heading (so they agree on
@@ -253,7 +344,7 @@ struct Synthesizer::Impl {
         const double variance = std::max(0.0, second_moment[d] - mean[d] * mean[d]);
         prior.inv_sigma[d] = 1.0 / std::sqrt(variance + floor * floor);
       }
-      Align(torso, windows.canonical_frame(rows[0]), windows.converter().canonical(),
+      Align(anchor, windows.canonical_frame(rows[0]), windows.converter().canonical(),
             model->layout(), &reference_workspace, reference, &root_height);
     }
     mean[kRootTx] = 0.0;
@@ -268,8 +359,15 @@ struct Synthesizer::Impl {
     return true;
   }
 
-  StepStats Step(const SensorFrame& frame, std::span<double> pose_out) {
+  StepStats Step(const SensorFrame& input, std::span<double> pose_out) {
     const Clock::time_point start = Clock::now();
+    // Every stage sees only the channels of the control mode.
+    controlled = input;
+    for (SiteReading& site : controlled.sites) {
+      if (options.controls == ControlMode::kOrientation) site.position_valid = false;
+      if (options.controls == ControlMode::kPosition) site.orientation_valid = false;
+    }
+    const SensorFrame& frame = controlled;
     StepStats stats;
     stats.sites_valid = CountValid(frame, options.controls);
     if (stats.sites_valid == 0) {
@@ -304,8 +402,9 @@ struct Synthesizer::Impl {
       windows.BuildInput(history_spans, std::span<double>(query.data(), query.size()));
       const bool ik = options.model == LocalModelKind::kIk;
       knn_query.head(query.size()) = query;
+      const bool needs_features = knn_query.size() > query.size() || regression_sensor_weight > 0.0;
+      if (needs_features) CurrentFeatures(frame);
       if (knn_query.size() > query.size()) {
-        SensorFeatures(frame, sensor_features);
         for (int i = 0; i < kSensorFeatureDim; ++i) {
           knn_query[query.size() + i] = options.sensor_query_weight * sensor_features[i];
         }
@@ -325,11 +424,8 @@ struct Synthesizer::Impl {
         const int d_in = static_cast<int>(query.size());
         regression_query.head(d_in) = query;
         if (regression_sensor_weight > 0.0) {
-          SensorFeatures(frame, sensor_features);
-          SensorFeatureMask(frame, regression_mask);
           for (int i = 0; i < kSensorFeatureDim; ++i) {
-            regression_query[d_in + i] =
-                regression_sensor_weight * regression_mask[i] * sensor_features[i];
+            regression_query[d_in + i] = regression_sensor_weight * sensor_features[i];
           }
         }
         for (int i = 0; i < found; ++i) {
@@ -337,7 +433,7 @@ struct Synthesizer::Impl {
           if (regression_sensor_weight > 0.0) {
             const auto features = windows.sensor_features().row(windows.window_end_frame(rows[i]));
             for (int j = 0; j < kSensorFeatureDim; ++j) {
-              X(i, d_in + j) = regression_sensor_weight * regression_mask[j] * features[j];
+              X(i, d_in + j) = regression_sensor_weight * feature_defined[j] * features[j];
             }
           }
           Y.row(i) = windows.outputs().row(rows[i]).cast<double>();
@@ -414,6 +510,13 @@ absl::StatusOr<std::unique_ptr<Synthesizer>> Synthesizer::Create(
   SynthesisOptions options = model->options();
   if (method) options.model = *method;
   if (controls) options.controls = *controls;
+  std::array<double, kSensorFeatureDim> control_mask;
+  ControlFeatureMask(options.controls, control_mask);
+  if (!std::equal(control_mask.begin(), control_mask.end(), model->feature_mask().begin())) {
+    return absl::InvalidArgumentError(
+        StrCat("the model was built for ", ControlModeName(model->options().controls),
+               " control; build one for ", ControlModeName(options.controls)));
+  }
   absl::StatusOr<std::unique_ptr<LocalModel>> local = CreateLocalModel(
       options.model, options.k, RegressionInputDim(options, model->windows().input_dim()),
       actor_skeleton.num_dofs(), options.local);

@@ -69,6 +69,36 @@ void SensorFeatures(const SensorFrame& frame, std::span<double> out) {
   if (torso.position_valid) out[kHeightOffset] = torso.position_m.y();
 }
 
+void SensorFeaturesAtHeading(const SensorFrame& frame, double heading_yaw_rad,
+                             std::span<double> out, std::span<double> mask) {
+  assert(out.size() == static_cast<size_t>(kSensorFeatureDim));
+  assert(mask.empty() || mask.size() == static_cast<size_t>(kSensorFeatureDim));
+  std::fill(out.begin(), out.end(), 0.0);
+  if (!mask.empty()) std::fill(mask.begin(), mask.end(), 0.0);
+  const SiteReading& torso = frame.sites[kTorso];
+  if (!torso.position_valid) return;
+  const Eigen::Matrix3d unturn =
+      Eigen::AngleAxisd(-heading_yaw_rad, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    const SiteReading& site = frame.sites[s];
+    if (!site.position_valid) continue;
+    const Eigen::Vector3d p = unturn * (site.position_m - torso.position_m);
+    for (int i = 0; i < 3; ++i) out[kPositionOffset + 3 * s + i] = p[i];
+    if (!mask.empty()) std::fill_n(mask.begin() + kPositionOffset + 3 * s, 3, 1.0);
+  }
+  out[kHeightOffset] = torso.position_m.y();
+  if (!mask.empty()) mask[kHeightOffset] = 1.0;
+}
+
+void ControlFeatureMask(ControlMode mode, std::span<double> mask) {
+  assert(mask.size() == static_cast<size_t>(kSensorFeatureDim));
+  const double position = mode == ControlMode::kOrientation ? 0.0 : 1.0;
+  const double orientation = mode == ControlMode::kPosition ? 0.0 : 1.0;
+  std::fill_n(mask.begin() + kPositionOffset, 3 * kNumSensorSites, position);
+  std::fill_n(mask.begin() + kOrientationOffset, 6 * kNumSensorSites, orientation);
+  mask[kHeightOffset] = position;
+}
+
 void SensorFeatureMask(const SensorFrame& frame, std::span<double> mask) {
   assert(mask.size() == static_cast<size_t>(kSensorFeatureDim));
   std::fill(mask.begin(), mask.end(), 0.0);

@@ -14,6 +14,7 @@
 #ifndef POSECAST_SYNTH_SYNTHESIZER_H_
 #define POSECAST_SYNTH_SYNTHESIZER_H_
 
+#include <array>
 #include <memory>
 #include <optional>
 #include <span>
@@ -75,11 +76,15 @@ class SynthesisModel {
   const Skeleton& reference_skeleton() const { return windows_.converter().source(); }
   // The sensor layout on the reference skeleton, used for the cold-start features.
   const SensorLayout& layout() const { return layout_; }
+  // The sensor-feature entries the indices were built with (ControlFeatureMask of
+  // options().controls): a synthesiser must not read channels its model never indexed.
+  std::span<const double> feature_mask() const { return feature_mask_; }
 
  private:
   SynthesisModel(SynthesisOptions options, SensorLayout layout, WindowDatabase windows,
                  KnnIndex window_index, KnnIndex sensor_index);
   SynthesisOptions options_;
+  std::array<double, kSensorFeatureDim> feature_mask_{};
   SensorLayout layout_;
   WindowDatabase windows_;
   KnnIndex window_index_;

@@ -16,6 +16,7 @@
 #include "posecast/core/sensor_model.h"
 #include "posecast/synth/canonical.h"
 #include "posecast/synth/features.h"
+#include "posecast/synth/solver.h"
 
 namespace posecast::synth {
 
@@ -36,6 +37,14 @@ void SensorFeatures(const SensorFrame& frame, std::span<double> out);
 // 1 for each SensorFeatures() entry that `frame` defines, 0 for those left zero because a
 // reading it needs is invalid (the torso orientation is needed by all but the height).
 void SensorFeatureMask(const SensorFrame& frame, std::span<double> mask);
+// For frames without a torso orientation (position-only control): the same position features
+// turned by −heading_yaw_rad (the heading from the last synthesised pose, or a search) and the
+// torso height; orientation entries 0. `mask` (optional) receives which entries are defined.
+void SensorFeaturesAtHeading(const SensorFrame& frame, double heading_yaw_rad,
+                             std::span<double> out, std::span<double> mask = {});
+// Entries of SensorFeatures a control mode may read: orientation only drops the positions and
+// the height, position only drops the orientations.
+void ControlFeatureMask(ControlMode mode, std::span<double> mask);
 
 class WindowDatabase {
  public:
