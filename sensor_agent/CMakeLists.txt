@@ -1,10 +1,34 @@
 # posecast sensor agent.
 #   is900/  posecast_is900: the IS-900 protocol (decoder, encoder, setup, links, pty simulator);
 #           depends on core only, so the fuzz build has it too.
-#   the rest: sources, station mapping, uplink, posecast-agent (gRPC; not in the fuzz build).
+#   posecast_agent_core: the gRPC-free part of the agent (frames, station map, boresight, frame
+#           assembly, HID report decoding, recordings, replay, simulate, the run loop); in the
+#           fuzz build too (tests/fuzz/agent_recording_fuzzer.cc).
+#   agent.cmake: the uplink, the sources that need hidapi or the is900 driver, posecast-agent
+#           (gRPC; not in the fuzz build).
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/is900/CMakeLists.txt)
   add_subdirectory(is900)
 endif()
+
+find_package(nlohmann_json 3 REQUIRED)
+add_library(posecast_agent_core
+  src/boresight.cc
+  src/frame.cc
+  src/frame_assembler.cc
+  src/flags.cc
+  src/frame_buffer.cc
+  src/recording.cc
+  src/replay.cc
+  src/runner.cc
+  src/simulate.cc
+  src/station_map.cc)
+add_library(posecast::agent_core ALIAS posecast_agent_core)
+target_include_directories(posecast_agent_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(posecast_agent_core
+  PUBLIC posecast::core Threads::Threads
+  PRIVATE ZLIB::ZLIB nlohmann_json::nlohmann_json)
+posecast_target_defaults(posecast_agent_core)
+
 if(NOT POSECAST_BUILD_FUZZERS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/agent.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/agent.cmake)
 endif()

@@ -1,0 +1,58 @@
+// Groups per-station samples (an IS-900 record or a HID report each carries one station) into
+// six-site frames through the station map. A frame is emitted as soon as every mapped station
+// has reported since the previous frame; when a station reports a second time first (another
+// station is silent or lost), the frame collected so far is emitted without the missing ones and
+// the repeated sample starts the next frame. Sites without a sample in a frame are invalid with
+// status DISCONNECTED. The frame's capture time is its earliest sample's. No allocation.
+#ifndef POSECAST_AGENT_FRAME_ASSEMBLER_H_
+#define POSECAST_AGENT_FRAME_ASSEMBLER_H_
+
+#include <array>
+#include <cstdint>
+
+#include "posecast/agent/frame.h"
+#include "posecast/agent/station_map.h"
+
+namespace posecast::agent {
+
+struct StationSample {
+  int station = 0;      // 1 … kMaxStations
+  int64_t t_ns = 0;     // capture time, ns since the Unix epoch
+  SiteReading reading;  // server frame, with validity
+  TrackerStatus status = TrackerStatus::kOk;
+};
+
+struct AssemblerCounters {
+  uint64_t samples = 0;
+  uint64_t unmapped_samples = 0;  // station not in the map (ignored)
+  uint64_t frames = 0;
+  uint64_t incomplete_frames = 0;  // emitted with a mapped station missing
+};
+
+class FrameAssembler {
+ public:
+  explicit FrameAssembler(const StationMap& map);
+
+  // True when a frame was completed into *out (see the header comment).
+  bool Add(const StationSample& sample, AgentFrame* out);
+  // Emits the frame collected so far, if it has any sample (e.g. when the stream goes silent).
+  bool Flush(AgentFrame* out);
+
+  const AssemblerCounters& counters() const { return counters_; }
+  int mapped_stations() const { return mapped_; }
+
+ private:
+  void Emit(AgentFrame* out);
+
+  StationMap map_;
+  int mapped_ = 0;
+  AgentFrame pending_;
+  std::array<bool, kNumSensorSites> have_{};
+  int have_count_ = 0;
+  int64_t first_t_ns_ = 0;
+  AssemblerCounters counters_;
+};
+
+}  // namespace posecast::agent
+
+#endif  // POSECAST_AGENT_FRAME_ASSEMBLER_H_
