@@ -92,6 +92,10 @@ RunReport RunAgent(FrameSource& source, FrameSink& sink, RecordingWriter* record
                    " at x=", boresight.origin_m().x(), " z=", boresight.origin_m().z(), " m"));
       }
       boresight.Apply(&frame);
+      if (options.wait_for_room) {
+        while (!sink.WaitForRoom(kPollTimeout) && !control.stop.load()) {
+        }
+      }
       sink.Submit(frame);
       if (options.max_frames > 0 && report.frames_read >= options.max_frames) {
         report.stop_reason = "frames";

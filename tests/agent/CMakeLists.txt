@@ -9,3 +9,18 @@ posecast_add_test(agent_core_test
   SOURCES ${POSECAST_AGENT_CORE_TEST_SOURCES}
   LIBS posecast::agent_core posecast::core nlohmann_json::nlohmann_json
   LABELS agent)
+
+# Process-level tests of posecast-agent against the real server (tests/client's restartable
+# ServerProcess and simulated walk are reused).
+if(TARGET posecast-server)
+  posecast_add_test(agent_test
+    SOURCES agent_uplink_test.cc agent_test_util.cc ${PROJECT_SOURCE_DIR}/tests/client/client_test_util.cc
+    LIBS posecast::agent posecast::client posecast::proto nlohmann_json::nlohmann_json
+    LABELS agent)
+  target_include_directories(agent_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/client)
+  target_compile_definitions(agent_test PRIVATE
+      POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
+      POSECAST_SUB_BIN="$<TARGET_FILE:posecast-sub>"
+      POSECAST_AGENT_BIN="$<TARGET_FILE:posecast-agent>")
+  add_dependencies(agent_test posecast-server posecast-sub posecast-agent)
+endif()

@@ -47,6 +47,10 @@ class FrameSink {
   virtual ~FrameSink() = default;
   // Queues a frame for sending; never blocks.
   virtual void Submit(const AgentFrame& frame) = 0;
+  // For sources that are not live (a replay as fast as possible): waits up to `timeout` while
+  // the sink is connected and its buffer is full, so nothing is dropped for speed. True when
+  // there is room or the sink is disconnected (then the newest frames win as usual).
+  virtual bool WaitForRoom(std::chrono::milliseconds timeout) { return true; }
   virtual UplinkCounters counters() const = 0;
   // Non-OK once the sink gave up for good (e.g. the server refused the token).
   virtual absl::Status fatal_error() const = 0;
@@ -64,6 +68,7 @@ struct RunOptions {
   uint64_t max_frames = 0;        // 0: no limit
   double stats_interval_s = 5.0;  // 0: no periodic line
   bool zero_at_start = false;     // boresight on the first usable frame
+  bool wait_for_room = false;     // the source is not live: see FrameSink::WaitForRoom
   BoresightOptions boresight;
   std::chrono::milliseconds shutdown_grace{3000};
   std::function<void(const std::string&)> log;  // periodic lines and notices (stderr)

@@ -1,0 +1,345 @@
+#include "posecast/agent/cli.h"
+
+#include <signal.h>
+
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <memory>
+
+#include "posecast/agent/flags.h"
+#include "posecast/agent/replay.h"
+#include "posecast/agent/simulate.h"
+#include "posecast/agent/uplink.h"
+#include "posecast/client/client.h"
+#include "posecast/core/file_io.h"
+#include "posecast/core/str_cat.h"
+
+namespace posecast::agent {
+namespace {
+
+// A source, or why not: `usage` marks errors in the flags themselves (exit 2).
+struct SourceOrError {
+  std::unique_ptr<FrameSource> source;
+  absl::Status status;
+  bool usage = false;
+};
+
+struct Subcommand {
+  std::string name;
+  std::string synopsis;
+  std::string description;
+  std::vector<FlagSpec> flags;  // the subcommand's own
+  bool uplink = true;           // takes the UPLINK flags and runs the agent loop
+  std::vector<std::string> required;
+  std::function<SourceOrError(const Flags&)> make_source;
+  // For subcommands without an uplink (simulate-is900): the whole command.
+  std::function<int(const Flags&, std::ostream&, std::ostream&, RunControl&)> run;
+};
+
+const std::vector<FlagSpec>& UplinkFlags() {
+  static const std::vector<FlagSpec> flags = {
+      {"server", "HOST:PORT", "posecast-server to publish to (required)"},
+      {"actor", "NAME", "actor (performer) the frames belong to (required)"},
+      {"token-file", "FILE", "bearer token for the actor (first line of FILE)"},
+      {"tls", "", "connect with TLS (system roots unless --tls-ca)"},
+      {"tls-ca", "FILE", "PEM roots to verify the server with (implies --tls)"},
+      {"tls-cert", "FILE", "PEM client certificate (mutual TLS; with --tls-key)"},
+      {"tls-key", "FILE", "PEM client key"},
+      {"tls-server-name", "NAME", "name to check in the server certificate"},
+      {"buffer-frames", "N", "newest frames kept while disconnected (default 64)"},
+      {"reconnect-max-ms", "MS", "longest reconnect backoff (default 5000; starts at 100)"},
+      {"record", "FILE", "save what was read (raw bytes for IS-900, else frames)"},
+      {"duration", "S", "stop after S seconds"},
+      {"frames", "N", "stop after N frames read"},
+      {"stats-interval", "S", "print the counters every S seconds (default 5; 0: never)"},
+      {"stats-json", "FILE", "write the final counters as JSON at exit"},
+      {"zero", "", "boresight at start: zero the heading and floor position (SIGUSR1: again)"},
+      {"zero-site", "SITE", "reference site of the boresight (default torso)"},
+  };
+  return flags;
+}
+
+std::vector<FlagSpec> AllFlags(const Subcommand& c) {
+  std::vector<FlagSpec> all = c.flags;
+  if (c.uplink) all.insert(all.end(), UplinkFlags().begin(), UplinkFlags().end());
+  return all;
+}
+
+SourceOrError UsageError(absl::Status s) { return {nullptr, std::move(s), true}; }
+SourceOrError RuntimeError(absl::Status s) { return {nullptr, std::move(s), false}; }
+
+SourceOrError MakeSimulate(const Flags& flags) {
+  SimulateOptions options;
+  absl::StatusOr<double> rate = flags.GetDouble("rate", 40.0, 0.001, 1000.0);
+  if (!rate.ok()) return UsageError(rate.status());
+  options.rate_hz = *rate;
+  options.loop = flags.Has("loop");
+  absl::StatusOr<SignalOptions> noise = ParseNoiseSpec(flags.Get("noise", "default"));
+  if (!noise.ok()) return UsageError(noise.status());
+  options.signals = *noise;
+  absl::StatusOr<Motion> motion = LoadAgentMotion(flags.Get("motion"));
+  if (!motion.ok()) return RuntimeError(motion.status());
+  auto source = SimulateSource::Create(*std::move(motion), options);
+  if (!source.ok()) {
+    return source.status().code() == absl::StatusCode::kInvalidArgument && !flags.Has("motion")
+               ? UsageError(source.status())
+               : RuntimeError(source.status());
+  }
+  return {*std::move(source), absl::OkStatus(), false};
+}
+
+SourceOrError MakeReplay(const Flags& flags) {
+  absl::StatusOr<Recording> recording = ReadRecording(flags.Get("file"));
+  if (!recording.ok()) return RuntimeError(recording.status());
+  const bool realtime = flags.Has("realtime");
+  auto source = ReplayFrameSource::Create(*std::move(recording), realtime);
+  if (!source.ok()) return RuntimeError(source.status());
+  return {*std::move(source), absl::OkStatus(), false};
+}
+
+const std::vector<Subcommand>& Subcommands() {
+  static const std::vector<Subcommand>* commands = [] {
+    auto* c = new std::vector<Subcommand>;
+    c->push_back(Subcommand{
+        "simulate",
+        "posecast-agent simulate [--motion FILE|DB:SEQ|builtin:LABEL] [--rate HZ] [--loop] "
+        "[--noise SPEC] --server HOST:PORT --actor NAME [...]",
+        "Drives the six sites from a motion through the sensor model (IS-900-like noise) and\n"
+        "publishes them. Without --motion: the embedded procedural walk.",
+        {{"motion", "SPEC",
+          "a .amc (NN.asf next to it), a .bvh, DB:SEQUENCE, or builtin:walk|run|boxing|golf|"
+          "basketball (default builtin:walk)"},
+         {"rate", "HZ", "frames per second (default 40)"},
+         {"loop", "", "start again at the end (next noise seed each pass)"},
+         {"noise", "SPEC",
+          "none | default | pos=M,ori=DEG,outliers=F,outlier_min=M,outlier_max=M,dropouts=F,"
+          "dropout_frames=N,seed=N"}},
+        true,
+        {},
+        MakeSimulate,
+        nullptr});
+    c->push_back(Subcommand{
+        "replay",
+        "posecast-agent replay --file REC [--realtime] [--map FILE] --server HOST:PORT "
+        "--actor NAME [...]",
+        "Publishes a recording made with --record: decoded frames, or raw IS-900 bytes decoded\n"
+        "again chunk by chunk as they arrived. As fast as possible unless --realtime.",
+        {{"file", "REC", "the recording (required)"},
+         {"realtime", "", "replay at the recorded pace"},
+         {"map", "FILE", "station map for a raw IS-900 recording (default: the recorded one)"}},
+        true,
+        {"file"},
+        MakeReplay,
+        nullptr});
+    return c;
+  }();
+  return *commands;
+}
+
+std::string Overview() {
+  std::string out =
+      "usage: posecast-agent <command> [flags]   (posecast-agent <command> --help)\n\n"
+      "Reads six body-worn trackers and publishes their frames to posecast-server.\n\n"
+      "commands:\n";
+  for (const Subcommand& c : Subcommands()) StrAppend(&out, "  ", c.name, "\n");
+  out += "\nexit codes: 0 ok, 1 runtime error, 2 usage error\n";
+  return out;
+}
+
+absl::StatusOr<UplinkOptions> UplinkFromFlags(const Flags& flags, bool* usage) {
+  UplinkOptions o;
+  o.server = flags.Get("server");
+  o.actor = flags.Get("actor");
+  absl::StatusOr<int64_t> buffer = flags.GetInt("buffer-frames", 64, 1, 1 << 20);
+  absl::StatusOr<int64_t> max_ms = flags.GetInt("reconnect-max-ms", 5000, 100, 600000);
+  if (!buffer.ok() || !max_ms.ok()) {
+    *usage = true;
+    return !buffer.ok() ? buffer.status() : max_ms.status();
+  }
+  o.buffer_frames = static_cast<size_t>(*buffer);
+  o.backoff.max_delay = std::chrono::milliseconds(*max_ms);
+  if (flags.Has("token-file")) {
+    absl::StatusOr<std::string> token = client::ReadTokenFile(flags.Get("token-file"));
+    if (!token.ok()) return token.status();
+    o.token = *token;
+  }
+  o.tls.enabled = flags.Has("tls") || flags.Has("tls-ca") || flags.Has("tls-cert");
+  const auto read = [&](const std::string& flag, std::string* out) -> absl::Status {
+    if (!flags.Has(flag)) return absl::OkStatus();
+    absl::StatusOr<std::string> pem = ReadFileBytes(flags.Get(flag));
+    if (!pem.ok()) return pem.status();
+    *out = *pem;
+    return absl::OkStatus();
+  };
+  for (auto [flag, out] :
+       {std::pair{"tls-ca", &o.tls.root_ca_pem}, std::pair{"tls-cert", &o.tls.client_cert_pem},
+        std::pair{"tls-key", &o.tls.client_key_pem}}) {
+    if (absl::Status s = read(flag, out); !s.ok()) return s;
+  }
+  o.tls.server_name_override = flags.Get("tls-server-name");
+  if (flags.Has("tls-cert") != flags.Has("tls-key")) {
+    *usage = true;
+    return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
+  }
+  if (absl::Status s = o.Validate(); !s.ok()) {
+    *usage = true;
+    return s;
+  }
+  return o;
+}
+
+int RunWithUplink(const Subcommand& command, const Flags& flags, std::ostream& out,
+                  std::ostream& err, RunControl& control) {
+  const auto fail = [&](int code, const absl::Status& s) {
+    err << "posecast-agent " << command.name << ": " << s.message() << "\n";
+    if (code == kExitUsage) err << "(see posecast-agent " << command.name << " --help)\n";
+    return code;
+  };
+  RunOptions run;
+  absl::StatusOr<double> duration = flags.GetDouble("duration", 0.0, 0.0, 1e9);
+  absl::StatusOr<int64_t> frames = flags.GetInt("frames", 0, 0, INT64_MAX);
+  absl::StatusOr<double> interval = flags.GetDouble("stats-interval", 5.0, 0.0, 86400.0);
+  for (const absl::Status& s : {duration.status(), frames.status(), interval.status()}) {
+    if (!s.ok()) return fail(kExitUsage, s);
+  }
+  run.duration_s = *duration;
+  run.max_frames = static_cast<uint64_t>(*frames);
+  run.stats_interval_s = *interval;
+  run.zero_at_start = flags.Has("zero");
+  // A replay as fast as possible is not live data: pace it to the link instead of dropping.
+  run.wait_for_room = command.name == "replay" && !flags.Has("realtime");
+  if (flags.Has("zero-site")) {
+    std::optional<SensorSite> site = ParseSensorSite(flags.Get("zero-site"));
+    if (!site) {
+      return fail(kExitUsage, absl::InvalidArgumentError(StrCat("--zero-site: unknown site '",
+                                                                flags.Get("zero-site"), "'")));
+    }
+    run.boresight.reference = *site;
+  }
+  run.log = [&err](const std::string& line) { err << "posecast-agent: " << line << std::endl; };
+
+  bool usage = false;
+  absl::StatusOr<UplinkOptions> uplink_options = UplinkFromFlags(flags, &usage);
+  if (!uplink_options.ok()) {
+    return fail(usage ? kExitUsage : kExitRuntimeError, uplink_options.status());
+  }
+  SourceOrError made = command.make_source(flags);
+  if (!made.status.ok()) return fail(made.usage ? kExitUsage : kExitRuntimeError, made.status);
+  FrameSource& source = *made.source;
+
+  std::unique_ptr<RecordingWriter> recorder;
+  std::unique_ptr<RecorderTap> tap;
+  if (flags.Has("record")) {
+    RecordingHeader header;
+    header.kind = source.supports_raw_tap() ? RecordingKind::kRawBytes : RecordingKind::kFrames;
+    header.start_unix_ns = UnixNowNs();
+    header.metadata = source.RecordingMetadata();
+    header.metadata["source"] =
+        header.metadata.count("source") ? header.metadata["source"] : command.name;
+    header.metadata["actor"] = uplink_options->actor;
+    auto writer = RecordingWriter::Create(flags.Get("record"), header);
+    if (!writer.ok()) return fail(kExitRuntimeError, writer.status());
+    recorder = *std::move(writer);
+    if (source.supports_raw_tap()) {
+      tap = std::make_unique<RecorderTap>(recorder.get(), header.start_unix_ns);
+      source.SetRawTap(tap.get());
+    }
+  }
+  absl::StatusOr<std::unique_ptr<Uplink>> uplink = Uplink::Start(*uplink_options);
+  if (!uplink.ok()) return fail(kExitUsage, uplink.status());
+  run.log(StrCat(source.Describe(), " → ", uplink_options->server, " as '", uplink_options->actor,
+                 "'"));
+  RunReport report = RunAgent(source, **uplink, recorder.get(), run, control);
+  source.SetRawTap(nullptr);
+  if (recorder != nullptr) {
+    if (absl::Status s = recorder->Close(); !s.ok() && report.status.ok()) report.status = s;
+  }
+  if (!report.status.ok()) report.stop_reason = "error";
+  out << "posecast-agent: stopped (" << report.stop_reason << "): " << FormatStatsLine(report)
+      << std::endl;
+  if (flags.Has("stats-json")) {
+    std::ofstream json(flags.Get("stats-json"), std::ios::binary | std::ios::trunc);
+    json << StatsJson(report);
+    if (!json) {
+      err << "posecast-agent: cannot write " << flags.Get("stats-json") << "\n";
+      return kExitRuntimeError;
+    }
+  }
+  if (!report.status.ok()) return fail(kExitRuntimeError, report.status);
+  return kExitOk;
+}
+
+std::atomic<RunControl*> g_control{nullptr};
+
+void OnStopSignal(int) {
+  if (RunControl* c = g_control.load()) c->stop.store(true);
+}
+void OnRezeroSignal(int) {
+  if (RunControl* c = g_control.load()) c->rezero.store(true);
+}
+
+}  // namespace
+
+int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err,
+           RunControl& control) {
+  if (args.empty()) {
+    err << Overview();
+    return kExitUsage;
+  }
+  if (args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
+    out << Overview();
+    return kExitOk;
+  }
+  const Subcommand* command = nullptr;
+  for (const Subcommand& c : Subcommands()) {
+    if (c.name == args[0]) command = &c;
+  }
+  if (command == nullptr) {
+    err << "posecast-agent: unknown command '" << args[0] << "'\n\n" << Overview();
+    return kExitUsage;
+  }
+  const std::vector<FlagSpec> specs = AllFlags(*command);
+  absl::StatusOr<Flags> flags =
+      Flags::Parse(std::vector<std::string>(args.begin() + 1, args.end()), specs);
+  if (!flags.ok()) {
+    if (flags.status().code() == absl::StatusCode::kNotFound) {
+      out << FlagsHelp(command->synopsis, command->description, specs);
+      return kExitOk;
+    }
+    err << "posecast-agent " << command->name << ": " << flags.status().message()
+        << "\n(see posecast-agent " << command->name << " --help)\n";
+    return kExitUsage;
+  }
+  std::vector<std::string> required = command->required;
+  if (command->uplink) {
+    required.push_back("server");
+    required.push_back("actor");
+  }
+  if (absl::Status s = flags->Require(required); !s.ok()) {
+    err << "posecast-agent " << command->name << ": " << s.message() << "\n(see posecast-agent "
+        << command->name << " --help)\n";
+    return kExitUsage;
+  }
+  if (!command->uplink) return command->run(*flags, out, err, control);
+  return RunWithUplink(*command, *flags, out, err, control);
+}
+
+int AgentMain(int argc, char** argv) {
+  static RunControl control;
+  g_control.store(&control);
+  struct sigaction stop {};
+  stop.sa_handler = OnStopSignal;
+  sigemptyset(&stop.sa_mask);
+  sigaction(SIGINT, &stop, nullptr);
+  sigaction(SIGTERM, &stop, nullptr);
+  struct sigaction rezero {};
+  rezero.sa_handler = OnRezeroSignal;
+  sigemptyset(&rezero.sa_mask);
+  sigaction(SIGUSR1, &rezero, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+  std::vector<std::string> args(argv + 1, argv + argc);
+  return RunCli(args, std::cout, std::cerr, control);
+}
+
+}  // namespace posecast::agent
