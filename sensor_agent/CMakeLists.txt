@@ -17,6 +17,7 @@ add_library(posecast_agent_core
   src/frame_assembler.cc
   src/flags.cc
   src/frame_buffer.cc
+  src/hid_report.cc
   src/recording.cc
   src/replay.cc
   src/runner.cc

@@ -3,6 +3,7 @@
 # can link the library against a fake hidapi instead (tests/agent/fake_hidapi.cc).
 add_library(posecast_agent
   src/cli.cc
+  src/hid_source.cc
   src/uplink.cc)
 add_library(posecast::agent ALIAS posecast_agent)
 target_link_libraries(posecast_agent
@@ -10,6 +11,9 @@ target_link_libraries(posecast_agent
   PRIVATE posecast::proto)
 posecast_target_defaults(posecast_agent)
 
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(POSECAST_HIDAPI REQUIRED IMPORTED_TARGET hidapi-hidraw)
+
 add_executable(posecast-agent src/main.cc)
-target_link_libraries(posecast-agent PRIVATE posecast::agent)
+target_link_libraries(posecast-agent PRIVATE posecast::agent PkgConfig::POSECAST_HIDAPI)
 posecast_target_defaults(posecast-agent)

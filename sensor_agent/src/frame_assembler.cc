@@ -2,6 +2,17 @@
 
 namespace posecast::agent {
 
+TrackerStatus ClassifyTrackingStatus(int tracking_status) {
+  if (tracking_status <= 0) return TrackerStatus::kNotTracking;
+  if (tracking_status < kDegradedTrackingStatus) return TrackerStatus::kDegraded;
+  return TrackerStatus::kOk;
+}
+
+void ApplyTrackingStatus(int tracking_status, StationSample* sample) {
+  sample->status = ClassifyTrackingStatus(tracking_status);
+  if (sample->status == TrackerStatus::kNotTracking) sample->reading.position_valid = false;
+}
+
 FrameAssembler::FrameAssembler(const StationMap& map) : map_(map) {
   for (SensorSite s : kAllSensorSites) mapped_ += map_.StationOf(s).has_value() ? 1 : 0;
 }

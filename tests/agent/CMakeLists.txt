@@ -10,11 +10,13 @@ posecast_add_test(agent_core_test
   LIBS posecast::agent_core posecast::core nlohmann_json::nlohmann_json
   LABELS agent)
 
-# Process-level tests of posecast-agent against the real server (tests/client's restartable
-# ServerProcess and simulated walk are reused).
+# agent_test: the HID source over a link-time fake of hidapi (fake_hidapi.cc stands in for
+# libhidapi), and process-level tests of posecast-agent against the real server (tests/client's
+# restartable ServerProcess and simulated walk are reused).
 if(TARGET posecast-server)
   posecast_add_test(agent_test
-    SOURCES agent_uplink_test.cc agent_test_util.cc ${PROJECT_SOURCE_DIR}/tests/client/client_test_util.cc
+    SOURCES agent_uplink_test.cc agent_hid_test.cc agent_test_util.cc fake_hidapi.cc
+            ${PROJECT_SOURCE_DIR}/tests/client/client_test_util.cc
     LIBS posecast::agent posecast::client posecast::proto nlohmann_json::nlohmann_json
     LABELS agent)
   target_include_directories(agent_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/client)

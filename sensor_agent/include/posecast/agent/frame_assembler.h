@@ -15,6 +15,15 @@
 
 namespace posecast::agent {
 
+// The tracking status byte of IS-900 output item 40 (and of the HID report): 0…255, 0 = lost.
+// 0 → NOT_TRACKING with the position invalid (the orientation is inertial and stays valid);
+// 1 … kDegradedTrackingStatus − 1 → DEGRADED (valid, noisier); otherwise OK. The threshold is
+// our convention: the IS-900 documentation gives no scale for the byte beyond "0 = lost".
+inline constexpr int kDegradedTrackingStatus = 64;
+TrackerStatus ClassifyTrackingStatus(int tracking_status);
+// Sets `sample`'s status and its reading's validity from the tracking status byte.
+void ApplyTrackingStatus(int tracking_status, struct StationSample* sample);
+
 struct StationSample {
   int station = 0;      // 1 … kMaxStations
   int64_t t_ns = 0;     // capture time, ns since the Unix epoch
