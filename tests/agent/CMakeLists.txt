@@ -9,6 +9,8 @@ posecast_add_test(agent_core_test
   SOURCES ${POSECAST_AGENT_CORE_TEST_SOURCES}
   LIBS posecast::agent_core posecast::core nlohmann_json::nlohmann_json
   LABELS agent)
+target_compile_definitions(agent_core_test PRIVATE
+    POSECAST_AGENT_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 # agent_test: the HID source over a link-time fake of hidapi (fake_hidapi.cc stands in for
 # libhidapi), and process-level tests of posecast-agent against the real server (tests/client's

@@ -202,3 +202,35 @@ TEST_F(DamagedRecordingTest, ReadRecordingNamesTheFile) {
 
 }  // namespace
 }  // namespace posecast::agent
+
+namespace posecast::agent {
+namespace {
+
+// Golden files of format version 1, written by an independent script from the layout in
+// recording.h / docs/agent.md (not by RecordingWriter).
+TEST(RecordingGoldenTest, Version1FilesParse) {
+  const std::string dir = std::string(POSECAST_AGENT_TEST_DATA);
+  auto raw = ReadRecording(dir + "/recording_v1_raw.pcrec");
+  ASSERT_TRUE(raw.ok()) << raw.status();
+  EXPECT_EQ(raw->header.kind, RecordingKind::kRawBytes);
+  EXPECT_EQ(raw->header.start_unix_ns, 1700000000000000000);
+  EXPECT_EQ(raw->header.metadata.at("output_list"), "2,11,21,40,1");
+  ASSERT_EQ(raw->chunks.size(), 3u);
+  EXPECT_EQ(raw->chunk_bytes(raw->chunks[1]), "\r\n02 ");
+  EXPECT_EQ(raw->chunks[2].t_ns, 2'500'000);
+  EXPECT_EQ(raw->chunks[2].size, 40u);
+
+  auto frames = ReadRecording(dir + "/recording_v1_frames.pcrec");
+  ASSERT_TRUE(frames.ok()) << frames.status();
+  ASSERT_EQ(frames->frames.size(), 2u);
+  const AgentFrame& f = frames->frames[1].frame;
+  EXPECT_EQ(frames->frames[1].t_ns, 25'000'000);
+  EXPECT_EQ(f.t_capture_ns, 1700000000025000000);
+  EXPECT_EQ(f.sites[5].position_m, Eigen::Vector3d(0.1, 1.5, -0.2));
+  EXPECT_EQ(f.sites[5].orientation.w(), 1.0);
+  EXPECT_TRUE(f.sites[5].position_valid && f.sites[5].orientation_valid);
+  EXPECT_EQ(f.status[5], TrackerStatus::kOk);
+}
+
+}  // namespace
+}  // namespace posecast::agent
