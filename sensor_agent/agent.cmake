@@ -4,11 +4,13 @@
 add_library(posecast_agent
   src/cli.cc
   src/hid_source.cc
+  src/is900_source.cc
+  src/simulate_is900.cc
   src/uplink.cc)
 add_library(posecast::agent ALIAS posecast_agent)
 target_link_libraries(posecast_agent
-  PUBLIC posecast::agent_core posecast::client
-  PRIVATE posecast::proto)
+  PUBLIC posecast::agent_core posecast::client posecast::is900
+  PRIVATE posecast::proto nlohmann_json::nlohmann_json)
 posecast_target_defaults(posecast_agent)
 
 find_package(PkgConfig REQUIRED)

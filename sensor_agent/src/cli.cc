@@ -6,14 +6,22 @@
 #include <functional>
 #include <iostream>
 #include <memory>
+#include <nlohmann/json.hpp>
+#include <thread>
 
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_split.h"
 #include "posecast/agent/flags.h"
+#include "posecast/agent/hid_source.h"
+#include "posecast/agent/is900_source.h"
 #include "posecast/agent/replay.h"
 #include "posecast/agent/simulate.h"
+#include "posecast/agent/simulate_is900.h"
 #include "posecast/agent/uplink.h"
 #include "posecast/client/client.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
+#include "posecast/is900/simulator.h"
 
 namespace posecast::agent {
 namespace {
@@ -93,14 +101,220 @@ SourceOrError MakeReplay(const Flags& flags) {
   absl::StatusOr<Recording> recording = ReadRecording(flags.Get("file"));
   if (!recording.ok()) return RuntimeError(recording.status());
   const bool realtime = flags.Has("realtime");
+  if (recording->header.kind == RecordingKind::kRawBytes) {
+    auto raw = MakeIs900ReplaySource(*std::move(recording), realtime, flags.Get("map"));
+    if (!raw.ok()) return RuntimeError(raw.status());
+    return {*std::move(raw), absl::OkStatus(), false};
+  }
   auto source = ReplayFrameSource::Create(*std::move(recording), realtime);
   if (!source.ok()) return RuntimeError(source.status());
   return {*std::move(source), absl::OkStatus(), false};
 }
 
+absl::StatusOr<is900::TrackerFrame> TrackerOrigin(const Flags& flags) {
+  is900::TrackerFrame frame;
+  if (!flags.Has("tracker-origin")) return frame;
+  std::vector<std::string> parts = absl::StrSplit(flags.Get("tracker-origin"), ',');
+  if (parts.size() != 3 || !absl::SimpleAtod(parts[0], &frame.origin_server_m.x()) ||
+      !absl::SimpleAtod(parts[1], &frame.origin_server_m.y()) ||
+      !absl::SimpleAtod(parts[2], &frame.origin_server_m.z()) ||
+      !frame.origin_server_m.allFinite()) {
+    return absl::InvalidArgumentError(StrCat("--tracker-origin: expected X,Y,Z in metres, got '",
+                                             flags.Get("tracker-origin"), "'"));
+  }
+  return frame;
+}
+
+const FlagSpec kTrackerOriginFlag = {
+    "tracker-origin", "X,Y,Z",
+    "the tracker origin in the server frame, metres (e.g. 0,3.0,0 for a ceiling reference 3 m "
+    "up; default 0,0,0)"};
+const FlagSpec kMapFlag = {"map", "FILE",
+                           "station -> site map (default 1 head, 2 torso, 3 left_hand, "
+                           "4 right_hand, 5 left_ankle, 6 right_ankle)"};
+
+absl::StatusOr<StationMap> MapFromFlags(const Flags& flags) {
+  if (!flags.Has("map")) return StationMap::Default();
+  return StationMap::Read(flags.Get("map"));
+}
+
+SourceOrError MakeIs900(const Flags& flags) {
+  Is900SourceOptions o;
+  if (flags.Has("device") == flags.Has("tcp")) {
+    return UsageError(absl::InvalidArgumentError("give exactly one of --device and --tcp"));
+  }
+  o.device = flags.Get("device");
+  o.tcp = flags.Get("tcp");
+  absl::StatusOr<int64_t> baud = flags.GetInt("baud", 115200, 0, 4000000);
+  absl::StatusOr<int64_t> silence = flags.GetInt("silence-ms", 250, 10, 60000);
+  absl::StatusOr<is900::TrackerFrame> frame = TrackerOrigin(flags);
+  for (const absl::Status& s : {baud.status(), silence.status(), frame.status()}) {
+    if (!s.ok()) return UsageError(s);
+  }
+  o.baud = static_cast<int>(*baud);
+  o.silence_timeout = absl::Milliseconds(*silence);
+  o.frame = *frame;
+  const std::string units = flags.Get("units", "cm");
+  if (units != "cm" && units != "inches") {
+    return UsageError(
+        absl::InvalidArgumentError(StrCat("--units: expected cm or inches, got '", units, "'")));
+  }
+  o.units = units == "cm" ? is900::Units::kCentimetres : is900::Units::kInches;
+  const std::string format = flags.Get("format", "binary");
+  if (format != "binary" && format != "ascii") {
+    return UsageError(absl::InvalidArgumentError(
+        StrCat("--format: expected binary or ascii, got '", format, "'")));
+  }
+  o.format = format == "binary" ? is900::Format::kBinary : is900::Format::kAscii;
+  absl::StatusOr<StationMap> map = MapFromFlags(flags);
+  if (!map.ok()) return RuntimeError(map.status());
+  o.map = *map;
+  auto source = Is900Source::Open(o);
+  if (!source.ok()) return RuntimeError(source.status());
+  return {*std::move(source), absl::OkStatus(), false};
+}
+
+SourceOrError MakeHid(const Flags& flags) {
+  HidSourceOptions o;
+  absl::StatusOr<int64_t> vid = flags.GetHexOrInt("vid", 0, 0xffff);
+  absl::StatusOr<int64_t> pid = flags.GetHexOrInt("pid", 0, 0xffff);
+  absl::StatusOr<int64_t> report_id =
+      flags.Has("report-id") ? flags.GetHexOrInt("report-id", 0, 255) : absl::StatusOr<int64_t>(1);
+  absl::StatusOr<is900::TrackerFrame> frame = TrackerOrigin(flags);
+  for (const absl::Status& s : {vid.status(), pid.status(), report_id.status(), frame.status()}) {
+    if (!s.ok()) return UsageError(s);
+  }
+  o.vendor_id = static_cast<uint16_t>(*vid);
+  o.product_id = static_cast<uint16_t>(*pid);
+  o.path = flags.Get("path");
+  o.format.numbered = !flags.Has("unnumbered");
+  o.format.report_id = static_cast<uint8_t>(*report_id);
+  absl::StatusOr<StationMap> map = MapFromFlags(flags);
+  if (!map.ok()) return RuntimeError(map.status());
+  o.map = *map;
+  o.to_server = [frame = *frame](Eigen::Vector3d* p, Eigen::Quaterniond* q) {
+    const is900::Pose server = is900::TrackerToServer({*p, *q}, frame);
+    *p = server.position_m;
+    *q = server.orientation;
+  };
+  auto source = HidSource::Open(o);
+  if (!source.ok()) return RuntimeError(source.status());
+  return {*std::move(source), absl::OkStatus(), false};
+}
+
+int RunSimulateIs900(const Flags& flags, std::ostream& out, std::ostream& err,
+                     RunControl& control) {
+  const auto fail = [&](int code, const absl::Status& s) {
+    err << "posecast-agent simulate-is900: " << s.message() << "\n";
+    return code;
+  };
+  absl::StatusOr<double> rate = flags.GetDouble("rate", 60.0, 1.0, 1000.0);
+  absl::StatusOr<double> duration = flags.GetDouble("duration", 0.0, 0.0, 1e9);
+  absl::StatusOr<int64_t> baud = flags.GetInt("baud", 0, 0, 4000000);
+  absl::StatusOr<int64_t> seed = flags.GetInt("seed", 1, 0, INT64_MAX);
+  absl::StatusOr<is900::FaultOptions> faults = ParseFaultSpec(flags.Get("faults"));
+  absl::StatusOr<is900::TrackerFrame> frame = TrackerOrigin(flags);
+  for (const absl::Status& s : {rate.status(), duration.status(), baud.status(), seed.status(),
+                                faults.status(), frame.status()}) {
+    if (!s.ok()) return fail(kExitUsage, s);
+  }
+  absl::StatusOr<Motion> motion = LoadAgentMotion(flags.Get("motion"));
+  if (!motion.ok()) return fail(kExitRuntimeError, motion.status());
+  absl::StatusOr<is900::PoseSource> poses =
+      is900::MakeMotionPoseSource(*motion, *frame, /*loop=*/!flags.Has("once"));
+  if (!poses.ok()) return fail(kExitRuntimeError, poses.status());
+  is900::SimulatorOptions options;
+  options.link_path = flags.Get("link");
+  options.emulator.rate_hz = *rate;
+  options.emulator.baud = static_cast<int>(*baud);
+  options.emulator.seed = static_cast<uint64_t>(*seed);
+  options.emulator.faults = *faults;
+  if (absl::Status s = options.emulator.Validate(); !s.ok()) return fail(kExitUsage, s);
+  options.on_ready = [&](const std::string& path) {
+    err << "posecast-agent simulate-is900: serving '" << motion->name << "' at " << *rate
+        << " Hz on " << path << std::endl;
+  };
+  nlohmann::json stats;
+  options.on_finish = [&](const is900::Is900Emulator& e) {
+    const is900::EmulatorStats& st = e.stats();
+    stats = {{"cycles", st.cycles.load()},
+             {"records", st.records.load()},
+             {"bytes_sent", st.bytes_sent.load()},
+             {"bytes_dropped", st.bytes_dropped.load()},
+             {"garbage_bytes", st.garbage_bytes.load()},
+             {"split_cycles", st.split_cycles.load()},
+             {"lost_records", st.lost_records.load()},
+             {"silenced_records", st.silenced_records.load()},
+             {"commands", st.commands.load()},
+             {"unknown_commands", st.unknown_commands.load()},
+             {"forbidden_commands", st.forbidden_commands.load()}};
+  };
+  // The emulator watches one flag; a small thread folds the signal and --duration into it.
+  std::atomic<bool> stop{false};
+  std::atomic<bool> done{false};
+  std::thread watcher([&] {
+    const auto start = std::chrono::steady_clock::now();
+    while (!done) {
+      const double elapsed =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      if (control.stop || (*duration > 0 && elapsed >= *duration)) stop = true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  });
+  absl::Status status = is900::RunSimulatedIs900(options, *std::move(poses), &stop);
+  done = true;
+  watcher.join();
+  out << "posecast-agent simulate-is900: stopped: " << (stats.is_null() ? "{}" : stats.dump())
+      << std::endl;
+  if (flags.Has("stats-json")) {
+    std::ofstream json(flags.Get("stats-json"), std::ios::binary | std::ios::trunc);
+    json << (stats.is_null() ? nlohmann::json::object() : stats).dump(2) << "\n";
+  }
+  if (!status.ok()) return fail(kExitRuntimeError, status);
+  return kExitOk;
+}
+
 const std::vector<Subcommand>& Subcommands() {
   static const std::vector<Subcommand>* commands = [] {
     auto* c = new std::vector<Subcommand>;
+    c->push_back(Subcommand{
+        "is900",
+        "posecast-agent is900 --device PATH [--baud 115200] | --tcp HOST:PORT [--map FILE] "
+        "--server HOST:PORT --actor NAME [...]",
+        "Reads an InterSense IS-900 over a serial port (raw 8N1) or a TCP byte stream: runs the\n"
+        "setup sequence for the mapped stations (output list 2,11,21,40,1), decodes the records,\n"
+        "maps stations to sites and converts the tracker frame (X forward, Y right, Z down) to\n"
+        "the server frame (metres, Y up). --record saves the raw bytes with arrival times.",
+        {{"device", "PATH", "serial device, e.g. /dev/ttyUSB0 (or a simulate-is900 --link)"},
+         {"baud", "N", "serial rate (default 115200; 0: probe 115200 … 9600)"},
+         {"tcp", "HOST:PORT", "a serial-to-Ethernet bridge carrying the same byte stream"},
+         kMapFlag,
+         {"units", "cm|inches", "tracker position units to configure (default cm)"},
+         {"format", "binary|ascii", "record format to configure (default binary)"},
+         kTrackerOriginFlag,
+         {"silence-ms", "MS", "a station with no record for this long is silent (default 250)"}},
+        true,
+        {},
+        MakeIs900,
+        nullptr});
+    c->push_back(Subcommand{
+        "hid",
+        "posecast-agent hid --vid 0xVVVV --pid 0xPPPP [--path P] [--map FILE] --server HOST:PORT "
+        "--actor NAME [...]",
+        "Reads an InterSense-style USB tracker through hidapi (hidraw). The report layout is\n"
+        "posecast's own (docs/agent.md: one station per report, 0.1 mm positions, Q14\n"
+        "quaternion, tracker frame).",
+        {{"vid", "0xVVVV", "USB vendor id (required)"},
+         {"pid", "0xPPPP", "USB product id (required)"},
+         {"path", "P", "this hidraw device path when several match (default: the first)"},
+         {"report-id", "N", "report id of the tracker reports (default 1)"},
+         {"unnumbered", "", "the device does not number its reports (no report id byte)"},
+         kMapFlag,
+         kTrackerOriginFlag},
+        true,
+        {"vid", "pid"},
+        MakeHid,
+        nullptr});
     c->push_back(Subcommand{
         "simulate",
         "posecast-agent simulate [--motion FILE|DB:SEQ|builtin:LABEL] [--rate HZ] [--loop] "
@@ -132,6 +346,29 @@ const std::vector<Subcommand>& Subcommands() {
         {"file"},
         MakeReplay,
         nullptr});
+    c->push_back(Subcommand{
+        "simulate-is900",
+        "posecast-agent simulate-is900 --link PATH [--motion SPEC] [--rate HZ] "
+        "[--faults garbage,split,lost,silent]",
+        "Serves a simulated IS-900 on a pseudo-terminal (raw on both ends) with a symlink at\n"
+        "PATH, its stations 1-6 driven by a motion through the sensor model. Point\n"
+        "`posecast-agent is900 --device PATH` at it. Runs until SIGINT/SIGTERM or --duration.",
+        {{"link", "PATH", "symlink to create to the pty (required; a stale symlink is replaced)"},
+         {"motion", "SPEC", "as for simulate (default builtin:walk)"},
+         {"rate", "HZ", "record sets per second (default 60)"},
+         {"baud", "N", "also pace the bytes like a serial line at N baud (default: unpaced)"},
+         {"faults", "LIST",
+          "garbage[=P], split[=P], lost (station 5 from 2 s for 3 s), silent (station 3 from 2 s "
+          "for 3 s), lost|silent:STATION:START_S:DURATION_S"},
+         {"seed", "N", "fault randomness (default 1)"},
+         {"once", "", "stop at the end of the motion instead of looping"},
+         kTrackerOriginFlag,
+         {"duration", "S", "stop after S seconds"},
+         {"stats-json", "FILE", "write the emulator's counters as JSON at exit"}},
+        false,
+        {"link"},
+        nullptr,
+        RunSimulateIs900});
     return c;
   }();
   return *commands;

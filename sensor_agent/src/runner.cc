@@ -112,8 +112,8 @@ RunReport RunAgent(FrameSource& source, FrameSink& sink, RecordingWriter* record
       log(FormatStatsLine(report));
     }
   }
+  report.elapsed_s = elapsed();  // the run itself; the shutdown's delivery grace is not in it
   sink.Shutdown(options.shutdown_grace);
-  report.elapsed_s = elapsed();
   report.uplink = sink.counters();
   report.source_counters = source.counters();
   if (report.status.ok()) {

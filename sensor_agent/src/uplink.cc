@@ -290,11 +290,8 @@ Uplink::~Uplink() { Shutdown(milliseconds(0)); }
 bool Uplink::WaitForRoom(milliseconds timeout) {
   const auto deadline = Clock::now() + timeout;
   while (true) {
-    {
-      std::lock_guard<std::mutex> lock(state_->mu);
-      if (!state_->stream_open) return true;  // disconnected: newest-wins, never wait
-    }
     if (state_->buffer.size() < state_->buffer.capacity()) return true;
+    if (fatal_error().code() != absl::StatusCode::kOk) return true;  // nobody will drain it
     if (Clock::now() >= deadline) return false;
     std::this_thread::sleep_for(milliseconds(1));
   }

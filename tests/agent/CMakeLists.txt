@@ -17,9 +17,12 @@ target_compile_definitions(agent_core_test PRIVATE
 # restartable ServerProcess and simulated walk are reused).
 if(TARGET posecast-server)
   posecast_add_test(agent_test
-    SOURCES agent_uplink_test.cc agent_hid_test.cc agent_test_util.cc fake_hidapi.cc
+    SOURCES agent_uplink_test.cc agent_hid_test.cc agent_is900_test.cc agent_e2e_test.cc
+            agent_test_util.cc
+            fake_hidapi.cc
             ${PROJECT_SOURCE_DIR}/tests/client/client_test_util.cc
-    LIBS posecast::agent posecast::client posecast::proto nlohmann_json::nlohmann_json
+    LIBS posecast::agent posecast::is900 posecast::client posecast::proto
+         nlohmann_json::nlohmann_json
     LABELS agent)
   target_include_directories(agent_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/client)
   target_compile_definitions(agent_test PRIVATE

@@ -48,8 +48,8 @@ class FrameSink {
   // Queues a frame for sending; never blocks.
   virtual void Submit(const AgentFrame& frame) = 0;
   // For sources that are not live (a replay as fast as possible): waits up to `timeout` while
-  // the sink is connected and its buffer is full, so nothing is dropped for speed. True when
-  // there is room or the sink is disconnected (then the newest frames win as usual).
+  // the buffer is full (connected or not: the replay waits for the server instead of dropping),
+  // so nothing is dropped for speed. True when there is room or the sink gave up.
   virtual bool WaitForRoom(std::chrono::milliseconds timeout) { return true; }
   virtual UplinkCounters counters() const = 0;
   // Non-OK once the sink gave up for good (e.g. the server refused the token).
