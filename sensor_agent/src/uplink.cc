@@ -140,7 +140,7 @@ void Uplink::State::OnAck(const pb::PublishAck& ack) {
     ++c.rejects_by_reason[reason];
     c.last_reject = ack.message();
   }
-  if (outage_open) {
+  if (outage_open && ack.accepted()) {  // publishing resumed (not just a NOT_READY reject)
     outage_open = false;
     c.last_outage_s = std::chrono::duration<double>(Clock::now() - outage_start).count();
     c.disconnected_s += c.last_outage_s;

@@ -37,8 +37,8 @@ struct UplinkCounters {
   uint64_t reconnects = 0;            // streams opened after the first
   uint64_t connect_attempts = 0;
   bool connected = false;
-  double disconnected_s = 0.0;  // sum of outages: a stream break → the first ack on the next
-  double last_outage_s = 0.0;   // latest stream break → first ack on the next stream
+  double disconnected_s = 0.0;  // sum of outages (see last_outage_s)
+  double last_outage_s = 0.0;   // latest stream break → the first accepted ack after it
   std::string last_error;       // why the latest stream ended
 };
 
