@@ -61,8 +61,11 @@ const CommandSpec& SimulateSpec() {
       "  --seed N        random seed (default 1)\n"
       "  --out REC       recording to write\n"
       "  --truth FILE    truth JSON to write\n"
+      "  --rounds N      go through the eight poses N times (default 1)\n"
+      "  --pose-error-deg X  each held pose off its target by up to +-X degrees per DOF\n"
+      "                  (default 5)\n"
       "  --help          show this help\n",
-      {{"asf"}, {"seed"}, {"out"}, {"truth"}},
+      {{"asf"}, {"seed"}, {"out"}, {"truth"}, {"rounds"}, {"pose-error-deg"}},
       0,
       0,
       ""};
@@ -86,8 +89,11 @@ const CommandSpec& CalibrateSpec() {
       "  --recording REC   calibration recording\n"
       "  --json OUT        result JSON to write\n"
       "  --asf-out FILE    also write the calibrated skeleton as ASF\n"
+      "  --rounds N        the recording goes through the eight poses N times (default 1)\n"
+      "  --pose-sigma-deg X  how far (sd, degrees per DOF) the actor is expected to be off\n"
+      "                    each target pose (default 3; smaller trusts the poses more)\n"
       "  --help            show this help\n",
-      {{"model"}, {"recording"}, {"json"}, {"asf-out"}},
+      {{"model"}, {"recording"}, {"json"}, {"asf-out"}, {"rounds"}, {"pose-sigma-deg"}},
       0,
       0,
       ""};
@@ -160,6 +166,19 @@ int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& er
       return UsageError(spec, "--seed expects a non-negative integer, got '" + *v + "'", err);
     options.seed = static_cast<uint64_t>(*n);
   }
+  if (auto v = flags->Value("rounds")) {
+    std::optional<long long> n = ParseInteger(*v);
+    if (!n || *n < 1 || *n > 100)
+      return UsageError(spec, "--rounds expects an integer from 1 to 100, got '" + *v + "'", err);
+    options.rounds = static_cast<int>(*n);
+  }
+  if (auto v = flags->Value("pose-error-deg")) {
+    std::optional<double> x = ParseNumber(*v);
+    if (!x || !(*x >= 0) || *x > 45)
+      return UsageError(spec, "--pose-error-deg expects degrees from 0 to 45, got '" + *v + "'",
+                        err);
+    options.max_pose_error_deg = *x;
+  }
   absl::StatusOr<Skeleton> truth = ReadAsf(*flags->Value("asf"));
   if (!truth.ok()) return Failure(spec, truth.status(), err);
   absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(*truth, options);
@@ -170,6 +189,8 @@ int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& er
   nlohmann::ordered_json j;
   j["asf"] = *flags->Value("asf");
   j["seed"] = options.seed;
+  j["rounds"] = options.rounds;
+  j["max_pose_error_deg"] = options.max_pose_error_deg;
   nlohmann::ordered_json bones = nlohmann::ordered_json::object();
   const std::vector<std::string> names = *BoneNames(*truth);
   const std::vector<double> lengths = *BoneLengths(*truth);
@@ -200,10 +221,28 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
   absl::StatusOr<CalibrationRecording> recording =
       ReadCalibrationRecording(*flags->Value("recording"));
   if (!recording.ok()) return Failure(spec, recording.status(), err);
-  absl::StatusOr<CalibrationResult> r = CalibrateRecording(*model, *recording);
+  CalibrationOptions options;
+  if (auto v = flags->Value("rounds")) {
+    std::optional<long long> n = ParseInteger(*v);
+    if (!n || *n < 1 || *n > 100)
+      return UsageError(spec, "--rounds expects an integer from 1 to 100, got '" + *v + "'", err);
+    options.rounds = static_cast<int>(*n);
+  }
+  if (auto v = flags->Value("pose-sigma-deg")) {
+    std::optional<double> x = ParseNumber(*v);
+    if (!x || !(*x > 0) || *x > 45)
+      return UsageError(
+          spec, "--pose-sigma-deg expects degrees above 0 and at most 45, got '" + *v + "'", err);
+    options.pose_sigma_deg = *x;
+  }
+  absl::StatusOr<CalibrationResult> r = CalibrateRecording(*model, *recording, options);
   if (!r.ok()) return Failure(spec, r.status(), err);
 
+  absl::StatusOr<std::string> skeleton_asf = WriteAsf(r->skeleton);
+  if (!skeleton_asf.ok()) return Failure(spec, skeleton_asf.status(), err);
   nlohmann::ordered_json j;
+  j["format"] = "posecast-calibration";
+  j["version"] = 1;
   j["converged"] = r->converged;
   j["iterations"] = r->iterations;
   j["termination"] = r->termination;
@@ -251,13 +290,16 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
   j["rms_position_mm"] = r->rms_position_mm;
   j["rms_orientation_deg"] = r->rms_orientation_deg;
   j["warnings"] = r->warnings;
+  // The calibrated skeleton (model template with the calibrated lengths), so that the file alone
+  // is a body for `eval --calibration`.
+  j["skeleton_asf"] = *skeleton_asf;
   if (absl::Status s = WriteFileBytes(*flags->Value("json"), j.dump(2) + "\n"); !s.ok()) {
     return Failure(spec, s, err);
   }
   if (auto path = flags->Value("asf-out")) {
-    absl::StatusOr<std::string> asf = WriteAsf(r->skeleton);
-    if (!asf.ok()) return Failure(spec, asf.status(), err);
-    if (absl::Status s = WriteFileBytes(*path, *asf); !s.ok()) return Failure(spec, s, err);
+    if (absl::Status s = WriteFileBytes(*path, *skeleton_asf); !s.ok()) {
+      return Failure(spec, s, err);
+    }
   }
 
   out << absl::StrFormat("calibration %s after %d iterations in %.3f s (cost %.4g -> %.4g)\n",

@@ -29,10 +29,19 @@ using ::testing::HasSubstr;
 // Issue 4's length targets, met with the full simulated imperfection (±5° on every DOF).
 constexpr double kMedianLengthErrorTol = 0.02;
 constexpr double kWorstLengthErrorTol = 0.05;
-// Issue 4 asks for 1 cm and 2°. With ±5° on every DOF of every pose the per-pose deviation is
-// confounded with the offsets (docs/calibration.md, "Limits"); these are the bounds we meet.
+// Issue 4's offset targets. They are met when the actor holds the poses within ±0.5° (and the
+// solver is told so); with ±5° on every DOF of every pose the per-pose deviation is confounded
+// with the offsets, which no estimator can undo from eight holds (docs/calibration.md, "Offsets
+// and the actor's imperfection"), and the bounds below are what we meet.
+constexpr double kOffsetTranslationTargetM = 0.01;
+constexpr double kOffsetRotationTargetDeg = 2.0;
 constexpr double kOffsetTranslationTolM = 0.03;
 constexpr double kOffsetRotationTolDeg = 6.0;
+// The offset errors are consistent with the reported uncertainty: each within this many
+// predicted σ (norm of the per-axis σs).
+constexpr double kMaxOffsetErrorInSigmas = 3.0;
+// Four rounds of the eight poses average the imperfection down (≈ 1/√4 expected).
+constexpr double kFourRoundsMaxErrorRatio = 0.7;
 // With the actor within ±1° of each pose the rotation target is met; translation along a
 // bone stays confounded with the parent bone length.
 constexpr double kSteadyOffsetTranslationTolM = 0.025;
@@ -74,6 +83,10 @@ struct Errors {
   std::vector<double> mean_model;  // observed bones, the uncalibrated mean skeleton
   double max_translation_m = 0;
   double max_rotation_deg = 0;
+  double rms_translation_m = 0;  // over the six sensors
+  double rms_rotation_deg = 0;
+  double max_translation_sigmas = 0;  // error / ‖reported σ‖
+  double max_rotation_sigmas = 0;
 };
 
 double Median(std::vector<double> v) {
@@ -104,9 +117,22 @@ Errors Compare(const CalibrationResult& result, const Skeleton& truth, const Sen
     const RigidTransform& got = result.sensors[s].offset;
     e.max_translation_m =
         std::max(e.max_translation_m, (want.translation_m - got.translation_m).norm());
-    e.max_rotation_deg =
-        std::max(e.max_rotation_deg, RadToDeg(GeodesicAngle(want.rotation, got.rotation)));
+    const double t = (want.translation_m - got.translation_m).norm();
+    const double r = RadToDeg(GeodesicAngle(want.rotation, got.rotation));
+    e.max_rotation_deg = std::max(e.max_rotation_deg, r);
+    e.rms_translation_m += t * t / kNumSensorSites;
+    e.rms_rotation_deg += r * r / kNumSensorSites;
+    const SensorCalibration& c = result.sensors[s];
+    if (c.translation_sd_m.norm() > 0) {
+      e.max_translation_sigmas = std::max(e.max_translation_sigmas, t / c.translation_sd_m.norm());
+    }
+    if (c.rotation_sd_deg > 0) {
+      e.max_rotation_sigmas =
+          std::max(e.max_rotation_sigmas, r / (std::sqrt(3.0) * c.rotation_sd_deg));
+    }
   }
+  e.rms_translation_m = std::sqrt(e.rms_translation_m);
+  e.rms_rotation_deg = std::sqrt(e.rms_rotation_deg);
   return e;
 }
 
@@ -207,7 +233,118 @@ TEST_F(ProceduralCalibrationTest, RecoversLengthsAndOffsetsForSeveralSeeds) {
     // Calibration must beat the uncalibrated mean skeleton.
     EXPECT_LT(Median(e.observed), Median(e.mean_model));
     for (double sd : result->bone_length_sd_m) EXPECT_GT(sd, 0.0);
+    // The remaining offset error is the posterior uncertainty the solver reports.
+    EXPECT_LE(e.max_translation_sigmas, kMaxOffsetErrorInSigmas) << "seed " << seed;
+    EXPECT_LE(e.max_rotation_sigmas, kMaxOffsetErrorInSigmas) << "seed " << seed;
   }
+}
+
+TEST_F(ProceduralCalibrationTest, MeetsTheOffsetTargetsWhenPosesAreHeldWithinHalfADegree) {
+  for (uint32_t seed = 1; seed <= 4; ++seed) {
+    const Skeleton truth = ScaledDefault(seed);
+    CalibrationSimulationOptions options;
+    options.seed = seed;
+    options.max_pose_error_deg = 0.5;
+    absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+    ASSERT_TRUE(sim.ok()) << sim.status();
+    CalibrationOptions calibration;
+    calibration.pose_sigma_deg = 0.3;  // σ of a uniform ±0.5°
+    absl::StatusOr<CalibrationResult> result =
+        CalibrateRecording(*model_, sim->recording, calibration);
+    ASSERT_TRUE(result.ok()) << result.status();
+    const Errors e = Compare(*result, truth, sim->layout);
+    ExpectWithinTargets(e, "±0.5° seed " + std::to_string(seed), kOffsetTranslationTargetM,
+                        kOffsetRotationTargetDeg);
+    std::cout << "±0.5° seed " << seed << ": " << Describe(e) << "\n";
+  }
+}
+
+TEST_F(ProceduralCalibrationTest, MoreRoundsAverageTheImperfectionDown) {
+  for (uint32_t seed = 1; seed <= 2; ++seed) {
+    const Skeleton truth = ScaledDefault(seed);
+    Errors errors[2];
+    for (int k = 0; k < 2; ++k) {
+      CalibrationSimulationOptions options;
+      options.seed = seed;
+      options.rounds = k == 0 ? 1 : 4;
+      absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+      ASSERT_TRUE(sim.ok()) << sim.status();
+      ASSERT_EQ(sim->held_poses.size(), 8u * options.rounds);
+      CalibrationOptions calibration;
+      calibration.rounds = options.rounds;
+      absl::StatusOr<CalibrationResult> result =
+          CalibrateRecording(*model_, sim->recording, calibration);
+      ASSERT_TRUE(result.ok()) << result.status();
+      ASSERT_EQ(result->observations.size(), 8u * options.rounds);
+      errors[k] = Compare(*result, truth, sim->layout);
+      std::cout << "seed " << seed << ", " << options.rounds << " round(s): " << Describe(errors[k])
+                << ", rms " << 1e3 * errors[k].rms_translation_m << " mm "
+                << errors[k].rms_rotation_deg << " deg\n";
+    }
+    EXPECT_LE(errors[1].rms_translation_m, kFourRoundsMaxErrorRatio * errors[0].rms_translation_m);
+    EXPECT_LE(errors[1].rms_rotation_deg, kFourRoundsMaxErrorRatio * errors[0].rms_rotation_deg);
+    EXPECT_LE(errors[1].max_rotation_deg, kOffsetRotationTargetDeg) << "seed " << seed;
+  }
+}
+
+// docs/calibration.md's "error vs imperfection" table: seeds 1–6, RMS and worst offset error
+// over the six sensors, for the imperfection levels and rounds below (σ_q at its default 3°).
+TEST_F(ProceduralCalibrationTest, OffsetErrorGrowsWithTheImperfectionAndFallsWithRounds) {
+  struct Setting {
+    double imperfection_deg;
+    int rounds;
+  };
+  const Setting settings[] = {{0, 1}, {1, 1}, {2, 1}, {3, 1}, {5, 1}, {5, 2}, {5, 4}};
+  std::vector<double> rms_rotation;
+  for (const Setting& setting : settings) {
+    double sum_t = 0, sum_r = 0, worst_t = 0, worst_r = 0;
+    const int seeds = 6;
+    for (int seed = 1; seed <= seeds; ++seed) {
+      const Skeleton truth = ScaledDefault(seed);
+      CalibrationSimulationOptions options;
+      options.seed = seed;
+      options.max_pose_error_deg = setting.imperfection_deg;
+      options.rounds = setting.rounds;
+      absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+      ASSERT_TRUE(sim.ok()) << sim.status();
+      CalibrationOptions calibration;
+      calibration.rounds = setting.rounds;
+      absl::StatusOr<CalibrationResult> result =
+          CalibrateRecording(*model_, sim->recording, calibration);
+      ASSERT_TRUE(result.ok()) << result.status();
+      const Errors e = Compare(*result, truth, sim->layout);
+      sum_t += e.rms_translation_m * e.rms_translation_m;
+      sum_r += e.rms_rotation_deg * e.rms_rotation_deg;
+      worst_t = std::max(worst_t, e.max_translation_m);
+      worst_r = std::max(worst_r, e.max_rotation_deg);
+    }
+    std::printf("±%.0f deg, %d round(s): rms %.1f mm %.2f deg, worst %.1f mm %.2f deg\n",
+                setting.imperfection_deg, setting.rounds, 1e3 * std::sqrt(sum_t / seeds),
+                std::sqrt(sum_r / seeds), 1e3 * worst_t, worst_r);
+    rms_rotation.push_back(std::sqrt(sum_r / seeds));
+  }
+  for (int i = 1; i < 5; ++i) EXPECT_GT(rms_rotation[i], rms_rotation[i - 1]) << i;
+  EXPECT_LT(rms_rotation[5], rms_rotation[4]);
+  EXPECT_LT(rms_rotation[6], rms_rotation[5]);
+}
+
+TEST_F(ProceduralCalibrationTest, RejectsAMissingPoseOfALaterRound) {
+  CalibrationSimulationOptions options;
+  options.rounds = 2;
+  absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(ScaledDefault(7), options);
+  ASSERT_TRUE(sim.ok());
+  // Drop the second round's pose 3 hold (holds of 80 frames, transitions of 40).
+  CalibrationRecording rec = sim->recording;
+  const int begin = 10 * (80 + 40), end = begin + 80;
+  rec.frames.erase(rec.frames.begin() + begin, rec.frames.begin() + end);
+  CalibrationOptions calibration;
+  calibration.rounds = 2;
+  absl::StatusOr<CalibrationResult> result = CalibrateRecording(*model_, rec, calibration);
+  ASSERT_FALSE(result.ok());
+  EXPECT_THAT(result.status().message(),
+              HasSubstr("calibration rejected: round 2 pose 3 'arms_forward' was not held"));
+  // The same recording is fine as one round (the extra holds are skipped).
+  EXPECT_TRUE(CalibrateRecording(*model_, rec).ok());
 }
 
 TEST_F(ProceduralCalibrationTest, MeetsTheRotationTargetWhenPosesAreHeldWell) {

@@ -45,7 +45,12 @@ const std::vector<PoseSpec>& PoseSpecs() {
       {"a_pose",
        "arms lowered 45 degrees in the frontal plane, elbows straight: turning the upper arm about "
        "the shoulder separates the clavicle (shoulder position) from the arm length",
-       {{"lhumerus.rx", -21}, {"lhumerus.rz", 41}, {"rhumerus.rx", -21}, {"rhumerus.rz", -41}}},
+       {{"lhumerus.rx", -21},
+        {"lhumerus.rz", 41},
+        {"rhumerus.rx", -21},
+        {"rhumerus.rz", -41},
+        {"lhand.rz", 30},
+        {"rhand.rz", -30}}},
       {"arms_forward",
        "arms straight forward at shoulder height: a second shoulder rotation, orthogonal to the "
        "A-pose's, pins the shoulder position in depth as well",
@@ -53,7 +58,7 @@ const std::vector<PoseSpec>& PoseSpecs() {
       {"elbows_bent",
        "T-pose upper arms with the elbows bent 90 degrees and the wrists flexed 30 degrees: "
        "separates humerus from forearm (radius) and the wrist bone from the hand sensor's offset",
-       {{"lradius.rx", 90}, {"rradius.rx", 90}, {"lhand.rx", 30}, {"rhand.rx", 30}}},
+       {{"lradius.rx", 90}, {"rradius.rx", 90}, {"lhand.rx", 60}, {"rhand.rx", 60}}},
       {"squat",
        "half squat, hips flexed 70 and knees bent 100 degrees, arms forward for balance: the knee "
        "rotation separates femur length from the ankle sensors' offsets, the hip flexion the hip "
@@ -224,6 +229,16 @@ absl::StatusOr<std::vector<PoseObservation>> MatchHolds(const SkeletonModel& mod
     SignatureMask all;
     ComputeSignature(frame, &expected[p], &all);
   }
+  if (options.rounds < 1) {
+    return absl::InvalidArgumentError(
+        StrCat("calibration options: expected rounds >= 1, got ", options.rounds));
+  }
+  // The expected sequence: the eight poses in order, `rounds` times.
+  const int num_targets = num_poses * options.rounds;
+  auto target_label = [&](int k) {
+    return options.rounds == 1 ? PoseLabel(k % num_poses)
+                               : StrCat("round ", k / num_poses + 1, " ", PoseLabel(k % num_poses));
+  };
   const int num_holds = static_cast<int>(holds.size());
   std::vector<std::vector<double>> cost(num_poses, std::vector<double>(num_holds));
   for (int h = 0; h < num_holds; ++h) {
@@ -232,53 +247,56 @@ absl::StatusOr<std::vector<PoseObservation>> MatchHolds(const SkeletonModel& mod
     ComputeSignature(holds[h].average, &sig, &mask);
     for (int p = 0; p < num_poses; ++p) cost[p][h] = SignatureRms(sig, mask, expected[p]);
   }
-  // Ordered alignment: d[p][h] = best cost for the first p poses within the first h holds.
-  // Skipping a pose costs far more than any match, so as many poses as possible are matched.
+  // Ordered alignment: d[k][h] = best cost for the first k targets within the first h holds.
+  // Skipping a target costs far more than any match, so as many targets as possible are matched.
   constexpr double kSkipPose = 1e6;
   const double skip_hold = options.max_signature_rms_m;
   enum Move : uint8_t { kMatch, kSkipHoldMove, kSkipPoseMove };
-  std::vector<std::vector<double>> d(num_poses + 1, std::vector<double>(num_holds + 1, 0.0));
-  std::vector<std::vector<Move>> move(num_poses + 1, std::vector<Move>(num_holds + 1, kMatch));
-  for (int p = 0; p <= num_poses; ++p) {
+  std::vector<std::vector<double>> d(num_targets + 1, std::vector<double>(num_holds + 1, 0.0));
+  std::vector<std::vector<Move>> move(num_targets + 1, std::vector<Move>(num_holds + 1, kMatch));
+  for (int k = 0; k <= num_targets; ++k) {
     for (int h = 0; h <= num_holds; ++h) {
-      if (p == 0 && h == 0) continue;
+      if (k == 0 && h == 0) continue;
       double best = std::numeric_limits<double>::infinity();
       Move m = kMatch;
-      if (p > 0 && h > 0 && cost[p - 1][h - 1] <= options.max_signature_rms_m) {
-        best = d[p - 1][h - 1] + cost[p - 1][h - 1];
-        m = kMatch;
+      if (k > 0 && h > 0) {
+        const double c = cost[(k - 1) % num_poses][h - 1];
+        if (c <= options.max_signature_rms_m) {
+          best = d[k - 1][h - 1] + c;
+          m = kMatch;
+        }
       }
-      if (h > 0 && d[p][h - 1] + skip_hold < best) {
-        best = d[p][h - 1] + skip_hold;
+      if (h > 0 && d[k][h - 1] + skip_hold < best) {
+        best = d[k][h - 1] + skip_hold;
         m = kSkipHoldMove;
       }
-      if (p > 0 && d[p - 1][h] + kSkipPose < best) {
-        best = d[p - 1][h] + kSkipPose;
+      if (k > 0 && d[k - 1][h] + kSkipPose < best) {
+        best = d[k - 1][h] + kSkipPose;
         m = kSkipPoseMove;
       }
-      d[p][h] = best;
-      move[p][h] = m;
+      d[k][h] = best;
+      move[k][h] = m;
     }
   }
-  std::vector<int> matched(num_poses, -1);
-  for (int p = num_poses, h = num_holds; p > 0 || h > 0;) {
-    switch (move[p][h]) {
+  std::vector<int> matched(num_targets, -1);
+  for (int k = num_targets, h = num_holds; k > 0 || h > 0;) {
+    switch (move[k][h]) {
       case kMatch:
-        matched[p - 1] = h - 1;
-        --p;
+        matched[k - 1] = h - 1;
+        --k;
         --h;
         break;
       case kSkipHoldMove:
         --h;
         break;
       case kSkipPoseMove:
-        --p;
+        --k;
         break;
     }
   }
   std::vector<std::string> missing;
-  for (int p = 0; p < num_poses; ++p) {
-    if (matched[p] < 0) missing.push_back(PoseLabel(p));
+  for (int k = 0; k < num_targets; ++k) {
+    if (matched[k] < 0) missing.push_back(target_label(k));
   }
   if (!missing.empty()) {
     std::string list;
@@ -288,14 +306,14 @@ absl::StatusOr<std::vector<PoseObservation>> MatchHolds(const SkeletonModel& mod
                              " s anywhere in the recording; missing: ", list));
     }
     return Rejected(StrCat(
-        missing.size() == 1 ? "" : "", list, missing.size() == 1 ? " was" : " were",
-        " not held: no still stretch (of ", num_holds,
+        list, missing.size() == 1 ? " was" : " were", " not held: no still stretch (of ", num_holds,
         " found) matches it in order (signature RMS limit ", options.max_signature_rms_m, " m)"));
   }
   std::vector<PoseObservation> out;
-  for (int p = 0; p < num_poses; ++p) {
-    const HeldStretch& h = holds[matched[p]];
-    out.push_back({p, h.average, h.start_s, h.end_s, cost[p][matched[p]]});
+  for (int k = 0; k < num_targets; ++k) {
+    const int p = k % num_poses;
+    const HeldStretch& h = holds[matched[k]];
+    out.push_back({p, h.average, h.start_s, h.end_s, cost[p][matched[k]]});
   }
   return out;
 }
@@ -322,15 +340,14 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
   const int num_dofs = skeleton.num_dofs();
   const int num_bones = kinematics->num_bones();
 
-  // Every pose exactly once.
+  // Every pose at least once (repeats, e.g. from several rounds, each add their own deviation
+  // unknowns and average the actor's imperfection down).
   std::vector<int> seen(num_poses, 0);
   for (const PoseObservation& o : observations) {
     if (o.pose < 0 || o.pose >= num_poses) {
       return absl::InvalidArgumentError(StrCat("observation of unknown pose ", o.pose));
     }
-    if (seen[o.pose]++ > 0) {
-      return absl::InvalidArgumentError(StrCat(PoseLabel(o.pose), " is observed twice"));
-    }
+    ++seen[o.pose];
   }
   std::string missing;
   for (int p = 0; p < num_poses; ++p) {
@@ -351,15 +368,16 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
     if (pos == 0 && ori == 0) {
       return Rejected(StrCat("sensor '", name, "' is never valid in any held pose"));
     }
+    const int num_held = static_cast<int>(observations.size());
     if (std::min(pos, ori) < options.min_poses_per_sensor) {
       return Rejected(StrCat("sensor '", name, "' has a valid ",
                              pos < ori ? "position" : "orientation", " in only ",
-                             std::min(pos, ori), " of ", num_poses, " held poses (at least ",
+                             std::min(pos, ori), " of ", num_held, " held poses (at least ",
                              options.min_poses_per_sensor, " needed)"));
     }
-    if (std::min(pos, ori) < num_poses) {
+    if (std::min(pos, ori) < num_held) {
       result.warnings.push_back(StrCat("sensor '", name, "' was invalid in ",
-                                       num_poses - std::min(pos, ori), " held pose(s)"));
+                                       num_held - std::min(pos, ori), " held pose(s)"));
     }
     result.sensors[s].poses_used = std::min(pos, ori);
   }
@@ -530,17 +548,41 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
     ceres::CRSMatrix crs;
     double cost = 0.0;
     if (problem.Evaluate(eval, &cost, nullptr, nullptr, &crs) && crs.num_cols == col) {
-      Eigen::MatrixXd jtj = Eigen::MatrixXd::Zero(col, col);
+      // JᵀJ is block-arrow shaped: every residual touches at most one pose block. The marginal
+      // covariance of the shared unknowns is the inverse of the Schur complement
+      // S = H_ss − Σ_p H_sp H_pp⁻¹ H_ps, which costs O(poses · dofs³) instead of inverting the
+      // whole (poses · dofs + shared)² matrix.
+      const int num_blocks = static_cast<int>(q.size());
+      const int shared = col - lengths_col;
+      std::vector<Eigen::MatrixXd> h_pp(num_blocks, Eigen::MatrixXd::Zero(num_dofs, num_dofs));
+      std::vector<Eigen::MatrixXd> h_ps(num_blocks, Eigen::MatrixXd::Zero(num_dofs, shared));
+      Eigen::MatrixXd schur = Eigen::MatrixXd::Zero(shared, shared);
       for (int row = 0; row < crs.num_rows; ++row) {
         for (int a = crs.rows[row]; a < crs.rows[row + 1]; ++a) {
+          const int ca = crs.cols[a];
           for (int b = crs.rows[row]; b < crs.rows[row + 1]; ++b) {
-            jtj(crs.cols[a], crs.cols[b]) += crs.values[a] * crs.values[b];
+            const int cb = crs.cols[b];
+            const double v = crs.values[a] * crs.values[b];
+            if (ca >= lengths_col && cb >= lengths_col) {
+              schur(ca - lengths_col, cb - lengths_col) += v;
+            } else if (ca < lengths_col && cb < lengths_col) {
+              h_pp[ca / num_dofs](ca % num_dofs, cb % num_dofs) += v;
+            } else if (ca < lengths_col) {
+              h_ps[ca / num_dofs](ca % num_dofs, cb - lengths_col) += v;
+            }
           }
         }
       }
-      Eigen::LDLT<Eigen::MatrixXd> ldlt(jtj);
-      if (ldlt.info() == Eigen::Success && ldlt.isPositive()) {
-        const Eigen::MatrixXd cov = ldlt.solve(Eigen::MatrixXd::Identity(col, col));
+      bool positive = true;
+      for (int p = 0; p < num_blocks && positive; ++p) {
+        Eigen::LDLT<Eigen::MatrixXd> pose_ldlt(h_pp[p]);
+        positive = pose_ldlt.info() == Eigen::Success && pose_ldlt.isPositive();
+        if (positive) schur.noalias() -= h_ps[p].transpose() * pose_ldlt.solve(h_ps[p]);
+      }
+      Eigen::LDLT<Eigen::MatrixXd> ldlt(schur);
+      if (positive && ldlt.info() == Eigen::Success && ldlt.isPositive()) {
+        const Eigen::MatrixXd shared_cov = ldlt.solve(Eigen::MatrixXd::Identity(shared, shared));
+        auto cov = [&](int i, int j) { return shared_cov(i - lengths_col, j - lengths_col); };
         for (int b = 0; b < num_bones; ++b) {
           result.bone_length_sd_m[b] =
               std::sqrt(std::max(0.0, cov(lengths_col + b, lengths_col + b)));

@@ -44,9 +44,9 @@ absl::StatusOr<SimulatedCalibration> SimulateCalibrationSession(
     const Skeleton& truth, const CalibrationSimulationOptions& options) {
   if (!(options.fps > 0) || !(options.hold_s > 0) || !(options.transition_s >= 0) ||
       !(options.max_offset_translation_m >= 0) || !(options.max_offset_rotation_deg >= 0) ||
-      !(options.max_pose_error_deg >= 0) || !(options.sway_deg >= 0)) {
+      !(options.max_pose_error_deg >= 0) || !(options.sway_deg >= 0) || options.rounds < 1) {
     return absl::InvalidArgumentError(
-        "calibration simulation: expected positive fps and hold time and non-negative "
+        "calibration simulation: expected positive fps, hold time and rounds and non-negative "
         "transition, offsets, pose error and sway");
   }
   absl::StatusOr<std::vector<CalibrationPose>> targets = CalibrationPoses(truth);
@@ -73,8 +73,8 @@ absl::StatusOr<SimulatedCalibration> SimulateCalibrationSession(
   const std::array<int, 3> root_t = truth.translation_dofs(0);
   const double heading_rad = DegToRad(random.Symmetric(180.0));
   const double x0 = random.Symmetric(1.0), z0 = random.Symmetric(1.0);
-  for (const CalibrationPose& target : *targets) {
-    std::vector<double> q = target.pose;
+  for (int k = 0; k < options.rounds * static_cast<int>(targets->size()); ++k) {
+    std::vector<double> q = (*targets)[k % targets->size()].pose;
     for (int d = 0; d < n; ++d) {
       if (IsRotation(truth.dofs()[d].type))
         q[d] += DegToRad(random.Symmetric(options.max_pose_error_deg));

@@ -60,6 +60,10 @@ struct CalibrationOptions {
   // A held stretch matches a target pose when the RMS difference of their heading-invariant
   // signatures (inter-sensor distances, heights, relative orientation angles) is below this.
   double max_signature_rms_m = 0.15;
+  // The recording goes through the eight poses in order this many times. Each round adds eight
+  // holds with their own deviation from the targets; the offset error falls about as 1/√rounds
+  // (docs/calibration.md, "Offsets and the actor's imperfection").
+  int rounds = 1;
   bool compute_uncertainty = true;
   HoldDetectionOptions holds;
 };
@@ -112,13 +116,14 @@ struct CalibrationResult {
   std::vector<std::string> warnings;
 };
 
-// Matches held stretches to the calibration poses in order (an ordered alignment that may skip
-// extra stretches). Fails naming every pose that no stretch matches.
+// Matches held stretches to the calibration poses in order, `options.rounds` times (an ordered
+// alignment that may skip extra stretches). Fails naming every pose that no stretch matches.
 absl::StatusOr<std::vector<PoseObservation>> MatchHolds(const SkeletonModel& model,
                                                         std::span<const HeldStretch> holds,
                                                         const CalibrationOptions& options = {});
 
-// Solves from held-pose observations (each pose at most once). Fails naming the problem when
+// Solves from held-pose observations (every pose at least once; a pose held again, e.g. in a
+// second round, adds its own deviation unknowns). Fails naming the problem when
 // the unknowns cannot be determined: a missing pose, a site never (or too rarely) valid.
 absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
                                             std::span<const PoseObservation> observations,

@@ -22,6 +22,7 @@ struct CalibrationSimulationOptions {
   double fps = 40.0;
   double hold_s = 2.0;        // each pose held this long
   double transition_s = 1.0;  // smooth (cosine-eased) move between poses
+  int rounds = 1;             // the eight poses in order, this many times (fresh deviations)
   // Sensor placement off the nominal (SensorLayout::DefaultFor) spot: a translation of random
   // direction and magnitude up to this, and a rotation about a random axis by up to ± this.
   double max_offset_translation_m = 0.05;
@@ -40,7 +41,7 @@ struct CalibrationSimulationOptions {
 struct SimulatedCalibration {
   CalibrationRecording recording;
   SensorLayout layout;                          // the true sensor placement
-  std::vector<std::vector<double>> held_poses;  // the poses actually held (one per target)
+  std::vector<std::vector<double>> held_poses;  // the poses actually held (8 per round)
   Motion motion;                                // the ground-truth motion behind the recording
 };
 
