@@ -3,6 +3,7 @@ find_package(nlohmann_json 3 REQUIRED)
 # The commands live in a library so that tests and other tools can call them in-process; the
 # executable only forwards argv.
 add_library(posecast_dbtools
+  calibration_body.cc
   calibration_commands.cc
   commands.cc
   compare_command.cc

@@ -202,6 +202,10 @@ int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& er
     sensors[std::string(SensorSiteName(site))] = OffsetJson(a.joint_name, a.offset);
   }
   j["sensors"] = sensors;
+  // The true skeleton, so that the truth is also a body for `eval --calibration` (the oracle).
+  absl::StatusOr<std::string> asf = WriteAsf(*truth);
+  if (!asf.ok()) return Failure(spec, asf.status(), err);
+  j["skeleton_asf"] = *asf;
   if (absl::Status s = WriteFileBytes(*flags->Value("truth"), j.dump(2) + "\n"); !s.ok()) {
     return Failure(spec, s, err);
   }
@@ -216,11 +220,6 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
   std::optional<ParsedFlags> flags =
       ParseCommandLine(spec, args, {"model", "recording", "json"}, out, err, &exit_code);
   if (!flags) return exit_code;
-  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(*flags->Value("model"));
-  if (!model.ok()) return Failure(spec, model.status(), err);
-  absl::StatusOr<CalibrationRecording> recording =
-      ReadCalibrationRecording(*flags->Value("recording"));
-  if (!recording.ok()) return Failure(spec, recording.status(), err);
   CalibrationOptions options;
   if (auto v = flags->Value("rounds")) {
     std::optional<long long> n = ParseInteger(*v);
@@ -235,6 +234,11 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
           spec, "--pose-sigma-deg expects degrees above 0 and at most 45, got '" + *v + "'", err);
     options.pose_sigma_deg = *x;
   }
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(*flags->Value("model"));
+  if (!model.ok()) return Failure(spec, model.status(), err);
+  absl::StatusOr<CalibrationRecording> recording =
+      ReadCalibrationRecording(*flags->Value("recording"));
+  if (!recording.ok()) return Failure(spec, recording.status(), err);
   absl::StatusOr<CalibrationResult> r = CalibrateRecording(*model, *recording, options);
   if (!r.ok()) return Failure(spec, r.status(), err);
 

@@ -12,6 +12,7 @@
 
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "database_tools/calibration_body.h"
 #include "database_tools/commands.h"
 #include "database_tools/eval_outputs.h"
 #include "database_tools/flags.h"
@@ -67,6 +68,14 @@ const CommandSpec& EvalSpec() {
 
       "  --sensor-query W      weight of the current sensor features in the KNN query (0: the\n"
       "                        paper's history-only query; default 3)\n"
+      "  --signal-body FILE    synthesise the signals with the sensors placed as in FILE (the\n"
+      "                        truth JSON of 'simulate-calibration', or a calibration JSON) on\n"
+      "                        each test's own skeleton; its bone lengths must match the test's\n"
+      "  --calibration FILE    solve with the calibrated skeleton and sensor offsets of FILE\n"
+      "                        ('calibrate --json'); default: the test's own skeleton and the\n"
+      "                        nominal offsets\n"
+      "  --mean-skeleton MODEL solve with the uncalibrated mean skeleton of a skeleton model\n"
+      "                        and the nominal offsets\n"
       "  --json FILE           write the results as JSON\n"
       "  --plots DIR           write PNG charts (error per method and behaviour; per-frame error)\n"
       "  --save DIR            write every reconstruction as AMC on the test skeleton, plus the\n"
@@ -102,6 +111,9 @@ const CommandSpec& EvalSpec() {
        {"energy"},
        {"max-components"},
        {"sensor-query"},
+       {"signal-body"},
+       {"calibration"},
+       {"mean-skeleton"},
 
        {"json"},
        {"plots"},
@@ -148,9 +160,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
       std::optional<LocalModelKind> kind = synth::ParseLocalModel(name);
       if (!kind) {
         return UsageError(
-            spec,
-            "--methods: unknown method '" + name + "' (expected ours, lpcr, lpca, ik)",
-            err);
+            spec, "--methods: unknown method '" + name + "' (expected ours, lpcr, lpca, ik)", err);
       }
       options.methods.push_back(*kind);
     }
@@ -160,10 +170,9 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
     for (const std::string& name : SplitList(*v)) {
       std::optional<ControlMode> mode = synth::ParseControlMode(name);
       if (!mode) {
-        return UsageError(spec,
-                          "--controls: unknown control mode '" + name +
-                              "' (expected pos+ori, ori, pos)",
-                          err);
+        return UsageError(
+            spec, "--controls: unknown control mode '" + name + "' (expected pos+ori, ori, pos)",
+            err);
       }
       options.controls.push_back(*mode);
     }
@@ -230,6 +239,26 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
   }
   options.leave_one_out = flags->Has("leave-one-out");
   options.keep_poses = flags->Has("save") || flags->Has("plots");
+  if (flags->Has("calibration") && flags->Has("mean-skeleton")) {
+    return UsageError(spec, "--calibration and --mean-skeleton are alternatives; give one", err);
+  }
+  if (auto v = flags->Value("calibration")) {
+    absl::StatusOr<synth::EvalBody> body = ReadCalibratedBody(*v);
+    if (!body.ok()) return Failure(spec, body.status(), err);
+    options.solve_body = *std::move(body);
+  }
+  if (auto v = flags->Value("mean-skeleton")) {
+    absl::StatusOr<synth::EvalBody> body = MeanBody(*v);
+    if (!body.ok()) return Failure(spec, body.status(), err);
+    options.solve_body = *std::move(body);
+  }
+  std::optional<SensorPlacement> signal_placement;
+  if (auto v = flags->Value("signal-body")) {
+    absl::StatusOr<SensorPlacement> placement = ReadSensorPlacement(*v);
+    if (!placement.ok()) return Failure(spec, placement.status(), err);
+    signal_placement = *std::move(placement);
+    options.signal_sites = signal_placement->sites;
+  }
   std::set<std::string> only_labels;
   if (auto v = flags->Value("only-labels")) {
     for (const std::string& l : SplitList(*v)) only_labels.insert(l);
@@ -316,6 +345,13 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
   }
   if (tests.empty())
     return Failure(spec, "no test sequences (check --test and --only-labels)", err);
+  if (signal_placement) {
+    for (const synth::EvalSequence& test : tests) {
+      absl::Status same = CheckSameSubject(*signal_placement, *flags->Value("signal-body"),
+                                           test.truth.skeleton, "test '" + test.name + "'");
+      if (!same.ok()) return Failure(spec, same, err);
+    }
+  }
 
   const bool quiet = flags->Has("quiet");
   synth::EvalProgress progress = nullptr;

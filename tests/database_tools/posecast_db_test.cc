@@ -591,5 +591,107 @@ TEST_F(PosecastDbTest, ImportsEveryBandaiBvh) {
   EXPECT_TRUE(subjects.count("Bandai-ds1-skeleton-E"));
 }
 
+// ---- calibration: simulate → calibrate → eval with the calibrated body ----------------------
+
+// A second subject for the skeleton model: the same ASF with every bone 6 % longer.
+std::string ScaledAsf(const std::string& asf, double factor) {
+  std::istringstream in(asf);
+  std::string line, out;
+  bool bones = false;  // the :units section has a "length" too, which must stay
+  while (std::getline(in, line)) {
+    bones = bones || line.rfind(":bonedata", 0) == 0;
+    const size_t at = line.find("length ");
+    if (bones && at != std::string::npos && line.find_first_not_of(" \t") == at) {
+      line =
+          line.substr(0, at) + "length " + std::to_string(std::stod(line.substr(at + 7)) * factor);
+    }
+    out += line + "\n";
+  }
+  return out;
+}
+
+TEST_F(PosecastDbTest, EvalSolvesWithTheCalibratedBodyAndSignalsFromTheTruth) {
+  ASSERT_EQ(
+      Run({"generate", "--out", Path("g.pcdb"), "--seconds", "2", "--variations", "1"}).exit_code,
+      0);
+  ASSERT_EQ(Run({"export-amc", Path("g.pcdb"), "--sequence", "synthetic_walk_01", "--out",
+                 Path("walk.amc")})
+                .exit_code,
+            0);
+  WriteText(dir_ / "big" / "big.asf", ScaledAsf(ReadText(dir_ / "walk.asf"), 1.06));
+  const ToolResult model =
+      Run({"skeleton-model", "--out", Path("m.skm"), Path("walk.asf"), Path("big/big.asf")});
+  ASSERT_EQ(model.exit_code, 0) << model.err;
+  const ToolResult sim = Run({"simulate-calibration", "--asf", Path("walk.asf"), "--seed", "3",
+                              "--out", Path("s.rec"), "--truth", Path("truth.json")});
+  ASSERT_EQ(sim.exit_code, 0) << sim.err;
+  const ToolResult cal = Run({"calibrate", "--model", Path("m.skm"), "--recording", Path("s.rec"),
+                              "--json", Path("cal.json")});
+  ASSERT_EQ(cal.exit_code, 0) << cal.err;
+  const nlohmann::json c = nlohmann::json::parse(ReadText(dir_ / "cal.json"));
+  EXPECT_EQ(c["format"], "posecast-calibration");
+  EXPECT_THAT(c["skeleton_asf"].get<std::string>(), HasSubstr(":bonedata"));
+
+  auto eval = [&](const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {
+        "eval",      "--db", Path("g.pcdb"), "--test", Path("g.pcdb") + ":synthetic_walk_01",
+        "--methods", "ours", "--quiet",      "--json", Path("e.json")};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const ToolResult r = Run(args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return nlohmann::json::parse(ReadText(dir_ / "e.json"))["results"][0]["mean_deg"].get<double>();
+  };
+  const double plain = eval({});
+  const double truth_signals = eval({"--signal-body", Path("truth.json")});
+  const double oracle =
+      eval({"--signal-body", Path("truth.json"), "--calibration", Path("truth.json")});
+  const double calibrated =
+      eval({"--signal-body", Path("truth.json"), "--calibration", Path("cal.json")});
+  const double mean = eval({"--signal-body", Path("truth.json"), "--mean-skeleton", Path("m.skm")});
+  // The randomised placement changes the signals; solving with the true placement undoes it.
+  EXPECT_NE(truth_signals, plain);
+  EXPECT_LT(oracle, truth_signals);
+  EXPECT_NE(calibrated, mean);
+  EXPECT_NE(calibrated, oracle);
+
+  // Bad inputs are named.
+  const ToolResult both =
+      Run({"eval", "--db", Path("g.pcdb"), "--test", Path("g.pcdb") + ":synthetic_walk_01",
+           "--calibration", Path("cal.json"), "--mean-skeleton", Path("m.skm")});
+  EXPECT_EQ(both.exit_code, 2);
+  EXPECT_THAT(both.err, HasSubstr("--calibration and --mean-skeleton are alternatives"));
+  ASSERT_EQ(Run({"simulate-calibration", "--asf", Path("big/big.asf"), "--out", Path("b.rec"),
+                 "--truth", Path("big_truth.json")})
+                .exit_code,
+            0);
+  const ToolResult other =
+      Run({"eval", "--db", Path("g.pcdb"), "--test", Path("g.pcdb") + ":synthetic_walk_01",
+           "--signal-body", Path("big_truth.json")});
+  EXPECT_EQ(other.exit_code, 1);
+  EXPECT_THAT(other.err, HasSubstr("describes another subject than test 'synthetic_walk_01'"));
+  WriteText(dir_ / "bad.json", "{\"sensors\": {}}");
+  const ToolResult bad =
+      Run({"eval", "--db", Path("g.pcdb"), "--test", Path("g.pcdb") + ":synthetic_walk_01",
+           "--calibration", Path("bad.json")});
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_THAT(bad.err, HasSubstr("expected a string \"skeleton_asf\""));
+  const ToolResult missing_site =
+      Run({"eval", "--db", Path("g.pcdb"), "--test", Path("g.pcdb") + ":synthetic_walk_01",
+           "--signal-body", Path("bad.json")});
+  EXPECT_EQ(missing_site.exit_code, 1);
+  EXPECT_THAT(missing_site.err, HasSubstr("sensors.head: missing"));
+}
+
+TEST_F(PosecastDbTest, CalibrateTakesRoundsAndRejectsBadFlags) {
+  const ToolResult bad = Run(
+      {"simulate-calibration", "--asf", "x.asf", "--out", "x", "--truth", "y", "--rounds", "0"});
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("--rounds expects an integer from 1 to 100, got '0'"));
+  const ToolResult sigma = Run(
+      {"calibrate", "--model", "m", "--recording", "r", "--json", "j", "--pose-sigma-deg", "-1"});
+  EXPECT_EQ(sigma.exit_code, 2);
+  EXPECT_THAT(sigma.err, HasSubstr("--pose-sigma-deg expects degrees above 0"));
+}
+
 }  // namespace
 }  // namespace posecast

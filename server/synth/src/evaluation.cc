@@ -40,9 +40,9 @@ std::vector<Eigen::Vector3d> Positions(const Skeleton& skeleton, std::span<const
   const int points = skeleton.num_joints() + skeleton.num_end_sites();
   std::vector<Eigen::Vector3d> out(static_cast<size_t>(frames) * points);
   for (int f = 0; f < frames; ++f) {
-    ForwardKinematics(skeleton, poses.subspan(static_cast<size_t>(f) * skeleton.num_dofs(),
-                                              skeleton.num_dofs()),
-                      &global);
+    ForwardKinematics(
+        skeleton, poses.subspan(static_cast<size_t>(f) * skeleton.num_dofs(), skeleton.num_dofs()),
+        &global);
     for (int j = 0; j < skeleton.num_joints(); ++j) {
       out[static_cast<size_t>(f) * points + j] = global.joints[j].translation_m;
     }
@@ -106,8 +106,8 @@ Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
       const auto& slots = skeleton.rotation_dofs(j);
       const EulerOrder order = skeleton.joint(j).rotation_order;
       const Eigen::Vector3d near = QuaternionToEulerNear(
-          order, EulerToQuaternion(order, Eigen::Vector3d(raw[slots[0]], raw[slots[1]],
-                                                          raw[slots[2]])),
+          order,
+          EulerToQuaternion(order, Eigen::Vector3d(raw[slots[0]], raw[slots[1]], raw[slots[2]])),
           Eigen::Vector3d(a[slots[0]], a[slots[1]], a[slots[2]]));
       for (int s = 0; s < 3; ++s) branch[slots[s]] = near[s];
     }
@@ -151,32 +151,45 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
 
   EvalReport report;
   report.db_poses = db.num_frames();
-  std::vector<SensorLayout> layouts;
+  std::vector<SensorLayout> default_layouts;  // the nominal layout on each test's skeleton
   for (size_t i = 0; i < tests.size(); ++i) {
     const EvalSequence& test = tests[i];
     std::string difference;
     if (!db.skeleton().SameTopology(test.truth.skeleton, &difference)) {
-      return absl::InvalidArgumentError(StrCat("test sequence '", test.name,
-                                               "': skeleton does not match the database: ",
-                                               difference));
+      return absl::InvalidArgumentError(StrCat(
+          "test sequence '", test.name, "': skeleton does not match the database: ", difference));
     }
     if (std::abs(test.truth.fps - db.sequence(0).fps) > 1e-6) {
-      return absl::InvalidArgumentError(
-          StrCat("test sequence '", test.name, "' is at ", test.truth.fps,
-                 " fps but the database at ", db.sequence(0).fps, " fps; resample it first"));
+      return absl::InvalidArgumentError(StrCat("test sequence '", test.name, "' is at ",
+                                               test.truth.fps, " fps but the database at ",
+                                               db.sequence(0).fps, " fps; resample it first"));
     }
-    absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(test.truth.skeleton);
-    if (!layout.ok()) return layout.status();
+    absl::StatusOr<SensorLayout> layout =
+        options.signal_sites ? SensorLayout::Create(test.truth.skeleton, *options.signal_sites)
+                             : SensorLayout::DefaultFor(test.truth.skeleton);
+    if (!layout.ok()) {
+      return absl::InvalidArgumentError(StrCat(
+          "test sequence '", test.name, "': signal sensor layout: ", layout.status().message()));
+    }
     SignalOptions signal_options = options.signals;
     signal_options.seed = options.signals.seed + 7919 * i;
     absl::StatusOr<std::vector<SensorFrame>> signals =
         SynthesizeSignals(test.truth, *layout, signal_options);
     if (!signals.ok()) return signals.status();
     report.signals.push_back(*std::move(signals));
-    layouts.push_back(*std::move(layout));
+    absl::StatusOr<SensorLayout> nominal = SensorLayout::DefaultFor(test.truth.skeleton);
+    if (!nominal.ok()) return nominal.status();
+    default_layouts.push_back(*std::move(nominal));
     report.test_frames += test.truth.num_frames();
   }
 
+  if (options.solve_body) {
+    std::string difference;
+    if (!db.skeleton().SameTopology(options.solve_body->skeleton, &difference)) {
+      return absl::InvalidArgumentError(
+          StrCat("solve body: skeleton does not match the database: ", difference));
+    }
+  }
   for (LocalModelKind method : options.methods) {
     for (ControlMode controls : options.controls) {
       MethodResult result;
@@ -212,16 +225,23 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
     std::vector<double> poses(static_cast<size_t>(frames) * n);
     for (size_t r = 0; r < report.results.size(); ++r) {
       MethodResult& result = report.results[r];
-      absl::StatusOr<std::unique_ptr<Synthesizer>> synthesizer = Synthesizer::Create(
-          model, test.truth.skeleton, layouts[i], result.method, result.controls);
+      // The truth body made the signals; the solve body (calibrated or not) interprets them.
+      absl::StatusOr<std::unique_ptr<Synthesizer>> synthesizer =
+          options.solve_body
+              ? Synthesizer::Create(model, options.solve_body->skeleton, options.solve_body->layout,
+                                    result.method, result.controls)
+              : Synthesizer::Create(model, test.truth.skeleton, default_layouts[i], result.method,
+                                    result.controls);
       if (!synthesizer.ok()) return synthesizer.status();
       SequenceResult& sequence = result.sequences[i];
       sequence.name = test.name;
       sequence.label = test.label;
       double seconds = 0.0;
       for (int f = 0; f < frames; ++f) {
-        const StepStats stats = (*synthesizer)->Step(
-            report.signals[i][f], std::span<double>(poses).subspan(static_cast<size_t>(f) * n, n));
+        const StepStats stats =
+            (*synthesizer)
+                ->Step(report.signals[i][f],
+                       std::span<double>(poses).subspan(static_cast<size_t>(f) * n, n));
         seconds += stats.total_s;
         sequence.cold_starts += stats.cold_start ? 1 : 0;
         sequence.restarts += stats.restarted ? 1 : 0;
@@ -231,9 +251,9 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
       if (options.keep_poses) sequence.poses = poses;
       if (progress) {
         progress(StrCat(test.name, " [", test.label, "] ", LocalModelName(result.method), " ",
-                        ControlModeName(result.controls), ": ", sequence.metrics.mean_deg,
-                        " deg, ", sequence.metrics.mpjpe_cm, " cm, ",
-                        seconds > 0 ? frames / seconds : 0.0, " fps"));
+                        ControlModeName(result.controls), ": ", sequence.metrics.mean_deg, " deg, ",
+                        sequence.metrics.mpjpe_cm, " cm, ", seconds > 0 ? frames / seconds : 0.0,
+                        " fps"));
       }
     }
   }

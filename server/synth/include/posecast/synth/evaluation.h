@@ -15,12 +15,14 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "posecast/core/motion.h"
 #include "posecast/core/motion_database.h"
+#include "posecast/core/sensor_model.h"
 #include "posecast/core/sensor_signals.h"
 #include "posecast/synth/synthesizer.h"
 
@@ -33,6 +35,14 @@ struct EvalSequence {
   int db_sequence = -1;  // its index in the database (removed with leave_one_out), or -1
 };
 
+// A body the synthesiser solves with instead of each test's own skeleton and nominal sensor
+// layout: e.g. a calibrated skeleton and sensor offsets (docs/calibration.md) or the
+// uncalibrated mean skeleton. The skeleton must have the database topology.
+struct EvalBody {
+  Skeleton skeleton;
+  SensorLayout layout;
+};
+
 struct EvalOptions {
   std::vector<LocalModelKind> methods = {LocalModelKind::kOurs, LocalModelKind::kLpcr,
                                          LocalModelKind::kLpca, LocalModelKind::kIk};
@@ -41,6 +51,13 @@ struct EvalOptions {
   bool leave_one_out = false;
   SynthesisOptions synthesis;
   bool keep_poses = false;  // keep every reconstructed pose (for --save and plots)
+  // Where the sensors sit on each test's own skeleton when its signals are synthesised (e.g.
+  // the true, randomised placement of a simulated calibration session); default: the nominal
+  // SensorLayout::DefaultFor.
+  std::optional<std::array<SiteAttachment, kNumSensorSites>> signal_sites;
+  // When set, every method solves with this body; default: the test's own skeleton (the truth)
+  // and the nominal layout.
+  std::optional<EvalBody> solve_body;
 };
 
 struct Metrics {
