@@ -150,6 +150,95 @@ absl::StatusOr<ActorSkeleton> Client::GetSkeleton(const std::string& actor) {
   return core_->GetSkeleton(actor);
 }
 
+absl::StatusOr<CalibrationSessionInfo> Client::StartCalibration(const std::string& actor) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::StartCalibrationRequest request;
+  request.set_actor(actor);
+  pb::StartCalibrationResponse response;
+  grpc::Status status = core_->stub->StartCalibration(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, StrCat("StartCalibration('", actor, "')"));
+  CalibrationSessionInfo out;
+  out.session_id = response.session_id();
+  for (const pb::CalibrationPose& p : response.poses()) {
+    out.poses.push_back({p.index(), p.name(), p.instructions()});
+  }
+  return out;
+}
+
+absl::StatusOr<CapturedPose> Client::CapturePose(const std::string& session_id, int pose_index,
+                                                 std::chrono::milliseconds timeout,
+                                                 int min_frames) {
+  if (timeout.count() < 0 || min_frames < 0) {
+    return absl::InvalidArgumentError("CapturePose: timeout and min_frames must be >= 0");
+  }
+  grpc::ClientContext context;
+  core_->Prepare(&context, false);
+  // The call lasts as long as the hold takes: the server's timeout plus the RPC budget.
+  const auto wait = timeout.count() > 0 ? timeout : std::chrono::milliseconds(10000);
+  context.set_deadline(std::chrono::system_clock::now() + wait + core_->options.rpc_timeout);
+  pb::CapturePoseRequest request;
+  request.set_session_id(session_id);
+  request.set_pose_index(pose_index);
+  request.set_timeout_ms(static_cast<uint32_t>(timeout.count()));
+  request.set_frames(static_cast<uint32_t>(min_frames));
+  pb::CapturePoseResponse response;
+  grpc::Status status = core_->stub->CapturePose(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, StrCat("CapturePose(", pose_index, ")"));
+  return CapturedPose{response.pose_index(), static_cast<int>(response.frames_used()),
+                      response.poses_captured(), response.poses_remaining(), response.hold_s()};
+}
+
+absl::StatusOr<CalibrationOutcome> Client::FinishCalibration(const std::string& session_id,
+                                                             bool apply) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::FinishCalibrationRequest request;
+  request.set_session_id(session_id);
+  request.set_apply(apply);
+  pb::CalibrationResult r;
+  grpc::Status status = core_->stub->FinishCalibration(&context, request, &r);
+  if (!status.ok()) return FromGrpcStatus(status, "FinishCalibration");
+  CalibrationOutcome out;
+  out.applied = r.applied();
+  out.converged = r.converged();
+  out.iterations = r.iterations();
+  out.message = r.message();
+  for (const pb::BoneLength& b : r.bone_lengths()) {
+    out.bone_lengths.push_back({b.joint(), b.length_m(), b.sd_m(), b.observed(), b.model_mean_m()});
+  }
+  for (const pb::SiteAttachment& a : r.sensor_layout().sites()) {
+    SiteAttachment site;
+    site.joint_name = a.joint();
+    const pb::Transform& t = a.offset();
+    site.offset.translation_m =
+        Eigen::Vector3d(t.translation_m().x(), t.translation_m().y(), t.translation_m().z());
+    site.offset.rotation =
+        Eigen::Quaterniond(t.rotation().w(), t.rotation().x(), t.rotation().y(), t.rotation().z());
+    out.sensor_sites.push_back(site);
+  }
+  for (const pb::SensorOffsetUncertainty& u : r.sensor_uncertainties()) {
+    out.translation_sd_m.emplace_back(u.translation_sd_m().x(), u.translation_sd_m().y(),
+                                      u.translation_sd_m().z());
+    out.rotation_sd_rad.push_back(u.rotation_sd_rad());
+  }
+  out.rms_position_error_m = r.rms_position_error_m();
+  out.rms_orientation_error_rad = r.rms_orientation_error_rad();
+  out.warnings.assign(r.warnings().begin(), r.warnings().end());
+  return out;
+}
+
+absl::Status Client::CancelCalibration(const std::string& session_id) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::CancelCalibrationRequest request;
+  request.set_session_id(session_id);
+  pb::CancelCalibrationResponse response;
+  grpc::Status status = core_->stub->CancelCalibration(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, "CancelCalibration");
+  return absl::OkStatus();
+}
+
 // ---------------------------------------------------------------------------------------------
 // Subscriptions: a supervisor thread per subscription runs one callback-API stream at a time
 // and sleeps the backoff between streams; frames are delivered from gRPC's reactor threads.

@@ -32,6 +32,10 @@ Actor::IngestOutcome Actor::Ingest(PendingFrame frame, uint64_t stream_id) {
   last_sequence_seen_.store(frame.sequence, std::memory_order_relaxed);
   last_frame_ns_.store(frame.received_ns, std::memory_order_relaxed);
   frames_received_.fetch_add(1, std::memory_order_relaxed);
+  if (num_taps_.load(std::memory_order_acquire) > 0) {
+    std::lock_guard taps(taps_mu_);
+    for (const std::shared_ptr<FrameTap>& tap : taps_) tap->Add(frame.frame, frame.capture_ns);
+  }
   if (pending_.has_value()) {
     out.superseded = true;
     frames_dropped_.fetch_add(1, std::memory_order_relaxed);
@@ -104,7 +108,40 @@ void Actor::FillInfo(v1::ActorInfo* info) const {
   info->set_last_sequence(last_sequence_seen_.load(std::memory_order_relaxed));
   info->set_last_frame_ns(last_frame_ns_.load(std::memory_order_relaxed));
   info->set_created_ns(created_ns_);
-  info->set_calibrated(false);
+  info->set_calibrated(body() != nullptr);
+}
+
+void Actor::SetBody(std::shared_ptr<const ActorBody> body) {
+  std::lock_guard lock(body_mu_);
+  body_ = std::move(body);
+  body_version_.fetch_add(1, std::memory_order_acq_rel);
+}
+
+std::shared_ptr<const ActorBody> Actor::body() const {
+  std::lock_guard lock(body_mu_);
+  return body_;
+}
+
+void Actor::AddTap(std::shared_ptr<FrameTap> tap) {
+  std::lock_guard lock(taps_mu_);
+  taps_.push_back(std::move(tap));
+  num_taps_.store(static_cast<int>(taps_.size()), std::memory_order_release);
+}
+
+void Actor::RemoveTap(const FrameTap* tap) {
+  std::lock_guard lock(taps_mu_);
+  std::erase_if(taps_, [tap](const std::shared_ptr<FrameTap>& t) { return t.get() == tap; });
+  num_taps_.store(static_cast<int>(taps_.size()), std::memory_order_release);
+}
+
+void FrameTap::Add(const SensorFrame& frame, int64_t capture_ns) {
+  std::lock_guard lock(mu_);
+  if (samples_.size() < max_frames_) samples_.push_back({frame, capture_ns});
+}
+
+std::vector<FrameTap::Sample> FrameTap::Snapshot() const {
+  std::lock_guard lock(mu_);
+  return samples_;
 }
 
 }  // namespace posecast::server

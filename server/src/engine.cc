@@ -99,6 +99,41 @@ absl::Status Engine::Load(const std::string& db_path) {
   spdlog::info("synthesis model built in {:.3f} s",
                std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
 
+  // The calibration prior: its template (the calibrated skeletons' topology) must be the
+  // database's, or calibrated bodies could not drive the synthesiser.
+  absl::StatusOr<SkeletonModel> skeleton_model = absl::FailedPreconditionError("");
+  if (!options_.skeleton_model_path.empty()) {
+    skeleton_model = SkeletonModel::Load(options_.skeleton_model_path);
+    if (!skeleton_model.ok()) return skeleton_model.status();
+  } else if (db_->num_skeletons() >= 2) {
+    std::vector<Skeleton> subjects;
+    for (int i = 0; i < db_->num_skeletons(); ++i) subjects.push_back(db_->skeleton(i));
+    skeleton_model = SkeletonModel::Learn(subjects);
+    if (!skeleton_model.ok()) {
+      skeleton_model_error_ =
+          StrCat("the server has no skeleton model: learning one from the database's ",
+                 db_->num_skeletons(), " skeletons failed (", skeleton_model.status().message(),
+                 "); start it with --skeleton-model FILE (posecast-db skeleton-model)");
+    }
+  } else {
+    skeleton_model_error_ =
+        "the server has no skeleton model (the database has a single skeleton): start it with "
+        "--skeleton-model FILE (posecast-db skeleton-model)";
+  }
+  if (skeleton_model.ok()) {
+    std::string difference;
+    if (!db_->skeleton().SameTopology(skeleton_model->template_skeleton(), &difference)) {
+      return absl::FailedPreconditionError(
+          StrCat("skeleton model ", options_.skeleton_model_path,
+                 ": its skeleton does not match the database's: ", difference));
+    }
+    spdlog::info("calibration: skeleton model of {} subjects, {} bones",
+                 skeleton_model->num_subjects(), skeleton_model->num_bones());
+    skeleton_model_.emplace(*std::move(skeleton_model));
+  } else {
+    spdlog::warn("calibration unavailable: {}", skeleton_model_error_);
+  }
+
   int workers = std::max(1, options_.workers);
   for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { WorkerLoop(); });
   metrics_->workers.Set(workers);
@@ -234,15 +269,24 @@ bool Engine::Process(Actor& actor) {
   if (!actor.TakePending(&frame)) return false;
   const int64_t dequeued_ns = NowNs();
   metrics_->stage(Stage::kQueueWait).Observe((dequeued_ns - frame.received_ns) * 1e-9);
-  const Skeleton& skeleton = db_->skeleton();
   Actor::Workspace& ws = actor.workspace();
+  // A new calibration: rebuild the synthesiser for the actor's body.
+  const uint64_t body_version = actor.body_version();
+  if (ws.body_version != body_version) {
+    ws.synthesizer.reset();
+    ws.creation_failed = false;
+    ws.body = actor.body();
+    ws.body_version = body_version;
+  }
+  const Skeleton& skeleton = ws.body ? ws.body->skeleton : db_->skeleton();
+  const SensorLayout& layout = ws.body ? ws.body->layout : *layout_;
   if (!ws.synthesizer) {
     if (ws.creation_failed) {
       metrics_->solve_failures.Add();
       return true;
     }
     absl::StatusOr<std::unique_ptr<synth::Synthesizer>> synthesizer =
-        synth::Synthesizer::Create(model_, skeleton, *layout_);
+        synth::Synthesizer::Create(model_, skeleton, layout);
     if (!synthesizer.ok()) {
       spdlog::error("actor '{}': cannot create its synthesiser: {}", actor.name(),
                     std::string(synthesizer.status().message()));
@@ -334,7 +378,9 @@ void Engine::Stop() {
 }
 
 void Engine::FillSkeleton(const Actor* actor, v1::SkeletonInfo* out) const {
-  const Skeleton& skeleton = db_->skeleton();
+  const std::shared_ptr<const ActorBody> body = actor != nullptr ? actor->body() : nullptr;
+  const Skeleton& skeleton = body ? body->skeleton : db_->skeleton();
+  const SensorLayout& layout = body ? body->layout : *layout_;
   out->set_name(skeleton.name());
   if (actor != nullptr) out->set_actor(actor->name());
   for (int j = 0; j < skeleton.num_joints(); ++j) {
@@ -372,11 +418,17 @@ void Engine::FillSkeleton(const Actor* actor, v1::SkeletonInfo* out) const {
     SensorSite site = static_cast<SensorSite>(s);
     v1::SiteAttachment* a = out->mutable_sensor_layout()->add_sites();
     a->set_site(static_cast<v1::SensorSite>(s + 1));
-    a->set_joint(layout_->site(site).joint_name);
-    a->set_joint_index(layout_->joint(site));
-    SetTransform(layout_->site(site).offset, a->mutable_offset());
+    a->set_joint(layout.site(site).joint_name);
+    a->set_joint_index(layout.joint(site));
+    SetTransform(layout.site(site).offset, a->mutable_offset());
   }
-  out->mutable_calibration()->set_calibrated(false);
+  v1::CalibrationState* state = out->mutable_calibration();
+  state->set_calibrated(body != nullptr);
+  if (body) {
+    state->set_calibrated_ns(body->calibrated_ns);
+    state->set_rms_position_error_m(body->rms_position_error_m);
+    state->set_rms_orientation_error_rad(body->rms_orientation_error_rad);
+  }
 }
 
 }  // namespace posecast::server

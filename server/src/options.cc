@@ -52,6 +52,8 @@ bool SplitHostPort(const std::string& host_port, std::string* host, std::string*
 std::string ServerUsage() {
   return R"(usage: posecast-server [flags]
   --db FILE                 motion database (memory-mapped); default: embedded procedural one
+  --skeleton-model FILE     calibration prior (posecast-db skeleton-model); default: learnt
+                            from the database's skeletons when it has two or more
   --listen HOST:PORT        gRPC address (default 127.0.0.1:50051; port 0 picks a free port)
   --metrics-listen HOST:PORT  Prometheus /metrics (default 127.0.0.1:9464; "off" disables)
   --tokens FILE             bearer tokens (admin / viewer / publish ACTOR); enforces auth
@@ -85,6 +87,7 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
   };
   const std::map<std::string_view, Setter> with_value = {
       {"--db", str(&o.db_path)},
+      {"--skeleton-model", str(&o.skeleton_model_path)},
       {"--listen", str(&o.listen)},
       {"--metrics-listen", str(&o.metrics_listen)},
       {"--tokens", str(&o.tokens_path)},

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <deque>
 
+#include "posecast/core/rotation.h"
 #include "posecast/core/str_cat.h"
 #include "spdlog/spdlog.h"
 
@@ -382,9 +383,11 @@ PoseCastService::PoseCastService(ServiceOptions options, Engine* engine, Service
       metrics_(metrics),
       tokens_(tokens),
       start_ns_(NowNs()),
+      calibrations_(std::make_unique<CalibrationSessions>(engine)),
       ticker_([this] { TickerLoop(); }) {}
 
 PoseCastService::~PoseCastService() {
+  calibrations_->Shutdown();
   {
     std::lock_guard lock(ticker_mu_);
     ticker_stop_ = true;
@@ -459,6 +462,7 @@ void PoseCastService::Unregister(StatsReactor* r) {
 
 void PoseCastService::StopPublishers() {
   engine_->StopIngest();
+  calibrations_->Shutdown();  // pending captures end with UNAVAILABLE
   std::lock_guard lock(live_mu_);
   publishers_stopped_ = true;
   for (PublishReactor* r : publishers_) {
@@ -618,37 +622,176 @@ grpc::ServerUnaryReactor* PoseCastService::GetSkeleton(grpc::CallbackServerConte
 }
 
 namespace {
-constexpr char kCalibrationUnimplemented[] =
-    "calibration is not available yet: it arrives with the calibration issue (paper section 4, "
-    "bone lengths and sensor offsets from calibration poses); until then every actor uses the "
-    "database skeleton and the default sensor layout (docs/service.md, Calibration)";
+
+grpc::Status ToGrpc(const absl::Status& status) {
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
+void SetVec3(const Eigen::Vector3d& v, v1::Vec3* out) {
+  out->set_x(v.x());
+  out->set_y(v.y());
+  out->set_z(v.z());
+}
+
+void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* out) {
+  const CalibrationResult& r = outcome.result;
+  out->set_applied(outcome.applied);
+  for (size_t b = 0; b < r.bone_names.size(); ++b) {
+    v1::BoneLength* bone = out->add_bone_lengths();
+    bone->set_joint(r.bone_names[b]);
+    bone->set_length_m(r.bone_lengths_m[b]);
+    bone->set_sd_m(r.bone_length_sd_m[b]);
+    bone->set_observed(r.bone_observed[b]);
+    bone->set_model_mean_m(r.prior_lengths_m[b]);
+  }
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    const SensorCalibration& c = r.sensors[s];
+    v1::SiteAttachment* a = out->mutable_sensor_layout()->add_sites();
+    a->set_site(static_cast<v1::SensorSite>(s + 1));
+    a->set_joint(c.joint);
+    a->set_joint_index(r.layout.joint(kAllSensorSites[s]));
+    SetVec3(c.offset.translation_m, a->mutable_offset()->mutable_translation_m());
+    v1::Quat* q = a->mutable_offset()->mutable_rotation();
+    q->set_w(c.offset.rotation.w());
+    q->set_x(c.offset.rotation.x());
+    q->set_y(c.offset.rotation.y());
+    q->set_z(c.offset.rotation.z());
+    v1::SensorOffsetUncertainty* u = out->add_sensor_uncertainties();
+    u->set_site(static_cast<v1::SensorSite>(s + 1));
+    SetVec3(c.translation_sd_m, u->mutable_translation_sd_m());
+    u->set_rotation_sd_rad(DegToRad(c.rotation_sd_deg));
+  }
+  absl::StatusOr<std::vector<CalibrationPose>> poses = CalibrationPoses(r.skeleton);
+  for (size_t i = 0; i < r.observations.size(); ++i) {
+    v1::PoseResidual* p = out->add_pose_residuals();
+    p->set_pose_index(r.observations[i].pose);
+    if (poses.ok()) p->set_name((*poses)[r.observations[i].pose].name);
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      p->add_position_residual_m(1e-3 * r.position_residual_mm[i][s]);
+      p->add_orientation_residual_rad(DegToRad(r.orientation_residual_deg[i][s]));
+    }
+  }
+  out->set_rms_position_error_m(1e-3 * r.rms_position_mm);
+  out->set_rms_orientation_error_rad(DegToRad(r.rms_orientation_deg));
+  out->set_iterations(r.iterations);
+  out->set_converged(r.converged);
+  out->set_solve_s(r.solve_seconds);
+  for (const std::string& w : r.warnings) out->add_warnings(w);
+  out->set_message(StrCat(r.converged ? "converged" : "did not converge", " after ", r.iterations,
+                          " iterations: ", r.termination,
+                          outcome.applied ? "; applied to the actor" : "; not applied"));
+}
+
 }  // namespace
 
-#define POSECAST_CALIBRATION_RPC(Method, Request, Response, ActorExpr)                            \
-  grpc::ServerUnaryReactor* PoseCastService::Method(                                              \
-      grpc::CallbackServerContext* context, const v1::Request* request, v1::Response* response) { \
-    Caller caller = Authenticate(context);                                                        \
-    if (!caller.status.ok()) return Refuse(context, caller.status);                               \
-    if (caller.grant != nullptr && caller.grant->role == Role::kViewer) {                         \
-      return Refuse(context, Forbidden("calibration needs the admin or a publish token"));        \
-    }                                                                                             \
-    std::string actor_name = ActorExpr;                                                           \
-    if (!actor_name.empty() && !MayAdminister(caller.grant, actor_name)) {                        \
-      return Refuse(context,                                                                      \
-                    Forbidden(StrCat("this token may not calibrate actor '", actor_name, "'")));  \
-    }                                                                                             \
-    return Refuse(context,                                                                        \
-                  grpc::Status(grpc::StatusCode::UNIMPLEMENTED, kCalibrationUnimplemented));      \
+// Calibration: the caller needs the admin token or a publish token for the session's actor.
+grpc::Status PoseCastService::MayCalibrate(const Caller& caller, const std::string& actor) {
+  if (caller.grant != nullptr && caller.grant->role == Role::kViewer) {
+    return Forbidden("calibration needs the admin or a publish token");
   }
+  if (!MayAdminister(caller.grant, actor)) {
+    return Forbidden(StrCat("this token may not calibrate actor '", actor, "'"));
+  }
+  return grpc::Status::OK;
+}
 
-POSECAST_CALIBRATION_RPC(StartCalibration, StartCalibrationRequest, StartCalibrationResponse,
-                         request->actor())
-POSECAST_CALIBRATION_RPC(CapturePose, CapturePoseRequest, CapturePoseResponse, std::string())
-POSECAST_CALIBRATION_RPC(FinishCalibration, FinishCalibrationRequest, CalibrationResult,
-                         std::string())
-POSECAST_CALIBRATION_RPC(CancelCalibration, CancelCalibrationRequest, CancelCalibrationResponse,
-                         std::string())
-#undef POSECAST_CALIBRATION_RPC
+grpc::Status PoseCastService::SessionAccess(const Caller& caller, const std::string& session_id) {
+  if (!caller.status.ok()) return caller.status;
+  if (caller.grant != nullptr && caller.grant->role == Role::kViewer) {
+    return Forbidden("calibration needs the admin or a publish token");
+  }
+  if (!engine_->ready()) return NotReady();
+  absl::StatusOr<std::string> actor = calibrations_->ActorOf(session_id);
+  if (!actor.ok()) return ToGrpc(actor.status());
+  return MayCalibrate(caller, *actor);
+}
+
+grpc::ServerUnaryReactor* PoseCastService::StartCalibration(
+    grpc::CallbackServerContext* context, const v1::StartCalibrationRequest* request,
+    v1::StartCalibrationResponse* response) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return Refuse(context, caller.status);
+  if (grpc::Status allowed = MayCalibrate(caller, request->actor()); !allowed.ok()) {
+    return Refuse(context, allowed);
+  }
+  if (!engine_->ready()) return Refuse(context, NotReady());
+  if (engine_->skeleton_model() == nullptr) {
+    return Refuse(context, grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                                        StrCat("calibration is unavailable: ",
+                                               engine_->skeleton_model_error())));
+  }
+  std::shared_ptr<Actor> actor = engine_->FindActor(request->actor());
+  if (!actor) {
+    return Refuse(context, grpc::Status(grpc::StatusCode::NOT_FOUND,
+                                        StrCat("no actor named '", request->actor(), "'")));
+  }
+  absl::StatusOr<CalibrationSessions::Started> started = calibrations_->Start(actor);
+  if (!started.ok()) return Refuse(context, ToGrpc(started.status()));
+  response->set_session_id(started->session_id);
+  for (size_t p = 0; p < started->poses.size(); ++p) {
+    v1::CalibrationPose* pose = response->add_poses();
+    pose->set_index(static_cast<int>(p));
+    pose->set_name(started->poses[p].name);
+    pose->set_instructions(started->poses[p].purpose);
+  }
+  return Refuse(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* PoseCastService::CapturePose(grpc::CallbackServerContext* context,
+                                                       const v1::CapturePoseRequest* request,
+                                                       v1::CapturePoseResponse* response) {
+  Caller caller = Authenticate(context);
+  if (grpc::Status allowed = SessionAccess(caller, request->session_id()); !allowed.ok()) {
+    return Refuse(context, allowed);
+  }
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  calibrations_->Capture(request->session_id(), request->pose_index(),
+                         static_cast<int>(std::min<uint32_t>(request->frames(), 1u << 30)),
+                         static_cast<int>(std::min<uint32_t>(request->timeout_ms(), 1u << 30)),
+                         [reactor, response](absl::StatusOr<CaptureOutcome> outcome) {
+                           if (!outcome.ok()) {
+                             reactor->Finish(ToGrpc(outcome.status()));
+                             return;
+                           }
+                           response->set_pose_index(outcome->pose_index);
+                           response->set_frames_used(outcome->frames_used);
+                           response->set_poses_captured(outcome->poses_captured);
+                           response->set_poses_remaining(outcome->poses_remaining);
+                           response->set_hold_s(outcome->hold_s);
+                           reactor->Finish(grpc::Status::OK);
+                         });
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* PoseCastService::FinishCalibration(
+    grpc::CallbackServerContext* context, const v1::FinishCalibrationRequest* request,
+    v1::CalibrationResult* response) {
+  Caller caller = Authenticate(context);
+  if (grpc::Status allowed = SessionAccess(caller, request->session_id()); !allowed.ok()) {
+    return Refuse(context, allowed);
+  }
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  calibrations_->Finish(request->session_id(), request->apply(),
+                        [reactor, response](absl::StatusOr<FinishOutcome> outcome) {
+                          if (!outcome.ok()) {
+                            reactor->Finish(ToGrpc(outcome.status()));
+                            return;
+                          }
+                          FillCalibrationResult(*outcome, response);
+                          reactor->Finish(grpc::Status::OK);
+                        });
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* PoseCastService::CancelCalibration(
+    grpc::CallbackServerContext* context, const v1::CancelCalibrationRequest* request,
+    v1::CancelCalibrationResponse* /*response*/) {
+  Caller caller = Authenticate(context);
+  if (grpc::Status allowed = SessionAccess(caller, request->session_id()); !allowed.ok()) {
+    return Refuse(context, allowed);
+  }
+  return Refuse(context, ToGrpc(calibrations_->Cancel(request->session_id())));
+}
 
 grpc::ServerWriteReactor<v1::ServerStats>* PoseCastService::WatchStats(
     grpc::CallbackServerContext* context, const v1::WatchStatsRequest* request) {

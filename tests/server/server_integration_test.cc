@@ -416,21 +416,23 @@ TEST_F(ServerTest, ActorsAndSkeletonDescribeTheDefaultDatabase) {
   EXPECT_FALSE(skeleton.calibration().calibrated());
 }
 
-TEST_F(ServerTest, CalibrationRpcsSayTheyAreNotImplementedYet) {
+// The embedded database has one skeleton and this server no --skeleton-model: calibration says
+// how to enable it (tests/server/calibration_integration_test.cc covers a calibrating server).
+TEST_F(ServerTest, CalibrationWithoutASkeletonModelNamesTheFix) {
   grpc::ClientContext context;
   Prepare(&context, "");
   v1::StartCalibrationRequest request;
   request.set_actor("explicit");
   v1::StartCalibrationResponse response;
   grpc::Status status = stub_->StartCalibration(&context, request, &response);
-  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNIMPLEMENTED);
-  EXPECT_THAT(status.error_message(), HasSubstr("calibration issue"));
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(status.error_message(), HasSubstr("--skeleton-model FILE"));
   grpc::ClientContext context2;
   Prepare(&context2, "");
   v1::CalibrationResult result;
   EXPECT_EQ(
       stub_->FinishCalibration(&context2, v1::FinishCalibrationRequest(), &result).error_code(),
-      grpc::StatusCode::UNIMPLEMENTED);
+      grpc::StatusCode::NOT_FOUND);
 }
 
 TEST_F(ServerTest, WatchStatsStreamsLiveFigures) {

@@ -212,6 +212,27 @@ absl::StatusOr<Motion> CalibrationPoseMotion(const Skeleton& skeleton) {
   return motion;
 }
 
+absl::StatusOr<double> PoseSignatureRms(const SkeletonModel& model, int pose,
+                                        const SensorFrame& reading) {
+  const Skeleton& skeleton = model.template_skeleton();
+  absl::StatusOr<std::vector<CalibrationPose>> poses = CalibrationPoses(skeleton);
+  if (!poses.ok()) return poses.status();
+  if (pose < 0 || pose >= static_cast<int>(poses->size())) {
+    return absl::InvalidArgumentError(
+        StrCat("calibration pose index ", pose, " is out of range [0, ", poses->size(), ")"));
+  }
+  absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(skeleton);
+  if (!layout.ok()) return layout.status();
+  SensorModelWorkspace workspace(skeleton);
+  SensorFrame frame;
+  PredictSites(skeleton, *layout, (*poses)[pose].pose, &workspace, &frame);
+  Signature expected, sig;
+  SignatureMask all, mask;
+  ComputeSignature(frame, &expected, &all);
+  ComputeSignature(reading, &sig, &mask);
+  return SignatureRms(sig, mask, expected);
+}
+
 absl::StatusOr<std::vector<PoseObservation>> MatchHolds(const SkeletonModel& model,
                                                         std::span<const HeldStretch> holds,
                                                         const CalibrationOptions& options) {

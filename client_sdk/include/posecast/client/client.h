@@ -84,6 +84,45 @@ struct ActorSkeleton {
   bool calibrated = false;
 };
 
+// Calibration (docs/calibration.md, "Service"): open a session for an actor, capture each of
+// the eight poses while the actor holds it (the actor's publisher keeps streaming), finish.
+struct CalibrationPoseInfo {
+  int index = 0;
+  std::string name;  // e.g. "t_pose"
+  std::string instructions;
+};
+struct CalibrationSessionInfo {
+  std::string session_id;
+  std::vector<CalibrationPoseInfo> poses;
+};
+struct CapturedPose {
+  int pose_index = 0;
+  int frames_used = 0;
+  int poses_captured = 0;
+  int poses_remaining = 0;
+  double hold_s = 0.0;
+};
+struct BoneLengthEstimate {
+  std::string bone;  // ASF bone name
+  double length_m = 0.0;
+  double sd_m = 0.0;
+  bool observed = false;  // false: from the skeleton model only
+  double model_mean_m = 0.0;
+};
+struct CalibrationOutcome {
+  bool applied = false;
+  bool converged = false;
+  int iterations = 0;
+  std::string message;
+  std::vector<BoneLengthEstimate> bone_lengths;
+  std::vector<SiteAttachment> sensor_sites;       // in SensorSite order
+  std::vector<Eigen::Vector3d> translation_sd_m;  // per site
+  std::vector<double> rotation_sd_rad;            // per site
+  double rms_position_error_m = 0.0;
+  double rms_orientation_error_rad = 0.0;
+  std::vector<std::string> warnings;
+};
+
 struct PoseStatus {
   int sites_valid = 0;
   int sites_missing = 0;
@@ -187,6 +226,17 @@ class Client {
   absl::StatusOr<ActorInfo> GetActor(const std::string& actor);
   // Empty `actor`: the database's reference skeleton.
   absl::StatusOr<ActorSkeleton> GetSkeleton(const std::string& actor);
+
+  // Calibration. CapturePose blocks until the actor held the pose (or `timeout`, 0 = the
+  // server's 10 s; FAILED_PRECONDITION saying why); `min_frames` 0 = a 1 s hold. Finish with
+  // missing poses is FAILED_PRECONDITION naming them; `apply` makes the result the actor's body.
+  absl::StatusOr<CalibrationSessionInfo> StartCalibration(const std::string& actor);
+  absl::StatusOr<CapturedPose> CapturePose(
+      const std::string& session_id, int pose_index,
+      std::chrono::milliseconds timeout = std::chrono::milliseconds(0), int min_frames = 0);
+  absl::StatusOr<CalibrationOutcome> FinishCalibration(const std::string& session_id,
+                                                       bool apply = true);
+  absl::Status CancelCalibration(const std::string& session_id);
 
   // Streams poses to `callback` until the subscription is stopped or destroyed. Returns at once;
   // the stream (and any skeleton fetch) happens on SDK threads. A subscription may outlive its

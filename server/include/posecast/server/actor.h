@@ -52,6 +52,34 @@ class PoseSink {
   virtual bool wants_globals() const = 0;
 };
 
+// The actor's calibrated body: the skeleton (database topology) and sensor layout synthesis
+// solves with instead of the database skeleton and the default layout.
+struct ActorBody {
+  Skeleton skeleton;
+  SensorLayout layout;
+  int64_t calibrated_ns = 0;
+  double rms_position_error_m = 0.0;
+  double rms_orientation_error_rad = 0.0;
+};
+
+// Collects the frames an actor accepts while a calibration capture listens (thread-safe; Add is
+// called from ingest, under no actor lock).
+class FrameTap {
+ public:
+  explicit FrameTap(size_t max_frames) : max_frames_(max_frames) {}
+  struct Sample {
+    SensorFrame frame;
+    int64_t capture_ns = 0;
+  };
+  void Add(const SensorFrame& frame, int64_t capture_ns);
+  std::vector<Sample> Snapshot() const;
+
+ private:
+  const size_t max_frames_;
+  mutable std::mutex mu_;
+  std::vector<Sample> samples_;
+};
+
 class Actor {
  public:
   Actor(std::string name, int64_t created_ns);
@@ -88,10 +116,22 @@ class Actor {
 
   void FillInfo(v1::ActorInfo* info) const;
 
+  // The calibrated body (null: the database skeleton and the default layout). body_version()
+  // changes with every SetBody, so the worker knows to rebuild the synthesiser.
+  void SetBody(std::shared_ptr<const ActorBody> body);
+  std::shared_ptr<const ActorBody> body() const;
+  uint64_t body_version() const { return body_version_.load(std::memory_order_acquire); }
+
+  // Frame taps for calibration captures: every accepted frame is copied to each tap.
+  void AddTap(std::shared_ptr<FrameTap> tap);
+  void RemoveTap(const FrameTap* tap);
+
   // The synthesis workspace: touched only by the worker holding the actor (between
   // TakePending and FinishWork).
   struct Workspace {
     std::unique_ptr<synth::Synthesizer> synthesizer;
+    std::shared_ptr<const ActorBody> body;  // what the synthesiser was built for
+    uint64_t body_version = 0;
     bool creation_failed = false;
     std::vector<double> pose;
     GlobalPose global;
@@ -121,6 +161,14 @@ class Actor {
   std::atomic<uint64_t> frames_synthesized_{0};
   std::atomic<uint64_t> last_sequence_seen_{0};
   std::atomic<int64_t> last_frame_ns_{0};
+
+  mutable std::mutex body_mu_;
+  std::shared_ptr<const ActorBody> body_;
+  std::atomic<uint64_t> body_version_{0};
+
+  mutable std::mutex taps_mu_;
+  std::vector<std::shared_ptr<FrameTap>> taps_;
+  std::atomic<int> num_taps_{0};
 
   Workspace workspace_;
 };

@@ -23,6 +23,7 @@
 #include "posecast/core/sensor_model.h"
 #include "posecast/server/actor.h"
 #include "posecast/server/metrics.h"
+#include "posecast/synth/skeleton_model.h"
 #include "posecast/synth/synthesizer.h"
 #include "posecast/v1/posecast.pb.h"
 
@@ -35,6 +36,9 @@ struct EngineOptions {
   bool auto_create_actors = true;
   int max_actors = 1024;
   int workers = 1;
+  // The calibration prior (posecast-db skeleton-model). Empty: learnt from the database's
+  // skeletons when it has two or more ASF skeletons; otherwise calibration is unavailable.
+  std::string skeleton_model_path;
 };
 
 class Engine {
@@ -54,6 +58,11 @@ class Engine {
   const Skeleton& skeleton() const { return db_->skeleton(); }
   const SensorLayout& layout() const { return *layout_; }
   int workers() const { return static_cast<int>(threads_.size()); }
+  // The calibration prior, or null with the reason in skeleton_model_error().
+  const SkeletonModel* skeleton_model() const {
+    return skeleton_model_ ? &*skeleton_model_ : nullptr;
+  }
+  const std::string& skeleton_model_error() const { return skeleton_model_error_; }
 
   std::shared_ptr<Actor> FindActor(const std::string& name) const;
   // The existing actor, or a new one (regardless of auto-create). Fails with
@@ -96,6 +105,8 @@ class Engine {
   ServiceMetrics* const metrics_;
   std::optional<MotionDatabase> db_;
   std::optional<SensorLayout> layout_;
+  std::optional<SkeletonModel> skeleton_model_;
+  std::string skeleton_model_error_;
   std::shared_ptr<const synth::SynthesisModel> model_;
   std::atomic<bool> ready_{false};
   std::atomic<bool> accepting_{true};

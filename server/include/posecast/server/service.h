@@ -17,6 +17,7 @@
 #include <string>
 #include <thread>
 
+#include "posecast/server/calibration_sessions.h"
 #include "posecast/server/engine.h"
 #include "posecast/server/metrics.h"
 #include "posecast/server/tokens.h"
@@ -104,12 +105,16 @@ class PoseCastService final : public v1::PoseCast::CallbackService {
  private:
   void TickerLoop();
   grpc::ServerUnaryReactor* Refuse(grpc::CallbackServerContext* context, grpc::Status status);
+  grpc::Status MayCalibrate(const Caller& caller, const std::string& actor);
+  // Auth + readiness + the session's existence and actor, for the session-based RPCs.
+  grpc::Status SessionAccess(const Caller& caller, const std::string& session_id);
 
   const ServiceOptions options_;
   Engine* const engine_;
   ServiceMetrics* const metrics_;
   const TokenTable* const tokens_;
   const int64_t start_ns_;
+  std::unique_ptr<CalibrationSessions> calibrations_;
 
   std::mutex live_mu_;
   std::set<PublishReactor*> publishers_;

@@ -122,6 +122,12 @@ absl::StatusOr<std::vector<PoseObservation>> MatchHolds(const SkeletonModel& mod
                                                         std::span<const HeldStretch> holds,
                                                         const CalibrationOptions& options = {});
 
+// The heading-invariant signature RMS (m) between a held reading and calibration pose `pose` on
+// the model's template with the nominal layout — what MatchHolds compares with
+// max_signature_rms_m. Fails on a bad pose index.
+absl::StatusOr<double> PoseSignatureRms(const SkeletonModel& model, int pose,
+                                        const SensorFrame& reading);
+
 // Solves from held-pose observations (every pose at least once; a pose held again, e.g. in a
 // second round, adds its own deviation unknowns). Fails naming the problem when
 // the unknowns cannot be determined: a missing pose, a site never (or too rarely) valid.

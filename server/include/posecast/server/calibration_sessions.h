@@ -1,0 +1,115 @@
+// Calibration sessions of the service (docs/calibration.md, "Service"): one open session per
+// actor; a capture listens to the actor's accepted frames (a FrameTap), waits for a hold
+// (DetectHolds over the frames received since the call) and stores its robust average as that
+// pose's observation; finishing solves (Calibrate) and may make the result the actor's body.
+// Captures and solves run on the sessions' own thread; callers get the outcome through a
+// callback, so gRPC reactions never block. No gRPC here.
+#ifndef POSECAST_SERVER_CALIBRATION_SESSIONS_H_
+#define POSECAST_SERVER_CALIBRATION_SESSIONS_H_
+
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "posecast/server/actor.h"
+#include "posecast/synth/calibration.h"
+
+namespace posecast::server {
+
+class Engine;
+
+struct CaptureOutcome {
+  int pose_index = 0;
+  int frames_used = 0;
+  int poses_captured = 0;
+  int poses_remaining = 0;
+  double hold_s = 0.0;
+};
+
+struct FinishOutcome {
+  CalibrationResult result;
+  bool applied = false;
+};
+
+class CalibrationSessions {
+ public:
+  static constexpr int kDefaultTimeoutMs = 10000;
+  static constexpr int kMaxTimeoutMs = 120000;
+  // Frames a capture keeps at most (a minute at 120 Hz).
+  static constexpr size_t kMaxCaptureFrames = 7200;
+
+  explicit CalibrationSessions(Engine* engine);
+  ~CalibrationSessions();  // Shutdown()
+
+  struct Started {
+    std::string session_id;
+    std::vector<CalibrationPose> poses;
+  };
+  // FAILED_PRECONDITION when the server has no skeleton model.
+  absl::StatusOr<Started> Start(const std::shared_ptr<Actor>& actor);
+  // The actor of an open session; NOT_FOUND otherwise.
+  absl::StatusOr<std::string> ActorOf(const std::string& session_id) const;
+
+  using CaptureDone = std::function<void(absl::StatusOr<CaptureOutcome>)>;
+  // `done` runs exactly once, on the sessions' thread (or inline for an immediate error).
+  void Capture(const std::string& session_id, int pose_index, int min_frames, int timeout_ms,
+               CaptureDone done);
+  using FinishDone = std::function<void(absl::StatusOr<FinishOutcome>)>;
+  void Finish(const std::string& session_id, bool apply, FinishDone done);
+  absl::Status Cancel(const std::string& session_id);
+
+  // Fails every pending capture and finish with UNAVAILABLE and stops the thread.
+  void Shutdown();
+
+ private:
+  struct Session {
+    std::string id;
+    std::weak_ptr<Actor> actor;
+    std::string actor_name;
+    std::map<int, PoseObservation> observations;  // by pose index
+    bool busy = false;                            // a capture or finish is running
+  };
+  struct CaptureJob {
+    std::string session_id;
+    int pose_index = 0;
+    int min_frames = 0;
+    std::chrono::steady_clock::time_point deadline;
+    std::shared_ptr<FrameTap> tap;
+    std::weak_ptr<Actor> actor;
+    CaptureDone done;
+  };
+  struct FinishJob {
+    std::string session_id;
+    bool apply = false;
+    FinishDone done;
+  };
+
+  void Loop();
+  // Checks one capture: true when it is finished (done called).
+  bool Poll(CaptureJob& job, bool shutting_down);
+  void RunFinish(FinishJob& job);
+  void EndCapture(CaptureJob& job, absl::StatusOr<CaptureOutcome> outcome);
+
+  Engine* const engine_;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  std::map<std::string, Session> sessions_;
+  std::deque<CaptureJob> captures_;
+  std::deque<FinishJob> finishes_;
+  uint64_t next_id_ = 0;
+  bool stopping_ = false;
+  std::thread thread_;
+};
+
+}  // namespace posecast::server
+
+#endif  // POSECAST_SERVER_CALIBRATION_SESSIONS_H_

@@ -1,0 +1,406 @@
+#include "posecast/server/calibration_sessions.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <random>
+#include <utility>
+
+#include "absl/strings/str_format.h"
+#include "posecast/core/str_cat.h"
+#include "posecast/server/engine.h"
+#include "spdlog/spdlog.h"
+
+namespace posecast::server {
+namespace {
+
+constexpr auto kPollInterval = std::chrono::milliseconds(50);
+constexpr int kMinFramesForFps = 10;
+
+std::string PoseLabel(int p, const std::vector<CalibrationPose>& poses) {
+  return StrCat("pose ", p + 1, " '", poses[p].name, "'");
+}
+
+// Frame rate from the median capture-time step.
+double EstimateFps(const std::vector<FrameTap::Sample>& samples) {
+  std::vector<int64_t> steps;
+  for (size_t i = 1; i < samples.size(); ++i) {
+    const int64_t d = samples[i].capture_ns - samples[i - 1].capture_ns;
+    if (d > 0) steps.push_back(d);
+  }
+  if (steps.empty()) return 0.0;
+  std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
+  return 1e9 / static_cast<double>(steps[steps.size() / 2]);
+}
+
+}  // namespace
+
+CalibrationSessions::CalibrationSessions(Engine* engine)
+    : engine_(engine), thread_([this] { Loop(); }) {}
+
+CalibrationSessions::~CalibrationSessions() { Shutdown(); }
+
+absl::StatusOr<CalibrationSessions::Started> CalibrationSessions::Start(
+    const std::shared_ptr<Actor>& actor) {
+  const SkeletonModel* model = engine_->skeleton_model();
+  if (model == nullptr) {
+    return absl::FailedPreconditionError(
+        StrCat("calibration is unavailable: ", engine_->skeleton_model_error()));
+  }
+  absl::StatusOr<std::vector<CalibrationPose>> poses = CalibrationPoses(model->template_skeleton());
+  if (!poses.ok()) return poses.status();
+  std::lock_guard lock(mu_);
+  if (stopping_) return absl::UnavailableError("the server is shutting down");
+  // One session per actor: a new one replaces the old (an idle one; a busy one must end first).
+  for (auto it = sessions_.begin(); it != sessions_.end();) {
+    if (it->second.actor_name == actor->name()) {
+      if (it->second.busy) {
+        return absl::FailedPreconditionError(
+            StrCat("actor '", actor->name(), "' has calibration session '", it->first,
+                   "' with a capture or solve running; wait for it or cancel the session"));
+      }
+      spdlog::info("calibration session '{}' of actor '{}' replaced", it->first, actor->name());
+      it = sessions_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  static thread_local std::mt19937_64 random(std::random_device{}());
+  Session session;
+  session.id = absl::StrFormat("%s-%016x-%d", actor->name(), random(), ++next_id_);
+  session.actor = actor;
+  session.actor_name = actor->name();
+  const std::string id = session.id;
+  sessions_.emplace(id, std::move(session));
+  spdlog::info("calibration session '{}' started for actor '{}'", id, actor->name());
+  return Started{id, *std::move(poses)};
+}
+
+absl::StatusOr<std::string> CalibrationSessions::ActorOf(const std::string& session_id) const {
+  std::lock_guard lock(mu_);
+  auto it = sessions_.find(session_id);
+  if (it == sessions_.end()) {
+    return absl::NotFoundError(StrCat("no calibration session '", session_id,
+                                      "' (StartCalibration opens one; finished and cancelled "
+                                      "sessions are gone)"));
+  }
+  return it->second.actor_name;
+}
+
+void CalibrationSessions::Capture(const std::string& session_id, int pose_index, int min_frames,
+                                  int timeout_ms, CaptureDone done) {
+  if (pose_index < 0 || pose_index >= kNumCalibrationPoses) {
+    done(absl::InvalidArgumentError(
+        StrCat("pose_index ", pose_index, " is out of range [0, ", kNumCalibrationPoses, ")")));
+    return;
+  }
+  if (timeout_ms < 0 || timeout_ms > kMaxTimeoutMs) {
+    done(absl::InvalidArgumentError(
+        StrCat("timeout_ms ", timeout_ms, " is out of range [0, ", kMaxTimeoutMs, "]")));
+    return;
+  }
+  if (min_frames < 0 || min_frames > static_cast<int>(kMaxCaptureFrames) / 2) {
+    done(absl::InvalidArgumentError(
+        StrCat("frames ", min_frames, " is out of range [0, ", kMaxCaptureFrames / 2, "]")));
+    return;
+  }
+  std::unique_lock lock(mu_);
+  if (stopping_) {
+    lock.unlock();
+    done(absl::UnavailableError("the server is shutting down"));
+    return;
+  }
+  auto it = sessions_.find(session_id);
+  if (it == sessions_.end()) {
+    lock.unlock();
+    done(absl::NotFoundError(StrCat("no calibration session '", session_id, "'")));
+    return;
+  }
+  Session& session = it->second;
+  std::shared_ptr<Actor> actor = session.actor.lock();
+  if (!actor || session.busy) {
+    lock.unlock();
+    done(absl::FailedPreconditionError(
+        !actor ? StrCat("actor '", session.actor_name, "' no longer exists")
+               : StrCat("calibration session '", session_id,
+                        "' already has a capture or solve running")));
+    return;
+  }
+  session.busy = true;
+  CaptureJob job;
+  job.session_id = session_id;
+  job.pose_index = pose_index;
+  job.min_frames = min_frames;
+  job.deadline = std::chrono::steady_clock::now() +
+                 std::chrono::milliseconds(timeout_ms == 0 ? kDefaultTimeoutMs : timeout_ms);
+  job.tap = std::make_shared<FrameTap>(kMaxCaptureFrames);
+  job.actor = actor;
+  job.done = std::move(done);
+  actor->AddTap(job.tap);
+  captures_.push_back(std::move(job));
+  lock.unlock();
+  cv_.notify_all();
+}
+
+void CalibrationSessions::Finish(const std::string& session_id, bool apply, FinishDone done) {
+  std::unique_lock lock(mu_);
+  if (stopping_) {
+    lock.unlock();
+    done(absl::UnavailableError("the server is shutting down"));
+    return;
+  }
+  auto it = sessions_.find(session_id);
+  if (it == sessions_.end()) {
+    lock.unlock();
+    done(absl::NotFoundError(StrCat("no calibration session '", session_id, "'")));
+    return;
+  }
+  if (it->second.busy) {
+    lock.unlock();
+    done(absl::FailedPreconditionError(
+        StrCat("calibration session '", session_id, "' already has a capture or solve running")));
+    return;
+  }
+  it->second.busy = true;
+  finishes_.push_back({session_id, apply, std::move(done)});
+  lock.unlock();
+  cv_.notify_all();
+}
+
+absl::Status CalibrationSessions::Cancel(const std::string& session_id) {
+  std::lock_guard lock(mu_);
+  auto it = sessions_.find(session_id);
+  if (it == sessions_.end()) {
+    return absl::NotFoundError(StrCat("no calibration session '", session_id, "'"));
+  }
+  if (it->second.busy) {
+    // A running capture ends with CANCELLED at its next poll (the session is gone).
+    for (CaptureJob& job : captures_) {
+      if (job.session_id == session_id) job.deadline = std::chrono::steady_clock::time_point{};
+    }
+  }
+  sessions_.erase(it);
+  spdlog::info("calibration session '{}' cancelled", session_id);
+  return absl::OkStatus();
+}
+
+void CalibrationSessions::Shutdown() {
+  {
+    std::lock_guard lock(mu_);
+    if (stopping_ && !thread_.joinable()) return;
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void CalibrationSessions::EndCapture(CaptureJob& job, absl::StatusOr<CaptureOutcome> outcome) {
+  if (std::shared_ptr<Actor> actor = job.actor.lock()) actor->RemoveTap(job.tap.get());
+  {
+    std::lock_guard lock(mu_);
+    auto it = sessions_.find(job.session_id);
+    if (it != sessions_.end()) it->second.busy = false;
+  }
+  job.done(std::move(outcome));
+}
+
+bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
+  const SkeletonModel& model = *engine_->skeleton_model();
+  const std::vector<CalibrationPose> poses = *CalibrationPoses(model.template_skeleton());
+  const std::string label = PoseLabel(job.pose_index, poses);
+  if (shutting_down) {
+    EndCapture(job,
+               absl::UnavailableError(StrCat(label, " not captured: the server is shutting down")));
+    return true;
+  }
+  std::string actor_name;
+  {
+    std::lock_guard lock(mu_);
+    auto it = sessions_.find(job.session_id);
+    if (it != sessions_.end()) actor_name = it->second.actor_name;
+  }
+  if (actor_name.empty()) {
+    EndCapture(job, absl::CancelledError(StrCat(label, " not captured: calibration session '",
+                                                job.session_id, "' was cancelled")));
+    return true;
+  }
+  const bool timed_out = std::chrono::steady_clock::now() >= job.deadline;
+  const std::vector<FrameTap::Sample> samples = job.tap->Snapshot();
+  const double fps = samples.size() >= kMinFramesForFps ? EstimateFps(samples) : 0.0;
+  std::vector<HeldStretch> holds;
+  double best_rms = std::numeric_limits<double>::infinity();
+  CalibrationRecording recording;
+  HoldDetectionOptions options;
+  if (fps > 0.5 && fps < 2000) {
+    recording.fps = fps;
+    recording.frames.reserve(samples.size());
+    for (size_t i = 0; i < samples.size(); ++i) {
+      recording.frames.push_back(samples[i].frame);
+      recording.frames.back().time_s = i / fps;
+    }
+    if (job.min_frames > 0) options.min_hold_s = job.min_frames / fps;
+    absl::StatusOr<std::vector<HeldStretch>> found = DetectHolds(recording, options);
+    if (found.ok()) holds = *std::move(found);
+  }
+  for (const HeldStretch& hold : holds) {
+    // A hold of another pose (e.g. the previous one, still held when the capture started) is
+    // skipped; the first hold matching the requested pose is taken.
+    absl::StatusOr<double> rms = PoseSignatureRms(model, job.pose_index, hold.average);
+    if (!rms.ok()) {
+      EndCapture(job, rms.status());
+      return true;
+    }
+    best_rms = std::min(best_rms, *rms);
+    if (*rms > CalibrationOptions{}.max_signature_rms_m) continue;
+    std::string invalid;
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      const SiteReading& r = hold.average.sites[s];
+      if (!r.position_valid || !r.orientation_valid) {
+        StrAppend(&invalid, invalid.empty() ? "" : ", ", SensorSiteName(kAllSensorSites[s]), " (",
+                  !r.position_valid ? "position" : "orientation", ")");
+      }
+    }
+    if (!invalid.empty()) {
+      EndCapture(job, absl::FailedPreconditionError(StrCat(
+                          label, " not captured: the actor held still but sensor(s) ", invalid,
+                          " had too few valid samples during the hold; check "
+                          "the tracker and capture again")));
+      return true;
+    }
+    CaptureOutcome outcome;
+    outcome.pose_index = job.pose_index;
+    outcome.frames_used = hold.last_frame - hold.first_frame + 1;
+    outcome.hold_s = hold.end_s - hold.start_s;
+    {
+      std::lock_guard lock(mu_);
+      auto it = sessions_.find(job.session_id);
+      if (it == sessions_.end()) return false;  // cancelled meanwhile: ends at the next poll
+      PoseObservation observation;
+      observation.pose = job.pose_index;
+      observation.reading = hold.average;
+      observation.start_s = hold.start_s;
+      observation.end_s = hold.end_s;
+      observation.signature_rms_m = *rms;
+      it->second.observations[job.pose_index] = observation;  // a recapture replaces
+      outcome.poses_captured = static_cast<int>(it->second.observations.size());
+      outcome.poses_remaining = kNumCalibrationPoses - outcome.poses_captured;
+    }
+    EndCapture(job, outcome);
+    return true;
+  }
+  if (!timed_out) return false;
+  std::string why;
+  if (samples.empty()) {
+    why = StrCat("no frames arrived from actor '", actor_name,
+                 "' during the capture; is its publisher streaming?");
+  } else if (holds.empty()) {
+    // Longest still stretch, for the message: detect again with no minimum.
+    double longest_still_s = 0.0;
+    HoldDetectionOptions any = options;
+    any.min_hold_s = 0.0;
+    if (!recording.frames.empty()) {
+      if (absl::StatusOr<std::vector<HeldStretch>> all = DetectHolds(recording, any); all.ok()) {
+        for (const HeldStretch& h : *all) {
+          longest_still_s = std::max(longest_still_s, h.end_s - h.start_s);
+        }
+      }
+    }
+    why = absl::StrFormat(
+        "the actor did not hold still long enough (%d frames received; longest still stretch "
+        "%.2f s after trimming, %.2f s needed)",
+        samples.size(), longest_still_s,
+        job.min_frames > 0 && fps > 0 ? job.min_frames / fps : HoldDetectionOptions{}.min_hold_s);
+  } else {
+    why = absl::StrFormat(
+        "the actor held still %d time(s) but not in this pose (closest signature RMS %.3f m, "
+        "limit %.2f m)",
+        holds.size(), best_rms, CalibrationOptions{}.max_signature_rms_m);
+  }
+  EndCapture(job, absl::FailedPreconditionError(StrCat(label, " not captured: ", why)));
+  return true;
+}
+
+void CalibrationSessions::RunFinish(FinishJob& job) {
+  std::vector<PoseObservation> observations;
+  std::shared_ptr<Actor> actor;
+  {
+    std::lock_guard lock(mu_);
+    auto it = sessions_.find(job.session_id);
+    if (it == sessions_.end()) {
+      job.done(
+          absl::CancelledError(StrCat("calibration session '", job.session_id, "' was cancelled")));
+      return;
+    }
+    for (const auto& [pose, observation] : it->second.observations) {
+      observations.push_back(observation);
+    }
+    actor = it->second.actor.lock();
+  }
+  absl::StatusOr<CalibrationResult> result =
+      Calibrate(*engine_->skeleton_model(), observations, CalibrationOptions{});
+  auto release = [&](bool erase) {
+    std::lock_guard lock(mu_);
+    auto it = sessions_.find(job.session_id);
+    if (it == sessions_.end()) return;
+    if (erase) {
+      sessions_.erase(it);
+    } else {
+      it->second.busy = false;
+    }
+  };
+  if (!result.ok()) {
+    release(false);  // capture the missing poses and finish again
+    job.done(result.status());
+    return;
+  }
+  FinishOutcome outcome;
+  if (job.apply) {
+    if (!actor) {
+      release(false);
+      job.done(absl::FailedPreconditionError("the calibrated actor no longer exists"));
+      return;
+    }
+    auto body = std::make_shared<ActorBody>(
+        ActorBody{result->skeleton, result->layout, NowNs(), 1e-3 * result->rms_position_mm,
+                  result->rms_orientation_deg * std::numbers::pi / 180});
+    actor->SetBody(std::move(body));
+    outcome.applied = true;
+    spdlog::info("actor '{}' calibrated (session '{}'): rms {:.2f} mm / {:.3f} deg", actor->name(),
+                 job.session_id, result->rms_position_mm, result->rms_orientation_deg);
+  }
+  outcome.result = *std::move(result);
+  release(job.apply);
+  job.done(std::move(outcome));
+}
+
+void CalibrationSessions::Loop() {
+  std::unique_lock lock(mu_);
+  while (true) {
+    cv_.wait_for(lock, kPollInterval);
+    const bool stopping = stopping_;
+    while (!finishes_.empty()) {
+      FinishJob job = std::move(finishes_.front());
+      finishes_.pop_front();
+      lock.unlock();
+      if (stopping) {
+        job.done(absl::UnavailableError("the server is shutting down"));
+      } else {
+        RunFinish(job);
+      }
+      lock.lock();
+    }
+    std::deque<CaptureJob> running = std::move(captures_);
+    captures_.clear();
+    lock.unlock();
+    std::deque<CaptureJob> still;
+    for (CaptureJob& job : running) {
+      if (!Poll(job, stopping)) still.push_back(std::move(job));
+    }
+    lock.lock();
+    for (CaptureJob& job : still) captures_.push_back(std::move(job));
+    if (stopping && captures_.empty() && finishes_.empty()) return;
+  }
+}
+
+}  // namespace posecast::server

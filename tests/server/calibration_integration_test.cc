@@ -1,0 +1,376 @@
+// Calibration RPCs against the real posecast-server process: a publisher streams a simulated
+// calibration session (SimulateCalibrationSession) in (accelerated) real time while the test
+// drives StartCalibration / CapturePose / FinishCalibration; the result must be close to the
+// simulation's truth and subsequent poses must come from the calibrated body.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <future>
+#include <map>
+#include <random>
+#include <thread>
+
+#include "posecast/client/client.h"
+#include "posecast/core/forward_kinematics.h"
+#include "posecast/core/procedural.h"
+#include "posecast/core/rotation.h"
+#include "posecast/synth/calibration.h"
+#include "posecast/synth/calibration_simulation.h"
+#include "posecast/synth/skeleton_model.h"
+#include "tests/server/server_test_util.h"
+
+namespace posecast::testing {
+namespace {
+
+using ::testing::HasSubstr;
+
+// The bounds tests/synth/calibration_test.cc holds the library to under the full simulated
+// imperfection (docs/calibration.md, "Offsets and the actor's imperfection").
+constexpr double kMedianLengthErrorTol = 0.03;
+constexpr double kOffsetTranslationTolM = 0.03;
+constexpr double kOffsetRotationTolDeg = 6.0;
+constexpr double kBoneLengthMatchTolM = 1e-9;  // GetSkeleton reports the solved lengths exactly
+constexpr double kForwardKinematicsTolM = 1e-6;
+// Publishing pace: 40 Hz capture time, sent 2.5 × faster than real time.
+constexpr auto kFramePeriod = std::chrono::milliseconds(10);
+
+// The default skeleton scaled overall and per bone (as tests/synth/calibration_test.cc).
+Skeleton ScaledDefault(uint32_t seed) {
+  const Skeleton base = MakeDefaultSkeleton();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> scale(0.9, 1.1), bone(-0.03, 0.03);
+  const double s = scale(rng);
+  std::vector<double> lengths = *BoneLengths(base);
+  for (double& l : lengths) l *= s * (1.0 + bone(rng));
+  return *WithBoneLengths(base, lengths);
+}
+
+std::unique_ptr<v1::PoseCast::Stub> NewStub(const std::string& address) {
+  return v1::PoseCast::NewStub(InsecureChannel(address));
+}
+
+v1::SensorFrame ToProto(const std::string& actor, uint64_t sequence, int64_t t0_ns,
+                        const SensorFrame& s) {
+  v1::SensorFrame f;
+  f.set_actor(actor);
+  f.set_sequence(sequence);
+  f.set_t_capture_ns(t0_ns + static_cast<int64_t>(s.time_s * 1e9));
+  for (const SiteReading& r : s.sites) {
+    v1::SiteReading* out = f.add_sites();
+    out->mutable_position_m()->set_x(r.position_m.x());
+    out->mutable_position_m()->set_y(r.position_m.y());
+    out->mutable_position_m()->set_z(r.position_m.z());
+    out->mutable_orientation()->set_w(r.orientation.w());
+    out->mutable_orientation()->set_x(r.orientation.x());
+    out->mutable_orientation()->set_y(r.orientation.y());
+    out->mutable_orientation()->set_z(r.orientation.z());
+    out->set_position_valid(r.position_valid);
+    out->set_orientation_valid(r.orientation_valid);
+    out->set_status(v1::TRACKER_STATUS_OK);
+  }
+  return f;
+}
+
+class CalibrationServerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    std::vector<Skeleton> subjects;
+    for (uint32_t i = 100; i < 120; ++i) subjects.push_back(ScaledDefault(i));
+    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
+    ASSERT_TRUE(model.ok()) << model.status();
+    ASSERT_TRUE(model->Save(dir_->File("model.skm")).ok());
+    server_ = new ServerProcess({"--skeleton-model", dir_->File("model.skm"), "--workers", "1"});
+    if (!server_->started()) return;
+    serving_ = WaitServing(InsecureChannel(server_->address()).get(), std::chrono::seconds(60));
+  }
+  static void TearDownTestSuite() {
+    delete server_;
+    delete dir_;
+  }
+  void SetUp() override {
+    ASSERT_TRUE(server_ != nullptr && server_->started());
+    ASSERT_TRUE(serving_) << server_->log();
+    stub_ = NewStub(server_->address());
+  }
+  void CreateActor(const std::string& name) {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::CreateActorRequest request;
+    request.set_actor(name);
+    v1::ActorInfo info;
+    ASSERT_TRUE(stub_->CreateActor(&context, request, &info).ok());
+  }
+  grpc::Status Start(const std::string& actor, v1::StartCalibrationResponse* response) {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::StartCalibrationRequest request;
+    request.set_actor(actor);
+    return stub_->StartCalibration(&context, request, response);
+  }
+  grpc::Status Capture(const std::string& session, int pose, uint32_t timeout_ms,
+                       v1::CapturePoseResponse* response) {
+    grpc::ClientContext context;
+    Prepare(&context, "", std::chrono::seconds(60));
+    v1::CapturePoseRequest request;
+    request.set_session_id(session);
+    request.set_pose_index(pose);
+    request.set_timeout_ms(timeout_ms);
+    return stub_->CapturePose(&context, request, response);
+  }
+  grpc::Status Finish(const std::string& session, bool apply, v1::CalibrationResult* result) {
+    grpc::ClientContext context;
+    Prepare(&context, "", std::chrono::seconds(60));
+    v1::FinishCalibrationRequest request;
+    request.set_session_id(session);
+    request.set_apply(apply);
+    return stub_->FinishCalibration(&context, request, result);
+  }
+
+  static TempDir* dir_;
+  static ServerProcess* server_;
+  static bool serving_;
+  std::unique_ptr<v1::PoseCast::Stub> stub_;
+};
+TempDir* CalibrationServerTest::dir_ = nullptr;
+ServerProcess* CalibrationServerTest::server_ = nullptr;
+bool CalibrationServerTest::serving_ = false;
+
+TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibratedBody) {
+  const std::string actor = "calib_alice";
+  CreateActor(actor);
+  const Skeleton truth = ScaledDefault(3);
+  CalibrationSimulationOptions options;
+  options.seed = 3;
+  absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+  ASSERT_TRUE(sim.ok()) << sim.status();
+  const int64_t t0 = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                         std::chrono::system_clock::now().time_since_epoch())
+                         .count();
+  std::vector<v1::SensorFrame> frames;
+  for (size_t i = 0; i < sim->recording.frames.size(); ++i) {
+    frames.push_back(ToProto(actor, i + 1, t0, sim->recording.frames[i]));
+  }
+
+  v1::StartCalibrationResponse started;
+  ASSERT_TRUE(Start(actor, &started).ok());
+  ASSERT_EQ(started.poses_size(), kNumCalibrationPoses);
+  EXPECT_EQ(started.poses(0).name(), "t_pose");
+  EXPECT_FALSE(started.poses(3).instructions().empty());
+
+  // The first capture listens before the stream starts; each later one is issued as soon as the
+  // previous returns, i.e. during the previous hold or the transition after it.
+  std::future<std::pair<grpc::Status, v1::CapturePoseResponse>> first =
+      std::async(std::launch::async, [&] {
+        v1::CapturePoseResponse response;
+        grpc::Status status = Capture(started.session_id(), 0, 0, &response);
+        return std::make_pair(status, response);
+      });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  std::atomic<bool> publishing{true};
+  std::thread publisher_thread([&] {
+    Publisher publisher(stub_.get());
+    for (const v1::SensorFrame& f : frames) {
+      v1::PublishAck ack;
+      if (!publisher.Send(f, &ack)) break;
+      std::this_thread::sleep_for(kFramePeriod);
+    }
+    publisher.Finish();
+    publishing = false;
+  });
+  auto [status0, response0] = first.get();
+  ASSERT_TRUE(status0.ok()) << status0.error_message();
+  EXPECT_EQ(response0.poses_captured(), 1);
+  EXPECT_GE(response0.hold_s(), 1.0);
+  for (int p = 1; p < kNumCalibrationPoses; ++p) {
+    v1::CapturePoseResponse response;
+    grpc::Status status = Capture(started.session_id(), p, 0, &response);
+    ASSERT_TRUE(status.ok()) << "pose " << p << ": " << status.error_message();
+    EXPECT_EQ(response.pose_index(), p);
+    EXPECT_EQ(response.poses_captured(), p + 1);
+    EXPECT_EQ(response.poses_remaining(), kNumCalibrationPoses - p - 1);
+    EXPECT_GT(response.frames_used(), 30u);
+  }
+  publisher_thread.join();
+
+  v1::CalibrationResult result;
+  grpc::Status finished = Finish(started.session_id(), true, &result);
+  ASSERT_TRUE(finished.ok()) << finished.error_message();
+  EXPECT_TRUE(result.applied());
+  EXPECT_TRUE(result.converged()) << result.message();
+  EXPECT_EQ(result.pose_residuals_size(), kNumCalibrationPoses);
+  EXPECT_EQ(result.sensor_uncertainties_size(), kNumSensorSites);
+  EXPECT_LT(result.rms_position_error_m(), 0.01);
+
+  // Close to the truth.
+  const std::vector<std::string> names = *BoneNames(truth);
+  const std::vector<double> lengths = *BoneLengths(truth);
+  std::map<std::string, double> solved;
+  std::vector<double> errors;
+  for (const v1::BoneLength& b : result.bone_lengths()) {
+    solved[b.joint()] = b.length_m();
+    const auto it = std::find(names.begin(), names.end(), b.joint());
+    ASSERT_NE(it, names.end()) << b.joint();
+    EXPECT_GT(b.sd_m(), 0.0) << b.joint();
+    const double l = lengths[it - names.begin()];
+    if (b.observed()) errors.push_back(std::abs(b.length_m() - l) / l);
+  }
+  ASSERT_EQ(solved.size(), names.size());
+  std::sort(errors.begin(), errors.end());
+  EXPECT_LE(errors[errors.size() / 2], kMedianLengthErrorTol);
+  ASSERT_EQ(result.sensor_layout().sites_size(), kNumSensorSites);
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    const v1::Transform& got = result.sensor_layout().sites(s).offset();
+    const RigidTransform& want = sim->layout.sites()[s].offset;
+    const Eigen::Vector3d t(got.translation_m().x(), got.translation_m().y(),
+                            got.translation_m().z());
+    const Eigen::Quaterniond q(got.rotation().w(), got.rotation().x(), got.rotation().y(),
+                               got.rotation().z());
+    EXPECT_LE((t - want.translation_m).norm(), kOffsetTranslationTolM) << s;
+    EXPECT_LE(RadToDeg(GeodesicAngle(q, want.rotation)), kOffsetRotationTolDeg) << s;
+  }
+
+  // GetSkeleton now describes the calibrated body.
+  v1::SkeletonInfo info;
+  {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::GetSkeletonRequest request;
+    request.set_actor(actor);
+    ASSERT_TRUE(stub_->GetSkeleton(&context, request, &info).ok());
+  }
+  EXPECT_TRUE(info.calibration().calibrated());
+  EXPECT_GT(info.calibration().calibrated_ns(), 0);
+  int matched = 0;
+  for (const v1::Joint& j : info.joints()) {
+    auto it = solved.find(j.name());
+    if (it == solved.end()) continue;
+    EXPECT_NEAR(j.bone_length_m(), it->second, kBoneLengthMatchTolM) << j.name();
+    ++matched;
+  }
+  EXPECT_EQ(matched, static_cast<int>(solved.size()));
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    EXPECT_NEAR(info.sensor_layout().sites(s).offset().translation_m().x(),
+                result.sensor_layout().sites(s).offset().translation_m().x(), 1e-12);
+  }
+  {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::GetActorRequest request;
+    request.set_actor(actor);
+    v1::ActorInfo actor_info;
+    ASSERT_TRUE(stub_->GetActor(&context, request, &actor_info).ok());
+    EXPECT_TRUE(actor_info.calibrated());
+  }
+
+  // Subsequent poses come from the calibrated body: the global joint positions the server sends
+  // are forward kinematics on the calibrated skeleton (the femur as long as calibrated).
+  grpc::ClientContext sub_context;
+  Prepare(&sub_context, "", std::chrono::seconds(30));
+  v1::SubscribeRequest sub;
+  sub.set_actor(actor);
+  sub.set_include_global_transforms(true);
+  std::unique_ptr<grpc::ClientReader<v1::PoseFrame>> reader = stub_->Subscribe(&sub_context, sub);
+  std::thread more([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    Publisher publisher(stub_.get());
+    for (int i = 0; i < 20; ++i) {
+      v1::PublishAck ack;
+      v1::SensorFrame f = frames[i];
+      f.set_sequence(frames.size() + 1 + i);
+      if (!publisher.Send(f, &ack)) break;
+      std::this_thread::sleep_for(kFramePeriod);
+    }
+    publisher.Finish();
+  });
+  v1::PoseFrame pose;
+  ASSERT_TRUE(reader->Read(&pose));
+  sub_context.TryCancel();
+  more.join();
+  int femur = -1, tibia = -1;
+  for (int j = 0; j < info.joints_size(); ++j) {
+    if (info.joints(j).name() == "lfemur") femur = j;
+    if (info.joints(j).name() == "ltibia") tibia = j;
+  }
+  ASSERT_GE(femur, 0);
+  ASSERT_GE(tibia, 0);
+  ASSERT_GT(pose.global_transforms_size(), tibia);
+  auto position = [&](int j) {
+    const v1::Vec3& p = pose.global_transforms(j).translation_m();
+    return Eigen::Vector3d(p.x(), p.y(), p.z());
+  };
+  const double femur_m = (position(tibia) - position(femur)).norm();
+  EXPECT_NEAR(femur_m, solved["lfemur"], kForwardKinematicsTolM);
+  const double default_femur = (*BoneLengths(
+      MakeDefaultSkeleton()))[std::find(names.begin(), names.end(), "lfemur") - names.begin()];
+  EXPECT_GT(std::abs(solved["lfemur"] - default_femur), 100 * kForwardKinematicsTolM);
+}
+
+// The error cases, through the C++ SDK's calibration calls.
+TEST_F(CalibrationServerTest, ErrorsNameTheProblemThroughTheSdk) {
+  client::ClientOptions options;
+  options.server = server_->address();
+  absl::StatusOr<std::unique_ptr<client::Client>> sdk = client::Client::Connect(options);
+  ASSERT_TRUE(sdk.ok()) << sdk.status();
+  client::Client& c = **sdk;
+  using std::chrono::milliseconds;
+
+  absl::StatusOr<client::CapturedPose> unknown =
+      c.CapturePose("no-such-session", 0, milliseconds(100));
+  EXPECT_EQ(unknown.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(unknown.status().message(), HasSubstr("no calibration session 'no-such-session'"));
+  EXPECT_EQ(c.StartCalibration("calib_nobody").status().code(), absl::StatusCode::kNotFound);
+
+  const std::string actor = "calib_bob";
+  CreateActor(actor);
+  // Capture before start: there is no session for the actor yet.
+  EXPECT_EQ(c.CapturePose("", 0, milliseconds(100)).status().code(), absl::StatusCode::kNotFound);
+
+  absl::StatusOr<client::CalibrationSessionInfo> session = c.StartCalibration(actor);
+  ASSERT_TRUE(session.ok()) << session.status();
+  ASSERT_EQ(session->poses.size(), 8u);
+  EXPECT_EQ(session->poses[7].name, "head_turn");
+  absl::StatusOr<client::CapturedPose> bad_pose =
+      c.CapturePose(session->session_id, 8, milliseconds(100));
+  EXPECT_EQ(bad_pose.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(bad_pose.status().message(), HasSubstr("pose_index 8 is out of range"));
+  // Nobody streams for bob: the capture times out saying so.
+  absl::StatusOr<client::CapturedPose> silent =
+      c.CapturePose(session->session_id, 2, milliseconds(300));
+  EXPECT_EQ(silent.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(silent.status().message(),
+              HasSubstr("pose 3 'arms_forward' not captured: no frames arrived from actor "
+                        "'calib_bob'"));
+  // A stream that never holds still (a walk).
+  std::atomic<bool> stop{false};
+  std::thread moving([&] {
+    Publisher publisher(stub_.get());
+    for (const v1::SensorFrame& f : SimulatedFrames(actor, 200)) {
+      v1::PublishAck ack;
+      if (stop || !publisher.Send(f, &ack)) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    publisher.Finish();
+  });
+  absl::StatusOr<client::CapturedPose> restless =
+      c.CapturePose(session->session_id, 0, milliseconds(800));
+  stop = true;
+  moving.join();
+  EXPECT_EQ(restless.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(restless.status().message(), HasSubstr("pose 1 't_pose' not captured: the actor"));
+
+  absl::StatusOr<client::CalibrationOutcome> missing = c.FinishCalibration(session->session_id);
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(missing.status().message(), HasSubstr("missing pose 1 't_pose', pose 2 'a_pose'"));
+  EXPECT_THAT(missing.status().message(), HasSubstr("pose 8 'head_turn'"));
+
+  EXPECT_TRUE(c.CancelCalibration(session->session_id).ok());
+  EXPECT_EQ(c.FinishCalibration(session->session_id).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(c.CancelCalibration(session->session_id).code(), absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace posecast::testing
