@@ -63,6 +63,10 @@ if(NOT POSECAST_BUILD_FUZZERS)
 endif()
 if(POSECAST_BUILD_SYNTH AND NOT POSECAST_BUILD_FUZZERS)
   add_subdirectory(server)
+elseif(POSECAST_BUILD_SYNTH)
+  # The fuzz build has the gRPC-free synthesis library (its parsers, e.g. calibration
+  # recordings) but not the service.
+  add_subdirectory(server/synth)
 endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/database_tools/CMakeLists.txt AND NOT POSECAST_BUILD_FUZZERS)
   add_subdirectory(database_tools)
