@@ -152,7 +152,7 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
 
   EvalReport report;
   report.db_poses = db.num_frames();
-  std::vector<SensorLayout> layouts;
+  std::vector<SensorLayout> default_layouts;  // the nominal layout on each test's skeleton
   for (size_t i = 0; i < tests.size(); ++i) {
     const EvalSequence& test = tests[i];
     std::string difference;
@@ -165,18 +165,32 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
                                                test.truth.fps, " fps but the database at ",
                                                db.sequence(0).fps, " fps; resample it first"));
     }
-    absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(test.truth.skeleton);
-    if (!layout.ok()) return layout.status();
+    absl::StatusOr<SensorLayout> layout =
+        options.signal_sites ? SensorLayout::Create(test.truth.skeleton, *options.signal_sites)
+                             : SensorLayout::DefaultFor(test.truth.skeleton);
+    if (!layout.ok()) {
+      return absl::InvalidArgumentError(StrCat(
+          "test sequence '", test.name, "': signal sensor layout: ", layout.status().message()));
+    }
     SignalOptions signal_options = options.signals;
     signal_options.seed = options.signals.seed + 7919 * i;
     absl::StatusOr<std::vector<SensorFrame>> signals =
         SynthesizeSignals(test.truth, *layout, signal_options);
     if (!signals.ok()) return signals.status();
     report.signals.push_back(*std::move(signals));
-    layouts.push_back(*std::move(layout));
+    absl::StatusOr<SensorLayout> nominal = SensorLayout::DefaultFor(test.truth.skeleton);
+    if (!nominal.ok()) return nominal.status();
+    default_layouts.push_back(*std::move(nominal));
     report.test_frames += test.truth.num_frames();
   }
 
+  if (options.solve_body) {
+    std::string difference;
+    if (!db.skeleton().SameTopology(options.solve_body->skeleton, &difference)) {
+      return absl::InvalidArgumentError(
+          StrCat("solve body: skeleton does not match the database: ", difference));
+    }
+  }
   for (LocalModelKind method : options.methods) {
     for (ControlMode controls : options.controls) {
       MethodResult result;
@@ -218,8 +232,14 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
       const size_t mode = static_cast<size_t>(
           std::find(options.controls.begin(), options.controls.end(), result.controls) -
           options.controls.begin());
-      absl::StatusOr<std::unique_ptr<Synthesizer>> synthesizer = Synthesizer::Create(
-          models[mode], test.truth.skeleton, layouts[i], result.method, result.controls);
+      const std::shared_ptr<const SynthesisModel>& model = models[mode];
+      // The truth body made the signals; the solve body (calibrated or not) interprets them.
+      absl::StatusOr<std::unique_ptr<Synthesizer>> synthesizer =
+          options.solve_body
+              ? Synthesizer::Create(model, options.solve_body->skeleton, options.solve_body->layout,
+                                    result.method, result.controls)
+              : Synthesizer::Create(model, test.truth.skeleton, default_layouts[i], result.method,
+                                    result.controls);
       if (!synthesizer.ok()) return synthesizer.status();
       SequenceResult& sequence = result.sequences[i];
       sequence.name = test.name;
