@@ -61,6 +61,11 @@ BENCHMARK_CAPTURE(BM_LocalModel, ours, LocalModelKind::kOurs)
     ->Arg(40)
     ->Arg(80)
     ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_LocalModel, paper, LocalModelKind::kPaper)
+    ->Arg(20)
+    ->Arg(40)
+    ->Arg(80)
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_LocalModel, lpcr, LocalModelKind::kLpcr)
     ->Arg(20)
     ->Arg(40)

@@ -88,6 +88,7 @@ void BM_SynthesizerStep(benchmark::State& state) {
 BENCHMARK(BM_SynthesizerStep)
     ->ArgNames({"method", "k"})
     ->Args({static_cast<int>(LocalModelKind::kOurs), 40})
+    ->Args({static_cast<int>(LocalModelKind::kPaper), 40})
     ->Args({static_cast<int>(LocalModelKind::kLpcr), 40})
     ->Args({static_cast<int>(LocalModelKind::kLpca), 40})
     ->Args({static_cast<int>(LocalModelKind::kIk), 40})
