@@ -53,6 +53,17 @@ for _ in $(seq 100); do [ -f "$out/ports" ] && break; sleep 0.1; done
 grpc_port=$(sed -n 's/^grpc_port=//p' "$out/ports")
 metrics_port=$(sed -n 's/^metrics_port=//p' "$out/ports")
 server=127.0.0.1:$grpc_port
+# Ready once the database is loaded and the synthesis model built (GET /readyz → 200).
+ready() {
+  local status
+  exec 3<>"/dev/tcp/127.0.0.1/$metrics_port" 2>/dev/null || return 1
+  printf 'GET /readyz HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n' >&3
+  read -r _ status _ <&3 || status=
+  exec 3<&- 3>&-
+  [ "$status" = 200 ]
+}
+for _ in $(seq 600); do ready && break; sleep 0.1; done
+ready || { echo "demo: the server did not become ready in 60 s; see $out/server.log" >&2; exit 1; }
 
 "$ROOT/$BIN/sensor_agent/posecast-agent" simulate-is900 --link "$out/is900" >"$out/simulator.log" 2>&1 &
 simulator_pid=$!; pids+=("$simulator_pid")

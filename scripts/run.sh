@@ -1,10 +1,7 @@
 #!/usr/bin/env bash
-# The main job: set up, build, generate the embedded procedural default database and show it.
+# The main job (README quick start): set up, build, and run the end-to-end demo — server on the
+# embedded default database, a simulated IS-900 read by the sensor agent, two subscribers.
+# Arguments are passed to scripts/demo.sh (--seconds N, --out DIR).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh
-scripts/build.sh posecast-db
-BUILD_DIR=${POSECAST_BUILD_DIR:-build}
-mkdir -p out
-"$BUILD_DIR/database_tools/posecast-db" generate --out out/default.pcdb
-"$BUILD_DIR/database_tools/posecast-db" info out/default.pcdb
+exec scripts/demo.sh "$@"
