@@ -5,6 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET=${1:-20}
 FUZZ_DIR=${POSECAST_FUZZ_DIR:-build-fuzz}
+# As in build.sh: ccache keys relative to the checkout, so clones in other folders share hits.
+export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
 if [ ! -f "$FUZZ_DIR/build.ninja" ]; then
   CC=clang CXX=clang++ cmake -S . -B "$FUZZ_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DPOSECAST_BUILD_FUZZERS=ON -DPOSECAST_BUILD_TESTS=OFF -DPOSECAST_BUILD_BENCHMARKS=OFF

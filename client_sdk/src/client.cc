@@ -11,6 +11,7 @@
 #include <thread>
 #include <utility>
 
+#include "posecast/client/channel.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/v1/posecast.grpc.pb.h"
 #include "proto_convert.h"
@@ -83,34 +84,36 @@ struct Client::Core {
   }
 };
 
-absl::StatusOr<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
-  if (absl::Status status = options.Validate(); !status.ok()) return status;
+std::shared_ptr<grpc::Channel> CreatePosecastChannel(const std::string& server,
+                                                     const TlsOptions& tls,
+                                                     bool dedicated_connection) {
   std::shared_ptr<grpc::ChannelCredentials> credentials;
   grpc::ChannelArguments args;
-  if (options.tls.enabled) {
+  if (tls.enabled) {
     grpc::SslCredentialsOptions ssl;
-    ssl.pem_root_certs = options.tls.root_ca_pem;
-    ssl.pem_cert_chain = options.tls.client_cert_pem;
-    ssl.pem_private_key = options.tls.client_key_pem;
+    ssl.pem_root_certs = tls.root_ca_pem;
+    ssl.pem_cert_chain = tls.client_cert_pem;
+    ssl.pem_private_key = tls.client_key_pem;
     credentials = grpc::SslCredentials(ssl);
-    if (!options.tls.server_name_override.empty()) {
-      args.SetSslTargetNameOverride(options.tls.server_name_override);
-    }
+    if (!tls.server_name_override.empty()) args.SetSslTargetNameOverride(tls.server_name_override);
   } else {
     credentials = grpc::InsecureChannelCredentials();
   }
-  // A restarted server should be found again within about a second, not gRPC's default 2 min
-  // maximum backoff; the SDK's own jittered backoff paces the stream retries on top.
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 20000);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
   args.SetInt(GRPC_ARG_MAX_RECEIVE_MESSAGE_LENGTH, 16 << 20);
-  if (options.dedicated_connection) args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+  if (dedicated_connection) args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+  return grpc::CreateCustomChannel(server, credentials, args);
+}
+
+absl::StatusOr<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
+  if (absl::Status status = options.Validate(); !status.ok()) return status;
   auto core = std::make_shared<Core>();
   core->options = options;
-  core->channel = grpc::CreateCustomChannel(options.server, credentials, args);
+  core->channel = CreatePosecastChannel(options.server, options.tls, options.dedicated_connection);
   core->stub = pb::PoseCast::NewStub(core->channel);
   if (!core->channel->WaitForConnected(std::chrono::system_clock::now() +
                                        options.connect_timeout)) {

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "posecast/agent/frame_buffer.h"
+#include "posecast/client/channel.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/v1/posecast.grpc.pb.h"
 
@@ -255,28 +256,7 @@ void Uplink::State::Run() {
 absl::StatusOr<std::unique_ptr<Uplink>> Uplink::Start(const UplinkOptions& options) {
   if (absl::Status s = options.Validate(); !s.ok()) return s;
   auto state = std::make_unique<State>(options);
-  std::shared_ptr<grpc::ChannelCredentials> credentials;
-  grpc::ChannelArguments args;
-  if (options.tls.enabled) {
-    grpc::SslCredentialsOptions ssl;
-    ssl.pem_root_certs = options.tls.root_ca_pem;
-    ssl.pem_cert_chain = options.tls.client_cert_pem;
-    ssl.pem_private_key = options.tls.client_key_pem;
-    credentials = grpc::SslCredentials(ssl);
-    if (!options.tls.server_name_override.empty()) {
-      args.SetSslTargetNameOverride(options.tls.server_name_override);
-    }
-  } else {
-    credentials = grpc::InsecureChannelCredentials();
-  }
-  // Find a restarted server within about a second (gRPC's default backoff grows to 2 min); our
-  // jittered backoff paces the attempts on top.
-  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
-  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
-  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
-  args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 20000);
-  args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
-  state->channel = grpc::CreateCustomChannel(options.server, credentials, args);
+  state->channel = client::CreatePosecastChannel(options.server, options.tls);
   state->stub = pb::PoseCast::NewStub(state->channel);
   State* raw = state.get();
   state->thread = std::thread([raw] { raw->Run(); });
