@@ -73,39 +73,35 @@ groups:
           summary: "posecast synthesis fails {{ $value | humanize }} frames/s on {{ $labels.instance }}"
           description: The synthesiser could not process frames for 2 minutes; see the server log.
 
-      # The server has no per-actor metrics, so input stalls are detected per server: publish
-      # streams are open but no frame arrived for 30 s (+ 30 s for), or an actor has no
-      # publisher. A single stalled actor among several live ones is not visible here; use
-      # WatchStats with per-actor ActorInfo (docs/service.md) for that.
+      # Per actor: the actor has a connected publisher (a Publish stream that has sent it at
+      # least one frame and is still open) but no frame was accepted for it in 30 s, for 30 s.
+      # Other actors on the same server may be fine. The series are bounded by --max-actors.
       - alert: PosecastInputStalled
         expr: |
-          sum by (job, instance) (posecast_publishers) > 0
-          and on (job, instance)
-          sum by (job, instance) (increase(posecast_frames_in_total[30s])) == 0
+          posecast_actor_publishers > 0
+          and on (job, instance, actor)
+          rate(posecast_actor_frames_in_total[30s]) == 0
         for: 30s
         labels:
           severity: critical
         annotations:
-          summary: "posecast receives no sensor frames on {{ $labels.instance }} although publishers are connected"
+          summary: "posecast actor {{ $labels.actor }} receives no sensor frames on {{ $labels.instance }} although its publisher is connected"
           description: >-
-            Publish streams are open but no frame was accepted for a minute: the agents'
-            trackers stopped delivering (serial link, tracker power) or every frame is rejected
-            (see PosecastFramesRejected).
+            The actor's Publish stream is open but no frame was accepted for it for a minute: its
+            agent's trackers stopped delivering (serial link, tracker power), the agent hangs, or
+            every frame is rejected (posecast_actor_frames_rejected_total; PosecastFramesRejected).
 
       - alert: PosecastActorWithoutPublisher
-        expr: |
-          sum by (job, instance) (posecast_actors)
-          > sum by (job, instance) (posecast_publishers)
+        expr: posecast_actor_publishers == 0
         for: 2m
         labels:
           severity: warning
         annotations:
-          summary: "posecast on {{ $labels.instance }} has more actors than publish streams"
+          summary: "posecast actor {{ $labels.actor }} on {{ $labels.instance }} has no publisher"
           description: >-
-            At least one actor's agent disconnected (or never started) 2 minutes ago: its
-            subscribers get no new poses. Actors stay in the registry until the server restarts,
-            so this clears when the agent reconnects or the server is restarted without it.
-            ListActors shows the publishers of each actor.
+            The actor's agent disconnected (or never started) 2 minutes ago: its subscribers get
+            no new poses. Actors stay in the registry until the server restarts, so this clears
+            when the agent reconnects or the server is restarted without it.
 
       - alert: PosecastNotReady
         expr: posecast_ready == 0
@@ -115,9 +111,10 @@ groups:
         annotations:
           summary: "posecast on {{ $labels.instance }} is not ready (health NOT_SERVING)"
           description: >-
-            The server has not finished loading its database and synthesis model after 2
-            minutes; it rejects frames with NOT_READY. Loading takes seconds; check the log for
-            a database or memory problem.
+            posecast_ready has been 0 for 2 minutes: the server has not finished loading its
+            database and synthesis model (loading takes seconds; check the log for a database
+            or memory problem), or its SIGTERM drain is stuck (a drain lasts at most
+            --shutdown-grace-ms). It rejects frames with NOT_READY meanwhile.
 
       - alert: PosecastDown
         expr: up{job=~"posecast.*"} == 0

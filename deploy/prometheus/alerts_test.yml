@@ -133,17 +133,22 @@ tests:
               summary: "posecast synthesis fails 200m frames/s on a:9464"
               description: The synthesiser could not process frames for 2 minutes; see the server log.
 
-  # Input stall: on instance a frames flow for 2 minutes, then stop while the publisher stays
-  # connected; instance b has no publisher and no frames (idle, not stalled).
+  # Input stall, per actor, all on instance a: alice's frames flow for 2 minutes, then stop while
+  # her publisher stays connected; bob's frames keep flowing; carol has no publisher and no
+  # frames (idle, not stalled: PosecastActorWithoutPublisher covers her, after 2 minutes).
   - interval: 5s
     input_series:
-      - series: 'posecast_publishers{job="posecast",instance="a:9464"}'
+      - series: 'posecast_actor_publishers{job="posecast",instance="a:9464",actor="alice"}'
         values: '1x60'
-      - series: 'posecast_frames_in_total{job="posecast",instance="a:9464"}'
+      - series: 'posecast_actor_frames_in_total{job="posecast",instance="a:9464",actor="alice"}'
         values: '0+200x24 4800x36'
-      - series: 'posecast_publishers{job="posecast",instance="b:9464"}'
+      - series: 'posecast_actor_publishers{job="posecast",instance="a:9464",actor="bob"}'
+        values: '1x60'
+      - series: 'posecast_actor_frames_in_total{job="posecast",instance="a:9464",actor="bob"}'
+        values: '0+200x60'
+      - series: 'posecast_actor_publishers{job="posecast",instance="a:9464",actor="carol"}'
         values: '0x60'
-      - series: 'posecast_frames_in_total{job="posecast",instance="b:9464"}'
+      - series: 'posecast_actor_frames_in_total{job="posecast",instance="a:9464",actor="carol"}'
         values: '0x60'
     alert_rule_test:
       - alertname: PosecastInputStalled
@@ -159,20 +164,22 @@ tests:
               severity: critical
               job: posecast
               instance: a:9464
+              actor: alice
             exp_annotations:
-              summary: "posecast receives no sensor frames on a:9464 although publishers are connected"
+              summary: "posecast actor alice receives no sensor frames on a:9464 although its publisher is connected"
               description: >-
-                Publish streams are open but no frame was accepted for a minute: the agents'
-                trackers stopped delivering (serial link, tracker power) or every frame is rejected
-                (see PosecastFramesRejected).
+                The actor's Publish stream is open but no frame was accepted for it for a minute: its
+                agent's trackers stopped delivering (serial link, tracker power), the agent hangs, or
+                every frame is rejected (posecast_actor_frames_rejected_total; PosecastFramesRejected).
 
-  # Two actors, two publishers; one agent disconnects at minute 5.
+  # Two actors with a publisher each; bob's agent disconnects at minute 5 (the server-wide
+  # publisher count would still look healthy if another stream had two actors).
   - interval: 5s
     input_series:
-      - series: 'posecast_actors{job="posecast",instance="a:9464"}'
-        values: '2x120'
-      - series: 'posecast_publishers{job="posecast",instance="a:9464"}'
-        values: '2x60 1x60'
+      - series: 'posecast_actor_publishers{job="posecast",instance="a:9464",actor="alice"}'
+        values: '1x120'
+      - series: 'posecast_actor_publishers{job="posecast",instance="a:9464",actor="bob"}'
+        values: '1x60 0x60'
     alert_rule_test:
       - alertname: PosecastActorWithoutPublisher
         eval_time: 6m
@@ -184,13 +191,13 @@ tests:
               severity: warning
               job: posecast
               instance: a:9464
+              actor: bob
             exp_annotations:
-              summary: "posecast on a:9464 has more actors than publish streams"
+              summary: "posecast actor bob on a:9464 has no publisher"
               description: >-
-                At least one actor's agent disconnected (or never started) 2 minutes ago: its
-                subscribers get no new poses. Actors stay in the registry until the server restarts,
-                so this clears when the agent reconnects or the server is restarted without it.
-                ListActors shows the publishers of each actor.
+                The actor's agent disconnected (or never started) 2 minutes ago: its subscribers get
+                no new poses. Actors stay in the registry until the server restarts, so this clears
+                when the agent reconnects or the server is restarted without it.
 
   # Readiness and reachability: instance a never becomes ready; instance b stops answering.
   - interval: 5s
@@ -217,9 +224,10 @@ tests:
             exp_annotations:
               summary: "posecast on a:9464 is not ready (health NOT_SERVING)"
               description: >-
-                The server has not finished loading its database and synthesis model after 2
-                minutes; it rejects frames with NOT_READY. Loading takes seconds; check the log for
-                a database or memory problem.
+                posecast_ready has been 0 for 2 minutes: the server has not finished loading its
+                database and synthesis model (loading takes seconds; check the log for a database
+                or memory problem), or its SIGTERM drain is stuck (a drain lasts at most
+                --shutdown-grace-ms). It rejects frames with NOT_READY meanwhile.
       - alertname: PosecastDown
         eval_time: 1m30s
         exp_alerts: []

@@ -164,9 +164,9 @@ Engine::IngestResult Engine::Ingest(const v1::SensorFrame& frame, uint64_t strea
   std::string message;
   v1::RejectReason reason =
       ValidateSensorFrame(frame, pending.capture_ns, &pending.frame, &message);
-  if (reason == v1::REJECT_REASON_UNSPECIFIED) {
-    result.actor = FindActor(frame.actor());
-  }
+  // Looked up before the reject too, so that an existing actor's malformed frames count in its
+  // ActorInfo.frames_rejected and posecast_actor_frames_rejected_total.
+  result.actor = FindActor(frame.actor());
   if (reason != v1::REJECT_REASON_UNSPECIFIED) return reject(reason, std::move(message));
 
   if (!result.actor) {

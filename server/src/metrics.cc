@@ -201,4 +201,35 @@ std::string ServiceMetrics::RenderPrometheus() const {
   return out;
 }
 
+void AppendActorMetrics(std::span<const ActorMetricsSample> actors, std::string* out) {
+  struct Family {
+    std::string_view name;
+    std::string_view type;
+    std::string_view help;
+    double (*value)(const ActorMetricsSample&);
+  };
+  static constexpr Family kFamilies[] = {
+      {"posecast_actor_frames_in_total", "counter", "Sensor frames accepted, per actor.",
+       [](const ActorMetricsSample& a) { return static_cast<double>(a.frames_in); }},
+      {"posecast_actor_frames_rejected_total", "counter",
+       "Sensor frames rejected in the ack, per actor (frames naming an unknown actor are not "
+       "attributed).",
+       [](const ActorMetricsSample& a) { return static_cast<double>(a.frames_rejected); }},
+      {"posecast_actor_poses_total", "counter", "Poses synthesised, per actor.",
+       [](const ActorMetricsSample& a) { return static_cast<double>(a.frames_solved); }},
+      {"posecast_actor_publishers", "gauge", "Open Publish streams publishing to the actor.",
+       [](const ActorMetricsSample& a) { return static_cast<double>(a.publishers); }},
+      {"posecast_actor_subscribers", "gauge", "Open Subscribe streams on the actor.",
+       [](const ActorMetricsSample& a) { return static_cast<double>(a.subscribers); }},
+  };
+  for (const Family& family : kFamilies) {
+    Header(out, family.name, family.type, family.help);
+    for (const ActorMetricsSample& actor : actors) {
+      // Actor names are [A-Za-z0-9_.-] (IsValidActorName), so the label needs no escaping.
+      StrAppend(out, family.name, "{actor=\"", actor.name, "\"} ",
+                FormatDouble(family.value(actor)), "\n");
+    }
+  }
+}
+
 }  // namespace posecast::server

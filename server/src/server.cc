@@ -11,6 +11,7 @@
 #include <memory>
 #include <sstream>
 #include <thread>
+#include <vector>
 
 #include "posecast/core/str_cat.h"
 #include "posecast/server/engine.h"
@@ -193,15 +194,31 @@ int RunServer(const ServerOptions& options) {
   int metrics_port = 0;
   if (options.metrics_listen != "off") {
     http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
-      res.set_content(metrics.RenderPrometheus(), "text/plain; version=0.0.4; charset=utf-8");
+      std::string text = metrics.RenderPrometheus();
+      std::vector<std::shared_ptr<Actor>> actors = engine.Actors();
+      std::vector<v1::ActorInfo> infos(actors.size());
+      std::vector<ActorMetricsSample> samples(actors.size());
+      for (size_t i = 0; i < actors.size(); ++i) {
+        actors[i]->FillInfo(&infos[i]);
+        samples[i] = {.name = infos[i].name(),
+                      .frames_in = infos[i].frames_received(),
+                      .frames_rejected = infos[i].frames_rejected(),
+                      .frames_solved = infos[i].frames_synthesized(),
+                      .publishers = infos[i].publishers(),
+                      .subscribers = infos[i].subscribers()};
+      }
+      AppendActorMetrics(samples, &text);
+      res.set_content(text, "text/plain; version=0.0.4; charset=utf-8");
     });
     http.Get("/healthz", [&](const httplib::Request&, httplib::Response& res) {
       res.set_content("ok\n", "text/plain");
     });
     http.Get("/readyz", [&](const httplib::Request&, httplib::Response& res) {
-      bool ready = engine.ready();
+      // posecast_ready: 0 while loading, 1 while serving, 0 again once the drain began.
+      bool ready = metrics.ready.value() == 1;
       res.status = ready ? 200 : 503;
-      res.set_content(ready ? "ready\n" : "loading\n", "text/plain");
+      res.set_content(ready ? "ready\n" : (engine.ready() ? "draining\n" : "loading\n"),
+                      "text/plain");
     });
     std::string host;
     int port = 0;
@@ -263,6 +280,7 @@ int RunServer(const ServerOptions& options) {
   const auto steady_deadline = std::chrono::steady_clock::now() + grace;
   health->SetServingStatus(false);
   health->SetServingStatus(kServiceName, false);
+  metrics.ready.Set(0);  // mirrors health NOT_SERVING: load balancers and alerts see the drain
   service->StopPublishers();
   if (!engine.WaitIdle(steady_deadline)) spdlog::warn("synthesis did not drain in time");
   service->DrainStreams();

@@ -319,6 +319,17 @@ TEST_F(OpsStackTest, PrometheusScrapesTheServerUnderLoadEvaluatesTheAlertsAndThe
   ASSERT_EQ(answer["data"]["result"].size(), 1u) << answer.dump();
   EXPECT_GT(SampleValue(answer["data"]["result"][0]), 20.0) << answer.dump();
 
+  // Per actor: each of the bench's two actors has its own accepted-frame rate and one publisher.
+  answer = QueryUntil(
+      "sum by (actor) (rate(posecast_actor_frames_in_total[10s])) > 10 and on (actor) "
+      "sum by (actor) (posecast_actor_publishers) == 1",
+      [](const Json& r) { return r.size() == 2; }, seconds(30));
+  std::set<std::string> actors;
+  for (const Json& sample : answer["data"]["result"]) {
+    actors.insert(sample["metric"].value("actor", ""));
+  }
+  EXPECT_EQ(actors, (std::set<std::string>{"bench-0", "bench-1"})) << answer.dump();
+
   // Every rule of alerts.yml is loaded, evaluated and healthy; then the alert states follow
   // from the load: rejects (unauthenticated) active, input flowing, server ready and up.
   const std::set<std::string> file_alerts = AlertNamesInFile();

@@ -104,6 +104,21 @@ struct ServiceMetrics {
   std::string RenderPrometheus() const;
 };
 
+// One actor's figures for the per-actor series (posecast_actor_*{actor="…"}). The registry holds
+// at most --max-actors actors and never forgets one until restart, so these series are bounded
+// by 5 × --max-actors.
+struct ActorMetricsSample {
+  std::string_view name;
+  uint64_t frames_in = 0;        // accepted frames
+  uint64_t frames_rejected = 0;  // frames refused in the ack (any reason) once the actor exists
+  uint64_t frames_solved = 0;    // poses synthesised
+  int64_t publishers = 0;        // open Publish streams that published to it
+  int64_t subscribers = 0;       // open Subscribe streams
+};
+
+// Appends the per-actor families (HELP/TYPE lines even when there is no actor yet).
+void AppendActorMetrics(std::span<const ActorMetricsSample> actors, std::string* out);
+
 }  // namespace posecast::server
 
 #endif  // POSECAST_SERVER_METRICS_H_
