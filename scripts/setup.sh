@@ -14,7 +14,7 @@ PACKAGES=(
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc libhidapi-dev
   libspdlog-dev libcpp-httplib-dev libcairo2-dev nlohmann-json3-dev
   # tests and benchmarks
-  libgtest-dev libgmock-dev googletest libbenchmark-dev python3
+  libgtest-dev libgmock-dev googletest libbenchmark-dev python3 python3-matplotlib
   # service integration tests (self-signed TLS certificates)
   openssl
   # operations tests (tests/ops: prometheus, promtool)

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -31,7 +32,10 @@ using Clock = std::chrono::steady_clock;
 constexpr char kUsage[] =
     "usage: posecast-bench --server HOST:PORT --actors A --subscribers S --rate HZ --seconds T\n"
     "                      [--token-file F] --json FILE [--warmup T0] [--actor-prefix P]\n"
-    "Publishes for T0 + T seconds (T0 default 1); latencies count frames captured after T0.\n";
+    "                      [--malformed-rate HZ]\n"
+    "Publishes for T0 + T seconds (T0 default 1); latencies count frames captured after T0.\n"
+    "--malformed-rate: one more stream sends malformed frames (NaN position, infinite\n"
+    "orientation, non-unit quaternion in turn) for actor P-malformed at HZ alongside the load.\n";
 
 // Stage names match the server's metrics (posecast_stage_seconds{stage=...}).
 constexpr int kNumStages = 6;
@@ -100,7 +104,7 @@ nlohmann::json Percentiles(const LatencyStats& stats) {
 int Run(const std::vector<std::string>& args) {
   auto flags = ToolFlags::Parse(args,
                                 {"server", "actors", "subscribers", "rate", "seconds", "token-file",
-                                 "json", "warmup", "actor-prefix"},
+                                 "json", "warmup", "actor-prefix", "malformed-rate"},
                                 {"help"});
   if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage);
   if (flags->Has("help")) {
@@ -116,8 +120,9 @@ int Run(const std::vector<std::string>& args) {
   auto rate = flags->GetDouble("rate", 40, 0.1, 1000);
   auto seconds = flags->GetDouble("seconds", 10, 0.1, 3600);
   auto warmup = flags->GetDouble("warmup", 1.0, 0.0, 60);
-  for (const absl::Status& s :
-       {actors.status(), subscribers.status(), rate.status(), seconds.status(), warmup.status()}) {
+  auto malformed_rate = flags->GetDouble("malformed-rate", 0.0, 0.1, 100000);
+  for (const absl::Status& s : {actors.status(), subscribers.status(), rate.status(),
+                                seconds.status(), warmup.status(), malformed_rate.status()}) {
     if (!s.ok()) return Fail(std::string(s.message()));
   }
   const std::string server = flags->GetString("server");
@@ -225,6 +230,49 @@ int Run(const std::vector<std::string>& args) {
       if (absl::Status s = (*publisher)->Finish(); !s.ok() && p.status.ok()) p.status = s;
     });
   }
+  // A misbehaving agent: malformed frames on their own stream, from the start to the end.
+  PublisherRecord malformed;
+  malformed.actor = prefix + "-malformed";
+  if (*malformed_rate > 0) {
+    threads.emplace_back([&] {
+      auto publisher = (*publish_client)->Publish(malformed.actor);
+      if (!publisher.ok()) {
+        malformed.status = publisher.status();
+        return;
+      }
+      const double bad_period_s = 1.0 / *malformed_rate;
+      const std::vector<SensorFrame>& good = publishers[0].frames;
+      const auto steady_start = Clock::now() + std::chrono::nanoseconds(start_ns - NowUnixNs());
+      for (uint64_t i = 0;; ++i) {
+        std::this_thread::sleep_until(
+            steady_start + std::chrono::nanoseconds(static_cast<int64_t>(i * bad_period_s * 1e9)));
+        const int64_t now = NowUnixNs();
+        if (now > end_ns) break;
+        SensorFrame frame = good[i % good.size()];
+        switch (i % 3) {
+          case 0:
+            frame.sites[0].position_m.x() = std::numeric_limits<double>::quiet_NaN();
+            break;
+          case 1:
+            frame.sites[1].orientation.x() = std::numeric_limits<double>::infinity();
+            break;
+          default:
+            frame.sites[2].orientation.coeffs() *= 0.5;
+            break;
+        }
+        if (absl::Status s = (*publisher)->Send(frame, i + 1, now); !s.ok()) {
+          malformed.status = s;
+          break;
+        }
+        ++malformed.published;
+      }
+      (*publisher)->WaitForAcks(malformed.published, std::chrono::seconds(5));
+      malformed.stats = (*publisher)->stats();
+      if (absl::Status s = (*publisher)->Finish(); !s.ok() && malformed.status.ok()) {
+        malformed.status = s;
+      }
+    });
+  }
   for (std::thread& t : threads) t.join();
   // Let the last frames through synthesis and fan-out (bounded).
   const auto drain_deadline = Clock::now() + std::chrono::seconds(3);
@@ -303,6 +351,15 @@ int Run(const std::vector<std::string>& args) {
   for (int k = 0; k < kNumStages; ++k) stages[kStageNames[k]] = Percentiles(stage_totals[k]);
   report["stages"] = std::move(stages);
   report["publishers"] = std::move(pubs);
+  if (*malformed_rate > 0) {
+    report["malformed"] = {{"actor", malformed.actor},
+                           {"rate_hz", *malformed_rate},
+                           {"sent", malformed.published},
+                           {"accepted", malformed.stats.accepted},
+                           {"rejected", malformed.stats.rejected},
+                           {"last_reject", malformed.stats.last_reject},
+                           {"status", malformed.status.ok() ? "OK" : malformed.status.ToString()}};
+  }
   report["subscribers"] = std::move(subs);
   std::ofstream out(flags->GetString("json"));
   out << report.dump(1) << "\n";
@@ -319,6 +376,7 @@ int Run(const std::vector<std::string>& args) {
   for (const PublisherRecord& p : publishers) {
     if (!p.status.ok()) return Fail(p.actor + ": " + p.status.ToString());
   }
+  if (!malformed.status.ok()) return Fail(malformed.actor + ": " + malformed.status.ToString());
   return 0;
 }
 
