@@ -277,41 +277,48 @@ scenario_server_restart() {
 }
 
 scenario_silent_sensor() {
-  begin silent_sensor "one IS-900 station silent for ${fault_s} s (posecast-agent simulate-is900 -> is900)"
+  begin silent_sensor "IS-900 station 3 (left hand) silent for ${fault_s} s (posecast-agent simulate-is900 -> is900, 60 Hz)"
   [ $have_agent -eq 1 ] || { skip "posecast-agent is not built"; return; }
-  if ! "$AGENT" simulate-is900 --help 2>&1 | grep -q 'silent'; then
-    skip "this posecast-agent has no simulate-is900 'silent' fault"; return
-  fi
   start_server; set_server
-  local link=$dir/is900
-  meta "cmd $(basename "$AGENT") simulate-is900 --link is900 --faults silent"
-  "$AGENT" simulate-is900 --link "$link" --faults silent >"$dir/simulator.log" 2>&1 &
-  track $!
-  for _ in $(seq 100); do [ -e "$link" ] && break; sleep 0.1; done
+  meta "rate 60"
+  local link=$dir/is900 silent_at=$((pre_s + 2))
   local subs=() i
-  for i in 0 1; do start_sub "sub$i" silent $((total_fault_s + 3)); subs+=("$sub_pid"); done
+  for i in 0 1; do start_sub "sub$i" silent $((total_fault_s + 4)); subs+=("$sub_pid"); done
+  meta "cmd $(basename "$AGENT") simulate-is900 --link is900 --faults silent:3:$silent_at:$fault_s"
+  local t0; t0=$(now_ns)
+  "$AGENT" simulate-is900 --link "$link" --faults "silent:3:$silent_at:$fault_s" \
+    >"$dir/simulator.log" 2>&1 &
+  track $!
+  for _ in $(seq 100); do [ -e "$link" ] && break; sleep 0.05; done
   start_agent agent silent is900 --device "$link"
   local agent=$agent_pid
+  # The simulator's fault clock starts with the simulator.
+  meta "event fault_start $((t0 + silent_at * 1000000000))"
+  meta "event fault_end $((t0 + (silent_at + fault_s) * 1000000000))"
   wait_pids "${subs[@]}"
   stop_pid "$agent" INT
   finish
 }
 
+# posecast-agent simulate applies --noise to a whole run, so the storm is a second agent run
+# between two clean ones on the same actor (each swap costs the agent's start-up).
 scenario_outlier_storm() {
-  begin outlier_storm "position outliers on 30 % of site readings (0.3-1.0 m) for ${fault_s} s between clean runs"
+  begin outlier_storm "position outliers on 30 % of site readings (0.3-1.0 m) for ${fault_s} s between clean runs (posecast-agent simulate, 40 Hz)"
   [ $have_agent -eq 1 ] || { skip "posecast-agent is not built"; return; }
   start_server; set_server
   local subs=() i
-  for i in 0 1; do start_sub "sub$i" storm $((total_fault_s + 5)); subs+=("$sub_pid"); done
+  for i in 0 1; do start_sub "sub$i" storm $((total_fault_s + 6)); subs+=("$sub_pid"); done
   start_agent clean1 storm "${agent_sim[@]}"
   sleep "$pre_s"
+  event swap1
   stop_pid "$agent_pid" INT
-  event fault_start
   start_agent storm storm "${agent_sim[@]}" --noise outliers=0.3,outlier_min=0.3,outlier_max=1.0
+  event fault_start
   sleep "$fault_s"
+  event swap2
   stop_pid "$agent_pid" INT
-  event fault_end
   start_agent clean2 storm "${agent_sim[@]}"
+  event fault_end
   local agent=$agent_pid
   wait_pids "${subs[@]}"
   stop_pid "$agent" INT

@@ -41,6 +41,8 @@ struct FrameRecord {
   int64_t client_received_ns;
   double latency_ms;
   uint64_t missed;
+  int sites_missing;
+  double position_error_m;
 };
 
 int Fail(const std::string& message) {
@@ -156,7 +158,7 @@ int Run(const std::vector<std::string>& args) {
     window_ms.Add(ms);
     if (flags->Has("json")) {
       frames.push_back({pose->sequence, pose->times.capture_ns, pose->times.client_received_ns, ms,
-                        pose->missed});
+                        pose->missed, pose->status.sites_missing, pose->status.position_error_m});
     }
     if (recorder.has_value() && !recorder->Add(*pose)) ++bvh_mismatch;
     last = std::move(pose);
@@ -191,7 +193,9 @@ int Run(const std::vector<std::string>& args) {
                       {"capture_ns", f.capture_ns},
                       {"client_received_ns", f.client_received_ns},
                       {"latency_ms", f.latency_ms},
-                      {"missed", f.missed}});
+                      {"missed", f.missed},
+                      {"sites_missing", f.sites_missing},
+                      {"position_error_m", f.position_error_m}});
     }
     j["frames"] = std::move(list);
     std::ofstream out(flags->GetString("json"));

@@ -27,6 +27,9 @@ SOAK_FLAT_GROWTH_MIB = 2.0
 # subscriber's pre-fault p99 (and never stricter than FRESH_FLOOR_MS).
 FRESH_P99_FACTOR = 2.0
 FRESH_FLOOR_MS = 5.0
+# After a data-quality fault, the solver's position error counts as recovered once it is within
+# this factor of its pre-fault median (and every site is back).
+QUALITY_ERROR_FACTOR = 1.5
 PUBLISH_RATE_HZ = 40.0
 
 STAGES = ["ingest", "queue_wait", "solve", "fanout", "delivery", "end_to_end"]
@@ -175,13 +178,25 @@ def load_section(name, res, plots_dir, lines, rel_plots):
         f"| {meta.get('load_start', '?')} → {meta.get('load_end', '?')} | "
         f"{bench['frames_published']} | {bench['frames_delivered']} of {expected} | {missed} | "
         f"{dropped} | {gaps} | {bench['frames_rejected']} | {fmt(cpu)} | {fmt(rss, 1)} |\n")
-    lines.append("| stage (ms) | p50 | p90 | p99 | max |")
-    lines.append("|---|---|---|---|---|")
+    # The server's own histograms over the whole run (last scrape), for comparison: its ingest
+    # is the Publish reactor's work only, its end_to_end stops at the write's start (sent_ns).
+    last = next((r["metrics"] for r in reversed(samples) if r.get("metrics")), None)
+    lines.append("| stage (ms) | p50 | p90 | p99 | max | server histogram p50 / p99 |")
+    lines.append("|---|---|---|---|---|---|")
     for stage in STAGES:
         s = bench["stages"][stage]
+        srv = "–"
+        if last and stage != "delivery":
+            b = e2e_buckets(last, f"posecast_{stage}_seconds_bucket")
+            srv = (f"{fmt(histogram_quantile(b, 0.5) * 1e3)} / "
+                   f"{fmt(histogram_quantile(b, 0.99) * 1e3)}")
         lines.append(f"| {stage} | {fmt(s['p50'])} | {fmt(s['p90'])} | {fmt(s['p99'])} | "
-                     f"{fmt(s['max'], 1)} |")
+                     f"{fmt(s['max'], 1)} | {srv} |")
     lines.append("")
+    lines.append("bench stages: ingest = server receive − capture (client send, loopback, the "
+                 "server's read), queue_wait, solve, fanout = write start − solved, delivery = "
+                 "client receive − write start. Server histograms: `posecast_*_seconds` "
+                 "(docs/metrics.md); their ingest is the reactor's own work.\n")
     return {
         "name": name,
         "p50": lat["p50"],
@@ -320,7 +335,35 @@ def sub_frames(res, name):
     return j.get("frames", []) if j else []
 
 
-def fault_analysis(frames, fault_start_ns, fault_end_ns):
+def quality_analysis(frames, fault_start_ns, fault_end_ns):
+    """What the server saw in the poses: sites missing and the solver's position error."""
+    if not frames or "sites_missing" not in frames[0]:
+        return None
+    before = [f for f in frames if f["capture_ns"] < fault_start_ns]
+    during = [f for f in frames if fault_start_ns <= f["capture_ns"] < fault_end_ns]
+    after = [f for f in frames if f["capture_ns"] >= fault_end_ns]
+    med = lambda xs: statistics.median(xs) if xs else float("nan")  # noqa: E731
+    base_err = med([f["position_error_m"] for f in before])
+    all_sites = next((f for f in after if f["sites_missing"] == 0), None)
+    good_err = base_err * QUALITY_ERROR_FACTOR if base_err == base_err else float("nan")
+    err_ok = next((f for f in after if f["sites_missing"] == 0 and
+                   f["position_error_m"] <= good_err), None)
+    gone = [f for f in frames if f["sites_missing"] > 0]
+    observed_s = ((gone[-1]["capture_ns"] - gone[0]["capture_ns"]) / 1e9 if gone else 0.0)
+    return {
+        "observed_s": observed_s,
+        "missing_during": max((f["sites_missing"] for f in during), default=0),
+        "poses_missing_sites": sum(1 for f in during if f["sites_missing"] > 0),
+        "during_n": len(during),
+        "err_before_mm": base_err * 1e3,
+        "err_during_mm": med([f["position_error_m"] for f in during]) * 1e3,
+        "err_after_mm": med([f["position_error_m"] for f in after]) * 1e3,
+        "sites_back_ms": (all_sites["capture_ns"] - fault_end_ns) / 1e6 if all_sites else float("nan"),
+        "error_back_ms": (err_ok["capture_ns"] - fault_end_ns) / 1e6 if err_ok else float("nan"),
+    }
+
+
+def fault_analysis(frames, fault_start_ns, fault_end_ns, rate_hz=PUBLISH_RATE_HZ):
     """Per subscriber: baseline, outage, poses lost, recovery."""
     if not frames:
         return None
@@ -345,7 +388,7 @@ def fault_analysis(frames, fault_start_ns, fault_end_ns):
         span_s = (first_fresh["capture_ns"] - fault_start_ns) / 1e9
         arrived = sum(1 for f in frames
                       if fault_start_ns <= f["capture_ns"] < first_fresh["capture_ns"])
-        lost = max(0, round(span_s * PUBLISH_RATE_HZ) - arrived)
+        lost = max(0, round(span_s * rate_hz) - arrived)
     post = [f["latency_ms"] for f in after
             if first_fresh and f["client_received_ns"] >= first_fresh["client_received_ns"]]
     return {
@@ -361,6 +404,23 @@ def fault_analysis(frames, fault_start_ns, fault_end_ns):
         "post_p99": percentile(post, 0.99),
         "fresh_ms": fresh_ms,
     }
+
+
+TAIL_MS = 5.0
+
+
+def tail_attribution(frame_lists, fault_start_ns, fault_end_ns):
+    """Slow poses (> TAIL_MS) slow at every subscriber vs only at some, outside the fault."""
+    by_seq = []
+    for frames in frame_lists:
+        by_seq.append({f["sequence"]: f["latency_ms"] for f in frames
+                       if not (fault_start_ns - 1e9 <= f["client_received_ns"] <= fault_end_ns + 1e9)})
+    common = set.intersection(*(set(d) for d in by_seq)) if by_seq else set()
+    if not common:
+        return None
+    slow_any = [q for q in common if any(d[q] > TAIL_MS for d in by_seq)]
+    slow_all = [q for q in slow_any if all(d[q] > TAIL_MS for d in by_seq)]
+    return {"common": len(common), "slow_any": len(slow_any), "slow_all": len(slow_all)}
 
 
 def plot_fault(res, names, events, path, title):
@@ -437,10 +497,11 @@ def fault_section(name, res, plots_dir, rel_plots, lines, summary):
         lines.append("The fault was not injected (no events recorded).\n")
         return
     fs, fe = ev["fault_start"], ev["fault_end"]
-    lines.append(f"Fault from {fmt((fe - fs) / 1e9, 2)} s: start → end of the injected fault. "
+    rate_hz = float(meta.get("rate", PUBLISH_RATE_HZ))
+    lines.append(f"Fault for {fmt((fe - fs) / 1e9, 2)} s: start → end of the injected fault. "
                  f"Recovery: from the fault's end to the first pose whose latency is within "
                  f"max({FRESH_FLOOR_MS:g} ms, {FRESH_P99_FACTOR:g} × the subscriber's pre-fault "
-                 f"p99). Poses lost: expected at {PUBLISH_RATE_HZ:g} Hz between the fault's start "
+                 f"p99). Poses lost: expected at {rate_hz:g} Hz between the fault's start "
                  f"and that pose, minus those that arrived.\n")
     lines.append("| subscriber | poses | pre-fault p50 / p99 (ms) | p99 during the fault | "
                  "longest silence (ms) | poses lost | missed (server queue) | recovery (ms) | "
@@ -449,7 +510,7 @@ def fault_section(name, res, plots_dir, rel_plots, lines, summary):
     stalled = meta.get("stalled", "")
     rows = []
     for s in subs:
-        a = fault_analysis(res[s].get("frames", []), fs, fe)
+        a = fault_analysis(res[s].get("frames", []), fs, fe, rate_hz)
         if a is None:
             lines.append(f"| {s} | 0 | – | – | – | – | – | – | – | – |")
             continue
@@ -461,6 +522,37 @@ def fault_section(name, res, plots_dir, rel_plots, lines, summary):
             f"{fmt(a['lost'], 0)} | {a['missed']} | {fmt(a['recovery_ms'], 0)} | "
             f"{fmt(a['post_p99'])} | {res[s].get('reconnects', '–')} |")
     lines.append("")
+    quality = [(s, quality_analysis(res[s].get("frames", []), fs, fe)) for s in subs]
+    quality = [(s, q) for s, q in quality if q]
+    if name in ("silent_sensor", "outlier_storm") and quality:
+        lines.append("What the poses carried (`PoseFrame.status`, by capture time): sites missing "
+                     "and the solver's position error (distance between the pose's sensor sites "
+                     "and the measured ones, median). Quality back: from the fault's end to the "
+                     "first pose with every site and an error within "
+                     f"{QUALITY_ERROR_FACTOR:g} × the pre-fault median.\n")
+        lines.append("| subscriber | poses missing a site during the fault | first → last pose "
+                     "missing a site (s) | most sites missing | "
+                     "position error before / during / after (mm) | all sites back (ms) | "
+                     "quality back (ms) |")
+        lines.append("|---|---|---|---|---|---|---|")
+        for s, q in quality:
+            lines.append(f"| {s} | {q['poses_missing_sites']} of {q['during_n']} | "
+                         f"{fmt(q['observed_s'])} | "
+                         f"{q['missing_during']} | {fmt(q['err_before_mm'], 1)} / "
+                         f"{fmt(q['err_during_mm'], 1)} / {fmt(q['err_after_mm'], 1)} | "
+                         f"{fmt(q['sites_back_ms'], 0)} | {fmt(q['error_back_ms'], 0)} |")
+        lines.append("")
+    others = [s for s in subs if s != stalled]
+    if stalled and len(others) >= 2:
+        t = tail_attribution([res[s].get("frames", []) for s in others], fs, fe)
+        if t:
+            lines.append(
+                f"Where the tail comes from (poses outside the fault window, subscribers "
+                f"{', '.join(others)}): {t['slow_any']} of {t['common']} poses took more than "
+                f"{TAIL_MS:g} ms at some subscriber; {t['slow_all']} of those were slow at every "
+                f"subscriber (delayed before fan-out or the whole machine stalled), "
+                f"{t['slow_any'] - t['slow_all']} at only some (delayed in delivery to that "
+                f"subscriber).\n")
     for extra in ("agent", "agent1", "agent2", "storm", "clean1", "clean2"):
         if isinstance(res.get(extra), dict):
             lines.append(f"`{extra}` counters: `{json.dumps(res[extra], sort_keys=True)}`\n")
@@ -476,6 +568,14 @@ def fault_section(name, res, plots_dir, rel_plots, lines, summary):
             rec = f"stalled: {fmt(st[0]['recovery_ms'], 0)} ms" if st else "?"
             impact = "others' p99 during " + ", ".join(fmt(a["during_p99"]) for a in others) + " ms"
             summary.append((name, lost, rec, impact))
+        elif name in ("silent_sensor", "outlier_storm") and quality:
+            q = quality[0][1]
+            a = rows[0][1]
+            summary.append((name, f"{fmt(a['lost'], 0)} poses lost; {q['poses_missing_sites']} of "
+                            f"{q['during_n']} poses without a site; position error "
+                            f"{fmt(q['err_before_mm'], 1)} → {fmt(q['err_during_mm'], 1)} mm",
+                            f"quality back {fmt(q['error_back_ms'], 0)} ms after the fault",
+                            f"p99 {fmt(a['base_p99'])} → {fmt(a['during_p99'])} ms during"))
         else:
             summary.append((name, ", ".join(fmt(a["lost"], 0) for _, a in rows) + " poses lost",
                             ", ".join(fmt(a["recovery_ms"], 0) for _, a in rows) + " ms",
