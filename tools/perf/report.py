@@ -193,10 +193,6 @@ def load_section(name, res, plots_dir, lines, rel_plots):
         lines.append(f"| {stage} | {fmt(s['p50'])} | {fmt(s['p90'])} | {fmt(s['p99'])} | "
                      f"{fmt(s['max'], 1)} | {srv} |")
     lines.append("")
-    lines.append("bench stages: ingest = server receive − capture (client send, loopback, the "
-                 "server's read), queue_wait, solve, fanout = write start − solved, delivery = "
-                 "client receive − write start. Server histograms: `posecast_*_seconds` "
-                 "(docs/metrics.md); their ingest is the reactor's own work.\n")
     return {
         "name": name,
         "p50": lat["p50"],
@@ -599,6 +595,13 @@ def machine():
     return f"{os.cpu_count()} cores ({model}), {platform.system()} {platform.release()}"
 
 
+note_text = ("bench stages: ingest = server receive − capture (client send, loopback, the "
+             "server's read), queue_wait, solve, fanout = write start − solved, delivery = "
+             "client receive − write start. Server histograms: `posecast_*_seconds` "
+             "(docs/metrics.md) over the whole run; their ingest is the reactor's own work and "
+             "their end_to_end stops at the write's start.\n")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--results", required=True)
@@ -648,6 +651,7 @@ def main():
     verdict = []
     if load_names:
         L.append("## Load\n")
+        L.append(note_text)
         for n in load_names:
             s = load_section(n, results[n], args.plots, L, rel_plots)
             if s:
