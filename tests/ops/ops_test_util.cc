@@ -14,53 +14,10 @@
 #include <sstream>
 #include <thread>
 
+#include "tests/server/server_test_util.h"
+
 namespace posecast::ops_testing {
 namespace {
-
-pid_t Spawn(const std::vector<std::string>& args, const std::string& log_path) {
-  pid_t pid = fork();
-  if (pid != 0) return pid;
-  int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd >= 0) {
-    dup2(fd, STDOUT_FILENO);
-    dup2(fd, STDERR_FILENO);
-    close(fd);
-  }
-  int null_in = open("/dev/null", O_RDONLY);
-  if (null_in >= 0) {
-    dup2(null_in, STDIN_FILENO);
-    close(null_in);
-  }
-  std::vector<char*> argv;
-  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  execv(argv[0], argv.data());
-  _exit(127);
-}
-
-// waitpid with a timeout; the exit code, or -1 (signalled, or timed out and then SIGKILLed).
-int WaitExit(pid_t pid, std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (true) {
-    int status = 0;
-    pid_t r = waitpid(pid, &status, WNOHANG);
-    if (r == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    if (r < 0) return -1;
-    if (std::chrono::steady_clock::now() > deadline) {
-      kill(pid, SIGKILL);
-      waitpid(pid, &status, 0);
-      return -1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-}
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 bool IsNameStart(char c) {
   return std::isalpha(static_cast<unsigned char>(c)) != 0 || c == '_' || c == ':';
@@ -70,7 +27,7 @@ bool IsNameChar(char c) { return IsNameStart(c) || std::isdigit(static_cast<unsi
 }  // namespace
 
 ChildProcess::ChildProcess(const std::vector<std::string>& argv, std::string log_path)
-    : pid_(Spawn(argv, log_path)), log_path_(std::move(log_path)) {}
+    : pid_(testing::SpawnProcess(argv, log_path)), log_path_(std::move(log_path)) {}
 
 ChildProcess::~ChildProcess() {
   if (pid_ > 0) Stop(std::chrono::seconds(10));
@@ -88,7 +45,7 @@ bool ChildProcess::running() {
 
 int ChildProcess::Wait(std::chrono::milliseconds timeout) {
   if (pid_ <= 0) return -1;
-  const int code = WaitExit(pid_, timeout);
+  const int code = testing::WaitExit(pid_, timeout);
   pid_ = -1;
   return code;
 }
@@ -99,7 +56,7 @@ int ChildProcess::Stop(std::chrono::milliseconds timeout) {
   return Wait(timeout);
 }
 
-std::string ChildProcess::log() const { return ReadAll(log_path_); }
+std::string ChildProcess::log() const { return testing::ReadFile(log_path_); }
 
 int RunToExit(const std::vector<std::string>& argv, std::string* output,
               std::chrono::milliseconds timeout) {
@@ -107,9 +64,9 @@ int RunToExit(const std::vector<std::string>& argv, std::string* output,
   int fd = mkstemp(pattern);
   if (fd < 0) return -1;
   close(fd);
-  pid_t pid = Spawn(argv, pattern);
-  const int code = WaitExit(pid, timeout);
-  *output = ReadAll(pattern);
+  pid_t pid = testing::SpawnProcess(argv, pattern);
+  const int code = testing::WaitExit(pid, timeout);
+  *output = testing::ReadFile(pattern);
   unlink(pattern);
   return code;
 }

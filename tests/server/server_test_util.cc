@@ -19,9 +19,8 @@
 #include <httplib.h>
 
 namespace posecast::testing {
-namespace {
 
-pid_t Spawn(const std::vector<std::string>& args, const std::string& log_path) {
+pid_t SpawnProcess(const std::vector<std::string>& args, const std::string& log_path) {
   pid_t pid = fork();
   if (pid != 0) return pid;
   int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -30,6 +29,11 @@ pid_t Spawn(const std::vector<std::string>& args, const std::string& log_path) {
     dup2(fd, STDERR_FILENO);
     close(fd);
   }
+  int null_in = open("/dev/null", O_RDONLY);
+  if (null_in >= 0) {
+    dup2(null_in, STDIN_FILENO);
+    close(null_in);
+  }
   std::vector<char*> argv;
   for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
@@ -37,7 +41,6 @@ pid_t Spawn(const std::vector<std::string>& args, const std::string& log_path) {
   _exit(127);
 }
 
-// waitpid with a timeout; returns the exit code, or -1 (signalled / timed out → SIGKILL).
 int WaitExit(pid_t pid, std::chrono::milliseconds timeout) {
   auto deadline = std::chrono::steady_clock::now() + timeout;
   while (true) {
@@ -53,8 +56,6 @@ int WaitExit(pid_t pid, std::chrono::milliseconds timeout) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
 }
-
-}  // namespace
 
 TempDir::TempDir() {
   std::string pattern =
@@ -85,7 +86,7 @@ ServerProcess::ServerProcess(std::vector<std::string> extra_args, std::string li
                                    "--metrics-listen",  "127.0.0.1:0", "--port-file",
                                    dir_.File("ports"),  "--workers",   "2"};
   args.insert(args.end(), extra_args.begin(), extra_args.end());
-  pid_ = Spawn(args, dir_.File("server.log"));
+  pid_ = SpawnProcess(args, dir_.File("server.log"));
   auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (std::chrono::steady_clock::now() < deadline) {
     std::string ports = ReadFile(dir_.File("ports"));
@@ -122,7 +123,7 @@ int RunServerToExit(const std::vector<std::string>& args, std::string* output,
   TempDir dir;
   std::vector<std::string> full = {POSECAST_SERVER_BIN};
   full.insert(full.end(), args.begin(), args.end());
-  pid_t pid = Spawn(full, dir.File("log"));
+  pid_t pid = SpawnProcess(full, dir.File("log"));
   int code = WaitExit(pid, timeout);
   *output = ReadFile(dir.File("log"));
   return code;

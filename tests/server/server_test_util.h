@@ -31,6 +31,11 @@ class TempDir {
   std::string path_;
 };
 
+// Forks and execs args[0] with stdout and stderr to log_path, stdin from /dev/null.
+pid_t SpawnProcess(const std::vector<std::string>& args, const std::string& log_path);
+// waitpid with a timeout; the exit code, or -1 (signalled, or timed out and then SIGKILLed).
+int WaitExit(pid_t pid, std::chrono::milliseconds timeout);
+
 void WriteFile(const std::string& path, const std::string& text);
 std::string ReadFile(const std::string& path);
 
