@@ -57,8 +57,8 @@ struct LocalModelOptions {
   // subspace that is added to the prediction (an actor's own style persists from frame to
   // frame). Applies to the joint angles and root rotation, not to the root translation. Requires
   // the input's first n entries to be the previous normalised pose (WindowDatabase's layout).
-  double ours_carry = 0.3;
-  double sigma_floor_rad = 0.105;  // lower bound on every per-DOF σ (radians; metres for root)
+  double ours_carry = 0.4;
+  double sigma_floor_rad = 0.157;  // lower bound on every per-DOF σ (9°; metres for root)
   double ik_smoothness_sigma_rad = 0.2;  // kIk: σ of the smoothness prior around the previous pose
 };
 
