@@ -62,7 +62,7 @@ const CommandSpec& EvalSpec() {
       "  --pos-sigma-m S       solver: position measurement sigma (default 0.01)\n"
       "  --ori-sigma-deg S     solver: orientation measurement sigma (default 2)\n"
       "  --loss-scale S        solver: Cauchy scale in sigmas (default 10)\n"
-      "  --sigma-floor-deg S   local model: lower bound of the prior sigmas (default 9)\n"
+      "  --sigma-floor-deg S   local model: lower bound of the prior sigmas (default 6)\n"
       "  --energy E            local model: PCA energy kept (default 0.98)\n"
       "  --max-components N    local model: at most N principal components (default: each\n"
       "                        method's validated setting, ours/lpca 8, paper/lpcr 4)\n"
