@@ -18,6 +18,7 @@
 #include "posecast/core/procedural.h"
 #include "posecast/core/rotation.h"
 #include "posecast/synth/calibration.h"
+#include "posecast/synth/calibration_recording.h"
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 #include "tests/server/server_test_util.h"
@@ -184,7 +185,9 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
   auto [status0, response0] = first.get();
   ASSERT_TRUE(status0.ok()) << status0.error_message();
   EXPECT_EQ(response0.poses_captured(), 1);
-  EXPECT_GE(response0.hold_s(), 1.0);
+  // The detector takes ceil(min_hold_s · fps) frames, which span one frame period less.
+  EXPECT_GE(response0.hold_s(),
+            HoldDetectionOptions{}.min_hold_s - 1.0 / sim->recording.fps - 1e-9);
   for (int p = 1; p < kNumCalibrationPoses; ++p) {
     v1::CapturePoseResponse response;
     grpc::Status status = Capture(started.session_id(), p, 0, &response);
