@@ -53,28 +53,6 @@ std::unique_ptr<v1::PoseCast::Stub> NewStub(const std::string& address) {
   return v1::PoseCast::NewStub(InsecureChannel(address));
 }
 
-v1::SensorFrame ToProto(const std::string& actor, uint64_t sequence, int64_t t0_ns,
-                        const SensorFrame& s) {
-  v1::SensorFrame f;
-  f.set_actor(actor);
-  f.set_sequence(sequence);
-  f.set_t_capture_ns(t0_ns + static_cast<int64_t>(s.time_s * 1e9));
-  for (const SiteReading& r : s.sites) {
-    v1::SiteReading* out = f.add_sites();
-    out->mutable_position_m()->set_x(r.position_m.x());
-    out->mutable_position_m()->set_y(r.position_m.y());
-    out->mutable_position_m()->set_z(r.position_m.z());
-    out->mutable_orientation()->set_w(r.orientation.w());
-    out->mutable_orientation()->set_x(r.orientation.x());
-    out->mutable_orientation()->set_y(r.orientation.y());
-    out->mutable_orientation()->set_z(r.orientation.z());
-    out->set_position_valid(r.position_valid);
-    out->set_orientation_valid(r.orientation_valid);
-    out->set_status(v1::TRACKER_STATUS_OK);
-  }
-  return f;
-}
-
 class CalibrationServerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -153,7 +131,7 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
                          .count();
   std::vector<v1::SensorFrame> frames;
   for (size_t i = 0; i < sim->recording.frames.size(); ++i) {
-    frames.push_back(ToProto(actor, i + 1, t0, sim->recording.frames[i]));
+    frames.push_back(SensorFrameToProto(actor, i + 1, t0, sim->recording.frames[i]));
   }
 
   v1::StartCalibrationResponse started;

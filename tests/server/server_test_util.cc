@@ -163,6 +163,28 @@ void Prepare(grpc::ClientContext* context, const std::string& token,
   context->set_deadline(std::chrono::system_clock::now() + deadline);
 }
 
+v1::SensorFrame SensorFrameToProto(const std::string& actor, uint64_t sequence, int64_t t0_ns,
+                                   const SensorFrame& frame) {
+  v1::SensorFrame f;
+  f.set_actor(actor);
+  f.set_sequence(sequence);
+  f.set_t_capture_ns(t0_ns + static_cast<int64_t>(frame.time_s * 1e9));
+  for (const SiteReading& r : frame.sites) {
+    v1::SiteReading* out = f.add_sites();
+    out->mutable_position_m()->set_x(r.position_m.x());
+    out->mutable_position_m()->set_y(r.position_m.y());
+    out->mutable_position_m()->set_z(r.position_m.z());
+    out->mutable_orientation()->set_w(r.orientation.w());
+    out->mutable_orientation()->set_x(r.orientation.x());
+    out->mutable_orientation()->set_y(r.orientation.y());
+    out->mutable_orientation()->set_z(r.orientation.z());
+    out->set_position_valid(r.position_valid);
+    out->set_orientation_valid(r.orientation_valid);
+    out->set_status(v1::TRACKER_STATUS_OK);
+  }
+  return f;
+}
+
 std::vector<v1::SensorFrame> SimulatedFrames(const std::string& actor, int n) {
   ProceduralOptions options;
   options.seconds_per_sequence = 1.0 + n / options.fps;
@@ -178,25 +200,7 @@ std::vector<v1::SensorFrame> SimulatedFrames(const std::string& actor, int n) {
   const auto now = std::chrono::system_clock::now().time_since_epoch();
   const int64_t t0 = std::chrono::duration_cast<std::chrono::nanoseconds>(now).count();
   for (int i = 0; i < n && i < static_cast<int>(signals->size()); ++i) {
-    const SensorFrame& s = (*signals)[i];
-    v1::SensorFrame f;
-    f.set_actor(actor);
-    f.set_sequence(static_cast<uint64_t>(i + 1));
-    f.set_t_capture_ns(t0 + static_cast<int64_t>(s.time_s * 1e9));
-    for (const SiteReading& r : s.sites) {
-      v1::SiteReading* out = f.add_sites();
-      out->mutable_position_m()->set_x(r.position_m.x());
-      out->mutable_position_m()->set_y(r.position_m.y());
-      out->mutable_position_m()->set_z(r.position_m.z());
-      out->mutable_orientation()->set_w(r.orientation.w());
-      out->mutable_orientation()->set_x(r.orientation.x());
-      out->mutable_orientation()->set_y(r.orientation.y());
-      out->mutable_orientation()->set_z(r.orientation.z());
-      out->set_position_valid(r.position_valid);
-      out->set_orientation_valid(r.orientation_valid);
-      out->set_status(v1::TRACKER_STATUS_OK);
-    }
-    frames.push_back(std::move(f));
+    frames.push_back(SensorFrameToProto(actor, static_cast<uint64_t>(i + 1), t0, (*signals)[i]));
   }
   EXPECT_EQ(static_cast<int>(frames.size()), n);
   return frames;

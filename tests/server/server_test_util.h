@@ -17,6 +17,12 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "posecast/v1/posecast.grpc.pb.h"
 
+namespace posecast {
+// posecast/core/sensor_model.h (not included: test files include httplib, whose <resolv.h>
+// `_res` macro breaks Eigen when it comes first).
+struct SensorFrame;
+}  // namespace posecast
+
 namespace posecast::testing {
 
 // A temporary directory removed on destruction.
@@ -78,6 +84,10 @@ std::shared_ptr<grpc::Channel> InsecureChannel(const std::string& address,
 // Sets "authorization: Bearer <token>" when token is non-empty, and a deadline.
 void Prepare(grpc::ClientContext* context, const std::string& token,
              std::chrono::milliseconds deadline = std::chrono::seconds(30));
+
+// A core sensor frame as the proto (tracker status OK), captured at t0_ns + frame.time_s.
+v1::SensorFrame SensorFrameToProto(const std::string& actor, uint64_t sequence, int64_t t0_ns,
+                                   const SensorFrame& frame);
 
 // Simulated sensor frames from a procedural walk, for actor `actor`, sequences 1..n.
 std::vector<v1::SensorFrame> SimulatedFrames(const std::string& actor, int n);
