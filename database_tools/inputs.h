@@ -1,6 +1,5 @@
-// Finding and loading the inputs of posecast-db: motion files (ASF/AMC, BVH, gzip or plain), the
-// skeleton an AMC belongs to, behaviour/subject tables (MANIFEST.tsv or --labels), and
-// `DB:sequence` references.
+// The inputs of posecast-db beyond single motions (posecast/core/motion_input.h): folders of
+// motion files and behaviour/subject tables (MANIFEST.tsv or --labels).
 #ifndef POSECAST_DATABASE_TOOLS_INPUTS_H_
 #define POSECAST_DATABASE_TOOLS_INPUTS_H_
 
@@ -13,14 +12,10 @@
 
 #include "absl/status/statusor.h"
 #include "posecast/core/motion.h"
+#include "posecast/core/motion_input.h"
 #include "posecast/core/skeleton.h"
 
 namespace posecast::dbtools {
-
-enum class InputKind { kAsf, kAmc, kBvh, kOther };
-
-// By file name (case-insensitive): .asf[.gz], .amc[.gz], .bvh[.gz].
-InputKind ClassifyPath(std::string_view path);
 
 struct InputFile {
   std::string path;
@@ -36,39 +31,6 @@ struct ExpandedInputs {
 // NormalPath). Fails naming the path when one does not exist, a folder cannot be listed, or an
 // explicitly named file is not of a supported type.
 absl::StatusOr<ExpandedInputs> ExpandInputPaths(const std::vector<std::string>& paths);
-
-// The absolute, normalised form of `path` (symlinks resolved where the file exists), so that
-// the same file named two ways compares equal.
-std::string NormalPath(const std::string& path);
-
-// The skeleton file of an AMC: in the AMC's folder, the .asf whose stem equals the AMC's stem,
-// else the one whose stem is the AMC stem's prefix before '_' (CMU "02_01.amc" → "02.asf"),
-// else the only .asf there. Fails naming the AMC and what was looked for.
-absl::StatusOr<std::string> FindAsfForAmc(const std::string& amc_path);
-
-// Parsed ASF skeletons by path, each read once.
-class SkeletonCache {
- public:
-  absl::StatusOr<const Skeleton*> Get(const std::string& asf_path);
-
- private:
-  std::map<std::string, std::unique_ptr<Skeleton>> skeletons_;
-};
-
-struct MotionLoadOptions {
-  double amc_fps = 120.0;
-  double bvh_length_to_m = 0.01;
-};
-
-// Reads an AMC (with its ASF, see FindAsfForAmc) or a BVH. `asf_path`, if given, receives the
-// skeleton file used for an AMC.
-absl::StatusOr<Motion> LoadMotionFile(const std::string& path, SkeletonCache* skeletons,
-                                      const MotionLoadOptions& options,
-                                      std::string* asf_path = nullptr);
-
-// A motion file, or "DB:sequence" naming a sequence of a database file.
-absl::StatusOr<Motion> LoadMotionSpec(const std::string& spec, SkeletonCache* skeletons,
-                                      const MotionLoadOptions& options);
 
 struct LabelEntry {
   std::string behaviour;
@@ -99,10 +61,6 @@ class ManifestLookup {
   std::map<std::string, const LabelTable*> by_folder_;  // nullptr: no manifest at or above
   std::vector<std::unique_ptr<LabelTable>> tables_;
 };
-
-// Up to `max_count` names from `candidates` closest to `name` (edit distance, then substring).
-std::vector<std::string> CloseNames(std::string_view name,
-                                    const std::vector<std::string>& candidates, int max_count = 5);
 
 }  // namespace posecast::dbtools
 

@@ -2,124 +2,24 @@
 
 #include <chrono>
 #include <cmath>
-#include <filesystem>
 #include <thread>
 
-#include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
-#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
-#include "posecast/core/amc.h"
-#include "posecast/core/asf.h"
-#include "posecast/core/bvh.h"
-#include "posecast/core/motion_database.h"
-#include "posecast/core/procedural.h"
+#include "posecast/core/motion_input.h"
 #include "posecast/core/resample.h"
 #include "posecast/core/str_cat.h"
 
 namespace posecast::agent {
-namespace fs = std::filesystem;
 namespace {
 
 constexpr double kMaxRateHz = 1000.0;
-constexpr double kAmcFps = 120.0;  // CMU AMC files are sampled at 120 Hz
-
-std::string Lower(const std::string& s) { return absl::AsciiStrToLower(s); }
-
-bool EndsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() &&
-         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
-// "02_01.amc.gz" → "02_01".
-std::string MotionStem(const fs::path& path) {
-  std::string name = path.filename().string();
-  for (const char* ext : {".gz", ".amc", ".bvh", ".asf"}) {
-    if (EndsWith(Lower(name), ext)) name.resize(name.size() - std::string(ext).size());
-  }
-  return name;
-}
-
-absl::StatusOr<std::string> FindAsf(const std::string& amc_path) {
-  const fs::path amc(amc_path);
-  const fs::path folder = amc.has_parent_path() ? amc.parent_path() : fs::path(".");
-  const std::string stem = MotionStem(amc);
-  std::vector<std::string> candidates = {stem};
-  if (size_t u = stem.find('_'); u != std::string::npos) candidates.push_back(stem.substr(0, u));
-  for (const std::string& c : candidates) {
-    for (const char* ext : {".asf", ".asf.gz", ".ASF"}) {
-      const fs::path p = folder / (c + ext);
-      std::error_code ec;
-      if (fs::is_regular_file(p, ec)) return p.string();
-    }
-  }
-  std::vector<std::string> asfs;
-  std::error_code ec;
-  for (const auto& entry : fs::directory_iterator(folder, ec)) {
-    const std::string name = Lower(entry.path().filename().string());
-    if (EndsWith(name, ".asf") || EndsWith(name, ".asf.gz")) asfs.push_back(entry.path().string());
-  }
-  if (asfs.size() == 1) return asfs.front();
-  return absl::NotFoundError(StrCat(
-      amc_path, ": no skeleton for this AMC (looked for ", absl::StrJoin(candidates, ".asf, "),
-      ".asf in ", folder.string(), ", found ", asfs.size(), " other .asf files)"));
-}
-
-absl::StatusOr<Motion> BuiltinMotion(const std::string& label) {
-  ProceduralOptions options;
-  options.fps = kAmcFps;
-  options.variations_per_behaviour = 1;
-  std::vector<std::string> labels;
-  for (LabelledMotion& m : GenerateDefaultMotions(options)) {
-    if (m.label == label) {
-      m.motion.name = StrCat("builtin:", label);
-      return std::move(m.motion);
-    }
-    labels.push_back(m.label);
-  }
-  return absl::NotFoundError(StrCat("builtin:", label, ": no such procedural motion (expected ",
-                                    absl::StrJoin(labels, ", "), ")"));
-}
 
 }  // namespace
 
 absl::StatusOr<Motion> LoadAgentMotion(const std::string& spec) {
-  if (spec.empty()) return BuiltinMotion("walk");
-  if (spec.starts_with("builtin:")) return BuiltinMotion(spec.substr(8));
-  std::error_code ec;
-  const std::string lower = Lower(spec);
-  if (fs::is_regular_file(spec, ec)) {
-    if (EndsWith(lower, ".amc") || EndsWith(lower, ".amc.gz")) {
-      absl::StatusOr<std::string> asf = FindAsf(spec);
-      if (!asf.ok()) return asf.status();
-      absl::StatusOr<Skeleton> skeleton = ReadAsf(*asf);
-      if (!skeleton.ok()) return skeleton.status();
-      return ReadAmc(spec, *skeleton, kAmcFps);
-    }
-    if (EndsWith(lower, ".bvh") || EndsWith(lower, ".bvh.gz")) return ReadBvh(spec);
-    return absl::InvalidArgumentError(
-        StrCat(spec, ": not a motion file (expected .amc, .bvh, optionally .gz, or DB:SEQUENCE)"));
-  }
-  const size_t colon = spec.rfind(':');
-  if (colon != std::string::npos && colon > 0 && fs::is_regular_file(spec.substr(0, colon), ec)) {
-    const std::string db_path = spec.substr(0, colon);
-    const std::string name = spec.substr(colon + 1);
-    absl::StatusOr<MotionDatabase> db = MotionDatabase::Open(db_path);
-    if (!db.ok()) return db.status();
-    const std::optional<int> s = db->FindSequence(name);
-    if (!s) {
-      std::vector<std::string> names;
-      for (const SequenceInfo& info : db->sequences()) {
-        if (names.size() < 8) names.push_back(info.name);
-      }
-      return absl::NotFoundError(StrCat(db_path, ": no sequence named '", name, "' (it has ",
-                                        db->num_sequences(), ": ", absl::StrJoin(names, ", "),
-                                        db->num_sequences() > 8 ? ", …)" : ")"));
-    }
-    return db->ExtractMotion(*s);
-  }
-  return absl::NotFoundError(
-      StrCat(spec, ": no such file (expected a .amc/.bvh file, DB:SEQUENCE or builtin:LABEL)"));
+  SkeletonCache skeletons;
+  return LoadMotionSpec(spec.empty() ? "builtin:walk" : spec, &skeletons, MotionLoadOptions{});
 }
 
 absl::StatusOr<SignalOptions> ParseNoiseSpec(const std::string& spec) {
