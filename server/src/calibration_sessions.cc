@@ -77,15 +77,42 @@ absl::StatusOr<CalibrationSessions::Started> CalibrationSessions::Start(
   return Started{id, *std::move(poses)};
 }
 
-absl::StatusOr<std::string> CalibrationSessions::ActorOf(const std::string& session_id) const {
-  std::lock_guard lock(mu_);
+absl::StatusOr<const CalibrationSessions::Session*> CalibrationSessions::FindLocked(
+    const std::string& session_id) const {
   auto it = sessions_.find(session_id);
   if (it == sessions_.end()) {
     return absl::NotFoundError(StrCat("no calibration session '", session_id,
                                       "' (StartCalibration opens one; finished and cancelled "
                                       "sessions are gone)"));
   }
-  return it->second.actor_name;
+  return &it->second;
+}
+
+absl::StatusOr<CalibrationSessions::Session*> CalibrationSessions::FindLocked(
+    const std::string& session_id) {
+  absl::StatusOr<const Session*> session = std::as_const(*this).FindLocked(session_id);
+  if (!session.ok()) return session.status();
+  return const_cast<Session*>(*session);
+}
+
+absl::StatusOr<CalibrationSessions::Session*> CalibrationSessions::ClaimLocked(
+    const std::string& session_id) {
+  if (stopping_) return absl::UnavailableError("the server is shutting down");
+  absl::StatusOr<Session*> session = FindLocked(session_id);
+  if (!session.ok()) return session.status();
+  if ((*session)->busy) {
+    return absl::FailedPreconditionError(
+        StrCat("calibration session '", session_id, "' already has a capture or solve running"));
+  }
+  (*session)->busy = true;
+  return *session;
+}
+
+absl::StatusOr<std::string> CalibrationSessions::ActorOf(const std::string& session_id) const {
+  std::lock_guard lock(mu_);
+  absl::StatusOr<const Session*> session = FindLocked(session_id);
+  if (!session.ok()) return session.status();
+  return (*session)->actor_name;
 }
 
 void CalibrationSessions::Capture(const std::string& session_id, int pose_index, int min_frames,
@@ -106,28 +133,20 @@ void CalibrationSessions::Capture(const std::string& session_id, int pose_index,
     return;
   }
   std::unique_lock lock(mu_);
-  if (stopping_) {
+  absl::StatusOr<Session*> session = ClaimLocked(session_id);
+  if (!session.ok()) {
     lock.unlock();
-    done(absl::UnavailableError("the server is shutting down"));
+    done(session.status());
     return;
   }
-  auto it = sessions_.find(session_id);
-  if (it == sessions_.end()) {
+  std::shared_ptr<Actor> actor = (*session)->actor.lock();
+  if (!actor) {
+    (*session)->busy = false;
+    const std::string name = (*session)->actor_name;
     lock.unlock();
-    done(absl::NotFoundError(StrCat("no calibration session '", session_id, "'")));
+    done(absl::FailedPreconditionError(StrCat("actor '", name, "' no longer exists")));
     return;
   }
-  Session& session = it->second;
-  std::shared_ptr<Actor> actor = session.actor.lock();
-  if (!actor || session.busy) {
-    lock.unlock();
-    done(absl::FailedPreconditionError(
-        !actor ? StrCat("actor '", session.actor_name, "' no longer exists")
-               : StrCat("calibration session '", session_id,
-                        "' already has a capture or solve running")));
-    return;
-  }
-  session.busy = true;
   CaptureJob job;
   job.session_id = session_id;
   job.pose_index = pose_index;
@@ -145,24 +164,12 @@ void CalibrationSessions::Capture(const std::string& session_id, int pose_index,
 
 void CalibrationSessions::Finish(const std::string& session_id, bool apply, FinishDone done) {
   std::unique_lock lock(mu_);
-  if (stopping_) {
+  absl::StatusOr<Session*> session = ClaimLocked(session_id);
+  if (!session.ok()) {
     lock.unlock();
-    done(absl::UnavailableError("the server is shutting down"));
+    done(session.status());
     return;
   }
-  auto it = sessions_.find(session_id);
-  if (it == sessions_.end()) {
-    lock.unlock();
-    done(absl::NotFoundError(StrCat("no calibration session '", session_id, "'")));
-    return;
-  }
-  if (it->second.busy) {
-    lock.unlock();
-    done(absl::FailedPreconditionError(
-        StrCat("calibration session '", session_id, "' already has a capture or solve running")));
-    return;
-  }
-  it->second.busy = true;
   finishes_.push_back({session_id, apply, std::move(done)});
   lock.unlock();
   cv_.notify_all();
@@ -170,17 +177,15 @@ void CalibrationSessions::Finish(const std::string& session_id, bool apply, Fini
 
 absl::Status CalibrationSessions::Cancel(const std::string& session_id) {
   std::lock_guard lock(mu_);
-  auto it = sessions_.find(session_id);
-  if (it == sessions_.end()) {
-    return absl::NotFoundError(StrCat("no calibration session '", session_id, "'"));
-  }
-  if (it->second.busy) {
+  absl::StatusOr<Session*> session = FindLocked(session_id);
+  if (!session.ok()) return session.status();
+  if ((*session)->busy) {
     // A running capture ends with CANCELLED at its next poll (the session is gone).
     for (CaptureJob& job : captures_) {
       if (job.session_id == session_id) job.deadline = std::chrono::steady_clock::time_point{};
     }
   }
-  sessions_.erase(it);
+  sessions_.erase(session_id);
   spdlog::info("calibration session '{}' cancelled", session_id);
   return absl::OkStatus();
 }

@@ -93,6 +93,13 @@ class CalibrationSessions {
     FinishDone done;
   };
 
+  // Under mu_: the session, or NOT_FOUND naming it.
+  absl::StatusOr<Session*> FindLocked(const std::string& session_id);
+  absl::StatusOr<const Session*> FindLocked(const std::string& session_id) const;
+  // Under mu_: the session marked busy for a capture or solve, or why it cannot be (shutting
+  // down, unknown, already busy).
+  absl::StatusOr<Session*> ClaimLocked(const std::string& session_id);
+
   void Loop();
   // Checks one capture: true when it is finished (done called).
   bool Poll(CaptureJob& job, bool shutting_down);
