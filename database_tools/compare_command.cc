@@ -38,7 +38,7 @@ const CommandSpec& CompareSpec() {
       {{"json", false}, {"worst"}, {"amc-fps"}},
       2,
       2,
-      "A and B (motion files or DB:SEQUENCE)"};
+      "A and B (motion files, DB:SEQUENCE or builtin:LABEL)"};
   return *kSpec;
 }
 
