@@ -92,8 +92,16 @@ const CommandSpec& CalibrateSpec() {
       "  --rounds N        the recording goes through the eight poses N times (default 1)\n"
       "  --pose-sigma-deg X  how far (sd, degrees per DOF) the actor is expected to be off\n"
       "                    each target pose (default 3; smaller trusts the poses more)\n"
+      "  --lengths-only    keep the model's mean bone directions (calibrate lengths only;\n"
+      "                    version-1 models, which lack direction statistics, always do)\n"
       "  --help            show this help\n",
-      {{"model"}, {"recording"}, {"json"}, {"asf-out"}, {"rounds"}, {"pose-sigma-deg"}},
+      {{"model"},
+       {"recording"},
+       {"json"},
+       {"asf-out"},
+       {"rounds"},
+       {"pose-sigma-deg"},
+       {"lengths-only", false}},
       0,
       0,
       ""};
@@ -196,6 +204,12 @@ int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& er
   const std::vector<double> lengths = *BoneLengths(*truth);
   for (size_t b = 0; b < names.size(); ++b) bones[names[b]] = lengths[b];
   j["bone_lengths_m"] = bones;
+  nlohmann::ordered_json directions = nlohmann::ordered_json::object();
+  const std::vector<Eigen::Vector3d> dirs = *BoneDirections(*truth);
+  for (size_t b = 0; b < names.size(); ++b) {
+    directions[names[b]] = {dirs[b].x(), dirs[b].y(), dirs[b].z()};
+  }
+  j["bone_directions"] = directions;
   nlohmann::ordered_json sensors = nlohmann::ordered_json::object();
   for (SensorSite site : kAllSensorSites) {
     const SiteAttachment& a = sim->layout.site(site);
@@ -234,6 +248,7 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
           spec, "--pose-sigma-deg expects degrees above 0 and at most 45, got '" + *v + "'", err);
     options.pose_sigma_deg = *x;
   }
+  options.calibrate_directions = !flags->Has("lengths-only");
   absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(*flags->Value("model"));
   if (!model.ok()) return Failure(spec, model.status(), err);
   absl::StatusOr<CalibrationRecording> recording =
@@ -259,7 +274,14 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
                                {"sd_m", r->bone_length_sd_m[b]},
                                {"model_mean_m", r->prior_lengths_m[b]},
                                {"observed", static_cast<bool>(r->bone_observed[b])}};
+    const Eigen::Vector3d& d = r->bone_directions[b];
+    const Eigen::Vector3d& m = r->prior_directions[b];
+    bones[r->bone_names[b]]["direction"] = {d.x(), d.y(), d.z()};
+    bones[r->bone_names[b]]["model_direction"] = {m.x(), m.y(), m.z()};
+    bones[r->bone_names[b]]["direction_change_deg"] = r->bone_direction_change_deg[b];
+    bones[r->bone_names[b]]["direction_sd_deg"] = r->bone_direction_sd_deg[b];
   }
+  j["directions_calibrated"] = r->directions_calibrated;
   j["bones"] = bones;
   nlohmann::ordered_json sensors = nlohmann::ordered_json::object();
   for (const SensorCalibration& s : r->sensors) {
@@ -294,8 +316,8 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
   j["rms_position_mm"] = r->rms_position_mm;
   j["rms_orientation_deg"] = r->rms_orientation_deg;
   j["warnings"] = r->warnings;
-  // The calibrated skeleton (model template with the calibrated lengths), so that the file alone
-  // is a body for `eval --calibration`.
+  // The calibrated skeleton (model template with the calibrated lengths and directions), so that
+  // the file alone is a body for `eval --calibration`.
   j["skeleton_asf"] = *skeleton_asf;
   if (absl::Status s = WriteFileBytes(*flags->Value("json"), j.dump(2) + "\n"); !s.ok()) {
     return Failure(spec, s, err);
@@ -313,9 +335,13 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
                          r->rms_position_mm, r->rms_orientation_deg);
   out << "bone lengths (m):\n";
   for (size_t b = 0; b < r->bone_names.size(); ++b) {
-    out << absl::StrFormat("  %-12s %.4f +- %.4f  (model mean %.4f)%s\n", r->bone_names[b],
-                           r->bone_lengths_m[b], r->bone_length_sd_m[b], r->prior_lengths_m[b],
-                           r->bone_observed[b] ? "" : "  [prior only]");
+    out << absl::StrFormat("  %-12s %.4f +- %.4f  (model mean %.4f)", r->bone_names[b],
+                           r->bone_lengths_m[b], r->bone_length_sd_m[b], r->prior_lengths_m[b]);
+    if (r->directions_calibrated) {
+      out << absl::StrFormat("  direction %+.1f deg +- %.1f", r->bone_direction_change_deg[b],
+                             r->bone_direction_sd_deg[b]);
+    }
+    out << (r->bone_observed[b] ? "" : "  [prior only]") << "\n";
   }
   out << "sensor offsets:\n";
   for (const SensorCalibration& s : r->sensors) {

@@ -55,6 +55,34 @@ TEST(BoneLengthKinematicsTest, MatchesForwardKinematicsForEveryJoint) {
   }
 }
 
+TEST(BoneLengthKinematicsTest, DirectionCorrectionsMatchForwardKinematicsOfTheEditedSkeleton) {
+  const Skeleton s = MakeDefaultSkeleton();
+  absl::StatusOr<BoneLengthKinematics> k = BoneLengthKinematics::Create(s);
+  ASSERT_TRUE(k.ok()) << k.status();
+  std::vector<double> lengths = Lengths(s);
+  const std::vector<Eigen::Vector3d> mean = *BoneDirections(s);
+  std::vector<double> w(2 * lengths.size());
+  std::vector<Eigen::Vector3d> directions(lengths.size());
+  for (size_t b = 0; b < lengths.size(); ++b) {
+    lengths[b] *= 1.0 + 0.01 * (b % 4);
+    w[2 * b] = 0.03 * ((b % 5) - 2.0);
+    w[2 * b + 1] = -0.02 * ((b % 3) - 1.0);
+    directions[b] = CorrectedBoneDirection(mean[b], Eigen::Vector2d(w[2 * b], w[2 * b + 1]));
+  }
+  absl::StatusOr<Skeleton> edited = WithBoneGeometry(s, lengths, directions);
+  ASSERT_TRUE(edited.ok()) << edited.status();
+  GlobalPose global(*edited);
+  const std::vector<double> q = testing::RandomPose(s, 11);
+  ASSERT_TRUE(ForwardKinematics(*edited, q, &global));
+  BoneLengthKinematics::ChainState state;
+  for (int j = 0; j < s.num_joints(); ++j) {
+    k->Evaluate(j, q.data(), lengths.data(), &state, w.data());
+    EXPECT_THAT(state.frames.back().translation_m,
+                testing::VectorNear(global.joints[j].translation_m, 1e-12))
+        << s.joint_name(j);
+  }
+}
+
 TEST(InverseLeftJacobianTest, MatchesFiniteDifferencesOfLog) {
   for (const Eigen::Vector3d& phi :
        {Eigen::Vector3d(1e-6, -2e-6, 0.5e-6), Eigen::Vector3d(0.3, -0.2, 0.5),
@@ -115,6 +143,58 @@ TEST_F(CalibrationCostGradientTest, SensorPositionCostForEverySite) {
       ExpectGradientsMatch(*cost, nullptr, {q.data(), lengths_.data(), t.data()});
     }
   }
+}
+
+TEST_F(CalibrationCostGradientTest, SensorPositionCostWithDirectionCorrections) {
+  const SensorLayout layout = *SensorLayout::DefaultFor(skeleton_);
+  for (uint32_t seed = 1; seed <= 3; ++seed) {
+    std::vector<double> q = testing::RandomPose(skeleton_, seed, 1.0);
+    std::vector<double> w(2 * lengths_.size());
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> small(-0.2, 0.2);
+    for (double& v : w) v = small(rng);
+    for (SensorSite site : kAllSensorSites) {
+      Eigen::Vector3d t =
+          layout.site(site).offset.translation_m + Eigen::Vector3d(0.01, -0.02, 0.03);
+      std::unique_ptr<ceres::CostFunction> cost(SensorPositionCalibrationCost::Create(
+          kinematics_.get(), layout.joint(site), Eigen::Vector3d(0.1, 0.9, -0.2), 0.01, true));
+      ASSERT_EQ(cost->parameter_block_sizes().size(), 4u);
+      ExpectGradientsMatch(*cost, nullptr, {q.data(), lengths_.data(), t.data(), w.data()});
+    }
+  }
+  // w = 0 is the length-only cost.
+  std::vector<double> q = testing::RandomPose(skeleton_, 8);
+  std::vector<double> zero(2 * lengths_.size(), 0.0);
+  Eigen::Vector3d t(0.02, 0.01, -0.03);
+  const int joint = layout.joint(SensorSite::kRightHand);
+  std::unique_ptr<ceres::CostFunction> with(SensorPositionCalibrationCost::Create(
+      kinematics_.get(), joint, Eigen::Vector3d(0.3, 1.0, 0.1), 0.01, true));
+  std::unique_ptr<ceres::CostFunction> without(SensorPositionCalibrationCost::Create(
+      kinematics_.get(), joint, Eigen::Vector3d(0.3, 1.0, 0.1), 0.01));
+  double a[3], b[3];
+  const double* pa[] = {q.data(), lengths_.data(), t.data(), zero.data()};
+  ASSERT_TRUE(with->Evaluate(pa, a, nullptr));
+  ASSERT_TRUE(without->Evaluate(pa, b, nullptr));
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(a[i], b[i], 1e-12);
+}
+
+TEST_F(CalibrationCostGradientTest, DirectionPriorOfALearntModel) {
+  std::vector<Skeleton> subjects;
+  const std::vector<Eigen::Vector3d> mean = *BoneDirections(skeleton_);
+  for (int i = 0; i < 4; ++i) {
+    std::vector<Eigen::Vector3d> d = mean;
+    for (size_t b = 0; b < d.size(); ++b) {
+      d[b] = CorrectedBoneDirection(mean[b], Eigen::Vector2d(0.02 * (i - 1.5), 0.01 * (b % 3)));
+    }
+    subjects.push_back(*WithBoneGeometry(skeleton_, lengths_, d));
+  }
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
+  ASSERT_TRUE(model.ok()) << model.status();
+  const Eigen::MatrixXd& a = model->direction_prior_matrix();
+  std::unique_ptr<ceres::CostFunction> prior(
+      LinearPriorCost::Create(a, Eigen::VectorXd::Zero(a.rows()), 1.0));
+  std::vector<double> w(a.cols(), 0.03);
+  ExpectGradientsMatch(*prior, nullptr, {w.data()});
 }
 
 TEST_F(CalibrationCostGradientTest, SensorOrientationCostNearAndFarFromTheMeasurement) {

@@ -69,6 +69,37 @@ Skeleton ScaledDefault(uint32_t seed) {
   return *WithBoneLengths(base, lengths);
 }
 
+// A procedural subject whose hip joints, clavicles and neck also point differently, by up to
+// ±kTiltDeg (mirrored left/right with a little asymmetry), as CMU subjects' do.
+constexpr double kTiltDeg = 8.0;
+Skeleton TiltedDefault(uint32_t seed) {
+  const Skeleton scaled = ScaledDefault(seed);
+  std::mt19937 rng(seed + 1000);
+  std::uniform_real_distribution<double> tilt(-DegToRad(kTiltDeg), DegToRad(kTiltDeg)),
+      asym(-DegToRad(1.0), DegToRad(1.0));
+  const std::vector<std::string> names = *BoneNames(scaled);
+  std::vector<Eigen::Vector3d> d = *BoneDirections(scaled);
+  std::map<std::string, Eigen::Vector2d> pair;
+  for (size_t b = 0; b < names.size(); ++b) {
+    const std::string& n = names[b];
+    const bool tilted = n.find("hipjoint") != std::string::npos ||
+                        n.find("clavicle") != std::string::npos ||
+                        n.find("neck") != std::string::npos;
+    if (!tilted) continue;
+    const bool paired = n[0] == 'l' || n[0] == 'r';
+    const std::string key = paired ? n.substr(1) : n;
+    if (!pair.count(key)) pair[key] = Eigen::Vector2d(tilt(rng), tilt(rng));
+    Eigen::Vector2d w = pair[key] + Eigen::Vector2d(asym(rng), asym(rng));
+    if (n[0] == 'r') w.x() = -w.x();  // mirrored (skeleton_model.h: S = diag(−1, 1))
+    d[b] = CorrectedBoneDirection(d[b], Eigen::Vector2d(std::tan(w.x()), std::tan(w.y())));
+  }
+  return *WithBoneGeometry(scaled, *BoneLengths(scaled), d);
+}
+
+double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return RadToDeg(std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)));
+}
+
 SkeletonModel ProceduralModel() {
   std::vector<Skeleton> subjects;
   for (uint32_t i = 100; i < 120; ++i) subjects.push_back(ScaledDefault(i));
@@ -236,6 +267,59 @@ TEST_F(ProceduralCalibrationTest, RecoversLengthsAndOffsetsForSeveralSeeds) {
     // The remaining offset error is the posterior uncertainty the solver reports.
     EXPECT_LE(e.max_translation_sigmas, kMaxOffsetErrorInSigmas) << "seed " << seed;
     EXPECT_LE(e.max_rotation_sigmas, kMaxOffsetErrorInSigmas) << "seed " << seed;
+  }
+}
+
+// Subjects whose bone directions differ (as CMU's do): with the direction correction the
+// lengths stay within the targets and the tilted directions move towards the truth (only part
+// of the way: eight holds at ±5° observe a bone's direction weakly, docs/calibration.md).
+TEST(TiltedProceduralCalibrationTest, CalibratesBoneDirectionsAndKeepsTheLengthTargets) {
+  std::vector<Skeleton> subjects;
+  for (uint32_t i = 100; i < 120; ++i) subjects.push_back(TiltedDefault(i));
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
+  ASSERT_TRUE(model.ok()) << model.status();
+  ASSERT_TRUE(model->has_direction_prior());
+  for (uint32_t seed = 1; seed <= 3; ++seed) {
+    const Skeleton truth = TiltedDefault(seed);
+    CalibrationSimulationOptions options;
+    options.seed = seed;
+    absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+    ASSERT_TRUE(sim.ok()) << sim.status();
+    CalibrationOptions lengths_only;
+    lengths_only.calibrate_directions = false;
+    absl::StatusOr<CalibrationResult> vectors = CalibrateRecording(*model, sim->recording);
+    absl::StatusOr<CalibrationResult> lengths =
+        CalibrateRecording(*model, sim->recording, lengths_only);
+    ASSERT_TRUE(vectors.ok() && lengths.ok());
+    EXPECT_TRUE(vectors->directions_calibrated);
+    EXPECT_FALSE(lengths->directions_calibrated);
+    const Errors e = Compare(*vectors, truth, sim->layout);
+    const Errors l = Compare(*lengths, truth, sim->layout);
+    const std::string what = "tilted seed " + std::to_string(seed);
+    // Direction errors of the tilted, observed bones: calibrated vs the model's mean.
+    const std::vector<Eigen::Vector3d> want = *BoneDirections(truth);
+    std::vector<double> calibrated_deg, mean_deg;
+    for (size_t b = 0; b < want.size(); ++b) {
+      const std::string& n = vectors->bone_names[b];
+      if (!vectors->bone_observed[b] ||
+          (n.find("hipjoint") == std::string::npos && n.find("clavicle") == std::string::npos)) {
+        continue;
+      }
+      calibrated_deg.push_back(AngleDeg(vectors->bone_directions[b], want[b]));
+      mean_deg.push_back(AngleDeg(vectors->prior_directions[b], want[b]));
+      EXPECT_GT(vectors->bone_direction_sd_deg[b], 0.0) << n;
+    }
+    std::cout << what << ": " << Describe(e) << "; lengths only: median "
+              << 100 * Median(l.observed) << "% worst " << 100 * Max(l.observed)
+              << "%; tilted directions: calibrated median " << Median(calibrated_deg)
+              << " deg worst " << Max(calibrated_deg) << ", mean skeleton median "
+              << Median(mean_deg) << " worst " << Max(mean_deg) << "\n";
+    EXPECT_LE(Median(e.observed), kMedianLengthErrorTol) << what;
+    EXPECT_LE(Max(e.observed), kWorstLengthErrorTol) << what;
+    EXPECT_LT(Median(calibrated_deg), Median(mean_deg)) << what;
+    // The calibrated skeleton carries the corrected directions.
+    EXPECT_THAT((*BoneDirections(vectors->skeleton))[0],
+                testing::VectorNear(vectors->bone_directions[0], 1e-12));
   }
 }
 

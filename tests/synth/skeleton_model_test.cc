@@ -11,6 +11,7 @@
 #include "posecast/core/asf.h"
 #include "posecast/core/forward_kinematics.h"
 #include "posecast/core/procedural.h"
+#include "posecast/core/rotation.h"
 
 namespace posecast {
 namespace {
@@ -142,12 +143,151 @@ TEST(SkeletonModelTest, SerializeParseRoundTripAndErrors) {
       SkeletonModel::Parse("{\"format\": \"posecast-skeleton-model\", \"version\": 9}", "m.json")
           .status()
           .message(),
-      HasSubstr("expected \"version\": 1"));
+      HasSubstr("expected \"version\" 1 to 2"));
   EXPECT_THAT(
       SkeletonModel::Parse("{\"format\": \"posecast-skeleton-model\", \"version\": 1}", "m.json")
           .status()
           .message(),
       HasSubstr("malformed skeleton model"));
+}
+
+constexpr double kDirectionTol = 1e-12;
+
+// Subjects whose femurs tilt by ±angle (mirrored left/right when `mirrored`) about the forward
+// axis, i.e. along e1 of their basis.
+std::vector<Skeleton> TiltedFemurs(const std::vector<double>& degrees, bool mirrored) {
+  const Skeleton base = MakeDefaultSkeleton();
+  const std::vector<std::string> names = *BoneNames(base);
+  std::vector<Skeleton> out;
+  for (double deg : degrees) {
+    std::vector<Eigen::Vector3d> d = *BoneDirections(base);
+    for (size_t b = 0; b < names.size(); ++b) {
+      if (names[b] != "lfemur" && names[b] != "rfemur") continue;
+      const double sign = names[b][0] == 'r' && mirrored ? -1.0 : 1.0;
+      d[b] = Eigen::AngleAxisd(DegToRad(sign * deg), Eigen::Vector3d::UnitZ()) * d[b];
+    }
+    out.push_back(*WithBoneGeometry(base, *BoneLengths(base), d));
+  }
+  return out;
+}
+
+TEST(BoneDirectionsTest, BasisIsOrthonormalAndMirrored) {
+  for (const Eigen::Vector3d& d :
+       {Eigen::Vector3d(0.3, -0.9, 0.1), Eigen::Vector3d(0.01, 1.0, 0.02), Eigen::Vector3d(1, 0, 0),
+        Eigen::Vector3d(0, -0.2, 1)}) {
+    const Eigen::Vector3d u = d.normalized();
+    const Eigen::Matrix<double, 3, 2> e = BoneDirectionBasis(u);
+    EXPECT_NEAR(e.col(0).dot(u), 0.0, kDirectionTol);
+    EXPECT_NEAR(e.col(1).dot(u), 0.0, kDirectionTol);
+    EXPECT_NEAR(e.col(0).dot(e.col(1)), 0.0, kDirectionTol);
+    EXPECT_NEAR(e.col(0).norm(), 1.0, kDirectionTol);
+    EXPECT_NEAR(e.col(1).norm(), 1.0, kDirectionTol);
+    const Eigen::Vector3d mirror(-1, 1, 1);
+    const Eigen::Matrix<double, 3, 2> m = BoneDirectionBasis(mirror.cwiseProduct(u));
+    EXPECT_THAT(Eigen::Vector3d(m.col(0)),
+                testing::VectorNear(-mirror.cwiseProduct(e.col(0)), kDirectionTol));
+    EXPECT_THAT(Eigen::Vector3d(m.col(1)),
+                testing::VectorNear(mirror.cwiseProduct(e.col(1)), kDirectionTol));
+    // Gnomonic coordinates round trip.
+    const Eigen::Vector2d w(0.1, -0.05);
+    const Eigen::Vector3d corrected = CorrectedBoneDirection(u, w);
+    EXPECT_NEAR(corrected.norm(), 1.0, kDirectionTol);
+    EXPECT_THAT(BoneDirectionCoordinates(u, corrected), testing::VectorNear(w, 1e-12));
+    EXPECT_NEAR(std::acos(corrected.dot(u)), std::atan(w.norm()), 1e-12);
+  }
+}
+
+TEST(BoneDirectionsTest, WithBoneGeometryMatchesReadingTheWrittenAsf) {
+  const Skeleton s = MakeDefaultSkeleton();
+  std::vector<double> l = *BoneLengths(s);
+  std::vector<Eigen::Vector3d> d = *BoneDirections(s);
+  for (size_t b = 0; b < d.size(); ++b) {
+    l[b] *= 0.9 + 0.02 * (b % 7);
+    d[b] = CorrectedBoneDirection(d[b], Eigen::Vector2d(0.01 * (b % 5), -0.02 * (b % 3)));
+  }
+  absl::StatusOr<Skeleton> edited = WithBoneGeometry(s, l, d);
+  ASSERT_TRUE(edited.ok()) << edited.status();
+  for (size_t b = 0; b < d.size(); ++b) {
+    EXPECT_THAT((*BoneDirections(*edited))[b], testing::VectorNear(d[b], kDirectionTol));
+  }
+  absl::StatusOr<Skeleton> read = ParseAsf(*WriteAsf(*edited), "edited.asf");
+  ASSERT_TRUE(read.ok()) << read.status();
+  GlobalPose a(*read), b(*edited);
+  const std::vector<double> q = testing::RandomPose(s, 3);
+  ASSERT_TRUE(ForwardKinematics(*read, q, &a));
+  ASSERT_TRUE(ForwardKinematics(*edited, q, &b));
+  for (int j = 0; j < s.num_joints(); ++j) {
+    EXPECT_THAT(b.joints[j].translation_m,
+                testing::VectorNear(a.joints[j].translation_m, kEditedAsfTolM));
+  }
+  d[4] = Eigen::Vector3d::Zero();
+  EXPECT_THAT(WithBoneGeometry(s, l, d).status().message(),
+              HasSubstr("bone 'ltoes': expected a non-zero finite direction"));
+  EXPECT_THAT(WithBoneGeometry(s, l, std::vector<Eigen::Vector3d>(2)).status().message(),
+              HasSubstr("got 2 directions"));
+}
+
+TEST(SkeletonModelTest, LearnsTheDirectionSpreadAndTiesLeftAndRight) {
+  // Mirrored tilts: the pair average varies, the left/right difference stays at the floor.
+  const std::vector<double> tilts = {-6, -3, 0, 3, 6};
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(TiltedFemurs(tilts, true));
+  ASSERT_TRUE(model.ok()) << model.status();
+  ASSERT_TRUE(model->has_direction_prior());
+  const int femur = model->group_of()[1];
+  double rms = 0;
+  for (double t : tilts) rms += std::pow(std::tan(DegToRad(t)), 2) / tilts.size();
+  rms = std::sqrt(rms);
+  // The tilt about +Z moves the femur along Z × d: which basis axis that is (k) depends on the
+  // femur's direction.
+  const Eigen::Vector3d d = (*BoneDirections(model->template_skeleton()))[1];
+  const Eigen::Matrix<double, 3, 2> e = BoneDirectionBasis(d);
+  const int k =
+      std::abs(e.col(0).dot(Eigen::Vector3d::UnitZ().cross(d).normalized())) > 0.99 ? 0 : 1;
+  EXPECT_NEAR(model->direction_sd()(femur, k), rms, 1e-3);
+  EXPECT_NEAR(model->direction_sd()(femur, 1 - k), SkeletonModelOptions().min_direction_sd_rad,
+              1e-9);
+  EXPECT_NEAR(model->direction_asymmetry_sd()(femur, k),
+              SkeletonModelOptions().min_direction_asymmetry_sd_rad, 1e-3);
+  EXPECT_EQ(model->direction_asymmetry_sd()(model->group_of()[10], 0), 0.0);  // lowerback
+  // The prior prefers the mirrored correction over the same correction on one side only.
+  const Eigen::MatrixXd& a = model->direction_prior_matrix();
+  ASSERT_EQ(a.cols(), 2 * model->num_bones());
+  Eigen::VectorXd both = Eigen::VectorXd::Zero(a.cols()), one = both;
+  both[2 * 1 + 1] = both[2 * 6 + 1] = 0.05;  // lfemur, rfemur along e2 (S = diag(−1, 1))
+  one[2 * 1 + 1] = 0.05;
+  EXPECT_LT((a * both).squaredNorm(), (a * one).squaredNorm());
+  EXPECT_NEAR((a * Eigen::VectorXd::Zero(a.cols())).norm(), 0.0, 0.0);
+
+  // Unmirrored tilts are asymmetric: the difference gets the spread.
+  absl::StatusOr<SkeletonModel> skew = SkeletonModel::Learn(TiltedFemurs(tilts, false));
+  ASSERT_TRUE(skew.ok());
+  EXPECT_GT(skew->direction_asymmetry_sd()(femur, k), 1.5 * rms);
+}
+
+TEST(SkeletonModelTest, DirectionPriorRoundTripsAndVersionOneFilesStillLoad) {
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(TiltedFemurs({-4, 1, 5}, true));
+  ASSERT_TRUE(model.ok());
+  absl::StatusOr<SkeletonModel> back = SkeletonModel::Parse(model->Serialize(), "m.json");
+  ASSERT_TRUE(back.ok()) << back.status();
+  ASSERT_TRUE(back->has_direction_prior());
+  EXPECT_TRUE(back->direction_prior_matrix().isApprox(model->direction_prior_matrix(), 1e-9));
+  // A version-1 file (before direction statistics): loads, without a direction prior.
+  std::string v1 = model->Serialize();
+  const size_t at = v1.find("\"version\": 2");
+  ASSERT_NE(at, std::string::npos);
+  v1.replace(at, 12, "\"version\": 1");
+  absl::StatusOr<SkeletonModel> old = SkeletonModel::Parse(v1, "old.json");
+  ASSERT_TRUE(old.ok()) << old.status();
+  EXPECT_FALSE(old->has_direction_prior());
+  EXPECT_EQ(old->direction_prior_matrix().rows(), 0);
+  EXPECT_TRUE(old->prior_matrix().isApprox(model->prior_matrix(), 1e-9));
+  // Version 2 without the fields, or with the wrong row count, is an error naming the field.
+  std::string broken = model->Serialize();
+  const size_t key = broken.find("\"direction_sd_rad\"");
+  ASSERT_NE(key, std::string::npos);
+  broken.replace(key, 18, "\"direction_sd_xxx\"");
+  EXPECT_THAT(SkeletonModel::Parse(broken, "b.json").status().message(),
+              HasSubstr("direction_sd_rad"));
 }
 
 TEST(SkeletonModelTest, LearnsFromTheCmuSubjects) {
@@ -167,6 +307,11 @@ TEST(SkeletonModelTest, LearnsFromTheCmuSubjects) {
   // Femur of an adult: 0.3–0.5 m.
   EXPECT_GT(model->mean_lengths()[1], 0.3);
   EXPECT_LT(model->mean_lengths()[1], 0.5);
+  // Real subjects' bone directions spread by a few degrees (more at the hips and neck).
+  ASSERT_TRUE(model->has_direction_prior());
+  const Eigen::ArrayX2d sd_deg = model->direction_sd().array() * (180.0 / M_PI);
+  EXPECT_GT(sd_deg.maxCoeff(), 2.0);
+  EXPECT_LT(sd_deg.maxCoeff(), 20.0);
 }
 
 }  // namespace

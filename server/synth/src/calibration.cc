@@ -405,6 +405,8 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
 
   // Unknowns.
   std::vector<double> lengths = model.mean_lengths();
+  const bool with_directions = options.calibrate_directions && model.has_direction_prior();
+  std::vector<double> corrections(2 * num_bones, 0.0);  // w, 2 per bone
   std::array<Eigen::Vector3d, kNumSensorSites> translation;
   std::array<Eigen::Vector4d, kNumSensorSites> rotation;  // w x y z
   std::array<int, kNumSensorSites> site_joint;
@@ -467,10 +469,15 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
     for (int s = 0; s < kNumSensorSites; ++s) {
       const SiteReading& r = o.reading.sites[s];
       if (r.position_valid) {
-        problem.AddResidualBlock(
-            SensorPositionCalibrationCost::Create(&*kinematics, site_joint[s], r.position_m,
-                                                  options.position_sigma_m),
-            new ceres::CauchyLoss(loss_scale), q[i].data(), lengths.data(), translation[s].data());
+        ceres::CostFunction* cost = SensorPositionCalibrationCost::Create(
+            &*kinematics, site_joint[s], r.position_m, options.position_sigma_m, with_directions);
+        if (with_directions) {
+          problem.AddResidualBlock(cost, new ceres::CauchyLoss(loss_scale), q[i].data(),
+                                   lengths.data(), translation[s].data(), corrections.data());
+        } else {
+          problem.AddResidualBlock(cost, new ceres::CauchyLoss(loss_scale), q[i].data(),
+                                   lengths.data(), translation[s].data());
+        }
       }
       if (r.orientation_valid) {
         problem.AddResidualBlock(SensorOrientationCalibrationCost::Create(
@@ -486,6 +493,12 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
   problem.AddResidualBlock(
       LinearPriorCost::Create(model.prior_matrix(), model.prior_offset(), options.prior_weight),
       nullptr, lengths.data());
+  if (with_directions) {
+    const Eigen::MatrixXd& a = model.direction_prior_matrix();
+    problem.AddResidualBlock(
+        LinearPriorCost::Create(a, Eigen::VectorXd::Zero(a.rows()), options.prior_weight), nullptr,
+        corrections.data());
+  }
   for (int s = 0; s < kNumSensorSites; ++s) {
     if (options.placement_sigma_m > 0 && problem.HasParameterBlock(translation[s].data())) {
       problem.AddResidualBlock(LinearPriorCost::Create(Eigen::Matrix3d::Identity(),
@@ -520,6 +533,7 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
   auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
   for (auto& pose : q) ordering->AddElementToGroup(pose.data(), 0);
   ordering->AddElementToGroup(lengths.data(), 1);
+  if (with_directions) ordering->AddElementToGroup(corrections.data(), 1);
   for (int s = 0; s < kNumSensorSites; ++s) {
     if (problem.HasParameterBlock(translation[s].data())) {
       ordering->AddElementToGroup(translation[s].data(), 1);
@@ -543,6 +557,7 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
   // Uncertainty: (JᵀJ)⁻¹ of the whitened, loss-corrected problem at the solution, in tangent
   // coordinates (a quaternion's tangent δ is a rotation by 2δ).
   result.bone_length_sd_m.assign(num_bones, 0.0);
+  result.bone_direction_sd_deg.assign(num_bones, 0.0);
   if (options.compute_uncertainty) {
     std::vector<double*> blocks;
     for (auto& pose : q) blocks.push_back(pose.data());
@@ -551,6 +566,11 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
     int col = num_dofs * static_cast<int>(q.size());
     const int lengths_col = col;
     col += num_bones;
+    const int directions_col = col;
+    if (with_directions) {
+      blocks.push_back(corrections.data());
+      col += 2 * num_bones;
+    }
     for (int s = 0; s < kNumSensorSites; ++s) {
       t_col[s] = r_col[s] = -1;
       if (problem.HasParameterBlock(translation[s].data())) {
@@ -607,6 +627,12 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
         for (int b = 0; b < num_bones; ++b) {
           result.bone_length_sd_m[b] =
               std::sqrt(std::max(0.0, cov(lengths_col + b, lengths_col + b)));
+          if (with_directions) {
+            const int c = directions_col + 2 * b;
+            // Gnomonic units are radians at w = 0 (the chart's scale shrinks as cos² away).
+            result.bone_direction_sd_deg[b] =
+                RadToDeg(std::sqrt(std::max(0.0, std::max(cov(c, c), cov(c + 1, c + 1)))));
+          }
         }
         for (int s = 0; s < kNumSensorSites; ++s) {
           if (t_col[s] >= 0) {
@@ -627,7 +653,21 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
     }
   }
 
-  absl::StatusOr<Skeleton> calibrated = WithBoneLengths(skeleton, lengths);
+  const std::vector<Eigen::Vector3d> mean_directions = *BoneDirections(skeleton);
+  std::vector<Eigen::Vector3d> directions = mean_directions;
+  result.bone_direction_change_deg.assign(num_bones, 0.0);
+  if (with_directions) {
+    for (int b = 0; b < num_bones; ++b) {
+      directions[b] = CorrectedBoneDirection(
+          mean_directions[b], Eigen::Vector2d(corrections[2 * b], corrections[2 * b + 1]));
+      result.bone_direction_change_deg[b] = RadToDeg(
+          std::acos(std::clamp(directions[b].dot(mean_directions[b].normalized()), -1.0, 1.0)));
+    }
+  }
+  result.directions_calibrated = with_directions;
+  absl::StatusOr<Skeleton> calibrated = with_directions
+                                            ? WithBoneGeometry(skeleton, lengths, directions)
+                                            : WithBoneLengths(skeleton, lengths);
   if (!calibrated.ok()) return calibrated.status();
   std::array<SiteAttachment, kNumSensorSites> sites;
   for (int s = 0; s < kNumSensorSites; ++s) {
@@ -679,6 +719,8 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
   result.bone_names = model.bone_names();
   result.bone_lengths_m = lengths;
   result.prior_lengths_m = model.mean_lengths();
+  result.bone_directions = *BoneDirections(*calibrated);
+  result.prior_directions = mean_directions;
   result.bone_observed.assign(num_bones, false);
   for (int s = 0; s < kNumSensorSites; ++s) {
     for (int j = skeleton.parent(site_joint[s]); j > 0; j = skeleton.parent(j)) {

@@ -7,6 +7,7 @@
 #include "posecast/core/rotation.h"
 #include "posecast/core/sensor_model.h"
 #include "posecast/core/str_cat.h"
+#include "posecast/synth/skeleton_model.h"
 
 namespace posecast {
 namespace {
@@ -60,6 +61,9 @@ absl::StatusOr<BoneLengthKinematics> BoneLengthKinematics::Create(const Skeleton
       const AsfBone& bone = *skeleton.joint(d.parent).asf;
       const Eigen::Quaterniond c = EulerToQuaternion(bone.axis_order, bone.axis_rad).normalized();
       d.parent_bone_unit = c.conjugate() * bone.direction;
+      d.parent_bone_c_inv = c.conjugate();
+      d.parent_bone_direction = bone.direction;
+      d.parent_bone_basis = BoneDirectionBasis(bone.direction);
     }
     d.pre_rotation = raw.pre_rotation;
     d.axes = EulerAxes(raw.rotation_order);
@@ -71,8 +75,8 @@ absl::StatusOr<BoneLengthKinematics> BoneLengthKinematics::Create(const Skeleton
   return k;
 }
 
-void BoneLengthKinematics::Evaluate(int joint, const double* q, const double* s,
-                                    ChainState* state) const {
+void BoneLengthKinematics::Evaluate(int joint, const double* q, const double* s, ChainState* state,
+                                    const double* w) const {
   const std::vector<int>& chain = chains_[joint];
   state->frames.resize(chain.size());
   state->dof_index.clear();
@@ -81,15 +85,31 @@ void BoneLengthKinematics::Evaluate(int joint, const double* q, const double* s,
   state->dof_is_rotation.clear();
   state->bone_index.clear();
   state->bone_axis.clear();
+  state->bone_direction_jacobian.clear();
   RigidTransform parent;
   for (size_t c = 0; c < chain.size(); ++c) {
     const int j = chain[c];
     const JointData& d = joints_[j];
     Eigen::Vector3d offset = d.offset_m;
-    if (d.parent > 0) {
+    if (d.parent > 0 && w == nullptr) {
       offset = d.parent_bone_unit * s[d.parent - 1];
       state->bone_index.push_back(d.parent - 1);
       state->bone_axis.push_back(parent.rotation * d.parent_bone_unit);
+    } else if (d.parent > 0) {
+      const int b = d.parent - 1;
+      const Eigen::Vector3d n =
+          d.parent_bone_direction + d.parent_bone_basis * Eigen::Vector2d(w[2 * b], w[2 * b + 1]);
+      const double norm = n.norm();
+      const Eigen::Vector3d dir = n / norm;
+      const Eigen::Vector3d unit = d.parent_bone_c_inv * dir;
+      offset = unit * s[b];
+      state->bone_index.push_back(b);
+      state->bone_axis.push_back(parent.rotation * unit);
+      const Eigen::Matrix3d to_world =
+          (parent.rotation * d.parent_bone_c_inv).toRotationMatrix() * s[b];
+      state->bone_direction_jacobian.push_back(
+          to_world * (Eigen::Matrix3d::Identity() - dir * dir.transpose()) * d.parent_bone_basis /
+          norm);
     }
     for (int a = 0; a < 3; ++a) {
       const int dof = d.translation_dofs[a];
@@ -121,18 +141,24 @@ void BoneLengthKinematics::Evaluate(int joint, const double* q, const double* s,
 SensorPositionCalibrationCost::SensorPositionCalibrationCost(const BoneLengthKinematics* kinematics,
                                                              int joint,
                                                              const Eigen::Vector3d& measured_m,
-                                                             double sigma_m)
-    : kinematics_(kinematics), joint_(joint), measured_(measured_m), inv_sigma_(1.0 / sigma_m) {
+                                                             double sigma_m, bool with_directions)
+    : kinematics_(kinematics),
+      joint_(joint),
+      with_directions_(with_directions),
+      measured_(measured_m),
+      inv_sigma_(1.0 / sigma_m) {
   set_num_residuals(3);
   mutable_parameter_block_sizes()->push_back(kinematics->num_dofs());
   mutable_parameter_block_sizes()->push_back(kinematics->num_bones());
   mutable_parameter_block_sizes()->push_back(3);
+  if (with_directions) mutable_parameter_block_sizes()->push_back(2 * kinematics->num_bones());
 }
 
 bool SensorPositionCalibrationCost::Evaluate(double const* const* parameters, double* residuals,
                                              double** jacobians) const {
   BoneLengthKinematics::ChainState state;
-  kinematics_->Evaluate(joint_, parameters[0], parameters[1], &state);
+  kinematics_->Evaluate(joint_, parameters[0], parameters[1], &state,
+                        with_directions_ ? parameters[3] : nullptr);
   const RigidTransform& frame = state.frames.back();
   const Eigen::Vector3d t(parameters[2][0], parameters[2][1], parameters[2][2]);
   const Eigen::Vector3d p = frame * t;
@@ -161,6 +187,14 @@ bool SensorPositionCalibrationCost::Evaluate(double const* const* parameters, do
   if (jacobians[2] != nullptr) {
     Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> jt(jacobians[2]);
     jt = frame.rotation.toRotationMatrix() * inv_sigma_;
+  }
+  if (with_directions_ && jacobians[3] != nullptr) {
+    const int nw = 2 * kinematics_->num_bones();
+    Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>> jw(jacobians[3], 3, nw);
+    jw.setZero();
+    for (size_t i = 0; i < state.bone_index.size(); ++i) {
+      jw.middleCols<2>(2 * state.bone_index[i]) += state.bone_direction_jacobian[i] * inv_sigma_;
+    }
   }
   return true;
 }

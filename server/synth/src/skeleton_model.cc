@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -18,7 +19,9 @@ namespace posecast {
 namespace {
 
 constexpr char kModelFormat[] = "posecast-skeleton-model";
-constexpr int kModelVersion = 1;
+// Version 2 added the bone-direction statistics; version-1 files still load (without them).
+constexpr int kModelVersion = 2;
+constexpr int kOldestModelVersion = 1;
 
 absl::Status CheckAsf(const Skeleton& skeleton) {
   for (int j = 1; j < skeleton.num_joints(); ++j) {
@@ -107,6 +110,61 @@ absl::StatusOr<Skeleton> WithBoneLengths(const Skeleton& skeleton,
   return Rebuild(std::move(raw));
 }
 
+absl::StatusOr<std::vector<Eigen::Vector3d>> BoneDirections(const Skeleton& skeleton) {
+  if (absl::Status s = CheckAsf(skeleton); !s.ok()) return s;
+  std::vector<Eigen::Vector3d> directions;
+  for (int j = 1; j < skeleton.num_joints(); ++j) {
+    directions.push_back(skeleton.joint(j).asf->direction);
+  }
+  return directions;
+}
+
+absl::StatusOr<Skeleton> WithBoneGeometry(const Skeleton& skeleton,
+                                          std::span<const double> lengths_m,
+                                          std::span<const Eigen::Vector3d> directions) {
+  absl::StatusOr<Skeleton> lengthened = WithBoneLengths(skeleton, lengths_m);
+  if (!lengthened.ok()) return lengthened.status();
+  if (directions.size() != lengths_m.size()) {
+    return absl::InvalidArgumentError(StrCat("skeleton '", skeleton.name(), "' has ",
+                                             lengths_m.size(), " bones, got ", directions.size(),
+                                             " directions"));
+  }
+  RawSkeleton raw = lengthened->raw();
+  for (int j = 1; j < lengthened->num_joints(); ++j) {
+    const Eigen::Vector3d& d = directions[j - 1];
+    if (!d.allFinite() || !(d.norm() > 1e-9)) {
+      return absl::InvalidArgumentError(
+          StrCat("bone '", raw.joints[j].name, "': expected a non-zero finite direction"));
+    }
+    raw.joints[j].asf->direction = d.normalized();
+  }
+  return Rebuild(std::move(raw));
+}
+
+Eigen::Matrix<double, 3, 2> BoneDirectionBasis(const Eigen::Vector3d& direction) {
+  const Eigen::Vector3d d = direction.normalized();
+  const Eigen::Vector3d ref =
+      std::abs(d.y()) > 0.9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitY();
+  const Eigen::Vector3d e1 = ref.cross(d).normalized();
+  Eigen::Matrix<double, 3, 2> basis;
+  basis.col(0) = e1;
+  basis.col(1) = d.cross(e1);
+  return basis;
+}
+
+Eigen::Vector3d CorrectedBoneDirection(const Eigen::Vector3d& mean, const Eigen::Vector2d& w) {
+  return (mean + BoneDirectionBasis(mean) * w).normalized();
+}
+
+Eigen::Vector2d BoneDirectionCoordinates(const Eigen::Vector3d& mean,
+                                         const Eigen::Vector3d& direction) {
+  const Eigen::Vector3d d = direction.normalized();
+  const double along = mean.normalized().dot(d);
+  // Beyond 90° the gnomonic chart does not reach; such a bone is not a correction of the mean.
+  const double safe = std::max(along, 1e-3);
+  return BoneDirectionBasis(mean).transpose() * d / safe;
+}
+
 absl::StatusOr<SkeletonModel> SkeletonModel::Learn(std::span<const Skeleton> subjects,
                                                    const SkeletonModelOptions& options) {
   if (subjects.size() < 2) {
@@ -178,6 +236,43 @@ absl::StatusOr<SkeletonModel> SkeletonModel::Learn(std::span<const Skeleton> sub
     if (count[g] != 2) continue;
     const double sd = std::sqrt(asym.col(g).squaredNorm() / num_subjects);
     model.asymmetry_sd_[g] = std::max(sd, options.min_asymmetry_sd);
+  }
+  // Direction statistics on the template's mean directions and bases (see the header).
+  if (!(options.min_direction_sd_rad > 0.0) || !(options.min_direction_asymmetry_sd_rad > 0.0)) {
+    return absl::InvalidArgumentError("skeleton model options: expected positive direction floors");
+  }
+  {
+    const std::vector<Eigen::Vector3d> mean_dirs = *BoneDirections(model.template_);
+    Eigen::MatrixX2d sum_sq = Eigen::MatrixX2d::Zero(num_groups, 2);
+    Eigen::MatrixX2d asym_sq = Eigen::MatrixX2d::Zero(num_groups, 2);
+    const Eigen::Array2d mirror(-1.0, 1.0);
+    for (int i = 0; i < num_subjects; ++i) {
+      Eigen::MatrixX2d avg = Eigen::MatrixX2d::Zero(num_groups, 2);
+      Eigen::MatrixX2d diff = Eigen::MatrixX2d::Zero(num_groups, 2);
+      for (int b = 0; b < num_bones; ++b) {
+        const int g = model.group_of_[b];
+        const Eigen::Vector2d w =
+            BoneDirectionCoordinates(mean_dirs[b], subjects[i].joint(b + 1).asf->direction);
+        if (count[g] != 2) {
+          avg.row(g) = w.transpose();
+        } else if (model.bone_names_[b][0] == 'l') {
+          avg.row(g) += 0.5 * w.transpose();
+          diff.row(g) += w.transpose();
+        } else {
+          avg.row(g) += 0.5 * (mirror * w.array()).matrix().transpose();
+          diff.row(g) -= (mirror * w.array()).matrix().transpose();
+        }
+      }
+      sum_sq += avg.cwiseAbs2();
+      asym_sq += diff.cwiseAbs2();
+    }
+    model.direction_sd_ =
+        (sum_sq / num_subjects).cwiseSqrt().cwiseMax(options.min_direction_sd_rad);
+    model.direction_asymmetry_sd_ =
+        (asym_sq / num_subjects).cwiseSqrt().cwiseMax(options.min_direction_asymmetry_sd_rad);
+    for (int g = 0; g < num_groups; ++g) {
+      if (count[g] != 2) model.direction_asymmetry_sd_.row(g).setZero();
+    }
   }
   const Eigen::MatrixXd centred = groups.rowwise() - groups.colwise().mean();
   const Eigen::MatrixXd covariance = centred.transpose() * centred / (num_subjects - 1);
@@ -259,6 +354,45 @@ absl::Status SkeletonModel::Finish() {
     if (count[g] != 2) continue;
     prior_a_.row(row++) = d_matrix.row(g) / asymmetry_sd_[g];
   }
+  // Direction prior over w (2 per bone): unpaired w/σ; pairs (w_l + S w_r)/2/σ and
+  // (w_l − S w_r)/σ_asym, S = diag(−1, 1).
+  direction_prior_a_.resize(0, 2 * num_bones);
+  if (direction_sd_.rows() == 0) return absl::OkStatus();
+  if (direction_sd_.rows() != num_groups || direction_asymmetry_sd_.rows() != num_groups) {
+    return absl::InvalidArgumentError(StrCat("skeleton model: expected ", num_groups,
+                                             " groups in direction_sd and direction_asymmetry_sd"));
+  }
+  if (!(direction_sd_.array() > 0.0).all() || !direction_sd_.allFinite() ||
+      !direction_asymmetry_sd_.allFinite()) {
+    return absl::InvalidArgumentError("skeleton model: expected positive finite direction_sd");
+  }
+  direction_prior_a_ = Eigen::MatrixXd::Zero(2 * (num_groups + num_pairs), 2 * num_bones);
+  std::vector<int> first(num_groups, -1), second(num_groups, -1);
+  for (int b = 0; b < num_bones; ++b) {
+    const int g = group_of_[b];
+    (first[g] < 0 ? first[g] : second[g]) = b;
+  }
+  row = 0;
+  for (int g = 0; g < num_groups; ++g) {
+    for (int k = 0; k < 2; ++k) {
+      if (count[g] != 2) {
+        direction_prior_a_(row++, 2 * first[g] + k) = 1.0 / direction_sd_(g, k);
+        continue;
+      }
+      const int l = bone_names_[first[g]][0] == 'l' ? first[g] : second[g];
+      const int r = l == first[g] ? second[g] : first[g];
+      const double sign = k == 0 ? -1.0 : 1.0;
+      if (!(direction_asymmetry_sd_(g, k) > 0.0)) {
+        return absl::InvalidArgumentError(
+            StrCat("skeleton model: expected a positive direction_asymmetry_sd for group '",
+                   group_names_[g], "'"));
+      }
+      direction_prior_a_(row, 2 * l + k) = 0.5 / direction_sd_(g, k);
+      direction_prior_a_(row++, 2 * r + k) = 0.5 * sign / direction_sd_(g, k);
+      direction_prior_a_(row, 2 * l + k) = 1.0 / direction_asymmetry_sd_(g, k);
+      direction_prior_a_(row++, 2 * r + k) = -sign / direction_asymmetry_sd_(g, k);
+    }
+  }
   return absl::OkStatus();
 }
 
@@ -292,6 +426,15 @@ std::string SkeletonModel::Serialize() const {
   j["residual_sd"] = residual_sd_;
   j["asymmetry_sd"] =
       std::vector<double>(asymmetry_sd_.data(), asymmetry_sd_.data() + asymmetry_sd_.size());
+  auto rows = [](const Eigen::MatrixX2d& m) {
+    std::vector<std::array<double, 2>> out(m.rows());
+    for (int g = 0; g < m.rows(); ++g) out[g] = {m(g, 0), m(g, 1)};
+    return out;
+  };
+  if (has_direction_prior()) {
+    j["direction_sd_rad"] = rows(direction_sd_);
+    j["direction_asymmetry_sd_rad"] = rows(direction_asymmetry_sd_);
+  }
   absl::StatusOr<std::string> asf = WriteAsf(template_);
   j["template_asf"] = asf.ok() ? *asf : std::string();
   return j.dump(1) + "\n";
@@ -306,9 +449,12 @@ absl::StatusOr<SkeletonModel> SkeletonModel::Parse(std::string_view text, std::s
   if (!j.contains("format") || j["format"] != kModelFormat) {
     return error(StrCat("expected \"format\": \"", kModelFormat, "\""));
   }
-  if (!j.contains("version") || j["version"] != kModelVersion) {
-    return error(StrCat("expected \"version\": ", kModelVersion));
+  if (!j.contains("version") || !j["version"].is_number_integer() ||
+      j["version"].get<int>() < kOldestModelVersion || j["version"].get<int>() > kModelVersion) {
+    return error(StrCat("expected \"version\" ", kOldestModelVersion, " to ", kModelVersion,
+                        " (this build reads up to ", kModelVersion, ")"));
   }
+  const int version = j["version"].get<int>();
   SkeletonModel model;
   try {
     const std::string asf_text = j.at("template_asf").get<std::string>();
@@ -350,6 +496,22 @@ absl::StatusOr<SkeletonModel> SkeletonModel::Parse(std::string_view text, std::s
         Eigen::Map<const Eigen::VectorXd>(asymmetry_sd.data(), static_cast<int>(num_groups));
     for (double sd : component_sd) {
       if (!(sd > 0.0) || !std::isfinite(sd)) return error("expected positive \"component_sd\"");
+    }
+    if (version >= 2) {
+      auto read_rows = [&](const char* key, Eigen::MatrixX2d* m) -> absl::Status {
+        const auto v = j.at(key).get<std::vector<std::array<double, 2>>>();
+        if (v.size() != num_groups) {
+          return error(StrCat("expected \"", key, "\" to have ", num_groups, " rows"));
+        }
+        m->resize(static_cast<int>(num_groups), 2);
+        for (size_t g = 0; g < num_groups; ++g) m->row(g) << v[g][0], v[g][1];
+        return absl::OkStatus();
+      };
+      if (absl::Status s = read_rows("direction_sd_rad", &model.direction_sd_); !s.ok()) return s;
+      if (absl::Status s = read_rows("direction_asymmetry_sd_rad", &model.direction_asymmetry_sd_);
+          !s.ok()) {
+        return s;
+      }
     }
   } catch (const nlohmann::json::exception& e) {
     return error(StrCat("malformed skeleton model: ", e.what()));

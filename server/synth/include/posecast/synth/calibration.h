@@ -64,6 +64,10 @@ struct CalibrationOptions {
   // holds with their own deviation from the targets; the offset error falls about as 1/√rounds
   // (docs/calibration.md, "Offsets and the actor's imperfection").
   int rounds = 1;
+  // Calibrate bone vectors: also a 2-DOF direction correction per bone, regularised by the
+  // model's direction prior (α on it too). Without a direction prior in the model (a version-1
+  // file) the template's directions are kept, as with false.
+  bool calibrate_directions = true;
   bool compute_uncertainty = true;
   HoldDetectionOptions holds;
 };
@@ -87,12 +91,19 @@ struct SensorCalibration {
 };
 
 struct CalibrationResult {
-  Skeleton skeleton;    // template with the calibrated lengths
+  Skeleton skeleton;    // template with the calibrated lengths (and directions)
   SensorLayout layout;  // calibrated offsets on `skeleton`
   std::vector<std::string> bone_names;
   std::vector<double> bone_lengths_m;
   std::vector<double> bone_length_sd_m;
   std::vector<double> prior_lengths_m;  // the model's mean
+  // Unit ASF bone directions (global rest frame) of `skeleton`, the model's mean ones, the angle
+  // between them and its σ (0 when directions were not calibrated).
+  std::vector<Eigen::Vector3d> bone_directions;
+  std::vector<Eigen::Vector3d> prior_directions;
+  std::vector<double> bone_direction_change_deg;
+  std::vector<double> bone_direction_sd_deg;
+  bool directions_calibrated = false;
   // Whether some sensor hangs below the bone (so its length is measured, not only inferred
   // from the prior).
   std::vector<bool> bone_observed;

@@ -5,7 +5,9 @@
 // BoneNames() order), a sensor's local translation t (3, metres, in its joint's frame) and local
 // rotation (4, unit quaternion w x y z, ceres::QuaternionManifold). Forward kinematics with s as a
 // variable: joint k's offset is u_p·s_p when its parent p is a bone (u_p = C_p⁻¹·d_p, asf.h),
-// its fixed offset otherwise (children of the root).
+// its fixed offset otherwise (children of the root). With bone-direction corrections w (2 per
+// bone, skeleton_model.h) the offset is C_p⁻¹·normalize(d̄_p + E_p·w_p)·s_p instead, d̄_p the
+// skeleton's ASF direction and E_p = BoneDirectionBasis(d̄_p).
 #ifndef POSECAST_SYNTH_CALIBRATION_COSTS_H_
 #define POSECAST_SYNTH_CALIBRATION_COSTS_H_
 
@@ -45,15 +47,22 @@ class BoneLengthKinematics {
     std::vector<bool> dof_is_rotation;
     std::vector<int> bone_index;             // bones whose length moves the chain's end
     std::vector<Eigen::Vector3d> bone_axis;  // world direction of that bone (∂end/∂s_b)
+    // ∂end/∂w_b (world, 3×2) of the same bones; filled only when corrections are given.
+    std::vector<Eigen::Matrix<double, 3, 2>> bone_direction_jacobian;
   };
-  // Global frame of `joint` for pose q and lengths s (raw arrays of num_dofs / num_bones).
-  void Evaluate(int joint, const double* q, const double* s, ChainState* state) const;
+  // Global frame of `joint` for pose q, lengths s and, unless w is null, direction corrections w
+  // (raw arrays of num_dofs / num_bones / 2·num_bones).
+  void Evaluate(int joint, const double* q, const double* s, ChainState* state,
+                const double* w = nullptr) const;
 
  private:
   struct JointData {
     int parent = -1;
     Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();  // used when the parent is not a bone
-    Eigen::Vector3d parent_bone_unit = Eigen::Vector3d::Zero();  // u_p
+    Eigen::Vector3d parent_bone_unit = Eigen::Vector3d::Zero();             // u_p
+    Eigen::Quaterniond parent_bone_c_inv = Eigen::Quaterniond::Identity();  // C_p⁻¹
+    Eigen::Vector3d parent_bone_direction = Eigen::Vector3d::Zero();        // d̄_p
+    Eigen::Matrix<double, 3, 2> parent_bone_basis = Eigen::Matrix<double, 3, 2>::Zero();  // E_p
     Eigen::Quaterniond pre_rotation = Eigen::Quaterniond::Identity();
     std::array<Axis, 3> axes{};
     std::array<int, 3> rotation_dofs{-1, -1, -1};
@@ -64,21 +73,26 @@ class BoneLengthKinematics {
   int num_dofs_ = 0;
 };
 
-// Sensor position misfit (p(q, s, t) − measured) / σ: blocks q, s, t; 3 residuals.
+// Sensor position misfit (p(q, s, t) − measured) / σ: blocks q, s, t and, with_directions, the
+// bone-direction corrections w (2·num_bones); 3 residuals.
 class SensorPositionCalibrationCost : public ceres::CostFunction {
  public:
   SensorPositionCalibrationCost(const BoneLengthKinematics* kinematics, int joint,
-                                const Eigen::Vector3d& measured_m, double sigma_m);
+                                const Eigen::Vector3d& measured_m, double sigma_m,
+                                bool with_directions = false);
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override;
   static ceres::CostFunction* Create(const BoneLengthKinematics* kinematics, int joint,
-                                     const Eigen::Vector3d& measured_m, double sigma_m) {
-    return new SensorPositionCalibrationCost(kinematics, joint, measured_m, sigma_m);
+                                     const Eigen::Vector3d& measured_m, double sigma_m,
+                                     bool with_directions = false) {
+    return new SensorPositionCalibrationCost(kinematics, joint, measured_m, sigma_m,
+                                             with_directions);
   }
 
  private:
   const BoneLengthKinematics* kinematics_;
   int joint_;
+  bool with_directions_;
   Eigen::Vector3d measured_;
   double inv_sigma_;
 };

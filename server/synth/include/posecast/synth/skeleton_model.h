@@ -9,7 +9,17 @@
 // relative bone lengths x_b = l_b / mean_b over many subjects. Symmetric left/right bones
 // ("l<name>"/"r<name>") are tied: the PCA runs over the pair averages, and each pair's relative
 // difference x_l − x_r gets its own zero-mean Gaussian whose σ is learnt from the same subjects.
-// Units: metres.
+//
+// Bone directions: each bone's ASF `direction` (the unit vector from its joint to its end in the
+// skeleton's global rest frame, which is what ASF files store) also differs between subjects (CMU:
+// up to 15° at the hip joints, clavicles and neck). The model keeps the mean direction d̄_b (the
+// template's) and the spread of the subjects' directions in gnomonic coordinates
+// w = Eᵀd / (d̄ᵀd) on a per-bone tangent basis E_b (BoneDirectionBasis), so that the calibration
+// can correct each direction by d = normalize(d̄ + E w) with the Gaussian prior on w. Left/right
+// pairs are tied as lengths are: the bases are mirror images (w_r = S w_l, S = diag(−1, 1), for
+// mirrored directions), the pair average (w_l + S w_r)/2 and the difference w_l − S w_r get their
+// own σ per axis.
+// Units: metres, radians (≈ gnomonic units for small corrections).
 #ifndef POSECAST_SYNTH_SKELETON_MODEL_H_
 #define POSECAST_SYNTH_SKELETON_MODEL_H_
 
@@ -37,6 +47,24 @@ absl::StatusOr<std::vector<double>> BoneLengths(const Skeleton& skeleton);
 absl::StatusOr<Skeleton> WithBoneLengths(const Skeleton& skeleton,
                                          std::span<const double> lengths_m);
 
+// The bones' ASF directions (unit, global rest frame), BoneNames order.
+absl::StatusOr<std::vector<Eigen::Vector3d>> BoneDirections(const Skeleton& skeleton);
+// The skeleton with bone i of length lengths_m[i] and direction directions[i] (normalised), so
+// that ReadAsf of WriteAsf of the result reproduces it. Fails as WithBoneLengths does and on a
+// zero or non-finite direction (naming the bone).
+absl::StatusOr<Skeleton> WithBoneGeometry(const Skeleton& skeleton,
+                                          std::span<const double> lengths_m,
+                                          std::span<const Eigen::Vector3d> directions);
+
+// Tangent basis [e1 e2] of a unit bone direction d: e1 = normalize(ref × d), e2 = d × e1, with
+// ref = +Y unless |d_y| > 0.9 (then +Z). Both references are mirror-invariant (x → −x), so
+// mirrored directions get bases with e1_r = −M e1_l, e2_r = M e2_l.
+Eigen::Matrix<double, 3, 2> BoneDirectionBasis(const Eigen::Vector3d& direction);
+// d = normalize(mean + E·w) (w: 2 gnomonic coordinates) and back, w = Eᵀd / (meanᵀd).
+Eigen::Vector3d CorrectedBoneDirection(const Eigen::Vector3d& mean, const Eigen::Vector2d& w);
+Eigen::Vector2d BoneDirectionCoordinates(const Eigen::Vector3d& mean,
+                                         const Eigen::Vector3d& direction);
+
 struct SkeletonModelOptions {
   // Principal components kept: the fewest explaining this fraction of the variance …
   double explained_variance = 0.95;
@@ -46,6 +74,9 @@ struct SkeletonModelOptions {
   // that forbids what it has not seen.
   double min_residual_sd = 0.01;
   double min_asymmetry_sd = 0.01;
+  // Floors on the learnt direction σ (radians, per gnomonic axis), pair average and difference.
+  double min_direction_sd_rad = 0.0175;  // 1°
+  double min_direction_asymmetry_sd_rad = 0.0175;
 };
 
 class SkeletonModel {
@@ -81,6 +112,16 @@ class SkeletonModel {
   const Eigen::VectorXd& asymmetry_sd() const { return asymmetry_sd_; }
   int num_subjects() const { return num_subjects_; }
 
+  // Direction statistics (absent in version-1 model files: then has_direction_prior() is false
+  // and calibration keeps the template's directions). Per group and gnomonic axis: σ of the
+  // direction (pair average for pairs) and σ of the pair difference (0 for unpaired groups).
+  bool has_direction_prior() const { return direction_sd_.rows() > 0; }
+  const Eigen::MatrixX2d& direction_sd() const { return direction_sd_; }
+  const Eigen::MatrixX2d& direction_asymmetry_sd() const { return direction_asymmetry_sd_; }
+  // The direction prior as a whitened linear residual r = A_w·w over the corrections w (2 per
+  // bone, BoneNames order, bone-major) on the template's bases; empty without a direction prior.
+  const Eigen::MatrixXd& direction_prior_matrix() const { return direction_prior_a_; }
+
   // The prior as a linear whitened residual r = A·s + b (s in metres, BoneNames order) whose
   // squared norm is the negative log-density up to a constant: PCA coefficients / σ_h, the
   // residual outside the subspace / σ_res, and each pair's asymmetry / σ_asym.
@@ -102,6 +143,9 @@ class SkeletonModel {
   double residual_sd_ = 0.01;
   Eigen::VectorXd asymmetry_sd_;
   int num_subjects_ = 0;
+  Eigen::MatrixX2d direction_sd_;
+  Eigen::MatrixX2d direction_asymmetry_sd_;
+  Eigen::MatrixXd direction_prior_a_;
   Eigen::MatrixXd prior_a_;
   Eigen::VectorXd prior_b_;
 };
