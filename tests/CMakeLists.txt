@@ -63,6 +63,25 @@ if(TARGET posecast-server)
   target_compile_definitions(server_calibration_test PRIVATE
       POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>")
   add_dependencies(server_calibration_test posecast-server)
+  posecast_add_test(server_calibration_tokens_test
+    SOURCES server/calibration_tokens_test.cc server/server_test_util.cc
+    LIBS posecast::synth posecast::proto PkgConfig::POSECAST_TEST_HTTPLIB
+    LABELS server)
+  target_include_directories(server_calibration_tokens_test PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(server_calibration_tokens_test PRIVATE
+      POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>")
+  add_dependencies(server_calibration_tokens_test posecast-server)
+  if(TARGET posecast_client)
+    posecast_add_test(c_api_calibration_test
+      SOURCES client/c_api_calibration_test.cc client/c_api_calibration_check.c
+              server/server_test_util.cc
+      LIBS posecast::synth posecast::client posecast::proto PkgConfig::POSECAST_TEST_HTTPLIB
+      LABELS client)
+    target_include_directories(c_api_calibration_test PRIVATE ${PROJECT_SOURCE_DIR})
+    target_compile_definitions(c_api_calibration_test PRIVATE
+        POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>")
+    add_dependencies(c_api_calibration_test posecast-server)
+  endif()
 endif()
 
 # Client SDK: unit tests (no server) and integration tests against the real posecast-server.

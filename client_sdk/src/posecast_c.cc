@@ -8,6 +8,7 @@
 
 #include "posecast/client/client.h"
 #include "posecast/core/forward_kinematics.h"
+#include "posecast/core/sensor_model.h"
 
 using posecast::client::Client;
 using posecast::client::Pose;
@@ -33,6 +34,15 @@ struct posecast_subscription {
   // Callback mode.
   posecast_pose_callback callback = nullptr;
   void* user_data = nullptr;
+};
+
+struct posecast_calibration {
+  posecast::client::CalibrationSessionInfo info;
+};
+
+struct posecast_calibration_result {
+  posecast::client::CalibrationOutcome outcome;
+  std::vector<std::string> site_names;
 };
 
 namespace {
@@ -75,6 +85,14 @@ posecast_status FromStatus(const absl::Status& status) {
       break;
   }
   return Fail(code, std::string(status.message()));
+}
+
+// Calibration calls: FAILED_PRECONDITION (pose not held, poses missing) is its own code there.
+posecast_status FromCalibrationStatus(const absl::Status& status) {
+  if (status.code() == absl::StatusCode::kFailedPrecondition) {
+    return Fail(POSECAST_ERROR_FAILED_PRECONDITION, std::string(status.message()));
+  }
+  return FromStatus(status);
 }
 
 std::string Str(const char* s) { return s == nullptr ? std::string() : std::string(s); }
@@ -171,6 +189,8 @@ const char* posecast_status_name(posecast_status status) {
       return "WRONG_MODE";
     case POSECAST_ERROR_INTERNAL:
       return "INTERNAL";
+    case POSECAST_ERROR_FAILED_PRECONDITION:
+      return "FAILED_PRECONDITION";
   }
   return "UNKNOWN";
 }
@@ -395,5 +415,189 @@ void posecast_subscription_destroy(posecast_subscription* subscription) {
   subscription->subscription.reset();  // stops the stream before the callback data goes
   delete subscription;
 }
+
+posecast_status posecast_calibration_start(posecast_client* client, const char* actor,
+                                           posecast_calibration** out) {
+  if (client == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "calibration_start: client or out is NULL");
+  }
+  *out = nullptr;
+  if (actor == nullptr || actor[0] == '\0') {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "calibration_start: actor is empty");
+  }
+  auto info = client->client->StartCalibration(actor);
+  if (!info.ok()) return FromCalibrationStatus(info.status());
+  *out = new posecast_calibration{*std::move(info)};
+  return POSECAST_OK;
+}
+
+const char* posecast_calibration_session_id(const posecast_calibration* session) {
+  return session == nullptr ? nullptr : session->info.session_id.c_str();
+}
+
+int posecast_calibration_num_poses(const posecast_calibration* session) {
+  return session == nullptr ? 0 : static_cast<int>(session->info.poses.size());
+}
+
+const char* posecast_calibration_pose_name(const posecast_calibration* session, int index) {
+  if (session == nullptr || index < 0 || index >= static_cast<int>(session->info.poses.size())) {
+    return nullptr;
+  }
+  return session->info.poses[index].name.c_str();
+}
+
+const char* posecast_calibration_pose_instructions(const posecast_calibration* session, int index) {
+  if (session == nullptr || index < 0 || index >= static_cast<int>(session->info.poses.size())) {
+    return nullptr;
+  }
+  return session->info.poses[index].instructions.c_str();
+}
+
+posecast_status posecast_calibration_capture_pose(posecast_client* client,
+                                                  const posecast_calibration* session,
+                                                  int pose_index, int timeout_ms, int min_frames,
+                                                  posecast_captured_pose* out) {
+  if (client == nullptr || session == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "calibration_capture_pose: client or session is NULL");
+  }
+  if (timeout_ms < 0 || min_frames < 0) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "calibration_capture_pose: timeout_ms and min_frames must be >= 0, got " +
+                    std::to_string(timeout_ms) + " and " + std::to_string(min_frames));
+  }
+  auto captured = client->client->CapturePose(session->info.session_id, pose_index,
+                                              std::chrono::milliseconds(timeout_ms), min_frames);
+  if (!captured.ok()) return FromCalibrationStatus(captured.status());
+  if (out != nullptr) {
+    out->pose_index = captured->pose_index;
+    out->frames_used = captured->frames_used;
+    out->poses_captured = captured->poses_captured;
+    out->poses_remaining = captured->poses_remaining;
+    out->hold_s = captured->hold_s;
+  }
+  return POSECAST_OK;
+}
+
+posecast_status posecast_calibration_finish(posecast_client* client,
+                                            const posecast_calibration* session, int apply,
+                                            posecast_calibration_result** out) {
+  if (client == nullptr || session == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "calibration_finish: client, session or out is NULL");
+  }
+  *out = nullptr;
+  auto outcome = client->client->FinishCalibration(session->info.session_id, apply != 0);
+  if (!outcome.ok()) return FromCalibrationStatus(outcome.status());
+  auto* result = new posecast_calibration_result{*std::move(outcome), {}};
+  for (size_t s = 0; s < result->outcome.sensor_sites.size(); ++s) {
+    result->site_names.emplace_back(s < posecast::kAllSensorSites.size()
+                                        ? posecast::SensorSiteName(posecast::kAllSensorSites[s])
+                                        : std::string_view("unknown"));
+  }
+  *out = result;
+  return POSECAST_OK;
+}
+
+posecast_status posecast_calibration_cancel(posecast_client* client,
+                                            const posecast_calibration* session) {
+  if (client == nullptr || session == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "calibration_cancel: client or session is NULL");
+  }
+  return FromCalibrationStatus(client->client->CancelCalibration(session->info.session_id));
+}
+
+void posecast_calibration_destroy(posecast_calibration* session) { delete session; }
+
+int posecast_calibration_result_applied(const posecast_calibration_result* r) {
+  return r != nullptr && r->outcome.applied ? 1 : 0;
+}
+
+int posecast_calibration_result_converged(const posecast_calibration_result* r) {
+  return r != nullptr && r->outcome.converged ? 1 : 0;
+}
+
+int posecast_calibration_result_iterations(const posecast_calibration_result* r) {
+  return r == nullptr ? 0 : r->outcome.iterations;
+}
+
+const char* posecast_calibration_result_message(const posecast_calibration_result* r) {
+  return r == nullptr ? nullptr : r->outcome.message.c_str();
+}
+
+double posecast_calibration_result_rms_position_error_m(const posecast_calibration_result* r) {
+  return r == nullptr ? 0.0 : r->outcome.rms_position_error_m;
+}
+
+double posecast_calibration_result_rms_orientation_error_rad(const posecast_calibration_result* r) {
+  return r == nullptr ? 0.0 : r->outcome.rms_orientation_error_rad;
+}
+
+int posecast_calibration_result_num_bones(const posecast_calibration_result* r) {
+  return r == nullptr ? 0 : static_cast<int>(r->outcome.bone_lengths.size());
+}
+
+posecast_status posecast_calibration_result_bone(const posecast_calibration_result* r, int index,
+                                                 posecast_bone_length* out) {
+  if (r == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "calibration_result_bone: result or out is NULL");
+  }
+  const int n = static_cast<int>(r->outcome.bone_lengths.size());
+  if (index < 0 || index >= n) {
+    return Fail(POSECAST_ERROR_OUT_OF_RANGE, "calibration_result_bone: index " +
+                                                 std::to_string(index) + " outside [0, " +
+                                                 std::to_string(n) + ")");
+  }
+  const posecast::client::BoneLengthEstimate& b = r->outcome.bone_lengths[index];
+  out->bone = b.bone.c_str();
+  out->length_m = b.length_m;
+  out->sd_m = b.sd_m;
+  out->model_mean_m = b.model_mean_m;
+  out->observed = b.observed ? 1 : 0;
+  return POSECAST_OK;
+}
+
+int posecast_calibration_result_num_sensors(const posecast_calibration_result* r) {
+  return r == nullptr ? 0 : static_cast<int>(r->outcome.sensor_sites.size());
+}
+
+posecast_status posecast_calibration_result_sensor(const posecast_calibration_result* r, int index,
+                                                   posecast_sensor_calibration* out) {
+  if (r == nullptr || out == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "calibration_result_sensor: result or out is NULL");
+  }
+  const int n = static_cast<int>(r->outcome.sensor_sites.size());
+  if (index < 0 || index >= n) {
+    return Fail(POSECAST_ERROR_OUT_OF_RANGE, "calibration_result_sensor: index " +
+                                                 std::to_string(index) + " outside [0, " +
+                                                 std::to_string(n) + ")");
+  }
+  const posecast::SiteAttachment& a = r->outcome.sensor_sites[index];
+  out->site = r->site_names[index].c_str();
+  out->joint = a.joint_name.c_str();
+  out->offset = ToC(a.offset);
+  const Eigen::Vector3d sd = static_cast<size_t>(index) < r->outcome.translation_sd_m.size()
+                                 ? r->outcome.translation_sd_m[index]
+                                 : Eigen::Vector3d::Zero();
+  out->translation_sd_m = {sd.x(), sd.y(), sd.z()};
+  out->rotation_sd_rad = static_cast<size_t>(index) < r->outcome.rotation_sd_rad.size()
+                             ? r->outcome.rotation_sd_rad[index]
+                             : 0.0;
+  return POSECAST_OK;
+}
+
+int posecast_calibration_result_num_warnings(const posecast_calibration_result* r) {
+  return r == nullptr ? 0 : static_cast<int>(r->outcome.warnings.size());
+}
+
+const char* posecast_calibration_result_warning(const posecast_calibration_result* r, int index) {
+  if (r == nullptr || index < 0 || index >= static_cast<int>(r->outcome.warnings.size())) {
+    return nullptr;
+  }
+  return r->outcome.warnings[index].c_str();
+}
+
+void posecast_calibration_result_destroy(posecast_calibration_result* result) { delete result; }
 
 }  // extern "C"

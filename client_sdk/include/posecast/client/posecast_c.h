@@ -31,7 +31,10 @@ typedef enum posecast_status {
   POSECAST_ERROR_OUT_OF_RANGE = 7, /* an index past the end */
   POSECAST_ERROR_FINISHED = 8,     /* the subscription ended (see posecast_last_error) */
   POSECAST_ERROR_WRONG_MODE = 9,   /* pop on a callback subscription */
-  POSECAST_ERROR_INTERNAL = 10
+  POSECAST_ERROR_INTERNAL = 10,
+  /* calibration only: a pose was not held, poses are missing, or the server has no skeleton
+   * model (posecast_last_error says which) */
+  POSECAST_ERROR_FAILED_PRECONDITION = 11
 } posecast_status;
 
 typedef struct posecast_client posecast_client;
@@ -156,6 +159,80 @@ posecast_status posecast_subscription_stats_get(const posecast_subscription* sub
                                                 posecast_subscription_stats* out);
 /* Stops the stream (no callback runs after it returns) and frees the handle. */
 void posecast_subscription_destroy(posecast_subscription* subscription);
+
+/* Calibration (docs/calibration.md, "Service"): start a session for an actor, capture each of the
+ * eight poses while the actor holds it (its publisher keeps streaming), finish. The session
+ * handle holds the session id and the poses' names and instructions; destroying it does not
+ * cancel the session on the server (posecast_calibration_cancel does). Needs the admin token or
+ * a publish token for the actor. */
+typedef struct posecast_calibration posecast_calibration;
+typedef struct posecast_calibration_result posecast_calibration_result;
+
+typedef struct posecast_captured_pose {
+  int pose_index;
+  int frames_used;
+  int poses_captured;
+  int poses_remaining;
+  double hold_s; /* length of the detected hold */
+} posecast_captured_pose;
+
+typedef struct posecast_bone_length {
+  const char* bone; /* ASF bone name */
+  double length_m;
+  double sd_m;
+  double model_mean_m;
+  int observed; /* 0: from the skeleton model only (no sensor below the bone) */
+} posecast_bone_length;
+
+typedef struct posecast_sensor_calibration {
+  const char* site;          /* "head", "torso", "left_hand", ... (SensorSite order) */
+  const char* joint;         /* the joint the sensor is attached to */
+  posecast_transform offset; /* sensor frame in the joint frame */
+  posecast_vec3 translation_sd_m;
+  double rotation_sd_rad;
+} posecast_sensor_calibration;
+
+posecast_status posecast_calibration_start(posecast_client* client, const char* actor,
+                                           posecast_calibration** out);
+const char* posecast_calibration_session_id(const posecast_calibration* session);
+int posecast_calibration_num_poses(const posecast_calibration* session);
+/* NULL when index is out of range. */
+const char* posecast_calibration_pose_name(const posecast_calibration* session, int index);
+const char* posecast_calibration_pose_instructions(const posecast_calibration* session, int index);
+/* Blocks until the actor held pose `pose_index` (timeout_ms 0: the server's 10 s; min_frames 0:
+ * a 1 s hold). POSECAST_ERROR_FAILED_PRECONDITION when it was not held (the message says why).
+ * `out` may be NULL. */
+posecast_status posecast_calibration_capture_pose(posecast_client* client,
+                                                  const posecast_calibration* session,
+                                                  int pose_index, int timeout_ms, int min_frames,
+                                                  posecast_captured_pose* out);
+/* Solves; apply nonzero makes the result the actor's body. Missing poses:
+ * POSECAST_ERROR_FAILED_PRECONDITION naming them (the session stays open). */
+posecast_status posecast_calibration_finish(posecast_client* client,
+                                            const posecast_calibration* session, int apply,
+                                            posecast_calibration_result** out);
+posecast_status posecast_calibration_cancel(posecast_client* client,
+                                            const posecast_calibration* session);
+void posecast_calibration_destroy(posecast_calibration* session); /* NULL is ignored */
+
+int posecast_calibration_result_applied(const posecast_calibration_result* result);
+int posecast_calibration_result_converged(const posecast_calibration_result* result);
+int posecast_calibration_result_iterations(const posecast_calibration_result* result);
+const char* posecast_calibration_result_message(const posecast_calibration_result* result);
+double posecast_calibration_result_rms_position_error_m(const posecast_calibration_result* result);
+double posecast_calibration_result_rms_orientation_error_rad(
+    const posecast_calibration_result* result);
+int posecast_calibration_result_num_bones(const posecast_calibration_result* result);
+/* POSECAST_ERROR_OUT_OF_RANGE past the end; `out`'s strings live as long as the result. */
+posecast_status posecast_calibration_result_bone(const posecast_calibration_result* result,
+                                                 int index, posecast_bone_length* out);
+int posecast_calibration_result_num_sensors(const posecast_calibration_result* result);
+posecast_status posecast_calibration_result_sensor(const posecast_calibration_result* result,
+                                                   int index, posecast_sensor_calibration* out);
+int posecast_calibration_result_num_warnings(const posecast_calibration_result* result);
+const char* posecast_calibration_result_warning(const posecast_calibration_result* result,
+                                                int index); /* NULL past the end */
+void posecast_calibration_result_destroy(posecast_calibration_result* result);
 
 #ifdef __cplusplus
 }

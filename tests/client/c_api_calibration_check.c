@@ -1,0 +1,121 @@
+/* Compiled as C: the calibration calls of posecast_c.h used from plain C. */
+#include "tests/client/c_api_calibration_check.h"
+
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+static void copy_text(char* dst, size_t size, const char* src) {
+  if (src == NULL) src = "";
+  strncpy(dst, src, size - 1);
+  dst[size - 1] = '\0';
+}
+
+static posecast_status connect_to(const char* server, posecast_client** client) {
+  posecast_client_options options;
+  posecast_client_options_init(&options);
+  options.server = server;
+  options.rpc_timeout_ms = 60000;
+  return posecast_connect(&options, client);
+}
+
+int c_calibration_check_errors(const char* server, const char* actor, c_calibration_errors* out) {
+  posecast_client* client = NULL;
+  posecast_calibration* session = NULL;
+  posecast_calibration* ghost = NULL;
+  int i;
+  memset(out, 0, sizeof(*out));
+  if (connect_to(server, &client) != POSECAST_OK) return 1;
+  out->unknown_actor = posecast_calibration_start(client, "no_such_actor", &ghost);
+  if (ghost != NULL) return 2;
+  out->empty_actor = posecast_calibration_start(client, "", &ghost);
+  if (posecast_calibration_start(client, actor, &session) != POSECAST_OK) return 3;
+  out->num_poses = posecast_calibration_num_poses(session);
+  copy_text(out->first_pose, sizeof(out->first_pose), posecast_calibration_pose_name(session, 0));
+  out->instructions_present = out->num_poses > 0;
+  for (i = 0; i < out->num_poses; ++i) {
+    const char* text = posecast_calibration_pose_instructions(session, i);
+    if (text == NULL || text[0] == '\0') out->instructions_present = 0;
+  }
+  out->out_of_range_pose_name_is_null =
+      posecast_calibration_pose_name(session, out->num_poses) == NULL &&
+      posecast_calibration_pose_name(session, -1) == NULL;
+  out->capture_no_frames = posecast_calibration_capture_pose(client, session, 0, 300, 0, NULL);
+  copy_text(out->capture_no_frames_error, sizeof(out->capture_no_frames_error),
+            posecast_last_error());
+  {
+    posecast_calibration_result* result = NULL;
+    out->finish_missing = posecast_calibration_finish(client, session, 1, &result);
+    copy_text(out->finish_missing_error, sizeof(out->finish_missing_error), posecast_last_error());
+    if (result != NULL) return 4;
+  }
+  out->cancel = posecast_calibration_cancel(client, session);
+  out->capture_after_cancel = posecast_calibration_capture_pose(client, session, 0, 300, 0, NULL);
+  posecast_calibration_destroy(session);
+  posecast_calibration_destroy(NULL);
+  posecast_calibration_result_destroy(NULL);
+  posecast_client_destroy(client);
+  return 0;
+}
+
+posecast_status c_calibration_open(const char* server, const char* actor, posecast_client** client,
+                                   posecast_calibration** session) {
+  posecast_status status = connect_to(server, client);
+  if (status != POSECAST_OK) return status;
+  return posecast_calibration_start(*client, actor, session);
+}
+
+void c_calibration_capture_and_finish(posecast_client* client, const posecast_calibration* session,
+                                      int num_poses, c_calibration_summary* out) {
+  posecast_calibration_result* result = NULL;
+  int i;
+  memset(out, 0, sizeof(*out));
+  for (i = 0; i < num_poses && i < 16; ++i) {
+    posecast_captured_pose captured;
+    out->captures[i] = posecast_calibration_capture_pose(client, session, i, 0, 0, &captured);
+    if (out->captures[i] != POSECAST_OK) {
+      copy_text(out->error, sizeof(out->error), posecast_last_error());
+      return;
+    }
+    out->poses_captured_after[i] = captured.poses_captured;
+    out->hold_s[i] = captured.hold_s;
+  }
+  out->finish = posecast_calibration_finish(client, session, 1, &result);
+  if (out->finish != POSECAST_OK) {
+    copy_text(out->error, sizeof(out->error), posecast_last_error());
+    return;
+  }
+  out->applied = posecast_calibration_result_applied(result);
+  out->converged = posecast_calibration_result_converged(result);
+  out->num_bones = posecast_calibration_result_num_bones(result);
+  out->num_sensors = posecast_calibration_result_num_sensors(result);
+  out->rms_position_error_m = posecast_calibration_result_rms_position_error_m(result);
+  for (i = 0; i < out->num_bones; ++i) {
+    posecast_bone_length bone;
+    if (posecast_calibration_result_bone(result, i, &bone) != POSECAST_OK) continue;
+    if (strcmp(bone.bone, "lfemur") == 0) {
+      out->lfemur_length_m = bone.length_m;
+      out->lfemur_sd_m = bone.sd_m;
+      out->lfemur_observed = bone.observed;
+    }
+  }
+  for (i = 0; i < out->num_sensors; ++i) {
+    posecast_sensor_calibration sensor;
+    if (posecast_calibration_result_sensor(result, i, &sensor) != POSECAST_OK) continue;
+    if (strcmp(sensor.site, "head") == 0) {
+      copy_text(out->head_site, sizeof(out->head_site), sensor.site);
+      copy_text(out->head_joint, sizeof(out->head_joint), sensor.joint);
+      out->head_offset = sensor.offset;
+      out->head_translation_sd_norm_m = sqrt(sensor.translation_sd_m.x * sensor.translation_sd_m.x +
+                                             sensor.translation_sd_m.y * sensor.translation_sd_m.y +
+                                             sensor.translation_sd_m.z * sensor.translation_sd_m.z);
+    }
+  }
+  {
+    posecast_bone_length bone;
+    posecast_sensor_calibration sensor;
+    out->bone_out_of_range = posecast_calibration_result_bone(result, out->num_bones, &bone);
+    out->sensor_out_of_range = posecast_calibration_result_sensor(result, -1, &sensor);
+  }
+  posecast_calibration_result_destroy(result);
+}

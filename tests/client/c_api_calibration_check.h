@@ -1,0 +1,62 @@
+/* The calibration part of the C API driven from C (c_api_calibration_check.c), so that the test
+ * proves the declarations are usable from C; c_api_calibration_test.cc checks the summaries. */
+#ifndef POSECAST_TESTS_CLIENT_C_API_CALIBRATION_CHECK_H_
+#define POSECAST_TESTS_CLIENT_C_API_CALIBRATION_CHECK_H_
+
+#include "posecast/client/posecast_c.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct c_calibration_errors {
+  posecast_status unknown_actor;     /* start on an actor that does not exist */
+  posecast_status empty_actor;       /* start with "" */
+  posecast_status capture_no_frames; /* capture with nobody streaming (short timeout) */
+  char capture_no_frames_error[512];
+  posecast_status finish_missing; /* finish before any pose */
+  char finish_missing_error[512];
+  posecast_status cancel;
+  posecast_status capture_after_cancel;
+  int num_poses;
+  char first_pose[64];
+  int instructions_present; /* every pose has non-empty instructions */
+  int out_of_range_pose_name_is_null;
+} c_calibration_errors;
+
+typedef struct c_calibration_summary {
+  posecast_status captures[16];
+  int poses_captured_after[16];
+  double hold_s[16];
+  posecast_status finish;
+  char error[512];
+  int applied;
+  int converged;
+  int num_bones;
+  int num_sensors;
+  double lfemur_length_m;
+  double lfemur_sd_m;
+  int lfemur_observed;
+  char head_site[32];
+  char head_joint[32];
+  posecast_transform head_offset;
+  double head_translation_sd_norm_m;
+  double rms_position_error_m;
+  posecast_status bone_out_of_range;
+  posecast_status sensor_out_of_range;
+} c_calibration_summary;
+
+/* Connects to `server` and runs the error cases for `actor` (which must exist, unstreamed). */
+int c_calibration_check_errors(const char* server, const char* actor, c_calibration_errors* out);
+/* Connects and starts a session for `actor`; *client and *session to be freed by the caller. */
+posecast_status c_calibration_open(const char* server, const char* actor, posecast_client** client,
+                                   posecast_calibration** session);
+/* Captures the poses 0..num_poses-1 in order, then finishes with apply and reads the result. */
+void c_calibration_capture_and_finish(posecast_client* client, const posecast_calibration* session,
+                                      int num_poses, c_calibration_summary* out);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* POSECAST_TESTS_CLIENT_C_API_CALIBRATION_CHECK_H_ */

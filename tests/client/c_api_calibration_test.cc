@@ -1,0 +1,176 @@
+// The C API's calibration calls against the real posecast-server process: the error cases
+// (unknown actor, nothing streamed, missing poses, cancelled session) and a whole session, the
+// captures and the result read through C while a publisher streams a simulated calibration.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <future>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "posecast/core/procedural.h"
+#include "posecast/core/rotation.h"
+#include "posecast/synth/calibration.h"
+#include "posecast/synth/calibration_simulation.h"
+#include "posecast/synth/skeleton_model.h"
+#include "tests/client/c_api_calibration_check.h"
+#include "tests/server/server_test_util.h"
+
+namespace posecast::testing {
+namespace {
+
+using ::testing::HasSubstr;
+
+// The bounds tests/synth/calibration_test.cc holds the library to under the full simulated
+// imperfection (docs/calibration.md).
+constexpr double kLengthErrorTol = 0.05;
+constexpr double kOffsetTranslationTolM = 0.03;
+constexpr double kRmsPositionTolM = 0.01;
+// Publishing pace: 40 Hz capture time, sent 2.5 × faster than real time.
+constexpr auto kFramePeriod = std::chrono::milliseconds(10);
+
+Skeleton ScaledDefault(uint32_t seed) {
+  const Skeleton base = MakeDefaultSkeleton();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> scale(0.9, 1.1), bone(-0.03, 0.03);
+  const double s = scale(rng);
+  std::vector<double> lengths = *BoneLengths(base);
+  for (double& l : lengths) l *= s * (1.0 + bone(rng));
+  return *WithBoneLengths(base, lengths);
+}
+
+class CApiCalibrationTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    std::vector<Skeleton> subjects;
+    for (uint32_t i = 100; i < 120; ++i) subjects.push_back(ScaledDefault(i));
+    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
+    ASSERT_TRUE(model.ok()) << model.status();
+    ASSERT_TRUE(model->Save(dir_->File("model.skm")).ok());
+    server_ = new ServerProcess({"--skeleton-model", dir_->File("model.skm"), "--workers", "1"});
+    if (!server_->started()) return;
+    serving_ = WaitServing(InsecureChannel(server_->address()).get(), std::chrono::seconds(60));
+  }
+  static void TearDownTestSuite() {
+    delete server_;
+    delete dir_;
+  }
+  void SetUp() override {
+    ASSERT_TRUE(server_ != nullptr && server_->started());
+    ASSERT_TRUE(serving_) << server_->log();
+    stub_ = v1::PoseCast::NewStub(InsecureChannel(server_->address()));
+  }
+  void CreateActor(const std::string& name) {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::CreateActorRequest request;
+    request.set_actor(name);
+    v1::ActorInfo info;
+    ASSERT_TRUE(stub_->CreateActor(&context, request, &info).ok());
+  }
+
+  static TempDir* dir_;
+  static ServerProcess* server_;
+  static bool serving_;
+  std::unique_ptr<v1::PoseCast::Stub> stub_;
+};
+TempDir* CApiCalibrationTest::dir_ = nullptr;
+ServerProcess* CApiCalibrationTest::server_ = nullptr;
+bool CApiCalibrationTest::serving_ = false;
+
+TEST_F(CApiCalibrationTest, ErrorsMapToCStatusesWithTheServersMessage) {
+  CreateActor("c_quiet");
+  c_calibration_errors e;
+  ASSERT_EQ(c_calibration_check_errors(server_->address().c_str(), "c_quiet", &e), 0);
+  EXPECT_EQ(e.unknown_actor, POSECAST_ERROR_NOT_FOUND);
+  EXPECT_EQ(e.empty_actor, POSECAST_ERROR_INVALID_ARGUMENT);
+  EXPECT_EQ(e.num_poses, kNumCalibrationPoses);
+  EXPECT_STREQ(e.first_pose, "t_pose");
+  EXPECT_TRUE(e.instructions_present);
+  EXPECT_TRUE(e.out_of_range_pose_name_is_null);
+  EXPECT_EQ(e.capture_no_frames, POSECAST_ERROR_FAILED_PRECONDITION);
+  EXPECT_THAT(e.capture_no_frames_error, HasSubstr("no frames arrived from actor 'c_quiet'"));
+  EXPECT_EQ(e.finish_missing, POSECAST_ERROR_FAILED_PRECONDITION);
+  EXPECT_THAT(e.finish_missing_error, HasSubstr("missing pose 1 't_pose'"));
+  EXPECT_EQ(e.cancel, POSECAST_OK);
+  EXPECT_EQ(e.capture_after_cancel, POSECAST_ERROR_NOT_FOUND);
+  EXPECT_STREQ(posecast_status_name(POSECAST_ERROR_FAILED_PRECONDITION), "FAILED_PRECONDITION");
+}
+
+TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
+  const std::string actor = "c_alice";
+  CreateActor(actor);
+  const Skeleton truth = ScaledDefault(5);
+  CalibrationSimulationOptions options;
+  options.seed = 5;
+  absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+  ASSERT_TRUE(sim.ok()) << sim.status();
+  const int64_t t0 = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                         std::chrono::system_clock::now().time_since_epoch())
+                         .count();
+  std::vector<v1::SensorFrame> frames;
+  for (size_t i = 0; i < sim->recording.frames.size(); ++i) {
+    frames.push_back(SensorFrameToProto(actor, i + 1, t0, sim->recording.frames[i]));
+  }
+
+  posecast_client* client = nullptr;
+  posecast_calibration* session = nullptr;
+  ASSERT_EQ(c_calibration_open(server_->address().c_str(), actor.c_str(), &client, &session),
+            POSECAST_OK)
+      << posecast_last_error();
+  ASSERT_NE(posecast_calibration_session_id(session), nullptr);
+  EXPECT_GT(std::string(posecast_calibration_session_id(session)).size(), 0u);
+  // The captures listen before the stream starts (each later one is issued when the previous
+  // returns, during the previous hold or the transition after it).
+  c_calibration_summary summary;
+  std::future<void> driver = std::async(std::launch::async, [&] {
+    c_calibration_capture_and_finish(client, session, kNumCalibrationPoses, &summary);
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  std::thread publisher_thread([&] {
+    Publisher publisher(stub_.get());
+    for (const v1::SensorFrame& f : frames) {
+      v1::PublishAck ack;
+      if (!publisher.Send(f, &ack)) break;
+      std::this_thread::sleep_for(kFramePeriod);
+    }
+    publisher.Finish();
+  });
+  driver.get();
+  publisher_thread.join();
+  posecast_calibration_destroy(session);
+  posecast_client_destroy(client);
+
+  for (int p = 0; p < kNumCalibrationPoses; ++p) {
+    ASSERT_EQ(summary.captures[p], POSECAST_OK) << "pose " << p << ": " << summary.error;
+    EXPECT_EQ(summary.poses_captured_after[p], p + 1);
+    EXPECT_GT(summary.hold_s[p], 0.5);
+  }
+  ASSERT_EQ(summary.finish, POSECAST_OK) << summary.error;
+  EXPECT_TRUE(summary.applied);
+  EXPECT_TRUE(summary.converged);
+  EXPECT_EQ(summary.num_bones, static_cast<int>(BoneNames(truth)->size()));
+  EXPECT_EQ(summary.num_sensors, kNumSensorSites);
+  EXPECT_LT(summary.rms_position_error_m, kRmsPositionTolM);
+  const double femur = (*BoneLengths(truth))[1];
+  EXPECT_NEAR(summary.lfemur_length_m, femur, kLengthErrorTol * femur);
+  EXPECT_GT(summary.lfemur_sd_m, 0.0);
+  EXPECT_TRUE(summary.lfemur_observed);
+  const SiteAttachment& head = sim->layout.site(SensorSite::kHead);
+  EXPECT_STREQ(summary.head_site, "head");
+  EXPECT_EQ(summary.head_joint, head.joint_name);
+  const Eigen::Vector3d t(summary.head_offset.translation_m.x, summary.head_offset.translation_m.y,
+                          summary.head_offset.translation_m.z);
+  EXPECT_LE((t - head.offset.translation_m).norm(), kOffsetTranslationTolM);
+  EXPECT_GT(summary.head_translation_sd_norm_m, 0.0);
+  EXPECT_EQ(summary.bone_out_of_range, POSECAST_ERROR_OUT_OF_RANGE);
+  EXPECT_EQ(summary.sensor_out_of_range, POSECAST_ERROR_OUT_OF_RANGE);
+}
+
+}  // namespace
+}  // namespace posecast::testing

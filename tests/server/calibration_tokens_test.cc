@@ -1,0 +1,184 @@
+// Who may calibrate which actor, with --tokens enforced on the real posecast-server process:
+// the admin token and a publish token of that actor (or "*") may start, capture, finish and
+// cancel; a viewer, another actor's publisher, an unknown token and no token may not, each with
+// its own gRPC status and message.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "posecast/core/procedural.h"
+#include "posecast/synth/skeleton_model.h"
+#include "tests/server/server_test_util.h"
+
+namespace posecast::testing {
+namespace {
+
+using ::testing::HasSubstr;
+
+constexpr char kAdmin[] = "calib-admin-token-0123456789";
+constexpr char kViewer[] = "calib-viewer-token-0123456789";
+constexpr char kAlice[] = "calib-alice-publish-token-01";
+constexpr char kBob[] = "calib-bob-publish-token-0123";
+constexpr char kAny[] = "calib-any-publish-token-0123";
+constexpr char kUnknown[] = "not-a-known-token-0123456789";
+
+class CalibrationTokensTest : public ::testing::Test {
+ public:  // the calls are taken by member pointer in the tests
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    std::vector<Skeleton> subjects;
+    const Skeleton base = MakeDefaultSkeleton();
+    for (double scale : {0.9, 1.0, 1.1}) {
+      std::vector<double> lengths = *BoneLengths(base);
+      for (double& l : lengths) l *= scale;
+      subjects.push_back(*WithBoneLengths(base, lengths));
+    }
+    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
+    ASSERT_TRUE(model.ok()) << model.status();
+    ASSERT_TRUE(model->Save(dir_->File("model.skm")).ok());
+    WriteFile(dir_->File("tokens"), std::string("admin ") + kAdmin + "\nviewer " + kViewer +
+                                        "\npublish " + kAlice + " alice\npublish " + kBob +
+                                        " bob\npublish " + kAny + " *\n");
+    server_ = new ServerProcess({"--tokens", dir_->File("tokens"), "--skeleton-model",
+                                 dir_->File("model.skm"), "--no-auto-create", "--workers", "1"});
+    if (!server_->started()) return;
+    serving_ = WaitServing(InsecureChannel(server_->address()).get(), std::chrono::seconds(60));
+  }
+  static void TearDownTestSuite() {
+    delete server_;
+    delete dir_;
+  }
+  void SetUp() override {
+    ASSERT_TRUE(server_ != nullptr && server_->started());
+    ASSERT_TRUE(serving_) << server_->log();
+    stub_ = v1::PoseCast::NewStub(InsecureChannel(server_->address()));
+    for (const char* actor : {"alice", "bob"}) {
+      grpc::ClientContext context;
+      Prepare(&context, kAdmin);
+      v1::CreateActorRequest request;
+      request.set_actor(actor);
+      v1::ActorInfo info;
+      const grpc::Status s = stub_->CreateActor(&context, request, &info);
+      ASSERT_TRUE(s.ok() || s.error_code() == grpc::StatusCode::ALREADY_EXISTS)
+          << s.error_message();
+    }
+  }
+  // token nullptr: no authorization metadata at all.
+  grpc::Status Start(const char* token, const std::string& actor, std::string* session = nullptr) {
+    grpc::ClientContext context;
+    if (token != nullptr) Prepare(&context, token);
+    v1::StartCalibrationRequest request;
+    request.set_actor(actor);
+    v1::StartCalibrationResponse response;
+    grpc::Status s = stub_->StartCalibration(&context, request, &response);
+    if (session != nullptr) *session = response.session_id();
+    return s;
+  }
+  grpc::Status Capture(const char* token, const std::string& session) {
+    grpc::ClientContext context;
+    if (token != nullptr) Prepare(&context, token);
+    v1::CapturePoseRequest request;
+    request.set_session_id(session);
+    request.set_pose_index(0);
+    request.set_timeout_ms(200);
+    v1::CapturePoseResponse response;
+    return stub_->CapturePose(&context, request, &response);
+  }
+  grpc::Status Finish(const char* token, const std::string& session) {
+    grpc::ClientContext context;
+    if (token != nullptr) Prepare(&context, token);
+    v1::FinishCalibrationRequest request;
+    request.set_session_id(session);
+    request.set_apply(false);
+    v1::CalibrationResult result;
+    return stub_->FinishCalibration(&context, request, &result);
+  }
+  grpc::Status Cancel(const char* token, const std::string& session) {
+    grpc::ClientContext context;
+    if (token != nullptr) Prepare(&context, token);
+    v1::CancelCalibrationRequest request;
+    request.set_session_id(session);
+    v1::CancelCalibrationResponse response;
+    return stub_->CancelCalibration(&context, request, &response);
+  }
+
+  static TempDir* dir_;
+  static ServerProcess* server_;
+  static bool serving_;
+  std::unique_ptr<v1::PoseCast::Stub> stub_;
+};
+TempDir* CalibrationTokensTest::dir_ = nullptr;
+ServerProcess* CalibrationTokensTest::server_ = nullptr;
+bool CalibrationTokensTest::serving_ = false;
+
+TEST_F(CalibrationTokensTest, StartNeedsTheAdminOrTheActorsPublishToken) {
+  grpc::Status s = Start(nullptr, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_THAT(s.error_message(), HasSubstr("missing 'authorization: Bearer <token>'"));
+  s = Start(kUnknown, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(s.error_message(), "unknown token");
+  s = Start(kViewer, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(s.error_message(), "calibration needs the admin or a publish token");
+  s = Start(kBob, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(s.error_message(), "this token may not calibrate actor 'alice'");
+
+  std::string session;
+  ASSERT_TRUE(Start(kAlice, "alice", &session).ok());
+  EXPECT_FALSE(session.empty());
+  EXPECT_TRUE(Cancel(kAlice, session).ok());
+  ASSERT_TRUE(Start(kAdmin, "alice", &session).ok());
+  EXPECT_TRUE(Cancel(kAdmin, session).ok());
+  ASSERT_TRUE(Start(kAny, "bob", &session).ok());  // publish "*"
+  EXPECT_TRUE(Cancel(kAny, session).ok());
+  // Authorised, but no such actor: NOT_FOUND (authorisation comes first: bob's token on a
+  // missing actor is refused as for any other actor).
+  s = Start(kAdmin, "carol");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(Start(kBob, "carol").error_code(), grpc::StatusCode::PERMISSION_DENIED);
+}
+
+TEST_F(CalibrationTokensTest, ASessionIsOnlyUsableByThoseWhoMayCalibrateItsActor) {
+  std::string session;
+  ASSERT_TRUE(Start(kAlice, "alice", &session).ok());
+  // Strangers: each call refused before it reaches the session.
+  using Call = grpc::Status (CalibrationTokensTest::*)(const char*, const std::string&);
+  for (Call call :
+       std::vector<Call>{&CalibrationTokensTest::Capture, &CalibrationTokensTest::Finish,
+                         &CalibrationTokensTest::Cancel}) {
+    grpc::Status s = (this->*call)(nullptr, session);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED) << s.error_message();
+    s = (this->*call)(kUnknown, session);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED) << s.error_message();
+    s = (this->*call)(kViewer, session);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+    EXPECT_EQ(s.error_message(), "calibration needs the admin or a publish token");
+    s = (this->*call)(kBob, session);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+    EXPECT_EQ(s.error_message(), "this token may not calibrate actor 'alice'");
+  }
+  // The owner and the admin get through to the session itself: nothing streamed, no poses.
+  grpc::Status s = Capture(kAlice, session);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(s.error_message(), HasSubstr("no frames arrived from actor 'alice'"));
+  s = Finish(kAdmin, session);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(s.error_message(), HasSubstr("missing pose 1 't_pose'"));
+  s = Finish(kAny, session);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  // The refused cancels above left the session open: the admin may cancel it, then it is gone.
+  EXPECT_TRUE(Cancel(kAdmin, session).ok());
+  s = Cancel(kAlice, session);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  s = Capture(kAdmin, "no-such-session");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  // A viewer learns nothing about sessions: refused even for an unknown one.
+  EXPECT_EQ(Capture(kViewer, "no-such-session").error_code(), grpc::StatusCode::PERMISSION_DENIED);
+}
+
+}  // namespace
+}  // namespace posecast::testing
