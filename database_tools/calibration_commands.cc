@@ -92,6 +92,10 @@ const CommandSpec& CalibrateSpec() {
       "  --rounds N        the recording goes through the eight poses N times (default 1)\n"
       "  --pose-sigma-deg X  how far (sd, degrees per DOF) the actor is expected to be off\n"
       "                    each target pose (default 3; smaller trusts the poses more)\n"
+      "  --prior-weight A  weight alpha on the skeleton model prior (default 1: the learnt\n"
+      "                    Gaussian; larger trusts the model more than the data)\n"
+      "  --position-sigma-mm X     sd of a held pose's averaged sensor position (default 3)\n"
+      "  --orientation-sigma-deg X sd of its averaged orientation (default 0.5)\n"
       "  --lengths-only    keep the model's mean bone directions (calibrate lengths only;\n"
       "                    version-1 models, which lack direction statistics, always do)\n"
       "  --help            show this help\n",
@@ -101,6 +105,9 @@ const CommandSpec& CalibrateSpec() {
        {"asf-out"},
        {"rounds"},
        {"pose-sigma-deg"},
+       {"prior-weight"},
+       {"position-sigma-mm"},
+       {"orientation-sigma-deg"},
        {"lengths-only", false}},
       0,
       0,
@@ -247,6 +254,29 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
       return UsageError(
           spec, "--pose-sigma-deg expects degrees above 0 and at most 45, got '" + *v + "'", err);
     options.pose_sigma_deg = *x;
+  }
+  if (auto v = flags->Value("prior-weight")) {
+    std::optional<double> x = ParseNumber(*v);
+    if (!x || !(*x >= 0) || *x > 1e3)
+      return UsageError(spec, "--prior-weight expects a number from 0 to 1000, got '" + *v + "'",
+                        err);
+    options.prior_weight = *x;
+  }
+  if (auto v = flags->Value("position-sigma-mm")) {
+    std::optional<double> x = ParseNumber(*v);
+    if (!x || !(*x > 0) || *x > 100)
+      return UsageError(
+          spec, "--position-sigma-mm expects millimetres above 0 and at most 100, got '" + *v + "'",
+          err);
+    options.position_sigma_m = 1e-3 * *x;
+  }
+  if (auto v = flags->Value("orientation-sigma-deg")) {
+    std::optional<double> x = ParseNumber(*v);
+    if (!x || !(*x > 0) || *x > 45)
+      return UsageError(
+          spec, "--orientation-sigma-deg expects degrees above 0 and at most 45, got '" + *v + "'",
+          err);
+    options.orientation_sigma_deg = *x;
   }
   options.calibrate_directions = !flags->Has("lengths-only");
   absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(*flags->Value("model"));

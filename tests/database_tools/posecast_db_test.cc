@@ -682,6 +682,75 @@ TEST_F(PosecastDbTest, EvalSolvesWithTheCalibratedBodyAndSignalsFromTheTruth) {
   EXPECT_THAT(missing_site.err, HasSubstr("sensors.head: missing"));
 }
 
+TEST_F(PosecastDbTest, CalibrateCorrectsBoneDirectionsUnlessLengthsOnly) {
+  ASSERT_EQ(
+      Run({"generate", "--out", Path("g.pcdb"), "--seconds", "1", "--variations", "1"}).exit_code,
+      0);
+  ASSERT_EQ(Run({"export-amc", Path("g.pcdb"), "--sequence", "synthetic_walk_01", "--out",
+                 Path("walk.amc")})
+                .exit_code,
+            0);
+  WriteText(dir_ / "big" / "big.asf", ScaledAsf(ReadText(dir_ / "walk.asf"), 1.06));
+  ASSERT_EQ(Run({"skeleton-model", "--out", Path("m.skm"), Path("walk.asf"), Path("big/big.asf")})
+                .exit_code,
+            0);
+  const nlohmann::json model = nlohmann::json::parse(ReadText(dir_ / "m.skm"));
+  EXPECT_EQ(model["version"], 2);
+  EXPECT_TRUE(model.contains("direction_sd_rad"));
+  ASSERT_EQ(Run({"simulate-calibration", "--asf", Path("walk.asf"), "--seed", "2", "--out",
+                 Path("s.rec"), "--truth", Path("truth.json")})
+                .exit_code,
+            0);
+  const nlohmann::json truth = nlohmann::json::parse(ReadText(dir_ / "truth.json"));
+  EXPECT_EQ(truth["bone_directions"]["lfemur"].size(), 3u);
+  auto calibrate = [&](const std::string& model_path, const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {"calibrate",   "--model", model_path,    "--recording",
+                                     Path("s.rec"), "--json",  Path("c.json")};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const ToolResult r = Run(args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return nlohmann::json::parse(ReadText(dir_ / "c.json"));
+  };
+  auto changed = [](const nlohmann::json& c) {
+    double most = 0.0;
+    for (const auto& [name, bone] : c["bones"].items()) {
+      most = std::max(most, bone["direction_change_deg"].get<double>());
+    }
+    return most;
+  };
+  const nlohmann::json vectors = calibrate(Path("m.skm"), {});
+  EXPECT_TRUE(vectors["directions_calibrated"].get<bool>());
+  EXPECT_GT(changed(vectors), 0.0);
+  EXPECT_GT(vectors["bones"]["lclavicle"]["direction_sd_deg"].get<double>(), 0.0);
+  const nlohmann::json lengths = calibrate(Path("m.skm"), {"--lengths-only"});
+  EXPECT_FALSE(lengths["directions_calibrated"].get<bool>());
+  EXPECT_EQ(changed(lengths), 0.0);
+  EXPECT_EQ(lengths["bones"]["lclavicle"]["direction"],
+            lengths["bones"]["lclavicle"]["model_direction"]);
+  // A version-1 model (no direction statistics) still calibrates, lengths only.
+  std::string v1 = ReadText(dir_ / "m.skm");
+  const size_t at = v1.find("\"version\": 2");
+  ASSERT_NE(at, std::string::npos);
+  v1.replace(at, 12, "\"version\": 1");
+  WriteText(dir_ / "v1.skm", v1);
+  EXPECT_FALSE(calibrate(Path("v1.skm"), {})["directions_calibrated"].get<bool>());
+  // The other solver flags change the solution.
+  const nlohmann::json heavy = calibrate(Path("m.skm"), {"--prior-weight", "20"});
+  EXPECT_NE(heavy["bones"]["lfemur"]["length_m"], vectors["bones"]["lfemur"]["length_m"]);
+  const nlohmann::json tight =
+      calibrate(Path("m.skm"), {"--position-sigma-mm", "1", "--orientation-sigma-deg", "0.2"});
+  EXPECT_NE(tight["bones"]["lfemur"]["length_m"], vectors["bones"]["lfemur"]["length_m"]);
+  for (const auto& [flag, message] : std::vector<std::pair<std::string, std::string>>{
+           {"--prior-weight", "--prior-weight expects a number from 0 to 1000"},
+           {"--position-sigma-mm", "--position-sigma-mm expects millimetres above 0"},
+           {"--orientation-sigma-deg", "--orientation-sigma-deg expects degrees above 0"}}) {
+    const ToolResult bad = Run({"calibrate", "--model", Path("m.skm"), "--recording", Path("s.rec"),
+                                "--json", Path("x.json"), flag, "-1"});
+    EXPECT_EQ(bad.exit_code, 2) << flag;
+    EXPECT_THAT(bad.err, HasSubstr(message));
+  }
+}
+
 TEST_F(PosecastDbTest, CalibrateTakesRoundsAndRejectsBadFlags) {
   const ToolResult bad = Run(
       {"simulate-calibration", "--asf", "x.asf", "--out", "x", "--truth", "y", "--rounds", "0"});
