@@ -515,9 +515,9 @@ TEST_F(ProceduralCalibrationTest, RejectsObservationsMissingAPose) {
   EXPECT_THAT(result.status().message(), HasSubstr("missing pose 7 'bend_forward'"));
 }
 
-// Real CMU bone lengths (on the model's template, see docs/calibration.md "Limits": per-subject
-// bone directions are outside the length-only model), each calibrated with a model learnt from
-// the other subjects.
+// Real CMU bone lengths on the model's template (its mean directions; the real ASFs with their own
+// directions are measured by the Table 1 script in docs/calibration.md), each calibrated with a
+// model learnt from the other subjects.
 TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
   POSECAST_REQUIRE_SHARED_DATA(data);
   std::vector<std::string> paths;
