@@ -48,6 +48,10 @@ constexpr double kSteadyOffsetTranslationTolM = 0.025;
 constexpr double kSteadyOffsetRotationTolDeg = 2.0;
 constexpr double kCmuMedianLengthErrorTol = 0.05;
 constexpr double kCmuWorstLengthErrorTol = 0.15;
+// The real CMU ASFs (their own bone directions): the bounds of docs/calibration.md's Table 1.
+constexpr double kCmuRealMedianLengthErrorTol = 0.05;
+constexpr double kCmuRealWorstLengthErrorTol = 0.20;
+constexpr double kCmuRealOffsetTranslationTolM = 0.045;  // worst over the 42 LOO sessions: 43 mm
 
 // A procedural subject: the default skeleton with an overall scale and per-bone variation,
 // left and right nearly equal.
@@ -557,6 +561,54 @@ TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
       EXPECT_LE(Median(e.observed), kCmuMedianLengthErrorTol) << what;
       EXPECT_LE(Max(e.observed), kCmuWorstLengthErrorTol) << what;
       EXPECT_LE(e.max_translation_m, kOffsetTranslationTolM) << what;
+      EXPECT_LE(e.max_rotation_deg, kOffsetRotationTolDeg) << what;
+    }
+  }
+}
+
+// The real CMU ASFs as truth, directions included: bone vectors bring the worst observed bone
+// direction closer than the mean skeleton's, and the lengths stay within Table 1's bounds.
+TEST(CmuCalibrationTest, BoneVectorsOnTheRealSubjectsLeaveOneOut) {
+  POSECAST_REQUIRE_SHARED_DATA(data);
+  std::vector<std::string> paths;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(data + "/cmu/subjects")) {
+    if (entry.path().extension() == ".asf") paths.push_back(entry.path().string());
+  }
+  std::sort(paths.begin(), paths.end());
+  ASSERT_GE(paths.size(), 13u);
+  std::vector<Skeleton> skeletons;
+  for (const std::string& p : paths) skeletons.push_back(*ReadAsf(p));
+  for (size_t test : {size_t{0}, size_t{5}, size_t{12}}) {
+    std::vector<Skeleton> others;
+    for (size_t i = 0; i < skeletons.size(); ++i) {
+      if (i != test) others.push_back(skeletons[i]);
+    }
+    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(others);
+    ASSERT_TRUE(model.ok()) << model.status();
+    const Skeleton& truth = skeletons[test];
+    const std::vector<Eigen::Vector3d> want = *BoneDirections(truth);
+    for (uint32_t seed = 1; seed <= 2; ++seed) {
+      CalibrationSimulationOptions options;
+      options.seed = seed;
+      absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+      ASSERT_TRUE(sim.ok()) << sim.status();
+      absl::StatusOr<CalibrationResult> result = CalibrateRecording(*model, sim->recording);
+      ASSERT_TRUE(result.ok()) << paths[test] << ": " << result.status();
+      ASSERT_TRUE(result->directions_calibrated);
+      const Errors e = Compare(*result, truth, sim->layout);
+      double worst = 0.0, worst_mean = 0.0;
+      for (size_t b = 0; b < want.size(); ++b) {
+        if (!result->bone_observed[b]) continue;
+        worst = std::max(worst, AngleDeg(result->bone_directions[b], want[b]));
+        worst_mean = std::max(worst_mean, AngleDeg(result->prior_directions[b], want[b]));
+      }
+      const std::string what = paths[test] + " seed " + std::to_string(seed);
+      std::cout << what << " (real ASF): " << Describe(e) << "; worst direction " << worst
+                << " deg (mean skeleton " << worst_mean << ")\n";
+      EXPECT_LT(worst, worst_mean) << what;
+      EXPECT_LE(Median(e.observed), kCmuRealMedianLengthErrorTol) << what;
+      EXPECT_LE(Max(e.observed), kCmuRealWorstLengthErrorTol) << what;
+      EXPECT_LE(e.max_translation_m, kCmuRealOffsetTranslationTolM) << what;
       EXPECT_LE(e.max_rotation_deg, kOffsetRotationTolDeg) << what;
     }
   }
