@@ -4,10 +4,12 @@
 // heading, by one Levenberg–Marquardt problem (Ceres):
 //
 //   min Σ_poses Σ_sites ρ(‖p_j(q_p, s, t_j) − p̂‖²/σ_p²) + ρ(‖Log(R̂⁻¹ R_j(q_p) r_j)‖²/σ_o²)
-//       + α² ‖A s + b‖² + Σ_poses Σ_d (q_{p,d} − q*_{p,d})² / σ_q²
+//       + α² ‖A s + b‖² + α² ‖A_w w‖² + Σ_poses Σ_d (q_{p,d} − q*_{p,d})² / σ_q²
 //
-// with ρ the Cauchy loss, A s + b the whitened skeleton prior (skeleton_model.h) and q* the target
-// pose (all rotation DOFs except the root's heading; root translation and heading are free).
+// with ρ the Cauchy loss, A s + b the whitened skeleton prior and A_w w the bone-direction prior
+// on the per-bone direction corrections w (skeleton_model.h; the bone vectors are lengths s and
+// directions normalize(d̄ + E w)), plus the placement priors, and q* the target pose (all rotation
+// DOFs except the root's heading; root translation and heading are free).
 // Units: metres, radians (degrees where a name says so). See docs/calibration.md.
 #ifndef POSECAST_SYNTH_CALIBRATION_H_
 #define POSECAST_SYNTH_CALIBRATION_H_
