@@ -48,6 +48,10 @@ constexpr double kSteadyOffsetTranslationTolM = 0.025;
 constexpr double kSteadyOffsetRotationTolDeg = 2.0;
 constexpr double kCmuMedianLengthErrorTol = 0.05;
 constexpr double kCmuWorstLengthErrorTol = 0.15;
+// The real CMU ASFs (their own bone directions): the bounds of docs/calibration.md's Table 1.
+constexpr double kCmuRealMedianLengthErrorTol = 0.05;
+constexpr double kCmuRealWorstLengthErrorTol = 0.20;
+constexpr double kCmuRealOffsetTranslationTolM = 0.045;  // worst over the 42 LOO sessions: 43 mm
 
 // A procedural subject: the default skeleton with an overall scale and per-bone variation,
 // left and right nearly equal.
@@ -67,6 +71,37 @@ Skeleton ScaledDefault(uint32_t seed) {
     lengths[b] *= s * (1.0 + pair[key] + asym(rng));
   }
   return *WithBoneLengths(base, lengths);
+}
+
+// A procedural subject whose hip joints, clavicles and neck also point differently, by up to
+// ±kTiltDeg (mirrored left/right with a little asymmetry), as CMU subjects' do.
+constexpr double kTiltDeg = 8.0;
+Skeleton TiltedDefault(uint32_t seed) {
+  const Skeleton scaled = ScaledDefault(seed);
+  std::mt19937 rng(seed + 1000);
+  std::uniform_real_distribution<double> tilt(-DegToRad(kTiltDeg), DegToRad(kTiltDeg)),
+      asym(-DegToRad(1.0), DegToRad(1.0));
+  const std::vector<std::string> names = *BoneNames(scaled);
+  std::vector<Eigen::Vector3d> d = *BoneDirections(scaled);
+  std::map<std::string, Eigen::Vector2d> pair;
+  for (size_t b = 0; b < names.size(); ++b) {
+    const std::string& n = names[b];
+    const bool tilted = n.find("hipjoint") != std::string::npos ||
+                        n.find("clavicle") != std::string::npos ||
+                        n.find("neck") != std::string::npos;
+    if (!tilted) continue;
+    const bool paired = n[0] == 'l' || n[0] == 'r';
+    const std::string key = paired ? n.substr(1) : n;
+    if (!pair.count(key)) pair[key] = Eigen::Vector2d(tilt(rng), tilt(rng));
+    Eigen::Vector2d w = pair[key] + Eigen::Vector2d(asym(rng), asym(rng));
+    if (n[0] == 'r') w.x() = -w.x();  // mirrored (skeleton_model.h: S = diag(−1, 1))
+    d[b] = CorrectedBoneDirection(d[b], Eigen::Vector2d(std::tan(w.x()), std::tan(w.y())));
+  }
+  return *WithBoneGeometry(scaled, *BoneLengths(scaled), d);
+}
+
+double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return RadToDeg(std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)));
 }
 
 SkeletonModel ProceduralModel() {
@@ -236,6 +271,59 @@ TEST_F(ProceduralCalibrationTest, RecoversLengthsAndOffsetsForSeveralSeeds) {
     // The remaining offset error is the posterior uncertainty the solver reports.
     EXPECT_LE(e.max_translation_sigmas, kMaxOffsetErrorInSigmas) << "seed " << seed;
     EXPECT_LE(e.max_rotation_sigmas, kMaxOffsetErrorInSigmas) << "seed " << seed;
+  }
+}
+
+// Subjects whose bone directions differ (as CMU's do): with the direction correction the
+// lengths stay within the targets and the tilted directions move towards the truth (only part
+// of the way: eight holds at ±5° observe a bone's direction weakly, docs/calibration.md).
+TEST(TiltedProceduralCalibrationTest, CalibratesBoneDirectionsAndKeepsTheLengthTargets) {
+  std::vector<Skeleton> subjects;
+  for (uint32_t i = 100; i < 120; ++i) subjects.push_back(TiltedDefault(i));
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
+  ASSERT_TRUE(model.ok()) << model.status();
+  ASSERT_TRUE(model->has_direction_prior());
+  for (uint32_t seed = 1; seed <= 3; ++seed) {
+    const Skeleton truth = TiltedDefault(seed);
+    CalibrationSimulationOptions options;
+    options.seed = seed;
+    absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+    ASSERT_TRUE(sim.ok()) << sim.status();
+    CalibrationOptions lengths_only;
+    lengths_only.calibrate_directions = false;
+    absl::StatusOr<CalibrationResult> vectors = CalibrateRecording(*model, sim->recording);
+    absl::StatusOr<CalibrationResult> lengths =
+        CalibrateRecording(*model, sim->recording, lengths_only);
+    ASSERT_TRUE(vectors.ok() && lengths.ok());
+    EXPECT_TRUE(vectors->directions_calibrated);
+    EXPECT_FALSE(lengths->directions_calibrated);
+    const Errors e = Compare(*vectors, truth, sim->layout);
+    const Errors l = Compare(*lengths, truth, sim->layout);
+    const std::string what = "tilted seed " + std::to_string(seed);
+    // Direction errors of the tilted, observed bones: calibrated vs the model's mean.
+    const std::vector<Eigen::Vector3d> want = *BoneDirections(truth);
+    std::vector<double> calibrated_deg, mean_deg;
+    for (size_t b = 0; b < want.size(); ++b) {
+      const std::string& n = vectors->bone_names[b];
+      if (!vectors->bone_observed[b] ||
+          (n.find("hipjoint") == std::string::npos && n.find("clavicle") == std::string::npos)) {
+        continue;
+      }
+      calibrated_deg.push_back(AngleDeg(vectors->bone_directions[b], want[b]));
+      mean_deg.push_back(AngleDeg(vectors->prior_directions[b], want[b]));
+      EXPECT_GT(vectors->bone_direction_sd_deg[b], 0.0) << n;
+    }
+    std::cout << what << ": " << Describe(e) << "; lengths only: median "
+              << 100 * Median(l.observed) << "% worst " << 100 * Max(l.observed)
+              << "%; tilted directions: calibrated median " << Median(calibrated_deg)
+              << " deg worst " << Max(calibrated_deg) << ", mean skeleton median "
+              << Median(mean_deg) << " worst " << Max(mean_deg) << "\n";
+    EXPECT_LE(Median(e.observed), kMedianLengthErrorTol) << what;
+    EXPECT_LE(Max(e.observed), kWorstLengthErrorTol) << what;
+    EXPECT_LT(Median(calibrated_deg), Median(mean_deg)) << what;
+    // The calibrated skeleton carries the corrected directions.
+    EXPECT_THAT((*BoneDirections(vectors->skeleton))[0],
+                testing::VectorNear(vectors->bone_directions[0], 1e-12));
   }
 }
 
@@ -431,9 +519,9 @@ TEST_F(ProceduralCalibrationTest, RejectsObservationsMissingAPose) {
   EXPECT_THAT(result.status().message(), HasSubstr("missing pose 7 'bend_forward'"));
 }
 
-// Real CMU bone lengths (on the model's template, see docs/calibration.md "Limits": per-subject
-// bone directions are outside the length-only model), each calibrated with a model learnt from
-// the other subjects.
+// Real CMU bone lengths on the model's template (its mean directions; the real ASFs with their own
+// directions are measured by the Table 1 script in docs/calibration.md), each calibrated with a
+// model learnt from the other subjects.
 TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
   POSECAST_REQUIRE_SHARED_DATA(data);
   std::vector<std::string> paths;
@@ -473,6 +561,54 @@ TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
       EXPECT_LE(Median(e.observed), kCmuMedianLengthErrorTol) << what;
       EXPECT_LE(Max(e.observed), kCmuWorstLengthErrorTol) << what;
       EXPECT_LE(e.max_translation_m, kOffsetTranslationTolM) << what;
+      EXPECT_LE(e.max_rotation_deg, kOffsetRotationTolDeg) << what;
+    }
+  }
+}
+
+// The real CMU ASFs as truth, directions included: bone vectors bring the worst observed bone
+// direction closer than the mean skeleton's, and the lengths stay within Table 1's bounds.
+TEST(CmuCalibrationTest, BoneVectorsOnTheRealSubjectsLeaveOneOut) {
+  POSECAST_REQUIRE_SHARED_DATA(data);
+  std::vector<std::string> paths;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(data + "/cmu/subjects")) {
+    if (entry.path().extension() == ".asf") paths.push_back(entry.path().string());
+  }
+  std::sort(paths.begin(), paths.end());
+  ASSERT_GE(paths.size(), 13u);
+  std::vector<Skeleton> skeletons;
+  for (const std::string& p : paths) skeletons.push_back(*ReadAsf(p));
+  for (size_t test : {size_t{0}, size_t{5}, size_t{12}}) {
+    std::vector<Skeleton> others;
+    for (size_t i = 0; i < skeletons.size(); ++i) {
+      if (i != test) others.push_back(skeletons[i]);
+    }
+    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(others);
+    ASSERT_TRUE(model.ok()) << model.status();
+    const Skeleton& truth = skeletons[test];
+    const std::vector<Eigen::Vector3d> want = *BoneDirections(truth);
+    for (uint32_t seed = 1; seed <= 2; ++seed) {
+      CalibrationSimulationOptions options;
+      options.seed = seed;
+      absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+      ASSERT_TRUE(sim.ok()) << sim.status();
+      absl::StatusOr<CalibrationResult> result = CalibrateRecording(*model, sim->recording);
+      ASSERT_TRUE(result.ok()) << paths[test] << ": " << result.status();
+      ASSERT_TRUE(result->directions_calibrated);
+      const Errors e = Compare(*result, truth, sim->layout);
+      double worst = 0.0, worst_mean = 0.0;
+      for (size_t b = 0; b < want.size(); ++b) {
+        if (!result->bone_observed[b]) continue;
+        worst = std::max(worst, AngleDeg(result->bone_directions[b], want[b]));
+        worst_mean = std::max(worst_mean, AngleDeg(result->prior_directions[b], want[b]));
+      }
+      const std::string what = paths[test] + " seed " + std::to_string(seed);
+      std::cout << what << " (real ASF): " << Describe(e) << "; worst direction " << worst
+                << " deg (mean skeleton " << worst_mean << ")\n";
+      EXPECT_LT(worst, worst_mean) << what;
+      EXPECT_LE(Median(e.observed), kCmuRealMedianLengthErrorTol) << what;
+      EXPECT_LE(Max(e.observed), kCmuRealWorstLengthErrorTol) << what;
+      EXPECT_LE(e.max_translation_m, kCmuRealOffsetTranslationTolM) << what;
       EXPECT_LE(e.max_rotation_deg, kOffsetRotationTolDeg) << what;
     }
   }

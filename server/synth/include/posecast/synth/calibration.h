@@ -4,10 +4,12 @@
 // heading, by one Levenberg–Marquardt problem (Ceres):
 //
 //   min Σ_poses Σ_sites ρ(‖p_j(q_p, s, t_j) − p̂‖²/σ_p²) + ρ(‖Log(R̂⁻¹ R_j(q_p) r_j)‖²/σ_o²)
-//       + α² ‖A s + b‖² + Σ_poses Σ_d (q_{p,d} − q*_{p,d})² / σ_q²
+//       + α² ‖A s + b‖² + α² ‖A_w w‖² + Σ_poses Σ_d (q_{p,d} − q*_{p,d})² / σ_q²
 //
-// with ρ the Cauchy loss, A s + b the whitened skeleton prior (skeleton_model.h) and q* the target
-// pose (all rotation DOFs except the root's heading; root translation and heading are free).
+// with ρ the Cauchy loss, A s + b the whitened skeleton prior and A_w w the bone-direction prior
+// on the per-bone direction corrections w (skeleton_model.h; the bone vectors are lengths s and
+// directions normalize(d̄ + E w)), plus the placement priors, and q* the target pose (all rotation
+// DOFs except the root's heading; root translation and heading are free).
 // Units: metres, radians (degrees where a name says so). See docs/calibration.md.
 #ifndef POSECAST_SYNTH_CALIBRATION_H_
 #define POSECAST_SYNTH_CALIBRATION_H_
@@ -64,6 +66,10 @@ struct CalibrationOptions {
   // holds with their own deviation from the targets; the offset error falls about as 1/√rounds
   // (docs/calibration.md, "Offsets and the actor's imperfection").
   int rounds = 1;
+  // Calibrate bone vectors: also a 2-DOF direction correction per bone, regularised by the
+  // model's direction prior (α on it too). Without a direction prior in the model (a version-1
+  // file) the template's directions are kept, as with false.
+  bool calibrate_directions = true;
   bool compute_uncertainty = true;
   HoldDetectionOptions holds;
 };
@@ -87,12 +93,19 @@ struct SensorCalibration {
 };
 
 struct CalibrationResult {
-  Skeleton skeleton;    // template with the calibrated lengths
+  Skeleton skeleton;    // template with the calibrated lengths (and directions)
   SensorLayout layout;  // calibrated offsets on `skeleton`
   std::vector<std::string> bone_names;
   std::vector<double> bone_lengths_m;
   std::vector<double> bone_length_sd_m;
   std::vector<double> prior_lengths_m;  // the model's mean
+  // Unit ASF bone directions (global rest frame) of `skeleton`, the model's mean ones, the angle
+  // between them and its σ (0 when directions were not calibrated).
+  std::vector<Eigen::Vector3d> bone_directions;
+  std::vector<Eigen::Vector3d> prior_directions;
+  std::vector<double> bone_direction_change_deg;
+  std::vector<double> bone_direction_sd_deg;
+  bool directions_calibrated = false;
   // Whether some sensor hangs below the bone (so its length is measured, not only inferred
   // from the prior).
   std::vector<bool> bone_observed;
