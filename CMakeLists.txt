@@ -64,8 +64,8 @@ endif()
 if(POSECAST_BUILD_SYNTH AND NOT POSECAST_BUILD_FUZZERS)
   add_subdirectory(server)
 elseif(POSECAST_BUILD_SYNTH)
-  # The fuzz build takes only the synthesis engine's parsers (the calibration recording
-  # library, server/synth/CMakeLists.txt), not the solver or the service.
+  # The fuzz build takes only the synthesis engine's parsers (posecast_synth_formats,
+  # server/synth/CMakeLists.txt), not the solver or the service.
   add_subdirectory(server/synth)
 endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/database_tools/CMakeLists.txt AND NOT POSECAST_BUILD_FUZZERS)

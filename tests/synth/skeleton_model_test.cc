@@ -281,6 +281,20 @@ TEST(SkeletonModelTest, DirectionPriorRoundTripsAndVersionOneFilesStillLoad) {
   EXPECT_FALSE(old->has_direction_prior());
   EXPECT_EQ(old->direction_prior_matrix().rows(), 0);
   EXPECT_TRUE(old->prior_matrix().isApprox(model->prior_matrix(), 1e-9));
+  // … and is written back as version 1, which loads again (found by skeleton_model_fuzzer).
+  const std::string rewritten = old->Serialize();
+  EXPECT_THAT(rewritten, HasSubstr("\"version\": 1"));
+  absl::StatusOr<SkeletonModel> again = SkeletonModel::Parse(rewritten, "again.json");
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_FALSE(again->has_direction_prior());
+  // Negative or non-finite direction σs are errors naming the field.
+  std::string negative = model->Serialize();
+  const size_t rows = negative.find("\"direction_sd_rad\": [");
+  ASSERT_NE(rows, std::string::npos);
+  const size_t first = negative.find_first_of("0123456789", rows + 20);
+  negative.insert(first, "-");
+  EXPECT_THAT(SkeletonModel::Parse(negative, "n.json").status().message(),
+              HasSubstr("expected finite, non-negative \"direction_sd_rad\""));
   // Version 2 without the fields, or with the wrong row count, is an error naming the field.
   std::string broken = model->Serialize();
   const size_t key = broken.find("\"direction_sd_rad\"");

@@ -410,7 +410,8 @@ Eigen::VectorXd SkeletonModel::Coefficients(std::span<const double> lengths_m) c
 std::string SkeletonModel::Serialize() const {
   nlohmann::ordered_json j;
   j["format"] = kModelFormat;
-  j["version"] = kModelVersion;
+  // Without direction statistics the model is exactly a version-1 one (as loaded from one).
+  j["version"] = has_direction_prior() ? kModelVersion : kOldestModelVersion;
   j["subjects"] = num_subjects_;
   j["bones"] = bone_names_;
   j["mean_length_m"] = mean_;
@@ -504,7 +505,13 @@ absl::StatusOr<SkeletonModel> SkeletonModel::Parse(std::string_view text, std::s
           return error(StrCat("expected \"", key, "\" to have ", num_groups, " rows"));
         }
         m->resize(static_cast<int>(num_groups), 2);
-        for (size_t g = 0; g < num_groups; ++g) m->row(g) << v[g][0], v[g][1];
+        for (size_t g = 0; g < num_groups; ++g) {
+          if (!std::isfinite(v[g][0]) || !std::isfinite(v[g][1]) || v[g][0] < 0.0 ||
+              v[g][1] < 0.0) {
+            return error(StrCat("expected finite, non-negative \"", key, "\" (row ", g, ")"));
+          }
+          m->row(g) << v[g][0], v[g][1];
+        }
         return absl::OkStatus();
       };
       if (absl::Status s = read_rows("direction_sd_rad", &model.direction_sd_); !s.ok()) return s;
