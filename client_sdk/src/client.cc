@@ -270,7 +270,12 @@ struct Subscription::State {
   bool pull = false;
 
   mutable std::mutex mu;
+  // Two condition variables, so that a pose wakes only the threads that wait for poses: `cv`
+  // for Pop() and WaitConnected() callers (queued poses, connected, finished), `supervisor_cv`
+  // for the supervisor (stream done, stop). One shared variable woke the supervisor on every
+  // pose — a futex wake and two context switches per pose per subscription.
   std::condition_variable cv;
+  std::condition_variable supervisor_cv;
   bool stop = false;
   SubscriptionStats stats;
   std::deque<Pose> queue;
@@ -286,6 +291,7 @@ struct Subscription::State {
 
   void MarkConnected() {
     std::lock_guard<std::mutex> lock(mu);
+    if (stats.connected) return;
     stats.connected = true;
     cv.notify_all();
   }
@@ -314,6 +320,7 @@ struct Subscription::State {
     stats.server_missed += pose.missed;
     stats.sequence_gaps += gap;
     if (fk_failed) ++stats.fk_failures;
+    const bool was_connected = stats.connected;
     stats.connected = true;
     if (pull) {
       if (queue.size() >= std::max<size_t>(1, options.pull_queue_capacity)) {
@@ -324,7 +331,7 @@ struct Subscription::State {
       cv.notify_all();
       return;
     }
-    cv.notify_all();
+    if (!was_connected) cv.notify_all();
     lock.unlock();
     callback(pose);
   }
@@ -363,7 +370,7 @@ class SubscribeReactor : public grpc::ClientReadReactor<pb::PoseFrame> {
     std::lock_guard<std::mutex> lock(state_->mu);
     status_ = status;
     done_ = true;
-    state_->cv.notify_all();
+    state_->supervisor_cv.notify_all();
   }
 
   // Call with state_->mu held.
@@ -424,7 +431,7 @@ void Subscription::State::Run() {
       have_last_sequence = false;
       reactor->Start();
       std::unique_lock<std::mutex> lock(mu);
-      cv.wait(lock, [&] { return reactor->done(); });
+      supervisor_cv.wait(lock, [&] { return reactor->done(); });
       active_context = nullptr;
       stats.connected = false;
       result = reactor->status().ok()
@@ -446,7 +453,7 @@ void Subscription::State::Run() {
     if (options.on_disconnect) options.on_disconnect(result);
     if (permanent) return;
     std::unique_lock<std::mutex> lock(mu);
-    cv.wait_for(lock, backoff.NextDelay(), [&] { return stop; });
+    supervisor_cv.wait_for(lock, backoff.NextDelay(), [&] { return stop; });
   }
   std::lock_guard<std::mutex> lock(mu);
   stats.finished = true;
@@ -464,6 +471,7 @@ void Subscription::Stop() {
     state_->stop = true;
     if (state_->active_context != nullptr) state_->active_context->TryCancel();
     state_->cv.notify_all();
+    state_->supervisor_cv.notify_all();
   }
   if (state_->supervisor.joinable()) state_->supervisor.join();
 }
