@@ -527,49 +527,98 @@ absl::StatusOr<std::unique_ptr<Subscription>> Client::SubscribePull(
 
 // ---------------------------------------------------------------------------------------------
 
+// A Publish stream on the callback API: one write in flight (Send waits only while the previous
+// frame is still being handed to the transport) and one ack read in flight, both completed on
+// gRPC's threads. The former sync stream needed a thread per publisher blocked in Read(), and
+// every such thread joined gRPC's pollers, which cost wake-ups for every connection's traffic.
+class PublishReactor : public grpc::ClientBidiReactor<pb::SensorFrame, pb::PublishAck> {
+ public:
+  explicit PublishReactor(Publisher::State* state) : state_(state) {}
+  void Start();
+  void OnWriteDone(bool ok) override;
+  void OnReadDone(bool ok) override;
+  void OnWritesDoneDone(bool /*ok*/) override {}
+  void OnDone(const grpc::Status& status) override;
+
+  grpc::ClientContext context;
+  pb::SensorFrame message;  // the write in flight (not touched again until OnWriteDone)
+
+ private:
+  Publisher::State* const state_;
+  pb::PublishAck ack_;
+};
+
 struct Publisher::State {
   std::shared_ptr<Client::Core> core;
   std::string actor;
-  grpc::ClientContext context;
-  std::unique_ptr<grpc::ClientReaderWriter<pb::SensorFrame, pb::PublishAck>> stream;
-  std::thread reader;
-  pb::SensorFrame message;
-  bool finished = false;
-  grpc::Status final_status;
+  PublishReactor reactor{this};
+  bool finished = false;  // Finish() was called (sending thread only)
 
   mutable std::mutex mu;
   std::condition_variable cv;
   PublisherStats stats;
-  bool reader_done = false;
-
-  void ReadAcks() {
-    pb::PublishAck ack;
-    while (stream->Read(&ack)) {
-      std::lock_guard<std::mutex> lock(mu);
-      ++stats.acked;
-      if (ack.accepted()) {
-        ++stats.accepted;
-      } else {
-        ++stats.rejected;
-        stats.last_reject = ack.message();
-      }
-      cv.notify_all();
-    }
-    std::lock_guard<std::mutex> lock(mu);
-    reader_done = true;
-    cv.notify_all();
-  }
+  bool write_in_flight = false;
+  bool broken = false;  // a write failed: the stream is gone
+  bool done = false;    // OnDone ran
+  grpc::Status final_status;
 };
+
+void PublishReactor::Start() {
+  state_->core->stub->async()->Publish(&context, this);
+  StartRead(&ack_);
+  // Send() and Finish() start operations from outside the reactions; the hold keeps OnDone
+  // from running before Finish() is done with the call (released there).
+  AddHold();
+  StartCall();
+}
+
+void PublishReactor::OnWriteDone(bool ok) {
+  std::lock_guard<std::mutex> lock(state_->mu);
+  state_->write_in_flight = false;
+  if (ok) {
+    ++state_->stats.sent;
+  } else {
+    state_->broken = true;
+  }
+  state_->cv.notify_all();
+}
+
+void PublishReactor::OnReadDone(bool ok) {
+  if (!ok) {  // the server ended the stream: no more sends (OnDone follows once Finish() ran)
+    std::lock_guard<std::mutex> lock(state_->mu);
+    state_->broken = true;
+    state_->cv.notify_all();
+    return;
+  }
+  {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    ++state_->stats.acked;
+    if (ack_.accepted()) {
+      ++state_->stats.accepted;
+    } else {
+      ++state_->stats.rejected;
+      state_->stats.last_reject = ack_.message();
+    }
+    state_->cv.notify_all();
+  }
+  StartRead(&ack_);
+}
+
+void PublishReactor::OnDone(const grpc::Status& status) {
+  std::lock_guard<std::mutex> lock(state_->mu);
+  state_->final_status = status;
+  state_->done = true;
+  state_->broken = true;
+  state_->cv.notify_all();
+}
 
 absl::StatusOr<std::unique_ptr<Publisher>> Client::Publish(const std::string& actor) {
   if (actor.empty()) return absl::InvalidArgumentError("Publish: actor is empty");
   auto state = std::make_unique<Publisher::State>();
   state->core = core_;
   state->actor = actor;
-  core_->Prepare(&state->context, false);
-  state->stream = core_->stub->Publish(&state->context);
-  if (state->stream == nullptr) return absl::UnavailableError("Publish: cannot open the stream");
-  state->reader = std::thread([s = state.get()] { s->ReadAcks(); });
+  core_->Prepare(&state->reactor.context, false);
+  state->reactor.Start();
   return std::make_unique<Publisher>(std::move(state));
 }
 
@@ -579,29 +628,43 @@ Publisher::~Publisher() { Finish().IgnoreError(); }
 
 absl::Status Publisher::Send(const SensorFrame& frame, uint64_t sequence, int64_t t_capture_ns) {
   if (state_->finished) return absl::FailedPreconditionError("Publish: stream already finished");
-  internal::SensorFrameToProto(frame, state_->actor, sequence, t_capture_ns, &state_->message);
-  if (!state_->stream->Write(state_->message)) {
-    return absl::UnavailableError("Publish: the stream is broken (server gone?)");
+  {
+    std::unique_lock<std::mutex> lock(state_->mu);
+    state_->cv.wait(lock, [&] { return !state_->write_in_flight || state_->broken; });
+    if (state_->broken) {
+      return absl::UnavailableError("Publish: the stream is broken (server gone?)");
+    }
+    state_->write_in_flight = true;
   }
-  std::lock_guard<std::mutex> lock(state_->mu);
-  ++state_->stats.sent;
+  // The previous write completed, so the reactor no longer reads `message`.
+  internal::SensorFrameToProto(frame, state_->actor, sequence, t_capture_ns,
+                               &state_->reactor.message);
+  state_->reactor.StartWrite(&state_->reactor.message);
   return absl::OkStatus();
 }
 
 absl::Status Publisher::Finish() {
   if (!state_->finished) {
     state_->finished = true;
-    state_->stream->WritesDone();
-    state_->reader.join();
-    state_->final_status = state_->stream->Finish();
+    {
+      std::unique_lock<std::mutex> lock(state_->mu);
+      state_->cv.wait(lock, [&] { return !state_->write_in_flight || state_->broken; });
+    }
+    // Half-close; the server finishes once it has acked everything, which ends the read loop,
+    // and OnDone follows with the stream's status.
+    state_->reactor.StartWritesDone();
+    state_->reactor.RemoveHold();
+    std::unique_lock<std::mutex> lock(state_->mu);
+    state_->cv.wait(lock, [&] { return state_->done; });
   }
+  std::lock_guard<std::mutex> lock(state_->mu);
   return FromGrpcStatus(state_->final_status, "Publish");
 }
 
 bool Publisher::WaitForAcks(uint64_t n, std::chrono::milliseconds timeout) {
   std::unique_lock<std::mutex> lock(state_->mu);
   return state_->cv.wait_for(lock, timeout, [&] {
-    return state_->stats.acked >= n || state_->reader_done;
+    return state_->stats.acked >= n || state_->done;
   }) && state_->stats.acked >= n;
 }
 

@@ -256,15 +256,17 @@ class Client {
 };
 
 struct PublisherStats {
-  uint64_t sent = 0;
+  uint64_t sent = 0;  // frames the transport took (a Send's write completes after it returns)
   uint64_t acked = 0;
   uint64_t accepted = 0;
   uint64_t rejected = 0;
   std::string last_reject;  // the server's message for the most recent reject
 };
 
-// One Publish stream. Send() blocks until the frame is handed to the transport; acks are read on
-// a background thread. Not thread-safe: one sending thread at a time.
+// One Publish stream (gRPC callback API, no thread of its own). Send() starts the frame's write
+// and returns; it blocks only while the previous frame is still being handed to the transport
+// (one write in flight). Acks are read on gRPC's threads. Not thread-safe: one sending thread at
+// a time.
 class Publisher {
  public:
   struct State;
