@@ -63,6 +63,8 @@ if(TARGET posecast-server)
   target_compile_definitions(server_calibration_test PRIVATE
       POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>")
   add_dependencies(server_calibration_test posecast-server)
+  posecast_add_test(server_wire_test
+    SOURCES server/pose_wire_test.cc LIBS posecast::service posecast::proto LABELS server)
 endif()
 
 # Client SDK: unit tests (no server) and integration tests against the real posecast-server.

@@ -348,6 +348,7 @@ bool Engine::Process(Actor& actor) {
   ts->set_received_ns(frame.received_ns);
   ts->set_dequeued_ns(dequeued_ns);
   ts->set_solved_ns(solved->solved_ns);
+  if (encoder_) solved->encoded = encoder_(*solved);
   metrics_->stage(Stage::kSolve).Observe((solved->solved_ns - dequeued_ns) * 1e-9);
   metrics_->frames_solved.Add();
   actor.CountSolved();

@@ -5,6 +5,7 @@
 
 #include "posecast/core/rotation.h"
 #include "posecast/core/str_cat.h"
+#include "posecast/server/pose_wire.h"
 #include "spdlog/spdlog.h"
 
 namespace posecast::server {
@@ -193,8 +194,36 @@ class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::Publi
 
 // ---------------------------------------------------------------------------------------------
 // Subscribe: the actor's worker offers each pose; the queue keeps the newest `capacity` frames,
-// counting the ones it discards; one write in flight, the next from OnWriteDone.
-class SubscribeReactor : public grpc::ServerWriteReactor<v1::PoseFrame>, public PoseSink {
+// counting the ones it discards; one write in flight, the next from OnWriteDone. Subscribe is a
+// raw method: every write is the pose's shared encoding (EncodedPose, made once per pose) plus
+// this subscriber's own fields as a short suffix (pose_wire.h), so fan-out neither copies nor
+// serialises a PoseFrame per subscriber.
+
+namespace {
+
+// The shared encoding of a SolvedFrame (its `encoded`): slices that every write references.
+struct EncodedPose {
+  grpc::Slice base;
+  grpc::Slice globals;  // empty unless the frame has globals
+};
+
+grpc::Slice SerializeToSlice(const google::protobuf::MessageLite& message) {
+  const size_t size = message.ByteSizeLong();
+  grpc_slice slice = grpc_slice_malloc(size);
+  message.SerializeWithCachedSizesToArray(GRPC_SLICE_START_PTR(slice));
+  return grpc::Slice(slice, grpc::Slice::STEAL_REF);
+}
+
+std::shared_ptr<const void> EncodePose(const SolvedFrame& frame) {
+  auto encoded = std::make_shared<EncodedPose>();
+  encoded->base = SerializeToSlice(frame.base);
+  if (frame.has_globals) encoded->globals = SerializeToSlice(frame.globals);
+  return encoded;
+}
+
+}  // namespace
+
+class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, public PoseSink {
  public:
   SubscribeReactor(PoseCastService* service, std::shared_ptr<Actor> actor, bool globals,
                    size_t capacity)
@@ -265,16 +294,29 @@ class SubscribeReactor : public grpc::ServerWriteReactor<v1::PoseFrame>, public 
   void PrepareLocked() {
     std::shared_ptr<const SolvedFrame> frame = std::move(queue_.front());
     queue_.pop_front();
-    out_.CopyFrom(frame->base);
-    if (globals_ && frame->has_globals) out_.MergeFrom(frame->globals);
+    // Every frame the engine delivers was encoded by the service's encoder; encode here only
+    // if one somehow was not.
+    std::shared_ptr<const void> holder = frame->encoded ? frame->encoded : EncodePose(*frame);
+    const auto& encoded = *static_cast<const EncodedPose*>(holder.get());
     ++delivered_total_;
     missed_total_ += missed_since_last_;
-    out_.set_missed(missed_since_last_);
-    out_.set_delivered_total(delivered_total_);
-    out_.set_missed_total(missed_total_);
-    missed_since_last_ = 0;
     const int64_t sent_ns = NowNs();
-    out_.mutable_timestamps()->set_sent_ns(sent_ns);
+    uint8_t suffix[kMaxSubscriberSuffixBytes];
+    const size_t suffix_size = EncodeSubscriberSuffix({.sent_ns = sent_ns,
+                                                       .missed = missed_since_last_,
+                                                       .delivered_total = delivered_total_,
+                                                       .missed_total = missed_total_},
+                                                      suffix);
+    missed_since_last_ = 0;
+    // The shared slices are referenced, not copied; the suffix (usually under grpc's inline
+    // slice size) is copied.
+    std::array<grpc::Slice, 3> slices;
+    size_t n = 0;
+    slices[n++] = encoded.base;
+    if (globals_ && frame->has_globals) slices[n++] = encoded.globals;
+    slices[n++] = grpc::Slice(suffix, suffix_size);
+    grpc::ByteBuffer message(slices.data(), n);
+    out_.Swap(&message);
     ServiceMetrics* m = service_->metrics();
     m->stage(Stage::kFanout).Observe((sent_ns - frame->solved_ns) * 1e-9);
     m->stage(Stage::kEndToEnd).Observe((sent_ns - frame->capture_ns) * 1e-9);
@@ -295,7 +337,7 @@ class SubscribeReactor : public grpc::ServerWriteReactor<v1::PoseFrame>, public 
 
   std::mutex mu_;
   std::deque<std::shared_ptr<const SolvedFrame>> queue_;
-  v1::PoseFrame out_;
+  grpc::ByteBuffer out_;  // the write in flight
   bool write_in_flight_ = false;
   bool finishing_ = false;
   bool cancelled_ = false;
@@ -384,7 +426,9 @@ PoseCastService::PoseCastService(ServiceOptions options, Engine* engine, Service
       tokens_(tokens),
       start_ns_(NowNs()),
       calibrations_(std::make_unique<CalibrationSessions>(engine)),
-      ticker_([this] { TickerLoop(); }) {}
+      ticker_([this] { TickerLoop(); }) {
+  engine_->SetFrameEncoder(EncodePose);
+}
 
 PoseCastService::~PoseCastService() {
   calibrations_->Shutdown();
@@ -494,14 +538,22 @@ grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck>* PoseCastService::Publi
   return reactor;
 }
 
-grpc::ServerWriteReactor<v1::PoseFrame>* PoseCastService::Subscribe(
-    grpc::CallbackServerContext* context, const v1::SubscribeRequest* request) {
-  using Refused = RefusedWriter<v1::PoseFrame>;
+grpc::ServerWriteReactor<grpc::ByteBuffer>* PoseCastService::Subscribe(
+    grpc::CallbackServerContext* context, const grpc::ByteBuffer* raw_request) {
+  using Refused = RefusedWriter<grpc::ByteBuffer>;
   Caller caller = Authenticate(context);
   if (!caller.status.ok()) return new Refused(caller.status);
   if (!IsViewer(caller.grant)) {
     return new Refused(Forbidden("subscribing needs a viewer or admin token"));
   }
+  v1::SubscribeRequest parsed;
+  grpc::ByteBuffer raw_copy(*raw_request);  // Deserialize consumes its buffer; this shares slices
+  if (!grpc::SerializationTraits<v1::SubscribeRequest>::Deserialize(&raw_copy, &parsed).ok()) {
+    return new Refused(
+        grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                     "Subscribe: the request is not a posecast.v1.SubscribeRequest"));
+  }
+  const v1::SubscribeRequest* request = &parsed;
   if (!engine_->ready()) return new Refused(NotReady());
   std::lock_guard lock(live_mu_);
   if (publishers_stopped_) {

@@ -51,12 +51,14 @@ v1::SubscribeRequest SubscribeTo(const std::string& actor, uint32_t queue_size =
   return request;
 }
 
-// Sequences 1..n exactly, in order, nothing missed.
+// Sequences 1..n exactly, in order, nothing missed, and the subscription's running totals.
 void ExpectEveryFrameInOrder(const std::vector<Subscriber::Received>& got, int n) {
   ASSERT_EQ(static_cast<int>(got.size()), n);
   for (int i = 0; i < n; ++i) {
     EXPECT_EQ(got[i].sequence, static_cast<uint64_t>(i + 1)) << "frame " << i;
     EXPECT_EQ(got[i].missed, 0u) << "frame " << i;
+    EXPECT_EQ(got[i].delivered_total, static_cast<uint64_t>(i + 1)) << "frame " << i;
+    EXPECT_EQ(got[i].missed_total, 0u) << "frame " << i;
   }
 }
 
@@ -184,6 +186,11 @@ TEST_F(ServerTest, StalledSubscriberLosesOnlyItsOwnFrames) {
   uint64_t missed = 0;
   for (size_t i = 0; i < got.size(); ++i) {
     missed += got[i].missed;
+    // Each subscriber's own fields travel in its own suffix of the shared pose encoding: the
+    // stalled subscriber's counts are its own while the fast ones (above) saw none missed.
+    EXPECT_EQ(got[i].delivered_total, i + 1) << "at " << i;
+    EXPECT_EQ(got[i].missed_total, missed) << "at " << i;
+    EXPECT_GT(got[i].timestamps.sent_ns(), 0) << "at " << i;
     if (i > 0) {
       EXPECT_LT(got[i - 1].sequence, got[i].sequence);
       // The missed count says exactly how many poses were skipped since the previous one.

@@ -264,8 +264,9 @@ void Subscriber::Run() {
   }
   v1::PoseFrame frame;
   while (reader_->Read(&frame)) {
-    Received r{frame.sequence(), frame.missed(), frame.dof_values_size(),
-               frame.global_transforms_size(), frame.timestamps()};
+    Received r{frame.sequence(),     frame.missed(),          frame.delivered_total(),
+               frame.missed_total(), frame.dof_values_size(), frame.global_transforms_size(),
+               frame.timestamps()};
     std::lock_guard lock(mu_);
     received_.push_back(r);
     cv_.notify_all();

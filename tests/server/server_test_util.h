@@ -116,6 +116,8 @@ class Subscriber {
   struct Received {
     uint64_t sequence;
     uint64_t missed;
+    uint64_t delivered_total;
+    uint64_t missed_total;
     int dofs;
     int globals;
     v1::StageTimestamps timestamps;

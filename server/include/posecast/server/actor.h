@@ -39,6 +39,10 @@ struct SolvedFrame {
   bool has_globals = false;
   int64_t solved_ns = 0;
   int64_t capture_ns = 0;
+  // The transport's encoding of `base` and `globals`, made once per pose by the engine's frame
+  // encoder (Engine::SetFrameEncoder) before the pose is delivered, and then shared read-only by
+  // every subscriber's write (see pose_wire.h). Null when no encoder is set.
+  std::shared_ptr<const void> encoded;
 };
 
 // A subscriber. Offer() must not block; it is called under the actor's subscriber lock, so an

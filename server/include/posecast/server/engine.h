@@ -9,6 +9,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -47,6 +48,11 @@ class Engine {
   ~Engine();
   Engine(const Engine&) = delete;
   Engine& operator=(const Engine&) = delete;
+
+  // Encodes a solved pose for the transport once, on the worker, before fan-out (the result is
+  // SolvedFrame::encoded). Set it before Load() starts the workers.
+  using FrameEncoder = std::function<std::shared_ptr<const void>(const SolvedFrame&)>;
+  void SetFrameEncoder(FrameEncoder encoder) { encoder_ = std::move(encoder); }
 
   // Opens (memory-maps) `db_path`, or builds the embedded default database when empty, then
   // builds the shared synthesis model and starts the workers. Call once.
@@ -103,6 +109,7 @@ class Engine {
 
   const EngineOptions options_;
   ServiceMetrics* const metrics_;
+  FrameEncoder encoder_;
   std::optional<MotionDatabase> db_;
   std::optional<SensorLayout> layout_;
   std::optional<SkeletonModel> skeleton_model_;

@@ -42,7 +42,10 @@ struct StatsSnapshot {
   std::array<Histogram::Snapshot, static_cast<int>(Stage::kCount)> stages;
 };
 
-class PoseCastService final : public v1::PoseCast::CallbackService {
+// Subscribe is a raw method (ByteBuffer writes) so that fan-out shares one encoding of each pose
+// among the actor's subscribers (pose_wire.h); its wire messages are posecast.v1 PoseFrames.
+class PoseCastService final
+    : public v1::PoseCast::WithRawCallbackMethod_Subscribe<v1::PoseCast::CallbackService> {
  public:
   // `tokens` null: no authentication.
   PoseCastService(ServiceOptions options, Engine* engine, ServiceMetrics* metrics,
@@ -56,8 +59,9 @@ class PoseCastService final : public v1::PoseCast::CallbackService {
 
   grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck>* Publish(
       grpc::CallbackServerContext* context) override;
-  grpc::ServerWriteReactor<v1::PoseFrame>* Subscribe(grpc::CallbackServerContext* context,
-                                                     const v1::SubscribeRequest* request) override;
+  // The request is a serialised SubscribeRequest (INVALID_ARGUMENT when it does not parse).
+  grpc::ServerWriteReactor<grpc::ByteBuffer>* Subscribe(
+      grpc::CallbackServerContext* context, const grpc::ByteBuffer* raw_request) override;
   grpc::ServerUnaryReactor* ListActors(grpc::CallbackServerContext* context,
                                        const v1::ListActorsRequest* request,
                                        v1::ListActorsResponse* response) override;

@@ -1,0 +1,46 @@
+#include "posecast/server/pose_wire.h"
+
+#include <google/protobuf/io/coded_stream.h>
+
+#include "posecast/v1/posecast.pb.h"
+
+namespace posecast::server {
+namespace {
+
+using google::protobuf::io::CodedOutputStream;
+
+// Wire-format tags (field number << 3 | wire type) of the PoseFrame fields written here; the
+// static_asserts tie them to the generated field numbers.
+constexpr uint8_t kVarint = 0;
+constexpr uint8_t kLengthDelimited = 2;
+constexpr uint8_t Tag(int field, uint8_t type) { return static_cast<uint8_t>(field << 3 | type); }
+static_assert(v1::PoseFrame::kTimestampsFieldNumber == 7);
+static_assert(v1::StageTimestamps::kSentNsFieldNumber == 5);
+static_assert(v1::PoseFrame::kMissedFieldNumber == 8);
+static_assert(v1::PoseFrame::kDeliveredTotalFieldNumber == 9);
+static_assert(v1::PoseFrame::kMissedTotalFieldNumber == 10);
+
+uint8_t* PutVarintField(int field, uint64_t value, uint8_t* out) {
+  if (value == 0) return out;
+  *out++ = Tag(field, kVarint);
+  return CodedOutputStream::WriteVarint64ToArray(value, out);
+}
+
+}  // namespace
+
+size_t EncodeSubscriberSuffix(const SubscriberFields& fields, uint8_t* out) {
+  uint8_t* p = out;
+  if (fields.sent_ns != 0) {
+    // int64 fields are varints of the two's-complement value.
+    const uint64_t sent = static_cast<uint64_t>(fields.sent_ns);
+    *p++ = Tag(v1::PoseFrame::kTimestampsFieldNumber, kLengthDelimited);
+    *p++ = static_cast<uint8_t>(1 + CodedOutputStream::VarintSize64(sent));
+    p = PutVarintField(v1::StageTimestamps::kSentNsFieldNumber, sent, p);
+  }
+  p = PutVarintField(v1::PoseFrame::kMissedFieldNumber, fields.missed, p);
+  p = PutVarintField(v1::PoseFrame::kDeliveredTotalFieldNumber, fields.delivered_total, p);
+  p = PutVarintField(v1::PoseFrame::kMissedTotalFieldNumber, fields.missed_total, p);
+  return static_cast<size_t>(p - out);
+}
+
+}  // namespace posecast::server

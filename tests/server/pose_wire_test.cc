@@ -1,0 +1,125 @@
+// The fan-out encoding (posecast/server/pose_wire.h): a pose's shared serialisation followed by
+// a subscriber's suffix parses as the PoseFrame the subscriber would have received whole.
+#include "posecast/server/pose_wire.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <limits>
+#include <string>
+
+#include "posecast/v1/posecast.pb.h"
+
+namespace posecast::server {
+namespace {
+
+// A pose with every shared field set, as the engine builds it (no per-subscriber fields).
+v1::PoseFrame SharedPart() {
+  v1::PoseFrame f;
+  f.set_actor("alice");
+  f.set_sequence(4711);
+  for (int i = 0; i < 62; ++i) f.add_dof_values(0.01 * i - 0.3);
+  f.mutable_root()->mutable_rotation()->set_w(1.0);
+  f.mutable_root()->mutable_translation_m()->set_y(0.95);
+  v1::PoseStatus* status = f.mutable_status();
+  status->set_sites_valid(5);
+  status->set_sites_missing(1);
+  status->add_missing_sites(v1::SensorSite(3));
+  status->mutable_solver()->set_iterations(7);
+  status->set_synth_total_s(6.5e-4);
+  v1::StageTimestamps* t = f.mutable_timestamps();
+  t->set_capture_ns(1'700'000'000'000'000'000);
+  t->set_received_ns(1'700'000'000'000'100'000);
+  t->set_dequeued_ns(1'700'000'000'000'200'000);
+  t->set_solved_ns(1'700'000'000'000'900'000);
+  return f;
+}
+
+v1::PoseFrame GlobalsPart() {
+  v1::PoseFrame g;
+  for (int j = 0; j < 3; ++j) {
+    v1::Transform* x = g.add_global_transforms();
+    x->mutable_rotation()->set_w(1.0);
+    x->mutable_translation_m()->set_x(0.1 * j);
+  }
+  return g;
+}
+
+// The whole message the former per-subscriber code built: shared part, globals merged, fields.
+v1::PoseFrame Whole(bool globals, const SubscriberFields& s) {
+  v1::PoseFrame f = SharedPart();
+  if (globals) f.MergeFrom(GlobalsPart());
+  f.mutable_timestamps()->set_sent_ns(s.sent_ns);
+  f.set_missed(s.missed);
+  f.set_delivered_total(s.delivered_total);
+  f.set_missed_total(s.missed_total);
+  return f;
+}
+
+std::string Suffix(const SubscriberFields& s) {
+  uint8_t buf[kMaxSubscriberSuffixBytes];
+  const size_t n = EncodeSubscriberSuffix(s, buf);
+  EXPECT_LE(n, kMaxSubscriberSuffixBytes);
+  return std::string(reinterpret_cast<const char*>(buf), n);
+}
+
+void ExpectParsesAsWhole(bool globals, const SubscriberFields& s) {
+  std::string wire = SharedPart().SerializeAsString();
+  if (globals) wire += GlobalsPart().SerializeAsString();
+  wire += Suffix(s);
+  v1::PoseFrame parsed;
+  ASSERT_TRUE(parsed.ParseFromString(wire));
+  const v1::PoseFrame expected = Whole(globals, s);
+  EXPECT_EQ(parsed.SerializeAsString(), expected.SerializeAsString())
+      << "parsed:\n"
+      << parsed.DebugString() << "expected:\n"
+      << expected.DebugString();
+  EXPECT_EQ(parsed.timestamps().sent_ns(), s.sent_ns);
+  EXPECT_EQ(parsed.timestamps().solved_ns(), SharedPart().timestamps().solved_ns());
+  EXPECT_EQ(parsed.missed(), s.missed);
+  EXPECT_EQ(parsed.delivered_total(), s.delivered_total);
+  EXPECT_EQ(parsed.missed_total(), s.missed_total);
+  EXPECT_EQ(parsed.global_transforms_size(), globals ? 3 : 0);
+}
+
+TEST(PoseWireTest, SharedPartPlusSuffixParsesAsTheWholeFrame) {
+  ExpectParsesAsWhole(
+      false,
+      {.sent_ns = 1'700'000'000'001'000'000, .missed = 0, .delivered_total = 1, .missed_total = 0});
+  ExpectParsesAsWhole(true, {.sent_ns = 1'700'000'000'001'000'000,
+                             .missed = 3,
+                             .delivered_total = 250,
+                             .missed_total = 17});
+}
+
+TEST(PoseWireTest, DifferentSubscribersOfOnePoseGetTheirOwnFields) {
+  const std::string shared = SharedPart().SerializeAsString();
+  v1::PoseFrame a, b;
+  ASSERT_TRUE(a.ParseFromString(shared + Suffix({.sent_ns = 10, .delivered_total = 5})));
+  ASSERT_TRUE(b.ParseFromString(
+      shared + Suffix({.sent_ns = 20, .missed = 2, .delivered_total = 3, .missed_total = 9})));
+  EXPECT_EQ(a.timestamps().sent_ns(), 10);
+  EXPECT_EQ(a.missed(), 0u);
+  EXPECT_EQ(a.delivered_total(), 5u);
+  EXPECT_EQ(b.timestamps().sent_ns(), 20);
+  EXPECT_EQ(b.missed(), 2u);
+  EXPECT_EQ(b.missed_total(), 9u);
+  EXPECT_EQ(a.sequence(), b.sequence());
+  EXPECT_EQ(a.dof_values_size(), 62);
+}
+
+TEST(PoseWireTest, ZeroFieldsAreOmittedAndExtremesFit) {
+  EXPECT_EQ(Suffix({}).size(), 0u);
+  // The largest values use every byte of the bound.
+  constexpr uint64_t kMax = std::numeric_limits<uint64_t>::max();
+  const SubscriberFields big{.sent_ns = std::numeric_limits<int64_t>::min(),
+                             .missed = kMax,
+                             .delivered_total = kMax,
+                             .missed_total = kMax};
+  EXPECT_EQ(Suffix(big).size(), 46u);
+  ExpectParsesAsWhole(true, big);
+  ExpectParsesAsWhole(false, {.sent_ns = -1, .missed = 1, .delivered_total = 1, .missed_total = 1});
+}
+
+}  // namespace
+}  // namespace posecast::server
