@@ -105,6 +105,10 @@ std::shared_ptr<grpc::Channel> CreatePosecastChannel(const std::string& server,
   args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 20000);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
   args.SetInt(GRPC_ARG_MAX_RECEIVE_MESSAGE_LENGTH, 16 << 20);
+  // No bandwidth-delay-product probing: pose streams are a few hundred bytes at tens of Hz, far
+  // inside the default 64 KiB window, and the probe costs a PING round trip (a server write and
+  // a client read, each with its wake-ups) for nearly every burst of poses received.
+  args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
   if (dedicated_connection) args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
   return grpc::CreateCustomChannel(server, credentials, args);
 }
