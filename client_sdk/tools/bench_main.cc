@@ -32,10 +32,12 @@ using Clock = std::chrono::steady_clock;
 constexpr char kUsage[] =
     "usage: posecast-bench --server HOST:PORT --actors A --subscribers S --rate HZ --seconds T\n"
     "                      [--token-file F] --json FILE [--warmup T0] [--actor-prefix P]\n"
-    "                      [--malformed-rate HZ]\n"
+    "                      [--malformed-rate HZ] [--aligned]\n"
     "Publishes for T0 + T seconds (T0 default 1); latencies count frames captured after T0.\n"
     "--malformed-rate: one more stream sends malformed frames (NaN position, infinite\n"
-    "orientation, non-unit quaternion in turn) for actor P-malformed at HZ alongside the load.\n";
+    "orientation, non-unit quaternion in turn) for actor P-malformed at HZ alongside the load.\n"
+    "Publishers are staggered over one period, as independent agents are; --aligned makes them\n"
+    "all capture and send at the same instant instead (the worst case for bursts).\n";
 
 // Stage names match the server's metrics (posecast_stage_seconds{stage=...}).
 constexpr int kNumStages = 6;
@@ -105,7 +107,7 @@ int Run(const std::vector<std::string>& args) {
   auto flags = ToolFlags::Parse(args,
                                 {"server", "actors", "subscribers", "rate", "seconds", "token-file",
                                  "json", "warmup", "actor-prefix", "malformed-rate"},
-                                {"help"});
+                                {"help", "aligned"});
   if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage);
   if (flags->Has("help")) {
     std::cout << kUsage;
@@ -130,6 +132,7 @@ int Run(const std::vector<std::string>& args) {
     return Fail("--server must be a loopback address (127.0.0.1, ::1 or localhost), got " + server);
   }
   const std::string prefix = flags->GetString("actor-prefix", "bench");
+  const bool aligned = flags->Has("aligned");
   ClientOptions options;
   options.server = server;
   if (flags->Has("token-file")) {
@@ -207,8 +210,8 @@ int Run(const std::vector<std::string>& args) {
         p.status = publisher.status();
         return;
       }
-      // Stagger the actors over one period, as independent agents would be.
-      const int64_t phase_ns = static_cast<int64_t>(period_s * 1e9 * a / *actors);
+      // Stagger the actors over one period, as independent agents would be (unless --aligned).
+      const int64_t phase_ns = aligned ? 0 : static_cast<int64_t>(period_s * 1e9 * a / *actors);
       const auto steady_start =
           Clock::now() + std::chrono::nanoseconds(start_ns + phase_ns - NowUnixNs());
       for (uint64_t i = 0;; ++i) {
@@ -340,6 +343,7 @@ int Run(const std::vector<std::string>& args) {
   report["rate_hz"] = *rate;
   report["seconds"] = *seconds;
   report["warmup_s"] = *warmup;
+  report["publishers_aligned"] = aligned;
   report["frames_published"] = published;
   report["frames_published_in_window"] = window_published;
   report["frames_accepted"] = accepted;
