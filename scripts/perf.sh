@@ -7,8 +7,9 @@
 #   --quick          short durations (a smoke run); writes DIR/performance.md, not docs/
 #   --soak-seconds N length of the soak (default 600; 20 with --quick)
 #   --only LIST      comma-separated scenario names (default: all), from:
-#                    one_by_eight sixteen_by_sixteen fast_120hz soak agent_restart
-#                    server_restart stalled_subscriber silent_sensor outlier_storm malformed_flood
+#                    one_by_eight sixteen_by_sixteen sixteen_by_sixteen_aligned fast_120hz soak
+#                    agent_restart server_restart stalled_subscriber silent_sensor outlier_storm
+#                    malformed_flood
 #   --out DIR        raw results (default out/perf, out/perf-quick with --quick)
 #   --doc FILE       the page to write (default docs/performance.md; DIR/performance.md quick)
 #   --no-build       use the binaries in build/ as they are
@@ -34,7 +35,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift 2 ;;
     --doc) doc=$2; shift 2 ;;
     --no-build) build=0; shift ;;
-    -h|--help) sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "perf: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -48,7 +49,7 @@ fi
 : "${doc:=$([ $quick -eq 1 ] && echo "$out/performance.md" || echo docs/performance.md)}"
 case "$soak_seconds" in ''|*[!0-9]*) echo "perf: --soak-seconds expects whole seconds" >&2; exit 2 ;; esac
 
-ALL="one_by_eight sixteen_by_sixteen fast_120hz soak agent_restart server_restart stalled_subscriber silent_sensor outlier_storm malformed_flood"
+ALL="one_by_eight sixteen_by_sixteen sixteen_by_sixteen_aligned fast_120hz soak agent_restart server_restart stalled_subscriber silent_sensor outlier_storm malformed_flood"
 selected=${only//,/ }
 : "${selected:=$ALL}"
 for s in $selected; do
@@ -156,10 +157,15 @@ start_server() {  # start_server [--listen ADDR] [server flags...]
 server=""  # HOST:PORT of the current server
 set_server() { server=127.0.0.1:$grpc_port; }
 
-run_bench() {  # run_bench NAME BENCH-FLAGS... (waits for it)
+run_bench() {  # run_bench NAME BENCH-FLAGS... (waits for it; its CPU time to NAME.cpu.json)
   local name=$1; shift
   meta "cmd $(basename "$BENCH") --server 127.0.0.1:PORT $* --json $name.json"
-  "$BENCH" --server "$server" "$@" --json "$dir/$name.json" 2>"$dir/$name.log"
+  if [ -x /usr/bin/time ]; then
+    /usr/bin/time -o "$dir/$name.cpu.json" -f '{"user_s": %U, "sys_s": %S, "wall_s": %e}' \
+      "$BENCH" --server "$server" "$@" --json "$dir/$name.json" 2>"$dir/$name.log"
+  else
+    "$BENCH" --server "$server" "$@" --json "$dir/$name.json" 2>"$dir/$name.log"
+  fi
 }
 start_sub() {  # start_sub NAME ACTOR SECONDS: posecast-sub with per-frame JSON; sets sub_pid
   meta "cmd $(basename "$SUB") --server 127.0.0.1:PORT --actor $2 --seconds $3 --json $1.json --quiet"
@@ -177,11 +183,11 @@ start_agent() {  # start_agent NAME ACTOR AGENT-SOURCE-ARGS...: sets agent_pid
 wait_pids() { local p; for p in "$@"; do wait "$p" || true; done; }
 
 # --- load scenarios --------------------------------------------------------------------------
-load_scenario() {  # load_scenario NAME DESCRIPTION ACTORS SUBSCRIBERS RATE
+load_scenario() {  # load_scenario NAME DESCRIPTION ACTORS SUBSCRIBERS RATE [BENCH-FLAGS...]
   begin "$1" "$2"
   start_server; set_server
   meta "target $3 $4 $5"
-  run_bench bench --actors "$3" --subscribers "$4" --rate "$5" --seconds "$run_s" ||
+  run_bench bench --actors "$3" --subscribers "$4" --rate "$5" --seconds "$run_s" "${@:6}" ||
     echo "perf: [$1] posecast-bench failed; see $dir/bench.log" >&2
   finish
 }
@@ -189,6 +195,11 @@ load_scenario() {  # load_scenario NAME DESCRIPTION ACTORS SUBSCRIBERS RATE
 scenario_one_by_eight() { load_scenario one_by_eight "1 actor x 8 subscribers at 40 Hz" 1 8 40; }
 scenario_sixteen_by_sixteen() {
   load_scenario sixteen_by_sixteen "16 actors x 16 subscribers at 40 Hz" 16 16 40
+}
+scenario_sixteen_by_sixteen_aligned() {
+  load_scenario sixteen_by_sixteen_aligned \
+    "16 actors x 16 subscribers at 40 Hz, publishers aligned (all capture at the same instant)" \
+    16 16 40 --aligned
 }
 scenario_fast_120hz() { load_scenario fast_120hz "4 actors x 4 subscribers at 120 Hz" 4 4 120; }
 

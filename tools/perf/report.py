@@ -102,6 +102,31 @@ def cpu_and_rss(samples, t0=None, t1=None):
     return cpu, max(r["vmrss_kb"] for r in rows) / 1024.0
 
 
+def cpu_per_pose(res, t0, t1):
+    """(server µs, bench µs) of CPU per pose the server wrote, and the bench's CPU in cores.
+
+    Server: its CPU time and posecast_frames_out_total between the first and last samples of
+    the scenario. Bench: its user + system time (bench.cpu.json, from /usr/bin/time) over the
+    poses the server wrote to it in the same window (the bench is its only subscriber)."""
+    rows = [r for r in res.get("samples", []) if t0 <= r["t"] <= t1 and r.get("metrics")]
+    nan = float("nan")
+    if len(rows) < 2:
+        return nan, nan, nan
+    out = (rows[-1]["metrics"].get("posecast_frames_out_total", 0) -
+           rows[0]["metrics"].get("posecast_frames_out_total", 0))
+    if out <= 0:
+        return nan, nan, nan
+    server_us = 1e6 * (rows[-1]["cpu_s"] - rows[0]["cpu_s"]) / out
+    usage = res.get("bench.cpu")
+    if not usage:
+        return server_us, nan, nan
+    bench_s = usage["user_s"] + usage["sys_s"]
+    # The bench's poses all fall inside the server's sampled window; its wall time includes its
+    # set-up (database build, connections), so cores are over its own wall time.
+    all_out = rows[-1]["metrics"].get("posecast_frames_out_total", 0)
+    return server_us, 1e6 * bench_s / max(1, all_out), bench_s / max(1e-9, usage["wall_s"])
+
+
 def histogram_quantile(buckets, q):
     """buckets: [(upper bound, cumulative count)] sorted, last +Inf. Prometheus-style."""
     if not buckets or buckets[-1][1] <= 0:
@@ -168,16 +193,18 @@ def load_section(name, res, plots_dir, lines, rel_plots):
     t0 = int(meta["start_ns"]) / 1e9
     t1 = int(meta["end_ns"]) / 1e9
     cpu, rss = cpu_and_rss(samples, t0, t1)
+    server_us, bench_us, bench_cores = cpu_per_pose(res, t0, t1)
     lines.append("```sh\n" + "\n".join(meta["cmds"]) + "\n```\n")
     lines.append(
         "| load avg (start → end) | published | delivered of expected | missed (subscriber queues) "
         "| superseded before synthesis | sequence gaps | rejected | server CPU (cores) | "
-        "server RSS max (MiB) |")
-    lines.append("|---|---|---|---|---|---|---|---|---|")
+        "bench CPU (cores) | CPU µs per pose written, server / bench | server RSS max (MiB) |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
     lines.append(
         f"| {meta.get('load_start', '?')} → {meta.get('load_end', '?')} | "
         f"{bench['frames_published']} | {bench['frames_delivered']} of {expected} | {missed} | "
-        f"{dropped} | {gaps} | {bench['frames_rejected']} | {fmt(cpu)} | {fmt(rss, 1)} |\n")
+        f"{dropped} | {gaps} | {bench['frames_rejected']} | {fmt(cpu)} | {fmt(bench_cores)} | "
+        f"{fmt(server_us, 1)} / {fmt(bench_us, 1)} | {fmt(rss, 1)} |\n")
     # The server's own histograms over the whole run (last scrape), for comparison: its ingest
     # is the Publish reactor's work only, its end_to_end stops at the write's start (sent_ns).
     last = next((r["metrics"] for r in reversed(samples) if r.get("metrics")), None)
@@ -207,6 +234,9 @@ def load_section(name, res, plots_dir, lines, rel_plots):
         "stages": bench["stages"],
         "load": f"{meta.get('load_start', '?').split()[0]}",
         "cpu": cpu,
+        "bench_cpu": bench_cores,
+        "server_us": server_us,
+        "bench_us": bench_us,
         "rss": rss,
     }
 
@@ -646,7 +676,8 @@ def main():
              "\n```\n")
     head_len = len(L)
 
-    load_names = [n for n in ("one_by_eight", "sixteen_by_sixteen", "fast_120hz") if n in results]
+    load_names = [n for n in ("one_by_eight", "sixteen_by_sixteen", "sixteen_by_sixteen_aligned",
+                              "fast_120hz") if n in results]
     summaries = []
     verdict = []
     if load_names:
@@ -700,11 +731,14 @@ def main():
                  f"{fmt(soak['slope'], 3)} MiB/min) | {ok(soak['flat'])} |")
     T.append("")
     if summaries:
-        T.append("| scenario | load avg (1 min) | p50 (ms) | p90 | p99 | max | server CPU (cores) |")
-        T.append("|---|---|---|---|---|---|---|")
+        T.append("| scenario | load avg (1 min) | p50 (ms) | p90 | p99 | max | superseded | "
+                 "server CPU (cores) | bench CPU (cores) | CPU µs/pose server / bench |")
+        T.append("|---|---|---|---|---|---|---|---|---|---|")
         for s in summaries:
             T.append(f"| {s['name']} | {s['load']} | {fmt(s['p50'])} | {fmt(s['p90'])} | "
-                     f"{fmt(s['p99'])} | {fmt(s['max'], 1)} | {fmt(s['cpu'])} |")
+                     f"{fmt(s['p99'])} | {fmt(s['max'], 1)} | {s['dropped']} | {fmt(s['cpu'])} | "
+                     f"{fmt(s['bench_cpu'])} | {fmt(s['server_us'], 1)} / "
+                     f"{fmt(s['bench_us'], 1)} |")
         T.append("")
     if fault_summary:
         T.append("| fault | what was lost | recovery | impact |")
