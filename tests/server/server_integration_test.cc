@@ -2,6 +2,8 @@
 // stubs (tests/server/server_test_util.h). One shared server serves most tests; auth, TLS and
 // shutdown get their own.
 #include <gmock/gmock.h>
+#include <grpcpp/impl/client_unary_call.h>
+#include <grpcpp/impl/rpc_method.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -202,6 +204,34 @@ TEST_F(ServerTest, StalledSubscriberLosesOnlyItsOwnFrames) {
   EXPECT_EQ(got.size() + missed, static_cast<size_t>(n));
   std::string metrics = HttpGet(server_->metrics_port(), "/metrics");
   EXPECT_GE(MetricValue(metrics, "posecast_frames_missed_total"), static_cast<double>(missed));
+}
+
+// Subscribe is a raw method on the server (shared pose encoding): a request that is not a
+// SubscribeRequest is refused with INVALID_ARGUMENT, and the server goes on serving.
+TEST_F(ServerTest, SubscribeRefusesARequestThatDoesNotParse) {
+  // Field 1 (actor) claims 16 bytes but only 3 follow.
+  const std::string garbage(
+      "\x0a\x10"
+      "abc",
+      5);
+  grpc::Slice slice(garbage.data(), garbage.size());
+  grpc::ByteBuffer request(&slice, 1);
+  grpc::ByteBuffer response;
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  // A unary call on the streaming method: the server's status is all that comes back.
+  grpc::Status status = grpc::internal::BlockingUnaryCall<grpc::ByteBuffer, grpc::ByteBuffer>(
+      channel_->get(),
+      grpc::internal::RpcMethod("/posecast.v1.PoseCast/Subscribe",
+                                grpc::internal::RpcMethod::NORMAL_RPC),
+      &context, request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << status.error_message();
+  EXPECT_EQ(status.error_message(), "Subscribe: the request is not a posecast.v1.SubscribeRequest");
+
+  Subscriber after(stub_.get(), SubscribeTo("after-garbage"));
+  ASSERT_TRUE(WaitSubscribers(stub_.get(), "after-garbage", 1));
+  PublishLockstep(SimulatedFrames("after-garbage", 3), &after);
+  ExpectEveryFrameInOrder(after.received(), 3);
 }
 
 TEST_F(ServerTest, SixtyFourSubscribersOnOneActorAllReceiveEverything) {
