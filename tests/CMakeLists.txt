@@ -82,6 +82,8 @@ if(TARGET posecast-server)
         POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>")
     add_dependencies(c_api_calibration_test posecast-server)
   endif()
+  posecast_add_test(server_wire_test
+    SOURCES server/pose_wire_test.cc LIBS posecast::service posecast::proto LABELS server)
 endif()
 
 # Client SDK: unit tests (no server) and integration tests against the real posecast-server.
