@@ -211,9 +211,13 @@ absl::StatusOr<CalibrationOutcome> Client::FinishCalibration(const std::string& 
   out.converged = r.converged();
   out.iterations = r.iterations();
   out.message = r.message();
+  auto vec = [](const pb::Vec3& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); };
   for (const pb::BoneLength& b : r.bone_lengths()) {
-    out.bone_lengths.push_back({b.joint(), b.length_m(), b.sd_m(), b.observed(), b.model_mean_m()});
+    out.bone_lengths.push_back({b.joint(), b.length_m(), b.sd_m(), b.observed(), b.model_mean_m(),
+                                vec(b.direction()), vec(b.model_direction()),
+                                b.direction_change_deg(), b.direction_sd_deg()});
   }
+  out.directions_calibrated = r.directions_calibrated();
   for (const pb::SiteAttachment& a : r.sensor_layout().sites()) {
     SiteAttachment site;
     site.joint_name = a.joint();

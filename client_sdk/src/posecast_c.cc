@@ -533,6 +533,10 @@ double posecast_calibration_result_rms_orientation_error_rad(const posecast_cali
   return r == nullptr ? 0.0 : r->outcome.rms_orientation_error_rad;
 }
 
+int posecast_calibration_result_directions_calibrated(const posecast_calibration_result* r) {
+  return r != nullptr && r->outcome.directions_calibrated ? 1 : 0;
+}
+
 int posecast_calibration_result_num_bones(const posecast_calibration_result* r) {
   return r == nullptr ? 0 : static_cast<int>(r->outcome.bone_lengths.size());
 }
@@ -554,6 +558,12 @@ posecast_status posecast_calibration_result_bone(const posecast_calibration_resu
   out->sd_m = b.sd_m;
   out->model_mean_m = b.model_mean_m;
   out->observed = b.observed ? 1 : 0;
+  for (int k = 0; k < 3; ++k) {
+    out->direction[k] = b.direction[k];
+    out->model_direction[k] = b.model_direction[k];
+  }
+  out->direction_change_deg = b.direction_change_deg;
+  out->direction_sd_deg = b.direction_sd_deg;
   return POSECAST_OK;
 }
 

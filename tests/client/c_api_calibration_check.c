@@ -88,6 +88,7 @@ void c_calibration_capture_and_finish(posecast_client* client, const posecast_ca
   out->applied = posecast_calibration_result_applied(result);
   out->converged = posecast_calibration_result_converged(result);
   out->num_bones = posecast_calibration_result_num_bones(result);
+  out->directions_calibrated = posecast_calibration_result_directions_calibrated(result);
   out->num_sensors = posecast_calibration_result_num_sensors(result);
   out->rms_position_error_m = posecast_calibration_result_rms_position_error_m(result);
   for (i = 0; i < out->num_bones; ++i) {
@@ -97,6 +98,9 @@ void c_calibration_capture_and_finish(posecast_client* client, const posecast_ca
       out->lfemur_length_m = bone.length_m;
       out->lfemur_sd_m = bone.sd_m;
       out->lfemur_observed = bone.observed;
+      memcpy(out->lfemur_direction, bone.direction, sizeof(bone.direction));
+      memcpy(out->lfemur_model_direction, bone.model_direction, sizeof(bone.model_direction));
+      out->lfemur_direction_change_deg = bone.direction_change_deg;
     }
   }
   for (i = 0; i < out->num_sensors; ++i) {

@@ -37,6 +37,10 @@ typedef struct c_calibration_summary {
   double lfemur_length_m;
   double lfemur_sd_m;
   int lfemur_observed;
+  int directions_calibrated;
+  double lfemur_direction[3];
+  double lfemur_model_direction[3];
+  double lfemur_direction_change_deg;
   char head_site[32];
   char head_joint[32];
   posecast_transform head_offset;

@@ -4,9 +4,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <future>
+#include <numbers>
 #include <random>
 #include <string>
 #include <thread>
@@ -30,6 +32,9 @@ using ::testing::HasSubstr;
 constexpr double kLengthErrorTol = 0.05;
 constexpr double kOffsetTranslationTolM = 0.03;
 constexpr double kRmsPositionTolM = 0.01;
+constexpr double kUnitTol = 1e-9;
+constexpr double kAngleConsistencyTolDeg = 1e-6;
+constexpr double kDirectionErrorTolDeg = 3.0;
 // Publishing pace: 40 Hz capture time, sent 2.5 × faster than real time.
 constexpr auto kFramePeriod = std::chrono::milliseconds(10);
 
@@ -161,6 +166,24 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   EXPECT_NEAR(summary.lfemur_length_m, femur, kLengthErrorTol * femur);
   EXPECT_GT(summary.lfemur_sd_m, 0.0);
   EXPECT_TRUE(summary.lfemur_observed);
+  // Bone vectors: unit directions, the reported change is the angle to the model's direction,
+  // and the calibrated femur points where the subject's does.
+  EXPECT_TRUE(summary.directions_calibrated);
+  const Eigen::Vector3d direction(summary.lfemur_direction[0], summary.lfemur_direction[1],
+                                  summary.lfemur_direction[2]);
+  const Eigen::Vector3d model_direction(summary.lfemur_model_direction[0],
+                                        summary.lfemur_model_direction[1],
+                                        summary.lfemur_model_direction[2]);
+  EXPECT_NEAR(direction.norm(), 1.0, kUnitTol);
+  EXPECT_NEAR(model_direction.norm(), 1.0, kUnitTol);
+  const double change_deg =
+      std::atan2(direction.cross(model_direction).norm(), direction.dot(model_direction)) * 180.0 /
+      std::numbers::pi;
+  EXPECT_NEAR(summary.lfemur_direction_change_deg, change_deg, kAngleConsistencyTolDeg);
+  const Eigen::Vector3d true_direction = (*BoneDirections(truth))[1];
+  EXPECT_LT(
+      std::acos(std::clamp(direction.dot(true_direction), -1.0, 1.0)) * 180.0 / std::numbers::pi,
+      kDirectionErrorTolDeg);
   const SiteAttachment& head = sim->layout.site(SensorSite::kHead);
   EXPECT_STREQ(summary.head_site, "head");
   EXPECT_EQ(summary.head_joint, head.joint_name);

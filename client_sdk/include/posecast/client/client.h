@@ -108,6 +108,12 @@ struct BoneLengthEstimate {
   double sd_m = 0.0;
   bool observed = false;  // false: from the skeleton model only
   double model_mean_m = 0.0;
+  // Unit ASF bone direction (global rest frame) and the model's mean one; the angle between them
+  // and its σ in degrees (0 when directions were not calibrated).
+  Eigen::Vector3d direction = Eigen::Vector3d::Zero();
+  Eigen::Vector3d model_direction = Eigen::Vector3d::Zero();
+  double direction_change_deg = 0.0;
+  double direction_sd_deg = 0.0;
 };
 struct CalibrationOutcome {
   bool applied = false;
@@ -115,7 +121,8 @@ struct CalibrationOutcome {
   int iterations = 0;
   std::string message;
   std::vector<BoneLengthEstimate> bone_lengths;
-  std::vector<SiteAttachment> sensor_sites;       // in SensorSite order
+  bool directions_calibrated = false;        // bone directions calibrated, not the model's kept
+  std::vector<SiteAttachment> sensor_sites;  // in SensorSite order
   std::vector<Eigen::Vector3d> translation_sd_m;  // per site
   std::vector<double> rotation_sd_rad;            // per site
   double rms_position_error_m = 0.0;

@@ -182,6 +182,12 @@ typedef struct posecast_bone_length {
   double sd_m;
   double model_mean_m;
   int observed; /* 0: from the skeleton model only (no sensor below the bone) */
+  /* Unit ASF bone direction (global rest frame, Y up) and the skeleton model's mean one; the
+   * angle between them and its sigma in degrees (0 when directions were not calibrated). */
+  double direction[3];
+  double model_direction[3];
+  double direction_change_deg;
+  double direction_sd_deg;
 } posecast_bone_length;
 
 typedef struct posecast_sensor_calibration {
@@ -223,6 +229,8 @@ double posecast_calibration_result_rms_position_error_m(const posecast_calibrati
 double posecast_calibration_result_rms_orientation_error_rad(
     const posecast_calibration_result* result);
 int posecast_calibration_result_num_bones(const posecast_calibration_result* result);
+/* 1 when bone directions were calibrated, 0 when the skeleton model's were kept. */
+int posecast_calibration_result_directions_calibrated(const posecast_calibration_result* result);
 /* POSECAST_ERROR_OUT_OF_RANGE past the end; `out`'s strings live as long as the result. */
 posecast_status posecast_calibration_result_bone(const posecast_calibration_result* result,
                                                  int index, posecast_bone_length* out);
