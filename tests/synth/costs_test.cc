@@ -23,6 +23,7 @@
 #include "posecast/synth/costs/sensor_position_cost.h"
 #include "posecast/synth/features.h"
 #include "posecast/synth/local_model.h"
+#include "synth/canonical_model_util.h"
 
 namespace posecast::synth {
 namespace {
@@ -35,57 +36,23 @@ using ::posecast::testing::VectorNear;
 constexpr double kGradientTol = 1e-6;
 constexpr double kResidualTol = 1e-12;
 
-struct Model {
-  Skeleton canonical;
-  SensorLayout layout;
-};
+using Model = fixtures::CanonicalModel;
+
+Model DefaultModel() { return fixtures::DefaultCanonicalModel(); }
 
 Model RandomModel(uint32_t seed, int num_joints) {
-  const Skeleton source = RandomSkeleton(seed, num_joints);
-  absl::StatusOr<PoseConverter> converter = PoseConverter::Create(source);
-  EXPECT_TRUE(converter.ok()) << converter.status();
-  Model model{converter->canonical(), {}};
-  std::mt19937 rng(seed * 7 + 1);
-  std::uniform_int_distribution<int> joint(0, num_joints - 1);
-  std::uniform_real_distribution<double> unit(-1.0, 1.0);
-  std::array<SiteAttachment, kNumSensorSites> sites;
-  for (SiteAttachment& site : sites) {
-    site.joint_name = model.canonical.joint_name(joint(rng));
-    site.offset.translation_m = Eigen::Vector3d(unit(rng), unit(rng), unit(rng)) * 0.1;
-    site.offset.rotation =
-        Eigen::Quaterniond(unit(rng), unit(rng), unit(rng), unit(rng)).normalized();
-  }
-  absl::StatusOr<SensorLayout> layout = SensorLayout::Create(model.canonical, sites);
-  EXPECT_TRUE(layout.ok()) << layout.status();
-  model.layout = *layout;
-  return model;
+  return fixtures::RandomCanonicalModel(seed, num_joints, {seed * 7 + 1, 0, true});
 }
 
-Model DefaultModel() {
-  absl::StatusOr<PoseConverter> converter = PoseConverter::Create(MakeDefaultSkeleton());
-  EXPECT_TRUE(converter.ok()) << converter.status();
-  Model model{converter->canonical(), {}};
-  absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(model.canonical);
-  EXPECT_TRUE(layout.ok()) << layout.status();
-  model.layout = *layout;
-  return model;
+SensorFrame Predict(const Model& model, const std::vector<double>& normalized,
+                    const HeadingFrame& reference) {
+  return fixtures::PredictAt(model, normalized, reference);
 }
 
 HeadingFrame RandomReference(uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
   return {unit(rng) * 3.0, unit(rng) * 2.0, unit(rng) * 2.0};
-}
-
-// Sites predicted at a normalised pose, via the public sensor model (independent of the context).
-SensorFrame Predict(const Model& model, const std::vector<double>& normalized,
-                    const HeadingFrame& reference) {
-  std::vector<double> canonical(normalized.size());
-  Denormalize(normalized, reference, canonical);
-  SensorModelWorkspace workspace(model.canonical);
-  SensorFrame frame;
-  EXPECT_TRUE(PredictSites(model.canonical, model.layout, canonical, &workspace, &frame));
-  return frame;
 }
 
 const std::vector<const ceres::Manifold*>* kNoManifolds = nullptr;

@@ -20,6 +20,7 @@
 #include "posecast/synth/canonical.h"
 #include "posecast/synth/features.h"
 #include "posecast/synth/local_model.h"
+#include "synth/canonical_model_util.h"
 
 namespace posecast::synth {
 namespace {
@@ -31,47 +32,17 @@ using ::testing::HasSubstr;
 
 constexpr double kRelativeCostTol = 1e-6;
 
-struct Model {
-  Skeleton canonical;
-  SensorLayout layout;
-};
+using Model = fixtures::CanonicalModel;
 
-Model DefaultModel() {
-  absl::StatusOr<PoseConverter> converter = PoseConverter::Create(MakeDefaultSkeleton());
-  EXPECT_TRUE(converter.ok()) << converter.status();
-  Model model{converter->canonical(), {}};
-  absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(model.canonical);
-  EXPECT_TRUE(layout.ok()) << layout.status();
-  model.layout = *layout;
-  return model;
-}
+Model DefaultModel() { return fixtures::DefaultCanonicalModel(); }
 
 Model RandomModel(uint32_t seed, int num_joints) {
-  absl::StatusOr<PoseConverter> converter = PoseConverter::Create(RandomSkeleton(seed, num_joints));
-  EXPECT_TRUE(converter.ok()) << converter.status();
-  Model model{converter->canonical(), {}};
-  std::mt19937 rng(seed * 13 + 5);
-  std::uniform_int_distribution<int> joint(1, num_joints - 1);
-  std::uniform_real_distribution<double> unit(-1.0, 1.0);
-  std::array<SiteAttachment, kNumSensorSites> sites;
-  for (SiteAttachment& site : sites) {
-    site.joint_name = model.canonical.joint_name(joint(rng));
-    site.offset.translation_m = Eigen::Vector3d(unit(rng), unit(rng), unit(rng)) * 0.1;
-  }
-  absl::StatusOr<SensorLayout> layout = SensorLayout::Create(model.canonical, sites);
-  EXPECT_TRUE(layout.ok()) << layout.status();
-  model.layout = *layout;
-  return model;
+  return fixtures::RandomCanonicalModel(seed, num_joints, {seed * 13 + 5, 1, false});
 }
 
 SensorFrame Predict(const Model& model, const std::vector<double>& normalized,
                     const HeadingFrame& reference) {
-  std::vector<double> canonical(normalized.size());
-  Denormalize(normalized, reference, canonical);
-  SensorModelWorkspace workspace(model.canonical);
-  SensorFrame frame;
-  EXPECT_TRUE(PredictSites(model.canonical, model.layout, canonical, &workspace, &frame));
-  return frame;
+  return fixtures::PredictAt(model, normalized, reference);
 }
 
 // A plausible normalised pose: standing height, joint angles within ±max_angle.
