@@ -20,6 +20,7 @@
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 #include "tests/client/c_api_calibration_check.h"
+#include "tests/server/calibration_test_util.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::testing {
@@ -38,25 +39,11 @@ constexpr double kDirectionErrorTolDeg = 3.0;
 // Publishing pace: 40 Hz capture time, sent 2.5 × faster than real time.
 constexpr auto kFramePeriod = std::chrono::milliseconds(10);
 
-Skeleton ScaledDefault(uint32_t seed) {
-  const Skeleton base = MakeDefaultSkeleton();
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> scale(0.9, 1.1), bone(-0.03, 0.03);
-  const double s = scale(rng);
-  std::vector<double> lengths = *BoneLengths(base);
-  for (double& l : lengths) l *= s * (1.0 + bone(rng));
-  return *WithBoneLengths(base, lengths);
-}
-
 class CApiCalibrationTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir();
-    std::vector<Skeleton> subjects;
-    for (uint32_t i = 100; i < 120; ++i) subjects.push_back(ScaledDefault(i));
-    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
-    ASSERT_TRUE(model.ok()) << model.status();
-    ASSERT_TRUE(model->Save(dir_->File("model.skm")).ok());
+    ASSERT_TRUE(SaveProceduralSkeletonModel(dir_->File("model.skm")).ok());
     server_ = new ServerProcess({"--skeleton-model", dir_->File("model.skm"), "--workers", "1"});
     if (!server_->started()) return;
     serving_ = WaitServing(InsecureChannel(server_->address()).get(), std::chrono::seconds(60));
@@ -110,7 +97,7 @@ TEST_F(CApiCalibrationTest, ErrorsMapToCStatusesWithTheServersMessage) {
 TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   const std::string actor = "c_alice";
   CreateActor(actor);
-  const Skeleton truth = ScaledDefault(5);
+  const Skeleton truth = ScaledDefaultSkeleton(5);
   CalibrationSimulationOptions options;
   options.seed = 5;
   absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);

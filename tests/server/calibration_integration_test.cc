@@ -21,6 +21,7 @@
 #include "posecast/synth/calibration_recording.h"
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
+#include "tests/server/calibration_test_util.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::testing {
@@ -39,15 +40,6 @@ constexpr double kForwardKinematicsTolM = 1e-6;
 constexpr auto kFramePeriod = std::chrono::milliseconds(10);
 
 // The default skeleton scaled overall and per bone (as tests/synth/calibration_test.cc).
-Skeleton ScaledDefault(uint32_t seed) {
-  const Skeleton base = MakeDefaultSkeleton();
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> scale(0.9, 1.1), bone(-0.03, 0.03);
-  const double s = scale(rng);
-  std::vector<double> lengths = *BoneLengths(base);
-  for (double& l : lengths) l *= s * (1.0 + bone(rng));
-  return *WithBoneLengths(base, lengths);
-}
 
 std::unique_ptr<v1::PoseCast::Stub> NewStub(const std::string& address) {
   return v1::PoseCast::NewStub(InsecureChannel(address));
@@ -57,11 +49,7 @@ class CalibrationServerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir();
-    std::vector<Skeleton> subjects;
-    for (uint32_t i = 100; i < 120; ++i) subjects.push_back(ScaledDefault(i));
-    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
-    ASSERT_TRUE(model.ok()) << model.status();
-    ASSERT_TRUE(model->Save(dir_->File("model.skm")).ok());
+    ASSERT_TRUE(SaveProceduralSkeletonModel(dir_->File("model.skm")).ok());
     server_ = new ServerProcess({"--skeleton-model", dir_->File("model.skm"), "--workers", "1"});
     if (!server_->started()) return;
     serving_ = WaitServing(InsecureChannel(server_->address()).get(), std::chrono::seconds(60));
@@ -121,7 +109,7 @@ bool CalibrationServerTest::serving_ = false;
 TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibratedBody) {
   const std::string actor = "calib_alice";
   CreateActor(actor);
-  const Skeleton truth = ScaledDefault(3);
+  const Skeleton truth = ScaledDefaultSkeleton(3);
   CalibrationSimulationOptions options;
   options.seed = 3;
   absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);

@@ -10,6 +10,7 @@
 
 #include "posecast/core/procedural.h"
 #include "posecast/synth/skeleton_model.h"
+#include "tests/server/calibration_test_util.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::testing {
@@ -28,16 +29,7 @@ class CalibrationTokensTest : public ::testing::Test {
  public:  // the calls are taken by member pointer in the tests
   static void SetUpTestSuite() {
     dir_ = new TempDir();
-    std::vector<Skeleton> subjects;
-    const Skeleton base = MakeDefaultSkeleton();
-    for (double scale : {0.9, 1.0, 1.1}) {
-      std::vector<double> lengths = *BoneLengths(base);
-      for (double& l : lengths) l *= scale;
-      subjects.push_back(*WithBoneLengths(base, lengths));
-    }
-    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
-    ASSERT_TRUE(model.ok()) << model.status();
-    ASSERT_TRUE(model->Save(dir_->File("model.skm")).ok());
+    ASSERT_TRUE(SaveProceduralSkeletonModel(dir_->File("model.skm")).ok());
     WriteFile(dir_->File("tokens"), std::string("admin ") + kAdmin + "\nviewer " + kViewer +
                                         "\npublish " + kAlice + " alice\npublish " + kBob +
                                         " bob\npublish " + kAny + " *\n");
