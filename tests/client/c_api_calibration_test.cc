@@ -39,41 +39,11 @@ constexpr double kDirectionErrorTolDeg = 3.0;
 // Publishing pace: 40 Hz capture time, sent 2.5 × faster than real time.
 constexpr auto kFramePeriod = std::chrono::milliseconds(10);
 
-class CApiCalibrationTest : public ::testing::Test {
+class CApiCalibrationTest : public CalibrationServerFixture {
  protected:
-  static void SetUpTestSuite() {
-    dir_ = new TempDir();
-    ASSERT_TRUE(SaveProceduralSkeletonModel(dir_->File("model.skm")).ok());
-    server_ = new ServerProcess({"--skeleton-model", dir_->File("model.skm"), "--workers", "1"});
-    if (!server_->started()) return;
-    serving_ = WaitServing(InsecureChannel(server_->address()).get(), std::chrono::seconds(60));
-  }
-  static void TearDownTestSuite() {
-    delete server_;
-    delete dir_;
-  }
-  void SetUp() override {
-    ASSERT_TRUE(server_ != nullptr && server_->started());
-    ASSERT_TRUE(serving_) << server_->log();
-    stub_ = v1::PoseCast::NewStub(InsecureChannel(server_->address()));
-  }
-  void CreateActor(const std::string& name) {
-    grpc::ClientContext context;
-    Prepare(&context, "");
-    v1::CreateActorRequest request;
-    request.set_actor(name);
-    v1::ActorInfo info;
-    ASSERT_TRUE(stub_->CreateActor(&context, request, &info).ok());
-  }
-
-  static TempDir* dir_;
-  static ServerProcess* server_;
-  static bool serving_;
-  std::unique_ptr<v1::PoseCast::Stub> stub_;
+  static void SetUpTestSuite() { StartServer(); }
+  static void TearDownTestSuite() { StopServer(); }
 };
-TempDir* CApiCalibrationTest::dir_ = nullptr;
-ServerProcess* CApiCalibrationTest::server_ = nullptr;
-bool CApiCalibrationTest::serving_ = false;
 
 TEST_F(CApiCalibrationTest, ErrorsMapToCStatusesWithTheServersMessage) {
   CreateActor("c_quiet");

@@ -45,32 +45,11 @@ std::unique_ptr<v1::PoseCast::Stub> NewStub(const std::string& address) {
   return v1::PoseCast::NewStub(InsecureChannel(address));
 }
 
-class CalibrationServerTest : public ::testing::Test {
+class CalibrationServerTest : public CalibrationServerFixture {
  protected:
-  static void SetUpTestSuite() {
-    dir_ = new TempDir();
-    ASSERT_TRUE(SaveProceduralSkeletonModel(dir_->File("model.skm")).ok());
-    server_ = new ServerProcess({"--skeleton-model", dir_->File("model.skm"), "--workers", "1"});
-    if (!server_->started()) return;
-    serving_ = WaitServing(InsecureChannel(server_->address()).get(), std::chrono::seconds(60));
-  }
-  static void TearDownTestSuite() {
-    delete server_;
-    delete dir_;
-  }
-  void SetUp() override {
-    ASSERT_TRUE(server_ != nullptr && server_->started());
-    ASSERT_TRUE(serving_) << server_->log();
-    stub_ = NewStub(server_->address());
-  }
-  void CreateActor(const std::string& name) {
-    grpc::ClientContext context;
-    Prepare(&context, "");
-    v1::CreateActorRequest request;
-    request.set_actor(name);
-    v1::ActorInfo info;
-    ASSERT_TRUE(stub_->CreateActor(&context, request, &info).ok());
-  }
+  static void SetUpTestSuite() { StartServer(); }
+  static void TearDownTestSuite() { StopServer(); }
+
   grpc::Status Start(const std::string& actor, v1::StartCalibrationResponse* response) {
     grpc::ClientContext context;
     Prepare(&context, "");
@@ -96,15 +75,7 @@ class CalibrationServerTest : public ::testing::Test {
     request.set_apply(apply);
     return stub_->FinishCalibration(&context, request, result);
   }
-
-  static TempDir* dir_;
-  static ServerProcess* server_;
-  static bool serving_;
-  std::unique_ptr<v1::PoseCast::Stub> stub_;
 };
-TempDir* CalibrationServerTest::dir_ = nullptr;
-ServerProcess* CalibrationServerTest::server_ = nullptr;
-bool CalibrationServerTest::serving_ = false;
 
 TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibratedBody) {
   const std::string actor = "calib_alice";

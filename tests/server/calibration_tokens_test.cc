@@ -25,38 +25,20 @@ constexpr char kBob[] = "calib-bob-publish-token-0123";
 constexpr char kAny[] = "calib-any-publish-token-0123";
 constexpr char kUnknown[] = "not-a-known-token-0123456789";
 
-class CalibrationTokensTest : public ::testing::Test {
+class CalibrationTokensTest : public CalibrationServerFixture {
  public:  // the calls are taken by member pointer in the tests
   static void SetUpTestSuite() {
-    dir_ = new TempDir();
-    ASSERT_TRUE(SaveProceduralSkeletonModel(dir_->File("model.skm")).ok());
-    WriteFile(dir_->File("tokens"), std::string("admin ") + kAdmin + "\nviewer " + kViewer +
-                                        "\npublish " + kAlice + " alice\npublish " + kBob +
-                                        " bob\npublish " + kAny + " *\n");
-    server_ = new ServerProcess({"--tokens", dir_->File("tokens"), "--skeleton-model",
-                                 dir_->File("model.skm"), "--no-auto-create", "--workers", "1"});
-    if (!server_->started()) return;
-    serving_ = WaitServing(InsecureChannel(server_->address()).get(), std::chrono::seconds(60));
+    StartServer({"--no-auto-create"}, std::string("admin ") + kAdmin + "\nviewer " + kViewer +
+                                          "\npublish " + kAlice + " alice\npublish " + kBob +
+                                          " bob\npublish " + kAny + " *\n");
   }
-  static void TearDownTestSuite() {
-    delete server_;
-    delete dir_;
-  }
+  static void TearDownTestSuite() { StopServer(); }
   void SetUp() override {
-    ASSERT_TRUE(server_ != nullptr && server_->started());
-    ASSERT_TRUE(serving_) << server_->log();
-    stub_ = v1::PoseCast::NewStub(InsecureChannel(server_->address()));
-    for (const char* actor : {"alice", "bob"}) {
-      grpc::ClientContext context;
-      Prepare(&context, kAdmin);
-      v1::CreateActorRequest request;
-      request.set_actor(actor);
-      v1::ActorInfo info;
-      const grpc::Status s = stub_->CreateActor(&context, request, &info);
-      ASSERT_TRUE(s.ok() || s.error_code() == grpc::StatusCode::ALREADY_EXISTS)
-          << s.error_message();
-    }
+    CalibrationServerFixture::SetUp();
+    if (HasFatalFailure()) return;
+    for (const char* actor : {"alice", "bob"}) CreateActor(actor, kAdmin);
   }
+
   // token nullptr: no authorization metadata at all.
   grpc::Status Start(const char* token, const std::string& actor, std::string* session = nullptr) {
     grpc::ClientContext context;
@@ -95,15 +77,7 @@ class CalibrationTokensTest : public ::testing::Test {
     v1::CancelCalibrationResponse response;
     return stub_->CancelCalibration(&context, request, &response);
   }
-
-  static TempDir* dir_;
-  static ServerProcess* server_;
-  static bool serving_;
-  std::unique_ptr<v1::PoseCast::Stub> stub_;
 };
-TempDir* CalibrationTokensTest::dir_ = nullptr;
-ServerProcess* CalibrationTokensTest::server_ = nullptr;
-bool CalibrationTokensTest::serving_ = false;
 
 TEST_F(CalibrationTokensTest, StartNeedsTheAdminOrTheActorsPublishToken) {
   grpc::Status s = Start(nullptr, "alice");
