@@ -67,18 +67,11 @@ TEST_F(CApiCalibrationTest, ErrorsMapToCStatusesWithTheServersMessage) {
 TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   const std::string actor = "c_alice";
   CreateActor(actor);
-  const Skeleton truth = ScaledDefaultSkeleton(5);
-  CalibrationSimulationOptions options;
-  options.seed = 5;
-  absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
-  ASSERT_TRUE(sim.ok()) << sim.status();
-  const int64_t t0 = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                         std::chrono::system_clock::now().time_since_epoch())
-                         .count();
-  std::vector<v1::SensorFrame> frames;
-  for (size_t i = 0; i < sim->recording.frames.size(); ++i) {
-    frames.push_back(SensorFrameToProto(actor, i + 1, t0, sim->recording.frames[i]));
-  }
+  absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream(actor, 5);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  const Skeleton& truth = stream->truth;
+  const SimulatedCalibration* sim = &stream->sim;
+  const std::vector<v1::SensorFrame>& frames = stream->frames;
 
   posecast_client* client = nullptr;
   posecast_calibration* session = nullptr;

@@ -11,10 +11,12 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "posecast/core/procedural.h"
+#include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 #include "tests/server/server_test_util.h"
 
@@ -39,6 +41,32 @@ inline absl::Status SaveProceduralSkeletonModel(const std::string& path) {
   absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
   if (!model.ok()) return model.status();
   return model->Save(path);
+}
+
+// A simulated calibration session (CalibrationSimulationOptions with `seed`) of
+// ScaledDefaultSkeleton(seed), and its frames as `actor`'s SensorFrames (sequence 1, 2, …)
+// captured from now on.
+struct SimulatedStream {
+  Skeleton truth;
+  SimulatedCalibration sim;
+  std::vector<v1::SensorFrame> frames;
+};
+inline absl::StatusOr<SimulatedStream> SimulateCalibrationStream(const std::string& actor,
+                                                                 uint32_t seed) {
+  SimulatedStream out;
+  out.truth = ScaledDefaultSkeleton(seed);
+  CalibrationSimulationOptions options;
+  options.seed = seed;
+  absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(out.truth, options);
+  if (!sim.ok()) return sim.status();
+  out.sim = *std::move(sim);
+  const int64_t t0 = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                         std::chrono::system_clock::now().time_since_epoch())
+                         .count();
+  for (size_t i = 0; i < out.sim.recording.frames.size(); ++i) {
+    out.frames.push_back(SensorFrameToProto(actor, i + 1, t0, out.sim.recording.frames[i]));
+  }
+  return out;
 }
 
 // One posecast-server per test suite with the procedural skeleton model. A suite calls
