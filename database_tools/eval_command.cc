@@ -74,6 +74,8 @@ const CommandSpec& EvalSpec() {
 
       "  --sensor-query W      weight of the current sensor features in the KNN query (0: the\n"
       "                        paper's history-only query; default 3)\n"
+      "  --no-feature-imputation  query the KNN with zeros for a dropped site's features\n"
+      "                        (default: predicted on the last synthesised pose)\n"
       "  --signal-body FILE    synthesise the signals with the sensors placed as in FILE (the\n"
       "                        truth JSON of 'simulate-calibration', or a calibration JSON) on\n"
       "                        each test's own skeleton; its bone lengths must match the test's\n"
@@ -120,6 +122,7 @@ const CommandSpec& EvalSpec() {
        {"ours-carry"},
        {"regression-sensors"},
        {"sensor-query"},
+       {"no-feature-imputation", false},
        {"signal-body"},
        {"calibration"},
        {"mean-skeleton"},
@@ -254,6 +257,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
     }
   }
   options.leave_one_out = flags->Has("leave-one-out");
+  options.synthesis.impute_missing_features = !flags->Has("no-feature-imputation");
   options.keep_poses = flags->Has("save") || flags->Has("plots");
   if (flags->Has("calibration") && flags->Has("mean-skeleton")) {
     return UsageError(spec, "--calibration and --mean-skeleton are alternatives; give one", err);

@@ -237,7 +237,9 @@ TEST(SynthesizerTest, ColdStartAndRecoveryAfterResetAndDropout) {
         (*synthesizer)->Step((*signals)[f], std::span<double>(poses).subspan(f * n, n));
     cold += stats.cold_start ? 1 : 0;
     prior_only += stats.prior_only ? 1 : 0;
-    if (f == 0) EXPECT_TRUE(stats.cold_start);
+    if (f == 0) {
+      EXPECT_TRUE(stats.cold_start);
+    }
   }
   EXPECT_EQ(prior_only, blind_end - blind_start);
   EXPECT_GE(cold, 3 * model->windows().history());  // start, reset, after the long dropout
@@ -247,6 +249,73 @@ TEST(SynthesizerTest, ColdStartAndRecoveryAfterResetAndDropout) {
   const Metrics metrics =
       ComputeMetrics(tail, std::span<const double>(poses).subspan((blind_end + 20) * n));
   EXPECT_LT(metrics.mean_deg, 3.0);
+}
+
+// A site dropped for a stretch of frames: without imputation its sensor-feature entries enter
+// the KNN query as zeros against full database rows, which pushes the query away from every
+// window; with it they come from the sensor model on the last synthesised pose, so the query's
+// distance to its nearest window stays close to the all-sites run's. Imputation changes nothing
+// while every site is valid, and with random dropouts it lowers the error.
+TEST(SynthesizerTest, DroppedSiteFeaturesAreImputedForTheKnnQuery) {
+  const int held_out = 3;
+  SynthesisOptions without = FastOptions();
+  without.impute_missing_features = false;
+  auto imputing = BuildModel(FastOptions(), {held_out});
+  auto zeroing = BuildModel(without, {held_out});
+  const Motion truth = SmallDatabase().ExtractMotion(held_out);
+  auto layout = SensorLayout::DefaultFor(truth.skeleton);
+  ASSERT_TRUE(layout.ok());
+  auto signals = SynthesizeSignals(truth, *layout, SignalOptions{});
+  ASSERT_TRUE(signals.ok()) << signals.status();
+  const int n = truth.num_dofs();
+  const int frames = truth.num_frames();
+  const int drop_start = 40, drop_end = 120;
+  ASSERT_GT(frames, drop_end);
+
+  struct Run {
+    std::vector<double> poses;
+    std::vector<double> nearest_distance;
+  };
+  auto run = [&](const std::shared_ptr<const SynthesisModel>& model,
+                 const std::vector<SensorFrame>& input) {
+    Run out{std::vector<double>(truth.poses.size()), std::vector<double>(frames)};
+    auto synthesizer = Synthesizer::Create(model, truth.skeleton, *layout);
+    EXPECT_TRUE(synthesizer.ok()) << synthesizer.status();
+    for (int f = 0; f < frames; ++f) {
+      out.nearest_distance[f] = (*synthesizer)
+                                    ->Step(input[f], std::span<double>(out.poses).subspan(f * n, n))
+                                    .nearest_distance;
+    }
+    return out;
+  };
+
+  const Run all = run(imputing, *signals);
+  EXPECT_EQ(all.poses, run(zeroing, *signals).poses);
+
+  for (SensorSite site : {SensorSite::kLeftHand, SensorSite::kRightAnkle, SensorSite::kTorso}) {
+    SCOPED_TRACE(std::string(SensorSiteName(site)));
+    std::vector<SensorFrame> dropped = *signals;
+    for (int f = drop_start; f < drop_end; ++f) {
+      SiteReading& reading = dropped[f].sites[static_cast<int>(site)];
+      reading.position_valid = reading.orientation_valid = false;
+    }
+    const Run with_imputation = run(imputing, dropped);
+    const Run with_zeros = run(zeroing, dropped);
+    double gap_imputed = 0.0, gap_zeros = 0.0;
+    for (int f = drop_start; f < drop_end; ++f) {
+      gap_imputed += std::abs(with_imputation.nearest_distance[f] - all.nearest_distance[f]);
+      gap_zeros += std::abs(with_zeros.nearest_distance[f] - all.nearest_distance[f]);
+    }
+    EXPECT_LT(gap_imputed, 0.25 * gap_zeros);
+  }
+
+  SignalOptions bursts;
+  bursts.dropout_fraction = 0.25;
+  auto dropped = SynthesizeSignals(truth, *layout, bursts);
+  ASSERT_TRUE(dropped.ok()) << dropped.status();
+  const double error_imputed = ComputeMetrics(truth, run(imputing, *dropped).poses).mean_deg;
+  const double error_zeros = ComputeMetrics(truth, run(zeroing, *dropped).poses).mean_deg;
+  EXPECT_LT(error_imputed, error_zeros);
 }
 
 TEST(EvaluationTest, ComputeMetricsOfKnownOffsets) {

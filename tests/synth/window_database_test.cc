@@ -390,6 +390,44 @@ TEST(SensorFeaturesTest, InvalidSitesGiveZeros) {
   }
 }
 
+// At the torso's own heading, SensorFeaturesAtHeading reproduces SensorFeatures; without the
+// torso orientation it still gives the positions, the height and the other sites' orientations
+// (turned by the given heading), and without the torso position the orientations alone.
+TEST(SensorFeaturesTest, FeaturesAtHeadingKeepWhatIsMeasured) {
+  const auto windows = WindowDatabase::Build(SmallDatabase(), Layout(), {});
+  ASSERT_TRUE(windows.ok()) << windows.status();
+  const SensorFrame frame = PredictedFrame(*windows, 7);
+  const std::vector<double> all = Features(frame);
+  const int torso = static_cast<int>(SensorSite::kTorso);
+  const Eigen::Matrix3d r = frame.sites[torso].orientation.toRotationMatrix();
+  const double torso_yaw = std::atan2(r(0, 2), r(2, 2));
+  std::vector<double> got(kSensorFeatureDim), mask(kSensorFeatureDim);
+  SensorFeaturesAtHeading(frame, torso_yaw, got, mask);
+  for (int c = 0; c < kSensorFeatureDim; ++c) {
+    EXPECT_NEAR(got[c], all[c], 1e-12) << c;
+    EXPECT_EQ(mask[c], 1.0) << c;
+  }
+
+  SensorFrame no_torso_orientation = frame;
+  no_torso_orientation.sites[torso].orientation_valid = false;
+  SensorFeaturesAtHeading(no_torso_orientation, torso_yaw, got, mask);
+  for (int c = 0; c < kSensorFeatureDim; ++c) {
+    const bool dropped = c >= 18 + 6 * torso && c < 18 + 6 * torso + 6;
+    EXPECT_NEAR(got[c], dropped ? 0.0 : all[c], 1e-12) << c;
+    EXPECT_EQ(mask[c], dropped ? 0.0 : 1.0) << c;
+  }
+
+  SensorFrame no_torso = no_torso_orientation;
+  no_torso.sites[torso].position_valid = false;
+  SensorFeaturesAtHeading(no_torso, torso_yaw, got, mask);
+  for (int c = 0; c < kSensorFeatureDim; ++c) {
+    const bool orientation = c >= 18 && c < kSensorFeatureDim - 1;
+    const bool dropped = !orientation || (c >= 18 + 6 * torso && c < 18 + 6 * torso + 6);
+    EXPECT_NEAR(got[c], dropped ? 0.0 : all[c], 1e-12) << c;
+    EXPECT_EQ(mask[c], dropped ? 0.0 : 1.0) << c;
+  }
+}
+
 TEST(WindowDatabaseTest, BuildInputAndFeaturesDoNotAllocate) {
   const auto windows = WindowDatabase::Build(SmallDatabase(), Layout(), {});
   ASSERT_TRUE(windows.ok()) << windows.status();

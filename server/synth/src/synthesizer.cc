@@ -120,6 +120,8 @@ struct Synthesizer::Impl {
     query.resize(d_in);
     regression_query.resize(X.cols());
     feature_defined.resize(kSensorFeatureDim);
+    query_features.resize(kSensorFeatureDim);
+    last_features.resize(kSensorFeatureDim);
     knn_query.resize(options.sensor_query_weight > 0.0 ? d_in + kSensorFeatureDim : d_in);
     previous_normalized.resize(n);
     prior = Prior(n);
@@ -152,7 +154,14 @@ struct Synthesizer::Impl {
   double regression_sensor_weight = 0.0;  // 0: the local model sees the history only
   Eigen::VectorXd regression_query;       // [query, weight × masked sensor features]
   std::vector<double> feature_defined;    // CurrentFeatures(): 1 where sensor_features is defined
-  SensorFrame controlled;                 // the input frame limited to the control mode
+  // CurrentFeatures(): sensor_features with the undefined entries the control mode provides
+  // imputed from last_features (when options.impute_missing_features and there is a last pose):
+  // what the KNN indices are queried with, so that a dropped site is compared like with like.
+  std::vector<double> query_features;
+  // Sensor features predicted on the newest synthesised pose (HistorySlot(0)) with this actor's
+  // body; valid while history_count > 0.
+  std::vector<double> last_features;
+  SensorFrame controlled;  // the input frame limited to the control mode
   std::vector<int> rows;
   std::vector<float> distances;
   Eigen::MatrixXd X, Y;
@@ -196,9 +205,9 @@ struct Synthesizer::Impl {
     return valid;
   }
 
-  // Mean distance of the valid measured site positions from the pose's predicted ones.
-  double PositionError(const SensorFrame& frame, std::span<const double> canonical_pose) {
-    PredictSites(converter.canonical(), layout, canonical_pose, &actor_workspace, &predicted);
+  // Mean distance of the valid measured site positions from the predicted ones (`predicted`, as
+  // filled by PredictSites on the synthesised pose).
+  double PositionError(const SensorFrame& frame) const {
     double sum = 0.0;
     int count = 0;
     for (int s = 0; s < kNumSensorSites; ++s) {
@@ -258,9 +267,12 @@ struct Synthesizer::Impl {
       SensorFeaturesAtHeading(frame, LastTorsoYaw(), sensor_features, feature_defined);
     }
     const std::span<const double> control = model->feature_mask();
+    const bool impute = options.impute_missing_features && history_count > 0;
     for (int i = 0; i < kSensorFeatureDim; ++i) {
       feature_defined[i] *= control[i];
       sensor_features[i] *= feature_defined[i];
+      query_features[i] =
+          impute && feature_defined[i] == 0.0 ? control[i] * last_features[i] : sensor_features[i];
     }
   }
 
@@ -318,8 +330,8 @@ struct Synthesizer::Impl {
       int found = 0;
       if (anchor.orientation_valid || history_count > 0) {
         CurrentFeatures(frame);
-        found = model->sensor_index().Search(sensor_features, options.cold_start_k, &sensor_ws,
-                                             rows, distances);
+        found = model->sensor_index().Search(query_features, options.cold_start_k, &sensor_ws, rows,
+                                             distances);
         if (!anchor.orientation_valid) SetYaw(LastTorsoYaw(), &anchor);
       } else {
         found = SearchHeadings(frame, &anchor);
@@ -406,7 +418,7 @@ struct Synthesizer::Impl {
       if (needs_features) CurrentFeatures(frame);
       if (knn_query.size() > query.size()) {
         for (int i = 0; i < kSensorFeatureDim; ++i) {
-          knn_query[query.size() + i] = options.sensor_query_weight * sensor_features[i];
+          knn_query[query.size() + i] = options.sensor_query_weight * query_features[i];
         }
       }
       const int found = ik ? 0
@@ -415,6 +427,10 @@ struct Synthesizer::Impl {
                                  options.k, &window_ws, rows, distances);
       t_knn = Clock::now();
       stats.neighbours = found;
+      if (found > 0) {
+        stats.nearest_window = rows[0];
+        stats.nearest_distance = std::sqrt(distances[0]);
+      }
       if (ik) {
         // No database: a weak smoothness prior around the previous pose, started from it.
         local_model->Fit(X.topRows(0), Y.topRows(0), query, previous_normalized, &prior);
@@ -471,10 +487,16 @@ struct Synthesizer::Impl {
     }
     const Clock::time_point t_solve = Clock::now();
 
-    if (stats.sites_valid > 0 && options.controls != ControlMode::kOrientation) {
-      stats.position_error_m = PositionError(frame, canonical);
+    const bool track_loss = stats.sites_valid > 0 && options.controls != ControlMode::kOrientation;
+    if (track_loss || options.impute_missing_features) {
+      PredictSites(converter.canonical(), layout, canonical, &actor_workspace, &predicted);
+    }
+    if (track_loss) {
+      stats.position_error_m = PositionError(frame);
       lost_count = stats.position_error_m > options.lost_position_error_m ? lost_count + 1 : 0;
     }
+    // What the sensors would read on this pose: next frame's stand-in for a dropped site.
+    if (options.impute_missing_features) SensorFeatures(predicted, last_features);
     Push(canonical);
     if (lost_count >= options.lost_frames) {
       Reset();

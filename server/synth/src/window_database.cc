@@ -76,18 +76,27 @@ void SensorFeaturesAtHeading(const SensorFrame& frame, double heading_yaw_rad,
   std::fill(out.begin(), out.end(), 0.0);
   if (!mask.empty()) std::fill(mask.begin(), mask.end(), 0.0);
   const SiteReading& torso = frame.sites[kTorso];
-  if (!torso.position_valid) return;
   const Eigen::Matrix3d unturn =
       Eigen::AngleAxisd(-heading_yaw_rad, Eigen::Vector3d::UnitY()).toRotationMatrix();
   for (int s = 0; s < kNumSensorSites; ++s) {
     const SiteReading& site = frame.sites[s];
-    if (!site.position_valid) continue;
-    const Eigen::Vector3d p = unturn * (site.position_m - torso.position_m);
-    for (int i = 0; i < 3; ++i) out[kPositionOffset + 3 * s + i] = p[i];
-    if (!mask.empty()) std::fill_n(mask.begin() + kPositionOffset + 3 * s, 3, 1.0);
+    if (site.position_valid && torso.position_valid) {
+      const Eigen::Vector3d p = unturn * (site.position_m - torso.position_m);
+      for (int i = 0; i < 3; ++i) out[kPositionOffset + 3 * s + i] = p[i];
+      if (!mask.empty()) std::fill_n(mask.begin() + kPositionOffset + 3 * s, 3, 1.0);
+    }
+    if (site.orientation_valid) {
+      const Eigen::Matrix3d r = unturn * site.orientation.toRotationMatrix();
+      for (int c = 0; c < 2; ++c) {
+        for (int i = 0; i < 3; ++i) out[kOrientationOffset + 6 * s + 3 * c + i] = r(i, c);
+      }
+      if (!mask.empty()) std::fill_n(mask.begin() + kOrientationOffset + 6 * s, 6, 1.0);
+    }
   }
-  out[kHeightOffset] = torso.position_m.y();
-  if (!mask.empty()) mask[kHeightOffset] = 1.0;
+  if (torso.position_valid) {
+    out[kHeightOffset] = torso.position_m.y();
+    if (!mask.empty()) mask[kHeightOffset] = 1.0;
+  }
 }
 
 void ControlFeatureMask(ControlMode mode, std::span<double> mask) {

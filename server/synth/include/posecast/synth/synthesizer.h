@@ -44,6 +44,11 @@ struct SynthesisOptions {
   // sites invalid in the frame are masked out of the query and the neighbours alike. 0 = history
   // only.
   double regression_sensor_weight = 3.0;
+  // A site (or channel) dropped in a frame leaves its sensor-feature entries undefined. The KNN
+  // indices hold every entry, so a zero there would compare a made-up reading with real ones;
+  // instead the entry is taken from the features predicted on the last synthesised pose (the
+  // local regression masks those entries out of its input either way). false: zeros, as before.
+  bool impute_missing_features = true;
   int cold_start_k = 16;  // sensor-feature neighbours for the cold start
   WindowOptions windows;  // history m
   KnnOptions knn;
@@ -97,6 +102,8 @@ struct StepStats {
   bool restarted = false;   // tracking was lost and the synthesiser restarted cold this frame
   int sites_valid = 0;
   int neighbours = 0;
+  int nearest_window = -1;        // window row of the nearest neighbour (warm frames), or -1
+  double nearest_distance = 0.0;  // its KNN distance (in the index's reduced space)
   double position_error_m = 0.0;  // mean |measured − predicted| over valid site positions
   SolverStats solver;
   double knn_s = 0.0;

@@ -37,9 +37,12 @@ void SensorFeatures(const SensorFrame& frame, std::span<double> out);
 // 1 for each SensorFeatures() entry that `frame` defines, 0 for those left zero because a
 // reading it needs is invalid (the torso orientation is needed by all but the height).
 void SensorFeatureMask(const SensorFrame& frame, std::span<double> mask);
-// For frames without a torso orientation (position-only control): the same position features
-// turned by −heading_yaw_rad (the heading from the last synthesised pose, or a search) and the
-// torso height; orientation entries 0. `mask` (optional) receives which entries are defined.
+// For frames without a torso orientation (position-only control, or a dropped torso sensor):
+// the same features turned by −heading_yaw_rad (the heading from the last synthesised pose, or a
+// search) instead of the torso's yaw — positions relative to the torso (when its position is
+// valid), the torso height, and the orientations of the sites that have one. `mask` (optional)
+// receives which entries are defined. With the torso's own yaw as the heading this equals
+// SensorFeatures().
 void SensorFeaturesAtHeading(const SensorFrame& frame, double heading_yaw_rad,
                              std::span<double> out, std::span<double> mask = {});
 // Entries of SensorFeatures a control mode may read: orientation only drops the positions and
