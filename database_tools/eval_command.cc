@@ -84,7 +84,8 @@ const CommandSpec& EvalSpec() {
       "                        nominal offsets\n"
       "  --mean-skeleton MODEL solve with the uncalibrated mean skeleton of a skeleton model\n"
       "                        and the nominal offsets\n"
-      "  --json FILE           write the results as JSON\n"
+      "  --worst-dofs N        list the N DOFs with the largest error of each method\n"
+      "  --json FILE           write the results as JSON (with every DOF's error)\n"
       "  --plots DIR           write PNG charts (error per method and behaviour; per-frame error)\n"
       "  --save DIR            write every reconstruction as AMC on the test skeleton, plus the\n"
       "                        sensor signals (CSV) and the ground truth\n"
@@ -127,6 +128,7 @@ const CommandSpec& EvalSpec() {
        {"calibration"},
        {"mean-skeleton"},
 
+       {"worst-dofs"},
        {"json"},
        {"plots"},
        {"save"},
@@ -195,7 +197,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
   }
   double noise_ori_deg = 0.5;
   double seed = 1, k = options.synthesis.k, history = options.synthesis.windows.history;
-  double pca_dims = options.synthesis.knn.pca_dims, max_frames = 0;
+  double pca_dims = options.synthesis.knn.pca_dims, max_frames = 0, worst_dofs = 0;
   if (!NumberFlag(spec, *flags, "noise-pos-m", 0, 1, &options.signals.position_noise_m, err,
                   &exit_code) ||
       !NumberFlag(spec, *flags, "noise-ori-deg", 0, 90, &noise_ori_deg, err, &exit_code) ||
@@ -207,7 +209,8 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
       !NumberFlag(spec, *flags, "k", 2, 1000, &k, err, &exit_code) ||
       !NumberFlag(spec, *flags, "history", 1, 20, &history, err, &exit_code) ||
       !NumberFlag(spec, *flags, "pca-dims", 0, 10000, &pca_dims, err, &exit_code) ||
-      !NumberFlag(spec, *flags, "max-frames", 0, 1e9, &max_frames, err, &exit_code)) {
+      !NumberFlag(spec, *flags, "max-frames", 0, 1e9, &max_frames, err, &exit_code) ||
+      !NumberFlag(spec, *flags, "worst-dofs", 0, 1000, &worst_dofs, err, &exit_code)) {
     return exit_code;
   }
   double ori_sigma_deg = RadToDeg(options.synthesis.solver.orientation_sigma_rad);
@@ -380,6 +383,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
   if (!report.ok()) return Failure(spec, report.status(), err);
 
   PrintEvalTable(*report, out);
+  if (worst_dofs > 0) PrintWorstDofs(*report, static_cast<int>(worst_dofs), out);
   if (auto v = flags->Value("json")) {
     absl::Status written = WriteFileBytes(*v, EvalReportJson(*report).dump(2) + "\n");
     if (!written.ok()) return Failure(spec, written, err);

@@ -266,6 +266,26 @@ void PrintEvalTable(const synth::EvalReport& report, std::ostream& out) {
          "excluded)\n";
 }
 
+void PrintWorstDofs(const synth::EvalReport& report, int count, std::ostream& out) {
+  for (const auto& r : report.results) {
+    const std::vector<double>& dof = r.overall.dof_deg;
+    std::vector<int> order;
+    double total = 0.0;
+    for (size_t d = 0; d < dof.size() && d < report.dof_is_rotation.size(); ++d) {
+      if (!report.dof_is_rotation[d]) continue;
+      order.push_back(static_cast<int>(d));
+      total += dof[d];
+    }
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return dof[a] > dof[b]; });
+    out << absl::StrFormat("worst DOFs, %s (degrees, share of the total error):\n", ResultName(r));
+    for (int i = 0; i < count && i < static_cast<int>(order.size()); ++i) {
+      const int d = order[i];
+      out << absl::StrFormat("  %-16s %7.3f %5.1f %%\n", report.dof_names[d], dof[d],
+                             total > 0.0 ? 100.0 * dof[d] / total : 0.0);
+    }
+  }
+}
+
 nlohmann::ordered_json EvalReportJson(const synth::EvalReport& report) {
   nlohmann::ordered_json j;
   j["db_poses"] = report.db_poses;
@@ -286,6 +306,11 @@ nlohmann::ordered_json EvalReportJson(const synth::EvalReport& report) {
     for (const auto& [label, m] : r.by_label) by_label[label] = MetricsJson(m);
     entry["by_label"] = by_label;
     entry["mean_over_labels"] = r.mean_over_labels;
+    nlohmann::ordered_json dof_deg = nlohmann::ordered_json::object();
+    for (size_t d = 0; d < r.overall.dof_deg.size() && d < report.dof_names.size(); ++d) {
+      if (report.dof_is_rotation[d]) dof_deg[report.dof_names[d]] = r.overall.dof_deg[d];
+    }
+    entry["dof_deg"] = dof_deg;
     nlohmann::ordered_json sequences = nlohmann::ordered_json::array();
     for (const auto& s : r.sequences) {
       nlohmann::ordered_json seq = MetricsJson(s.metrics);

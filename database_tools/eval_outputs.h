@@ -15,6 +15,9 @@
 namespace posecast::dbtools {
 
 void PrintEvalTable(const synth::EvalReport& report, std::ostream& out);
+// The `count` DOFs with the largest overall error of each result, worst first, with their share
+// of the total error (mean_deg × rotation DOFs).
+void PrintWorstDofs(const synth::EvalReport& report, int count, std::ostream& out);
 nlohmann::ordered_json EvalReportJson(const synth::EvalReport& report);
 // Writes DIR/error_by_label_<controls>.png (the paper's Fig. 5) and, for the first test sequence
 // of each label, DIR/frames_<sequence>_<controls>.png (Fig. 7). Creates DIR.

@@ -12,8 +12,11 @@ namespace {
 
 struct Accumulator {
   double frames = 0, deg = 0, mpjpe = 0, mpjre = 0, jitter = 0, gt_jitter = 0;
+  std::vector<double> dof_deg;
   void Add(const Metrics& m) {
     const double f = static_cast<double>(m.frames);
+    if (dof_deg.size() < m.dof_deg.size()) dof_deg.resize(m.dof_deg.size(), 0.0);
+    for (size_t d = 0; d < m.dof_deg.size(); ++d) dof_deg[d] += m.dof_deg[d] * f;
     frames += f;
     deg += m.mean_deg * f;
     mpjpe += m.mpjpe_cm * f;
@@ -30,6 +33,8 @@ struct Accumulator {
     m.mpjre_deg = mpjre / frames;
     m.jitter = jitter / frames;
     m.gt_jitter = gt_jitter / frames;
+    m.dof_deg = dof_deg;
+    for (double& v : m.dof_deg) v /= frames;
     return m;
   }
 };
@@ -76,6 +81,7 @@ Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
   const int frames = std::min<int>(truth.num_frames(), static_cast<int>(poses.size() / n));
   Metrics metrics;
   metrics.frames = frames;
+  metrics.dof_deg.assign(n, 0.0);
   if (per_frame_deg) per_frame_deg->assign(frames, 0.0);
   if (frames == 0) return metrics;
 
@@ -114,7 +120,11 @@ Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
     }
     const std::span<const double> b = branch;
     double frame_sum = 0.0;
-    for (int d : rotation_dofs) frame_sum += std::abs(RadToDeg(AngleDifference(b[d], a[d])));
+    for (int d : rotation_dofs) {
+      const double error = std::abs(RadToDeg(AngleDifference(b[d], a[d])));
+      metrics.dof_deg[d] += error;
+      frame_sum += error;
+    }
     const double frame_mean = rotation_dofs.empty() ? 0.0 : frame_sum / rotation_dofs.size();
     if (per_frame_deg) (*per_frame_deg)[f] = frame_mean;
     deg_sum += frame_mean;
@@ -126,6 +136,7 @@ Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
     rot_sum += rotating_joints.empty() ? 0.0 : joint_sum / rotating_joints.size();
   }
   metrics.mean_deg = deg_sum / frames;
+  for (double& v : metrics.dof_deg) v /= frames;
   metrics.mpjre_deg = rot_sum / frames;
 
   const int points = skeleton.num_joints() + skeleton.num_end_sites();
@@ -152,6 +163,11 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
 
   EvalReport report;
   report.db_poses = db.num_frames();
+  for (const Dof& dof : db.skeleton().dofs()) {
+    report.dof_names.push_back(
+        StrCat(db.skeleton().joint_name(dof.joint), ".", DofTypeName(dof.type)));
+    report.dof_is_rotation.push_back(IsRotation(dof.type));
+  }
   std::vector<SensorLayout> default_layouts;  // the nominal layout on each test's skeleton
   for (size_t i = 0; i < tests.size(); ++i) {
     const EvalSequence& test = tests[i];

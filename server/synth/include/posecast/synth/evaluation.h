@@ -68,6 +68,9 @@ struct Metrics {
   double mpjre_deg = 0.0;
   double jitter = 0.0;
   double gt_jitter = 0.0;
+  // Mean absolute error of each DOF in degrees (skeleton DOF order; 0 for translations). Their
+  // mean over the rotation DOFs is mean_deg.
+  std::vector<double> dof_deg;
 };
 
 struct SequenceResult {
@@ -93,6 +96,10 @@ struct MethodResult {
 struct EvalReport {
   int64_t db_poses = 0;
   int64_t test_frames = 0;
+  // "joint.rx"-style names of the database skeleton's DOFs (the order of Metrics::dof_deg) and
+  // which of them are rotations (counted by mean_deg).
+  std::vector<std::string> dof_names;
+  std::vector<bool> dof_is_rotation;
   std::vector<MethodResult> results;
   std::vector<std::vector<SensorFrame>> signals;  // per test sequence
 };
