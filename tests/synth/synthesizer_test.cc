@@ -332,6 +332,11 @@ TEST(EvaluationTest, ComputeMetricsOfKnownOffsets) {
   EXPECT_EQ(metrics.frames, truth.num_frames());
   EXPECT_NEAR(metrics.mean_deg, 6.0 / rotation_dofs, 1e-9);
   EXPECT_NEAR(per_frame[7], 6.0 / rotation_dofs, 1e-9);
+  // The whole error sits in that DOF.
+  ASSERT_EQ(metrics.dof_deg.size(), static_cast<size_t>(n));
+  for (int d = 0; d < n; ++d) {
+    EXPECT_NEAR(metrics.dof_deg[d], d == *lfemur ? 6.0 : 0.0, 1e-9) << d;
+  }
   EXPECT_GT(metrics.mpjpe_cm, 0.0);
   EXPECT_GT(metrics.mpjre_deg, 0.0);
   EXPECT_NEAR(metrics.jitter, metrics.gt_jitter, 0.5 * metrics.gt_jitter);
@@ -369,7 +374,19 @@ TEST(EvaluationTest, EvaluateRunsEveryMethodOnTheSameSignals) {
     double label_mean = 0;
     for (const auto& [label, m] : r.by_label) label_mean += m.mean_deg / 2;
     EXPECT_NEAR(r.mean_over_labels, label_mean, 1e-12);
+    // The per-DOF errors average (over the rotation DOFs) to mean_deg.
+    ASSERT_EQ(r.overall.dof_deg.size(), report->dof_names.size());
+    double dof_sum = 0.0;
+    int rotations = 0;
+    for (size_t d = 0; d < r.overall.dof_deg.size(); ++d) {
+      if (!report->dof_is_rotation[d]) continue;
+      dof_sum += r.overall.dof_deg[d];
+      ++rotations;
+    }
+    EXPECT_NEAR(dof_sum / rotations, r.overall.mean_deg, 1e-9);
   }
+  EXPECT_EQ(report->dof_names[0], "root.tx");
+  EXPECT_FALSE(report->dof_is_rotation[0]);
 }
 
 }  // namespace
