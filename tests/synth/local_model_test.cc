@@ -491,6 +491,43 @@ TEST(LocalModelTest, LpcaInformationMatchesExplicitConstruction) {
   }
 }
 
+// The leading-eigenpair decomposition (bisection + inverse iteration) against Eigen's full
+// eigensolver, at neighbour counts from tiny to beyond the real-time ones, with a nearly
+// degenerate pair of components and noise components filling the rest of the budget.
+TEST(LocalModelTest, LpcaInformationMatchesAFullEigensolverAtEveryK) {
+  constexpr int kN = 62;
+  for (int k : {3, 9, 40, 60, 100, 160}) {
+    SCOPED_TRACE(k);
+    std::mt19937 rng(11 + k);
+    Eigen::MatrixXd basis;
+    Eigen::VectorXd mu;
+    Eigen::VectorXd scales(6);
+    scales << 1.0, 0.7, 0.7 * (1.0 + 1e-9), 0.3, 0.1, 0.04;  // components 2 and 3 nearly equal
+    const Eigen::MatrixXd y = SubspacePoses(k, kN, scales, 0.003, &rng, &basis, &mu);
+    LocalModelOptions options = TestOptions();
+    options.energy = 1.0;
+    options.max_components = 8;
+    options.sigma_floor_rad = 0.02;
+    auto model = Create(LocalModelKind::kLpca, k, 1, kN, options);
+    ASSERT_NE(model, nullptr);
+    Prior prior(kN);
+    model->Fit(Eigen::MatrixXd::Zero(k, 1), y, Eigen::VectorXd::Zero(1),
+               Eigen::VectorXd::Zero(kN), &prior);
+
+    const Eigen::MatrixXd yc = y.rowwise() - y.colwise().mean();
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(yc.transpose() * yc / k);
+    const Eigen::VectorXd lambda = eig.eigenvalues().reverse();
+    const Eigen::MatrixXd u_all = eig.eigenvectors().rowwise().reverse();
+    const int r = std::min(8, k - 1);
+    const double f2 = options.sigma_floor_rad * options.sigma_floor_rad;
+    const Eigen::MatrixXd u = u_all.leftCols(r);
+    Eigen::MatrixXd expected = (Eigen::MatrixXd::Identity(kN, kN) - u * u.transpose()) / f2;
+    for (int i = 0; i < r; ++i) expected += u.col(i) * u.col(i).transpose() / (lambda(i) + f2);
+    EXPECT_LT(MaxAbsDiff(PriorInformation(prior), expected),
+              1e-8 * expected.cwiseAbs().maxCoeff());
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // IK.
 

@@ -6,8 +6,9 @@
 // expressed through Gram matrices and the query's inner products with the K rows. This keeps the
 // work at O(K²·(d_in + n) + K³) and every buffer sized by (max_k, d_in, n) up front.
 //
-// The symmetric eigen-decomposition uses Eigen's own building blocks (Householder
-// tridiagonalisation, in-place accumulation of Q, implicit symmetric QR) on caller-owned buffers:
+// The leading eigenpairs of the Gram matrix come from Eigen's building blocks (Householder
+// tridiagonalisation, implicit symmetric QR for the eigenvalues only) plus inverse iteration for
+// the few kept eigenvectors (GramPca), all on caller-owned buffers:
 // Eigen::SelfAdjointEigenSolver::compute allocates a Householder workspace on every call (and
 // resizes to the problem size), which would break the no-allocation-per-frame guarantee.
 #include "posecast/synth/local_model.h"
@@ -19,9 +20,11 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string_view>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -80,24 +83,47 @@ using MapVector = Eigen::Map<Eigen::VectorXd>;
 // Components whose Gram eigenvalue is below this fraction of the largest are numerical noise
 // (their directions, divided by sqrt(λ), would be dominated by rounding errors).
 constexpr double kRelativeEigenvalueFloor = 1e-10;
-// Eigen's default budget of implicit QR sweeps per matrix row.
-constexpr int kMaxQrIterationsPerRow = 30;
+
+// Bisection brackets an eigenvalue to this relative width; inverse iteration from there converges
+// in a few sweeps and the Rayleigh quotient gives the eigenvalue to rounding.
+constexpr double kBisectionTolerance = 1e-6;
+// Inverse-iteration sweeps per eigenvector. The shift is an eigenvalue accurate to rounding, so
+// one solve already amplifies its direction by ~1/ε over the rest; the others polish it.
+constexpr int kInverseIterations = 3;
 
 // PCA of K centred rows through their K×K Gram matrix, on buffers sized for max_k rows.
+//
+// Only the r ≤ max_components leading eigenpairs are needed, so instead of the full symmetric QR
+// with eigenvector accumulation (O(K³) with a large constant, and most of a local model's time at
+// K ≥ 40) the Gram matrix is tridiagonalised (T = QᵀGQ, Householder), T's leading eigenvalues
+// come from bisection on Sturm counts, each kept eigenvalue's vector of T from inverse iteration on
+// T − λI (a pivoted tridiagonal LU, LAPACK dgttrf/dgtts2, re-orthogonalised against the vectors
+// before it, as dstein does within clusters), and the K-vectors are Q applied to those.
 class GramPca {
  public:
   GramPca(int max_k, int max_components)
       : max_r_(std::max(1, std::min(max_components, max_k - 1))),
         gram_(max_k * max_k),
-        diag_(max_k),
-        subdiag_(max_k),
+        tridiag_diag_(max_k),
+        tridiag_sub_(max_k),
         hcoeffs_(max_k),
-        householder_workspace_(max_k),
+        sub_squared_(max_k),
+        bisect_low_(max_r_),
+        bisect_high_(max_r_),
+        bisect_mid_(max_r_),
+        pivots_(max_r_),
+        below_(max_r_),
+        lu_d_(max_k),
+        lu_dl_(max_k),
+        lu_du_(max_k),
+        lu_du2_(max_k),
+        pivot_swapped_(max_k),
+        tridiag_vectors_(max_k, max_r_),
         weights_(max_k, max_r_),
         eigenvalues_(max_r_) {}
 
   // The K×K Gram matrix; the caller fills its lower triangle before Decompose(k, ...). Contiguous
-  // (stride K), as Eigen's tridiagonal QR step requires.
+  // (stride K), as Eigen's tridiagonalisation requires.
   MapMatrix gram(int k) { return MapMatrix(gram_.data(), k, k); }
 
   // Decomposes gram(k) (destroyed) and keeps the smallest number of leading components that
@@ -113,35 +139,60 @@ class GramPca {
     if (!std::isfinite(total) || !(total > 0.0) || !(scale > 0.0)) return 0;
     for (int j = 0; j < k; ++j) a.col(j).tail(k - j) /= scale;
 
-    MapVector diag(diag_.data(), k);
-    MapVector subdiag(subdiag_.data(), k - 1);
     MapVector hcoeffs(hcoeffs_.data(), k - 1);
-    MapVector workspace(householder_workspace_.data(), k);
     Eigen::internal::tridiagonalization_inplace(a, hcoeffs);
-    diag = a.diagonal();
-    subdiag = a.diagonal<-1>();
-    Eigen::HouseholderSequence<MapMatrix, MapVector> q(a, hcoeffs);
-    q.setLength(k - 1).setShift(1);
-    q.evalTo(a, workspace);  // in place: `a` becomes Q
-    if (Eigen::internal::computeFromTridiagonal_impl(diag, subdiag, kMaxQrIterationsPerRow,
-                                                     /*computeEigenvectors=*/true,
-                                                     a) != Eigen::Success) {
-      return 0;
+    tridiag_diag_.head(k) = a.diagonal();
+    tridiag_sub_.head(k - 1) = a.diagonal<-1>();
+    // Gershgorin bounds of the spectrum.
+    double low = std::numeric_limits<double>::infinity();
+    double high = -low;
+    for (int i = 0; i < k; ++i) {
+      const double radius = (i > 0 ? std::abs(tridiag_sub_(i - 1)) : 0.0) +
+                            (i + 1 < k ? std::abs(tridiag_sub_(i)) : 0.0);
+      low = std::min(low, tridiag_diag_(i) - radius);
+      high = std::max(high, tridiag_diag_(i) + radius);
     }
-    diag *= scale;  // ascending eigenvalues; the eigenvectors are the columns of `a`
-
-    const double largest = diag(k - 1);
-    if (!(largest > 0.0)) return 0;
+    if (!std::isfinite(low) || !std::isfinite(high)) return 0;
+    const double norm = std::max(std::abs(low), std::abs(high));
+    // The leading eigenvalues by bisection, descending; then the energy rule picks r.
     const int max_r = std::min(max_r_, k - 1);
+    BisectLeading(k, max_r, low, high, norm);
     double captured = 0.0;
+    const double largest = bisect_low_(0);
     while (r_ < max_r) {
-      const double lambda = diag(k - 1 - r_);
-      if (lambda <= kRelativeEigenvalueFloor * largest) break;
-      weights_.col(r_).head(k) = a.col(k - 1 - r_) / std::sqrt(lambda);
+      const double lambda = 0.5 * (bisect_low_(r_) + bisect_high_(r_));
+      if (!(largest > 0.0) || lambda <= kRelativeEigenvalueFloor * largest) break;
       eigenvalues_(r_) = lambda;
-      captured += lambda;
+      captured += lambda * scale;
       ++r_;
       if (captured >= energy * total) break;
+    }
+    if (r_ == 0) return 0;
+
+    for (int i = 0; i < r_; ++i) {
+      if (!TridiagonalEigenvector(k, norm, i, &eigenvalues_(i))) {
+        r_ = 0;
+        return 0;
+      }
+    }
+    // K-vectors: Q·v, Q = H_0·H_1·…·H_{K−2}, H_j = I − τ_j u_j u_jᵀ acting on rows j+1..K−1 with
+    // u_j = [1; a(j+2.., j)] (Eigen's tridiagonalization_inplace layout).
+    auto v = tridiag_vectors_.topLeftCorner(k, r_);
+    for (int j = k - 2; j >= 0; --j) {
+      const double tau = hcoeffs(j);
+      if (tau == 0.0) continue;
+      const int tail = k - j - 2;
+      for (int c = 0; c < r_; ++c) {
+        double dot = v(j + 1, c);
+        if (tail > 0) dot += a.col(j).segment(j + 2, tail).dot(v.col(c).segment(j + 2, tail));
+        dot *= tau;
+        v(j + 1, c) -= dot;
+        if (tail > 0) v.col(c).segment(j + 2, tail) -= dot * a.col(j).segment(j + 2, tail);
+      }
+    }
+    for (int i = 0; i < r_; ++i) {
+      eigenvalues_(i) *= scale;
+      weights_.col(i).head(k) = v.col(i) / std::sqrt(eigenvalues_(i));
     }
     return r_;
   }
@@ -154,13 +205,141 @@ class GramPca {
   auto eigenvalues() const { return eigenvalues_.head(r_); }
 
  private:
+  // Brackets the `count` largest eigenvalues of the tridiagonal matrix (all in [low, high]) to a
+  // relative kBisectionTolerance: [bisect_low_(j), bisect_high_(j)] holds the j-th largest. The
+  // brackets are bisected in lockstep on Sturm counts (the number of negative pivots of the LDLᵀ
+  // factorisation of T − xI is the number of eigenvalues below x), so the divisions of the
+  // `count` independent recurrences overlap instead of waiting on each other.
+  void BisectLeading(int k, int count, double low, double high, double norm) {
+    const double floor = 4.0 * std::numeric_limits<double>::epsilon() * norm;
+    const double tiny = std::numeric_limits<double>::min() / std::numeric_limits<double>::epsilon();
+    const double pivot_floor = tiny * std::max(1.0, norm);
+    for (int j = 0; j < count; ++j) {
+      bisect_low_(j) = low;
+      bisect_high_(j) = high;
+    }
+    for (int i = 0; i + 1 < k; ++i) sub_squared_(i) = tridiag_sub_(i) * tridiag_sub_(i);
+    while (true) {
+      bool open = false;
+      for (int j = 0; j < count; ++j) {
+        bisect_mid_(j) = 0.5 * (bisect_low_(j) + bisect_high_(j));
+        open = open || bisect_high_(j) - bisect_low_(j) >
+                           std::max(floor, kBisectionTolerance * std::abs(bisect_high_(j)));
+        pivots_(j) = tridiag_diag_(0) - bisect_mid_(j);
+        below_(j) = 0;
+      }
+      if (!open) return;
+      for (int i = 0;; ++i) {
+        for (int j = 0; j < count; ++j) {
+          double q = pivots_(j);
+          if (std::abs(q) < pivot_floor) q = -pivot_floor;
+          below_(j) += q < 0.0 ? 1 : 0;
+          pivots_(j) = q;
+        }
+        if (i + 1 >= k) break;
+        for (int j = 0; j < count; ++j) {
+          pivots_(j) = tridiag_diag_(i + 1) - bisect_mid_(j) - sub_squared_(i) / pivots_(j);
+        }
+      }
+      for (int j = 0; j < count; ++j) {
+        // Ascending index of the j-th largest eigenvalue: k − 1 − j.
+        if (below_(j) > k - 1 - j) {
+          bisect_high_(j) = bisect_mid_(j);
+        } else {
+          bisect_low_(j) = bisect_mid_(j);
+        }
+      }
+    }
+  }
+
+  // Column `index` of tridiag_vectors_: the unit eigenvector of the tridiagonal matrix
+  // (tridiag_diag_, tridiag_sub_) for the eigenvalue near *lambda_in_out, orthogonal to the
+  // columns before it; *lambda_in_out becomes its Rayleigh quotient. `norm` bounds the matrix's
+  // norm (for the pivot guard). False on non-finite values.
+  bool TridiagonalEigenvector(int k, double norm, int index, double* lambda_in_out) {
+    const double lambda = *lambda_in_out;
+    // LU of T − λI with partial pivoting (dgttrf): U has two superdiagonals.
+    const double tiny = std::numeric_limits<double>::epsilon() * norm;
+    for (int i = 0; i < k; ++i) lu_d_(i) = tridiag_diag_(i) - lambda;
+    for (int i = 0; i + 1 < k; ++i) {
+      lu_dl_(i) = tridiag_sub_(i);
+      lu_du_(i) = tridiag_sub_(i);
+      lu_du2_(i) = 0.0;
+    }
+    for (int i = 0; i + 1 < k; ++i) {
+      if (std::abs(lu_d_(i)) >= std::abs(lu_dl_(i))) {
+        pivot_swapped_[i] = 0;
+        if (lu_d_(i) == 0.0) lu_d_(i) = tiny;
+        const double fact = lu_dl_(i) / lu_d_(i);
+        lu_dl_(i) = fact;
+        lu_d_(i + 1) -= fact * lu_du_(i);
+      } else {
+        pivot_swapped_[i] = 1;
+        const double fact = lu_d_(i) / lu_dl_(i);
+        lu_d_(i) = lu_dl_(i);
+        lu_dl_(i) = fact;
+        const double temp = lu_du_(i);
+        lu_du_(i) = lu_d_(i + 1);
+        lu_d_(i + 1) = temp - fact * lu_d_(i + 1);
+        if (i + 2 < k) {
+          lu_du2_(i) = lu_du_(i + 1);
+          lu_du_(i + 1) = -fact * lu_du_(i + 1);
+        }
+      }
+    }
+    // A (near) zero pivot means λ is (near) exact: perturbing it keeps the solve finite and
+    // still amplifies the eigenvector.
+    for (int i = 0; i < k; ++i) {
+      if (std::abs(lu_d_(i)) < tiny) lu_d_(i) = std::copysign(tiny, lu_d_(i));
+    }
+    auto x = tridiag_vectors_.col(index).head(k);
+    // A fixed start with a component along every eigenvector (in practice).
+    for (int i = 0; i < k; ++i)
+      x(i) = 1.0 + 0.5 * static_cast<double>((7 * i + 3 * index) % 11) / 11;
+    for (int sweep = 0; sweep < kInverseIterations; ++sweep) {
+      for (int i = 0; i + 1 < k; ++i) {  // forward: L and the row interchanges
+        if (pivot_swapped_[i]) {
+          const double temp = x(i);
+          x(i) = x(i + 1);
+          x(i + 1) = temp - lu_dl_(i) * x(i);
+        } else {
+          x(i + 1) -= lu_dl_(i) * x(i);
+        }
+      }
+      x(k - 1) /= lu_d_(k - 1);
+      if (k > 1) x(k - 2) = (x(k - 2) - lu_du_(k - 2) * x(k - 1)) / lu_d_(k - 2);
+      for (int i = k - 3; i >= 0; --i) {
+        x(i) = (x(i) - lu_du_(i) * x(i + 1) - lu_du2_(i) * x(i + 2)) / lu_d_(i);
+      }
+      for (int j = 0; j < index; ++j) {
+        const auto previous = tridiag_vectors_.col(j).head(k);
+        x -= previous.dot(x) * previous;
+      }
+      const double length = x.norm();
+      if (!std::isfinite(length) || !(length > 0.0)) return false;
+      x /= length;
+    }
+    // Rayleigh quotient xᵀTx: the eigenvalue to second order in the vector's error.
+    double rayleigh = tridiag_diag_(0) * x(0) * x(0);
+    for (int i = 1; i < k; ++i) {
+      rayleigh += tridiag_diag_(i) * x(i) * x(i) + 2.0 * tridiag_sub_(i - 1) * x(i - 1) * x(i);
+    }
+    *lambda_in_out = rayleigh;
+    return std::isfinite(rayleigh);
+  }
+
   int max_r_;
   int r_ = 0;
-  Eigen::VectorXd gram_;  // max_k² storage so that gram(k) is contiguous for every k
-  Eigen::VectorXd diag_;
-  Eigen::VectorXd subdiag_;
+  Eigen::VectorXd gram_;          // max_k² storage so that gram(k) is contiguous for every k
+  Eigen::VectorXd tridiag_diag_;  // T
+  Eigen::VectorXd tridiag_sub_;
   Eigen::VectorXd hcoeffs_;
-  Eigen::VectorXd householder_workspace_;
+  Eigen::VectorXd sub_squared_;                                     // T's subdiagonal, squared
+  Eigen::VectorXd bisect_low_, bisect_high_, bisect_mid_, pivots_;  // per bracket
+  Eigen::VectorXi below_;
+  Eigen::VectorXd lu_d_, lu_dl_, lu_du_, lu_du2_;  // LU of T − λI
+  std::vector<char> pivot_swapped_;
+  Eigen::MatrixXd tridiag_vectors_;  // T's eigenvectors, then Q times them
   Eigen::MatrixXd weights_;
   Eigen::VectorXd eigenvalues_;
 };
