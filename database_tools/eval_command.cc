@@ -54,7 +54,8 @@ const CommandSpec& EvalSpec() {
       "  --only-labels LIST    evaluate only tests with these labels\n"
       "  --max-frames N        use at most N frames of each test sequence\n"
       "  --seed N              signal noise seed (default 1)\n"
-      "  --k N                 neighbours of the local model (default 40)\n"
+      "  --k N                 neighbours of the local model (default: each method's\n"
+      "                        validated setting, ours 60, the others 40)\n"
       "  --history N           window length m (default 3)\n"
       "  --pca-dims N          KNN feature dimensions after PCA (default 32; 0 = none)\n"
       "  --knn brute|flann     KNN back end (default brute)\n"
@@ -206,7 +207,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
       !NumberFlag(spec, *flags, "dropout", 0, 1, &options.signals.dropout_fraction, err,
                   &exit_code) ||
       !NumberFlag(spec, *flags, "seed", 0, 1e15, &seed, err, &exit_code) ||
-      !NumberFlag(spec, *flags, "k", 2, 1000, &k, err, &exit_code) ||
+      !NumberFlag(spec, *flags, "k", 0, 1000, &k, err, &exit_code) ||
       !NumberFlag(spec, *flags, "history", 1, 20, &history, err, &exit_code) ||
       !NumberFlag(spec, *flags, "pca-dims", 0, 10000, &pca_dims, err, &exit_code) ||
       !NumberFlag(spec, *flags, "max-frames", 0, 1e9, &max_frames, err, &exit_code) ||

@@ -134,6 +134,28 @@ TEST(SynthesizerTest, ControlModesNeverReadTheOtherChannel) {
   }
 }
 
+// k = 0 gives each method its validated neighbour count.
+TEST(SynthesizerTest, DefaultNeighbourCountIsPerMethod) {
+  SynthesisOptions options = FastOptions();
+  options.k = 0;
+  auto model = BuildModel(options, {2});
+  const Motion truth = SmallDatabase().ExtractMotion(2);
+  auto layout = SensorLayout::DefaultFor(truth.skeleton);
+  auto signals = SynthesizeSignals(truth, *layout, SignalOptions{});
+  ASSERT_TRUE(signals.ok()) << signals.status();
+  for (LocalModelKind method : {LocalModelKind::kOurs, LocalModelKind::kLpca}) {
+    auto synthesizer = Synthesizer::Create(model, truth.skeleton, *layout, method);
+    ASSERT_TRUE(synthesizer.ok()) << synthesizer.status();
+    std::vector<double> pose(truth.num_dofs());
+    StepStats stats;
+    for (int f = 0; f < 10; ++f) stats = (*synthesizer)->Step((*signals)[f], pose);
+    EXPECT_FALSE(stats.cold_start);
+    EXPECT_EQ(stats.neighbours, DefaultNeighbours(method)) << LocalModelName(method);
+  }
+  EXPECT_EQ(DefaultNeighbours(LocalModelKind::kOurs), 60);
+  EXPECT_EQ(DefaultNeighbours(LocalModelKind::kPaper), 40);
+}
+
 TEST(SynthesizerTest, NoiseFreeSensorsOnDatabaseMotionReproduceIt) {
   auto model = BuildModel(FastOptions());
   const Motion truth = SmallDatabase().ExtractMotion(0);

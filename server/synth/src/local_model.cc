@@ -70,6 +70,8 @@ int DefaultMaxComponents(LocalModelKind kind) {
   return 1;
 }
 
+int DefaultNeighbours(LocalModelKind kind) { return kind == LocalModelKind::kOurs ? 60 : 40; }
+
 Prior::Prior(int num_dofs)
     : mean(Eigen::VectorXd::Zero(num_dofs)),
       inv_sigma(Eigen::VectorXd::Zero(num_dofs)),

@@ -41,7 +41,10 @@ SynthesisModel::SynthesisModel(SynthesisOptions options, SensorLayout layout,
 absl::StatusOr<std::shared_ptr<const SynthesisModel>> SynthesisModel::Build(
     const MotionDatabase& db, const SensorLayout& layout, const SynthesisOptions& options,
     std::span<const int> excluded_sequences) {
-  if (options.k < 2) return absl::InvalidArgumentError(StrCat("k must be ≥ 2, got ", options.k));
+  if (options.k != 0 && options.k < 2) {
+    return absl::InvalidArgumentError(
+        StrCat("k must be ≥ 2 (or 0 for the method's default), got ", options.k));
+  }
   if (!(options.regression_sensor_weight >= 0.0) ||
       !std::isfinite(options.regression_sensor_weight)) {
     return absl::InvalidArgumentError(StrCat(
@@ -532,6 +535,7 @@ absl::StatusOr<std::unique_ptr<Synthesizer>> Synthesizer::Create(
   SynthesisOptions options = model->options();
   if (method) options.model = *method;
   if (controls) options.controls = *controls;
+  if (options.k == 0) options.k = DefaultNeighbours(options.model);
   std::array<double, kSensorFeatureDim> control_mask;
   ControlFeatureMask(options.controls, control_mask);
   if (!std::equal(control_mask.begin(), control_mask.end(), model->feature_mask().begin())) {

@@ -34,7 +34,8 @@ namespace posecast::synth {
 struct SynthesisOptions {
   LocalModelKind model = LocalModelKind::kOurs;
   ControlMode controls = ControlMode::kPositionOrientation;
-  int k = 40;  // neighbours for the local model
+  // Neighbours for the local model; 0 = the method's validated default, DefaultNeighbours().
+  int k = 0;
   // Weight of the current frame's heading-invariant sensor features in the window KNN query,
   // next to the last m poses (Chai & Hodgins also query with the control signals). 0 gives
   // the paper's history-only query.
