@@ -66,7 +66,7 @@ const CommandSpec& EvalSpec() {
       "  --sigma-floor-deg S   local model: lower bound of the prior sigmas (default 6)\n"
       "  --energy E            local model: PCA energy kept (default 0.98)\n"
       "  --max-components N    local model: at most N principal components (default: each\n"
-      "                        method's validated setting, ours/lpca 8, paper/lpcr 4)\n"
+      "                        method's validated setting, ours 12, lpca 8, paper/lpcr 4)\n"
       "  --ours-ridge R        ours: ridge of the subspace regression (default 1)\n"
       "  --ours-carry C        ours: share of the previous pose's own deviation kept (default "
       "0.4)\n"

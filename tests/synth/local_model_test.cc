@@ -675,7 +675,7 @@ INSTANTIATE_TEST_SUITE_P(Models, AllModelsTest, ::testing::ValuesIn(kAllKinds),
                          [](const auto& info) { return std::string(LocalModelName(info.param)); });
 
 TEST(LocalModelTest, DefaultComponentsAreEachMethodsValidatedSetting) {
-  EXPECT_EQ(DefaultMaxComponents(LocalModelKind::kOurs), 8);
+  EXPECT_EQ(DefaultMaxComponents(LocalModelKind::kOurs), 12);
   EXPECT_EQ(DefaultMaxComponents(LocalModelKind::kLpca), 8);
   EXPECT_EQ(DefaultMaxComponents(LocalModelKind::kPaper), 4);
   EXPECT_EQ(DefaultMaxComponents(LocalModelKind::kLpcr), 4);

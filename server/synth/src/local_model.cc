@@ -59,6 +59,7 @@ std::optional<LocalModelKind> ParseLocalModel(std::string_view name) {
 int DefaultMaxComponents(LocalModelKind kind) {
   switch (kind) {
     case LocalModelKind::kOurs:
+      return 12;
     case LocalModelKind::kLpca:
       return 8;
     case LocalModelKind::kPaper:

@@ -39,7 +39,8 @@ struct Prior {
 };
 
 // Principal components each method keeps by default, each chosen on the validation motions
-// (docs/evaluation.md): ours and lpca 8, paper and lpcr 4 (ik has no subspace: 1).
+// (docs/evaluation.md): ours 12 (with its 60 neighbours), lpca 8, paper and lpcr 4 (ik has no
+// subspace: 1).
 int DefaultMaxComponents(LocalModelKind kind);
 // Neighbours K each method uses by default, chosen on the validation motions: ours 60, paper,
 // lpcr and lpca 40 (K 60 made those no better), ik none (it reads no database; 40 keeps the
