@@ -511,8 +511,8 @@ TEST(LocalModelTest, LpcaInformationMatchesAFullEigensolverAtEveryK) {
     auto model = Create(LocalModelKind::kLpca, k, 1, kN, options);
     ASSERT_NE(model, nullptr);
     Prior prior(kN);
-    model->Fit(Eigen::MatrixXd::Zero(k, 1), y, Eigen::VectorXd::Zero(1),
-               Eigen::VectorXd::Zero(kN), &prior);
+    model->Fit(Eigen::MatrixXd::Zero(k, 1), y, Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(kN),
+               &prior);
 
     const Eigen::MatrixXd yc = y.rowwise() - y.colwise().mean();
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(yc.transpose() * yc / k);
@@ -523,8 +523,7 @@ TEST(LocalModelTest, LpcaInformationMatchesAFullEigensolverAtEveryK) {
     const Eigen::MatrixXd u = u_all.leftCols(r);
     Eigen::MatrixXd expected = (Eigen::MatrixXd::Identity(kN, kN) - u * u.transpose()) / f2;
     for (int i = 0; i < r; ++i) expected += u.col(i) * u.col(i).transpose() / (lambda(i) + f2);
-    EXPECT_LT(MaxAbsDiff(PriorInformation(prior), expected),
-              1e-8 * expected.cwiseAbs().maxCoeff());
+    EXPECT_LT(MaxAbsDiff(PriorInformation(prior), expected), 1e-8 * expected.cwiseAbs().maxCoeff());
   }
 }
 
