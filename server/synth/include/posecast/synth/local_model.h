@@ -63,7 +63,7 @@ struct LocalModelOptions {
   // frame). Applies to the joint angles and root rotation, not to the root translation. Requires
   // the input's first n entries to be the previous normalised pose (WindowDatabase's layout).
   double ours_carry = 0.4;
-  double sigma_floor_rad = 0.105;  // lower bound on every per-DOF σ (6°; metres for root)
+  double sigma_floor_rad = 0.105;        // lower bound on every per-DOF σ (6°; metres for root)
   double ik_smoothness_sigma_rad = 0.2;  // kIk: σ of the smoothness prior around the previous pose
 };
 
