@@ -54,7 +54,8 @@ const CommandSpec& EvalSpec() {
       "  --only-labels LIST    evaluate only tests with these labels\n"
       "  --max-frames N        use at most N frames of each test sequence\n"
       "  --seed N              signal noise seed (default 1)\n"
-      "  --k N                 neighbours of the local model (default 40)\n"
+      "  --k N                 neighbours of the local model (default: each method's\n"
+      "                        validated setting, ours 60, the others 40)\n"
       "  --history N           window length m (default 3)\n"
       "  --pca-dims N          KNN feature dimensions after PCA (default 32; 0 = none)\n"
       "  --knn brute|flann     KNN back end (default brute)\n"
@@ -65,7 +66,7 @@ const CommandSpec& EvalSpec() {
       "  --sigma-floor-deg S   local model: lower bound of the prior sigmas (default 6)\n"
       "  --energy E            local model: PCA energy kept (default 0.98)\n"
       "  --max-components N    local model: at most N principal components (default: each\n"
-      "                        method's validated setting, ours/lpca 8, paper/lpcr 4)\n"
+      "                        method's validated setting, ours 12, lpca 8, paper/lpcr 4)\n"
       "  --ours-ridge R        ours: ridge of the subspace regression (default 1)\n"
       "  --ours-carry C        ours: share of the previous pose's own deviation kept (default "
       "0.4)\n"
@@ -74,6 +75,8 @@ const CommandSpec& EvalSpec() {
 
       "  --sensor-query W      weight of the current sensor features in the KNN query (0: the\n"
       "                        paper's history-only query; default 3)\n"
+      "  --no-feature-imputation  query the KNN with zeros for a dropped site's features\n"
+      "                        (default: predicted on the last synthesised pose)\n"
       "  --signal-body FILE    synthesise the signals with the sensors placed as in FILE (the\n"
       "                        truth JSON of 'simulate-calibration', or a calibration JSON) on\n"
       "                        each test's own skeleton; its bone lengths must match the test's\n"
@@ -82,7 +85,8 @@ const CommandSpec& EvalSpec() {
       "                        nominal offsets\n"
       "  --mean-skeleton MODEL solve with the uncalibrated mean skeleton of a skeleton model\n"
       "                        and the nominal offsets\n"
-      "  --json FILE           write the results as JSON\n"
+      "  --worst-dofs N        list the N DOFs with the largest error of each method\n"
+      "  --json FILE           write the results as JSON (with every DOF's error)\n"
       "  --plots DIR           write PNG charts (error per method and behaviour; per-frame error)\n"
       "  --save DIR            write every reconstruction as AMC on the test skeleton, plus the\n"
       "                        sensor signals (CSV) and the ground truth\n"
@@ -120,10 +124,12 @@ const CommandSpec& EvalSpec() {
        {"ours-carry"},
        {"regression-sensors"},
        {"sensor-query"},
+       {"no-feature-imputation", false},
        {"signal-body"},
        {"calibration"},
        {"mean-skeleton"},
 
+       {"worst-dofs"},
        {"json"},
        {"plots"},
        {"save"},
@@ -192,7 +198,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
   }
   double noise_ori_deg = 0.5;
   double seed = 1, k = options.synthesis.k, history = options.synthesis.windows.history;
-  double pca_dims = options.synthesis.knn.pca_dims, max_frames = 0;
+  double pca_dims = options.synthesis.knn.pca_dims, max_frames = 0, worst_dofs = 0;
   if (!NumberFlag(spec, *flags, "noise-pos-m", 0, 1, &options.signals.position_noise_m, err,
                   &exit_code) ||
       !NumberFlag(spec, *flags, "noise-ori-deg", 0, 90, &noise_ori_deg, err, &exit_code) ||
@@ -201,10 +207,11 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
       !NumberFlag(spec, *flags, "dropout", 0, 1, &options.signals.dropout_fraction, err,
                   &exit_code) ||
       !NumberFlag(spec, *flags, "seed", 0, 1e15, &seed, err, &exit_code) ||
-      !NumberFlag(spec, *flags, "k", 2, 1000, &k, err, &exit_code) ||
+      !NumberFlag(spec, *flags, "k", 0, 1000, &k, err, &exit_code) ||
       !NumberFlag(spec, *flags, "history", 1, 20, &history, err, &exit_code) ||
       !NumberFlag(spec, *flags, "pca-dims", 0, 10000, &pca_dims, err, &exit_code) ||
-      !NumberFlag(spec, *flags, "max-frames", 0, 1e9, &max_frames, err, &exit_code)) {
+      !NumberFlag(spec, *flags, "max-frames", 0, 1e9, &max_frames, err, &exit_code) ||
+      !NumberFlag(spec, *flags, "worst-dofs", 0, 1000, &worst_dofs, err, &exit_code)) {
     return exit_code;
   }
   double ori_sigma_deg = RadToDeg(options.synthesis.solver.orientation_sigma_rad);
@@ -254,6 +261,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
     }
   }
   options.leave_one_out = flags->Has("leave-one-out");
+  options.synthesis.impute_missing_features = !flags->Has("no-feature-imputation");
   options.keep_poses = flags->Has("save") || flags->Has("plots");
   if (flags->Has("calibration") && flags->Has("mean-skeleton")) {
     return UsageError(spec, "--calibration and --mean-skeleton are alternatives; give one", err);
@@ -376,6 +384,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
   if (!report.ok()) return Failure(spec, report.status(), err);
 
   PrintEvalTable(*report, out);
+  if (worst_dofs > 0) PrintWorstDofs(*report, static_cast<int>(worst_dofs), out);
   if (auto v = flags->Value("json")) {
     absl::Status written = WriteFileBytes(*v, EvalReportJson(*report).dump(2) + "\n");
     if (!written.ok()) return Failure(spec, written, err);

@@ -39,8 +39,13 @@ struct Prior {
 };
 
 // Principal components each method keeps by default, each chosen on the validation motions
-// (docs/evaluation.md): ours and lpca 8, paper and lpcr 4 (ik has no subspace: 1).
+// (docs/evaluation.md): ours 12 (with its 60 neighbours), lpca 8, paper and lpcr 4 (ik has no
+// subspace: 1).
 int DefaultMaxComponents(LocalModelKind kind);
+// Neighbours K each method uses by default, chosen on the validation motions: ours 60, paper,
+// lpcr and lpca 40 (K 60 made those no better), ik none (it reads no database; 40 keeps the
+// shared KNN workspace sizing uniform).
+int DefaultNeighbours(LocalModelKind kind);
 
 struct LocalModelOptions {
   // Principal components kept: the smallest number explaining `energy` of the variance, at most
@@ -58,7 +63,7 @@ struct LocalModelOptions {
   // frame). Applies to the joint angles and root rotation, not to the root translation. Requires
   // the input's first n entries to be the previous normalised pose (WindowDatabase's layout).
   double ours_carry = 0.4;
-  double sigma_floor_rad = 0.105;  // lower bound on every per-DOF σ (6°; metres for root)
+  double sigma_floor_rad = 0.105;        // lower bound on every per-DOF σ (6°; metres for root)
   double ik_smoothness_sigma_rad = 0.2;  // kIk: σ of the smoothness prior around the previous pose
 };
 
