@@ -1,9 +1,9 @@
 // BM_SynthesizerStep: the whole per-frame pipeline (KNN + local model + LM solve) on one core.
 // With the corpus present the database is all of CMU at 40 fps (the evaluation database) and the
 // signals come from a held-out walk; otherwise the procedural default database.
-#include <filesystem>
-
 #include <benchmark/benchmark.h>
+
+#include <filesystem>
 
 #include "posecast/core/amc.h"
 #include "posecast/core/asf.h"
@@ -87,11 +87,13 @@ void BM_SynthesizerStep(benchmark::State& state) {
 }
 BENCHMARK(BM_SynthesizerStep)
     ->ArgNames({"method", "k"})
+    // k 0: the method's default (DefaultK: ours 60, the others 40); ours also at 40.
+    ->Args({static_cast<int>(LocalModelKind::kOurs), 0})
     ->Args({static_cast<int>(LocalModelKind::kOurs), 40})
-    ->Args({static_cast<int>(LocalModelKind::kPaper), 40})
-    ->Args({static_cast<int>(LocalModelKind::kLpcr), 40})
-    ->Args({static_cast<int>(LocalModelKind::kLpca), 40})
-    ->Args({static_cast<int>(LocalModelKind::kIk), 40})
+    ->Args({static_cast<int>(LocalModelKind::kPaper), 0})
+    ->Args({static_cast<int>(LocalModelKind::kLpcr), 0})
+    ->Args({static_cast<int>(LocalModelKind::kLpca), 0})
+    ->Args({static_cast<int>(LocalModelKind::kIk), 0})
     ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
