@@ -111,6 +111,10 @@ class PosecastDbTest : public ::testing::Test {
 
   std::string Path(const std::string& name) const { return (dir_ / name).string(); }
 
+  // A calibration subject and model: g.pcdb (procedural, `seconds` long), walk.amc + walk.asf
+  // exported from it, big/big.asf (every bone 6 % longer) and m.skm learnt from the two.
+  void MakeWalkSubjectAndModel(const std::string& seconds);
+
   fs::path dir_;
 };
 
@@ -610,10 +614,10 @@ std::string ScaledAsf(const std::string& asf, double factor) {
   return out;
 }
 
-TEST_F(PosecastDbTest, EvalSolvesWithTheCalibratedBodyAndSignalsFromTheTruth) {
-  ASSERT_EQ(
-      Run({"generate", "--out", Path("g.pcdb"), "--seconds", "2", "--variations", "1"}).exit_code,
-      0);
+void PosecastDbTest::MakeWalkSubjectAndModel(const std::string& seconds) {
+  ASSERT_EQ(Run({"generate", "--out", Path("g.pcdb"), "--seconds", seconds, "--variations", "1"})
+                .exit_code,
+            0);
   ASSERT_EQ(Run({"export-amc", Path("g.pcdb"), "--sequence", "synthetic_walk_01", "--out",
                  Path("walk.amc")})
                 .exit_code,
@@ -622,6 +626,11 @@ TEST_F(PosecastDbTest, EvalSolvesWithTheCalibratedBodyAndSignalsFromTheTruth) {
   const ToolResult model =
       Run({"skeleton-model", "--out", Path("m.skm"), Path("walk.asf"), Path("big/big.asf")});
   ASSERT_EQ(model.exit_code, 0) << model.err;
+}
+
+TEST_F(PosecastDbTest, EvalSolvesWithTheCalibratedBodyAndSignalsFromTheTruth) {
+  MakeWalkSubjectAndModel("2");
+  if (HasFatalFailure()) return;
   const ToolResult sim = Run({"simulate-calibration", "--asf", Path("walk.asf"), "--seed", "3",
                               "--out", Path("s.rec"), "--truth", Path("truth.json")});
   ASSERT_EQ(sim.exit_code, 0) << sim.err;
@@ -683,17 +692,8 @@ TEST_F(PosecastDbTest, EvalSolvesWithTheCalibratedBodyAndSignalsFromTheTruth) {
 }
 
 TEST_F(PosecastDbTest, CalibrateCorrectsBoneDirectionsUnlessLengthsOnly) {
-  ASSERT_EQ(
-      Run({"generate", "--out", Path("g.pcdb"), "--seconds", "1", "--variations", "1"}).exit_code,
-      0);
-  ASSERT_EQ(Run({"export-amc", Path("g.pcdb"), "--sequence", "synthetic_walk_01", "--out",
-                 Path("walk.amc")})
-                .exit_code,
-            0);
-  WriteText(dir_ / "big" / "big.asf", ScaledAsf(ReadText(dir_ / "walk.asf"), 1.06));
-  ASSERT_EQ(Run({"skeleton-model", "--out", Path("m.skm"), Path("walk.asf"), Path("big/big.asf")})
-                .exit_code,
-            0);
+  MakeWalkSubjectAndModel("1");
+  if (HasFatalFailure()) return;
   const nlohmann::json model = nlohmann::json::parse(ReadText(dir_ / "m.skm"));
   EXPECT_EQ(model["version"], 2);
   EXPECT_TRUE(model.contains("direction_sd_rad"));

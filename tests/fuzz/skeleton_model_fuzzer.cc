@@ -8,6 +8,7 @@
 #include <string>
 #include <string_view>
 
+#include "fuzz_check.h"
 #include "posecast/synth/skeleton_model.h"
 
 namespace {
@@ -15,14 +16,9 @@ namespace {
 // Serialize writes doubles with full round-trip precision.
 constexpr double kRelativeTol = 1e-12;
 
-bool Close(double a, double b) {
-  return std::abs(a - b) <= kRelativeTol * std::max({1.0, std::abs(a), std::abs(b)});
-}
+bool Close(double a, double b) { return posecast::fuzz::RelativelyClose(a, b, kRelativeTol); }
 
-[[noreturn]] void Fail(const char* what, const std::string& written) {
-  std::fprintf(stderr, "%s\n--- written ---\n%s\n", what, written.c_str());
-  std::abort();
-}
+using posecast::fuzz::Fail;
 
 }  // namespace
 

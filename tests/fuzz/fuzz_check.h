@@ -1,0 +1,25 @@
+// Checks shared by the round-trip fuzzers: relative closeness and a failure that prints what was
+// written before aborting (libFuzzer then saves the input).
+#ifndef POSECAST_TESTS_FUZZ_FUZZ_CHECK_H_
+#define POSECAST_TESTS_FUZZ_FUZZ_CHECK_H_
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+namespace posecast::fuzz {
+
+inline bool RelativelyClose(double a, double b, double relative_tol) {
+  return std::abs(a - b) <= relative_tol * std::max({1.0, std::abs(a), std::abs(b)});
+}
+
+[[noreturn]] inline void Fail(const char* what, const std::string& written) {
+  std::fprintf(stderr, "%s\n--- written ---\n%s\n", what, written.c_str());
+  std::abort();
+}
+
+}  // namespace posecast::fuzz
+
+#endif  // POSECAST_TESTS_FUZZ_FUZZ_CHECK_H_
