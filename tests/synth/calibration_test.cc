@@ -519,23 +519,29 @@ TEST_F(ProceduralCalibrationTest, RejectsObservationsMissingAPose) {
   EXPECT_THAT(result.status().message(), HasSubstr("missing pose 7 'bend_forward'"));
 }
 
+// Every ASF under `data`/cmu/subjects, in path order, and its path.
+void ReadCmuSubjects(const std::string& data, std::vector<std::string>* paths,
+                     std::vector<Skeleton>* skeletons) {
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(data + "/cmu/subjects")) {
+    if (entry.path().extension() == ".asf") paths->push_back(entry.path().string());
+  }
+  std::sort(paths->begin(), paths->end());
+  for (const std::string& p : *paths) {
+    absl::StatusOr<Skeleton> s = ReadAsf(p);
+    ASSERT_TRUE(s.ok()) << s.status();
+    skeletons->push_back(*std::move(s));
+  }
+}
+
 // Real CMU bone lengths on the model's template (its mean directions; the real ASFs with their own
 // directions are measured by the Table 1 script in docs/calibration.md), each calibrated with a
 // model learnt from the other subjects.
 TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
   POSECAST_REQUIRE_SHARED_DATA(data);
   std::vector<std::string> paths;
-  for (const auto& entry : std::filesystem::recursive_directory_iterator(data + "/cmu/subjects")) {
-    if (entry.path().extension() == ".asf") paths.push_back(entry.path().string());
-  }
-  std::sort(paths.begin(), paths.end());
-  ASSERT_GE(paths.size(), 4u);
   std::vector<Skeleton> skeletons;
-  for (const std::string& p : paths) {
-    absl::StatusOr<Skeleton> s = ReadAsf(p);
-    ASSERT_TRUE(s.ok()) << s.status();
-    skeletons.push_back(*std::move(s));
-  }
+  ASSERT_NO_FATAL_FAILURE(ReadCmuSubjects(data, &paths, &skeletons));
+  ASSERT_GE(skeletons.size(), 4u);
   for (size_t test : {size_t{0}, size_t{5}, size_t{12}}) {
     std::vector<Skeleton> others;
     for (size_t i = 0; i < skeletons.size(); ++i) {
@@ -571,13 +577,9 @@ TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
 TEST(CmuCalibrationTest, BoneVectorsOnTheRealSubjectsLeaveOneOut) {
   POSECAST_REQUIRE_SHARED_DATA(data);
   std::vector<std::string> paths;
-  for (const auto& entry : std::filesystem::recursive_directory_iterator(data + "/cmu/subjects")) {
-    if (entry.path().extension() == ".asf") paths.push_back(entry.path().string());
-  }
-  std::sort(paths.begin(), paths.end());
-  ASSERT_GE(paths.size(), 13u);
   std::vector<Skeleton> skeletons;
-  for (const std::string& p : paths) skeletons.push_back(*ReadAsf(p));
+  ASSERT_NO_FATAL_FAILURE(ReadCmuSubjects(data, &paths, &skeletons));
+  ASSERT_GE(skeletons.size(), 13u);
   for (size_t test : {size_t{0}, size_t{5}, size_t{12}}) {
     std::vector<Skeleton> others;
     for (size_t i = 0; i < skeletons.size(); ++i) {
