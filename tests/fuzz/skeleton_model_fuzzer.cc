@@ -1,5 +1,6 @@
 // SkeletonModel::Parse on arbitrary bytes: errors name the source; whatever parses must have a
-// finite prior of the documented shape and serialise to text that parses to the same model.
+// finite prior of the documented shape and serialise to text that parses to the same model
+// (structure exact, values and prior to rounding).
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -15,6 +16,7 @@ namespace {
 
 // Serialize writes doubles with full round-trip precision.
 constexpr double kRelativeTol = 1e-12;
+constexpr double kPriorTol = 1e-9;
 
 bool Close(double a, double b) { return posecast::fuzz::RelativelyClose(a, b, kRelativeTol); }
 
@@ -61,6 +63,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
   }
   if (!Close(again->residual_sd(), model->residual_sd())) Fail("residual σ changed", written);
-  if (again->Serialize() != written) Fail("serialisation is not a fixed point", written);
+  // Lengths pass through the template's ASF units, so the text may change in the last digit;
+  // the prior built from it must not change beyond rounding.
+  if (!again->prior_matrix().isApprox(model->prior_matrix(), kPriorTol) ||
+      !again->components().isApprox(model->components(), kPriorTol)) {
+    Fail("prior changed in the round trip", written);
+  }
   return 0;
 }
