@@ -533,6 +533,15 @@ void ReadCmuSubjects(const std::string& data, std::vector<std::string>* paths,
   }
 }
 
+// The skeleton model learnt from every subject but `test`.
+absl::StatusOr<SkeletonModel> LearnLeavingOut(const std::vector<Skeleton>& subjects, size_t test) {
+  std::vector<Skeleton> others;
+  for (size_t i = 0; i < subjects.size(); ++i) {
+    if (i != test) others.push_back(subjects[i]);
+  }
+  return SkeletonModel::Learn(others);
+}
+
 // Real CMU bone lengths on the model's template (its mean directions; the real ASFs with their own
 // directions are measured by the Table 1 script in docs/calibration.md), each calibrated with a
 // model learnt from the other subjects.
@@ -541,13 +550,9 @@ TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
   std::vector<std::string> paths;
   std::vector<Skeleton> skeletons;
   ASSERT_NO_FATAL_FAILURE(ReadCmuSubjects(data, &paths, &skeletons));
-  ASSERT_GE(skeletons.size(), 4u);
+  ASSERT_GE(skeletons.size(), 13u);
   for (size_t test : {size_t{0}, size_t{5}, size_t{12}}) {
-    std::vector<Skeleton> others;
-    for (size_t i = 0; i < skeletons.size(); ++i) {
-      if (i != test) others.push_back(skeletons[i]);
-    }
-    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(others);
+    absl::StatusOr<SkeletonModel> model = LearnLeavingOut(skeletons, test);
     ASSERT_TRUE(model.ok()) << model.status();
     for (uint32_t seed = 1; seed <= 2; ++seed) {
       CalibrationSimulationOptions options;
@@ -581,11 +586,7 @@ TEST(CmuCalibrationTest, BoneVectorsOnTheRealSubjectsLeaveOneOut) {
   ASSERT_NO_FATAL_FAILURE(ReadCmuSubjects(data, &paths, &skeletons));
   ASSERT_GE(skeletons.size(), 13u);
   for (size_t test : {size_t{0}, size_t{5}, size_t{12}}) {
-    std::vector<Skeleton> others;
-    for (size_t i = 0; i < skeletons.size(); ++i) {
-      if (i != test) others.push_back(skeletons[i]);
-    }
-    absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(others);
+    absl::StatusOr<SkeletonModel> model = LearnLeavingOut(skeletons, test);
     ASSERT_TRUE(model.ok()) << model.status();
     const Skeleton& truth = skeletons[test];
     const std::vector<Eigen::Vector3d> want = *BoneDirections(truth);

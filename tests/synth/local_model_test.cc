@@ -448,6 +448,27 @@ TEST(LocalModelTest, LpcaMeanIsTheNeighboursMeanAndPenalisesLeavingTheSubspace) 
   EXPECT_EQ(PriorResidual(prior, prior.mean).norm(), 0.0);
 }
 
+// Eigenvalues of the poses' covariance (rows: poses), largest first.
+Eigen::VectorXd CovarianceEigenvalues(const Eigen::MatrixXd& y) {
+  const Eigen::MatrixXd yc = y.rowwise() - y.colwise().mean();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(yc.transpose() * yc / y.rows());
+  return eig.eigenvalues().reverse();
+}
+
+// LPCA's prior information built explicitly from Eigen's full eigensolver: the leading `r`
+// components with variance λ + floor², the rest of the space at floor².
+Eigen::MatrixXd ExpectedLpcaInformation(const Eigen::MatrixXd& y, int r, double floor) {
+  const Eigen::MatrixXd yc = y.rowwise() - y.colwise().mean();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(yc.transpose() * yc / y.rows());
+  const Eigen::VectorXd lambda = eig.eigenvalues().reverse();
+  const Eigen::MatrixXd u = eig.eigenvectors().rowwise().reverse().leftCols(r);
+  const int n = static_cast<int>(y.cols());
+  const double f2 = floor * floor;
+  Eigen::MatrixXd expected = (Eigen::MatrixXd::Identity(n, n) - u * u.transpose()) / f2;
+  for (int i = 0; i < r; ++i) expected += u.col(i) * u.col(i).transpose() / (lambda(i) + f2);
+  return expected;
+}
+
 TEST(LocalModelTest, LpcaInformationMatchesExplicitConstruction) {
   constexpr int kK = 60, kN = 12;
   std::mt19937 rng(5);
@@ -466,19 +487,12 @@ TEST(LocalModelTest, LpcaInformationMatchesExplicitConstruction) {
              &prior);
 
   // Reference: covariance eigen-decomposition, the same energy rule.
-  const Eigen::MatrixXd yc = y.rowwise() - y.colwise().mean();
-  const Eigen::MatrixXd covariance = yc.transpose() * yc / kK;
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(covariance);
-  const Eigen::VectorXd lambda = eig.eigenvalues().reverse();
-  const Eigen::MatrixXd u_all = eig.eigenvectors().rowwise().reverse();
+  const Eigen::VectorXd lambda = CovarianceEigenvalues(y);
   int r = 0;
   double captured = 0;
   while (captured < options.energy * lambda.sum()) captured += lambda(r++);
   ASSERT_EQ(r, 3);  // 1 + 0.36 + 0.09 of 1.4554 passes 0.95 at the third component
-  const double f2 = options.sigma_floor_rad * options.sigma_floor_rad;
-  const Eigen::MatrixXd u = u_all.leftCols(r);
-  Eigen::MatrixXd expected = (Eigen::MatrixXd::Identity(kN, kN) - u * u.transpose()) / f2;
-  for (int i = 0; i < r; ++i) expected += u.col(i) * u.col(i).transpose() / (lambda(i) + f2);
+  const Eigen::MatrixXd expected = ExpectedLpcaInformation(y, r, options.sigma_floor_rad);
 
   const Eigen::MatrixXd info = PriorInformation(prior);
   EXPECT_LT(MaxAbsDiff(info, expected), 1e-8 * expected.cwiseAbs().maxCoeff());
@@ -514,15 +528,8 @@ TEST(LocalModelTest, LpcaInformationMatchesAFullEigensolverAtEveryK) {
     model->Fit(Eigen::MatrixXd::Zero(k, 1), y, Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(kN),
                &prior);
 
-    const Eigen::MatrixXd yc = y.rowwise() - y.colwise().mean();
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(yc.transpose() * yc / k);
-    const Eigen::VectorXd lambda = eig.eigenvalues().reverse();
-    const Eigen::MatrixXd u_all = eig.eigenvectors().rowwise().reverse();
-    const int r = std::min(8, k - 1);
-    const double f2 = options.sigma_floor_rad * options.sigma_floor_rad;
-    const Eigen::MatrixXd u = u_all.leftCols(r);
-    Eigen::MatrixXd expected = (Eigen::MatrixXd::Identity(kN, kN) - u * u.transpose()) / f2;
-    for (int i = 0; i < r; ++i) expected += u.col(i) * u.col(i).transpose() / (lambda(i) + f2);
+    const Eigen::MatrixXd expected =
+        ExpectedLpcaInformation(y, std::min(8, k - 1), options.sigma_floor_rad);
     EXPECT_LT(MaxAbsDiff(PriorInformation(prior), expected), 1e-8 * expected.cwiseAbs().maxCoeff());
   }
 }
