@@ -206,37 +206,7 @@ absl::StatusOr<CalibrationOutcome> Client::FinishCalibration(const std::string& 
   pb::CalibrationResult r;
   grpc::Status status = core_->stub->FinishCalibration(&context, request, &r);
   if (!status.ok()) return FromGrpcStatus(status, "FinishCalibration");
-  CalibrationOutcome out;
-  out.applied = r.applied();
-  out.converged = r.converged();
-  out.iterations = r.iterations();
-  out.message = r.message();
-  auto vec = [](const pb::Vec3& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); };
-  for (const pb::BoneLength& b : r.bone_lengths()) {
-    out.bone_lengths.push_back({b.joint(), b.length_m(), b.sd_m(), b.observed(), b.model_mean_m(),
-                                vec(b.direction()), vec(b.model_direction()),
-                                b.direction_change_deg(), b.direction_sd_deg()});
-  }
-  out.directions_calibrated = r.directions_calibrated();
-  for (const pb::SiteAttachment& a : r.sensor_layout().sites()) {
-    SiteAttachment site;
-    site.joint_name = a.joint();
-    const pb::Transform& t = a.offset();
-    site.offset.translation_m =
-        Eigen::Vector3d(t.translation_m().x(), t.translation_m().y(), t.translation_m().z());
-    site.offset.rotation =
-        Eigen::Quaterniond(t.rotation().w(), t.rotation().x(), t.rotation().y(), t.rotation().z());
-    out.sensor_sites.push_back(site);
-  }
-  for (const pb::SensorOffsetUncertainty& u : r.sensor_uncertainties()) {
-    out.translation_sd_m.emplace_back(u.translation_sd_m().x(), u.translation_sd_m().y(),
-                                      u.translation_sd_m().z());
-    out.rotation_sd_rad.push_back(u.rotation_sd_rad());
-  }
-  out.rms_position_error_m = r.rms_position_error_m();
-  out.rms_orientation_error_rad = r.rms_orientation_error_rad();
-  out.warnings.assign(r.warnings().begin(), r.warnings().end());
-  return out;
+  return internal::CalibrationOutcomeFromProto(r);
 }
 
 absl::Status Client::CancelCalibration(const std::string& session_id) {

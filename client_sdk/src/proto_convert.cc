@@ -41,6 +41,34 @@ RigidTransform TransformFromProto(const pb::Transform& t) {
   return RigidTransform{FromQuat(t.rotation()), FromVec3(t.translation_m())};
 }
 
+CalibrationOutcome CalibrationOutcomeFromProto(const pb::CalibrationResult& r) {
+  CalibrationOutcome out;
+  out.applied = r.applied();
+  out.converged = r.converged();
+  out.iterations = r.iterations();
+  out.message = r.message();
+  for (const pb::BoneLength& b : r.bone_lengths()) {
+    out.bone_lengths.push_back({b.joint(), b.length_m(), b.sd_m(), b.observed(), b.model_mean_m(),
+                                FromVec3(b.direction()), FromVec3(b.model_direction()),
+                                b.direction_change_deg(), b.direction_sd_deg()});
+  }
+  out.directions_calibrated = r.directions_calibrated();
+  for (const pb::SiteAttachment& a : r.sensor_layout().sites()) {
+    SiteAttachment site;
+    site.joint_name = a.joint();
+    site.offset = TransformFromProto(a.offset());
+    out.sensor_sites.push_back(site);
+  }
+  for (const pb::SensorOffsetUncertainty& u : r.sensor_uncertainties()) {
+    out.translation_sd_m.push_back(FromVec3(u.translation_sd_m()));
+    out.rotation_sd_rad.push_back(u.rotation_sd_rad());
+  }
+  out.rms_position_error_m = r.rms_position_error_m();
+  out.rms_orientation_error_rad = r.rms_orientation_error_rad();
+  out.warnings.assign(r.warnings().begin(), r.warnings().end());
+  return out;
+}
+
 absl::StatusOr<ActorSkeleton> SkeletonFromProto(const pb::SkeletonInfo& info) {
   const std::string where = StrCat("skeleton '", info.name(), "'");
   RawSkeleton raw;

@@ -32,6 +32,8 @@ void SensorFrameToProto(const SensorFrame& frame, const std::string& actor, uint
 
 RigidTransform TransformFromProto(const posecast::v1::Transform& t);
 
+CalibrationOutcome CalibrationOutcomeFromProto(const posecast::v1::CalibrationResult& result);
+
 }  // namespace posecast::client::internal
 
 #endif  // POSECAST_CLIENT_SRC_PROTO_CONVERT_H_
