@@ -5,28 +5,11 @@
 #include "posecast/core/procedural.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/frame_validation.h"
+#include "proto_fill.h"
 #include "spdlog/spdlog.h"
 
 namespace posecast::server {
 namespace {
-
-void SetVec3(const Eigen::Vector3d& v, v1::Vec3* out) {
-  out->set_x(v.x());
-  out->set_y(v.y());
-  out->set_z(v.z());
-}
-
-void SetQuat(const Eigen::Quaterniond& q, v1::Quat* out) {
-  out->set_w(q.w());
-  out->set_x(q.x());
-  out->set_y(q.y());
-  out->set_z(q.z());
-}
-
-void SetTransform(const RigidTransform& t, v1::Transform* out) {
-  SetQuat(t.rotation, out->mutable_rotation());
-  SetVec3(t.translation_m, out->mutable_translation_m());
-}
 
 RejectKind KindOf(v1::RejectReason reason) {
   switch (reason) {

@@ -6,6 +6,7 @@
 #include "posecast/core/rotation.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/pose_wire.h"
+#include "proto_fill.h"
 #include "spdlog/spdlog.h"
 
 namespace posecast::server {
@@ -679,12 +680,6 @@ grpc::Status ToGrpc(const absl::Status& status) {
   return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
 }
 
-void SetVec3(const Eigen::Vector3d& v, v1::Vec3* out) {
-  out->set_x(v.x());
-  out->set_y(v.y());
-  out->set_z(v.z());
-}
-
 void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* out) {
   const CalibrationResult& r = outcome.result;
   out->set_applied(outcome.applied);
@@ -710,12 +705,7 @@ void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* 
     a->set_site(static_cast<v1::SensorSite>(s + 1));
     a->set_joint(c.joint);
     a->set_joint_index(r.layout.joint(kAllSensorSites[s]));
-    SetVec3(c.offset.translation_m, a->mutable_offset()->mutable_translation_m());
-    v1::Quat* q = a->mutable_offset()->mutable_rotation();
-    q->set_w(c.offset.rotation.w());
-    q->set_x(c.offset.rotation.x());
-    q->set_y(c.offset.rotation.y());
-    q->set_z(c.offset.rotation.z());
+    SetTransform(c.offset, a->mutable_offset());
     v1::SensorOffsetUncertainty* u = out->add_sensor_uncertainties();
     u->set_site(static_cast<v1::SensorSite>(s + 1));
     SetVec3(c.translation_sd_m, u->mutable_translation_sd_m());
