@@ -135,18 +135,14 @@ absl::StatusOr<Motion> LoadMotionFile(const std::string& path, SkeletonCache* sk
 absl::StatusOr<Motion> BuiltinMotion(const std::string& label, double fps) {
   ProceduralOptions procedural;
   procedural.fps = fps;
-  procedural.variations_per_behaviour = 1;
-  std::vector<std::string> labels;
-  for (LabelledMotion& m : GenerateDefaultMotions(procedural)) {
-    if (m.label == label) {
-      m.motion.name = absl::StrCat(kBuiltinPrefix, label);
-      return std::move(m.motion);
-    }
-    labels.push_back(m.label);
+  std::optional<Motion> motion = GenerateDefaultMotion(label, procedural);
+  if (!motion) {
+    return absl::NotFoundError(absl::StrCat(kBuiltinPrefix, label,
+                                            ": no such procedural motion (expected ",
+                                            absl::StrJoin(DefaultBehaviourLabels(), ", "), ")"));
   }
-  return absl::NotFoundError(absl::StrCat(kBuiltinPrefix, label,
-                                          ": no such procedural motion (expected ",
-                                          absl::StrJoin(labels, ", "), ")"));
+  motion->name = absl::StrCat(kBuiltinPrefix, label);
+  return *std::move(motion);
 }
 
 absl::StatusOr<Motion> LoadMotionSpec(const std::string& spec, SkeletonCache* skeletons,

@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <limits>
 #include <map>
+#include <optional>
 #include <span>
 #include <string>
 #include <utility>
@@ -777,6 +778,26 @@ std::vector<LabelledMotion> GenerateDefaultMotions(const ProceduralOptions& opti
     }
   }
   return motions;
+}
+
+std::vector<std::string> DefaultBehaviourLabels() {
+  std::vector<std::string> labels;
+  for (Behaviour behaviour : kBehaviours) labels.push_back(BehaviourLabel(behaviour));
+  return labels;
+}
+
+std::optional<Motion> GenerateDefaultMotion(const std::string& label,
+                                            const ProceduralOptions& options) {
+  if (!(options.fps > 0.0) || !std::isfinite(options.fps) ||
+      !(options.seconds_per_sequence > 0.0)) {
+    return std::nullopt;
+  }
+  for (Behaviour behaviour : kBehaviours) {
+    if (label == BehaviourLabel(behaviour)) {
+      return GenerateOne(MakeDefaultSkeleton(), behaviour, 0, options);
+    }
+  }
+  return std::nullopt;
 }
 
 absl::StatusOr<MotionDatabaseBuilder> DefaultDatabaseBuilder(const ProceduralOptions& options) {

@@ -75,6 +75,24 @@ TEST(DefaultDatabaseBuilderTest, RejectsZeroVariations) {
   EXPECT_TRUE(GenerateDefaultMotions(options).empty());
 }
 
+TEST(GenerateDefaultMotionTest, OneBehaviourEqualsItsFirstVariationInTheFullSet) {
+  const std::vector<std::string> labels = DefaultBehaviourLabels();
+  ASSERT_EQ(labels.size(), 5u);
+  for (const std::string& label : labels) {
+    SCOPED_TRACE(label);
+    const std::vector<const LabelledMotion*> all = WithLabel(label);
+    ASSERT_FALSE(all.empty());
+    const std::optional<Motion> one = GenerateDefaultMotion(label, SmallOptions());
+    ASSERT_TRUE(one.has_value());
+    EXPECT_EQ(one->poses, all.front()->motion.poses);
+    EXPECT_EQ(one->fps, all.front()->motion.fps);
+  }
+  EXPECT_FALSE(GenerateDefaultMotion("dance").has_value());
+  ProceduralOptions bad;
+  bad.fps = 0.0;
+  EXPECT_FALSE(GenerateDefaultMotion("walk", bad).has_value());
+}
+
 // ---- the skeleton ----------------------------------------------------------------------------
 
 TEST(MakeDefaultSkeletonTest, HasCmuTopologyAndDofs) {

@@ -7,6 +7,7 @@
 #define POSECAST_CORE_PROCEDURAL_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,13 @@ struct LabelledMotion {
 
 // The same options always give bit-identical motions.
 std::vector<LabelledMotion> GenerateDefaultMotions(const ProceduralOptions& options = {});
+
+// The behaviour labels of the default motions, in generation order.
+std::vector<std::string> DefaultBehaviourLabels();
+// The first variation of one behaviour, equal to GenerateDefaultMotions(options)'s for that label
+// but without generating the others; nullopt for an unknown label or invalid options.
+std::optional<Motion> GenerateDefaultMotion(const std::string& label,
+                                            const ProceduralOptions& options = {});
 
 // Builds the default database from GenerateDefaultMotions(options).
 absl::StatusOr<MotionDatabase> BuildDefaultDatabase(const ProceduralOptions& options = {});
