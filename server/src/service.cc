@@ -690,13 +690,10 @@ void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* 
     bone->set_sd_m(r.bone_length_sd_m[b]);
     bone->set_observed(r.bone_observed[b]);
     bone->set_model_mean_m(r.prior_lengths_m[b]);
-    if (b < r.bone_directions.size() && b < r.prior_directions.size() &&
-        b < r.bone_direction_change_deg.size() && b < r.bone_direction_sd_deg.size()) {
-      SetVec3(r.bone_directions[b], bone->mutable_direction());
-      SetVec3(r.prior_directions[b], bone->mutable_model_direction());
-      bone->set_direction_change_deg(r.bone_direction_change_deg[b]);
-      bone->set_direction_sd_deg(r.bone_direction_sd_deg[b]);
-    }
+    SetVec3(r.bone_directions[b], bone->mutable_direction());
+    SetVec3(r.prior_directions[b], bone->mutable_model_direction());
+    bone->set_direction_change_deg(r.bone_direction_change_deg[b]);
+    bone->set_direction_sd_deg(r.bone_direction_sd_deg[b]);
   }
   out->set_directions_calibrated(r.directions_calibrated);
   for (int s = 0; s < kNumSensorSites; ++s) {
