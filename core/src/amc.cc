@@ -23,7 +23,8 @@ using internal::TextScanner;
 using internal::Trim;
 
 // Larger magnitudes are never real mocap values, and bounding them keeps unit conversions and
-// written-back values finite.
+// written-back values finite. The bound is on the value as WriteAmc writes it (degrees, file
+// length units), so a `:RADIANS` file is held to the same angles as a `:DEGREES` one.
 constexpr double kMaxMagnitude = 1e15;
 
 bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
@@ -105,7 +106,8 @@ absl::StatusOr<Motion> ParseAmc(std::string_view text, const Skeleton& skeleton,
 
   TextScanner scanner(text, source);
   bool angles_given = false;
-  std::vector<double> scale;  // file value → metres / radians, per DOF
+  std::vector<double> scale;      // file value → metres / radians, per DOF
+  std::vector<double> max_value;  // largest |file value| per DOF (kMaxMagnitude once written)
   std::vector<int> seen_in_frame(num_joints, -1);
   int frame_index = -1;
   long long frame_number = 0;
@@ -117,9 +119,12 @@ absl::StatusOr<Motion> ParseAmc(std::string_view text, const Skeleton& skeleton,
 
   auto set_scales = [&](bool degrees) {
     scale.resize(num_dofs);
+    max_value.resize(num_dofs);
     for (int d = 0; d < num_dofs; ++d) {
+      const bool radians = IsRotation(skeleton.dofs()[d].type) && !degrees;
       scale[d] = IsRotation(skeleton.dofs()[d].type) ? (degrees ? kPi / 180.0 : 1.0)
                                                      : skeleton.units().length_to_m;
+      max_value[d] = radians ? kMaxMagnitude * kPi / 180.0 : kMaxMagnitude;
     }
   };
 
@@ -206,11 +211,12 @@ absl::StatusOr<Motion> ParseAmc(std::string_view text, const Skeleton& skeleton,
                                     "), got ", k));
       }
       double value;
-      if (!ParseDouble(token, &value) || std::abs(value) > kMaxMagnitude ||
+      if (!ParseDouble(token, &value) || std::abs(value) > max_value[first + k] ||
           !std::isfinite(value * scale[first + k])) {
-        return scanner.Error(StrCat("expected a finite number (magnitude at most 1e15) for ",
-                                    Quote(skeleton.dof_names()[first + k]), ", got ",
-                                    Quote(token)));
+        const bool radians = max_value[first + k] != kMaxMagnitude;
+        return scanner.Error(
+            StrCat("expected a finite number (magnitude at most 1e15", radians ? " degrees" : "",
+                   ") for ", Quote(skeleton.dof_names()[first + k]), ", got ", Quote(token)));
       }
       out[k] = value * scale[first + k];
     }

@@ -130,6 +130,9 @@ std::vector<InvalidCase> InvalidCases() {
        "7: expected a finite number (magnitude at most 1e15) for 'knee.rx', got '-inf'"},
       {"huge value", Mini({{7, "knee 1e16"}}),
        "7: expected a finite number (magnitude at most 1e15) for 'knee.rx', got '1e16'"},
+      // 1e14 rad is 5.7e15 degrees, which WriteAmc could not write back within the bound.
+      {"huge radian value", Mini({{3, ":RADIANS"}, {7, "knee 1e14"}}),
+       "7: expected a finite number (magnitude at most 1e15 degrees) for 'knee.rx', got '1e14'"},
       {"skipped frame number", Mini({{10, "3"}}),
        "10: expected frame number 2 (frames are contiguous), got 3"},
       {"repeated frame number", Mini({{10, "1"}}),
@@ -226,6 +229,19 @@ TEST(ParseAmcTest, RadiansAreNotConverted) {
   ASSERT_TRUE(m.ok()) << m.status();
   EXPECT_DOUBLE_EQ(Value(*m, 0, "knee.rx"), 45.0);
   EXPECT_DOUBLE_EQ(Value(*m, 0, "root.tx"), 1 * kTinyLengthToM);
+}
+
+TEST(ParseAmcTest, LargestRadianValueWritesBackAndReparses) {
+  // 1.7e13 rad ≈ 9.7e14 degrees: accepted, and WriteAmc's degrees stay within the bound.
+  const Skeleton tiny = Tiny();
+  absl::StatusOr<Motion> m =
+      ParseAmc(Mini({{3, ":RADIANS"}, {7, "knee 1.7e13"}}), tiny, "mini.amc");
+  ASSERT_TRUE(m.ok()) << m.status();
+  absl::StatusOr<std::string> written = WriteAmc(*m);
+  ASSERT_TRUE(written.ok()) << written.status();
+  absl::StatusOr<Motion> again = ParseAmc(*written, tiny, "again.amc");
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_NEAR(Value(*again, 0, "knee.rx") / 1.7e13, 1.0, 1e-6);
 }
 
 TEST(ParseAmcTest, DegreesAreTheDefault) {
