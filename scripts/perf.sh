@@ -2,17 +2,21 @@
 # Load, soak and fault scenarios against real posecast-server processes on loopback; writes
 # docs/performance.md with tables and PNG plots (tools/perf/report.py, python3-matplotlib).
 #
-# Usage: scripts/perf.sh [--quick] [--soak-seconds N] [--only LIST] [--out DIR] [--doc FILE]
-#                        [--no-build]
+# Usage: scripts/perf.sh [--quick] [--soak-seconds N] [--only LIST] [--repeat N] [--out DIR]
+#                        [--doc FILE] [--no-build]
 #   --quick          short durations (a smoke run); writes DIR/performance.md, not docs/
 #   --soak-seconds N length of the soak (default 600; 20 with --quick)
 #   --only LIST      comma-separated scenario names (default: all), from:
 #                    one_by_eight sixteen_by_sixteen sixteen_by_sixteen_aligned fast_120hz soak
 #                    agent_restart server_restart stalled_subscriber silent_sensor outlier_storm
 #                    malformed_flood
+#   --repeat N       run each load scenario N times (default 1), each against a fresh server,
+#                    results in NAME, NAME.run2, ...; the page reports every run and the median
 #   --out DIR        raw results (default out/perf, out/perf-quick with --quick)
 #   --doc FILE       the page to write (default docs/performance.md; DIR/performance.md quick)
 #   --no-build       use the binaries in build/ as they are
+# Before each load run, tools/perf/stall_probe.py measures for 3 s how much time the machine
+# takes from a busy thread on each CPU (other tasks, the hypervisor); the page shows it per run.
 # Every process this script starts is stopped (by its pid) when it exits, also on Ctrl-C.
 # Scenarios that need posecast-agent are skipped (and say so in the page) when it is not built.
 set -euo pipefail
@@ -27,11 +31,13 @@ only=""
 out=""
 doc=""
 build=1
+repeat=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --quick) quick=1; shift ;;
     --soak-seconds) soak_seconds=$2; shift 2 ;;
     --only) only=$2; shift 2 ;;
+    --repeat) repeat=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     --doc) doc=$2; shift 2 ;;
     --no-build) build=0; shift ;;
@@ -48,6 +54,7 @@ else
 fi
 : "${doc:=$([ $quick -eq 1 ] && echo "$out/performance.md" || echo docs/performance.md)}"
 case "$soak_seconds" in ''|*[!0-9]*) echo "perf: --soak-seconds expects whole seconds" >&2; exit 2 ;; esac
+case "$repeat" in ''|0|*[!0-9]*) echo "perf: --repeat expects a positive whole number" >&2; exit 2 ;; esac
 
 ALL="one_by_eight sixteen_by_sixteen sixteen_by_sixteen_aligned fast_120hz soak agent_restart server_restart stalled_subscriber silent_sensor outlier_storm malformed_flood"
 selected=${only//,/ }
@@ -184,12 +191,20 @@ wait_pids() { local p; for p in "$@"; do wait "$p" || true; done; }
 
 # --- load scenarios --------------------------------------------------------------------------
 load_scenario() {  # load_scenario NAME DESCRIPTION ACTORS SUBSCRIBERS RATE [BENCH-FLAGS...]
-  begin "$1" "$2"
-  start_server; set_server
-  meta "target $3 $4 $5"
-  run_bench bench --actors "$3" --subscribers "$4" --rate "$5" --seconds "$run_s" "${@:6}" ||
-    echo "perf: [$1] posecast-bench failed; see $dir/bench.log" >&2
-  finish
+  local run name
+  rm -rf "$out/$1".run*  # earlier runs of a larger --repeat
+  for run in $(seq "$repeat"); do
+    name=$1; [ "$run" -gt 1 ] && name=$1.run$run
+    begin "$name" "$2"
+    meta "run $run of $repeat"
+    echo "perf: [$name] machine before the run: $("$PY" "$ROOT/tools/perf/stall_probe.py" \
+      --seconds 3 --json "$dir/stall_probe.json")"
+    start_server; set_server
+    meta "target $3 $4 $5"
+    run_bench bench --actors "$3" --subscribers "$4" --rate "$5" --seconds "$run_s" "${@:6}" ||
+      echo "perf: [$name] posecast-bench failed; see $dir/bench.log" >&2
+    finish
+  done
 }
 
 scenario_one_by_eight() { load_scenario one_by_eight "1 actor x 8 subscribers at 40 Hz" 1 8 40; }

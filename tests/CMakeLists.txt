@@ -121,3 +121,8 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/ops/CMakeLists.txt AND TARGET posecast-ser
    AND TARGET posecast-bench)
   add_subdirectory(ops)
 endif()
+
+# The performance harness's own logic (tools/perf: repeated-run report, stall probe), run with
+# Debian's python3 and python3-matplotlib (scripts/setup.sh), as scripts/perf.sh runs it.
+add_test(NAME PerfToolsTest COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/perf/perf_tools_test.py -v)
+set_tests_properties(PerfToolsTest PROPERTIES LABELS tools)

@@ -178,67 +178,144 @@ def server_quantile_series(samples, q, window_s=10.0):
 # Load scenarios
 
 
-def load_section(name, res, plots_dir, lines, rel_plots):
+def group_runs(results, name):
+    """results[name] and its further runs NAME.run2, NAME.run3, ... (scripts/perf.sh --repeat),
+    in run order."""
+    prefix = name + ".run"
+    extra = sorted((int(k[len(prefix):]), k) for k in results
+                   if k.startswith(prefix) and k[len(prefix):].isdigit())
+    return [results[name]] + [results[k] for _, k in extra]
+
+
+def load_summary(name, res):
+    """The figures of one load run (None when posecast-bench wrote no report)."""
     meta, bench, samples = res["meta"], res.get("bench"), res.get("samples", [])
-    lines.append(f"### {meta.get('description', name)}\n")
     if bench is None:
-        lines.append("posecast-bench wrote no report (see its log in the results folder).\n")
         return None
     lat = bench["latency_ms"]
     subs = bench["subscribers"]
-    missed = sum(s["missed"] for s in subs)
-    gaps = sum(s["sequence_gaps"] for s in subs)
-    expected = sum(s["expected"] for s in subs)
-    dropped = sum(p.get("dropped_before_synthesis", 0) for p in bench["publishers"])
     t0 = int(meta["start_ns"]) / 1e9
     t1 = int(meta["end_ns"]) / 1e9
     cpu, rss = cpu_and_rss(samples, t0, t1)
     server_us, bench_us, bench_cores = cpu_per_pose(res, t0, t1)
-    lines.append("```sh\n" + "\n".join(meta["cmds"]) + "\n```\n")
-    lines.append(
-        "| load avg (start → end) | published | delivered of expected | missed (subscriber queues) "
-        "| superseded before synthesis | sequence gaps | rejected | server CPU (cores) | "
-        "bench CPU (cores) | CPU µs per pose written, server / bench | server RSS max (MiB) |")
-    lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
-    lines.append(
-        f"| {meta.get('load_start', '?')} → {meta.get('load_end', '?')} | "
-        f"{bench['frames_published']} | {bench['frames_delivered']} of {expected} | {missed} | "
-        f"{dropped} | {gaps} | {bench['frames_rejected']} | {fmt(cpu)} | {fmt(bench_cores)} | "
-        f"{fmt(server_us, 1)} / {fmt(bench_us, 1)} | {fmt(rss, 1)} |\n")
-    # The server's own histograms over the whole run (last scrape), for comparison: its ingest
-    # is the Publish reactor's work only, its end_to_end stops at the write's start (sent_ns).
-    last = next((r["metrics"] for r in reversed(samples) if r.get("metrics")), None)
-    lines.append("| stage (ms) | p50 | p90 | p99 | max | server histogram p50 / p99 |")
-    lines.append("|---|---|---|---|---|---|")
-    for stage in STAGES:
-        s = bench["stages"][stage]
-        srv = "–"
-        if last and stage != "delivery":
-            b = e2e_buckets(last, f"posecast_{stage}_seconds_bucket")
-            srv = (f"{fmt(histogram_quantile(b, 0.5) * 1e3)} / "
-                   f"{fmt(histogram_quantile(b, 0.99) * 1e3)}")
-        lines.append(f"| {stage} | {fmt(s['p50'])} | {fmt(s['p90'])} | {fmt(s['p99'])} | "
-                     f"{fmt(s['max'], 1)} | {srv} |")
-    lines.append("")
+    probe = res.get("stall_probe")
     return {
         "name": name,
         "p50": lat["p50"],
         "p90": lat["p90"],
         "p99": lat["p99"],
         "max": lat["max"],
-        "missed": missed,
-        "gaps": gaps,
-        "dropped": dropped,
+        "missed": sum(s["missed"] for s in subs),
+        "gaps": sum(s["sequence_gaps"] for s in subs),
+        "dropped": sum(p.get("dropped_before_synthesis", 0) for p in bench["publishers"]),
+        "published": bench["frames_published"],
+        "rejected": bench["frames_rejected"],
         "delivered": bench["frames_delivered"],
-        "expected": expected,
+        "expected": sum(s["expected"] for s in subs),
         "stages": bench["stages"],
+        "load_span": f"{meta.get('load_start', '?')} → {meta.get('load_end', '?')}",
         "load": f"{meta.get('load_start', '?').split()[0]}",
+        "stalled": probe["stalled_fraction_max"] if probe else float("nan"),
         "cpu": cpu,
         "bench_cpu": bench_cores,
         "server_us": server_us,
         "bench_us": bench_us,
         "rss": rss,
     }
+
+
+def median_run(summaries):
+    """The run whose end-to-end p99 is the median (the worse middle one of an even count)."""
+    ranked = sorted(summaries, key=lambda s: s["p99"])
+    return ranked[len(ranked) // 2]
+
+
+def load_section(name, runs, lines):
+    """Writes one load scenario (one or more runs, each {"meta", "bench", ...}); returns the
+    summary that stands for it: the only run, or the median run by p99 with all of them."""
+    meta = runs[0]["meta"]
+    lines.append(f"### {meta.get('description', name)}\n")
+    summaries = [load_summary(name, r) for r in runs]
+    if any(s is None for s in summaries):
+        lines.append("posecast-bench wrote no report for "
+                     f"{sum(s is None for s in summaries)} of {len(runs)} runs (see its log in "
+                     "the results folder).\n")
+    for i, s in enumerate(summaries):
+        if s is not None:
+            s["run"] = i + 1
+    summaries = [s for s in summaries if s is not None]
+    if not summaries:
+        return None
+    chosen = median_run(summaries)
+    res = runs[chosen["run"] - 1]
+    lines.append("```sh\n" + "\n".join(res["meta"]["cmds"]) + "\n```\n")
+    if len(summaries) > 1:
+        lines.append(
+            f"{len(summaries)} runs, each against a fresh server; the figures below are run "
+            f"{chosen['run']}, the median by end-to-end p99. *Machine stalled* is the largest "
+            "per-CPU share of time `tools/perf/stall_probe.py` lost in the 3 s before the run "
+            "(a pinned busy loop; gaps over 0.2 ms).\n")
+        lines.append("| run | machine stalled | p50 (ms) | p90 | p99 | max | solve p50 / p99 | "
+                     "fan-out p99 | delivery p99 | missed | delivered of expected |")
+        lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
+        for s in summaries:
+            st = s["stages"]
+            lines.append(
+                f"| {s['run']}{' (median)' if s is chosen else ''} | {fmt(100 * s['stalled'])} % "
+                f"| {fmt(s['p50'])} | {fmt(s['p90'])} | {fmt(s['p99'])} | {fmt(s['max'], 1)} | "
+                f"{fmt(st['solve']['p50'])} / {fmt(st['solve']['p99'])} | "
+                f"{fmt(st['fanout']['p99'])} | {fmt(st['delivery']['p99'])} | {s['missed']} | "
+                f"{s['delivered']} of {s['expected']} |")
+        lines.append("")
+    s = chosen
+    lines.append(
+        "| load avg (start → end) | machine stalled | published | delivered of expected | "
+        "missed (subscriber queues) | superseded before synthesis | sequence gaps | rejected | "
+        "server CPU (cores) | bench CPU (cores) | CPU µs per pose written, server / bench | "
+        "server RSS max (MiB) |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    lines.append(
+        f"| {s['load_span']} | {fmt(100 * s['stalled'])} % | {s['published']} | "
+        f"{s['delivered']} of {s['expected']} | {s['missed']} | {s['dropped']} | {s['gaps']} | "
+        f"{s['rejected']} | {fmt(s['cpu'])} | {fmt(s['bench_cpu'])} | "
+        f"{fmt(s['server_us'], 1)} / {fmt(s['bench_us'], 1)} | {fmt(s['rss'], 1)} |\n")
+    # The server's own histograms over the whole run (last scrape), for comparison: its ingest
+    # is the Publish reactor's work only, its end_to_end stops at the write's start (sent_ns).
+    last = next((r["metrics"] for r in reversed(res.get("samples", [])) if r.get("metrics")),
+                None)
+    lines.append("| stage (ms) | p50 | p90 | p99 | max | server histogram p50 / p99 |")
+    lines.append("|---|---|---|---|---|---|")
+    for stage in STAGES:
+        st = s["stages"][stage]
+        srv = "–"
+        if last and stage != "delivery":
+            b = e2e_buckets(last, f"posecast_{stage}_seconds_bucket")
+            srv = (f"{fmt(histogram_quantile(b, 0.5) * 1e3)} / "
+                   f"{fmt(histogram_quantile(b, 0.99) * 1e3)}")
+        lines.append(f"| {stage} | {fmt(st['p50'])} | {fmt(st['p90'])} | {fmt(st['p99'])} | "
+                     f"{fmt(st['max'], 1)} | {srv} |")
+    lines.append("")
+    # Losses count over every run, not only the median one.
+    s["runs"] = len(summaries)
+    for key in ("missed", "dropped", "delivered", "expected"):
+        s["all_" + key] = sum(r[key] for r in summaries)
+    return s
+
+
+def target_rows(label, s, p50_target, p99_target, missed_label):
+    """The target table's rows for one load scenario's summary (see load_section)."""
+    runs = f" (median of {s['runs']} runs)" if s["runs"] > 1 else ""
+    rows = []
+    for q, target in (("p50", p50_target), ("p99", p99_target)):
+        if target is not None:
+            rows.append(f"| {label}: {q} ≤ {target:g} ms | {fmt(s[q])} ms{runs} | "
+                        f"{ok(s[q] <= target)} |")
+    every = " (all runs)" if s["runs"] > 1 else ""
+    rows.append(f"| {label}: {missed_label} | {s['all_missed']} missed, {s['all_dropped']} "
+                f"superseded before synthesis, {s['all_delivered']} of {s['all_expected']} "
+                f"delivered{every} | "
+                f"{ok(s['all_missed'] == 0 and s['all_delivered'] == s['all_expected'])} |")
+    return rows
 
 
 def plot_stages(summaries, path):
@@ -678,13 +755,14 @@ def main():
 
     load_names = [n for n in ("one_by_eight", "sixteen_by_sixteen", "sixteen_by_sixteen_aligned",
                               "fast_120hz") if n in results]
+    load_runs = {n: group_runs(results, n) for n in load_names}
     summaries = []
     verdict = []
     if load_names:
         L.append("## Load\n")
         L.append(note_text)
         for n in load_names:
-            s = load_section(n, results[n], args.plots, L, rel_plots)
+            s = load_section(n, load_runs[n], L)
             if s:
                 summaries.append(s)
         if summaries:
@@ -707,23 +785,13 @@ def main():
     by = {s["name"]: s for s in summaries}
     T = ["## Against the targets (DESIGN.md §5)\n",
          "| target | measured | met |", "|---|---|---|"]
-    if "one_by_eight" in by:
-        s = by["one_by_eight"]
-        T.append(f"| 1 × 8 at 40 Hz: p50 ≤ {TARGET_1X8_P50_MS:g} ms | {fmt(s['p50'])} ms | "
-                 f"{ok(s['p50'] <= TARGET_1X8_P50_MS)} |")
-        T.append(f"| 1 × 8 at 40 Hz: p99 ≤ {TARGET_1X8_P99_MS:g} ms | {fmt(s['p99'])} ms | "
-                 f"{ok(s['p99'] <= TARGET_1X8_P99_MS)} |")
-        T.append(f"| 1 × 8 at 40 Hz: nothing missed | {s['missed']} missed, {s['dropped']} "
-                 f"superseded before synthesis, {s['delivered']} of {s['expected']} delivered | "
-                 f"{ok(s['missed'] == 0 and s['delivered'] == s['expected'])} |")
-    if "sixteen_by_sixteen" in by:
-        s = by["sixteen_by_sixteen"]
-        T.append(f"| 16 × 16 at 40 Hz: p99 ≤ {TARGET_16X16_P99_MS:g} ms | {fmt(s['p99'])} ms | "
-                 f"{ok(s['p99'] <= TARGET_16X16_P99_MS)} |")
-        T.append(f"| 16 × 16 at 40 Hz: nothing missed by subscribers that keep up | "
-                 f"{s['missed']} missed, {s['dropped']} superseded before synthesis, "
-                 f"{s['delivered']} of {s['expected']} delivered | "
-                 f"{ok(s['missed'] == 0 and s['delivered'] == s['expected'])} |")
+    for name, label, p50_target, p99_target, missed_label in (
+            ("one_by_eight", "1 × 8 at 40 Hz", TARGET_1X8_P50_MS, TARGET_1X8_P99_MS,
+             "nothing missed"),
+            ("sixteen_by_sixteen", "16 × 16 at 40 Hz", None, TARGET_16X16_P99_MS,
+             "nothing missed by subscribers that keep up")):
+        if name in by:
+            T.extend(target_rows(label, by[name], p50_target, p99_target, missed_label))
     if soak:
         T.append(f"| memory flat over {args.soak_seconds} s (growth after the first minute ≤ "
                  f"{SOAK_FLAT_GROWTH_MIB:g} MiB) | {fmt(soak['first'], 1)} → "
@@ -731,11 +799,14 @@ def main():
                  f"{fmt(soak['slope'], 3)} MiB/min) | {ok(soak['flat'])} |")
     T.append("")
     if summaries:
-        T.append("| scenario | load avg (1 min) | p50 (ms) | p90 | p99 | max | superseded | "
-                 "server CPU (cores) | bench CPU (cores) | CPU µs/pose server / bench |")
-        T.append("|---|---|---|---|---|---|---|---|---|---|")
+        T.append("| scenario | load avg (1 min) | machine stalled | p50 (ms) | p90 | p99 | max | "
+                 "superseded | server CPU (cores) | bench CPU (cores) | "
+                 "CPU µs/pose server / bench |")
+        T.append("|---|---|---|---|---|---|---|---|---|---|---|")
         for s in summaries:
-            T.append(f"| {s['name']} | {s['load']} | {fmt(s['p50'])} | {fmt(s['p90'])} | "
+            name = s["name"] + (f" (median of {s['runs']} runs)" if s["runs"] > 1 else "")
+            T.append(f"| {name} | {s['load']} | {fmt(100 * s['stalled'])} % | "
+                     f"{fmt(s['p50'])} | {fmt(s['p90'])} | "
                      f"{fmt(s['p99'])} | {fmt(s['max'], 1)} | {s['dropped']} | {fmt(s['cpu'])} | "
                      f"{fmt(s['bench_cpu'])} | {fmt(s['server_us'], 1)} / "
                      f"{fmt(s['bench_us'], 1)} |")
