@@ -748,14 +748,15 @@ def main():
     L.append(f"Machine: {machine()}, shared with other sessions (the load averages are the "
              "1/5/15-minute figures from /proc/loadavg at the start and end of each "
              "scenario).\n")
-    L.append("```sh\nnice -n 5 scripts/perf.sh" + (" --quick" if args.quick else "") +
-             ("" if args.soak_seconds == 600 else f" --soak-seconds {args.soak_seconds}") +
-             "\n```\n")
-    head_len = len(L)
-
     load_names = [n for n in ("one_by_eight", "sixteen_by_sixteen", "sixteen_by_sixteen_aligned",
                               "fast_120hz") if n in results]
     load_runs = {n: group_runs(results, n) for n in load_names}
+    repeat = max((len(r) for r in load_runs.values()), default=1)
+    L.append("```sh\nnice -n 5 scripts/perf.sh" + (" --quick" if args.quick else "") +
+             ("" if args.soak_seconds == 600 else f" --soak-seconds {args.soak_seconds}") +
+             ("" if repeat == 1 else f" --repeat {repeat}") + "\n```\n")
+    head_len = len(L)
+
     summaries = []
     verdict = []
     if load_names:
