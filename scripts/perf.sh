@@ -7,7 +7,8 @@
 #   --quick          short durations (a smoke run); writes DIR/performance.md, not docs/
 #   --soak-seconds N length of the soak (default 600; 20 with --quick)
 #   --only LIST      comma-separated scenario names (default: all), from:
-#                    one_by_eight sixteen_by_sixteen sixteen_by_sixteen_aligned fast_120hz soak
+#                    one_by_eight one_by_eight_one_cpu sixteen_by_sixteen
+#                    sixteen_by_sixteen_aligned fast_120hz soak
 #                    agent_restart server_restart stalled_subscriber silent_sensor outlier_storm
 #                    malformed_flood
 #   --repeat N       run each load scenario N times (default 1), each against a fresh server,
@@ -56,7 +57,7 @@ fi
 case "$soak_seconds" in ''|*[!0-9]*) echo "perf: --soak-seconds expects whole seconds" >&2; exit 2 ;; esac
 case "$repeat" in ''|0|*[!0-9]*) echo "perf: --repeat expects a positive whole number" >&2; exit 2 ;; esac
 
-ALL="one_by_eight sixteen_by_sixteen sixteen_by_sixteen_aligned fast_120hz soak agent_restart server_restart stalled_subscriber silent_sensor outlier_storm malformed_flood"
+ALL="one_by_eight one_by_eight_one_cpu sixteen_by_sixteen sixteen_by_sixteen_aligned fast_120hz soak agent_restart server_restart stalled_subscriber silent_sensor outlier_storm malformed_flood"
 selected=${only//,/ }
 : "${selected:=$ALL}"
 for s in $selected; do
@@ -138,11 +139,12 @@ skip() {
 
 # --- server ----------------------------------------------------------------------------------
 server_pid="" grpc_port="" metrics_port="" sampler_pid=""
+cpu_wrap=()  # a command prefix for the server and the bench (taskset), empty by default
 start_server() {  # start_server [--listen ADDR] [server flags...]
   local listen=127.0.0.1:0
   if [ "${1:-}" = --listen ]; then listen=$2; shift 2; fi
   rm -f "$dir/ports"
-  "$SERVER" --listen "$listen" --metrics-listen 127.0.0.1:0 --port-file "$dir/ports" "$@" \
+  "${cpu_wrap[@]}" "$SERVER" --listen "$listen" --metrics-listen 127.0.0.1:0 --port-file "$dir/ports" "$@" \
     >>"$dir/server.log" 2>&1 &
   server_pid=$!; track "$server_pid"
   for _ in $(seq 200); do [ -f "$dir/ports" ] && break; sleep 0.05; done
@@ -159,19 +161,19 @@ start_server() {  # start_server [--listen ADDR] [server flags...]
     --out "$dir/samples.jsonl" &
   sampler_pid=$!; track "$sampler_pid"
   meta "server_pid $server_pid"
-  meta "cmd $(basename "$SERVER") --listen $listen --metrics-listen 127.0.0.1:0 --port-file ports${*:+ $*}"
+  meta "cmd ${cpu_wrap[*]}${cpu_wrap:+ }$(basename "$SERVER") --listen $listen --metrics-listen 127.0.0.1:0 --port-file ports${*:+ $*}"
 }
 server=""  # HOST:PORT of the current server
 set_server() { server=127.0.0.1:$grpc_port; }
 
 run_bench() {  # run_bench NAME BENCH-FLAGS... (waits for it; its CPU time to NAME.cpu.json)
   local name=$1; shift
-  meta "cmd $(basename "$BENCH") --server 127.0.0.1:PORT $* --json $name.json"
+  meta "cmd ${cpu_wrap[*]}${cpu_wrap:+ }$(basename "$BENCH") --server 127.0.0.1:PORT $* --json $name.json"
   if [ -x /usr/bin/time ]; then
     /usr/bin/time -o "$dir/$name.cpu.json" -f '{"user_s": %U, "sys_s": %S, "wall_s": %e}' \
-      "$BENCH" --server "$server" "$@" --json "$dir/$name.json" 2>"$dir/$name.log"
+      "${cpu_wrap[@]}" "$BENCH" --server "$server" "$@" --json "$dir/$name.json" 2>"$dir/$name.log"
   else
-    "$BENCH" --server "$server" "$@" --json "$dir/$name.json" 2>"$dir/$name.log"
+    "${cpu_wrap[@]}" "$BENCH" --server "$server" "$@" --json "$dir/$name.json" 2>"$dir/$name.log"
   fi
 }
 start_sub() {  # start_sub NAME ACTOR SECONDS: posecast-sub with per-frame JSON; sets sub_pid
@@ -208,6 +210,15 @@ load_scenario() {  # load_scenario NAME DESCRIPTION ACTORS SUBSCRIBERS RATE [BEN
 }
 
 scenario_one_by_eight() { load_scenario one_by_eight "1 actor x 8 subscribers at 40 Hz" 1 8 40; }
+# The same with the server and the bench on one CPU (the first this script may use): no
+# hand-off of a frame has to wake the other vCPU, which is what this VM makes slow
+# (docs/operations.md, "Latency on virtual machines").
+scenario_one_by_eight_one_cpu() {
+  cpu_wrap=(taskset -c "$(taskset -pc $$ | sed 's/.*: //; s/[-,].*//')")
+  load_scenario one_by_eight_one_cpu \
+    "1 actor x 8 subscribers at 40 Hz, server and bench on one CPU (${cpu_wrap[*]})" 1 8 40
+  cpu_wrap=()
+}
 scenario_sixteen_by_sixteen() {
   load_scenario sixteen_by_sixteen "16 actors x 16 subscribers at 40 Hz" 16 16 40
 }

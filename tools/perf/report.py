@@ -748,8 +748,8 @@ def main():
     L.append(f"Machine: {machine()}, shared with other sessions (the load averages are the "
              "1/5/15-minute figures from /proc/loadavg at the start and end of each "
              "scenario).\n")
-    load_names = [n for n in ("one_by_eight", "sixteen_by_sixteen", "sixteen_by_sixteen_aligned",
-                              "fast_120hz") if n in results]
+    load_names = [n for n in ("one_by_eight", "one_by_eight_one_cpu", "sixteen_by_sixteen",
+                              "sixteen_by_sixteen_aligned", "fast_120hz") if n in results]
     load_runs = {n: group_runs(results, n) for n in load_names}
     repeat = max((len(r) for r in load_runs.values()), default=1)
     L.append("```sh\nnice -n 5 scripts/perf.sh" + (" --quick" if args.quick else "") +
@@ -789,6 +789,8 @@ def main():
     for name, label, p50_target, p99_target, missed_label in (
             ("one_by_eight", "1 × 8 at 40 Hz", TARGET_1X8_P50_MS, TARGET_1X8_P99_MS,
              "nothing missed"),
+            ("one_by_eight_one_cpu", "1 × 8 at 40 Hz, server and bench on one CPU",
+             TARGET_1X8_P50_MS, TARGET_1X8_P99_MS, "nothing missed"),
             ("sixteen_by_sixteen", "16 × 16 at 40 Hz", None, TARGET_16X16_P99_MS,
              "nothing missed by subscribers that keep up")):
         if name in by:
