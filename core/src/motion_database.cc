@@ -328,7 +328,6 @@ class SectionReader {
  public:
   SectionReader(const Image& image, const Section& section, const std::string& source)
       : image_(image),
-        begin_(section.offset),
         end_(section.offset + section.size),
         pos_(section.offset),
         name_(section.name),
@@ -358,7 +357,6 @@ class SectionReader {
 
  private:
   const Image& image_;
-  uint64_t begin_;
   uint64_t end_;
   uint64_t pos_;
   uint64_t record_ = 0;
