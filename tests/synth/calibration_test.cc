@@ -542,11 +542,11 @@ absl::StatusOr<SkeletonModel> LearnLeavingOut(const std::vector<Skeleton>& subje
   return SkeletonModel::Learn(others);
 }
 
-// Real CMU bone lengths on the model's template (its mean directions; the real ASFs with their own
-// directions are measured by the Table 1 script in docs/calibration.md), each calibrated with a
-// model learnt from the other subjects.
-TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
-  POSECAST_REQUIRE_SHARED_DATA(data);
+// Leave-one-subject-out over CMU subjects 0, 5 and 12, two simulated sessions each (seeds 1 and
+// 2): `make_truth(model, subject)` gives the skeleton the session simulates, and
+// `check(model, truth, simulation, result, label)` asserts on each calibrated session.
+template <typename MakeTruth, typename Check>
+void ForEachLeaveOneOutSession(const std::string& data, MakeTruth make_truth, Check check) {
   std::vector<std::string> paths;
   std::vector<Skeleton> skeletons;
   ASSERT_NO_FATAL_FAILURE(ReadCmuSubjects(data, &paths, &skeletons));
@@ -554,67 +554,73 @@ TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
   for (size_t test : {size_t{0}, size_t{5}, size_t{12}}) {
     absl::StatusOr<SkeletonModel> model = LearnLeavingOut(skeletons, test);
     ASSERT_TRUE(model.ok()) << model.status();
+    absl::StatusOr<Skeleton> truth = make_truth(*model, skeletons[test]);
+    ASSERT_TRUE(truth.ok()) << paths[test] << ": " << truth.status();
     for (uint32_t seed = 1; seed <= 2; ++seed) {
       CalibrationSimulationOptions options;
       options.seed = seed;
-      absl::StatusOr<Skeleton> truth =
-          WithBoneLengths(model->template_skeleton(), *BoneLengths(skeletons[test]));
-      ASSERT_TRUE(truth.ok()) << truth.status();
       absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(*truth, options);
       ASSERT_TRUE(sim.ok()) << sim.status();
       absl::StatusOr<CalibrationResult> result = CalibrateRecording(*model, sim->recording);
       ASSERT_TRUE(result.ok()) << paths[test] << ": " << result.status();
-      const Errors e = Compare(*result, *truth, sim->layout);
-      const std::string what = paths[test] + " seed " + std::to_string(seed);
-      std::cout << what << ": " << Describe(e) << ", " << result->total_seconds << " s\n";
-      // Issue 4's 2 % / 5 % are not met on real CMU lengths (docs/calibration.md, "Limits"):
-      // these are the bounds we hold ourselves to until they are.
-      EXPECT_LE(Median(e.observed), kCmuMedianLengthErrorTol) << what;
-      EXPECT_LE(Max(e.observed), kCmuWorstLengthErrorTol) << what;
-      EXPECT_LE(e.max_translation_m, kOffsetTranslationTolM) << what;
-      EXPECT_LE(e.max_rotation_deg, kOffsetRotationTolDeg) << what;
+      check(*model, *truth, *sim, *result, paths[test] + " seed " + std::to_string(seed));
     }
   }
+}
+
+// Real CMU bone lengths on the model's template (its mean directions; the real ASFs with their own
+// directions are measured by the Table 1 script in docs/calibration.md), each calibrated with a
+// model learnt from the other subjects.
+TEST(CmuCalibrationTest, RecoversSubjectsLeaveOneOut) {
+  POSECAST_REQUIRE_SHARED_DATA(data);
+  ForEachLeaveOneOutSession(
+      data,
+      [](const SkeletonModel& model, const Skeleton& subject) -> absl::StatusOr<Skeleton> {
+        absl::StatusOr<std::vector<double>> lengths = BoneLengths(subject);
+        if (!lengths.ok()) return lengths.status();
+        return WithBoneLengths(model.template_skeleton(), *lengths);
+      },
+      [](const SkeletonModel&, const Skeleton& truth, const SimulatedCalibration& sim,
+         const CalibrationResult& result, const std::string& what) {
+        const Errors e = Compare(result, truth, sim.layout);
+        std::cout << what << ": " << Describe(e) << ", " << result.total_seconds << " s\n";
+        // Issue 4's 2 % / 5 % are not met on real CMU lengths (docs/calibration.md, "Limits"):
+        // these are the bounds we hold ourselves to until they are.
+        EXPECT_LE(Median(e.observed), kCmuMedianLengthErrorTol) << what;
+        EXPECT_LE(Max(e.observed), kCmuWorstLengthErrorTol) << what;
+        EXPECT_LE(e.max_translation_m, kOffsetTranslationTolM) << what;
+        EXPECT_LE(e.max_rotation_deg, kOffsetRotationTolDeg) << what;
+      });
 }
 
 // The real CMU ASFs as truth, directions included: bone vectors bring the worst observed bone
 // direction closer than the mean skeleton's, and the lengths stay within Table 1's bounds.
 TEST(CmuCalibrationTest, BoneVectorsOnTheRealSubjectsLeaveOneOut) {
   POSECAST_REQUIRE_SHARED_DATA(data);
-  std::vector<std::string> paths;
-  std::vector<Skeleton> skeletons;
-  ASSERT_NO_FATAL_FAILURE(ReadCmuSubjects(data, &paths, &skeletons));
-  ASSERT_GE(skeletons.size(), 13u);
-  for (size_t test : {size_t{0}, size_t{5}, size_t{12}}) {
-    absl::StatusOr<SkeletonModel> model = LearnLeavingOut(skeletons, test);
-    ASSERT_TRUE(model.ok()) << model.status();
-    const Skeleton& truth = skeletons[test];
-    const std::vector<Eigen::Vector3d> want = *BoneDirections(truth);
-    for (uint32_t seed = 1; seed <= 2; ++seed) {
-      CalibrationSimulationOptions options;
-      options.seed = seed;
-      absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
-      ASSERT_TRUE(sim.ok()) << sim.status();
-      absl::StatusOr<CalibrationResult> result = CalibrateRecording(*model, sim->recording);
-      ASSERT_TRUE(result.ok()) << paths[test] << ": " << result.status();
-      ASSERT_TRUE(result->directions_calibrated);
-      const Errors e = Compare(*result, truth, sim->layout);
-      double worst = 0.0, worst_mean = 0.0;
-      for (size_t b = 0; b < want.size(); ++b) {
-        if (!result->bone_observed[b]) continue;
-        worst = std::max(worst, AngleDeg(result->bone_directions[b], want[b]));
-        worst_mean = std::max(worst_mean, AngleDeg(result->prior_directions[b], want[b]));
-      }
-      const std::string what = paths[test] + " seed " + std::to_string(seed);
-      std::cout << what << " (real ASF): " << Describe(e) << "; worst direction " << worst
-                << " deg (mean skeleton " << worst_mean << ")\n";
-      EXPECT_LT(worst, worst_mean) << what;
-      EXPECT_LE(Median(e.observed), kCmuRealMedianLengthErrorTol) << what;
-      EXPECT_LE(Max(e.observed), kCmuRealWorstLengthErrorTol) << what;
-      EXPECT_LE(e.max_translation_m, kCmuRealOffsetTranslationTolM) << what;
-      EXPECT_LE(e.max_rotation_deg, kOffsetRotationTolDeg) << what;
-    }
-  }
+  ForEachLeaveOneOutSession(
+      data,
+      [](const SkeletonModel&, const Skeleton& subject) -> absl::StatusOr<Skeleton> {
+        return subject;
+      },
+      [](const SkeletonModel&, const Skeleton& truth, const SimulatedCalibration& sim,
+         const CalibrationResult& result, const std::string& what) {
+        ASSERT_TRUE(result.directions_calibrated);
+        const std::vector<Eigen::Vector3d> want = *BoneDirections(truth);
+        const Errors e = Compare(result, truth, sim.layout);
+        double worst = 0.0, worst_mean = 0.0;
+        for (size_t b = 0; b < want.size(); ++b) {
+          if (!result.bone_observed[b]) continue;
+          worst = std::max(worst, AngleDeg(result.bone_directions[b], want[b]));
+          worst_mean = std::max(worst_mean, AngleDeg(result.prior_directions[b], want[b]));
+        }
+        std::cout << what << " (real ASF): " << Describe(e) << "; worst direction " << worst
+                  << " deg (mean skeleton " << worst_mean << ")\n";
+        EXPECT_LT(worst, worst_mean) << what;
+        EXPECT_LE(Median(e.observed), kCmuRealMedianLengthErrorTol) << what;
+        EXPECT_LE(Max(e.observed), kCmuRealWorstLengthErrorTol) << what;
+        EXPECT_LE(e.max_translation_m, kCmuRealOffsetTranslationTolM) << what;
+        EXPECT_LE(e.max_rotation_deg, kOffsetRotationTolDeg) << what;
+      });
 }
 
 }  // namespace
