@@ -26,6 +26,7 @@ using internal::Trim;
 // written-back values finite. The bound is on the value as WriteAmc writes it (degrees, file
 // length units), so a `:RADIANS` file is held to the same angles as a `:DEGREES` one.
 constexpr double kMaxMagnitude = 1e15;
+constexpr double kMaxRadians = kMaxMagnitude * kPi / 180.0;
 
 bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 
@@ -106,8 +107,8 @@ absl::StatusOr<Motion> ParseAmc(std::string_view text, const Skeleton& skeleton,
 
   TextScanner scanner(text, source);
   bool angles_given = false;
-  std::vector<double> scale;      // file value → metres / radians, per DOF
-  std::vector<double> max_value;  // largest |file value| per DOF (kMaxMagnitude once written)
+  std::vector<double> scale;  // file value → metres / radians, per DOF
+  bool radians = false;       // `:RADIANS`: angles are bounded by kMaxRadians
   std::vector<int> seen_in_frame(num_joints, -1);
   int frame_index = -1;
   long long frame_number = 0;
@@ -119,12 +120,10 @@ absl::StatusOr<Motion> ParseAmc(std::string_view text, const Skeleton& skeleton,
 
   auto set_scales = [&](bool degrees) {
     scale.resize(num_dofs);
-    max_value.resize(num_dofs);
+    radians = !degrees;
     for (int d = 0; d < num_dofs; ++d) {
-      const bool radians = IsRotation(skeleton.dofs()[d].type) && !degrees;
       scale[d] = IsRotation(skeleton.dofs()[d].type) ? (degrees ? kPi / 180.0 : 1.0)
                                                      : skeleton.units().length_to_m;
-      max_value[d] = radians ? kMaxMagnitude * kPi / 180.0 : kMaxMagnitude;
     }
   };
 
@@ -211,11 +210,12 @@ absl::StatusOr<Motion> ParseAmc(std::string_view text, const Skeleton& skeleton,
                                     "), got ", k));
       }
       double value;
-      if (!ParseDouble(token, &value) || std::abs(value) > max_value[first + k] ||
+      const bool in_radians = radians && IsRotation(skeleton.dofs()[first + k].type);
+      if (!ParseDouble(token, &value) ||
+          std::abs(value) > (in_radians ? kMaxRadians : kMaxMagnitude) ||
           !std::isfinite(value * scale[first + k])) {
-        const bool radians = max_value[first + k] != kMaxMagnitude;
         return scanner.Error(
-            StrCat("expected a finite number (magnitude at most 1e15", radians ? " degrees" : "",
+            StrCat("expected a finite number (magnitude at most 1e15", in_radians ? " degrees" : "",
                    ") for ", Quote(skeleton.dof_names()[first + k]), ", got ", Quote(token)));
       }
       out[k] = value * scale[first + k];
