@@ -41,6 +41,19 @@ RigidTransform TransformFromProto(const pb::Transform& t) {
   return RigidTransform{FromQuat(t.rotation()), FromVec3(t.translation_m())};
 }
 
+namespace {
+
+std::vector<SiteAttachment> SensorSitesFromProto(const pb::SensorLayout& layout) {
+  std::vector<SiteAttachment> sites;
+  sites.reserve(layout.sites_size());
+  for (const pb::SiteAttachment& site : layout.sites()) {
+    sites.push_back(SiteAttachment{site.joint(), TransformFromProto(site.offset())});
+  }
+  return sites;
+}
+
+}  // namespace
+
 CalibrationOutcome CalibrationOutcomeFromProto(const pb::CalibrationResult& r) {
   CalibrationOutcome out;
   out.applied = r.applied();
@@ -53,12 +66,7 @@ CalibrationOutcome CalibrationOutcomeFromProto(const pb::CalibrationResult& r) {
                                 b.direction_change_deg(), b.direction_sd_deg()});
   }
   out.directions_calibrated = r.directions_calibrated();
-  for (const pb::SiteAttachment& a : r.sensor_layout().sites()) {
-    SiteAttachment site;
-    site.joint_name = a.joint();
-    site.offset = TransformFromProto(a.offset());
-    out.sensor_sites.push_back(site);
-  }
+  out.sensor_sites = SensorSitesFromProto(r.sensor_layout());
   for (const pb::SensorOffsetUncertainty& u : r.sensor_uncertainties()) {
     out.translation_sd_m.push_back(FromVec3(u.translation_sd_m()));
     out.rotation_sd_rad.push_back(u.rotation_sd_rad());
@@ -138,9 +146,7 @@ absl::StatusOr<ActorSkeleton> SkeletonFromProto(const pb::SkeletonInfo& info) {
   } else {
     out.rest_pose = out.skeleton.RestPose();
   }
-  for (const pb::SiteAttachment& site : info.sensor_layout().sites()) {
-    out.sensor_sites.push_back(SiteAttachment{site.joint(), TransformFromProto(site.offset())});
-  }
+  out.sensor_sites = SensorSitesFromProto(info.sensor_layout());
   return out;
 }
 
