@@ -28,9 +28,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   absl::StatusOr<posecast::CalibrationRecording> recording =
       posecast::ParseCalibrationRecording(text, "fuzz.rec");
   if (!recording.ok()) {
-    if (recording.status().message().find("fuzz.rec") == std::string_view::npos) {
-      Fail("error does not name the source", std::string(recording.status().message()));
-    }
+    posecast::fuzz::CheckErrorNamesSource(recording.status(), "fuzz.rec");
     return 0;
   }
   const std::string written = posecast::WriteCalibrationRecording(*recording);

@@ -1,5 +1,5 @@
-// Checks shared by the round-trip fuzzers: relative closeness and a failure that prints what was
-// written before aborting (libFuzzer then saves the input).
+// Checks shared by the round-trip fuzzers: relative closeness, errors that name their source, and
+// a failure that prints what was written before aborting (libFuzzer then saves the input).
 #ifndef POSECAST_TESTS_FUZZ_FUZZ_CHECK_H_
 #define POSECAST_TESTS_FUZZ_FUZZ_CHECK_H_
 
@@ -8,6 +8,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <string_view>
+
+#include "absl/status/status.h"
 
 namespace posecast::fuzz {
 
@@ -18,6 +21,12 @@ inline bool RelativelyClose(double a, double b, double relative_tol) {
 [[noreturn]] inline void Fail(const char* what, const std::string& written) {
   std::fprintf(stderr, "%s\n--- written ---\n%s\n", what, written.c_str());
   std::abort();
+}
+
+// A parser's error must name the source it was given.
+inline void CheckErrorNamesSource(const absl::Status& error, std::string_view source) {
+  const std::string message(error.message());
+  if (message.find(source) == std::string::npos) Fail("error does not name the source", message);
 }
 
 }  // namespace posecast::fuzz

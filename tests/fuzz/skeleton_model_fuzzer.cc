@@ -28,9 +28,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   absl::StatusOr<posecast::SkeletonModel> model = posecast::SkeletonModel::Parse(text, "fuzz.skm");
   if (!model.ok()) {
-    if (model.status().message().find("fuzz.skm") == std::string_view::npos) {
-      Fail("error does not name the source", std::string(model.status().message()));
-    }
+    posecast::fuzz::CheckErrorNamesSource(model.status(), "fuzz.skm");
     return 0;
   }
   const std::string written = model->Serialize();
