@@ -455,6 +455,15 @@ Eigen::VectorXd CovarianceEigenvalues(const Eigen::MatrixXd& y) {
   return eig.eigenvalues().reverse();
 }
 
+// Fits LPCA (which ignores the input) on the neighbour poses `y` alone into `prior`.
+void FitLpcaOnPoses(const Eigen::MatrixXd& y, const LocalModelOptions& options, Prior* prior) {
+  const int k = static_cast<int>(y.rows()), n = static_cast<int>(y.cols());
+  auto model = Create(LocalModelKind::kLpca, k, 1, n, options);
+  ASSERT_NE(model, nullptr);
+  model->Fit(Eigen::MatrixXd::Zero(k, 1), y, Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(n),
+             prior);
+}
+
 // LPCA's prior information built explicitly from Eigen's full eigensolver: the leading `r`
 // components with variance λ + floor², the rest of the space at floor².
 Eigen::MatrixXd ExpectedLpcaInformation(const Eigen::MatrixXd& y, int r, double floor) {
@@ -480,11 +489,8 @@ TEST(LocalModelTest, LpcaInformationMatchesExplicitConstruction) {
   LocalModelOptions options = TestOptions();
   options.energy = 0.95;
   options.sigma_floor_rad = 0.02;
-  auto model = Create(LocalModelKind::kLpca, kK, 1, kN, options);
-  ASSERT_NE(model, nullptr);
   Prior prior(kN);
-  model->Fit(Eigen::MatrixXd::Zero(kK, 1), y, Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(kN),
-             &prior);
+  ASSERT_NO_FATAL_FAILURE(FitLpcaOnPoses(y, options, &prior));
 
   // Reference: covariance eigen-decomposition, the same energy rule.
   const Eigen::VectorXd lambda = CovarianceEigenvalues(y);
@@ -522,11 +528,8 @@ TEST(LocalModelTest, LpcaInformationMatchesAFullEigensolverAtEveryK) {
     options.energy = 1.0;
     options.max_components = 8;
     options.sigma_floor_rad = 0.02;
-    auto model = Create(LocalModelKind::kLpca, k, 1, kN, options);
-    ASSERT_NE(model, nullptr);
     Prior prior(kN);
-    model->Fit(Eigen::MatrixXd::Zero(k, 1), y, Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(kN),
-               &prior);
+    ASSERT_NO_FATAL_FAILURE(FitLpcaOnPoses(y, options, &prior));
 
     const Eigen::MatrixXd expected =
         ExpectedLpcaInformation(y, std::min(8, k - 1), options.sigma_floor_rad);
@@ -696,11 +699,8 @@ TEST(LocalModelTest, DefaultComponentsAreEachMethodsValidatedSetting) {
   LocalModelOptions options = TestOptions();
   options.max_components = 0;
   options.energy = 1.0;
-  auto lpca = Create(LocalModelKind::kLpca, kK, 1, kN, options);
-  ASSERT_NE(lpca, nullptr);
   Prior prior(kN);
-  lpca->Fit(Eigen::MatrixXd::Zero(kK, 1), y, Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(kN),
-            &prior);
+  ASSERT_NO_FATAL_FAILURE(FitLpcaOnPoses(y, options, &prior));
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(PriorInformation(prior));
   const double floor_information = 1.0 / (options.sigma_floor_rad * options.sigma_floor_rad);
   int loose = 0;
