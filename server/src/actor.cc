@@ -6,8 +6,10 @@
 
 namespace posecast::server {
 
-Actor::Actor(std::string name, int64_t created_ns)
-    : name_(std::move(name)), created_ns_(created_ns) {}
+Actor::Actor(std::string name, int64_t created_ns, int input_queue_frames)
+    : name_(std::move(name)),
+      created_ns_(created_ns),
+      queue_(static_cast<size_t>(std::clamp(input_queue_frames, 1, kMaxInputQueueFrames))) {}
 
 Actor::IngestOutcome Actor::Ingest(PendingFrame frame, uint64_t stream_id) {
   IngestOutcome out;
@@ -36,11 +38,15 @@ Actor::IngestOutcome Actor::Ingest(PendingFrame frame, uint64_t stream_id) {
     std::lock_guard taps(taps_mu_);
     for (const std::shared_ptr<FrameTap>& tap : taps_) tap->Add(frame.frame, frame.capture_ns);
   }
-  if (pending_.has_value()) {
+  if (queue_count_ == queue_.size()) {
+    // Full: the oldest waiting frame gives way (synthesis fell behind; the newest wins).
+    queue_head_ = (queue_head_ + 1) % queue_.size();
+    --queue_count_;
     out.superseded = true;
     frames_dropped_.fetch_add(1, std::memory_order_relaxed);
   }
-  pending_ = std::move(frame);
+  queue_[(queue_head_ + queue_count_) % queue_.size()] = std::move(frame);
+  ++queue_count_;
   if (!scheduled_) {
     scheduled_ = true;
     out.schedule = true;
@@ -50,20 +56,26 @@ Actor::IngestOutcome Actor::Ingest(PendingFrame frame, uint64_t stream_id) {
 
 bool Actor::TakePending(PendingFrame* out) {
   std::lock_guard lock(slot_mu_);
-  if (!pending_.has_value()) {
+  if (queue_count_ == 0) {
     scheduled_ = false;
     return false;
   }
-  *out = std::move(*pending_);
-  pending_.reset();
+  *out = std::move(queue_[queue_head_]);
+  queue_head_ = (queue_head_ + 1) % queue_.size();
+  --queue_count_;
   busy_ = true;
   return true;
+}
+
+int Actor::frames_waiting() const {
+  std::lock_guard lock(slot_mu_);
+  return static_cast<int>(queue_count_);
 }
 
 bool Actor::FinishWork() {
   std::lock_guard lock(slot_mu_);
   busy_ = false;
-  if (pending_.has_value()) return true;
+  if (queue_count_ > 0) return true;
   scheduled_ = false;
   return false;
 }

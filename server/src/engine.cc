@@ -145,7 +145,7 @@ absl::StatusOr<std::shared_ptr<Actor>> Engine::GetOrCreateActor(const std::strin
     return absl::ResourceExhaustedError(
         StrCat("the server already has the maximum of ", options_.max_actors, " actors"));
   }
-  auto actor = std::make_shared<Actor>(name, NowNs());
+  auto actor = std::make_shared<Actor>(name, NowNs(), options_.input_queue_frames);
   actors_.emplace(name, actor);
   metrics_->actors.Set(static_cast<int64_t>(actors_.size()));
   if (created != nullptr) *created = true;

@@ -154,7 +154,7 @@ std::string ServiceMetrics::RenderPrometheus() const {
   Scalar(&out, "posecast_frames_out_total", "counter", "Pose frames written to subscribers.",
          static_cast<double>(frames_out.value()));
   Scalar(&out, "posecast_frames_dropped_total", "counter",
-         "Sensor frames superseded in an actor's input slot before synthesis (newest wins).",
+         "Sensor frames superseded in a full actor input queue before synthesis (newest wins).",
          static_cast<double>(frames_dropped.value()));
   Scalar(&out, "posecast_frames_missed_total", "counter",
          "Pose frames discarded from slow subscribers' queues.",
@@ -179,8 +179,8 @@ std::string ServiceMetrics::RenderPrometheus() const {
          static_cast<double>(workers.value()));
 
   static constexpr std::array<std::string_view, static_cast<int>(Stage::kCount)> kHelp = {
-      "Validation and hand-off of a sensor frame to its actor's input slot.",
-      "Time a frame waited in its actor's input slot for a synthesis worker.",
+      "Validation and hand-off of a sensor frame to its actor's input queue.",
+      "Time a frame waited in its actor's input queue for a synthesis worker.",
       "Synthesis of one pose (KNN, local model, solve, pose frame assembly).",
       "From a solved pose to the start of its write to one subscriber.",
       "From capture (agent clock) to the start of the write to one subscriber."};

@@ -68,6 +68,8 @@ std::string ServerUsage() {
   --max-actors N            (default 1024)
   --max-frame-bytes N       larger SensorFrames end the stream (default 16384)
   --queue-size N            default subscriber queue in frames (default 32)
+  --input-queue N           unsynthesised frames kept per actor; when full the oldest is
+                            superseded and counted as dropped (default 2, at most 64)
   --shutdown-grace-ms N     drain budget on SIGINT/SIGTERM (default 5000)
   --help
 )";
@@ -100,6 +102,7 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
       {"--max-actors", num("--max-actors", &o.max_actors, 1, 1000000)},
       {"--max-frame-bytes", num("--max-frame-bytes", &o.max_frame_bytes, 256, 1 << 20)},
       {"--queue-size", num("--queue-size", &o.default_queue_size, 1, 1024)},
+      {"--input-queue", num("--input-queue", &o.input_queue_frames, 1, 64)},
       {"--shutdown-grace-ms", num("--shutdown-grace-ms", &o.shutdown_grace_ms, 0, 600000)},
   };
   const std::map<std::string_view, bool*> switches = {{"--insecure", &o.insecure},

@@ -85,7 +85,7 @@ class ServerTest : public ::testing::Test {
   }
 
   // Publishes frames in lockstep with `lead`: the next frame leaves once `lead` has the previous
-  // pose, so synthesis never falls behind and no frame is superseded in the input slot.
+  // pose, so synthesis never falls behind and no frame is superseded in the input queue.
   void PublishLockstep(const std::vector<v1::SensorFrame>& frames, Subscriber* lead) {
     Publisher publisher(stub_.get());
     for (const v1::SensorFrame& f : frames) {
@@ -514,6 +514,8 @@ TEST(ServerFlags, RejectsBadFlagsAndBadTokenFiles) {
   EXPECT_THAT(output, HasSubstr("unknown flag '--bogus'"));
   EXPECT_EQ(RunServerToExit({"--workers", "x"}, &output), 2);
   EXPECT_THAT(output, HasSubstr("--workers: expected an integer, got 'x'"));
+  EXPECT_EQ(RunServerToExit({"--input-queue", "0"}, &output), 2);
+  EXPECT_THAT(output, HasSubstr("--input-queue: expected a value in [1, 64], got 0"));
   EXPECT_EQ(RunServerToExit({"--tls-cert", "a.pem"}, &output), 1);
   EXPECT_THAT(output, HasSubstr("--tls-cert and --tls-key must be given together"));
   TempDir dir;

@@ -1,5 +1,7 @@
-// One performer on the server: its input slot (only the newest unsynthesised frame is kept; a
-// superseded frame is counted as dropped), its synthesis workspace (used by one worker at a
+// One performer on the server: its input queue (at most `input_queue_frames` unsynthesised
+// frames, oldest first; when it is full the oldest is superseded and counted as dropped, so the
+// newest wins when synthesis falls behind while a short burst is synthesised whole), its
+// synthesis workspace (used by one worker at a
 // time), and its subscribers (each a PoseSink with its own bounded queue). No gRPC here beyond
 // the message types.
 #ifndef POSECAST_SERVER_ACTOR_H_
@@ -21,7 +23,7 @@
 
 namespace posecast::server {
 
-// A frame waiting in an actor's input slot.
+// A frame waiting in an actor's input queue.
 struct PendingFrame {
   SensorFrame frame;
   uint64_t sequence = 0;
@@ -86,7 +88,9 @@ class FrameTap {
 
 class Actor {
  public:
-  Actor(std::string name, int64_t created_ns);
+  static constexpr int kMaxInputQueueFrames = 64;
+  // `input_queue_frames` in [1, kMaxInputQueueFrames]; the queue is allocated here, once.
+  Actor(std::string name, int64_t created_ns, int input_queue_frames = 2);
 
   const std::string& name() const { return name_; }
   int64_t created_ns() const { return created_ns_; }
@@ -95,13 +99,15 @@ class Actor {
     v1::RejectReason reason = v1::REJECT_REASON_UNSPECIFIED;
     std::string message;
     bool schedule = false;    // the caller must hand the actor to the worker pool
-    bool superseded = false;  // an unsynthesised frame was replaced (counted as dropped)
+    bool superseded = false;  // the queue was full: its oldest frame was dropped (counted)
   };
   // Sequence checks (per stream epoch: a new stream_id restarts the sequence), then the frame
-  // replaces any pending one.
+  // joins the input queue (superseding the oldest waiting frame when the queue is full).
   IngestOutcome Ingest(PendingFrame frame, uint64_t stream_id);
-  // Worker side: takes the pending frame (false, and unscheduled, when there is none).
+  // Worker side: takes the oldest waiting frame (false, and unscheduled, when there is none).
   bool TakePending(PendingFrame* out);
+  int input_queue_frames() const { return static_cast<int>(queue_.size()); }
+  int frames_waiting() const;
   // Worker side, after a frame: true when another frame arrived meanwhile (stay scheduled).
   bool FinishWork();
   // Rejected frames are counted here too (ActorInfo.frames_rejected).
@@ -147,7 +153,9 @@ class Actor {
   const int64_t created_ns_;
 
   mutable std::mutex slot_mu_;
-  std::optional<PendingFrame> pending_;
+  std::vector<PendingFrame> queue_;  // ring of capacity input_queue_frames
+  size_t queue_head_ = 0;            // oldest waiting frame
+  size_t queue_count_ = 0;
   bool scheduled_ = false;
   bool busy_ = false;
   uint64_t last_stream_id_ = 0;

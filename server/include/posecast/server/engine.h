@@ -1,5 +1,5 @@
 // The service's core, independent of gRPC: the loaded database and shared synthesis model, the
-// actor registry, ingest (validate → actor's input slot) and the synthesis worker pool that turns
+// actor registry, ingest (validate → actor's input queue) and the synthesis worker pool that turns
 // each actor's newest frame into a PoseFrame and fans it out to the actor's subscribers.
 #ifndef POSECAST_SERVER_ENGINE_H_
 #define POSECAST_SERVER_ENGINE_H_
@@ -37,6 +37,8 @@ struct EngineOptions {
   bool auto_create_actors = true;
   int max_actors = 1024;
   int workers = 1;
+  // Unsynthesised frames an actor may hold (Actor); beyond that the oldest is superseded.
+  int input_queue_frames = 2;
   // The calibration prior (posecast-db skeleton-model). Empty: learnt from the database's
   // skeletons when it has two or more ASF skeletons; otherwise calibration is unavailable.
   std::string skeleton_model_path;
@@ -86,7 +88,7 @@ class Engine {
     std::shared_ptr<Actor> actor;  // set when the actor exists (accepted or sequence-rejected)
   };
   // Validates the frame, finds/creates the actor, applies its sequence checks, stores the frame
-  // in its input slot and schedules synthesis. Counts accepts and rejects. Never blocks on
+  // in its input queue and schedules synthesis. Counts accepts and rejects. Never blocks on
   // synthesis.
   IngestResult Ingest(const v1::SensorFrame& frame, uint64_t stream_id, int64_t received_ns);
 

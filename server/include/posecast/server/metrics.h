@@ -86,7 +86,7 @@ struct ServiceMetrics {
   Counter frames_in;       // accepted sensor frames
   Counter frames_solved;   // poses synthesised
   Counter frames_out;      // pose frames written to subscribers
-  Counter frames_dropped;  // superseded in an actor's input slot (newest wins)
+  Counter frames_dropped;  // superseded in a full actor input queue (newest wins)
   Counter frames_missed;   // discarded from subscriber queues (slow subscriber)
   Counter solve_failures;  // synthesiser could not be created or rejected the input
   std::array<Counter, static_cast<int>(RejectKind::kCount)> rejects;

@@ -1,7 +1,7 @@
 // The gRPC face of the engine: posecast.v1.PoseCast as callback-API reactors (one read and one
 // write in flight per stream, the next write started from OnWriteDone, OnDone deletes), bearer
 // token checks, and the conversion of errors to grpc::Status. Reactions never synthesise: ingest
-// only validates and hands the frame to the actor's input slot.
+// only validates and hands the frame to the actor's input queue.
 #ifndef POSECAST_SERVER_SERVICE_H_
 #define POSECAST_SERVER_SERVICE_H_
 
