@@ -65,8 +65,10 @@ if(POSECAST_BUILD_SYNTH AND NOT POSECAST_BUILD_FUZZERS)
   add_subdirectory(server)
 elseif(POSECAST_BUILD_SYNTH)
   # The fuzz build takes only the synthesis engine's parsers (posecast_synth_formats,
-  # server/synth/CMakeLists.txt), not the solver or the service.
+  # server/synth/CMakeLists.txt), not the solver or the service; of the service only the tokens
+  # file parser (server/tokens.cmake).
   add_subdirectory(server/synth)
+  include(server/tokens.cmake)
 endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/database_tools/CMakeLists.txt AND NOT POSECAST_BUILD_FUZZERS)
   add_subdirectory(database_tools)

@@ -84,8 +84,8 @@ if(TARGET posecast-server)
   endif()
   posecast_add_test(server_wire_test
     SOURCES server/pose_wire_test.cc LIBS posecast::service posecast::proto LABELS server)
-  posecast_add_test(server_actor_test
-    SOURCES server/actor_queue_test.cc LIBS posecast::service LABELS server)
+  posecast_add_test(server_unit_test
+    SOURCES server/actor_queue_test.cc server/tokens_test.cc LIBS posecast::service LABELS server)
 endif()
 
 # Client SDK: unit tests (no server) and integration tests against the real posecast-server.

@@ -12,6 +12,7 @@ namespace {
 
 constexpr size_t kMinTokenLength = 16;
 constexpr size_t kMaxTokenLength = 512;
+constexpr char kHex[] = "0123456789abcdef";
 
 std::vector<std::string_view> SplitWords(std::string_view line) {
   std::vector<std::string_view> words;
@@ -59,6 +60,8 @@ bool TokenGrant::MayAdminister(std::string_view actor) const {
 
 absl::StatusOr<TokenTable> TokenTable::Parse(std::string_view text, std::string_view source) {
   TokenTable table;
+  // Editors on Windows start UTF-8 files with a byte-order mark; it is not part of the first word.
+  if (text.starts_with("\xef\xbb\xbf")) text.remove_prefix(3);
   int line_number = 0;
   size_t pos = 0;
   while (pos <= text.size()) {
@@ -103,6 +106,15 @@ absl::StatusOr<TokenTable> TokenTable::Parse(std::string_view text, std::string_
     if (token.size() < kMinTokenLength || token.size() > kMaxTokenLength) {
       return error(StrCat("expected a token of ", kMinTokenLength, "-", kMaxTokenLength,
                           " characters, got ", token.size()));
+    }
+    // A token with a control or non-ASCII byte (a UTF-8 BOM, a pasted non-breaking space) could
+    // never be presented in an authorization header, so the file would silently lock it out.
+    for (size_t i = 0; i < token.size(); ++i) {
+      const auto c = static_cast<unsigned char>(token[i]);
+      if (c < 0x21 || c > 0x7e) {
+        return error(StrCat("expected printable ASCII in the token, got byte 0x",
+                            std::string{kHex[c >> 4], kHex[c & 15]}, " at character ", i + 1));
+      }
     }
     for (const auto& [existing, g] : table.entries_) {
       if (existing == token) {

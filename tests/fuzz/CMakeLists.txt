@@ -3,7 +3,7 @@
 file(GLOB POSECAST_FUZZERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzzer.cc)
 # Every gRPC-free library the fuzz build has; a fuzzer links what it uses.
 set(POSECAST_FUZZ_LIBS posecast::core)
-foreach(lib posecast_is900 posecast_agent_core posecast_synth_formats)
+foreach(lib posecast_is900 posecast_agent_core posecast_synth_formats posecast_tokens)
   if(TARGET ${lib})
     list(APPEND POSECAST_FUZZ_LIBS ${lib})
   endif()

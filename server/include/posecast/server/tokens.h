@@ -6,7 +6,8 @@
 //   publish <token> <actor> [actor…]  Publish (and GetActor/GetSkeleton/calibration) for those
 //                                     actors; "*" means any actor
 //
-// Tokens are 16–512 printable non-space ASCII characters and must be unique across entries.
+// Tokens are 16–512 printable non-space ASCII characters (checked) and must be unique across
+// entries. A leading UTF-8 byte-order mark is skipped.
 #ifndef POSECAST_SERVER_TOKENS_H_
 #define POSECAST_SERVER_TOKENS_H_
 
