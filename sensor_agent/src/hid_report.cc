@@ -97,6 +97,8 @@ size_t EncodeHidReport(const HidSample& sample, const HidReportFormat& format,
     PutU32(&p[8 + 4 * i], static_cast<uint32_t>(
                               Saturate<int32_t>(sample.position_tracker_m[i] / kHidPositionUnitM)));
   }
+  // An invalid orientation is sent as the zero quaternion, which decodes as invalid again.
+  if (!sample.orientation_valid) return kHidPayloadBytes + offset;
   const Eigen::Quaterniond& q = sample.orientation_tracker;
   const double c[4] = {q.w(), q.x(), q.y(), q.z()};
   for (int i = 0; i < 4; ++i) {

@@ -109,5 +109,22 @@ TEST(HidReportTest, ANonUnitQuaternionIsAnInvalidOrientation) {
   EXPECT_FALSE(s->orientation_valid);
 }
 
+TEST(HidReportTest, AnInvalidOrientationIsEncodedAsTheZeroQuaternionAndStaysInvalid) {
+  HidSample in;
+  in.station = 4;
+  in.position_tracker_m = Eigen::Vector3d(0.5, -0.25, 1.0);
+  in.orientation_tracker = Eigen::Quaterniond(0.5, 0.5, -0.5, 0.5);  // ignored: invalid
+  in.orientation_valid = false;
+  std::array<uint8_t, kHidPayloadBytes + 1> buffer{};
+  const HidReportFormat format{false, 0};
+  const size_t n = EncodeHidReport(in, format, buffer);
+  for (size_t i = 20; i < 28; ++i) EXPECT_EQ(buffer[i], 0) << "byte " << i;
+  auto out = DecodeHidReport(std::span<const uint8_t>(buffer.data(), n), format);
+  ASSERT_TRUE(out.ok()) << out.status();
+  EXPECT_FALSE(out->orientation_valid);
+  EXPECT_EQ(out->station, 4);
+  EXPECT_LE((out->position_tracker_m - in.position_tracker_m).cwiseAbs().maxCoeff(), 1e-12);
+}
+
 }  // namespace
 }  // namespace posecast::agent
