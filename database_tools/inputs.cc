@@ -97,7 +97,13 @@ absl::StatusOr<LabelTable> LabelTable::Read(const std::string& tsv_path) {
       return absl::InvalidArgumentError(
           absl::StrCat(tsv_path, ":", line_number, ": expected a path in column ", path_col + 1));
     }
-    table.entries_[NormalPath((folder / rel).string())] = {cell(behaviour_col), cell(subject_col)};
+    auto [it, added] =
+        table.entries_.try_emplace(NormalPath((folder / rel).string()),
+                                   LabelEntry{cell(behaviour_col), cell(subject_col), line_number});
+    if (!added) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          tsv_path, ":", line_number, ": '", rel, "' is already listed on line ", it->second.line));
+    }
   }
   if (path_col < 0) {
     return absl::InvalidArgumentError(

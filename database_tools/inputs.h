@@ -35,10 +35,12 @@ absl::StatusOr<ExpandedInputs> ExpandInputPaths(const std::vector<std::string>& 
 struct LabelEntry {
   std::string behaviour;
   std::string subject;
+  int line = 0;  // in the table, for messages
 };
 
 // A tab-separated table with a header line naming the columns `path`, `behaviour` (or
 // `behavior` / `label`) and optionally `subject`; paths are relative to the table's folder.
+// A file listed twice is an error naming both lines (which label was meant is unknowable).
 class LabelTable {
  public:
   static absl::StatusOr<LabelTable> Read(const std::string& tsv_path);

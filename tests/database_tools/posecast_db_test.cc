@@ -403,6 +403,26 @@ TEST_F(PosecastDbTest, ImportsFixturesWithLabelsAndSubjects) {
   EXPECT_EQ(j["sequence_list"][0]["subject"], "bvh");
   EXPECT_EQ(j["frames"], 4);  // 40 fps already
   EXPECT_EQ(j["dofs"], 15);
+
+  // Malformed tables name the table, the line and what was expected; nothing is written.
+  const std::pair<std::string, std::string> bad[] = {
+      {"file\tlabel\nfixtures/bvh/tiny_walk.bvh\twalk\n",
+       "bad.tsv:1: expected a tab-separated header line naming the columns 'path' and "
+       "'behaviour'"},
+      {"# only a comment\n", "bad.tsv:1: expected a header line naming the columns"},
+      {"path\tbehaviour\n \twalk\n", "bad.tsv:2: expected a path in column 1"},
+      {"path\tbehaviour\r\nfixtures/bvh/tiny_walk.bvh\twalk\r\n# again\r\n"
+       "fixtures/bvh/../bvh/tiny_walk.bvh\trun\r\n",
+       "bad.tsv:4: 'fixtures/bvh/../bvh/tiny_walk.bvh' is already listed on line 2"},
+  };
+  for (const auto& [text, error] : bad) {
+    WriteText(dir_ / "bad.tsv", text);
+    ToolResult r = Run({"import", "--out", Path("bad.pcdb"), "--labels", Path("bad.tsv"),
+                        (fixtures / "bvh").string()});
+    EXPECT_EQ(r.exit_code, 1) << text;
+    EXPECT_THAT(r.err, HasSubstr(error)) << text;
+    EXPECT_FALSE(fs::exists(dir_ / "bad.pcdb")) << text;
+  }
 }
 
 TEST_F(PosecastDbTest, AppendAddsToAnExistingDatabase) {
