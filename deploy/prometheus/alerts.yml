@@ -49,8 +49,8 @@ groups:
         annotations:
           summary: "posecast drops {{ $value | humanize }} input frames/s before synthesis on {{ $labels.instance }}"
           description: >-
-            Sensor frames were superseded in their actor's input slot before a worker took them
-            (newest frame wins) for 5 minutes: synthesis is falling behind the input rate. Add
+            Sensor frames were superseded in their actor's full input queue before a worker took
+            them (newest frame wins) for 5 minutes: synthesis is falling behind the input rate. Add
             --workers / cores or spread actors over more servers (docs/operations.md#size).
 
       - alert: PosecastSubscriberFramesMissed

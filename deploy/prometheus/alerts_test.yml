@@ -107,8 +107,8 @@ tests:
             exp_annotations:
               summary: "posecast drops 200m input frames/s before synthesis on a:9464"
               description: >-
-                Sensor frames were superseded in their actor's input slot before a worker took them
-                (newest frame wins) for 5 minutes: synthesis is falling behind the input rate. Add
+                Sensor frames were superseded in their actor's full input queue before a worker took
+                them (newest frame wins) for 5 minutes: synthesis is falling behind the input rate. Add
                 --workers / cores or spread actors over more servers (docs/operations.md#size).
       - alertname: PosecastSubscriberFramesMissed
         eval_time: 7m
