@@ -26,6 +26,25 @@ if(POSECAST_MARCH_NATIVE AND NOT POSECAST_BUILD_FUZZERS)
   add_compile_options(-march=native)
 endif()
 
+# Sanitizer build of the tests (scripts/sanitize.sh): AddressSanitizer with LeakSanitizer and
+# UndefinedBehaviorSanitizer on every posecast target; dependencies stay uninstrumented.
+# (ThreadSanitizer is not offered: Debian's gRPC, Abseil and protobuf are not instrumented, so it
+# cannot see their synchronisation and reports thousands of races inside every RPC.)
+option(POSECAST_SANITIZE "Build every target with AddressSanitizer and UBSan" OFF)
+message(STATUS "posecast: POSECAST_SANITIZE=${POSECAST_SANITIZE}")
+if(POSECAST_SANITIZE)
+  if(POSECAST_BUILD_FUZZERS)
+    message(FATAL_ERROR "POSECAST_SANITIZE and POSECAST_BUILD_FUZZERS are separate builds")
+  endif()
+  # Eigen stops trusting malloc's 16-byte alignment under AddressSanitizer and frees through its
+  # own aligned-free path, which breaks for matrices the uninstrumented Ceres allocated with plain
+  # malloc (a false heap-buffer-overflow in ceres::GradientChecker). ASan's malloc is 16-aligned.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
   set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
