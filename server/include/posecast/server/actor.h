@@ -1,9 +1,8 @@
 // One performer on the server: its input queue (at most `input_queue_frames` unsynthesised
 // frames, oldest first; when it is full the oldest is superseded and counted as dropped, so the
 // newest wins when synthesis falls behind while a short burst is synthesised whole), its
-// synthesis workspace (used by one worker at a
-// time), and its subscribers (each a PoseSink with its own bounded queue). No gRPC here beyond
-// the message types.
+// synthesis workspace (used by one worker at a time), and its subscribers (each a PoseSink with
+// its own bounded queue). No gRPC here beyond the message types.
 #ifndef POSECAST_SERVER_ACTOR_H_
 #define POSECAST_SERVER_ACTOR_H_
 
