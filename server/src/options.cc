@@ -7,6 +7,7 @@
 #include <string_view>
 
 #include "posecast/core/str_cat.h"
+#include "posecast/server/actor.h"
 
 namespace posecast::server {
 namespace {
@@ -102,7 +103,8 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
       {"--max-actors", num("--max-actors", &o.max_actors, 1, 1000000)},
       {"--max-frame-bytes", num("--max-frame-bytes", &o.max_frame_bytes, 256, 1 << 20)},
       {"--queue-size", num("--queue-size", &o.default_queue_size, 1, 1024)},
-      {"--input-queue", num("--input-queue", &o.input_queue_frames, 1, 64)},
+      {"--input-queue",
+       num("--input-queue", &o.input_queue_frames, 1, Actor::kMaxInputQueueFrames)},
       {"--shutdown-grace-ms", num("--shutdown-grace-ms", &o.shutdown_grace_ms, 0, 600000)},
   };
   const std::map<std::string_view, bool*> switches = {{"--insecure", &o.insecure},

@@ -59,7 +59,8 @@ absl::StatusOr<HidSample> DecodeHidReport(std::span<const uint8_t> report,
                                           const HidReportFormat& format);
 
 // The report for `sample` (positions rounded to 0.1 mm, quaternion to Q14; an invalid orientation
-// as the zero quaternion), for simulators and tests. Returns the number of bytes written: 32, or 33 with the report id.
+// as the zero quaternion), for simulators and tests. Returns the number of bytes written: 32, or
+// 33 with the report id.
 size_t EncodeHidReport(const HidSample& sample, const HidReportFormat& format,
                        std::span<uint8_t, kHidPayloadBytes + 1> out);
 
