@@ -1,6 +1,7 @@
 // The service's core, independent of gRPC: the loaded database and shared synthesis model, the
-// actor registry, ingest (validate → actor's input queue) and the synthesis worker pool that turns
-// each actor's newest frame into a PoseFrame and fans it out to the actor's subscribers.
+// actor registry, ingest (validate → the actor's input queue) and the synthesis worker pool that
+// turns each actor's queued frames, oldest first, into PoseFrames and fans them out to the
+// actor's subscribers.
 #ifndef POSECAST_SERVER_ENGINE_H_
 #define POSECAST_SERVER_ENGINE_H_
 
