@@ -545,6 +545,26 @@ std::string TokenName(const std::string& name, int j) {
   return out;
 }
 
+// Every joint's BVH name, unique: names that are tokens already are kept; a name that had to be
+// changed (or an empty one) gets a "_2", "_3", ... suffix when the change made it collide with
+// another joint's name ("left hand" next to "left_hand").
+std::vector<std::string> UniqueTokenNames(const Skeleton& s) {
+  const int n = s.num_joints();
+  std::vector<std::string> names(n);
+  std::unordered_set<std::string> used;
+  for (int j = 0; j < n; ++j) {
+    if (TokenName(s.joint(j).name, j) == s.joint(j).name) used.insert(names[j] = s.joint(j).name);
+  }
+  for (int j = 0; j < n; ++j) {
+    if (!names[j].empty()) continue;
+    const std::string base = TokenName(s.joint(j).name, j);
+    std::string name = base;
+    for (int k = 2; used.count(name) > 0; ++k) name = StrCat(base, "_", k);
+    used.insert(names[j] = name);
+  }
+  return names;
+}
+
 struct WriteChannel {
   DofType type;
   int dof;  // pose index (exact joints only)
@@ -630,6 +650,7 @@ std::string WriteBvh(const Motion& motion, double length_to_m) {
   std::string out = "HIERARCHY\n";
 
   std::vector<JointPlan> plans(n);
+  const std::vector<std::string> names = UniqueTokenNames(s);
   std::vector<std::vector<int>> end_sites(n);
   for (int e = 0; e < s.num_end_sites(); ++e) end_sites[s.end_site(e).parent].push_back(e);
 
@@ -650,7 +671,7 @@ std::string WriteBvh(const Motion& motion, double length_to_m) {
     plans[j] = PlanJoint(s, j, p < 0 ? Eigen::Quaterniond::Identity() : plans[p].global_rest);
     const JointPlan& plan = plans[j];
     AppendIndent(depth, &out);
-    StrAppend(&out, p < 0 ? "ROOT " : "JOINT ", TokenName(joint.name, j), "\n");
+    StrAppend(&out, p < 0 ? "ROOT " : "JOINT ", names[j], "\n");
     AppendIndent(depth, &out);
     out += "{\n";
     AppendIndent(depth + 1, &out);

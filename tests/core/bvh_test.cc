@@ -722,6 +722,31 @@ TEST(WriteBvh, EndSitesOfPreRotatedSkeletonKeepTheirNames) {
   }
 }
 
+TEST(WriteBvh, NamesThatAreNotTokensStayUniqueWhenWritten) {
+  // "left hand" must be written as one token; "left_hand" already exists, and a control byte
+  // becomes '_' too (the bvh_fuzzer's finding: root "r\x0e" next to joint "r_").
+  Skeleton random = testing::RandomSkeleton(5, 4);
+  RawSkeleton raw = random.raw();
+  ASSERT_GE(raw.joints.size(), 4u);
+  raw.joints[0].name = "r\x0e";
+  raw.joints[1].name = "r_";
+  raw.joints[2].name = "left hand";
+  raw.joints[3].name = "left_hand";
+  absl::StatusOr<Skeleton> built = BuildSkeleton(raw);
+  ASSERT_TRUE(built.ok()) << built.status();
+  Motion m{"names", *built, 30.0, testing::RandomPose(*built, 2)};
+  const Motion b = ParseOrDie(WriteBvh(m));
+  ASSERT_EQ(b.skeleton.num_joints(), built->num_joints());
+  EXPECT_EQ(b.skeleton.joint(0).name, "r__2");
+  EXPECT_EQ(b.skeleton.joint(1).name, "r_");
+  EXPECT_EQ(b.skeleton.joint(2).name, "left_hand_2");
+  EXPECT_EQ(b.skeleton.joint(3).name, "left_hand");
+  const auto pa = Positions(m, 0);
+  const auto pb = Positions(b, 0);
+  EXPECT_THAT(pb.at("left_hand_2"), VectorNear(pa.at("left hand"), kRoundTripPositionTolM));
+  EXPECT_THAT(pb.at("left_hand"), VectorNear(pa.at("left_hand"), kRoundTripPositionTolM));
+}
+
 TEST(WriteBvh, ReexpressedAngleCurvesStayContinuous) {
   Skeleton s = testing::RandomSkeleton(11, 8);
   const std::vector<double> from = testing::RandomPose(s, 1, 0.5);
