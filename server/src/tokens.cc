@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "absl/strings/str_cat.h"
 #include "posecast/core/str_cat.h"
 
 namespace posecast::server {
@@ -12,7 +13,6 @@ namespace {
 
 constexpr size_t kMinTokenLength = 16;
 constexpr size_t kMaxTokenLength = 512;
-constexpr char kHex[] = "0123456789abcdef";
 
 std::vector<std::string_view> SplitWords(std::string_view line) {
   std::vector<std::string_view> words;
@@ -113,7 +113,7 @@ absl::StatusOr<TokenTable> TokenTable::Parse(std::string_view text, std::string_
       const auto c = static_cast<unsigned char>(token[i]);
       if (c < 0x21 || c > 0x7e) {
         return error(StrCat("expected printable ASCII in the token, got byte 0x",
-                            std::string{kHex[c >> 4], kHex[c & 15]}, " at character ", i + 1));
+                            absl::Hex(c, absl::kZeroPad2), " at character ", i + 1));
       }
     }
     for (const auto& [existing, g] : table.entries_) {
