@@ -11,6 +11,7 @@
 
 #include "core/alloc_counter.h"
 #include "core/test_util.h"
+#include "posecast/core/mirror.h"
 #include "posecast/core/procedural.h"
 #include "posecast/core/rotation.h"
 #include "posecast/core/str_cat.h"
@@ -263,6 +264,95 @@ TEST(WindowDatabaseTest, ExclusionRemovesExactlyThoseSequences) {
     ++part_f;
   }
   EXPECT_EQ(part_f, part->num_frames());
+}
+
+// --- Mirror images -------------------------------------------------------------------------
+
+// With `mirror`, each kept sequence is followed by its mirror image: the same number of frames
+// and windows again, canonical frames of the mirrored poses (their own yaw continuity), windows
+// that never straddle the two copies.
+TEST(WindowDatabaseTest, MirrorAddsEachSequencesMirrorImageAfterIt) {
+  const MotionDatabase& db = SmallDatabase();
+  WindowOptions options;
+  options.mirror = true;
+  const auto windows = WindowDatabase::Build(db, Layout(), options);
+  ASSERT_TRUE(windows.ok()) << windows.status();
+  EXPECT_EQ(windows->num_windows(), 2 * ExpectedWindows(db, 3));
+  EXPECT_EQ(windows->num_frames(), 2 * db.num_frames());
+  const PoseMirror mirror = *PoseMirror::Create(db.skeleton());
+  const int n = db.num_dofs();
+  std::vector<double> pose(n), mirrored(n), expected(n);
+  int64_t f = 0;
+  int mirrored_windows = 0;
+  for (int s = 0; s < db.num_sequences(); ++s) {
+    for (const bool is_mirror : {false, true}) {
+      double reference = 0.0;
+      for (int64_t i = 0; i < db.sequence(s).num_frames; ++i, ++f) {
+        ASSERT_EQ(windows->frame_sequence(f), s) << f;
+        ASSERT_EQ(windows->frame_mirrored(f), is_mirror) << f;
+        const std::span<const float> source = db.frame(db.sequence(s).first_frame + i);
+        std::copy(source.begin(), source.end(), pose.begin());
+        if (is_mirror) {
+          mirror.Apply(pose, mirrored);
+          pose = mirrored;
+        }
+        windows->converter().ToCanonical(pose, expected, reference);
+        const std::span<const double> got = windows->canonical_frame(f);
+        for (int d = 0; d < n; ++d) EXPECT_NEAR(got[d], expected[d], 1e-6) << f << " dof " << d;
+        reference = got[kRootYaw];
+        EXPECT_EQ(windows->window_ending_at(f) < 0, i < 3) << f;
+        if (is_mirror && i >= 3) ++mirrored_windows;
+      }
+    }
+  }
+  EXPECT_EQ(f, windows->num_frames());
+  EXPECT_EQ(mirrored_windows, ExpectedWindows(db, 3));
+  // The mirror image of a frame reads the sensors of the reflected body: the left hand's height
+  // above the torso is the right hand's in the original, and so on for every site's height.
+  const int64_t first = 0;
+  const int64_t twin = db.sequence(0).num_frames;
+  const std::vector<double> original = Features(PredictedFrame(*windows, first));
+  const std::vector<double> reflected = Features(PredictedFrame(*windows, twin));
+  const int lhand = static_cast<int>(SensorSite::kLeftHand);
+  const int rhand = static_cast<int>(SensorSite::kRightHand);
+  EXPECT_NEAR(reflected[3 * lhand + 1], original[3 * rhand + 1], 0.02);
+  EXPECT_NEAR(reflected[3 * rhand + 1], original[3 * lhand + 1], 0.02);
+}
+
+TEST(WindowDatabaseTest, ExclusionRemovesASequenceWithItsMirrorImage) {
+  const MotionDatabase& db = SmallDatabase();
+  WindowOptions options;
+  options.mirror = true;
+  const std::vector<int> excluded = {2};
+  const auto part = WindowDatabase::Build(db, Layout(), options, excluded);
+  ASSERT_TRUE(part.ok()) << part.status();
+  EXPECT_EQ(part->num_windows(), 2 * ExpectedWindows(db, 3, excluded));
+  EXPECT_EQ(part->num_frames(), 2 * (db.num_frames() - db.sequence(2).num_frames));
+  for (int64_t f = 0; f < part->num_frames(); ++f) ASSERT_NE(part->frame_sequence(f), 2);
+}
+
+TEST(WindowDatabaseTest, MirrorRefusesASkeletonThatDoesNotMirror) {
+  RawSkeleton raw = SmallDatabase().skeleton().raw();
+  for (RawJoint& joint : raw.joints) {
+    if (joint.name == "rfoot") joint.rotation_order = EulerOrder::kXYZ;
+  }
+  absl::StatusOr<Skeleton> lopsided = BuildSkeleton(raw);
+  ASSERT_TRUE(lopsided.ok()) << lopsided.status();
+  Motion motion{"lopsided_walk", *lopsided, 40.0,
+                std::vector<double>(static_cast<size_t>(10) * lopsided->num_dofs(), 0.0)};
+  MotionDatabaseBuilder builder;
+  ASSERT_TRUE(builder.Add(motion, "walk", "").ok());
+  absl::StatusOr<MotionDatabase> db = MotionDatabase::FromBytes(*builder.Serialize());
+  ASSERT_TRUE(db.ok()) << db.status();
+  const SensorLayout layout = *SensorLayout::DefaultFor(db->skeleton());
+  EXPECT_TRUE(WindowDatabase::Build(*db, layout, {}).ok());
+  WindowOptions options;
+  options.mirror = true;
+  const auto windows = WindowDatabase::Build(*db, layout, options);
+  ASSERT_FALSE(windows.ok());
+  EXPECT_THAT(windows.status().message(),
+              HasSubstr("sequence 'lopsided_walk': cannot learn from its mirror image: mirror: "
+                        "joint 'lfoot' and its partner 'rfoot' rotate in different orders"));
 }
 
 TEST(WindowDatabaseTest, SensorFeaturesArePredictedFromEachFrame) {

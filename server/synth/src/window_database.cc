@@ -8,6 +8,7 @@
 #include <utility>
 
 #include "absl/status/status.h"
+#include "posecast/core/mirror.h"
 #include "posecast/core/str_cat.h"
 
 namespace posecast::synth {
@@ -167,6 +168,21 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
   };
   absl::StatusOr<const PoseConverter*> reference_converter = converter_for(0);
   if (!reference_converter.ok()) return reference_converter.status();
+  std::map<int, PoseMirror> mirrors;
+  if (options.mirror) {
+    for (int s = 0; s < db.num_sequences(); ++s) {
+      const int index = db.sequence(s).skeleton_index;
+      if (excluded[s] || mirrors.contains(index)) continue;
+      absl::StatusOr<PoseMirror> created = PoseMirror::Create(db.skeleton(index));
+      if (!created.ok()) {
+        return absl::InvalidArgumentError(
+            StrCat("sequence '", db.sequence(s).name,
+                   "': cannot learn from its mirror image: ", created.status().message()));
+      }
+      mirrors.emplace(index, *std::move(created));
+    }
+  }
+  const int copies = options.mirror ? 2 : 1;
 
   const int m = options.history;
   int64_t kept_frames = 0;
@@ -176,8 +192,8 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
     if (excluded[s]) continue;
     ++kept_sequences;
     const int64_t frames = db.sequence(s).num_frames;
-    kept_frames += frames;
-    windows += std::max<int64_t>(0, frames - m);
+    kept_frames += copies * frames;
+    windows += copies * std::max<int64_t>(0, frames - m);
   }
   if (windows == 0) {
     return absl::InvalidArgumentError(StrCat("no window remains: none of the ", kept_sequences,
@@ -191,6 +207,7 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
   out.num_dofs_ = n;
   out.canonical_.resize(static_cast<size_t>(kept_frames) * n);
   out.frame_sequence_.reserve(kept_frames);
+  out.frame_mirrored_.reserve(kept_frames);
   out.frame_window_.assign(kept_frames, -1);
   out.window_end_frame_.reserve(windows);
   out.inputs_.resize(windows, static_cast<Eigen::Index>(m) * n);
@@ -204,6 +221,7 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
   std::vector<double> feature_row(kSensorFeatureDim);
   std::vector<std::span<const double>> history(m);
 
+  std::vector<float> mirrored;
   int64_t f = 0;
   for (int s = 0; s < db.num_sequences(); ++s) {
     if (excluded[s]) continue;
@@ -213,31 +231,42 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
       return absl::InvalidArgumentError(
           StrCat("sequence '", info.name, "': ", converter.status().message()));
     }
-    const std::span<const float> poses = db.sequence_poses(s);
-    double yaw_reference = 0.0;
-    for (int64_t i = 0; i < info.num_frames; ++i, ++f) {
-      const std::span<double> canonical(out.canonical_.data() + f * n, n);
-      (*converter)->ToCanonical(poses.subspan(i * n, n), canonical, yaw_reference);
-      yaw_reference = canonical[kRootYaw];
-      out.frame_sequence_.push_back(s);
-      if (!PredictSites((*converter)->canonical(), layout, canonical, &sensor_workspace,
-                        &sensors)) {
-        return absl::InvalidArgumentError(
-            StrCat("sequence '", info.name, "': the sensor layout does not fit its skeleton"));
+    for (int copy = 0; copy < copies; ++copy) {
+      std::span<const float> poses = db.sequence_poses(s);
+      if (copy == 1) {
+        const PoseMirror& mirror = mirrors.at(info.skeleton_index);
+        mirrored.resize(poses.size());
+        for (int64_t i = 0; i < info.num_frames; ++i) {
+          mirror.Apply(poses.subspan(i * n, n), std::span<float>(mirrored).subspan(i * n, n));
+        }
+        poses = mirrored;
       }
-      SensorFeatures(sensors, feature_row);
-      for (int c = 0; c < kSensorFeatureDim; ++c) {
-        out.sensor_features_(f, c) = static_cast<float>(feature_row[c]);
+      double yaw_reference = 0.0;
+      for (int64_t i = 0; i < info.num_frames; ++i, ++f) {
+        const std::span<double> canonical(out.canonical_.data() + f * n, n);
+        (*converter)->ToCanonical(poses.subspan(i * n, n), canonical, yaw_reference);
+        yaw_reference = canonical[kRootYaw];
+        out.frame_sequence_.push_back(s);
+        out.frame_mirrored_.push_back(static_cast<uint8_t>(copy));
+        if (!PredictSites((*converter)->canonical(), layout, canonical, &sensor_workspace,
+                          &sensors)) {
+          return absl::InvalidArgumentError(
+              StrCat("sequence '", info.name, "': the sensor layout does not fit its skeleton"));
+        }
+        SensorFeatures(sensors, feature_row);
+        for (int c = 0; c < kSensorFeatureDim; ++c) {
+          out.sensor_features_(f, c) = static_cast<float>(feature_row[c]);
+        }
+        if (i < m) continue;
+        const int w = static_cast<int>(out.window_end_frame_.size());
+        for (int j = 0; j < m; ++j) history[j] = out.canonical_frame(f - 1 - j);
+        FillInputRow(history, m, n, options.translation_weight, input_row);
+        Normalize(canonical, HeadingOf(history[0]), output_row);
+        for (int c = 0; c < m * n; ++c) out.inputs_(w, c) = static_cast<float>(input_row[c]);
+        for (int c = 0; c < n; ++c) out.outputs_(w, c) = static_cast<float>(output_row[c]);
+        out.window_end_frame_.push_back(f);
+        out.frame_window_[f] = w;
       }
-      if (i < m) continue;
-      const int w = static_cast<int>(out.window_end_frame_.size());
-      for (int j = 0; j < m; ++j) history[j] = out.canonical_frame(f - 1 - j);
-      FillInputRow(history, m, n, options.translation_weight, input_row);
-      Normalize(canonical, HeadingOf(history[0]), output_row);
-      for (int c = 0; c < m * n; ++c) out.inputs_(w, c) = static_cast<float>(input_row[c]);
-      for (int c = 0; c < n; ++c) out.outputs_(w, c) = static_cast<float>(output_row[c]);
-      out.window_end_frame_.push_back(f);
-      out.frame_window_[f] = w;
     }
   }
   return out;

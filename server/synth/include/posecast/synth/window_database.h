@@ -24,6 +24,10 @@ struct WindowOptions {
   int history = 3;  // m
   // Scale of root translation features relative to angles (radians per metre) in KNN inputs.
   double translation_weight = 1.0;
+  // Also learn from every kept sequence's left/right mirror image (PoseMirror), doubling the
+  // windows: a right-handed swing teaches the left-handed one. Needs a skeleton whose left and
+  // right sides mirror (CMU's do); leave-one-out drops a sequence's mirror image with it.
+  bool mirror = false;
 };
 
 // Dimension of SensorFeatures().
@@ -52,7 +56,8 @@ void ControlFeatureMask(ControlMode mode, std::span<double> mask);
 class WindowDatabase {
  public:
   // Sequences listed in `excluded_sequences` (database sequence indices) are left out entirely
-  // (leave-one-out evaluation). Fails when no window remains or the skeleton cannot be converted.
+  // (leave-one-out evaluation), with their mirror images. Fails when no window remains, the
+  // skeleton cannot be converted, or `mirror` is asked of a skeleton that does not mirror.
   static absl::StatusOr<WindowDatabase> Build(const MotionDatabase& db, const SensorLayout& layout,
                                               const WindowOptions& options,
                                               std::span<const int> excluded_sequences = {});
@@ -71,6 +76,9 @@ class WindowDatabase {
   const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>& outputs() const {
     return outputs_;
   }
+  // Whether kept frame f belongs to a sequence's mirror image (options().mirror).
+  bool frame_mirrored(int64_t f) const { return frame_mirrored_[f] != 0; }
+  const WindowOptions& options() const { return options_; }
   // Kept-frame index of the window's output frame and of its sequence.
   int64_t window_end_frame(int w) const { return window_end_frame_[w]; }
   // For kept frames (0..num_frames-1): canonical pose, database sequence, sensor features.
@@ -94,6 +102,7 @@ class WindowDatabase {
   int num_dofs_ = 0;
   std::vector<double> canonical_;          // num_frames × n
   std::vector<int> frame_sequence_;        // per kept frame
+  std::vector<uint8_t> frame_mirrored_;    // per kept frame
   std::vector<int> frame_window_;          // per kept frame
   std::vector<int64_t> window_end_frame_;  // per window
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> inputs_;
