@@ -18,6 +18,7 @@
 #include "database_tools/flags.h"
 #include "database_tools/inputs.h"
 #include "posecast/core/file_io.h"
+#include "posecast/core/mirror.h"
 #include "posecast/core/resample.h"
 #include "posecast/synth/evaluation.h"
 
@@ -77,6 +78,10 @@ const CommandSpec& EvalSpec() {
       "                        paper's history-only query; default 3)\n"
       "  --no-feature-imputation  query the KNN with zeros for a dropped site's features\n"
       "                        (default: predicted on the last synthesised pose)\n"
+      "  --mirror-db           also learn from every database sequence's left/right mirror\n"
+      "                        image (leave-one-out drops a test's mirror image with it)\n"
+      "  --mirror-tests        evaluate the mirror image of every test motion (a performer of\n"
+      "                        the other handedness; named NAME_mirror)\n"
       "  --signal-body FILE    synthesise the signals with the sensors placed as in FILE (the\n"
       "                        truth JSON of 'simulate-calibration', or a calibration JSON) on\n"
       "                        each test's own skeleton; its bone lengths must match the test's\n"
@@ -125,6 +130,8 @@ const CommandSpec& EvalSpec() {
        {"regression-sensors"},
        {"sensor-query"},
        {"no-feature-imputation", false},
+       {"mirror-db", false},
+       {"mirror-tests", false},
        {"signal-body"},
        {"calibration"},
        {"mean-skeleton"},
@@ -262,6 +269,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
   }
   options.leave_one_out = flags->Has("leave-one-out");
   options.synthesis.impute_missing_features = !flags->Has("no-feature-imputation");
+  if (flags->Has("mirror-db")) options.synthesis.windows.mirror = true;
   options.keep_poses = flags->Has("save") || flags->Has("plots");
   if (flags->Has("calibration") && flags->Has("mean-skeleton")) {
     return UsageError(spec, "--calibration and --mean-skeleton are alternatives; give one", err);
@@ -304,6 +312,7 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
   ManifestLookup manifests;
   MotionLoadOptions load;
   const std::string test_label = flags->Value("test-label").value_or("");
+  const bool mirror_tests = flags->Has("mirror-tests");
   auto add_test = [&](std::string name, std::string label, Motion motion,
                       int db_sequence) -> absl::Status {
     if (!only_labels.empty() && only_labels.count(label) == 0) return absl::OkStatus();
@@ -314,6 +323,12 @@ int RunEval(const Args& args, std::ostream& out, std::ostream& err) {
     }
     if (max_frames > 0 && motion.num_frames() > max_frames) {
       motion.poses.resize(static_cast<size_t>(max_frames) * motion.num_dofs());
+    }
+    if (mirror_tests) {
+      absl::StatusOr<Motion> mirrored = MirrorMotion(motion);
+      if (!mirrored.ok()) return mirrored.status();
+      motion = *std::move(mirrored);
+      name += "_mirror";
     }
     synth::EvalSequence test;
     test.name = std::move(name);

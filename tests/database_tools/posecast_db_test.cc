@@ -711,6 +711,37 @@ TEST_F(PosecastDbTest, EvalSolvesWithTheCalibratedBodyAndSignalsFromTheTruth) {
   EXPECT_THAT(missing_site.err, HasSubstr("sensors.head: missing"));
 }
 
+// --mirror-tests evaluates a performer of the other handedness; --mirror-db teaches the model
+// the mirror images, and leave-one-out must drop a test's mirror image along with it.
+TEST_F(PosecastDbTest, EvalMirrorsTheTestsAndTheDatabase) {
+  ASSERT_EQ(
+      Run({"generate", "--out", Path("g.pcdb"), "--seconds", "2", "--variations", "1"}).exit_code,
+      0);
+  auto eval = [&](const std::vector<std::string>& extra, std::string* progress = nullptr) {
+    std::vector<std::string> args = {
+        "eval",      "--db", Path("g.pcdb"), "--test",      Path("g.pcdb") + ":synthetic_golf_01",
+        "--methods", "ours", "--json",       Path("e.json")};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const ToolResult r = Run(args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    if (progress) *progress = r.err;
+    return nlohmann::json::parse(ReadText(dir_ / "e.json"))["results"][0]["mean_deg"].get<double>();
+  };
+  const double plain = eval({});
+  std::string progress;
+  const double mirrored = eval({"--mirror-tests"}, &progress);
+  EXPECT_THAT(progress, HasSubstr("synthetic_golf_01_mirror [golf] ours pos+ori"));
+  // A left-handed swing against a right-handed database is far off; with the mirror images the
+  // database holds the mirrored take itself (no leave-one-out), so it is as good as the original.
+  EXPECT_GT(mirrored, 4 * plain);
+  const double both = eval({"--mirror-tests", "--mirror-db"});
+  EXPECT_LT(both, 0.25 * mirrored);
+  EXPECT_LT(both, 2 * plain);
+  // Leave-one-out removes the take and its mirror image: no longer near the original's error.
+  const double left_out = eval({"--mirror-tests", "--mirror-db", "--leave-one-out"});
+  EXPECT_GT(left_out, 4 * both);
+}
+
 TEST_F(PosecastDbTest, CalibrateCorrectsBoneDirectionsUnlessLengthsOnly) {
   MakeWalkSubjectAndModel("1");
   if (HasFatalFailure()) return;
