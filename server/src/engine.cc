@@ -75,12 +75,16 @@ absl::Status Engine::Load(const std::string& db_path) {
         StrCat("the database skeleton has no default sensor layout: ", layout.status().message()));
   }
   layout_.emplace(std::move(*layout));
+  synth::SynthesisOptions synthesis;
+  synthesis.windows.mirror = options_.mirror_database;
   absl::StatusOr<std::shared_ptr<const synth::SynthesisModel>> model =
-      synth::SynthesisModel::Build(*db_, *layout_, synth::SynthesisOptions{});
+      synth::SynthesisModel::Build(*db_, *layout_, synthesis);
   if (!model.ok()) return model.status();
   model_ = std::move(*model);
-  spdlog::info("synthesis model built in {:.3f} s",
-               std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
+  spdlog::info("synthesis model built in {:.3f} s: {} windows{}",
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count(),
+               model_->windows().num_windows(),
+               options_.mirror_database ? " (with the mirror images)" : "");
 
   // The calibration prior: its template (the calibrated skeletons' topology) must be the
   // database's, or calibrated bodies could not drive the synthesiser.

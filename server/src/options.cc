@@ -62,6 +62,8 @@ std::string ServerUsage() {
   --tls-client-ca FILE      require client certificates signed by this CA
   --insecure                allow a non-loopback --listen without --tokens
   --workers N               synthesis threads (default: one per core)
+  --mirror-db               also learn from every database motion's left/right mirror image
+                            (for actors whose handedness the database lacks; docs/synthesis.md)
   --log-json                JSON log lines instead of text
   --log-level LEVEL         trace|debug|info|warn|error (default info)
   --port-file FILE          write the chosen ports once listening
@@ -107,8 +109,8 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
        num("--input-queue", &o.input_queue_frames, 1, Actor::kMaxInputQueueFrames)},
       {"--shutdown-grace-ms", num("--shutdown-grace-ms", &o.shutdown_grace_ms, 0, 600000)},
   };
-  const std::map<std::string_view, bool*> switches = {{"--insecure", &o.insecure},
-                                                      {"--log-json", &o.log_json}};
+  const std::map<std::string_view, bool*> switches = {
+      {"--insecure", &o.insecure}, {"--log-json", &o.log_json}, {"--mirror-db", &o.mirror_db}};
 
   for (size_t i = 1; i < args.size(); ++i) {
     std::string_view arg = args[i];

@@ -160,6 +160,7 @@ int RunServer(const ServerOptions& options) {
   engine_options.max_actors = options.max_actors;
   engine_options.skeleton_model_path = options.skeleton_model_path;
   engine_options.input_queue_frames = options.input_queue_frames;
+  engine_options.mirror_database = options.mirror_db;
   engine_options.workers =
       options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
   Engine engine(engine_options, &metrics);

@@ -6,11 +6,14 @@
 #include <grpcpp/impl/rpc_method.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
 #include <memory>
 
+#include "posecast/core/procedural.h"
+#include "posecast/core/str_cat.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::testing {
@@ -740,6 +743,37 @@ TEST(TlsServerTest, ServesTlsAndRequiresClientCertificates) {
 }
 
 // ---------------------------------------------------------------------------------------------
+
+// --mirror-db: the model learns from the default database and its mirror image (twice the
+// windows, said in the log), and the server synthesises from it like any other.
+TEST(MirrorDbServerTest, LearnsFromTheMirrorImagesAndSynthesises) {
+  ServerProcess server({"--mirror-db"});
+  ASSERT_TRUE(server.started());
+  auto channel = InsecureChannel(server.address());
+  ASSERT_TRUE(WaitServing(channel.get(), std::chrono::seconds(60))) << server.log();
+  absl::StatusOr<MotionDatabase> db = BuildDefaultDatabase();
+  ASSERT_TRUE(db.ok()) << db.status();
+  int64_t windows = 0;
+  for (const SequenceInfo& info : db->sequences())
+    windows += std::max<int64_t>(0, info.num_frames - 3);
+  EXPECT_THAT(server.log(),
+              HasSubstr(StrCat(": ", 2 * windows, " windows (with the mirror images)")));
+  auto stub = Stub(channel);
+  const std::string actor = "mirrored";
+  const int n = 20;
+  Subscriber lead(stub.get(), SubscribeTo(actor));
+  ASSERT_TRUE(WaitSubscribers(stub.get(), actor, 1));
+  Publisher publisher(stub.get());
+  for (const v1::SensorFrame& f : SimulatedFrames(actor, n)) {
+    v1::PublishAck ack;
+    ASSERT_TRUE(publisher.Send(f, &ack));
+    ASSERT_TRUE(ack.accepted()) << ack.message();
+    ASSERT_TRUE(lead.WaitFor(f.sequence()));
+  }
+  EXPECT_TRUE(publisher.Finish().ok());
+  ExpectEveryFrameInOrder(lead.received(), n);
+  for (const Subscriber::Received& r : lead.received()) EXPECT_EQ(r.dofs, kNumDofs);
+}
 
 TEST(ShutdownTest, SigtermDrainsSubscribersAndExitsCleanly) {
   ServerProcess server({"--log-json"});

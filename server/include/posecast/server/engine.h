@@ -43,6 +43,8 @@ struct EngineOptions {
   // The calibration prior (posecast-db skeleton-model). Empty: learnt from the database's
   // skeletons when it has two or more ASF skeletons; otherwise calibration is unavailable.
   std::string skeleton_model_path;
+  // Learn from the database's mirror images too (synth::WindowOptions::mirror).
+  bool mirror_database = false;
 };
 
 class Engine {

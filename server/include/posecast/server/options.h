@@ -25,6 +25,7 @@ struct ServerOptions {
   bool insecure = false;           // allow a non-loopback listener without tokens
   int workers = 0;                 // 0: one per hardware thread
   bool log_json = false;
+  bool mirror_db = false;  // also learn from the database's left/right mirror images
   std::string log_level = "info";
   std::string port_file;  // written once listening: "grpc_port=N\nmetrics_port=M\n"
   bool auto_create_actors = true;
