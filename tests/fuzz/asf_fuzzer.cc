@@ -1,12 +1,14 @@
 // ParseAsf on arbitrary bytes; whatever parses must write back to an ASF that parses again with
-// the same topology and DOF layout.
+// the same topology and DOF layout; if it mirrors, mirroring a pose twice gives it back.
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
 #include <string_view>
+#include <vector>
 
+#include "mirror_check.h"
 #include "posecast/core/asf.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -32,5 +34,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                  difference.c_str(), written->c_str());
     std::abort();
   }
+  std::vector<double> pose = skeleton->RestPose();
+  for (size_t d = 0; d < pose.size(); ++d) pose[d] += 0.1 * static_cast<double>(d + 1);
+  posecast::fuzz::CheckMirrorIsAnInvolution(*skeleton, pose);
   return 0;
 }

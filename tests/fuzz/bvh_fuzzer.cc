@@ -1,5 +1,5 @@
 // ParseBvh on arbitrary bytes; whatever parses must write back to a BVH that parses again with
-// the same layout.
+// the same layout; if its skeleton mirrors, mirroring each frame twice gives it back.
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
@@ -7,6 +7,7 @@
 #include <string>
 #include <string_view>
 
+#include "mirror_check.h"
 #include "posecast/core/bvh.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -25,6 +26,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       again->skeleton.num_end_sites() != motion->skeleton.num_end_sites()) {
     std::fprintf(stderr, "re-parse changed the layout\n--- written ---\n%s\n", written.c_str());
     std::abort();
+  }
+  for (int f = 0; f < motion->num_frames(); ++f) {
+    posecast::fuzz::CheckMirrorIsAnInvolution(motion->skeleton, motion->frame(f));
   }
   return 0;
 }
