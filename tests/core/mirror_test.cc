@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -195,58 +196,38 @@ TEST(PoseMirror, MovesEachValueToItsPartnerWithTheReflectionsSign) {
   EXPECT_DOUBLE_EQ(right_hip, 0.125);
 }
 
+// The refusal of the symmetric body with `edit` applied to its joint `joint`.
+std::string RefusalAfterEditing(const std::string& joint,
+                                const std::function<void(RawJoint*)>& edit) {
+  RawSkeleton raw = SymmetricBody().raw();
+  for (RawJoint& j : raw.joints) {
+    if (j.name == joint) edit(&j);
+  }
+  absl::StatusOr<PoseMirror> mirror = PoseMirror::Create(*BuildSkeleton(raw));
+  EXPECT_FALSE(mirror.ok()) << "editing " << joint;
+  return std::string(mirror.status().message());
+}
+
 TEST(PoseMirror, RefusesBodiesThatAreNotMirrorImages) {
-  {
-    RawSkeleton raw = SymmetricBody().raw();
-    for (RawJoint& joint : raw.joints) {
-      if (joint.name == "rknee") joint.dofs.clear();
-    }
-    absl::StatusOr<PoseMirror> mirror = PoseMirror::Create(*BuildSkeleton(raw));
-    ASSERT_FALSE(mirror.ok());
-    EXPECT_THAT(mirror.status().message(),
-                HasSubstr("joint 'lknee' and its partner 'rknee' have different numbers of "
-                          "rotation DOFs"));
-  }
-  {
-    RawSkeleton raw = SymmetricBody().raw();
-    for (RawJoint& joint : raw.joints) {
-      if (joint.name == "rshoulder") {
-        joint.pre_rotation = Eigen::Quaterniond(Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ()));
-      }
-    }
-    absl::StatusOr<PoseMirror> mirror = PoseMirror::Create(*BuildSkeleton(raw));
-    ASSERT_FALSE(mirror.ok());
-    EXPECT_THAT(mirror.status().message(),
-                HasSubstr("the rest axes of joint 'lshoulder' are not the mirror image of "
-                          "'rshoulder''s"));
-  }
-  {
-    RawSkeleton raw = SymmetricBody().raw();
-    for (RawJoint& joint : raw.joints) {
-      if (joint.name == "rfoot") joint.rotation_order = EulerOrder::kZYX;
-    }
-    absl::StatusOr<PoseMirror> mirror = PoseMirror::Create(*BuildSkeleton(raw));
-    ASSERT_FALSE(mirror.ok());
-    EXPECT_THAT(mirror.status().message(),
-                HasSubstr("joint 'lfoot' and its partner 'rfoot' rotate in different orders"));
-  }
-  {
-    RawSkeleton raw = SymmetricBody().raw();
-    for (RawJoint& joint : raw.joints) {
-      if (joint.name == "rshoulder") joint.parent = 0;
-    }
-    absl::StatusOr<PoseMirror> mirror = PoseMirror::Create(*BuildSkeleton(raw));
-    ASSERT_FALSE(mirror.ok());
-    EXPECT_THAT(mirror.status().message(),
-                HasSubstr("joint 'lshoulder' hangs from 'spine' but its partner 'rshoulder' "
-                          "from 'root'"));
-  }
-  {
-    RawSkeleton raw = SymmetricBody({"a", ""}, {"b", ""}).raw();
-    absl::StatusOr<PoseMirror> mirror = PoseMirror::Create(*BuildSkeleton(raw));
-    ASSERT_FALSE(mirror.ok());
-    EXPECT_THAT(mirror.status().message(), HasSubstr("has no left/right joint pairs"));
-  }
+  EXPECT_THAT(RefusalAfterEditing("rknee", [](RawJoint* j) { j->dofs.clear(); }),
+              HasSubstr("joint 'lknee' and its partner 'rknee' have different numbers of "
+                        "rotation DOFs"));
+  EXPECT_THAT(RefusalAfterEditing("rshoulder",
+                                  [](RawJoint* j) {
+                                    j->pre_rotation = Eigen::Quaterniond(
+                                        Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ()));
+                                  }),
+              HasSubstr("the rest axes of joint 'lshoulder' are not the mirror image of "
+                        "'rshoulder''s"));
+  EXPECT_THAT(
+      RefusalAfterEditing("rfoot", [](RawJoint* j) { j->rotation_order = EulerOrder::kZYX; }),
+      HasSubstr("joint 'lfoot' and its partner 'rfoot' rotate in different orders"));
+  EXPECT_THAT(RefusalAfterEditing("rshoulder", [](RawJoint* j) { j->parent = 0; }),
+              HasSubstr("joint 'lshoulder' hangs from 'spine' but its partner 'rshoulder' "
+                        "from 'root'"));
+  absl::StatusOr<PoseMirror> unpaired = PoseMirror::Create(SymmetricBody({"a", ""}, {"b", ""}));
+  ASSERT_FALSE(unpaired.ok());
+  EXPECT_THAT(unpaired.status().message(), HasSubstr("has no left/right joint pairs"));
 }
 
 TEST(MirrorMotion, MirrorsEveryFrameAndNamesTheCopy) {
