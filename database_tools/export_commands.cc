@@ -15,6 +15,7 @@
 #include "posecast/core/asf.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
+#include "posecast/core/mirror.h"
 #include "posecast/core/motion_database.h"
 
 namespace posecast::dbtools {
@@ -23,7 +24,7 @@ namespace {
 const CommandSpec& ExportBvhSpec() {
   static const CommandSpec* const kSpec = new CommandSpec{
       "export-bvh",
-      "Usage: posecast-db export-bvh DB --sequence NAME --out FILE\n"
+      "Usage: posecast-db export-bvh DB --sequence NAME --out FILE [--mirror]\n"
       "\n"
       "Writes one sequence of a database as a BVH file (lengths in centimetres; joint frames\n"
       "world-aligned, so that global joint positions are reproduced exactly).\n"
@@ -31,11 +32,13 @@ const CommandSpec& ExportBvhSpec() {
       "Options:\n"
       "  --sequence NAME   the sequence to export (required; see 'posecast-db info')\n"
       "  --out FILE        the BVH file to write (required)\n"
+      "  --mirror          write its left/right mirror image instead (what the synthesiser\n"
+      "                    learns from with --mirror-db)\n"
       "  --help            show this help\n"
       "\n"
       "Example:\n"
       "  posecast-db export-bvh cmu.pcdb --sequence 02_01 --out 02_01.bvh\n",
-      {{"sequence"}, {"out"}},
+      {{"sequence"}, {"out"}, {"mirror", false}},
       1,
       1,
       "DB (the database file)"};
@@ -45,7 +48,7 @@ const CommandSpec& ExportBvhSpec() {
 const CommandSpec& ExportAmcSpec() {
   static const CommandSpec* const kSpec = new CommandSpec{
       "export-amc",
-      "Usage: posecast-db export-amc DB --sequence NAME --out FILE [--asf FILE]\n"
+      "Usage: posecast-db export-amc DB --sequence NAME --out FILE [--asf FILE] [--mirror]\n"
       "\n"
       "Writes one sequence of a database as an AMC file (degrees, frames numbered from 1) and\n"
       "its skeleton as an ASF file. Only sequences whose skeleton came from an ASF can be\n"
@@ -55,11 +58,12 @@ const CommandSpec& ExportAmcSpec() {
       "  --sequence NAME   the sequence to export (required; see 'posecast-db info')\n"
       "  --out FILE        the AMC file to write (required)\n"
       "  --asf FILE        the ASF file to write (default: FILE with the extension .asf)\n"
+      "  --mirror          write its left/right mirror image instead\n"
       "  --help            show this help\n"
       "\n"
       "Example:\n"
       "  posecast-db export-amc cmu.pcdb --sequence 02_01 --out out/02_01.amc --asf out/02.asf\n",
-      {{"sequence"}, {"out"}, {"asf"}},
+      {{"sequence"}, {"out"}, {"asf"}, {"mirror", false}},
       1,
       1,
       "DB (the database file)"};
@@ -122,6 +126,14 @@ std::optional<ExportInput> LoadExportInput(const CommandSpec& spec, const Args& 
     return std::nullopt;
   }
   ExportInput input{*flags, name, *flags->Value("out"), db->ExtractMotion(*s)};
+  if (flags->Has("mirror")) {
+    absl::StatusOr<Motion> mirrored = MirrorMotion(input.motion);
+    if (!mirrored.ok()) {
+      *exit_code = Failure(spec, mirrored.status(), err);
+      return std::nullopt;
+    }
+    input.motion = *std::move(mirrored);
+  }
   return input;
 }
 

@@ -17,6 +17,10 @@
 #include <string>
 #include <vector>
 
+#include "posecast/core/amc.h"
+#include "posecast/core/asf.h"
+#include "posecast/core/mirror.h"
+
 extern char** environ;
 
 namespace posecast {
@@ -443,6 +447,38 @@ TEST_F(PosecastDbTest, AppendAddsToAnExistingDatabase) {
   r = Run({"import", "--append", "--out", Path("a.pcdb"), Path("x/golf_copy.amc")});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_THAT(r.err, HasSubstr("golf_copy"));
+}
+
+TEST_F(PosecastDbTest, ExportMirrorWritesTheMirrorImage) {
+  ASSERT_EQ(
+      Run({"generate", "--out", Path("a.pcdb"), "--seconds", "1", "--variations", "1"}).exit_code,
+      0);
+  for (const bool mirror : {false, true}) {
+    std::vector<std::string> args = {"export-amc", Path("a.pcdb"),
+                                     "--sequence", "synthetic_golf_01",
+                                     "--out",      Path(mirror ? "m/golf.amc" : "x/golf.amc")};
+    if (mirror) args.push_back("--mirror");
+    const ToolResult r = Run(args);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+  }
+  absl::StatusOr<Skeleton> skeleton = ReadAsf(Path("x/golf.asf"));
+  ASSERT_TRUE(skeleton.ok()) << skeleton.status();
+  absl::StatusOr<Motion> original = ReadAmc(Path("x/golf.amc"), *skeleton);
+  absl::StatusOr<Motion> mirrored = ReadAmc(Path("m/golf.amc"), *skeleton);
+  ASSERT_TRUE(original.ok() && mirrored.ok());
+  ASSERT_EQ(mirrored->num_frames(), original->num_frames());
+  const PoseMirror mirror = *PoseMirror::Create(*skeleton);
+  std::vector<double> expected(skeleton->num_dofs());
+  for (int f = 0; f < original->num_frames(); ++f) {
+    mirror.Apply(original->frame(f), expected);
+    for (int d = 0; d < skeleton->num_dofs(); ++d) {
+      ASSERT_NEAR(mirrored->frame(f)[d], expected[d], 1e-5) << "frame " << f << " dof " << d;
+    }
+  }
+  const ToolResult bvh = Run({"export-bvh", Path("a.pcdb"), "--sequence", "synthetic_golf_01",
+                              "--out", Path("m/golf.bvh"), "--mirror"});
+  EXPECT_EQ(bvh.exit_code, 0) << bvh.err;
+  EXPECT_THAT(bvh.out, HasSubstr("sequence synthetic_golf_01, 40 frames"));
 }
 
 TEST_F(PosecastDbTest, ExportUnknownSequenceListsCloseNames) {
