@@ -18,8 +18,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     posecast::fuzz::CheckErrorNamesSource(table.status(), "fuzz.tokens:");
     return 0;
   }
-  // Every entry line's token is found, with the line it was declared on.
-  std::istringstream lines(text);
+  // Every entry line's token is found, with the line it was declared on (a leading UTF-8 BOM is
+  // not part of the first line, as the format says).
+  std::istringstream lines(text.starts_with("\xef\xbb\xbf") ? text.substr(3) : text);
   std::string line;
   int number = 0, entries = 0;
   while (std::getline(lines, line)) {
