@@ -50,6 +50,8 @@ bool SplitHostPort(const std::string& host_port, std::string* host, std::string*
 
 }  // namespace
 
+static_assert(ServerOptions{}.input_queue_frames == Actor::kDefaultInputQueueFrames);
+
 std::string ServerUsage() {
   return R"(usage: posecast-server [flags]
   --db FILE                 motion database (memory-mapped); default: embedded procedural one
@@ -72,7 +74,7 @@ std::string ServerUsage() {
   --max-frame-bytes N       larger SensorFrames end the stream (default 16384)
   --queue-size N            default subscriber queue in frames (default 32)
   --input-queue N           unsynthesised frames kept per actor; when full the oldest is
-                            superseded and counted as dropped (default 2, at most 64)
+                            superseded and counted as dropped (default 4, at most 64)
   --shutdown-grace-ms N     drain budget on SIGINT/SIGTERM (default 5000)
   --help
 )";

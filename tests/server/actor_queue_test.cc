@@ -41,6 +41,17 @@ TEST(ActorInputQueue, ABurstWithinTheQueueIsSynthesisedWholeInOrder) {
   EXPECT_EQ(actor.frames_waiting(), 0);
 }
 
+// The default queue holds what a 40 Hz publisher sends back to back after a 100 ms freeze of the
+// whole machine (seen on this VM: both vCPUs stalled 100 ms, the bench then sent four frames at
+// once and a two-frame queue superseded two of them).
+TEST(ActorInputQueue, TheDefaultQueueAbsorbsTheBurstAfterAHundredMillisecondFreeze) {
+  Actor actor("a", 0);
+  EXPECT_EQ(actor.input_queue_frames(), Actor::kDefaultInputQueueFrames);
+  for (uint64_t s = 1; s <= 4; ++s) EXPECT_FALSE(actor.Ingest(FrameWithSequence(s), 7).superseded);
+  EXPECT_EQ(TakeAll(actor), (std::vector<uint64_t>{1, 2, 3, 4}));
+  EXPECT_EQ(actor.frames_dropped(), 0u);
+}
+
 TEST(ActorInputQueue, WhenFullTheOldestGivesWayAndIsCounted) {
   Actor actor("a", 0, /*input_queue_frames=*/2);
   actor.Ingest(FrameWithSequence(1), 7);

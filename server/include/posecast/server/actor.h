@@ -88,8 +88,11 @@ class FrameTap {
 class Actor {
  public:
   static constexpr int kMaxInputQueueFrames = 64;
+  // 100 ms at 40 Hz: what a publisher sends back to back after the host froze this virtual
+  // machine for 100 ms (measured, docs/service.md "Publish").
+  static constexpr int kDefaultInputQueueFrames = 4;
   // `input_queue_frames` in [1, kMaxInputQueueFrames]; the queue is allocated here, once.
-  Actor(std::string name, int64_t created_ns, int input_queue_frames = 2);
+  Actor(std::string name, int64_t created_ns, int input_queue_frames = kDefaultInputQueueFrames);
 
   const std::string& name() const { return name_; }
   int64_t created_ns() const { return created_ns_; }

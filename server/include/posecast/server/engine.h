@@ -39,7 +39,7 @@ struct EngineOptions {
   int max_actors = 1024;
   int workers = 1;
   // Unsynthesised frames an actor may hold (Actor); beyond that the oldest is superseded.
-  int input_queue_frames = 2;
+  int input_queue_frames = Actor::kDefaultInputQueueFrames;
   // The calibration prior (posecast-db skeleton-model). Empty: learnt from the database's
   // skeletons when it has two or more ASF skeletons; otherwise calibration is unavailable.
   std::string skeleton_model_path;

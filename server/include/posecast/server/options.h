@@ -33,7 +33,7 @@ struct ServerOptions {
   int max_frame_bytes = 16 * 1024;      // larger SensorFrames end the stream
   int max_message_bytes = 1024 * 1024;  // gRPC's own receive limit
   int default_queue_size = 32;          // per subscriber, in frames
-  int input_queue_frames = 2;           // per actor: unsynthesised frames kept (newest wins)
+  int input_queue_frames = 4;  // per actor, newest wins when full (Actor::kDefaultInputQueueFrames)
   int max_queue_size = 1024;
   int shutdown_grace_ms = 5000;  // drain budget on SIGINT/SIGTERM
   int keepalive_time_ms = 20000;
