@@ -168,20 +168,17 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
   };
   absl::StatusOr<const PoseConverter*> reference_converter = converter_for(0);
   if (!reference_converter.ok()) return reference_converter.status();
+  // Likewise one mirror per skeleton, made when a kept sequence of it is first mirrored.
   std::map<int, PoseMirror> mirrors;
-  if (options.mirror) {
-    for (int s = 0; s < db.num_sequences(); ++s) {
-      const int index = db.sequence(s).skeleton_index;
-      if (excluded[s] || mirrors.contains(index)) continue;
-      absl::StatusOr<PoseMirror> created = PoseMirror::Create(db.skeleton(index));
-      if (!created.ok()) {
-        return absl::InvalidArgumentError(
-            StrCat("sequence '", db.sequence(s).name,
-                   "': cannot learn from its mirror image: ", created.status().message()));
-      }
-      mirrors.emplace(index, *std::move(created));
+  auto mirror_for = [&](int skeleton_index) -> absl::StatusOr<const PoseMirror*> {
+    auto it = mirrors.find(skeleton_index);
+    if (it == mirrors.end()) {
+      absl::StatusOr<PoseMirror> created = PoseMirror::Create(db.skeleton(skeleton_index));
+      if (!created.ok()) return created.status();
+      it = mirrors.emplace(skeleton_index, *std::move(created)).first;
     }
-  }
+    return &it->second;
+  };
   const int copies = options.mirror ? 2 : 1;
 
   const int m = options.history;
@@ -234,10 +231,15 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
     for (int copy = 0; copy < copies; ++copy) {
       std::span<const float> poses = db.sequence_poses(s);
       if (copy == 1) {
-        const PoseMirror& mirror = mirrors.at(info.skeleton_index);
+        absl::StatusOr<const PoseMirror*> mirror = mirror_for(info.skeleton_index);
+        if (!mirror.ok()) {
+          return absl::InvalidArgumentError(
+              StrCat("sequence '", info.name,
+                     "': cannot learn from its mirror image: ", mirror.status().message()));
+        }
         mirrored.resize(poses.size());
         for (int64_t i = 0; i < info.num_frames; ++i) {
-          mirror.Apply(poses.subspan(i * n, n), std::span<float>(mirrored).subspan(i * n, n));
+          (*mirror)->Apply(poses.subspan(i * n, n), std::span<float>(mirrored).subspan(i * n, n));
         }
         poses = mirrored;
       }

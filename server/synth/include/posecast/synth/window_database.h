@@ -78,7 +78,6 @@ class WindowDatabase {
   }
   // Whether kept frame f belongs to a sequence's mirror image (options().mirror).
   bool frame_mirrored(int64_t f) const { return frame_mirrored_[f] != 0; }
-  const WindowOptions& options() const { return options_; }
   // Kept-frame index of the window's output frame and of its sequence.
   int64_t window_end_frame(int w) const { return window_end_frame_[w]; }
   // For kept frames (0..num_frames-1): canonical pose, database sequence, sensor features.
