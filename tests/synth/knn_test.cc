@@ -375,6 +375,42 @@ TEST(KnnIndexTest, BruteForceBuildsAndSearchesAreDeterministic) {
   }
 }
 
+// Brute force starts each search from the successors of the previous query's neighbours; the
+// answer must not depend on them: a workspace that walked a trajectory of queries agrees bit for
+// bit with a fresh one at every step, also when rows tie exactly (every row is here three
+// times, so equal distances are broken by row number).
+TEST(KnnIndexTest, BruteForceResultsDoNotDependOnThePreviousQuery) {
+  const Data data = MakeData(1500, 20, 18);
+  RowMatrix rows(3 * data.rows.rows(), data.rows.cols());
+  for (Eigen::Index r = 0; r < data.rows.rows(); ++r) {
+    for (int copy = 0; copy < 3; ++copy) rows.row(3 * r + copy) = data.rows.row(r);
+  }
+  for (const int pca : {0, 12}) {
+    KnnOptions options;
+    options.pca_dims = pca;
+    const auto index = KnnIndex::Build(rows, options);
+    ASSERT_TRUE(index.ok()) << index.status();
+    // k = 29: the last triple is split, so which of its copies win is decided by row number.
+    KnnWorkspace walked(*index, 29);
+    // A trajectory: consecutive database rows (the seeds then hit), then unrelated queries.
+    for (int step = 0; step < 40; ++step) {
+      const std::vector<double> query =
+          step < 25 ? std::vector<double>(rows.row(600 + step).data(),
+                                          rows.row(600 + step).data() + rows.cols())
+                    : Query(data, step);
+      KnnWorkspace fresh(*index, 29);
+      const Result a = Search(*index, walked, query, 29);
+      const Result b = Search(*index, fresh, query, 29);
+      EXPECT_EQ(a.rows, b.rows) << "pca " << pca << " step " << step;
+      EXPECT_EQ(a.distances, b.distances) << "pca " << pca << " step " << step;
+      // Ties come out in row order.
+      for (size_t i = 1; i < a.rows.size(); ++i) {
+        if (a.distances[i] == a.distances[i - 1]) EXPECT_LT(a.rows[i - 1], a.rows[i]);
+      }
+    }
+  }
+}
+
 // FLANN 1.9 shuffles with std::random_device, so only one built index is reproducible.
 TEST(KnnIndexTest, FlannSearchesOfOneIndexAreDeterministic) {
   const Data data = MakeData(4000, 30, 15);

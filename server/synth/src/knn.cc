@@ -19,6 +19,10 @@ namespace {
 constexpr unsigned kFlannSeed = 20140701;
 // Rows per block when accumulating the covariance and projecting (bounds the double scratch).
 constexpr Eigen::Index kBlockRows = 2048;
+// Brute force ranks rows by their distance over the leading principal components first (a lower
+// bound of the full distance, computed for every row in one vectorised pass) and completes the
+// distance only for rows whose bound beats the current k-th best.
+constexpr int kLeadingDims = 8;
 
 using Neighbour = std::pair<float, int>;  // (squared distance, row); ties broken by row
 
@@ -32,8 +36,10 @@ struct KnnIndex::Impl {
   bool project = false;
   Eigen::VectorXd mean;                                                         // dims
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> basis;  // reduced × dims
-  RowMatrix rows;            // size × reduced, centred (and projected)
-  Eigen::VectorXf sq_norms;  // size
+  RowMatrix rows;  // size × reduced, centred (and projected)
+  // The first `leading` columns of `rows`, column-major (each column contiguous for the bound).
+  int leading = 0;
+  Eigen::MatrixXf leading_cols;  // size × leading
   std::unique_ptr<flann::Index<flann::L2<float>>> flann;
 };
 
@@ -42,8 +48,13 @@ struct KnnWorkspace::Impl {
   int max_k = 0;
   Eigen::VectorXf centered;  // dims
   Eigen::VectorXf reduced;   // reduced dims
-  Eigen::VectorXf dots;      // size (brute force only)
+  Eigen::VectorXf bounds;    // size (brute force only): distance over the leading columns
   std::vector<Neighbour> heap;
+  // Brute force: the previous query's neighbours (the next query is usually the next window, so
+  // their successors seed the k best) and a per-row mark of the rows seeded this query.
+  std::vector<int> previous;
+  std::vector<int> seeds;
+  std::vector<char> seeded;
   std::vector<size_t> flann_indices;
   std::vector<float> flann_distances;
 };
@@ -71,8 +82,11 @@ KnnWorkspace::KnnWorkspace(const KnnIndex& index, int max_k) : impl_(std::make_u
   impl_->centered.setZero(idx.dims);
   impl_->reduced.setZero(idx.reduced);
   if (idx.options.backend == KnnBackend::kBruteForce) {
-    impl_->dots.setZero(idx.size);
+    impl_->bounds.setZero(idx.size);
     impl_->heap.reserve(impl_->max_k);
+    impl_->previous.reserve(impl_->max_k);
+    impl_->seeds.reserve(impl_->max_k);
+    impl_->seeded.assign(idx.size, 0);
   } else {
     impl_->flann_indices.resize(impl_->max_k);
     impl_->flann_distances.resize(impl_->max_k);
@@ -170,7 +184,8 @@ absl::StatusOr<KnnIndex> KnnIndex::Build(const RowMatrix& rows, const KnnOptions
       impl->rows.middleRows(start, count) = block.cast<float>();
     }
   }
-  impl->sq_norms = impl->rows.rowwise().squaredNorm();
+  impl->leading = std::min(kLeadingDims, target);
+  impl->leading_cols = impl->rows.leftCols(impl->leading);
 
   if (options.backend == KnnBackend::kFlann) {
     flann::seed_random(kFlannSeed);
@@ -217,35 +232,54 @@ int KnnIndex::Search(std::span<const double> query, int k, KnnWorkspace* workspa
     return count;
   }
 
-  // ‖z_i − q‖² = ‖z_i‖² − 2 z_i·q + ‖q‖²: one matrix–vector product over all rows. ‖q‖² is the
-  // same for every row, so it only enters the exact distances of the winners below.
-  ws.dots.noalias() = idx.rows * ws.reduced;
-  ws.dots = idx.sq_norms - 2.0f * ws.dots;
+  // Every row's distance over the leading components bounds its full distance from below, so a
+  // row whose bound is not below the k-th best so far cannot enter; the others are completed.
+  const int leading = idx.leading;
+  const int rest = idx.reduced - leading;
+  auto bounds = ws.bounds.array();
+  bounds = (idx.leading_cols.col(0).array() - ws.reduced[0]).square();
+  for (int c = 1; c < leading; ++c) {
+    bounds += (idx.leading_cols.col(c).array() - ws.reduced[c]).square();
+  }
+  const auto query_rest = ws.reduced.tail(rest);
+  auto distance = [&](int i) {
+    return bounds[i] + (idx.rows.row(i).tail(rest).transpose() - query_rest).squaredNorm();
+  };
+  // Seed the k best with the successors of the previous query's neighbours (any rows would do:
+  // they only set the starting threshold), topped up with the first rows; then every other row
+  // competes on the full (distance, row) order, so the result does not depend on the seeds.
   std::vector<Neighbour>& heap = ws.heap;  // max-heap of the k best so far
   heap.clear();
-  for (int i = 0; i < k; ++i) heap.emplace_back(ws.dots[i], i);
+  ws.seeds.clear();
+  auto seed = [&](int row) {
+    if (row < 0 || row >= idx.size || ws.seeded[row]) return;
+    ws.seeded[row] = 1;
+    ws.seeds.push_back(row);
+    heap.emplace_back(distance(row), row);
+  };
+  for (int row : ws.previous) {
+    if (static_cast<int>(heap.size()) == k) break;
+    seed(row + 1);
+  }
+  for (int row = 0; static_cast<int>(heap.size()) < k; ++row) seed(row);
   std::make_heap(heap.begin(), heap.end());
-  // Rows come in increasing order, so a later row never wins a tie: a strict test on the
-  // distance alone keeps the (distance, row) order.
-  float worst = heap.front().first;
-  const float* ranked = ws.dots.data();
-  for (int i = k; i < idx.size; ++i) {
-    if (ranked[i] < worst) {
+  const float* bound = ws.bounds.data();
+  for (int i = 0; i < idx.size; ++i) {
+    if (bound[i] > heap.front().first || ws.seeded[i]) continue;
+    const Neighbour candidate(distance(i), i);
+    if (candidate < heap.front()) {
       std::pop_heap(heap.begin(), heap.end());
-      heap.back() = Neighbour(ranked[i], i);
+      heap.back() = candidate;
       std::push_heap(heap.begin(), heap.end());
-      worst = heap.front().first;
     }
   }
-  // The expanded form loses precision to cancellation; recompute the winners' distances
-  // directly so the reported distances (and their order) are exact to float rounding.
-  for (Neighbour& neighbour : heap) {
-    neighbour.first = (idx.rows.row(neighbour.second).transpose() - ws.reduced).squaredNorm();
-  }
+  for (int row : ws.seeds) ws.seeded[row] = 0;
   std::sort(heap.begin(), heap.end());
+  ws.previous.clear();
   for (int i = 0; i < k; ++i) {
     out_rows[i] = heap[i].second;
     out_sq_distances[i] = heap[i].first;
+    ws.previous.push_back(heap[i].second);
   }
   return k;
 }

@@ -1,7 +1,9 @@
 // K-nearest-neighbour search over feature rows (window inputs or sensor features).
 // Rows are optionally reduced by PCA (fitted on the rows themselves) before indexing.
-// Backends: kBruteForce — exact, SIMD-friendly matrix–vector distances over the reduced rows,
-// allocation-free per query (the real-time default); kFlann — FLANN randomised kd-trees
+// Backends: kBruteForce — exact over the reduced rows, allocation-free per query (the real-time
+// default): a vectorised pass bounds every row's distance by its leading principal components,
+// and only rows whose bound beats the k best so far (seeded with the successors of the previous
+// query's neighbours) are completed; kFlann — FLANN randomised kd-trees
 // (approximate; FLANN allocates inside each query, and FLANN 1.9 seeds its tree shuffles from
 // std::random_device, so two builds of the same rows may answer differently; one built index
 // always answers the same). Both return neighbours sorted by distance.
