@@ -405,7 +405,9 @@ TEST(KnnIndexTest, BruteForceResultsDoNotDependOnThePreviousQuery) {
       EXPECT_EQ(a.distances, b.distances) << "pca " << pca << " step " << step;
       // Ties come out in row order.
       for (size_t i = 1; i < a.rows.size(); ++i) {
-        if (a.distances[i] == a.distances[i - 1]) EXPECT_LT(a.rows[i - 1], a.rows[i]);
+        if (a.distances[i] == a.distances[i - 1]) {
+          EXPECT_LT(a.rows[i - 1], a.rows[i]);
+        }
       }
     }
   }
