@@ -120,6 +120,7 @@ class GramPca {
         lu_dl_(max_k),
         lu_du_(max_k),
         lu_du2_(max_k),
+        lu_inv_d_(max_k),
         pivot_swapped_(max_k),
         tridiag_vectors_(max_k, max_r_),
         weights_(max_k, max_r_),
@@ -294,6 +295,8 @@ class GramPca {
     // still amplifies the eigenvector.
     for (int i = 0; i < k; ++i) {
       if (std::abs(lu_d_(i)) < tiny) lu_d_(i) = std::copysign(tiny, lu_d_(i));
+      // The back substitution is one dependent chain per sweep: multiply, not divide.
+      lu_inv_d_(i) = 1.0 / lu_d_(i);
     }
     auto x = tridiag_vectors_.col(index).head(k);
     // A fixed start with a component along every eigenvector (in practice).
@@ -309,10 +312,10 @@ class GramPca {
           x(i + 1) -= lu_dl_(i) * x(i);
         }
       }
-      x(k - 1) /= lu_d_(k - 1);
-      if (k > 1) x(k - 2) = (x(k - 2) - lu_du_(k - 2) * x(k - 1)) / lu_d_(k - 2);
+      x(k - 1) *= lu_inv_d_(k - 1);
+      if (k > 1) x(k - 2) = (x(k - 2) - lu_du_(k - 2) * x(k - 1)) * lu_inv_d_(k - 2);
       for (int i = k - 3; i >= 0; --i) {
-        x(i) = (x(i) - lu_du_(i) * x(i + 1) - lu_du2_(i) * x(i + 2)) / lu_d_(i);
+        x(i) = (x(i) - lu_du_(i) * x(i + 1) - lu_du2_(i) * x(i + 2)) * lu_inv_d_(i);
       }
       for (int j = 0; j < index; ++j) {
         const auto previous = tridiag_vectors_.col(j).head(k);
@@ -341,6 +344,7 @@ class GramPca {
   Eigen::VectorXd bisect_low_, bisect_high_, bisect_mid_, pivots_;  // per bracket
   Eigen::VectorXi below_;
   Eigen::VectorXd lu_d_, lu_dl_, lu_du_, lu_du2_;  // LU of T − λI
+  Eigen::VectorXd lu_inv_d_;                       // 1 / lu_d_
   std::vector<char> pivot_swapped_;
   Eigen::MatrixXd tridiag_vectors_;  // T's eigenvectors, then Q times them
   Eigen::MatrixXd weights_;
