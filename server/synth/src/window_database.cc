@@ -41,6 +41,27 @@ void FillInputRow(std::span<const std::span<const double>> history_newest_first,
   }
 }
 
+// One T per database skeleton (T::Create(skeleton): a PoseConverter, a PoseMirror), made when
+// it is first asked for.
+template <typename T>
+class PerSkeleton {
+ public:
+  explicit PerSkeleton(const MotionDatabase& db) : db_(db) {}
+  absl::StatusOr<const T*> For(int skeleton_index) {
+    auto it = made_.find(skeleton_index);
+    if (it == made_.end()) {
+      absl::StatusOr<T> created = T::Create(db_.skeleton(skeleton_index));
+      if (!created.ok()) return created.status();
+      it = made_.emplace(skeleton_index, *std::move(created)).first;
+    }
+    return &it->second;
+  }
+
+ private:
+  const MotionDatabase& db_;
+  std::map<int, T> made_;
+};
+
 }  // namespace
 
 void SensorFeatures(const SensorFrame& frame, std::span<double> out) {
@@ -156,29 +177,11 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
 
   // Sequences keep their own bone lengths (and, in principle, their own root pre-rotation), so
   // each skeleton gets its own converter; the frames share the reference DOF layout.
-  std::map<int, PoseConverter> converters;
-  auto converter_for = [&](int skeleton_index) -> absl::StatusOr<const PoseConverter*> {
-    auto it = converters.find(skeleton_index);
-    if (it == converters.end()) {
-      absl::StatusOr<PoseConverter> created = PoseConverter::Create(db.skeleton(skeleton_index));
-      if (!created.ok()) return created.status();
-      it = converters.emplace(skeleton_index, *std::move(created)).first;
-    }
-    return &it->second;
-  };
-  absl::StatusOr<const PoseConverter*> reference_converter = converter_for(0);
+  PerSkeleton<PoseConverter> converters(db);
+  absl::StatusOr<const PoseConverter*> reference_converter = converters.For(0);
   if (!reference_converter.ok()) return reference_converter.status();
   // Likewise one mirror per skeleton, made when a kept sequence of it is first mirrored.
-  std::map<int, PoseMirror> mirrors;
-  auto mirror_for = [&](int skeleton_index) -> absl::StatusOr<const PoseMirror*> {
-    auto it = mirrors.find(skeleton_index);
-    if (it == mirrors.end()) {
-      absl::StatusOr<PoseMirror> created = PoseMirror::Create(db.skeleton(skeleton_index));
-      if (!created.ok()) return created.status();
-      it = mirrors.emplace(skeleton_index, *std::move(created)).first;
-    }
-    return &it->second;
-  };
+  PerSkeleton<PoseMirror> mirrors(db);
   const int copies = options.mirror ? 2 : 1;
 
   const int m = options.history;
@@ -223,7 +226,7 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
   for (int s = 0; s < db.num_sequences(); ++s) {
     if (excluded[s]) continue;
     const SequenceInfo& info = db.sequence(s);
-    absl::StatusOr<const PoseConverter*> converter = converter_for(info.skeleton_index);
+    absl::StatusOr<const PoseConverter*> converter = converters.For(info.skeleton_index);
     if (!converter.ok()) {
       return absl::InvalidArgumentError(
           StrCat("sequence '", info.name, "': ", converter.status().message()));
@@ -231,7 +234,7 @@ absl::StatusOr<WindowDatabase> WindowDatabase::Build(const MotionDatabase& db,
     for (int copy = 0; copy < copies; ++copy) {
       std::span<const float> poses = db.sequence_poses(s);
       if (copy == 1) {
-        absl::StatusOr<const PoseMirror*> mirror = mirror_for(info.skeleton_index);
+        absl::StatusOr<const PoseMirror*> mirror = mirrors.For(info.skeleton_index);
         if (!mirror.ok()) {
           return absl::InvalidArgumentError(
               StrCat("sequence '", info.name,
