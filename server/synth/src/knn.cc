@@ -37,9 +37,9 @@ struct KnnIndex::Impl {
   Eigen::VectorXd mean;                                                         // dims
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> basis;  // reduced × dims
   RowMatrix rows;  // size × reduced, centred (and projected)
-  // The first `leading` columns of `rows`, column-major (each column contiguous for the bound).
-  int leading = 0;
-  Eigen::MatrixXf leading_cols;  // size × leading
+  // The first min(kLeadingDims, reduced) columns of `rows`, column-major (each column contiguous
+  // for the bound).
+  Eigen::MatrixXf leading_cols;
   std::unique_ptr<flann::Index<flann::L2<float>>> flann;
 };
 
@@ -184,8 +184,7 @@ absl::StatusOr<KnnIndex> KnnIndex::Build(const RowMatrix& rows, const KnnOptions
       impl->rows.middleRows(start, count) = block.cast<float>();
     }
   }
-  impl->leading = std::min(kLeadingDims, target);
-  impl->leading_cols = impl->rows.leftCols(impl->leading);
+  impl->leading_cols = impl->rows.leftCols(std::min(kLeadingDims, target));
 
   if (options.backend == KnnBackend::kFlann) {
     flann::seed_random(kFlannSeed);
@@ -234,7 +233,7 @@ int KnnIndex::Search(std::span<const double> query, int k, KnnWorkspace* workspa
 
   // Every row's distance over the leading components bounds its full distance from below, so a
   // row whose bound is not below the k-th best so far cannot enter; the others are completed.
-  const int leading = idx.leading;
+  const int leading = static_cast<int>(idx.leading_cols.cols());
   const int rest = idx.reduced - leading;
   auto bounds = ws.bounds.array();
   bounds = (idx.leading_cols.col(0).array() - ws.reduced[0]).square();
