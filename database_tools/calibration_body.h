@@ -5,14 +5,13 @@
 #ifndef POSECAST_DATABASE_TOOLS_CALIBRATION_BODY_H_
 #define POSECAST_DATABASE_TOOLS_CALIBRATION_BODY_H_
 
-#include <array>
-#include <map>
 #include <string>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "posecast/core/sensor_model.h"
 #include "posecast/core/skeleton.h"
+#include "posecast/synth/calibration_file.h"
 #include "posecast/synth/evaluation.h"
 
 namespace posecast::dbtools {
@@ -22,12 +21,7 @@ absl::StatusOr<synth::EvalBody> ReadCalibratedBody(const std::string& path);
 // The model's mean skeleton (template) with the nominal sensor layout.
 absl::StatusOr<synth::EvalBody> MeanBody(const std::string& model_path);
 
-// The sensor placement ("sensors": joint, translation_m, rotation_wxyz per site) of a truth or
-// calibration JSON, and its "bone_lengths_m" when present (empty otherwise).
-struct SensorPlacement {
-  std::array<SiteAttachment, kNumSensorSites> sites;
-  std::map<std::string, double> bone_lengths_m;
-};
+// The sensor placement of a truth or calibration JSON (ParseSensorPlacement).
 absl::StatusOr<SensorPlacement> ReadSensorPlacement(const std::string& path);
 // Fails naming the first bone whose length differs by more than 0.1 mm (relative 1e-4) from the
 // placement's bone_lengths_m, i.e. the file describes another subject than `skeleton`.

@@ -16,6 +16,8 @@
 #include "posecast/core/rotation.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/synth/calibration.h"
+#include "posecast/synth/calibration_file.h"
+#include "posecast/synth/calibration_file_json.h"
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 
@@ -115,14 +117,6 @@ const CommandSpec& CalibrateSpec() {
   return *kSpec;
 }
 
-nlohmann::ordered_json OffsetJson(const std::string& joint, const RigidTransform& t) {
-  const Eigen::Quaterniond q = t.rotation.normalized();
-  return {{"joint", joint},
-          {"translation_m", {t.translation_m.x(), t.translation_m.y(), t.translation_m.z()}},
-          {"rotation_wxyz", {q.w(), q.x(), q.y(), q.z()}},
-          {"rotation_deg", RadToDeg(GeodesicAngle(q, Eigen::Quaterniond::Identity()))}};
-}
-
 }  // namespace
 
 int RunSkeletonModel(const Args& args, std::ostream& out, std::ostream& err) {
@@ -220,7 +214,7 @@ int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& er
   nlohmann::ordered_json sensors = nlohmann::ordered_json::object();
   for (SensorSite site : kAllSensorSites) {
     const SiteAttachment& a = sim->layout.site(site);
-    sensors[std::string(SensorSiteName(site))] = OffsetJson(a.joint_name, a.offset);
+    sensors[std::string(SensorSiteName(site))] = SensorOffsetJson(a.joint_name, a.offset);
   }
   j["sensors"] = sensors;
   // The true skeleton, so that the truth is also a body for `eval --calibration` (the oracle).
@@ -287,72 +281,14 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
   absl::StatusOr<CalibrationResult> r = CalibrateRecording(*model, *recording, options);
   if (!r.ok()) return Failure(spec, r.status(), err);
 
-  absl::StatusOr<std::string> skeleton_asf = WriteAsf(r->skeleton);
-  if (!skeleton_asf.ok()) return Failure(spec, skeleton_asf.status(), err);
-  nlohmann::ordered_json j;
-  j["format"] = "posecast-calibration";
-  j["version"] = 1;
-  j["converged"] = r->converged;
-  j["iterations"] = r->iterations;
-  j["termination"] = r->termination;
-  j["initial_cost"] = r->initial_cost;
-  j["final_cost"] = r->final_cost;
-  j["seconds"] = r->total_seconds;
-  nlohmann::ordered_json bones = nlohmann::ordered_json::object();
-  for (size_t b = 0; b < r->bone_names.size(); ++b) {
-    bones[r->bone_names[b]] = {{"length_m", r->bone_lengths_m[b]},
-                               {"sd_m", r->bone_length_sd_m[b]},
-                               {"model_mean_m", r->prior_lengths_m[b]},
-                               {"observed", static_cast<bool>(r->bone_observed[b])}};
-    const Eigen::Vector3d& d = r->bone_directions[b];
-    const Eigen::Vector3d& m = r->prior_directions[b];
-    bones[r->bone_names[b]]["direction"] = {d.x(), d.y(), d.z()};
-    bones[r->bone_names[b]]["model_direction"] = {m.x(), m.y(), m.z()};
-    bones[r->bone_names[b]]["direction_change_deg"] = r->bone_direction_change_deg[b];
-    bones[r->bone_names[b]]["direction_sd_deg"] = r->bone_direction_sd_deg[b];
-  }
-  j["directions_calibrated"] = r->directions_calibrated;
-  j["bones"] = bones;
-  nlohmann::ordered_json sensors = nlohmann::ordered_json::object();
-  for (const SensorCalibration& s : r->sensors) {
-    nlohmann::ordered_json o = OffsetJson(s.joint, s.offset);
-    o["translation_sd_m"] = {s.translation_sd_m.x(), s.translation_sd_m.y(),
-                             s.translation_sd_m.z()};
-    o["rotation_sd_deg"] = s.rotation_sd_deg;
-    o["poses_used"] = s.poses_used;
-    sensors[std::string(SensorSiteName(s.site))] = o;
-  }
-  j["sensors"] = sensors;
-  nlohmann::ordered_json poses = nlohmann::ordered_json::array();
-  absl::StatusOr<std::vector<CalibrationPose>> targets =
-      CalibrationPoses(model->template_skeleton());
-  for (size_t i = 0; i < r->observations.size(); ++i) {
-    const PoseObservation& o = r->observations[i];
-    nlohmann::ordered_json pos = nlohmann::ordered_json::object(),
-                           ori = nlohmann::ordered_json::object();
-    for (int s = 0; s < kNumSensorSites; ++s) {
-      const std::string name(SensorSiteName(kAllSensorSites[s]));
-      const double p = r->position_residual_mm[i][s], a = r->orientation_residual_deg[i][s];
-      pos[name] = std::isfinite(p) ? nlohmann::ordered_json(p) : nlohmann::ordered_json();
-      ori[name] = std::isfinite(a) ? nlohmann::ordered_json(a) : nlohmann::ordered_json();
-    }
-    poses.push_back({{"pose", targets.ok() ? (*targets)[o.pose].name : std::to_string(o.pose)},
-                     {"start_s", o.start_s},
-                     {"end_s", o.end_s},
-                     {"position_residual_mm", pos},
-                     {"orientation_residual_deg", ori}});
-  }
-  j["poses"] = poses;
-  j["rms_position_mm"] = r->rms_position_mm;
-  j["rms_orientation_deg"] = r->rms_orientation_deg;
-  j["warnings"] = r->warnings;
-  // The calibrated skeleton (model template with the calibrated lengths and directions), so that
-  // the file alone is a body for `eval --calibration`.
-  j["skeleton_asf"] = *skeleton_asf;
-  if (absl::Status s = WriteFileBytes(*flags->Value("json"), j.dump(2) + "\n"); !s.ok()) {
+  absl::StatusOr<std::string> text = CalibrationFileText(*r, *model);
+  if (!text.ok()) return Failure(spec, text.status(), err);
+  if (absl::Status s = WriteFileBytes(*flags->Value("json"), *text); !s.ok()) {
     return Failure(spec, s, err);
   }
   if (auto path = flags->Value("asf-out")) {
+    absl::StatusOr<std::string> skeleton_asf = WriteAsf(r->skeleton);
+    if (!skeleton_asf.ok()) return Failure(spec, skeleton_asf.status(), err);
     if (absl::Status s = WriteFileBytes(*path, *skeleton_asf); !s.ok()) {
       return Failure(spec, s, err);
     }

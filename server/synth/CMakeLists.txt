@@ -2,7 +2,8 @@
 # Eigen and JSON: their own library, so that the fuzz build has the parsers without compiling the
 # solver, Ceres and FLANN under the sanitizers.
 find_package(nlohmann_json 3 REQUIRED)
-add_library(posecast_synth_formats src/calibration_recording.cc src/skeleton_model.cc)
+add_library(posecast_synth_formats src/calibration_recording.cc src/calibration_file.cc
+  src/skeleton_model.cc)
 target_include_directories(posecast_synth_formats PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(posecast_synth_formats PUBLIC posecast::core
@@ -18,7 +19,7 @@ find_library(LZ4_LIBRARY lz4 REQUIRED)
 
 file(GLOB POSECAST_SYNTH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 list(REMOVE_ITEM POSECAST_SYNTH_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/calibration_recording.cc
-     ${CMAKE_CURRENT_SOURCE_DIR}/src/skeleton_model.cc)
+     ${CMAKE_CURRENT_SOURCE_DIR}/src/calibration_file.cc ${CMAKE_CURRENT_SOURCE_DIR}/src/skeleton_model.cc)
 add_library(posecast_synth ${POSECAST_SYNTH_SOURCES})
 add_library(posecast::synth ALIAS posecast_synth)
 target_include_directories(posecast_synth PUBLIC

@@ -18,6 +18,7 @@
 #include "posecast/core/forward_kinematics.h"
 #include "posecast/core/procedural.h"
 #include "posecast/core/rotation.h"
+#include "posecast/synth/calibration_file.h"
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 
@@ -271,6 +272,43 @@ TEST_F(ProceduralCalibrationTest, RecoversLengthsAndOffsetsForSeveralSeeds) {
     // The remaining offset error is the posterior uncertainty the solver reports.
     EXPECT_LE(e.max_translation_sigmas, kMaxOffsetErrorInSigmas) << "seed " << seed;
     EXPECT_LE(e.max_rotation_sigmas, kMaxOffsetErrorInSigmas) << "seed " << seed;
+  }
+}
+
+// The calibration file (what posecast-db calibrate and the server's state directory keep) gives
+// back the body the synthesiser was given: the same skeleton (forward kinematics of the
+// calibration poses to 1e-9 m) and the same sensor layout (the predicted readings).
+TEST_F(ProceduralCalibrationTest, CalibrationFileRoundTripsTheCalibratedBody) {
+  const Skeleton truth = TiltedDefault(4);
+  CalibrationSimulationOptions options;
+  options.seed = 4;
+  absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(truth, options);
+  ASSERT_TRUE(sim.ok()) << sim.status();
+  absl::StatusOr<CalibrationResult> result = CalibrateRecording(*model_, sim->recording);
+  ASSERT_TRUE(result.ok()) << result.status();
+  absl::StatusOr<std::string> text =
+      CalibrationFileText(*result, *model_, {.actor = "bob", .calibrated_unix_ns = 123456789});
+  ASSERT_TRUE(text.ok()) << text.status();
+  absl::StatusOr<CalibratedBody> body = ParseCalibrationFile(*text, "bob.json");
+  ASSERT_TRUE(body.ok()) << body.status();
+  EXPECT_EQ(body->info.actor, "bob");
+  EXPECT_EQ(body->info.calibrated_unix_ns, 123456789);
+  EXPECT_DOUBLE_EQ(body->rms_position_mm, result->rms_position_mm);
+  EXPECT_DOUBLE_EQ(body->rms_orientation_deg, result->rms_orientation_deg);
+  ASSERT_TRUE(body->skeleton.SameTopology(result->skeleton));
+  absl::StatusOr<std::vector<CalibrationPose>> poses = CalibrationPoses(result->skeleton);
+  ASSERT_TRUE(poses.ok()) << poses.status();
+  SensorModelWorkspace ws_written(result->skeleton), ws_read(body->skeleton);
+  SensorFrame written, read;
+  for (const CalibrationPose& pose : *poses) {
+    ASSERT_TRUE(PredictSites(result->skeleton, result->layout, pose.pose, &ws_written, &written));
+    ASSERT_TRUE(PredictSites(body->skeleton, body->layout, pose.pose, &ws_read, &read));
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      EXPECT_LT((written.sites[s].position_m - read.sites[s].position_m).norm(), 1e-9)
+          << pose.name << " site " << s;
+      EXPECT_LT(written.sites[s].orientation.angularDistance(read.sites[s].orientation), 1e-9)
+          << pose.name << " site " << s;
+    }
   }
 }
 
