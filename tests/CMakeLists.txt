@@ -56,7 +56,8 @@ if(TARGET posecast-server)
       POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>")
   add_dependencies(server_test posecast-server)
   posecast_add_test(server_calibration_test
-    SOURCES server/calibration_integration_test.cc server/server_test_util.cc
+    SOURCES server/calibration_integration_test.cc server/calibration_state_test.cc
+            server/server_test_util.cc
     LIBS posecast::synth posecast::client posecast::proto PkgConfig::POSECAST_TEST_HTTPLIB
     LABELS server)
   target_include_directories(server_calibration_test PRIVATE ${PROJECT_SOURCE_DIR})

@@ -366,11 +366,18 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
       job.done(absl::FailedPreconditionError("the calibrated actor no longer exists"));
       return;
     }
+    const int64_t calibrated_ns = NowNs();
     auto body = std::make_shared<ActorBody>(
-        ActorBody{result->skeleton, result->layout, NowNs(), 1e-3 * result->rms_position_mm,
+        ActorBody{result->skeleton, result->layout, calibrated_ns, 1e-3 * result->rms_position_mm,
                   result->rms_orientation_deg * std::numbers::pi / 180});
     actor->SetBody(std::move(body));
     outcome.applied = true;
+    if (absl::Status saved = engine_->SaveCalibration(actor->name(), *result, calibrated_ns);
+        !saved.ok()) {
+      result->warnings.push_back(
+          StrCat("the calibration is applied but was not saved to the server's state directory (",
+                 saved.message(), "): the actor will be uncalibrated after a server restart"));
+    }
     spdlog::info("actor '{}' calibrated (session '{}'): rms {:.2f} mm / {:.3f} deg", actor->name(),
                  job.session_id, result->rms_position_mm, result->rms_orientation_deg);
   }

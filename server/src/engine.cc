@@ -1,10 +1,13 @@
 #include "posecast/server/engine.h"
 
 #include <algorithm>
+#include <filesystem>
+#include <numbers>
 
 #include "posecast/core/procedural.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/frame_validation.h"
+#include "posecast/synth/calibration_file.h"
 #include "proto_fill.h"
 #include "spdlog/spdlog.h"
 
@@ -60,6 +63,12 @@ Engine::Engine(EngineOptions options, ServiceMetrics* metrics)
 Engine::~Engine() { Stop(); }
 
 absl::Status Engine::Load(const std::string& db_path) {
+  if (!options_.state_dir.empty()) {
+    absl::StatusOr<CalibrationStore> store = CalibrationStore::Open(options_.state_dir);
+    if (!store.ok()) return store.status();
+    store_.emplace(*std::move(store));
+    spdlog::info("state directory {}: calibrations in {}", options_.state_dir, store_->directory());
+  }
   auto t0 = std::chrono::steady_clock::now();
   absl::StatusOr<MotionDatabase> db =
       db_path.empty() ? BuildDefaultDatabase() : MotionDatabase::Open(db_path);
@@ -120,6 +129,7 @@ absl::Status Engine::Load(const std::string& db_path) {
   } else {
     spdlog::warn("calibration unavailable: {}", skeleton_model_error_);
   }
+  if (store_) RestoreCalibrations();
 
   int workers = std::max(1, options_.workers);
   for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { WorkerLoop(); });
@@ -127,6 +137,66 @@ absl::Status Engine::Load(const std::string& db_path) {
   ready_.store(true, std::memory_order_release);
   metrics_->ready.Set(1);
   return absl::OkStatus();
+}
+
+void Engine::RestoreCalibrations() {
+  int restored = 0;
+  for (CalibrationStore::Entry& entry : store_->Load()) {
+    auto fail = [&](const std::string& why) {
+      metrics_->calibration_state_errors.Add();
+      spdlog::error("calibration not restored: {}; actor '{}' stays uncalibrated", why,
+                    entry.actor);
+    };
+    if (!entry.body.ok()) {
+      fail(std::string(entry.body.status().message()));
+      continue;
+    }
+    std::string difference;
+    if (!db_->skeleton().SameTopology(entry.body->skeleton, &difference)) {
+      fail(StrCat(entry.path, ": its skeleton does not match the database's: ", difference));
+      continue;
+    }
+    absl::StatusOr<std::shared_ptr<Actor>> actor = GetOrCreateActor(entry.actor);
+    if (!actor.ok()) {
+      fail(StrCat(entry.path, ": ", actor.status().message()));
+      continue;
+    }
+    int64_t calibrated_ns = entry.body->info.calibrated_unix_ns;
+    if (calibrated_ns == 0) {
+      // A file made elsewhere (posecast-db calibrate): the time it was put there.
+      std::error_code ec;
+      const auto mtime = std::filesystem::last_write_time(entry.path, ec);
+      if (!ec) {
+        calibrated_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                            std::chrono::file_clock::to_sys(mtime).time_since_epoch())
+                            .count();
+      }
+    }
+    (*actor)->SetBody(std::make_shared<ActorBody>(
+        ActorBody{std::move(entry.body->skeleton), std::move(entry.body->layout), calibrated_ns,
+                  1e-3 * entry.body->rms_position_mm,
+                  entry.body->rms_orientation_deg * std::numbers::pi / 180}));
+    metrics_->calibrations_restored.Add();
+    ++restored;
+    spdlog::info("actor '{}': calibration restored from {}", entry.actor, entry.path);
+  }
+  if (restored > 0) spdlog::info("{} calibrated actor(s) restored", restored);
+}
+
+absl::Status Engine::SaveCalibration(const std::string& actor, const CalibrationResult& result,
+                                     int64_t calibrated_ns) {
+  if (!store_) return absl::OkStatus();
+  absl::StatusOr<std::string> text =
+      skeleton_model_ ? CalibrationFileText(result, *skeleton_model_,
+                                            {.actor = actor, .calibrated_unix_ns = calibrated_ns})
+                      : absl::FailedPreconditionError("no skeleton model");
+  absl::Status saved = text.ok() ? store_->Save(actor, *text) : text.status();
+  if (!saved.ok()) {
+    metrics_->calibration_state_errors.Add();
+    spdlog::error("actor '{}': calibration applied but not saved to the state directory: {}", actor,
+                  std::string(saved.message()));
+  }
+  return saved;
 }
 
 std::shared_ptr<Actor> Engine::FindActor(const std::string& name) const {

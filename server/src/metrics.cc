@@ -161,6 +161,12 @@ std::string ServiceMetrics::RenderPrometheus() const {
          static_cast<double>(frames_missed.value()));
   Scalar(&out, "posecast_solve_failures_total", "counter",
          "Frames the synthesiser could not process.", static_cast<double>(solve_failures.value()));
+  Scalar(&out, "posecast_calibrations_restored_total", "counter",
+         "Actors given their saved calibration from the state directory at start-up.",
+         static_cast<double>(calibrations_restored.value()));
+  Scalar(&out, "posecast_calibration_state_errors_total", "counter",
+         "Calibration files of the state directory that could not be restored or saved.",
+         static_cast<double>(calibration_state_errors.value()));
   Header(&out, "posecast_rejects_total", "counter",
          "Frames rejected in the ack and calls refused with a status, by reason.");
   for (int k = 0; k < static_cast<int>(RejectKind::kCount); ++k) {

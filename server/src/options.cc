@@ -57,6 +57,9 @@ std::string ServerUsage() {
   --db FILE                 motion database (memory-mapped); default: embedded procedural one
   --skeleton-model FILE     calibration prior (posecast-db skeleton-model); default: learnt
                             from the database's skeletons when it has two or more
+  --state-dir DIR           keep every applied calibration in DIR/calibrations/ACTOR.json and
+                            give it back to the actor when the server starts again (default:
+                            none, calibrations are lost with the process)
   --listen HOST:PORT        gRPC address (default 127.0.0.1:50051; port 0 picks a free port)
   --metrics-listen HOST:PORT  Prometheus /metrics (default 127.0.0.1:9464; "off" disables)
   --tokens FILE             bearer tokens (admin / viewer / publish ACTOR); enforces auth
@@ -95,6 +98,7 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
   const std::map<std::string_view, Setter> with_value = {
       {"--db", str(&o.db_path)},
       {"--skeleton-model", str(&o.skeleton_model_path)},
+      {"--state-dir", str(&o.state_dir)},
       {"--listen", str(&o.listen)},
       {"--metrics-listen", str(&o.metrics_listen)},
       {"--tokens", str(&o.tokens_path)},

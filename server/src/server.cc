@@ -161,6 +161,7 @@ int RunServer(const ServerOptions& options) {
   engine_options.skeleton_model_path = options.skeleton_model_path;
   engine_options.input_queue_frames = options.input_queue_frames;
   engine_options.mirror_database = options.mirror_db;
+  engine_options.state_dir = options.state_dir;
   engine_options.workers =
       options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
   Engine engine(engine_options, &metrics);
@@ -265,7 +266,7 @@ int RunServer(const ServerOptions& options) {
       health->SetServingStatus(kServiceName, true);
       spdlog::info("serving: {} DOFs, {} workers", engine.skeleton().num_dofs(), engine.workers());
     } else {
-      spdlog::error("cannot load the database: {}", std::string(load_status.message()));
+      spdlog::error("cannot start serving: {}", std::string(load_status.message()));
       kill(getpid(), SIGTERM);
     }
   });

@@ -8,7 +8,6 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <future>
 #include <map>
 #include <random>
 #include <thread>
@@ -41,10 +40,6 @@ constexpr auto kFramePeriod = std::chrono::milliseconds(10);
 
 // The default skeleton scaled overall and per bone (as tests/synth/calibration_test.cc).
 
-std::unique_ptr<v1::PoseCast::Stub> NewStub(const std::string& address) {
-  return v1::PoseCast::NewStub(InsecureChannel(address));
-}
-
 class CalibrationServerTest : public CalibrationServerFixture {
  protected:
   static void SetUpTestSuite() { StartServer(); }
@@ -56,16 +51,6 @@ class CalibrationServerTest : public CalibrationServerFixture {
     v1::StartCalibrationRequest request;
     request.set_actor(actor);
     return stub_->StartCalibration(&context, request, response);
-  }
-  grpc::Status Capture(const std::string& session, int pose, uint32_t timeout_ms,
-                       v1::CapturePoseResponse* response) {
-    grpc::ClientContext context;
-    Prepare(&context, "", std::chrono::seconds(60));
-    v1::CapturePoseRequest request;
-    request.set_session_id(session);
-    request.set_pose_index(pose);
-    request.set_timeout_ms(timeout_ms);
-    return stub_->CapturePose(&context, request, response);
   }
   grpc::Status Finish(const std::string& session, bool apply, v1::CalibrationResult* result) {
     grpc::ClientContext context;
@@ -92,42 +77,22 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
   EXPECT_EQ(started.poses(0).name(), "t_pose");
   EXPECT_FALSE(started.poses(3).instructions().empty());
 
-  // The first capture listens before the stream starts; each later one is issued as soon as the
-  // previous returns, i.e. during the previous hold or the transition after it.
-  std::future<std::pair<grpc::Status, v1::CapturePoseResponse>> first =
-      std::async(std::launch::async, [&] {
-        v1::CapturePoseResponse response;
-        grpc::Status status = Capture(started.session_id(), 0, 0, &response);
-        return std::make_pair(status, response);
-      });
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  std::atomic<bool> publishing{true};
-  std::thread publisher_thread([&] {
-    Publisher publisher(stub_.get());
-    for (const v1::SensorFrame& f : frames) {
-      v1::PublishAck ack;
-      if (!publisher.Send(f, &ack)) break;
-      std::this_thread::sleep_for(kFramePeriod);
-    }
-    publisher.Finish();
-    publishing = false;
-  });
-  auto [status0, response0] = first.get();
-  ASSERT_TRUE(status0.ok()) << status0.error_message();
-  EXPECT_EQ(response0.poses_captured(), 1);
+  const LiveCaptures captures =
+      CaptureLive(stub_.get(), started.session_id(), frames, kFramePeriod);
+  ASSERT_TRUE(captures.status.ok())
+      << "pose " << captures.failed_pose << ": " << captures.status.error_message();
+  ASSERT_EQ(captures.responses.size(), static_cast<size_t>(kNumCalibrationPoses));
+  EXPECT_EQ(captures.responses[0].poses_captured(), 1);
   // The detector takes ceil(min_hold_s · fps) frames, which span one frame period less.
-  EXPECT_GE(response0.hold_s(),
+  EXPECT_GE(captures.responses[0].hold_s(),
             HoldDetectionOptions{}.min_hold_s - 1.0 / sim->recording.fps - 1e-9);
   for (int p = 1; p < kNumCalibrationPoses; ++p) {
-    v1::CapturePoseResponse response;
-    grpc::Status status = Capture(started.session_id(), p, 0, &response);
-    ASSERT_TRUE(status.ok()) << "pose " << p << ": " << status.error_message();
+    const v1::CapturePoseResponse& response = captures.responses[p];
     EXPECT_EQ(response.pose_index(), p);
     EXPECT_EQ(response.poses_captured(), p + 1);
     EXPECT_EQ(response.poses_remaining(), kNumCalibrationPoses - p - 1);
     EXPECT_GT(response.frames_used(), 30u);
   }
-  publisher_thread.join();
 
   v1::CalibrationResult result;
   grpc::Status finished = Finish(started.session_id(), true, &result);
@@ -201,42 +166,10 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
 
   // Subsequent poses come from the calibrated body: the global joint positions the server sends
   // are forward kinematics on the calibrated skeleton (the femur as long as calibrated).
-  grpc::ClientContext sub_context;
-  Prepare(&sub_context, "", std::chrono::seconds(30));
-  v1::SubscribeRequest sub;
-  sub.set_actor(actor);
-  sub.set_include_global_transforms(true);
-  std::unique_ptr<grpc::ClientReader<v1::PoseFrame>> reader = stub_->Subscribe(&sub_context, sub);
-  std::thread more([&] {
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    Publisher publisher(stub_.get());
-    for (int i = 0; i < 20; ++i) {
-      v1::PublishAck ack;
-      v1::SensorFrame f = frames[i];
-      f.set_sequence(frames.size() + 1 + i);
-      if (!publisher.Send(f, &ack)) break;
-      std::this_thread::sleep_for(kFramePeriod);
-    }
-    publisher.Finish();
-  });
-  v1::PoseFrame pose;
-  ASSERT_TRUE(reader->Read(&pose));
-  sub_context.TryCancel();
-  more.join();
-  int femur = -1, tibia = -1;
-  for (int j = 0; j < info.joints_size(); ++j) {
-    if (info.joints(j).name() == "lfemur") femur = j;
-    if (info.joints(j).name() == "ltibia") tibia = j;
-  }
-  ASSERT_GE(femur, 0);
-  ASSERT_GE(tibia, 0);
-  ASSERT_GT(pose.global_transforms_size(), tibia);
-  auto position = [&](int j) {
-    const v1::Vec3& p = pose.global_transforms(j).translation_m();
-    return Eigen::Vector3d(p.x(), p.y(), p.z());
-  };
-  const double femur_m = (position(tibia) - position(femur)).norm();
-  EXPECT_NEAR(femur_m, solved["lfemur"], kForwardKinematicsTolM);
+  absl::StatusOr<double> femur_m =
+      SynthesisedFemurLength(stub_.get(), actor, frames, frames.size() + 1, kFramePeriod);
+  ASSERT_TRUE(femur_m.ok()) << femur_m.status();
+  EXPECT_NEAR(*femur_m, solved["lfemur"], kForwardKinematicsTolM);
   const double default_femur = (*BoneLengths(
       MakeDefaultSkeleton()))[std::find(names.begin(), names.end(), "lfemur") - names.begin()];
   EXPECT_GT(std::abs(solved["lfemur"] - default_femur), 100 * kForwardKinematicsTolM);

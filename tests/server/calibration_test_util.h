@@ -6,16 +6,21 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <future>
 #include <memory>
 #include <random>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "posecast/core/procedural.h"
+#include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 #include "tests/server/server_test_util.h"
@@ -67,6 +72,117 @@ inline absl::StatusOr<SimulatedStream> SimulateCalibrationStream(const std::stri
     out.frames.push_back(SensorFrameToProto(actor, i + 1, t0, out.sim.recording.frames[i]));
   }
   return out;
+}
+
+// Calls CapturePose for poses 0 … 7 of `session` while a publisher streams `frames` (one every
+// `period`): the first capture listens before the stream starts, each later one is issued as
+// soon as the previous returns, i.e. during the previous hold or the transition after it. Stops
+// at the first failed capture (its status and pose index).
+struct LiveCaptures {
+  grpc::Status status;
+  int failed_pose = -1;
+  std::vector<v1::CapturePoseResponse> responses;
+};
+inline LiveCaptures CaptureLive(v1::PoseCast::Stub* stub, const std::string& session,
+                                const std::vector<v1::SensorFrame>& frames,
+                                std::chrono::milliseconds period, const std::string& token = "") {
+  auto capture = [&](int pose, v1::CapturePoseResponse* response) {
+    grpc::ClientContext context;
+    Prepare(&context, token, std::chrono::seconds(60));
+    v1::CapturePoseRequest request;
+    request.set_session_id(session);
+    request.set_pose_index(pose);
+    return stub->CapturePose(&context, request, response);
+  };
+  std::future<std::pair<grpc::Status, v1::CapturePoseResponse>> first =
+      std::async(std::launch::async, [&] {
+        v1::CapturePoseResponse response;
+        grpc::Status status = capture(0, &response);
+        return std::make_pair(status, response);
+      });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  std::atomic<bool> stop{false};
+  std::thread publisher_thread([&] {
+    Publisher publisher(stub, token);
+    for (const v1::SensorFrame& f : frames) {
+      v1::PublishAck ack;
+      if (stop || !publisher.Send(f, &ack)) break;
+      std::this_thread::sleep_for(period);
+    }
+    publisher.Finish();
+  });
+  LiveCaptures out;
+  auto [status0, response0] = first.get();
+  out.status = status0;
+  if (status0.ok()) out.responses.push_back(response0);
+  for (int p = 1; out.status.ok() && p < kNumCalibrationPoses; ++p) {
+    v1::CapturePoseResponse response;
+    out.status = capture(p, &response);
+    if (out.status.ok()) out.responses.push_back(response);
+  }
+  if (!out.status.ok()) {
+    out.failed_pose = static_cast<int>(out.responses.size());
+    stop = true;
+  }
+  publisher_thread.join();
+  return out;
+}
+
+// Subscribes to `actor` with global transforms, publishes the first 20 of `frames` (sequences
+// from `first_sequence`, one every `period`) and returns the distance between the lfemur and
+// ltibia joints in the first pose that comes back: the femur length the synthesiser used.
+inline absl::StatusOr<double> SynthesisedFemurLength(v1::PoseCast::Stub* stub,
+                                                     const std::string& actor,
+                                                     const std::vector<v1::SensorFrame>& frames,
+                                                     uint64_t first_sequence,
+                                                     std::chrono::milliseconds period) {
+  v1::SkeletonInfo info;
+  {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::GetSkeletonRequest request;
+    request.set_actor(actor);
+    if (grpc::Status s = stub->GetSkeleton(&context, request, &info); !s.ok()) {
+      return absl::UnknownError("GetSkeleton: " + s.error_message());
+    }
+  }
+  int femur = -1, tibia = -1;
+  for (int j = 0; j < info.joints_size(); ++j) {
+    if (info.joints(j).name() == "lfemur") femur = j;
+    if (info.joints(j).name() == "ltibia") tibia = j;
+  }
+  if (femur < 0 || tibia < 0) return absl::NotFoundError("no lfemur / ltibia joint");
+  grpc::ClientContext sub_context;
+  Prepare(&sub_context, "", std::chrono::seconds(30));
+  v1::SubscribeRequest sub;
+  sub.set_actor(actor);
+  sub.set_include_global_transforms(true);
+  std::unique_ptr<grpc::ClientReader<v1::PoseFrame>> reader = stub->Subscribe(&sub_context, sub);
+  std::thread more([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    Publisher publisher(stub);
+    for (size_t i = 0; i < std::min<size_t>(20, frames.size()); ++i) {
+      v1::PublishAck ack;
+      v1::SensorFrame f = frames[i];
+      f.set_sequence(first_sequence + i);
+      if (!publisher.Send(f, &ack)) break;
+      std::this_thread::sleep_for(period);
+    }
+    publisher.Finish();
+  });
+  v1::PoseFrame pose;
+  const bool read = reader->Read(&pose);
+  sub_context.TryCancel();
+  more.join();
+  if (!read) return absl::UnavailableError("no pose arrived");
+  if (pose.global_transforms_size() <= std::max(femur, tibia)) {
+    return absl::DataLossError("the pose has no global transforms");
+  }
+  auto position = [&](int j) {
+    const v1::Vec3& p = pose.global_transforms(j).translation_m();
+    return Eigen::Vector3d(p.x(), p.y(), p.z());
+  };
+  return (position(tibia) - position(femur)).norm();
 }
 
 // One posecast-server per test suite with the procedural skeleton model. A suite calls

@@ -24,6 +24,7 @@
 #include "posecast/core/motion_database.h"
 #include "posecast/core/sensor_model.h"
 #include "posecast/server/actor.h"
+#include "posecast/server/calibration_store.h"
 #include "posecast/server/metrics.h"
 #include "posecast/synth/skeleton_model.h"
 #include "posecast/synth/synthesizer.h"
@@ -45,6 +46,8 @@ struct EngineOptions {
   std::string skeleton_model_path;
   // Learn from the database's mirror images too (synth::WindowOptions::mirror).
   bool mirror_database = false;
+  // The state directory (CalibrationStore); empty: calibrations live in memory only.
+  std::string state_dir;
 };
 
 class Engine {
@@ -59,8 +62,10 @@ class Engine {
   using FrameEncoder = std::function<std::shared_ptr<const void>(const SolvedFrame&)>;
   void SetFrameEncoder(FrameEncoder encoder) { encoder_ = std::move(encoder); }
 
-  // Opens (memory-maps) `db_path`, or builds the embedded default database when empty, then
-  // builds the shared synthesis model and starts the workers. Call once.
+  // Opens the state directory when one is configured, opens (memory-maps) `db_path` or builds
+  // the embedded default database when empty, builds the shared synthesis model, gives every
+  // actor with a calibration in the state directory its calibrated body back, then starts the
+  // workers. Call once.
   absl::Status Load(const std::string& db_path);
   bool ready() const { return ready_.load(std::memory_order_acquire); }
 
@@ -74,6 +79,12 @@ class Engine {
     return skeleton_model_ ? &*skeleton_model_ : nullptr;
   }
   const std::string& skeleton_model_error() const { return skeleton_model_error_; }
+
+  // Keeps an applied calibration in the state directory (a no-op without one). Counted in
+  // posecast_calibration_state_errors_total and logged when it fails.
+  absl::Status SaveCalibration(const std::string& actor, const CalibrationResult& result,
+                               int64_t calibrated_ns);
+  bool keeps_calibrations() const { return store_.has_value(); }
 
   std::shared_ptr<Actor> FindActor(const std::string& name) const;
   // The existing actor, or a new one (regardless of auto-create). Fails with
@@ -108,6 +119,8 @@ class Engine {
 
  private:
   void WorkerLoop();
+  // Load(): the actors' calibrated bodies from the state directory.
+  void RestoreCalibrations();
   void Schedule(std::shared_ptr<Actor> actor);
   // Synthesises the actor's pending frame; false when there was none.
   bool Process(Actor& actor);
@@ -119,6 +132,7 @@ class Engine {
   std::optional<SensorLayout> layout_;
   std::optional<SkeletonModel> skeleton_model_;
   std::string skeleton_model_error_;
+  std::optional<CalibrationStore> store_;
   std::shared_ptr<const synth::SynthesisModel> model_;
   std::atomic<bool> ready_{false};
   std::atomic<bool> accepting_{true};

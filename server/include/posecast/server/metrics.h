@@ -83,12 +83,14 @@ enum class Stage : int { kIngest = 0, kQueueWait, kSolve, kFanout, kEndToEnd, kC
 std::string_view StageName(Stage stage);  // "ingest", "queue_wait", "solve", "fanout", "end_to_end"
 
 struct ServiceMetrics {
-  Counter frames_in;       // accepted sensor frames
-  Counter frames_solved;   // poses synthesised
-  Counter frames_out;      // pose frames written to subscribers
-  Counter frames_dropped;  // superseded in a full actor input queue (newest wins)
-  Counter frames_missed;   // discarded from subscriber queues (slow subscriber)
-  Counter solve_failures;  // synthesiser could not be created or rejected the input
+  Counter frames_in;                 // accepted sensor frames
+  Counter frames_solved;             // poses synthesised
+  Counter frames_out;                // pose frames written to subscribers
+  Counter frames_dropped;            // superseded in a full actor input queue (newest wins)
+  Counter frames_missed;             // discarded from subscriber queues (slow subscriber)
+  Counter solve_failures;            // synthesiser could not be created or rejected the input
+  Counter calibrations_restored;     // actors given their saved calibration at start-up
+  Counter calibration_state_errors;  // calibration files not restored or not saved
   std::array<Counter, static_cast<int>(RejectKind::kCount)> rejects;
   Gauge actors;
   Gauge subscribers;

@@ -1,0 +1,242 @@
+// posecast-server --state-dir against the real process: a calibration applied through the RPCs
+// is written to the state directory and given back to the actor by the next server process
+// (GetSkeleton, synthesis), a file made by `posecast-db calibrate` is picked up too, bad files are
+// reported (log and posecast_calibration_state_errors_total) without stopping the server, and a
+// calibration that cannot be saved says so in its result.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <future>
+#include <map>
+#include <string>
+
+#include "posecast/synth/calibration.h"
+#include "posecast/synth/calibration_file.h"
+#include "posecast/synth/skeleton_model.h"
+#include "tests/server/calibration_test_util.h"
+#include "tests/server/server_test_util.h"
+
+namespace posecast::testing {
+namespace {
+
+using ::testing::HasSubstr;
+using ::testing::Not;
+
+constexpr auto kFramePeriod = std::chrono::milliseconds(10);  // 2.5 × real time at 40 Hz
+constexpr double kExactM = 1e-9;  // lengths and offsets survive the file to the last digits
+
+grpc::Status CreateActor(v1::PoseCast::Stub* stub, const std::string& name) {
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  v1::CreateActorRequest request;
+  request.set_actor(name);
+  v1::ActorInfo info;
+  return stub->CreateActor(&context, request, &info);
+}
+
+grpc::Status GetSkeleton(v1::PoseCast::Stub* stub, const std::string& actor,
+                         v1::SkeletonInfo* info) {
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  v1::GetSkeletonRequest request;
+  request.set_actor(actor);
+  return stub->GetSkeleton(&context, request, info);
+}
+
+// Streams a simulated session for `actor` and finishes it with apply.
+struct LiveSession {
+  LiveCaptures captures;
+  grpc::Status finished;
+  v1::CalibrationResult result;
+  std::vector<v1::SensorFrame> frames;
+};
+LiveSession CalibrateLive(v1::PoseCast::Stub* stub, const std::string& actor, uint32_t seed) {
+  LiveSession out;
+  absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream(actor, seed);
+  if (!stream.ok()) {
+    out.finished = grpc::Status(grpc::StatusCode::INTERNAL, std::string(stream.status().message()));
+    return out;
+  }
+  out.frames = stream->frames;
+  v1::StartCalibrationResponse started;
+  {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::StartCalibrationRequest request;
+    request.set_actor(actor);
+    out.finished = stub->StartCalibration(&context, request, &started);
+    if (!out.finished.ok()) return out;
+  }
+  out.captures = CaptureLive(stub, started.session_id(), out.frames, kFramePeriod);
+  if (!out.captures.status.ok()) {
+    out.finished = out.captures.status;
+    return out;
+  }
+  grpc::ClientContext context;
+  Prepare(&context, "", std::chrono::seconds(60));
+  v1::FinishCalibrationRequest request;
+  request.set_session_id(started.session_id());
+  request.set_apply(true);
+  out.finished = stub->FinishCalibration(&context, request, &out.result);
+  return out;
+}
+
+std::map<std::string, double> JointLengths(const v1::SkeletonInfo& info) {
+  std::map<std::string, double> lengths;
+  for (const v1::Joint& j : info.joints()) lengths[j.name()] = j.bone_length_m();
+  return lengths;
+}
+
+void ExpectSameBody(const v1::SkeletonInfo& got, const v1::SkeletonInfo& want,
+                    const std::string& what) {
+  EXPECT_TRUE(got.calibration().calibrated()) << what;
+  const std::map<std::string, double> a = JointLengths(got), b = JointLengths(want);
+  ASSERT_EQ(a.size(), b.size()) << what;
+  for (const auto& [name, length] : b) EXPECT_NEAR(a.at(name), length, kExactM) << what << name;
+  ASSERT_EQ(got.sensor_layout().sites_size(), want.sensor_layout().sites_size()) << what;
+  for (int s = 0; s < want.sensor_layout().sites_size(); ++s) {
+    const v1::Transform& x = got.sensor_layout().sites(s).offset();
+    const v1::Transform& y = want.sensor_layout().sites(s).offset();
+    EXPECT_EQ(got.sensor_layout().sites(s).joint(), want.sensor_layout().sites(s).joint());
+    EXPECT_NEAR(x.translation_m().x(), y.translation_m().x(), kExactM) << what << s;
+    EXPECT_NEAR(x.translation_m().y(), y.translation_m().y(), kExactM) << what << s;
+    EXPECT_NEAR(x.translation_m().z(), y.translation_m().z(), kExactM) << what << s;
+    EXPECT_NEAR(std::abs(x.rotation().w() * y.rotation().w() + x.rotation().x() * y.rotation().x() +
+                         x.rotation().y() * y.rotation().y() + x.rotation().z() * y.rotation().z()),
+                1.0, 1e-12)
+        << what << s;
+  }
+}
+
+TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
+  TempDir dir;
+  ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
+  const std::string state = dir.File("state");
+  const std::string calibrations = state + "/calibrations";
+  const std::vector<std::string> args = {
+      "--skeleton-model", dir.File("model.skm"), "--workers", "1", "--state-dir", state};
+
+  v1::SkeletonInfo alice_before;
+  {
+    ServerProcess server(args);
+    ASSERT_TRUE(server.started());
+    ASSERT_TRUE(WaitServing(InsecureChannel(server.address()).get(), std::chrono::seconds(60)))
+        << server.log();
+    ASSERT_TRUE(std::filesystem::is_directory(calibrations));
+    auto stub = v1::PoseCast::NewStub(InsecureChannel(server.address()));
+    ASSERT_TRUE(CreateActor(stub.get(), "alice").ok());
+    ASSERT_TRUE(CreateActor(stub.get(), "bob").ok());
+    // bob's file cannot be written: a folder (not empty) stands where it would be renamed to.
+    std::filesystem::create_directories(calibrations + "/bob.json/in-the-way");
+
+    // Both actors calibrate at the same time, as two performers in one studio would.
+    std::future<LiveSession> bob =
+        std::async(std::launch::async, [&] { return CalibrateLive(stub.get(), "bob", 5); });
+    const LiveSession alice = CalibrateLive(stub.get(), "alice", 3);
+    const LiveSession bob_session = bob.get();
+    ASSERT_TRUE(alice.finished.ok()) << alice.finished.error_message();
+    ASSERT_TRUE(bob_session.finished.ok()) << bob_session.finished.error_message();
+    EXPECT_TRUE(alice.result.applied());
+    EXPECT_TRUE(bob_session.result.applied());
+    EXPECT_THAT(alice.result.warnings(), Not(::testing::Contains(HasSubstr("not saved"))));
+    EXPECT_THAT(bob_session.result.warnings(),
+                ::testing::Contains(
+                    HasSubstr("the calibration is applied but was not saved to the server's state "
+                              "directory")));
+    EXPECT_EQ(MetricValue(HttpGet(server.metrics_port(), "/metrics"),
+                          "posecast_calibration_state_errors_total"),
+              1);
+
+    // alice's file is the calibration file posecast-db reads, naming her and the time.
+    absl::StatusOr<CalibratedBody> file = ReadCalibrationFile(calibrations + "/alice.json");
+    ASSERT_TRUE(file.ok()) << file.status();
+    EXPECT_EQ(file->info.actor, "alice");
+    ASSERT_TRUE(GetSkeleton(stub.get(), "alice", &alice_before).ok());
+    EXPECT_EQ(file->info.calibrated_unix_ns, alice_before.calibration().calibrated_ns());
+    std::map<std::string, double> result_lengths;
+    for (const v1::BoneLength& b : alice.result.bone_lengths()) {
+      result_lengths[b.joint()] = b.length_m();
+    }
+    const std::vector<std::string> names = *BoneNames(file->skeleton);
+    const std::vector<double> lengths = *BoneLengths(file->skeleton);
+    ASSERT_EQ(names.size(), result_lengths.size());
+    for (size_t b = 0; b < names.size(); ++b) {
+      EXPECT_NEAR(lengths[b], result_lengths.at(names[b]), kExactM) << names[b];
+    }
+    EXPECT_EQ(server.Stop(), 0) << server.log();
+  }
+
+  // Before the restart: the obstacle goes; a file from `posecast-db calibrate` (no actor, no
+  // time) for dave, a truncated file for carol and a file whose name is no actor name appear.
+  std::filesystem::remove_all(calibrations + "/bob.json");
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
+  ASSERT_TRUE(model.ok()) << model.status();
+  absl::StatusOr<SimulatedStream> dave_stream = SimulateCalibrationStream("dave", 7);
+  ASSERT_TRUE(dave_stream.ok()) << dave_stream.status();
+  absl::StatusOr<CalibrationResult> dave = CalibrateRecording(*model, dave_stream->sim.recording);
+  ASSERT_TRUE(dave.ok()) << dave.status();
+  absl::StatusOr<std::string> dave_text = CalibrationFileText(*dave, *model);
+  ASSERT_TRUE(dave_text.ok()) << dave_text.status();
+  WriteFile(calibrations + "/dave.json", *dave_text);
+  WriteFile(calibrations + "/carol.json", "{\"format\": \"posecast-calibration\", ");
+  WriteFile(calibrations + "/bad name!.json", *dave_text);
+  WriteFile(calibrations + "/.alice.json.tmp", "left by a crash");
+
+  ServerProcess server(args);
+  ASSERT_TRUE(server.started());
+  ASSERT_TRUE(WaitServing(InsecureChannel(server.address()).get(), std::chrono::seconds(60)))
+      << server.log();
+  auto stub = v1::PoseCast::NewStub(InsecureChannel(server.address()));
+  v1::SkeletonInfo alice_after;
+  ASSERT_TRUE(GetSkeleton(stub.get(), "alice", &alice_after).ok());
+  ExpectSameBody(alice_after, alice_before, "alice after the restart: ");
+  EXPECT_EQ(alice_after.calibration().calibrated_ns(), alice_before.calibration().calibrated_ns());
+  EXPECT_DOUBLE_EQ(alice_after.calibration().rms_position_error_m(),
+                   alice_before.calibration().rms_position_error_m());
+
+  v1::SkeletonInfo dave_info;
+  ASSERT_TRUE(GetSkeleton(stub.get(), "dave", &dave_info).ok());
+  EXPECT_TRUE(dave_info.calibration().calibrated());
+  EXPECT_GT(dave_info.calibration().calibrated_ns(), 0);  // the file's modification time
+  const std::map<std::string, double> dave_lengths = JointLengths(dave_info);
+  for (size_t b = 0; b < dave->bone_names.size(); ++b) {
+    EXPECT_NEAR(dave_lengths.at(dave->bone_names[b]), dave->bone_lengths_m[b], kExactM);
+  }
+
+  // Not restored, and said so; bob (never saved) and carol do not exist.
+  for (const char* absent : {"bob", "carol"}) {
+    v1::SkeletonInfo info;
+    EXPECT_EQ(GetSkeleton(stub.get(), absent, &info).error_code(), grpc::StatusCode::NOT_FOUND)
+        << absent;
+  }
+  const std::string metrics = HttpGet(server.metrics_port(), "/metrics");
+  EXPECT_EQ(MetricValue(metrics, "posecast_calibrations_restored_total"), 2);
+  EXPECT_EQ(MetricValue(metrics, "posecast_calibration_state_errors_total"), 2);
+  const std::string log = server.log();
+  EXPECT_THAT(log, HasSubstr("calibration not restored: " + calibrations +
+                             "/carol.json: not a JSON object; actor 'carol' stays uncalibrated"));
+  EXPECT_THAT(log, HasSubstr("'bad name!' is not a valid actor name"));
+  EXPECT_THAT(
+      log, HasSubstr("actor 'alice': calibration restored from " + calibrations + "/alice.json"));
+
+  // Synthesis uses the restored body: the femur of the poses is alice's calibrated femur.
+  absl::StatusOr<SimulatedStream> walk = SimulateCalibrationStream("alice", 3);
+  ASSERT_TRUE(walk.ok()) << walk.status();
+  absl::StatusOr<double> femur =
+      SynthesisedFemurLength(stub.get(), "alice", walk->frames, 1, kFramePeriod);
+  ASSERT_TRUE(femur.ok()) << femur.status();
+  EXPECT_NEAR(*femur, JointLengths(alice_before).at("lfemur"), 1e-6);
+}
+
+TEST(CalibrationStateTest, RefusesAStateDirectoryItCannotCreate) {
+  TempDir dir;
+  WriteFile(dir.File("a-file"), "not a folder\n");
+  std::string output;
+  EXPECT_EQ(RunServerToExit({"--state-dir", dir.File("a-file")}, &output), 1);
+  EXPECT_THAT(output, HasSubstr("state directory " + dir.File("a-file") + ": cannot create " +
+                                dir.File("a-file") + "/calibrations"));
+}
+
+}  // namespace
+}  // namespace posecast::testing
