@@ -54,6 +54,8 @@ spec:
             - --max-actors=$(POSECAST_MAX_ACTORS)
             - --queue-size=$(POSECAST_QUEUE_SIZE)
             - --shutdown-grace-ms=$(POSECAST_SHUTDOWN_GRACE_MS)
+            # Applied calibrations survive restarts and rescheduling (state-pvc.yaml).
+            - --state-dir=/var/lib/posecast/state
             # A corpus database instead of the embedded one: mount it (volume below) and add
             # - --db=/var/lib/posecast/db/cmu.pcdb
           envFrom:
@@ -109,6 +111,8 @@ spec:
               readOnly: true
             - name: tmp
               mountPath: /tmp
+            - name: state
+              mountPath: /var/lib/posecast/state
       volumes:
         - name: tokens
           secret:
@@ -117,6 +121,9 @@ spec:
         - name: tmp
           emptyDir:
             sizeLimit: 16Mi
+        - name: state
+          persistentVolumeClaim:
+            claimName: posecast-state
         # - name: db
         #   persistentVolumeClaim:
         #     claimName: posecast-db   # mount at /var/lib/posecast/db, readOnly: true

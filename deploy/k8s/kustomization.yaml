@@ -5,6 +5,7 @@ kind: Kustomization
 resources:
   - namespace.yaml
   - configmap.yaml
+  - state-pvc.yaml
   - deployment.yaml
   - service.yaml
   - networkpolicy.yaml

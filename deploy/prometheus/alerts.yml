@@ -73,6 +73,21 @@ groups:
           summary: "posecast synthesis fails {{ $value | humanize }} frames/s on {{ $labels.instance }}"
           description: The synthesiser could not process frames for 2 minutes; see the server log.
 
+      # Not a rate: restore errors happen at start-up, before the first scrape, and the actors
+      # concerned stay uncalibrated for the life of the process.
+      - alert: PosecastCalibrationStateErrors
+        expr: sum by (job, instance) (posecast_calibration_state_errors_total) > 0
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast on {{ $labels.instance }} could not restore or save {{ $value | humanize }} actor calibration file(s)"
+          description: >-
+            A calibration file in --state-dir could not be restored at start-up, or an applied
+            calibration could not be written there: those actors synthesise on the uncalibrated
+            body (now, or after the next restart). The server log names each file and the reason
+            ("calibration not restored" or "not saved to the state directory"); fix or recalibrate,
+            then restart the server.
+
       # Per actor: the actor has a connected publisher (a Publish stream that has sent it at
       # least one frame and is still open) but no frame was accepted for it in 30 s, for 30 s.
       # Other actors on the same server may be fine. The series are bounded by --max-actors.

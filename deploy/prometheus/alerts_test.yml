@@ -133,6 +133,61 @@ tests:
               summary: "posecast synthesis fails 200m frames/s on a:9464"
               description: The synthesiser could not process frames for 2 minutes; see the server log.
 
+  # Calibration state: instance a started with two unreadable files in its state directory (the
+  # counter is 2 from its first scrape), instance b restored everything, instance c later failed
+  # to save one calibration.
+  - interval: 5s
+    input_series:
+      - series: 'posecast_calibration_state_errors_total{job="posecast",instance="a:9464"}'
+        values: '2x24'
+      - series: 'posecast_calibration_state_errors_total{job="posecast",instance="b:9464"}'
+        values: '0x24'
+      - series: 'posecast_calibration_state_errors_total{job="posecast",instance="c:9464"}'
+        values: '0x12 1x12'
+    alert_rule_test:
+      - alertname: PosecastCalibrationStateErrors
+        eval_time: 30s
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast on a:9464 could not restore or save 2 actor calibration file(s)"
+              description: >-
+                A calibration file in --state-dir could not be restored at start-up, or an applied
+                calibration could not be written there: those actors synthesise on the uncalibrated
+                body (now, or after the next restart). The server log names each file and the reason
+                ("calibration not restored" or "not saved to the state directory"); fix or recalibrate,
+                then restart the server.
+      - alertname: PosecastCalibrationStateErrors
+        eval_time: 1m30s
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast on a:9464 could not restore or save 2 actor calibration file(s)"
+              description: >-
+                A calibration file in --state-dir could not be restored at start-up, or an applied
+                calibration could not be written there: those actors synthesise on the uncalibrated
+                body (now, or after the next restart). The server log names each file and the reason
+                ("calibration not restored" or "not saved to the state directory"); fix or recalibrate,
+                then restart the server.
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: c:9464
+            exp_annotations:
+              summary: "posecast on c:9464 could not restore or save 1 actor calibration file(s)"
+              description: >-
+                A calibration file in --state-dir could not be restored at start-up, or an applied
+                calibration could not be written there: those actors synthesise on the uncalibrated
+                body (now, or after the next restart). The server log names each file and the reason
+                ("calibration not restored" or "not saved to the state directory"); fix or recalibrate,
+                then restart the server.
+
   # Input stall, per actor, all on instance a: alice's frames flow for 2 minutes, then stop while
   # her publisher stays connected; bob's frames keep flowing; carol has no publisher and no
   # frames (idle, not stalled: PosecastActorWithoutPublisher covers her, after 2 minutes).
