@@ -220,6 +220,17 @@ absl::Status Client::CancelCalibration(const std::string& session_id) {
   return absl::OkStatus();
 }
 
+absl::StatusOr<bool> Client::ResetCalibration(const std::string& actor) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::ResetCalibrationRequest request;
+  request.set_actor(actor);
+  pb::ResetCalibrationResponse response;
+  grpc::Status status = core_->stub->ResetCalibration(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, "ResetCalibration");
+  return response.was_calibrated();
+}
+
 // ---------------------------------------------------------------------------------------------
 // Subscriptions: a supervisor thread per subscription runs one callback-API stream at a time
 // and sleeps the backoff between streams; frames are delivered from gRPC's reactor threads.

@@ -507,6 +507,17 @@ posecast_status posecast_calibration_cancel(posecast_client* client,
   return FromCalibrationStatus(client->client->CancelCalibration(session->info.session_id));
 }
 
+posecast_status posecast_calibration_reset(posecast_client* client, const char* actor,
+                                           int* was_calibrated) {
+  if (client == nullptr || actor == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "calibration_reset: client or actor is NULL");
+  }
+  absl::StatusOr<bool> was = client->client->ResetCalibration(actor);
+  if (!was.ok()) return FromCalibrationStatus(was.status());
+  if (was_calibrated != nullptr) *was_calibrated = *was ? 1 : 0;
+  return POSECAST_OK;
+}
+
 void posecast_calibration_destroy(posecast_calibration* session) { delete session; }
 
 int posecast_calibration_result_applied(const posecast_calibration_result* r) {

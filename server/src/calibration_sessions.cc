@@ -386,6 +386,18 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
   job.done(std::move(outcome));
 }
 
+void CalibrationSessions::Reset(std::shared_ptr<Actor> actor, ResetDone done) {
+  std::unique_lock lock(mu_);
+  if (stopping_) {
+    lock.unlock();
+    done(absl::UnavailableError("the server is shutting down"));
+    return;
+  }
+  resets_.push_back({std::move(actor), std::move(done)});
+  lock.unlock();
+  cv_.notify_all();
+}
+
 void CalibrationSessions::Loop() {
   std::unique_lock lock(mu_);
   while (true) {
@@ -402,6 +414,17 @@ void CalibrationSessions::Loop() {
       }
       lock.lock();
     }
+    while (!resets_.empty()) {
+      ResetJob job = std::move(resets_.front());
+      resets_.pop_front();
+      lock.unlock();
+      if (stopping) {
+        job.done(absl::UnavailableError("the server is shutting down"));
+      } else {
+        job.done(engine_->ResetCalibration(*job.actor));
+      }
+      lock.lock();
+    }
     std::deque<CaptureJob> running = std::move(captures_);
     captures_.clear();
     lock.unlock();
@@ -411,7 +434,7 @@ void CalibrationSessions::Loop() {
     }
     lock.lock();
     for (CaptureJob& job : still) captures_.push_back(std::move(job));
-    if (stopping && captures_.empty() && finishes_.empty()) return;
+    if (stopping && captures_.empty() && finishes_.empty() && resets_.empty()) return;
   }
 }
 

@@ -102,6 +102,19 @@ absl::Status CalibrationStore::Save(std::string_view actor, std::string_view tex
   return SyncDirectory(directory_);
 }
 
+absl::Status CalibrationStore::Remove(std::string_view actor) const {
+  if (!IsValidActorName(actor)) {
+    return absl::InvalidArgumentError(
+        StrCat("cannot remove the calibration of actor '", actor, "': not a valid actor name"));
+  }
+  const std::string path = PathFor(actor);
+  if (::unlink(path.c_str()) != 0) {
+    if (errno == ENOENT) return absl::OkStatus();
+    return ErrnoError(path, "cannot remove");
+  }
+  return SyncDirectory(directory_);
+}
+
 std::vector<CalibrationStore::Entry> CalibrationStore::Load() const {
   std::vector<Entry> entries;
   std::error_code ec;

@@ -199,6 +199,22 @@ absl::Status Engine::SaveCalibration(const std::string& actor, const Calibration
   return saved;
 }
 
+absl::StatusOr<bool> Engine::ResetCalibration(Actor& actor) {
+  if (store_) {
+    if (absl::Status removed = store_->Remove(actor.name()); !removed.ok()) {
+      metrics_->calibration_state_errors.Add();
+      spdlog::error("actor '{}': calibration not reset: {}", actor.name(),
+                    std::string(removed.message()));
+      return removed;
+    }
+  }
+  const bool was_calibrated = actor.body() != nullptr;
+  actor.SetBody(nullptr);
+  spdlog::info("actor '{}': calibration reset{}", actor.name(),
+               was_calibrated ? "" : " (it had none)");
+  return was_calibrated;
+}
+
 std::shared_ptr<Actor> Engine::FindActor(const std::string& name) const {
   std::lock_guard lock(actors_mu_);
   auto it = actors_.find(name);

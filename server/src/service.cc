@@ -840,6 +840,32 @@ grpc::ServerUnaryReactor* PoseCastService::CancelCalibration(
   return Refuse(context, ToGrpc(calibrations_->Cancel(request->session_id())));
 }
 
+grpc::ServerUnaryReactor* PoseCastService::ResetCalibration(
+    grpc::CallbackServerContext* context, const v1::ResetCalibrationRequest* request,
+    v1::ResetCalibrationResponse* response) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return Refuse(context, caller.status);
+  if (grpc::Status allowed = MayCalibrate(caller, request->actor()); !allowed.ok()) {
+    return Refuse(context, allowed);
+  }
+  if (!engine_->ready()) return Refuse(context, NotReady());
+  std::shared_ptr<Actor> actor = engine_->FindActor(request->actor());
+  if (!actor) {
+    return Refuse(context, grpc::Status(grpc::StatusCode::NOT_FOUND,
+                                        StrCat("no actor named '", request->actor(), "'")));
+  }
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  calibrations_->Reset(std::move(actor), [reactor, response](absl::StatusOr<bool> was) {
+    if (!was.ok()) {
+      reactor->Finish(ToGrpc(was.status()));
+      return;
+    }
+    response->set_was_calibrated(*was);
+    reactor->Finish(grpc::Status::OK);
+  });
+  return reactor;
+}
+
 grpc::ServerWriteReactor<v1::ServerStats>* PoseCastService::WatchStats(
     grpc::CallbackServerContext* context, const v1::WatchStatsRequest* request) {
   using Refused = RefusedWriter<v1::ServerStats>;

@@ -51,6 +51,10 @@ int c_calibration_check_errors(const char* server, const char* actor, c_calibrat
   }
   out->cancel = posecast_calibration_cancel(client, session);
   out->capture_after_cancel = posecast_calibration_capture_pose(client, session, 0, 300, 0, NULL);
+  out->reset_unknown = posecast_calibration_reset(client, "no_such_actor", NULL);
+  out->reset_uncalibrated_was_calibrated = -1;
+  out->reset_uncalibrated =
+      posecast_calibration_reset(client, actor, &out->reset_uncalibrated_was_calibrated);
   posecast_calibration_destroy(session);
   posecast_calibration_destroy(NULL);
   posecast_calibration_result_destroy(NULL);

@@ -18,6 +18,9 @@ typedef struct c_calibration_errors {
   char finish_missing_error[512];
   posecast_status cancel;
   posecast_status capture_after_cancel;
+  posecast_status reset_unknown;      /* reset an actor that does not exist */
+  posecast_status reset_uncalibrated; /* reset the (never calibrated) actor */
+  int reset_uncalibrated_was_calibrated;
   int num_poses;
   char first_pose[64];
   int instructions_present; /* every pose has non-empty instructions */

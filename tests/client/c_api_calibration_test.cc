@@ -61,6 +61,9 @@ TEST_F(CApiCalibrationTest, ErrorsMapToCStatusesWithTheServersMessage) {
   EXPECT_THAT(e.finish_missing_error, HasSubstr("missing pose 1 't_pose'"));
   EXPECT_EQ(e.cancel, POSECAST_OK);
   EXPECT_EQ(e.capture_after_cancel, POSECAST_ERROR_NOT_FOUND);
+  EXPECT_EQ(e.reset_unknown, POSECAST_ERROR_NOT_FOUND);
+  EXPECT_EQ(e.reset_uncalibrated, POSECAST_OK);
+  EXPECT_EQ(e.reset_uncalibrated_was_calibrated, 0);
   EXPECT_STREQ(posecast_status_name(POSECAST_ERROR_FAILED_PRECONDITION), "FAILED_PRECONDITION");
 }
 
@@ -98,8 +101,13 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   });
   driver.get();
   publisher_thread.join();
+  // The applied calibration can be forgotten again from C.
+  int was_calibrated = -1;
+  const posecast_status reset = posecast_calibration_reset(client, actor.c_str(), &was_calibrated);
   posecast_calibration_destroy(session);
   posecast_client_destroy(client);
+  EXPECT_EQ(reset, POSECAST_OK) << posecast_last_error();
+  EXPECT_EQ(was_calibrated, summary.finish == POSECAST_OK ? 1 : 0);
 
   for (int p = 0; p < kNumCalibrationPoses; ++p) {
     ASSERT_EQ(summary.captures[p], POSECAST_OK) << "pose " << p << ": " << summary.error;

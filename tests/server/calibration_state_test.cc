@@ -2,7 +2,7 @@
 // is written to the state directory and given back to the actor by the next server process
 // (GetSkeleton, synthesis), a file made by `posecast-db calibrate` is picked up too, bad files are
 // reported (log and posecast_calibration_state_errors_total) without stopping the server, and a
-// calibration that cannot be saved says so in its result.
+// calibration that cannot be saved says so in its result; ResetCalibration forgets one.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -227,6 +227,36 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
       SynthesisedFemurLength(stub.get(), "alice", walk->frames, 1, kFramePeriod);
   ASSERT_TRUE(femur.ok()) << femur.status();
   EXPECT_NEAR(*femur, JointLengths(alice_before).at("lfemur"), 1e-6);
+
+  // ResetCalibration forgets it: the database skeleton again, in GetSkeleton and in synthesis,
+  // and the file is gone (a later restart would not bring it back).
+  v1::SkeletonInfo reference;
+  ASSERT_TRUE(GetSkeleton(stub.get(), "", &reference).ok());
+  auto reset = [&](const std::string& actor, v1::ResetCalibrationResponse* response) {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::ResetCalibrationRequest request;
+    request.set_actor(actor);
+    return stub->ResetCalibration(&context, request, response);
+  };
+  v1::ResetCalibrationResponse reset_response;
+  ASSERT_TRUE(reset("alice", &reset_response).ok());
+  EXPECT_TRUE(reset_response.was_calibrated());
+  EXPECT_FALSE(std::filesystem::exists(calibrations + "/alice.json"));
+  v1::SkeletonInfo alice_reset;
+  ASSERT_TRUE(GetSkeleton(stub.get(), "alice", &alice_reset).ok());
+  EXPECT_FALSE(alice_reset.calibration().calibrated());
+  EXPECT_EQ(JointLengths(alice_reset), JointLengths(reference));
+  absl::StatusOr<double> reset_femur =
+      SynthesisedFemurLength(stub.get(), "alice", walk->frames, 100, kFramePeriod);
+  ASSERT_TRUE(reset_femur.ok()) << reset_femur.status();
+  EXPECT_NEAR(*reset_femur, JointLengths(reference).at("lfemur"), 1e-6);
+  ASSERT_TRUE(reset("alice", &reset_response).ok());
+  EXPECT_FALSE(reset_response.was_calibrated());
+  grpc::Status unknown = reset("nobody", &reset_response);
+  EXPECT_EQ(unknown.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(unknown.error_message(), "no actor named 'nobody'");
+  EXPECT_TRUE(std::filesystem::exists(calibrations + "/dave.json"));
 }
 
 TEST(CalibrationStateTest, RefusesAStateDirectoryItCannotCreate) {

@@ -1,6 +1,6 @@
 // Who may calibrate which actor, with --tokens enforced on the real posecast-server process:
-// the admin token and a publish token of that actor (or "*") may start, capture, finish and
-// cancel; a viewer, another actor's publisher, an unknown token and no token may not, each with
+// the admin token and a publish token of that actor (or "*") may start, capture, finish, cancel
+// and reset; a viewer, another actor's publisher, an unknown token and no token may not, each with
 // its own gRPC status and message.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -77,6 +77,14 @@ class CalibrationTokensTest : public CalibrationServerFixture {
     v1::CancelCalibrationResponse response;
     return stub_->CancelCalibration(&context, request, &response);
   }
+  grpc::Status Reset(const char* token, const std::string& actor) {
+    grpc::ClientContext context;
+    if (token != nullptr) Prepare(&context, token);
+    v1::ResetCalibrationRequest request;
+    request.set_actor(actor);
+    v1::ResetCalibrationResponse response;
+    return stub_->ResetCalibration(&context, request, &response);
+  }
 };
 
 TEST_F(CalibrationTokensTest, StartNeedsTheAdminOrTheActorsPublishToken) {
@@ -144,6 +152,23 @@ TEST_F(CalibrationTokensTest, ASessionIsOnlyUsableByThoseWhoMayCalibrateItsActor
   EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
   // A viewer learns nothing about sessions: refused even for an unknown one.
   EXPECT_EQ(Capture(kViewer, "no-such-session").error_code(), grpc::StatusCode::PERMISSION_DENIED);
+}
+
+TEST_F(CalibrationTokensTest, ResetNeedsTheAdminOrTheActorsPublishToken) {
+  grpc::Status s = Reset(nullptr, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(Reset(kUnknown, "alice").error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  s = Reset(kViewer, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(s.error_message(), "calibration needs the admin or a publish token");
+  s = Reset(kBob, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(s.error_message(), "this token may not calibrate actor 'alice'");
+  EXPECT_TRUE(Reset(kAlice, "alice").ok());
+  EXPECT_TRUE(Reset(kAdmin, "alice").ok());
+  EXPECT_TRUE(Reset(kAny, "bob").ok());
+  EXPECT_EQ(Reset(kAdmin, "carol").error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(Reset(kBob, "carol").error_code(), grpc::StatusCode::PERMISSION_DENIED);
 }
 
 }  // namespace

@@ -244,6 +244,10 @@ class Client {
   absl::StatusOr<CalibrationOutcome> FinishCalibration(const std::string& session_id,
                                                        bool apply = true);
   absl::Status CancelCalibration(const std::string& session_id);
+  // Forgets the actor's calibration (back to the database skeleton and default sensor layout,
+  // and off the server's state directory); returns whether it had one. NOT_FOUND for an unknown
+  // actor.
+  absl::StatusOr<bool> ResetCalibration(const std::string& actor);
 
   // Streams poses to `callback` until the subscription is stopped or destroyed. Returns at once;
   // the stream (and any skeleton fetch) happens on SDK threads. A subscription may outlive its

@@ -220,6 +220,11 @@ posecast_status posecast_calibration_finish(posecast_client* client,
 posecast_status posecast_calibration_cancel(posecast_client* client,
                                             const posecast_calibration* session);
 void posecast_calibration_destroy(posecast_calibration* session); /* NULL is ignored */
+/* Forgets the actor's calibration (database skeleton and default sensor layout again, and off
+ * the server's state directory); *was_calibrated (may be NULL) tells whether it had one.
+ * POSECAST_ERROR_NOT_FOUND for an unknown actor. */
+posecast_status posecast_calibration_reset(posecast_client* client, const char* actor,
+                                           int* was_calibrated);
 
 int posecast_calibration_result_applied(const posecast_calibration_result* result);
 int posecast_calibration_result_converged(const posecast_calibration_result* result);

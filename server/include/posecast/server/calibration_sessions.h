@@ -66,8 +66,12 @@ class CalibrationSessions {
   using FinishDone = std::function<void(absl::StatusOr<FinishOutcome>)>;
   void Finish(const std::string& session_id, bool apply, FinishDone done);
   absl::Status Cancel(const std::string& session_id);
+  // Engine::ResetCalibration on the sessions' thread (it touches the state directory); `done`
+  // gets whether the actor was calibrated.
+  using ResetDone = std::function<void(absl::StatusOr<bool>)>;
+  void Reset(std::shared_ptr<Actor> actor, ResetDone done);
 
-  // Fails every pending capture and finish with UNAVAILABLE and stops the thread.
+  // Fails every pending capture, finish and reset with UNAVAILABLE and stops the thread.
   void Shutdown();
 
  private:
@@ -92,6 +96,10 @@ class CalibrationSessions {
     bool apply = false;
     FinishDone done;
   };
+  struct ResetJob {
+    std::shared_ptr<Actor> actor;
+    ResetDone done;
+  };
 
   // Under mu_: the session, or NOT_FOUND naming it.
   absl::StatusOr<Session*> FindLocked(const std::string& session_id);
@@ -112,6 +120,7 @@ class CalibrationSessions {
   std::map<std::string, Session> sessions_;
   std::deque<CaptureJob> captures_;
   std::deque<FinishJob> finishes_;
+  std::deque<ResetJob> resets_;
   uint64_t next_id_ = 0;
   bool stopping_ = false;
   std::thread thread_;

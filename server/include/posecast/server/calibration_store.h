@@ -28,6 +28,9 @@ class CalibrationStore {
   // Replaces the actor's file with `text` (durably). The actor name must be valid.
   absl::Status Save(std::string_view actor, std::string_view text) const;
 
+  // Removes the actor's file (durably); OK when there is none.
+  absl::Status Remove(std::string_view actor) const;
+
   struct Entry {
     std::string actor;  // the file's stem
     std::string path;

@@ -85,6 +85,10 @@ class Engine {
   absl::Status SaveCalibration(const std::string& actor, const CalibrationResult& result,
                                int64_t calibrated_ns);
   bool keeps_calibrations() const { return store_.has_value(); }
+  // Forgets the actor's calibration (body back to the database skeleton and default layout) and
+  // removes its file from the state directory; returns whether it had one. When the file cannot
+  // be removed nothing changes (the error says why).
+  absl::StatusOr<bool> ResetCalibration(Actor& actor);
 
   std::shared_ptr<Actor> FindActor(const std::string& name) const;
   // The existing actor, or a new one (regardless of auto-create). Fails with

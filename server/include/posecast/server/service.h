@@ -86,6 +86,9 @@ class PoseCastService final
   grpc::ServerUnaryReactor* CancelCalibration(grpc::CallbackServerContext* context,
                                               const v1::CancelCalibrationRequest* request,
                                               v1::CancelCalibrationResponse* response) override;
+  grpc::ServerUnaryReactor* ResetCalibration(grpc::CallbackServerContext* context,
+                                             const v1::ResetCalibrationRequest* request,
+                                             v1::ResetCalibrationResponse* response) override;
   grpc::ServerWriteReactor<v1::ServerStats>* WatchStats(
       grpc::CallbackServerContext* context, const v1::WatchStatsRequest* request) override;
 
