@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdlib>
 
+#include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
 
 namespace posecast::client {
@@ -89,6 +90,24 @@ absl::Status ToolFlags::Require(const std::vector<std::string>& names) const {
     if (!Has(name)) return absl::InvalidArgumentError(StrCat("--", name, " is required"));
   }
   return absl::OkStatus();
+}
+
+absl::StatusOr<ClientOptions> ConnectionFromFlags(const ToolFlags& flags) {
+  ClientOptions options;
+  options.server = flags.GetString("server");
+  if (flags.Has("token-file")) {
+    absl::StatusOr<std::string> token = ReadTokenFile(flags.GetString("token-file"));
+    if (!token.ok()) return token.status();
+    options.token = *token;
+  }
+  if (flags.Has("tls-ca")) {
+    absl::StatusOr<std::string> pem = ReadFileBytes(flags.GetString("tls-ca"));
+    if (!pem.ok()) return pem.status();
+    options.tls.enabled = true;
+    options.tls.root_ca_pem = *pem;
+    options.tls.server_name_override = flags.GetString("tls-server-name");
+  }
+  return options;
 }
 
 bool IsLoopbackTarget(const std::string& target) {

@@ -12,6 +12,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "posecast/client/client.h"
 
 namespace posecast::client {
 
@@ -34,6 +35,10 @@ class ToolFlags {
  private:
   std::map<std::string, std::string> values_;
 };
+
+// The connection the tools' common flags describe: --server, --token-file (the token's file),
+// --tls-ca (TLS with that root CA) and --tls-server-name. Fails naming an unreadable file.
+absl::StatusOr<ClientOptions> ConnectionFromFlags(const ToolFlags& flags);
 
 // "HOST:PORT" whose host is 127.0.0.1, ::1 / [::1] or localhost.
 bool IsLoopbackTarget(const std::string& target);

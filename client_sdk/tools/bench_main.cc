@@ -133,13 +133,9 @@ int Run(const std::vector<std::string>& args) {
   }
   const std::string prefix = flags->GetString("actor-prefix", "bench");
   const bool aligned = flags->Has("aligned");
-  ClientOptions options;
-  options.server = server;
-  if (flags->Has("token-file")) {
-    auto token = ReadTokenFile(flags->GetString("token-file"));
-    if (!token.ok()) return Fail(std::string(token.status().message()));
-    options.token = *token;
-  }
+  absl::StatusOr<ClientOptions> connection = ConnectionFromFlags(*flags);
+  if (!connection.ok()) return Fail(std::string(connection.status().message()));
+  const ClientOptions& options = *connection;
 
   // Simulated sensor streams: each actor replays another default motion with its own noise.
   std::fprintf(stderr, "posecast-bench: generating sensor streams from the default database\n");

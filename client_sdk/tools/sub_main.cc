@@ -69,21 +69,9 @@ int Run(const std::vector<std::string>& args) {
   if (!seconds.ok()) return Fail(std::string(seconds.status().message()));
   const bool quiet = flags->Has("quiet");
 
-  ClientOptions options;
-  options.server = flags->GetString("server");
-  if (flags->Has("token-file")) {
-    auto token = ReadTokenFile(flags->GetString("token-file"));
-    if (!token.ok()) return Fail(std::string(token.status().message()));
-    options.token = *token;
-  }
-  if (flags->Has("tls-ca")) {
-    auto pem = ReadFileBytes(flags->GetString("tls-ca"));
-    if (!pem.ok()) return Fail(std::string(pem.status().message()));
-    options.tls.enabled = true;
-    options.tls.root_ca_pem = *pem;
-    options.tls.server_name_override = flags->GetString("tls-server-name");
-  }
-  auto client = Client::Connect(options);
+  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(*flags);
+  if (!options.ok()) return Fail(std::string(options.status().message()));
+  auto client = Client::Connect(*options);
   if (!client.ok()) return Fail(client.status().ToString());
 
   const std::string actor = flags->GetString("actor");
@@ -176,7 +164,7 @@ int Run(const std::vector<std::string>& args) {
 
   if (flags->Has("json")) {
     nlohmann::json j;
-    j["server"] = options.server;
+    j["server"] = options->server;
     j["actor"] = actor;
     j["poses"] = received;
     j["missed"] = missed;

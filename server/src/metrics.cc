@@ -165,7 +165,7 @@ std::string ServiceMetrics::RenderPrometheus() const {
          "Actors given their saved calibration from the state directory at start-up.",
          static_cast<double>(calibrations_restored.value()));
   Scalar(&out, "posecast_calibration_state_errors_total", "counter",
-         "Calibration files of the state directory that could not be restored or saved.",
+         "Calibration files of the state directory that could not be restored, saved or removed.",
          static_cast<double>(calibration_state_errors.value()));
   Header(&out, "posecast_rejects_total", "counter",
          "Frames rejected in the ack and calls refused with a status, by reason.");

@@ -1,0 +1,273 @@
+// posecast-calibrate: calibrates an actor from the command line (docs/calibration.md, "Service").
+// While the actor's agent streams, it walks the performer through the eight calibration poses —
+// prints each pose, waits until the server has seen it held still, asks again when it was not —
+// then has the server solve, prints the bone lengths, sensor offsets and residuals and (unless
+// --dry-run) applies them. --reset forgets an actor's calibration instead.
+#include <pthread.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "posecast/client/client.h"
+#include "posecast/core/file_io.h"
+#include "posecast/core/rotation.h"
+#include "tool_flags.h"
+
+namespace {
+
+using namespace posecast;          // NOLINT
+using namespace posecast::client;  // NOLINT
+
+constexpr char kUsage[] =
+    "usage: posecast-calibrate --server HOST:PORT --actor NAME [--token-file F]\n"
+    "                          [--tls-ca F [--tls-server-name NAME]] [--timeout-s T]\n"
+    "                          [--attempts N] [--dry-run] [--json FILE] [--quiet]\n"
+    "       posecast-calibrate --server HOST:PORT --actor NAME --reset [--token-file F]\n"
+    "Run it while the actor's agent streams. For each of the eight poses it says what to do and\n"
+    "waits until the actor holds the pose still (up to T seconds, default 15; a pose not held\n"
+    "is asked again, N attempts in all, default 3). The server then solves; the result is\n"
+    "printed and, unless --dry-run, becomes the actor's body. --json writes the result.\n"
+    "--reset forgets the actor's calibration. Ctrl-C cancels the session.\n"
+    "Exit: 0 done, 1 failed (the message says why), 2 usage, 130 interrupted.\n";
+
+constexpr int kExitFailed = 1;
+constexpr int kExitUsage = 2;
+constexpr int kExitInterrupted = 130;
+
+int Fail(const std::string& message, int code = kExitFailed) {
+  std::cerr << "posecast-calibrate: " << message << "\n";
+  return code;
+}
+
+// SIGINT / SIGTERM cancel the open session from a dedicated thread (sigwait), so that a capture
+// blocked in the server returns at once; SIGUSR1 ends the thread.
+class Interrupts {
+ public:
+  explicit Interrupts(Client* client) : client_(client) {
+    sigemptyset(&set_);
+    sigaddset(&set_, SIGINT);
+    sigaddset(&set_, SIGTERM);
+    sigaddset(&set_, SIGUSR1);
+    thread_ = std::thread([this] { Run(); });
+  }
+  ~Interrupts() {
+    done_ = true;
+    pthread_kill(thread_.native_handle(), SIGUSR1);
+    thread_.join();
+  }
+  // Blocks the signals in the calling thread and every thread it starts afterwards.
+  static void Block() {
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGUSR1);
+    pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  }
+  void SetSession(const std::string& id) {
+    std::lock_guard lock(mu_);
+    session_ = id;
+  }
+  bool interrupted() const { return interrupted_; }
+
+ private:
+  void Run() {
+    while (!done_) {
+      int signal = 0;
+      if (sigwait(&set_, &signal) != 0 || signal == SIGUSR1) continue;
+      interrupted_ = true;
+      std::string session;
+      {
+        std::lock_guard lock(mu_);
+        session = session_;
+      }
+      if (!session.empty()) (void)client_->CancelCalibration(session);
+    }
+  }
+
+  Client* const client_;
+  sigset_t set_;
+  std::mutex mu_;
+  std::string session_;
+  std::atomic<bool> interrupted_{false};
+  std::atomic<bool> done_{false};
+  std::thread thread_;
+};
+
+nlohmann::ordered_json ResultJson(const std::string& actor, const CalibrationOutcome& r) {
+  nlohmann::ordered_json j;
+  j["format"] = "posecast-calibration-result";
+  j["actor"] = actor;
+  j["applied"] = r.applied;
+  j["converged"] = r.converged;
+  j["iterations"] = r.iterations;
+  j["message"] = r.message;
+  j["rms_position_mm"] = 1e3 * r.rms_position_error_m;
+  j["rms_orientation_deg"] = RadToDeg(r.rms_orientation_error_rad);
+  j["directions_calibrated"] = r.directions_calibrated;
+  nlohmann::ordered_json bones = nlohmann::ordered_json::object();
+  for (const BoneLengthEstimate& b : r.bone_lengths) {
+    bones[b.bone] = {{"length_m", b.length_m},
+                     {"sd_m", b.sd_m},
+                     {"model_mean_m", b.model_mean_m},
+                     {"observed", b.observed},
+                     {"direction", {b.direction.x(), b.direction.y(), b.direction.z()}},
+                     {"direction_change_deg", b.direction_change_deg},
+                     {"direction_sd_deg", b.direction_sd_deg}};
+  }
+  j["bones"] = bones;
+  nlohmann::ordered_json sensors = nlohmann::ordered_json::object();
+  for (size_t s = 0; s < r.sensor_sites.size() && s < kAllSensorSites.size(); ++s) {
+    const SiteAttachment& a = r.sensor_sites[s];
+    const Eigen::Quaterniond& q = a.offset.rotation;
+    nlohmann::ordered_json o = {
+        {"joint", a.joint_name},
+        {"translation_m",
+         {a.offset.translation_m.x(), a.offset.translation_m.y(), a.offset.translation_m.z()}},
+        {"rotation_wxyz", {q.w(), q.x(), q.y(), q.z()}}};
+    if (s < r.translation_sd_m.size()) {
+      const Eigen::Vector3d& sd = r.translation_sd_m[s];
+      o["translation_sd_m"] = {sd.x(), sd.y(), sd.z()};
+    }
+    if (s < r.rotation_sd_rad.size()) o["rotation_sd_deg"] = RadToDeg(r.rotation_sd_rad[s]);
+    sensors[std::string(SensorSiteName(kAllSensorSites[s]))] = o;
+  }
+  j["sensors"] = sensors;
+  j["warnings"] = r.warnings;
+  return j;
+}
+
+void PrintResult(const std::string& actor, const CalibrationOutcome& r) {
+  std::printf(
+      "calibration %s in %d iterations%s\n", r.converged ? "converged" : "did NOT converge",
+      r.iterations,
+      r.applied ? (" and is now the body of '" + actor + "'").c_str() : " (dry run: not applied)");
+  std::printf("residuals: rms position %.2f mm, rms orientation %.3f deg\n",
+              1e3 * r.rms_position_error_m, RadToDeg(r.rms_orientation_error_rad));
+  std::printf("bone lengths (m):\n");
+  for (const BoneLengthEstimate& b : r.bone_lengths) {
+    std::printf("  %-12s %.4f +- %.4f  (model mean %.4f)%s\n", b.bone.c_str(), b.length_m, b.sd_m,
+                b.model_mean_m, b.observed ? "" : "  [prior only]");
+  }
+  std::printf("sensor offsets:\n");
+  for (size_t s = 0; s < r.sensor_sites.size() && s < kAllSensorSites.size(); ++s) {
+    const SiteAttachment& a = r.sensor_sites[s];
+    const Eigen::Vector3d& t = a.offset.translation_m;
+    std::printf("  %-11s on %-7s t = (%+.4f %+.4f %+.4f) m, rotated %.2f deg\n",
+                std::string(SensorSiteName(kAllSensorSites[s])).c_str(), a.joint_name.c_str(),
+                t.x(), t.y(), t.z(),
+                RadToDeg(GeodesicAngle(a.offset.rotation, Eigen::Quaterniond::Identity())));
+  }
+  for (const std::string& w : r.warnings) std::printf("warning: %s\n", w.c_str());
+}
+
+int Run(const std::vector<std::string>& args) {
+  auto flags = ToolFlags::Parse(args,
+                                {"server", "actor", "token-file", "tls-ca", "tls-server-name",
+                                 "timeout-s", "attempts", "json"},
+                                {"dry-run", "reset", "quiet", "help"});
+  if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
+  if (flags->Has("help")) {
+    std::cout << kUsage;
+    return 0;
+  }
+  if (auto s = flags->Require({"server", "actor"}); !s.ok()) {
+    return Fail(std::string(s.message()) + "\n" + kUsage, kExitUsage);
+  }
+  auto timeout_s = flags->GetDouble("timeout-s", 15.0, 0.1, 120.0);
+  if (!timeout_s.ok()) return Fail(std::string(timeout_s.status().message()), kExitUsage);
+  auto attempts = flags->GetInt("attempts", 3, 1, 100);
+  if (!attempts.ok()) return Fail(std::string(attempts.status().message()), kExitUsage);
+  if (flags->Has("reset") && (flags->Has("dry-run") || flags->Has("json"))) {
+    return Fail("--reset takes no --dry-run or --json\n" + std::string(kUsage), kExitUsage);
+  }
+  const bool quiet = flags->Has("quiet");
+  const std::string actor = flags->GetString("actor");
+
+  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(*flags);
+  if (!options.ok()) return Fail(std::string(options.status().message()));
+  Interrupts::Block();  // before the client starts its threads
+  auto client = Client::Connect(*options);
+  if (!client.ok()) return Fail(client.status().ToString());
+
+  if (flags->Has("reset")) {
+    absl::StatusOr<bool> was = (*client)->ResetCalibration(actor);
+    if (!was.ok()) return Fail(was.status().ToString());
+    std::printf("%s\n", *was ? ("calibration of '" + actor + "' reset").c_str()
+                             : ("'" + actor + "' had no calibration").c_str());
+    return 0;
+  }
+
+  Interrupts interrupts(client->get());
+  absl::StatusOr<CalibrationSessionInfo> session = (*client)->StartCalibration(actor);
+  if (!session.ok()) return Fail(session.status().ToString());
+  interrupts.SetSession(session->session_id);
+  const int num_poses = static_cast<int>(session->poses.size());
+  std::printf("calibrating '%s' (session %s): hold each of the %d poses still when asked\n",
+              actor.c_str(), session->session_id.c_str(), num_poses);
+  std::fflush(stdout);
+  auto abandon = [&](const std::string& why) {
+    if (!interrupts.interrupted()) (void)(*client)->CancelCalibration(session->session_id);
+    return interrupts.interrupted()
+               ? Fail("interrupted: the calibration session was cancelled", kExitInterrupted)
+               : Fail(why + "; the calibration session was cancelled");
+  };
+  const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(1e3 * *timeout_s));
+  for (int p = 0; p < num_poses; ++p) {
+    const CalibrationPoseInfo& pose = session->poses[p];
+    std::printf("pose %d/%d '%s'", p + 1, num_poses, pose.name.c_str());
+    if (!quiet) std::printf(": %s", pose.instructions.c_str());
+    std::printf("\n");
+    std::fflush(stdout);
+    absl::Status last;
+    bool captured = false;
+    for (int a = 1; a <= *attempts && !captured; ++a) {
+      absl::StatusOr<CapturedPose> got = (*client)->CapturePose(session->session_id, p, timeout);
+      if (interrupts.interrupted()) return abandon("interrupted");
+      if (got.ok()) {
+        std::printf("  held: %.2f s still, %d frames averaged\n", got->hold_s, got->frames_used);
+        captured = true;
+      } else if (got.status().code() == absl::StatusCode::kFailedPrecondition) {
+        last = got.status();
+        std::printf("  not held (attempt %d of %d): %s\n", a, static_cast<int>(*attempts),
+                    std::string(got.status().message()).c_str());
+      } else {
+        return abandon(got.status().ToString());
+      }
+      std::fflush(stdout);
+    }
+    if (!captured) {
+      return abandon(absl::StrFormat("pose %d '%s' was not held in %d attempt(s): %s", p + 1,
+                                     pose.name, *attempts, last.message()));
+    }
+  }
+  std::printf("solving...\n");
+  std::fflush(stdout);
+  absl::StatusOr<CalibrationOutcome> outcome =
+      (*client)->FinishCalibration(session->session_id, !flags->Has("dry-run"));
+  if (interrupts.interrupted()) return abandon("interrupted");
+  if (!outcome.ok()) return abandon(outcome.status().ToString());
+  if (flags->Has("dry-run")) (void)(*client)->CancelCalibration(session->session_id);
+  PrintResult(actor, *outcome);
+  if (flags->Has("json")) {
+    if (absl::Status s =
+            WriteFileBytes(flags->GetString("json"), ResultJson(actor, *outcome).dump(2) + "\n");
+        !s.ok()) {
+      return Fail(std::string(s.message()));
+    }
+  }
+  return outcome->converged ? 0 : Fail("the calibration did not converge: " + outcome->message);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return Run(std::vector<std::string>(argv + 1, argv + argc)); }
