@@ -117,11 +117,7 @@ TEST_F(CalibrateToolTest, CalibratesALiveActorAndAppliesTheResult) {
 
   // The server has the body the tool printed.
   v1::SkeletonInfo info;
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::GetSkeletonRequest request;
-  request.set_actor(actor);
-  ASSERT_TRUE(stub_->GetSkeleton(&context, request, &info).ok());
+  ASSERT_TRUE(GetSkeletonInfo(stub_.get(), actor, &info).ok());
   EXPECT_TRUE(info.calibration().calibrated());
   for (const v1::Joint& joint : info.joints()) {
     if (joint.name() != "lfemur") continue;

@@ -133,13 +133,7 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
 
   // GetSkeleton now describes the calibrated body.
   v1::SkeletonInfo info;
-  {
-    grpc::ClientContext context;
-    Prepare(&context, "");
-    v1::GetSkeletonRequest request;
-    request.set_actor(actor);
-    ASSERT_TRUE(stub_->GetSkeleton(&context, request, &info).ok());
-  }
+  ASSERT_TRUE(GetSkeletonInfo(stub_.get(), actor, &info).ok());
   EXPECT_TRUE(info.calibration().calibrated());
   EXPECT_GT(info.calibration().calibrated_ns(), 0);
   int matched = 0;

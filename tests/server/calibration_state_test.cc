@@ -35,15 +35,6 @@ grpc::Status CreateActor(v1::PoseCast::Stub* stub, const std::string& name) {
   return stub->CreateActor(&context, request, &info);
 }
 
-grpc::Status GetSkeleton(v1::PoseCast::Stub* stub, const std::string& actor,
-                         v1::SkeletonInfo* info) {
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::GetSkeletonRequest request;
-  request.set_actor(actor);
-  return stub->GetSkeleton(&context, request, info);
-}
-
 // Streams a simulated session for `actor` and finishes it with apply.
 struct LiveSession {
   LiveCaptures captures;
@@ -152,7 +143,7 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
     absl::StatusOr<CalibratedBody> file = ReadCalibrationFile(calibrations + "/alice.json");
     ASSERT_TRUE(file.ok()) << file.status();
     EXPECT_EQ(file->info.actor, "alice");
-    ASSERT_TRUE(GetSkeleton(stub.get(), "alice", &alice_before).ok());
+    ASSERT_TRUE(GetSkeletonInfo(stub.get(), "alice", &alice_before).ok());
     EXPECT_EQ(file->info.calibrated_unix_ns, alice_before.calibration().calibrated_ns());
     std::map<std::string, double> result_lengths;
     for (const v1::BoneLength& b : alice.result.bone_lengths()) {
@@ -189,14 +180,14 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
       << server.log();
   auto stub = v1::PoseCast::NewStub(InsecureChannel(server.address()));
   v1::SkeletonInfo alice_after;
-  ASSERT_TRUE(GetSkeleton(stub.get(), "alice", &alice_after).ok());
+  ASSERT_TRUE(GetSkeletonInfo(stub.get(), "alice", &alice_after).ok());
   ExpectSameBody(alice_after, alice_before, "alice after the restart: ");
   EXPECT_EQ(alice_after.calibration().calibrated_ns(), alice_before.calibration().calibrated_ns());
   EXPECT_DOUBLE_EQ(alice_after.calibration().rms_position_error_m(),
                    alice_before.calibration().rms_position_error_m());
 
   v1::SkeletonInfo dave_info;
-  ASSERT_TRUE(GetSkeleton(stub.get(), "dave", &dave_info).ok());
+  ASSERT_TRUE(GetSkeletonInfo(stub.get(), "dave", &dave_info).ok());
   EXPECT_TRUE(dave_info.calibration().calibrated());
   EXPECT_GT(dave_info.calibration().calibrated_ns(), 0);  // the file's modification time
   const std::map<std::string, double> dave_lengths = JointLengths(dave_info);
@@ -207,7 +198,7 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   // Not restored, and said so; bob (never saved) and carol do not exist.
   for (const char* absent : {"bob", "carol"}) {
     v1::SkeletonInfo info;
-    EXPECT_EQ(GetSkeleton(stub.get(), absent, &info).error_code(), grpc::StatusCode::NOT_FOUND)
+    EXPECT_EQ(GetSkeletonInfo(stub.get(), absent, &info).error_code(), grpc::StatusCode::NOT_FOUND)
         << absent;
   }
   const std::string metrics = HttpGet(server.metrics_port(), "/metrics");
@@ -231,7 +222,7 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   // ResetCalibration forgets it: the database skeleton again, in GetSkeleton and in synthesis,
   // and the file is gone (a later restart would not bring it back).
   v1::SkeletonInfo reference;
-  ASSERT_TRUE(GetSkeleton(stub.get(), "", &reference).ok());
+  ASSERT_TRUE(GetSkeletonInfo(stub.get(), "", &reference).ok());
   auto reset = [&](const std::string& actor, v1::ResetCalibrationResponse* response) {
     grpc::ClientContext context;
     Prepare(&context, "");
@@ -244,7 +235,7 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   EXPECT_TRUE(reset_response.was_calibrated());
   EXPECT_FALSE(std::filesystem::exists(calibrations + "/alice.json"));
   v1::SkeletonInfo alice_reset;
-  ASSERT_TRUE(GetSkeleton(stub.get(), "alice", &alice_reset).ok());
+  ASSERT_TRUE(GetSkeletonInfo(stub.get(), "alice", &alice_reset).ok());
   EXPECT_FALSE(alice_reset.calibration().calibrated());
   EXPECT_EQ(JointLengths(alice_reset), JointLengths(reference));
   absl::StatusOr<double> reset_femur =

@@ -128,6 +128,16 @@ inline LiveCaptures CaptureLive(v1::PoseCast::Stub* stub, const std::string& ses
   return out;
 }
 
+// GetSkeleton of `actor` ("" for the database's reference skeleton).
+inline grpc::Status GetSkeletonInfo(v1::PoseCast::Stub* stub, const std::string& actor,
+                                    v1::SkeletonInfo* info) {
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  v1::GetSkeletonRequest request;
+  request.set_actor(actor);
+  return stub->GetSkeleton(&context, request, info);
+}
+
 // Subscribes to `actor` with global transforms, publishes the first 20 of `frames` (sequences
 // from `first_sequence`, one every `period`) and returns the distance between the lfemur and
 // ltibia joints in the first pose that comes back: the femur length the synthesiser used.
@@ -137,14 +147,8 @@ inline absl::StatusOr<double> SynthesisedFemurLength(v1::PoseCast::Stub* stub,
                                                      uint64_t first_sequence,
                                                      std::chrono::milliseconds period) {
   v1::SkeletonInfo info;
-  {
-    grpc::ClientContext context;
-    Prepare(&context, "");
-    v1::GetSkeletonRequest request;
-    request.set_actor(actor);
-    if (grpc::Status s = stub->GetSkeleton(&context, request, &info); !s.ok()) {
-      return absl::UnknownError("GetSkeleton: " + s.error_message());
-    }
+  if (grpc::Status s = GetSkeletonInfo(stub, actor, &info); !s.ok()) {
+    return absl::UnknownError("GetSkeleton: " + s.error_message());
   }
   int femur = -1, tibia = -1;
   for (int j = 0; j < info.joints_size(); ++j) {
