@@ -398,33 +398,35 @@ void CalibrationSessions::Reset(std::shared_ptr<Actor> actor, ResetDone done) {
   cv_.notify_all();
 }
 
+namespace {
+
+// Runs (or, when stopping, fails with UNAVAILABLE) every job of `jobs`, oldest first, with `lock`
+// (on the sessions' mutex) released while each runs.
+template <typename Job, typename Run>
+void RunJobs(std::unique_lock<std::mutex>& lock, std::deque<Job>& jobs, bool stopping, Run run) {
+  while (!jobs.empty()) {
+    Job job = std::move(jobs.front());
+    jobs.pop_front();
+    lock.unlock();
+    if (stopping) {
+      job.done(absl::UnavailableError("the server is shutting down"));
+    } else {
+      run(job);
+    }
+    lock.lock();
+  }
+}
+
+}  // namespace
+
 void CalibrationSessions::Loop() {
   std::unique_lock lock(mu_);
   while (true) {
     cv_.wait_for(lock, kPollInterval);
     const bool stopping = stopping_;
-    while (!finishes_.empty()) {
-      FinishJob job = std::move(finishes_.front());
-      finishes_.pop_front();
-      lock.unlock();
-      if (stopping) {
-        job.done(absl::UnavailableError("the server is shutting down"));
-      } else {
-        RunFinish(job);
-      }
-      lock.lock();
-    }
-    while (!resets_.empty()) {
-      ResetJob job = std::move(resets_.front());
-      resets_.pop_front();
-      lock.unlock();
-      if (stopping) {
-        job.done(absl::UnavailableError("the server is shutting down"));
-      } else {
-        job.done(engine_->ResetCalibration(*job.actor));
-      }
-      lock.lock();
-    }
+    RunJobs(lock, finishes_, stopping, [this](FinishJob& job) { RunFinish(job); });
+    RunJobs(lock, resets_, stopping,
+            [this](ResetJob& job) { job.done(engine_->ResetCalibration(*job.actor)); });
     std::deque<CaptureJob> running = std::move(captures_);
     captures_.clear();
     lock.unlock();
