@@ -48,15 +48,18 @@ int Fail(const std::string& message, int code = kExitFailed) {
   return code;
 }
 
-// SIGINT / SIGTERM cancel the open session from a dedicated thread (sigwait), so that a capture
-// blocked in the server returns at once; SIGUSR1 ends the thread.
+// SIGINT / SIGTERM, taken by a dedicated thread (sigwait): while a session is open they cancel it
+// on the server, so that a capture blocked there returns at once and the main thread exits;
+// before (connecting, starting) they end the program directly. SIGUSR1 ends the thread.
 class Interrupts {
  public:
-  explicit Interrupts(Client* client) : client_(client) {
+  // Blocks the signals in this thread and every thread started afterwards (the client's too).
+  Interrupts() {
     sigemptyset(&set_);
     sigaddset(&set_, SIGINT);
     sigaddset(&set_, SIGTERM);
     sigaddset(&set_, SIGUSR1);
+    pthread_sigmask(SIG_BLOCK, &set_, nullptr);
     thread_ = std::thread([this] { Run(); });
   }
   ~Interrupts() {
@@ -64,17 +67,9 @@ class Interrupts {
     pthread_kill(thread_.native_handle(), SIGUSR1);
     thread_.join();
   }
-  // Blocks the signals in the calling thread and every thread it starts afterwards.
-  static void Block() {
-    sigset_t set;
-    sigemptyset(&set);
-    sigaddset(&set, SIGINT);
-    sigaddset(&set, SIGTERM);
-    sigaddset(&set, SIGUSR1);
-    pthread_sigmask(SIG_BLOCK, &set, nullptr);
-  }
-  void SetSession(const std::string& id) {
+  void SetSession(Client* client, const std::string& id) {
     std::lock_guard lock(mu_);
+    client_ = client;
     session_ = id;
   }
   bool interrupted() const { return interrupted_; }
@@ -85,18 +80,18 @@ class Interrupts {
       int signal = 0;
       if (sigwait(&set_, &signal) != 0 || signal == SIGUSR1) continue;
       interrupted_ = true;
-      std::string session;
-      {
-        std::lock_guard lock(mu_);
-        session = session_;
+      std::lock_guard lock(mu_);
+      if (client_ == nullptr || session_.empty()) {
+        std::fputs("posecast-calibrate: interrupted\n", stderr);
+        std::_Exit(kExitInterrupted);
       }
-      if (!session.empty()) (void)client_->CancelCalibration(session);
+      (void)client_->CancelCalibration(session_);
     }
   }
 
-  Client* const client_;
   sigset_t set_;
   std::mutex mu_;
+  Client* client_ = nullptr;
   std::string session_;
   std::atomic<bool> interrupted_{false};
   std::atomic<bool> done_{false};
@@ -195,9 +190,14 @@ int Run(const std::vector<std::string>& args) {
 
   absl::StatusOr<ClientOptions> options = ConnectionFromFlags(*flags);
   if (!options.ok()) return Fail(std::string(options.status().message()));
-  Interrupts::Block();  // before the client starts its threads
+  Interrupts interrupts;  // before the client starts its threads
   auto client = Client::Connect(*options);
   if (!client.ok()) return Fail(client.status().ToString());
+  // Destroyed before the client: a late signal must not reach a destroyed client.
+  struct ForgetSession {
+    Interrupts& interrupts;
+    ~ForgetSession() { interrupts.SetSession(nullptr, ""); }
+  } forget_session{interrupts};
 
   if (flags->Has("reset")) {
     absl::StatusOr<bool> was = (*client)->ResetCalibration(actor);
@@ -207,10 +207,9 @@ int Run(const std::vector<std::string>& args) {
     return 0;
   }
 
-  Interrupts interrupts(client->get());
   absl::StatusOr<CalibrationSessionInfo> session = (*client)->StartCalibration(actor);
   if (!session.ok()) return Fail(session.status().ToString());
-  interrupts.SetSession(session->session_id);
+  interrupts.SetSession(client->get(), session->session_id);
   const int num_poses = static_cast<int>(session->poses.size());
   std::printf("calibrating '%s' (session %s): hold each of the %d poses still when asked\n",
               actor.c_str(), session->session_id.c_str(), num_poses);
