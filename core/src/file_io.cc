@@ -1,5 +1,7 @@
 #include "posecast/core/file_io.h"
 
+#include <fcntl.h>
+#include <unistd.h>
 #include <zlib.h>
 
 #include <cerrno>
@@ -20,6 +22,22 @@ bool IsGzip(std::string_view bytes) {
 
 // Refuse absurd expansion (a decompression bomb or corrupt stream) rather than exhaust memory.
 constexpr size_t kMaxDecompressedBytes = size_t{4} << 30;
+
+// fsync of the folder holding `path`, so that a rename or unlink in it survives a power cut.
+absl::Status SyncFolderOf(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  const std::string folder =
+      slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  const int fd = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) {
+    return absl::InternalError(StrCat(folder, ": cannot open the folder: ", std::strerror(errno)));
+  }
+  const int rc = ::fsync(fd);
+  const int err = errno;
+  ::close(fd);
+  if (rc != 0) return absl::InternalError(StrCat(folder, ": fsync failed: ", std::strerror(err)));
+  return absl::OkStatus();
+}
 
 }  // namespace
 
@@ -84,19 +102,28 @@ absl::StatusOr<std::string> ReadFileBytes(const std::string& path) {
   return bytes;
 }
 
-absl::Status WriteFileBytes(const std::string& path, std::string_view bytes) {
+absl::Status WriteFileBytes(const std::string& path, std::string_view bytes,
+                            WriteDurability durability) {
+  const bool sync = durability == WriteDurability::kSynced;
   const std::string temp = path + ".tmp";
-  {
-    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
-    if (!out) {
-      return absl::PermissionDeniedError(StrCat(path, ": cannot create: ", std::strerror(errno)));
-    }
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.flush();
-    if (!out) {
-      std::remove(temp.c_str());
-      return absl::DataLossError(StrCat(path, ": write failed"));
-    }
+  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    return absl::PermissionDeniedError(StrCat(path, ": cannot create: ", std::strerror(errno)));
+  }
+  size_t done = 0;
+  bool ok = true;
+  while (ok && done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    ok = n > 0;
+    if (ok) done += static_cast<size_t>(n);
+  }
+  ok = ok && (!sync || ::fsync(fd) == 0);
+  ok = ::close(fd) == 0 && ok;
+  if (!ok) {
+    const int err = errno;
+    std::remove(temp.c_str());
+    return absl::DataLossError(StrCat(path, ": write failed: ", std::strerror(err)));
   }
   if (std::rename(temp.c_str(), path.c_str()) != 0) {
     const int err = errno;
@@ -104,7 +131,15 @@ absl::Status WriteFileBytes(const std::string& path, std::string_view bytes) {
     return absl::PermissionDeniedError(
         StrCat(path, ": cannot rename into place: ", std::strerror(err)));
   }
-  return absl::OkStatus();
+  return sync ? SyncFolderOf(path) : absl::OkStatus();
+}
+
+absl::Status RemoveFileSynced(const std::string& path) {
+  if (::unlink(path.c_str()) != 0) {
+    if (errno == ENOENT) return absl::OkStatus();
+    return absl::PermissionDeniedError(StrCat(path, ": cannot remove: ", std::strerror(errno)));
+  }
+  return SyncFolderOf(path);
 }
 
 std::string StemOf(std::string_view path) {

@@ -1,14 +1,10 @@
 #include "posecast/server/calibration_store.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
-#include <cstring>
 #include <filesystem>
 #include <system_error>
 
+#include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/frame_validation.h"
 
@@ -16,44 +12,6 @@ namespace posecast::server {
 namespace {
 
 constexpr std::string_view kSuffix = ".json";
-
-absl::Status ErrnoError(std::string_view path, std::string_view what) {
-  return absl::InternalError(StrCat(path, ": ", what, ": ", std::strerror(errno)));
-}
-
-// Writes the whole of `bytes` to a new file and syncs it.
-absl::Status WriteSynced(const std::string& path, std::string_view bytes) {
-  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return ErrnoError(path, "cannot create");
-  size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      absl::Status s = ErrnoError(path, "write failed");
-      ::close(fd);
-      return s;
-    }
-    done += static_cast<size_t>(n);
-  }
-  if (::fsync(fd) != 0) {
-    absl::Status s = ErrnoError(path, "fsync failed");
-    ::close(fd);
-    return s;
-  }
-  if (::close(fd) != 0) return ErrnoError(path, "close failed");
-  return absl::OkStatus();
-}
-
-absl::Status SyncDirectory(const std::string& dir) {
-  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd < 0) return ErrnoError(dir, "cannot open the folder");
-  const int rc = ::fsync(fd);
-  const int saved = errno;
-  ::close(fd);
-  errno = saved;
-  return rc == 0 ? absl::OkStatus() : ErrnoError(dir, "fsync failed");
-}
 
 }  // namespace
 
@@ -71,7 +29,7 @@ absl::StatusOr<CalibrationStore> CalibrationStore::Open(const std::string& state
         StrCat("state directory ", state_dir, ": ", dir, " is not a folder"));
   }
   const std::string probe = (std::filesystem::path(dir) / ".write-probe").string();
-  if (absl::Status s = WriteSynced(probe, "probe\n"); !s.ok()) {
+  if (absl::Status s = WriteFileBytes(probe, "probe\n", WriteDurability::kSynced); !s.ok()) {
     return absl::FailedPreconditionError(
         StrCat("state directory ", state_dir, " is not writable: ", s.message()));
   }
@@ -83,36 +41,24 @@ std::string CalibrationStore::PathFor(std::string_view actor) const {
   return StrCat(directory_, "/", actor, kSuffix);
 }
 
-absl::Status CalibrationStore::Save(std::string_view actor, std::string_view text) const {
+absl::StatusOr<std::string> CalibrationStore::CheckedPath(std::string_view actor) const {
   if (!IsValidActorName(actor)) {
     return absl::InvalidArgumentError(
-        StrCat("cannot save a calibration for actor '", actor, "': not a valid actor name"));
+        StrCat("no calibration file for actor '", actor, "': not a valid actor name"));
   }
-  const std::string path = PathFor(actor);
-  const std::string temp = StrCat(directory_, "/.", actor, kSuffix, ".tmp");
-  if (absl::Status s = WriteSynced(temp, text); !s.ok()) {
-    std::remove(temp.c_str());
-    return s;
-  }
-  if (std::rename(temp.c_str(), path.c_str()) != 0) {
-    absl::Status s = ErrnoError(path, "cannot rename into place");
-    std::remove(temp.c_str());
-    return s;
-  }
-  return SyncDirectory(directory_);
+  return PathFor(actor);
+}
+
+absl::Status CalibrationStore::Save(std::string_view actor, std::string_view text) const {
+  absl::StatusOr<std::string> path = CheckedPath(actor);
+  if (!path.ok()) return path.status();
+  return WriteFileBytes(*path, text, WriteDurability::kSynced);
 }
 
 absl::Status CalibrationStore::Remove(std::string_view actor) const {
-  if (!IsValidActorName(actor)) {
-    return absl::InvalidArgumentError(
-        StrCat("cannot remove the calibration of actor '", actor, "': not a valid actor name"));
-  }
-  const std::string path = PathFor(actor);
-  if (::unlink(path.c_str()) != 0) {
-    if (errno == ENOENT) return absl::OkStatus();
-    return ErrnoError(path, "cannot remove");
-  }
-  return SyncDirectory(directory_);
+  absl::StatusOr<std::string> path = CheckedPath(actor);
+  if (!path.ok()) return path.status();
+  return RemoveFileSynced(*path);
 }
 
 std::vector<CalibrationStore::Entry> CalibrationStore::Load() const {

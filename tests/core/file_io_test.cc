@@ -59,6 +59,23 @@ TEST(FileIoTest, ConcatenatedGzipMembers) {
   EXPECT_EQ(*Gunzip(joined, "j.gz"), "first second");
 }
 
+TEST(FileIoTest, SyncedWriteReplacesAndRemoveForgets) {
+  const std::string path = TempPath("synced.json");
+  ASSERT_TRUE(WriteFileBytes(path, "old\n", WriteDurability::kSynced).ok());
+  ASSERT_TRUE(WriteFileBytes(path, "new\n", WriteDurability::kSynced).ok());
+  EXPECT_EQ(*ReadFileBytes(path), "new\n");
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));  // the temporary was renamed away
+  EXPECT_TRUE(RemoveFileSynced(path).ok());
+  EXPECT_FALSE(std::filesystem::exists(path));
+  EXPECT_TRUE(RemoveFileSynced(path).ok());  // already gone: nothing to do
+  // A folder in the way: the rename fails naming the file, the temporary does not stay.
+  std::filesystem::create_directories(path + "/in-the-way");
+  const absl::Status blocked = WriteFileBytes(path, "x", WriteDurability::kSynced);
+  EXPECT_THAT(blocked.message(), HasSubstr(path + ": cannot rename into place"));
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+  std::filesystem::remove_all(path);
+}
+
 TEST(FileIoTest, WriteFailsInMissingFolder) {
   auto status = WriteFileBytes("/nonexistent/dir/out.bin", "x");
   EXPECT_FALSE(status.ok());

@@ -172,7 +172,7 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   WriteFile(calibrations + "/dave.json", *dave_text);
   WriteFile(calibrations + "/carol.json", "{\"format\": \"posecast-calibration\", ");
   WriteFile(calibrations + "/bad name!.json", *dave_text);
-  WriteFile(calibrations + "/.alice.json.tmp", "left by a crash");
+  WriteFile(calibrations + "/alice.json.tmp", "left by a crash");  // WriteFileBytes's temporary
 
   ServerProcess server(args);
   ASSERT_TRUE(server.started());

@@ -17,8 +17,19 @@ absl::StatusOr<std::string> ReadFileBytes(const std::string& path);
 // Gunzips `bytes` (one or more concatenated gzip members). `source` names it in errors.
 absl::StatusOr<std::string> Gunzip(std::string_view bytes, std::string_view source);
 
-// Writes `bytes` to `path` atomically (temporary file + rename).
-absl::Status WriteFileBytes(const std::string& path, std::string_view bytes);
+enum class WriteDurability {
+  kAtomic,  // readers see the old file or the new one (temporary file + rename)
+  // ... and a power cut does too: the file is fsynced before the rename, its folder after it
+  // (state that must survive the machine, e.g. the server's --state-dir).
+  kSynced,
+};
+
+// Writes `bytes` to `path` (temporary file PATH.tmp + rename). Errors name the path.
+absl::Status WriteFileBytes(const std::string& path, std::string_view bytes,
+                            WriteDurability durability = WriteDurability::kAtomic);
+
+// Removes `path` and fsyncs its folder; OK when there is no such file.
+absl::Status RemoveFileSynced(const std::string& path);
 
 // The file name without folders and without the extensions .gz and then the format extension:
 // "a/b/02_01.amc.gz" → "02_01".

@@ -1,8 +1,8 @@
 // The server's state directory (posecast-server --state-dir DIR, docs/service.md "State"):
 // every calibration applied to an actor is kept as DIR/calibrations/ACTOR.json (the calibration
 // file of posecast-db calibrate, plus the actor and the time), written durably and atomically
-// (temporary file, fsync, rename, fsync of the directory), so a restarted server gives every
-// actor back the body it was calibrated to. No gRPC here.
+// (WriteFileBytes with WriteDurability::kSynced), so a restarted server gives every actor back
+// the body it was calibrated to. No gRPC here.
 #ifndef POSECAST_SERVER_CALIBRATION_STORE_H_
 #define POSECAST_SERVER_CALIBRATION_STORE_H_
 
@@ -42,6 +42,8 @@ class CalibrationStore {
 
  private:
   explicit CalibrationStore(std::string directory) : directory_(std::move(directory)) {}
+  // PathFor(actor), or INVALID_ARGUMENT when `actor` is not a valid actor name.
+  absl::StatusOr<std::string> CheckedPath(std::string_view actor) const;
   std::string directory_;
 };
 

@@ -84,7 +84,6 @@ class Engine {
   // posecast_calibration_state_errors_total and logged when it fails.
   absl::Status SaveCalibration(const std::string& actor, const CalibrationResult& result,
                                int64_t calibrated_ns);
-  bool keeps_calibrations() const { return store_.has_value(); }
   // Forgets the actor's calibration (body back to the database skeleton and default layout) and
   // removes its file from the state directory; returns whether it had one. When the file cannot
   // be removed nothing changes (the error says why).
