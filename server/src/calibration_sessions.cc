@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <numbers>
 #include <random>
 #include <utility>
 
@@ -366,14 +365,8 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
       job.done(absl::FailedPreconditionError("the calibrated actor no longer exists"));
       return;
     }
-    const int64_t calibrated_ns = NowNs();
-    auto body = std::make_shared<ActorBody>(
-        ActorBody{result->skeleton, result->layout, calibrated_ns, 1e-3 * result->rms_position_mm,
-                  result->rms_orientation_deg * std::numbers::pi / 180});
-    actor->SetBody(std::move(body));
     outcome.applied = true;
-    if (absl::Status saved = engine_->SaveCalibration(actor->name(), *result, calibrated_ns);
-        !saved.ok()) {
+    if (absl::Status saved = engine_->ApplyCalibration(*actor, *result); !saved.ok()) {
       result->warnings.push_back(
           StrCat("the calibration is applied but was not saved to the server's state directory (",
                  saved.message(), "): the actor will be uncalibrated after a server restart"));

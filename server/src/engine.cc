@@ -7,6 +7,7 @@
 #include "posecast/core/procedural.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/frame_validation.h"
+#include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_file.h"
 #include "proto_fill.h"
 #include "spdlog/spdlog.h"
@@ -139,6 +140,26 @@ absl::Status Engine::Load(const std::string& db_path) {
   return absl::OkStatus();
 }
 
+namespace {
+
+// The body synthesis uses for a calibrated actor (misfits as the calibration reports them).
+std::shared_ptr<const ActorBody> MakeBody(Skeleton skeleton, SensorLayout layout,
+                                          int64_t calibrated_ns, double rms_position_mm,
+                                          double rms_orientation_deg) {
+  return std::make_shared<ActorBody>(ActorBody{std::move(skeleton), std::move(layout),
+                                               calibrated_ns, 1e-3 * rms_position_mm,
+                                               rms_orientation_deg * std::numbers::pi / 180});
+}
+
+}  // namespace
+
+absl::Status Engine::ApplyCalibration(Actor& actor, const CalibrationResult& result) {
+  const int64_t calibrated_ns = NowNs();
+  actor.SetBody(MakeBody(result.skeleton, result.layout, calibrated_ns, result.rms_position_mm,
+                         result.rms_orientation_deg));
+  return SaveCalibration(actor.name(), result, calibrated_ns);
+}
+
 void Engine::RestoreCalibrations() {
   int restored = 0;
   for (CalibrationStore::Entry& entry : store_->Load()) {
@@ -172,10 +193,9 @@ void Engine::RestoreCalibrations() {
                             .count();
       }
     }
-    (*actor)->SetBody(std::make_shared<ActorBody>(
-        ActorBody{std::move(entry.body->skeleton), std::move(entry.body->layout), calibrated_ns,
-                  1e-3 * entry.body->rms_position_mm,
-                  entry.body->rms_orientation_deg * std::numbers::pi / 180}));
+    (*actor)->SetBody(MakeBody(std::move(entry.body->skeleton), std::move(entry.body->layout),
+                               calibrated_ns, entry.body->rms_position_mm,
+                               entry.body->rms_orientation_deg));
     metrics_->calibrations_restored.Add();
     ++restored;
     spdlog::info("actor '{}': calibration restored from {}", entry.actor, entry.path);

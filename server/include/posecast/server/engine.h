@@ -80,10 +80,10 @@ class Engine {
   }
   const std::string& skeleton_model_error() const { return skeleton_model_error_; }
 
-  // Keeps an applied calibration in the state directory (a no-op without one). Counted in
-  // posecast_calibration_state_errors_total and logged when it fails.
-  absl::Status SaveCalibration(const std::string& actor, const CalibrationResult& result,
-                               int64_t calibrated_ns);
+  // Makes the result the actor's body (from its next frame) and keeps it in the state directory
+  // when there is one; the status is the save's (counted in
+  // posecast_calibration_state_errors_total and logged when it fails; the body is set anyway).
+  absl::Status ApplyCalibration(Actor& actor, const CalibrationResult& result);
   // Forgets the actor's calibration (body back to the database skeleton and default layout) and
   // removes its file from the state directory; returns whether it had one. When the file cannot
   // be removed nothing changes (the error says why).
@@ -124,6 +124,9 @@ class Engine {
   void WorkerLoop();
   // Load(): the actors' calibrated bodies from the state directory.
   void RestoreCalibrations();
+  // ApplyCalibration(): the result into the state directory (a no-op without one).
+  absl::Status SaveCalibration(const std::string& actor, const CalibrationResult& result,
+                               int64_t calibrated_ns);
   void Schedule(std::shared_ptr<Actor> actor);
   // Synthesises the actor's pending frame; false when there was none.
   bool Process(Actor& actor);
