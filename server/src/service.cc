@@ -753,24 +753,32 @@ grpc::Status PoseCastService::SessionAccess(const Caller& caller, const std::str
   return MayCalibrate(caller, *actor);
 }
 
+grpc::Status PoseCastService::CalibratableActor(grpc::CallbackServerContext* context,
+                                                const std::string& name, bool needs_model,
+                                                std::shared_ptr<Actor>* actor) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return caller.status;
+  if (grpc::Status allowed = MayCalibrate(caller, name); !allowed.ok()) return allowed;
+  if (!engine_->ready()) return NotReady();
+  if (needs_model && engine_->skeleton_model() == nullptr) {
+    return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                        StrCat("calibration is unavailable: ", engine_->skeleton_model_error()));
+  }
+  *actor = engine_->FindActor(name);
+  if (!*actor) {
+    return grpc::Status(grpc::StatusCode::NOT_FOUND, StrCat("no actor named '", name, "'"));
+  }
+  return grpc::Status::OK;
+}
+
 grpc::ServerUnaryReactor* PoseCastService::StartCalibration(
     grpc::CallbackServerContext* context, const v1::StartCalibrationRequest* request,
     v1::StartCalibrationResponse* response) {
-  Caller caller = Authenticate(context);
-  if (!caller.status.ok()) return Refuse(context, caller.status);
-  if (grpc::Status allowed = MayCalibrate(caller, request->actor()); !allowed.ok()) {
-    return Refuse(context, allowed);
-  }
-  if (!engine_->ready()) return Refuse(context, NotReady());
-  if (engine_->skeleton_model() == nullptr) {
-    return Refuse(context, grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
-                                        StrCat("calibration is unavailable: ",
-                                               engine_->skeleton_model_error())));
-  }
-  std::shared_ptr<Actor> actor = engine_->FindActor(request->actor());
-  if (!actor) {
-    return Refuse(context, grpc::Status(grpc::StatusCode::NOT_FOUND,
-                                        StrCat("no actor named '", request->actor(), "'")));
+  std::shared_ptr<Actor> actor;
+  if (grpc::Status found =
+          CalibratableActor(context, request->actor(), /*needs_model=*/true, &actor);
+      !found.ok()) {
+    return Refuse(context, found);
   }
   absl::StatusOr<CalibrationSessions::Started> started = calibrations_->Start(actor);
   if (!started.ok()) return Refuse(context, ToGrpc(started.status()));
@@ -843,16 +851,11 @@ grpc::ServerUnaryReactor* PoseCastService::CancelCalibration(
 grpc::ServerUnaryReactor* PoseCastService::ResetCalibration(
     grpc::CallbackServerContext* context, const v1::ResetCalibrationRequest* request,
     v1::ResetCalibrationResponse* response) {
-  Caller caller = Authenticate(context);
-  if (!caller.status.ok()) return Refuse(context, caller.status);
-  if (grpc::Status allowed = MayCalibrate(caller, request->actor()); !allowed.ok()) {
-    return Refuse(context, allowed);
-  }
-  if (!engine_->ready()) return Refuse(context, NotReady());
-  std::shared_ptr<Actor> actor = engine_->FindActor(request->actor());
-  if (!actor) {
-    return Refuse(context, grpc::Status(grpc::StatusCode::NOT_FOUND,
-                                        StrCat("no actor named '", request->actor(), "'")));
+  std::shared_ptr<Actor> actor;
+  if (grpc::Status found =
+          CalibratableActor(context, request->actor(), /*needs_model=*/false, &actor);
+      !found.ok()) {
+    return Refuse(context, found);
   }
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   calibrations_->Reset(std::move(actor), [reactor, response](absl::StatusOr<bool> was) {

@@ -115,6 +115,11 @@ class PoseCastService final
   grpc::Status MayCalibrate(const Caller& caller, const std::string& actor);
   // Auth + readiness + the session's existence and actor, for the session-based RPCs.
   grpc::Status SessionAccess(const Caller& caller, const std::string& session_id);
+  // The actor `name` for StartCalibration / ResetCalibration, or why not, in this order: the
+  // caller's token, its right to calibrate the actor, the database loaded, a skeleton model
+  // (when `needs_model`), the actor existing.
+  grpc::Status CalibratableActor(grpc::CallbackServerContext* context, const std::string& name,
+                                 bool needs_model, std::shared_ptr<Actor>* actor);
 
   const ServiceOptions options_;
   Engine* const engine_;
