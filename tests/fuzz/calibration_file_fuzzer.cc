@@ -1,7 +1,8 @@
 // ParseCalibrationFile on arbitrary bytes (the server reads these from its state directory at
 // start-up). Errors must name the source; whatever parses must be a usable body — the layout fits
 // the skeleton and predicts finite readings on the rest pose — and must survive being written
-// again (skeleton as ASF, offsets as JSON): the same joints, bone offsets and sensor offsets.
+// again (skeleton as ASF, offsets as JSON): the same joints, bone offsets and sensor offsets; and
+// stamped with an actor and a time (StampCalibrationFile) it must read back as the same body.
 #include <cstddef>
 #include <cstdint>
 #include <nlohmann/json.hpp>
@@ -81,6 +82,18 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         a.offset.rotation.angularDistance(b.offset.rotation) > 1e-6) {
       Fail("sensor offset changed", written);
     }
+  }
+  // Stamped (as the server keeps an imported file), it is the same body with the new who/when.
+  absl::StatusOr<std::string> stamped = posecast::StampCalibrationFile(
+      text, "fuzz.json", {.actor = "fuzzed", .calibrated_unix_ns = 1});
+  if (!stamped.ok()) Fail("a file that parses could not be stamped", std::string(text));
+  absl::StatusOr<posecast::CalibratedBody> restamped =
+      posecast::ParseCalibrationFile(*stamped, "stamped.json");
+  if (!restamped.ok()) Fail(std::string(restamped.status().message()).c_str(), *stamped);
+  if (restamped->info.actor != "fuzzed" || restamped->info.calibrated_unix_ns != 1 ||
+      restamped->skeleton.num_joints() != skeleton.num_joints() ||
+      restamped->rms_position_mm != body->rms_position_mm) {
+    Fail("stamping changed the body or lost the who/when", *stamped);
   }
   return 0;
 }

@@ -132,6 +132,45 @@ TEST(CalibrationFileTest, RejectsBadFilesNamingTheField) {
               HasSubstr("tail"));
 }
 
+TEST(CalibrationFileTest, StampingSetsWhoAndWhenAndKeepsEverythingElse) {
+  nlohmann::ordered_json j = nlohmann::ordered_json::parse(MinimalFile().dump());
+  j["poses"] = {{"t_pose", 1.5}};  // a field the reader does not know is kept
+  absl::StatusOr<std::string> stamped = StampCalibrationFile(
+      j.dump(), "in.json", {.actor = "carol", .calibrated_unix_ns = 1800000000000000000});
+  ASSERT_TRUE(stamped.ok()) << stamped.status();
+  absl::StatusOr<CalibratedBody> body = ParseCalibrationFile(*stamped, "out.json");
+  ASSERT_TRUE(body.ok()) << body.status();
+  EXPECT_EQ(body->info.actor, "carol");
+  EXPECT_EQ(body->info.calibrated_unix_ns, 1800000000000000000);
+  EXPECT_EQ(*BoneLengths(body->skeleton), *BoneLengths(MakeDefaultSkeleton()));
+  EXPECT_DOUBLE_EQ(body->rms_position_mm, 2.5);
+  nlohmann::ordered_json out = nlohmann::ordered_json::parse(*stamped);
+  std::vector<std::string> keys;
+  for (const auto& [key, value] : out.items()) keys.push_back(key);
+  // The input's order (MinimalFile's keys are sorted, "poses" appended) after the four stamped.
+  EXPECT_THAT(keys, ::testing::ElementsAre("format", "version", "actor", "calibrated_unix_ns",
+                                           "rms_orientation_deg", "rms_position_mm", "sensors",
+                                           "skeleton_asf", "poses"));
+  EXPECT_EQ(out["poses"]["t_pose"], 1.5);
+  EXPECT_EQ(out["skeleton_asf"], j["skeleton_asf"]);
+
+  // A truth file (no format, no server fields) becomes a calibration file; empty info removes
+  // the fields.
+  for (const char* key : {"format", "version", "actor", "calibrated_unix_ns"}) j.erase(key);
+  stamped = StampCalibrationFile(j.dump(), "truth.json", {});
+  ASSERT_TRUE(stamped.ok()) << stamped.status();
+  out = nlohmann::ordered_json::parse(*stamped);
+  EXPECT_EQ(out["format"], "posecast-calibration");
+  EXPECT_EQ(out["version"], 1);
+  EXPECT_FALSE(out.contains("actor"));
+  EXPECT_FALSE(out.contains("calibrated_unix_ns"));
+
+  // What the reader refuses, stamping refuses with the same message.
+  j["sensors"].erase("head");
+  EXPECT_EQ(StampCalibrationFile(j.dump(), "in.json", {.actor = "carol"}).status(),
+            ParseCalibrationFile(j.dump(), "in.json").status());
+}
+
 TEST(CalibrationFileTest, SensorPlacementNeedsNoSkeleton) {
   nlohmann::json j = MinimalFile();
   j.erase("skeleton_asf");

@@ -149,6 +149,26 @@ absl::StatusOr<CalibratedBody> ReadCalibrationFile(const std::string& path) {
   return ParseCalibrationFile(*text, path);
 }
 
+absl::StatusOr<std::string> StampCalibrationFile(std::string_view text, std::string_view name,
+                                                 const CalibrationFileInfo& info) {
+  if (absl::StatusOr<CalibratedBody> body = ParseCalibrationFile(text, name); !body.ok()) {
+    return body.status();
+  }
+  // Parsed again keeping the key order (ParseCalibrationFile accepted it, so it is an object).
+  nlohmann::ordered_json j = nlohmann::ordered_json::parse(text, nullptr, false);
+  nlohmann::ordered_json out;
+  out["format"] = "posecast-calibration";
+  out["version"] = 1;
+  if (!info.actor.empty()) out["actor"] = info.actor;
+  if (info.calibrated_unix_ns > 0) out["calibrated_unix_ns"] = info.calibrated_unix_ns;
+  for (auto& [key, value] : j.items()) {
+    if (key != "format" && key != "version" && key != "actor" && key != "calibrated_unix_ns") {
+      out[key] = std::move(value);
+    }
+  }
+  return out.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
+}
+
 absl::StatusOr<SensorPlacement> ParseSensorPlacement(std::string_view text, std::string_view name) {
   absl::StatusOr<nlohmann::json> j = ParseObject(text, name);
   if (!j.ok()) return j.status();

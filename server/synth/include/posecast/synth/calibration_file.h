@@ -45,6 +45,13 @@ struct CalibratedBody {
 absl::StatusOr<CalibratedBody> ParseCalibrationFile(std::string_view text, std::string_view name);
 absl::StatusOr<CalibratedBody> ReadCalibrationFile(const std::string& path);
 
+// The same file made the calibration of `info.actor` at `info.calibrated_unix_ns` (how the server
+// keeps an imported file): "format" and "version" are set (a truth file becomes a calibration
+// file), "actor" and "calibrated_unix_ns" are replaced (removed when empty / 0), every other
+// field is kept as it was, in its order. Fails like ParseCalibrationFile on a file it refuses.
+absl::StatusOr<std::string> StampCalibrationFile(std::string_view text, std::string_view name,
+                                                 const CalibrationFileInfo& info);
+
 // The sensor placement ("sensors": joint, translation_m, rotation_wxyz per site) of a truth or
 // calibration file, and its "bone_lengths_m" when present (empty otherwise). No skeleton needed.
 struct SensorPlacement {
