@@ -367,9 +367,7 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
     }
     outcome.applied = true;
     if (absl::Status saved = engine_->ApplyCalibration(*actor, *result); !saved.ok()) {
-      result->warnings.push_back(
-          StrCat("the calibration is applied but was not saved to the server's state directory (",
-                 saved.message(), "): the actor will be uncalibrated after a server restart"));
+      result->warnings.push_back(StateNotSavedWarning(saved));
     }
     spdlog::info("actor '{}' calibrated (session '{}'): rms {:.2f} mm / {:.3f} deg", actor->name(),
                  job.session_id, result->rms_position_mm, result->rms_orientation_deg);
@@ -379,16 +377,28 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
   job.done(std::move(outcome));
 }
 
-void CalibrationSessions::Reset(std::shared_ptr<Actor> actor, ResetDone done) {
+void CalibrationSessions::PostStateJob(StateJob job) {
   std::unique_lock lock(mu_);
   if (stopping_) {
     lock.unlock();
-    done(absl::UnavailableError("the server is shutting down"));
+    job.done(absl::UnavailableError("the server is shutting down"));
     return;
   }
-  resets_.push_back({std::move(actor), std::move(done)});
+  state_jobs_.push_back(std::move(job));
   lock.unlock();
   cv_.notify_all();
+}
+
+void CalibrationSessions::Reset(std::shared_ptr<Actor> actor, ResetDone done) {
+  PostStateJob({[this, actor = std::move(actor), done] { done(engine_->ResetCalibration(*actor)); },
+                [done](absl::Status s) { done(s); }});
+}
+
+void CalibrationSessions::Import(std::shared_ptr<Actor> actor, std::string text, ImportDone done) {
+  PostStateJob({[this, actor = std::move(actor), text = std::move(text), done] {
+                  done(engine_->ImportCalibration(*actor, text));
+                },
+                [done](absl::Status s) { done(s); }});
 }
 
 namespace {
@@ -418,8 +428,7 @@ void CalibrationSessions::Loop() {
     cv_.wait_for(lock, kPollInterval);
     const bool stopping = stopping_;
     RunJobs(lock, finishes_, stopping, [this](FinishJob& job) { RunFinish(job); });
-    RunJobs(lock, resets_, stopping,
-            [this](ResetJob& job) { job.done(engine_->ResetCalibration(*job.actor)); });
+    RunJobs(lock, state_jobs_, stopping, [](StateJob& job) { job.run(); });
     std::deque<CaptureJob> running = std::move(captures_);
     captures_.clear();
     lock.unlock();
@@ -429,7 +438,7 @@ void CalibrationSessions::Loop() {
     }
     lock.lock();
     for (CaptureJob& job : still) captures_.push_back(std::move(job));
-    if (stopping && captures_.empty() && finishes_.empty() && resets_.empty()) return;
+    if (stopping && captures_.empty() && finishes_.empty() && state_jobs_.empty()) return;
   }
 }
 

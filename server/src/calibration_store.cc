@@ -74,8 +74,11 @@ std::vector<CalibrationStore::Entry> CalibrationStore::Load() const {
       entry.body = absl::InvalidArgumentError(
           StrCat(entry.path, ": '", entry.actor, "' is not a valid actor name (1-",
                  kMaxActorNameLength, " characters from [A-Za-z0-9_.-])"));
+    } else if (absl::StatusOr<std::string> text = ReadFileBytes(entry.path); !text.ok()) {
+      entry.body = text.status();
     } else {
-      entry.body = ReadCalibrationFile(entry.path);
+      entry.text = *std::move(text);
+      entry.body = ParseCalibrationFile(entry.text, entry.path);
     }
     entries.push_back(std::move(entry));
   }

@@ -142,22 +142,64 @@ absl::Status Engine::Load(const std::string& db_path) {
 
 namespace {
 
-// The body synthesis uses for a calibrated actor (misfits as the calibration reports them).
-std::shared_ptr<const ActorBody> MakeBody(Skeleton skeleton, SensorLayout layout,
-                                          int64_t calibrated_ns, double rms_position_mm,
-                                          double rms_orientation_deg) {
-  return std::make_shared<ActorBody>(ActorBody{std::move(skeleton), std::move(layout),
-                                               calibrated_ns, 1e-3 * rms_position_mm,
-                                               rms_orientation_deg * std::numbers::pi / 180});
+// The body synthesis uses for a calibrated actor (misfits as the calibration reports them) and
+// the calibration file it came from.
+std::shared_ptr<const ActorBody> MakeBody(CalibratedBody body, int64_t calibrated_ns,
+                                          std::string file_text) {
+  return std::make_shared<ActorBody>(ActorBody{
+      std::move(body.skeleton), std::move(body.layout), calibrated_ns, 1e-3 * body.rms_position_mm,
+      body.rms_orientation_deg * std::numbers::pi / 180, std::move(file_text)});
 }
 
 }  // namespace
 
+std::string StateNotSavedWarning(const absl::Status& saved) {
+  return StrCat("the calibration is applied but was not saved to the server's state directory (",
+                saved.message(), "): the actor will be uncalibrated after a server restart");
+}
+
+absl::Status Engine::CheckFits(const Skeleton& skeleton, std::string_view name) const {
+  std::string difference;
+  if (!db_->skeleton().SameTopology(skeleton, &difference)) {
+    return absl::FailedPreconditionError(
+        StrCat(name, ": its skeleton does not match the database's: ", difference));
+  }
+  return absl::OkStatus();
+}
+
 absl::Status Engine::ApplyCalibration(Actor& actor, const CalibrationResult& result) {
   const int64_t calibrated_ns = NowNs();
-  actor.SetBody(MakeBody(result.skeleton, result.layout, calibrated_ns, result.rms_position_mm,
-                         result.rms_orientation_deg));
-  return SaveCalibration(actor.name(), result, calibrated_ns);
+  absl::StatusOr<std::string> text =
+      skeleton_model_
+          ? CalibrationFileText(result, *skeleton_model_,
+                                {.actor = actor.name(), .calibrated_unix_ns = calibrated_ns})
+          : absl::FailedPreconditionError("no skeleton model");
+  actor.SetBody(MakeBody({.skeleton = result.skeleton,
+                          .layout = result.layout,
+                          .rms_position_mm = result.rms_position_mm,
+                          .rms_orientation_deg = result.rms_orientation_deg,
+                          .info = {}},
+                         calibrated_ns, text.ok() ? *text : std::string()));
+  return SaveCalibration(actor.name(), text);
+}
+
+absl::StatusOr<Engine::Imported> Engine::ImportCalibration(Actor& actor, std::string_view text) {
+  constexpr std::string_view kName = "the imported calibration";
+  const int64_t calibrated_ns = NowNs();
+  absl::StatusOr<std::string> stamped = StampCalibrationFile(
+      text, kName, {.actor = actor.name(), .calibrated_unix_ns = calibrated_ns});
+  if (!stamped.ok()) return stamped.status();
+  absl::StatusOr<CalibratedBody> body = ParseCalibrationFile(*stamped, kName);
+  if (!body.ok()) return body.status();
+  if (absl::Status fits = CheckFits(body->skeleton, kName); !fits.ok()) return fits;
+  const bool was_calibrated = actor.body() != nullptr;
+  std::shared_ptr<const ActorBody> made = MakeBody(*std::move(body), calibrated_ns, *stamped);
+  actor.SetBody(made);
+  Imported imported{.was_calibrated = was_calibrated,
+                    .body = std::move(made),
+                    .saved = SaveCalibration(actor.name(), *stamped)};
+  spdlog::info("actor '{}': calibration imported ({} bytes)", actor.name(), text.size());
+  return imported;
 }
 
 void Engine::RestoreCalibrations() {
@@ -172,9 +214,8 @@ void Engine::RestoreCalibrations() {
       fail(std::string(entry.body.status().message()));
       continue;
     }
-    std::string difference;
-    if (!db_->skeleton().SameTopology(entry.body->skeleton, &difference)) {
-      fail(StrCat(entry.path, ": its skeleton does not match the database's: ", difference));
+    if (absl::Status fits = CheckFits(entry.body->skeleton, entry.path); !fits.ok()) {
+      fail(std::string(fits.message()));
       continue;
     }
     absl::StatusOr<std::shared_ptr<Actor>> actor = GetOrCreateActor(entry.actor);
@@ -193,9 +234,7 @@ void Engine::RestoreCalibrations() {
                             .count();
       }
     }
-    (*actor)->SetBody(MakeBody(std::move(entry.body->skeleton), std::move(entry.body->layout),
-                               calibrated_ns, entry.body->rms_position_mm,
-                               entry.body->rms_orientation_deg));
+    (*actor)->SetBody(MakeBody(*std::move(entry.body), calibrated_ns, std::move(entry.text)));
     metrics_->calibrations_restored.Add();
     ++restored;
     spdlog::info("actor '{}': calibration restored from {}", entry.actor, entry.path);
@@ -203,13 +242,9 @@ void Engine::RestoreCalibrations() {
   if (restored > 0) spdlog::info("{} calibrated actor(s) restored", restored);
 }
 
-absl::Status Engine::SaveCalibration(const std::string& actor, const CalibrationResult& result,
-                                     int64_t calibrated_ns) {
+absl::Status Engine::SaveCalibration(const std::string& actor,
+                                     const absl::StatusOr<std::string>& text) {
   if (!store_) return absl::OkStatus();
-  absl::StatusOr<std::string> text =
-      skeleton_model_ ? CalibrationFileText(result, *skeleton_model_,
-                                            {.actor = actor, .calibrated_unix_ns = calibrated_ns})
-                      : absl::FailedPreconditionError("no skeleton model");
   absl::Status saved = text.ok() ? store_->Save(actor, *text) : text.status();
   if (!saved.ok()) {
     metrics_->calibration_state_errors.Add();
@@ -516,13 +551,7 @@ void Engine::FillSkeleton(const Actor* actor, v1::SkeletonInfo* out) const {
     a->set_joint_index(layout.joint(site));
     SetTransform(layout.site(site).offset, a->mutable_offset());
   }
-  v1::CalibrationState* state = out->mutable_calibration();
-  state->set_calibrated(body != nullptr);
-  if (body) {
-    state->set_calibrated_ns(body->calibrated_ns);
-    state->set_rms_position_error_m(body->rms_position_error_m);
-    state->set_rms_orientation_error_rad(body->rms_orientation_error_rad);
-  }
+  SetCalibrationState(body.get(), out->mutable_calibration());
 }
 
 }  // namespace posecast::server

@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 
 #include "posecast/core/forward_kinematics.h"
+#include "posecast/server/actor.h"
 #include "posecast/v1/posecast.pb.h"
 
 namespace posecast::server {
@@ -26,6 +27,15 @@ inline void SetQuat(const Eigen::Quaterniond& q, v1::Quat* out) {
 inline void SetTransform(const RigidTransform& t, v1::Transform* out) {
   SetQuat(t.rotation, out->mutable_rotation());
   SetVec3(t.translation_m, out->mutable_translation_m());
+}
+
+// An actor's calibration state (body null: uncalibrated).
+inline void SetCalibrationState(const ActorBody* body, v1::CalibrationState* out) {
+  out->set_calibrated(body != nullptr);
+  if (body == nullptr) return;
+  out->set_calibrated_ns(body->calibrated_ns);
+  out->set_rms_position_error_m(body->rms_position_error_m);
+  out->set_rms_orientation_error_rad(body->rms_orientation_error_rad);
 }
 
 }  // namespace posecast::server

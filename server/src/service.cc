@@ -651,24 +651,32 @@ grpc::ServerUnaryReactor* PoseCastService::CreateActor(grpc::CallbackServerConte
   return Refuse(context, grpc::Status::OK);
 }
 
+grpc::Status PoseCastService::ViewableActor(const Caller& caller, const std::string& name,
+                                            std::shared_ptr<Actor>* actor) {
+  if (!caller.status.ok()) return caller.status;
+  if (!MayView(caller.grant, name)) {
+    return Forbidden(StrCat("this token may not read actor '", name, "'"));
+  }
+  if (!engine_->ready()) return NotReady();
+  *actor = engine_->FindActor(name);
+  if (!*actor) {
+    return grpc::Status(grpc::StatusCode::NOT_FOUND, StrCat("no actor named '", name, "'"));
+  }
+  return grpc::Status::OK;
+}
+
 grpc::ServerUnaryReactor* PoseCastService::GetSkeleton(grpc::CallbackServerContext* context,
                                                        const v1::GetSkeletonRequest* request,
                                                        v1::SkeletonInfo* response) {
   Caller caller = Authenticate(context);
   if (!caller.status.ok()) return Refuse(context, caller.status);
-  // The reference skeleton is readable by every authenticated caller.
-  if (!request->actor().empty() && !MayView(caller.grant, request->actor())) {
-    return Refuse(context,
-                  Forbidden(StrCat("this token may not read actor '", request->actor(), "'")));
-  }
-  if (!engine_->ready()) return Refuse(context, NotReady());
   std::shared_ptr<Actor> actor;
   if (!request->actor().empty()) {
-    actor = engine_->FindActor(request->actor());
-    if (!actor) {
-      return Refuse(context, grpc::Status(grpc::StatusCode::NOT_FOUND,
-                                          StrCat("no actor named '", request->actor(), "'")));
+    if (grpc::Status found = ViewableActor(caller, request->actor(), &actor); !found.ok()) {
+      return Refuse(context, found);
     }
+  } else if (!engine_->ready()) {  // the reference skeleton: readable by every caller
+    return Refuse(context, NotReady());
   }
   engine_->FillSkeleton(actor.get(), response);
   return Refuse(context, grpc::Status::OK);
@@ -867,6 +875,57 @@ grpc::ServerUnaryReactor* PoseCastService::ResetCalibration(
     reactor->Finish(grpc::Status::OK);
   });
   return reactor;
+}
+
+grpc::ServerUnaryReactor* PoseCastService::ImportCalibration(
+    grpc::CallbackServerContext* context, const v1::ImportCalibrationRequest* request,
+    v1::ImportCalibrationResponse* response) {
+  std::shared_ptr<Actor> actor;
+  if (grpc::Status found =
+          CalibratableActor(context, request->actor(), /*needs_model=*/false, &actor);
+      !found.ok()) {
+    return Refuse(context, found);
+  }
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  calibrations_->Import(actor, request->calibration_json(),
+                        [reactor, response](absl::StatusOr<Engine::Imported> imported) {
+                          if (!imported.ok()) {
+                            reactor->Finish(ToGrpc(imported.status()));
+                            return;
+                          }
+                          response->set_was_calibrated(imported->was_calibrated);
+                          SetCalibrationState(imported->body.get(),
+                                              response->mutable_calibration());
+                          if (!imported->saved.ok())
+                            response->add_warnings(StateNotSavedWarning(imported->saved));
+                          reactor->Finish(grpc::Status::OK);
+                        });
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* PoseCastService::ExportCalibration(
+    grpc::CallbackServerContext* context, const v1::ExportCalibrationRequest* request,
+    v1::ExportCalibrationResponse* response) {
+  std::shared_ptr<Actor> actor;
+  if (grpc::Status found = ViewableActor(Authenticate(context), request->actor(), &actor);
+      !found.ok()) {
+    return Refuse(context, found);
+  }
+  std::shared_ptr<const ActorBody> body = actor->body();
+  if (!body) {
+    return Refuse(context, grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                                        StrCat("actor '", actor->name(), "' is not calibrated")));
+  }
+  if (body->file_text.empty()) {
+    return Refuse(context,
+                  grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                               StrCat("the calibration of actor '", actor->name(),
+                                      "' cannot be written as a file (its skeleton has no ASF "
+                                      "form)")));
+  }
+  response->set_calibration_json(body->file_text);
+  SetCalibrationState(body.get(), response->mutable_calibration());
+  return Refuse(context, grpc::Status::OK);
 }
 
 grpc::ServerWriteReactor<v1::ServerStats>* PoseCastService::WatchStats(

@@ -2,15 +2,18 @@
 // is written to the state directory and given back to the actor by the next server process
 // (GetSkeleton, synthesis), a file made by `posecast-db calibrate` is picked up too, bad files are
 // reported (log and posecast_calibration_state_errors_total) without stopping the server, and a
-// calibration that cannot be saved says so in its result; ResetCalibration forgets one.
+// calibration that cannot be saved says so in its result; ResetCalibration forgets one;
+// ImportCalibration / ExportCalibration move a calibration file into and out of a running server.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <future>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 
+#include "posecast/core/file_io.h"
 #include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_file.h"
 #include "posecast/synth/skeleton_model.h"
@@ -20,6 +23,7 @@
 namespace posecast::testing {
 namespace {
 
+using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 using ::testing::Not;
 
@@ -248,6 +252,164 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   EXPECT_EQ(unknown.error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(unknown.error_message(), "no actor named 'nobody'");
   EXPECT_TRUE(std::filesystem::exists(calibrations + "/dave.json"));
+}
+
+grpc::Status Import(v1::PoseCast::Stub* stub, const std::string& actor, const std::string& text,
+                    v1::ImportCalibrationResponse* response) {
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  v1::ImportCalibrationRequest request;
+  request.set_actor(actor);
+  request.set_calibration_json(text);
+  return stub->ImportCalibration(&context, request, response);
+}
+
+grpc::Status Export(v1::PoseCast::Stub* stub, const std::string& actor,
+                    v1::ExportCalibrationResponse* response) {
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  v1::ExportCalibrationRequest request;
+  request.set_actor(actor);
+  return stub->ExportCalibration(&context, request, response);
+}
+
+// A calibration made offline (posecast-db calibrate's file) is imported into a running server
+// that has no skeleton model of its own, drives synthesis from the next frame, is kept in the
+// state directory and comes back after a restart; exported, it imports as another actor's body.
+TEST(CalibrationStateTest, ImportAndExportMoveCalibrationsInAndOut) {
+  TempDir dir;
+  ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
+  ASSERT_TRUE(model.ok()) << model.status();
+  absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream("erin", 11);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  absl::StatusOr<CalibrationResult> offline = CalibrateRecording(*model, stream->sim.recording);
+  ASSERT_TRUE(offline.ok()) << offline.status();
+  absl::StatusOr<std::string> offline_text = CalibrationFileText(*offline, *model);
+  ASSERT_TRUE(offline_text.ok()) << offline_text.status();
+
+  const std::string state = dir.File("state");
+  const std::vector<std::string> args = {"--workers", "1", "--state-dir", state};  // no model
+  v1::SkeletonInfo erin;
+  std::string exported;
+  {
+    ServerProcess server(args);
+    ASSERT_TRUE(server.started());
+    ASSERT_TRUE(WaitServing(InsecureChannel(server.address()).get(), std::chrono::seconds(60)))
+        << server.log();
+    auto stub = v1::PoseCast::NewStub(InsecureChannel(server.address()));
+    ASSERT_TRUE(CreateActor(stub.get(), "erin").ok());
+    v1::ImportCalibrationResponse imported;
+    v1::ExportCalibrationResponse export_response;
+
+    // Refusals change nothing and say what is wrong.
+    grpc::Status s = Export(stub.get(), "erin", &export_response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_EQ(s.error_message(), "actor 'erin' is not calibrated");
+    s = Import(stub.get(), "nobody", *offline_text, &imported);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_EQ(s.error_message(), "no actor named 'nobody'");
+    s = Import(stub.get(), "erin", offline_text->substr(0, 100), &imported);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_EQ(s.error_message(), "the imported calibration: not a JSON object");
+    nlohmann::json edited = nlohmann::json::parse(*offline_text);
+    edited["sensors"]["left_hand"]["rotation_wxyz"] = {1, 1, 0, 0};
+    s = Import(stub.get(), "erin", edited.dump(), &imported);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_EQ(s.error_message(),
+              "the imported calibration: sensors.left_hand.rotation_wxyz: not a unit quaternion");
+    // Another topology: the toes renamed in the skeleton.
+    edited = nlohmann::json::parse(*offline_text);
+    std::string asf = edited["skeleton_asf"];
+    for (size_t at = asf.find("ltoes"); at != std::string::npos; at = asf.find("ltoes", at)) {
+      asf.replace(at, 5, "lclaw");
+    }
+    edited["skeleton_asf"] = asf;
+    s = Import(stub.get(), "erin", edited.dump(), &imported);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_THAT(s.error_message(),
+                HasSubstr("the imported calibration: its skeleton does not match the database's"));
+    v1::SkeletonInfo info;
+    ASSERT_TRUE(GetSkeletonInfo(stub.get(), "erin", &info).ok());
+    EXPECT_FALSE(info.calibration().calibrated());
+    EXPECT_FALSE(std::filesystem::exists(state + "/calibrations/erin.json"));
+
+    // The offline file becomes erin's body.
+    ASSERT_TRUE(Import(stub.get(), "erin", *offline_text, &imported).ok()) << server.log();
+    EXPECT_FALSE(imported.was_calibrated());
+    EXPECT_TRUE(imported.calibration().calibrated());
+    EXPECT_THAT(imported.warnings(), ::testing::IsEmpty());
+    ASSERT_TRUE(GetSkeletonInfo(stub.get(), "erin", &erin).ok());
+    EXPECT_EQ(erin.calibration().calibrated_ns(), imported.calibration().calibrated_ns());
+    EXPECT_DOUBLE_EQ(erin.calibration().rms_position_error_m(), 1e-3 * offline->rms_position_mm);
+    const std::map<std::string, double> lengths = JointLengths(erin);
+    for (size_t b = 0; b < offline->bone_names.size(); ++b) {
+      EXPECT_NEAR(lengths.at(offline->bone_names[b]), offline->bone_lengths_m[b], kExactM)
+          << offline->bone_names[b];
+    }
+    absl::StatusOr<double> femur =
+        SynthesisedFemurLength(stub.get(), "erin", stream->frames, 1, kFramePeriod);
+    ASSERT_TRUE(femur.ok()) << femur.status();
+    EXPECT_NEAR(*femur, lengths.at("lfemur"), 1e-6);
+
+    // Kept, stamped with erin and the time; exported as the same file.
+    absl::StatusOr<CalibratedBody> kept = ReadCalibrationFile(state + "/calibrations/erin.json");
+    ASSERT_TRUE(kept.ok()) << kept.status();
+    EXPECT_EQ(kept->info.actor, "erin");
+    EXPECT_EQ(kept->info.calibrated_unix_ns, erin.calibration().calibrated_ns());
+    ASSERT_TRUE(Export(stub.get(), "erin", &export_response).ok());
+    exported = export_response.calibration_json();
+    EXPECT_EQ(exported, *ReadFileBytes(state + "/calibrations/erin.json"));
+    EXPECT_EQ(export_response.calibration().calibrated_ns(), erin.calibration().calibrated_ns());
+    // The fields the calibration wrote are all still there (residuals per pose, iterations).
+    const nlohmann::json a = nlohmann::json::parse(exported),
+                         b = nlohmann::json::parse(*offline_text);
+    for (const auto& [key, value] : b.items()) EXPECT_EQ(a.at(key), value) << key;
+
+    // Importing again replaces the calibration and says so.
+    ASSERT_TRUE(Import(stub.get(), "erin", *offline_text, &imported).ok());
+    EXPECT_TRUE(imported.was_calibrated());
+    ASSERT_TRUE(GetSkeletonInfo(stub.get(), "erin", &erin).ok());
+    EXPECT_EQ(erin.calibration().calibrated_ns(), imported.calibration().calibrated_ns());
+    ASSERT_TRUE(Export(stub.get(), "erin", &export_response).ok());
+    exported = export_response.calibration_json();
+    EXPECT_EQ(server.Stop(), 0) << server.log();
+    EXPECT_THAT(server.log(), HasSubstr("actor 'erin': calibration imported"));
+  }
+
+  // After a restart erin has the same body and time; the export imports as frank's body.
+  ServerProcess server(args);
+  ASSERT_TRUE(server.started());
+  ASSERT_TRUE(WaitServing(InsecureChannel(server.address()).get(), std::chrono::seconds(60)))
+      << server.log();
+  auto stub = v1::PoseCast::NewStub(InsecureChannel(server.address()));
+  v1::SkeletonInfo erin_after;
+  ASSERT_TRUE(GetSkeletonInfo(stub.get(), "erin", &erin_after).ok());
+  ExpectSameBody(erin_after, erin, "erin after the restart: ");
+  EXPECT_EQ(erin_after.calibration().calibrated_ns(), erin.calibration().calibrated_ns());
+  ASSERT_TRUE(CreateActor(stub.get(), "frank").ok());
+  // frank's file cannot be written at first (a folder in the way): applied, with the warning.
+  const std::string frank_file = state + "/calibrations/frank.json";
+  std::filesystem::create_directories(frank_file + "/in-the-way");
+  v1::ImportCalibrationResponse imported;
+  ASSERT_TRUE(Import(stub.get(), "frank", exported, &imported).ok());
+  EXPECT_THAT(imported.warnings(),
+              ElementsAre(HasSubstr("the calibration is applied but was not saved to the server's "
+                                    "state directory")));
+  EXPECT_TRUE(imported.calibration().calibrated());
+  std::filesystem::remove_all(frank_file);
+  ASSERT_TRUE(Import(stub.get(), "frank", exported, &imported).ok());
+  EXPECT_TRUE(imported.was_calibrated());
+  EXPECT_THAT(imported.warnings(), ::testing::IsEmpty());
+  v1::SkeletonInfo frank;
+  ASSERT_TRUE(GetSkeletonInfo(stub.get(), "frank", &frank).ok());
+  ExpectSameBody(frank, erin, "frank: ");
+  absl::StatusOr<CalibratedBody> kept = ReadCalibrationFile(frank_file);
+  ASSERT_TRUE(kept.ok()) << kept.status();
+  EXPECT_EQ(kept->info.actor, "frank");
+  EXPECT_EQ(MetricValue(HttpGet(server.metrics_port(), "/metrics"),
+                        "posecast_calibration_state_errors_total"),
+            1);
 }
 
 TEST(CalibrationStateTest, RefusesAStateDirectoryItCannotCreate) {

@@ -1,7 +1,7 @@
 // Who may calibrate which actor, with --tokens enforced on the real posecast-server process:
 // the admin token and a publish token of that actor (or "*") may start, capture, finish, cancel
-// and reset; a viewer, another actor's publisher, an unknown token and no token may not, each with
-// its own gRPC status and message.
+// and reset (and import; export as GetSkeleton); a viewer, another actor's publisher, an unknown
+// token and no token may not, each with its own gRPC status and message.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -84,6 +84,23 @@ class CalibrationTokensTest : public CalibrationServerFixture {
     request.set_actor(actor);
     v1::ResetCalibrationResponse response;
     return stub_->ResetCalibration(&context, request, &response);
+  }
+  grpc::Status Import(const char* token, const std::string& actor) {
+    grpc::ClientContext context;
+    if (token != nullptr) Prepare(&context, token);
+    v1::ImportCalibrationRequest request;
+    request.set_actor(actor);
+    request.set_calibration_json("{}");  // refused as a file, but only once the caller may
+    v1::ImportCalibrationResponse response;
+    return stub_->ImportCalibration(&context, request, &response);
+  }
+  grpc::Status Export(const char* token, const std::string& actor) {
+    grpc::ClientContext context;
+    if (token != nullptr) Prepare(&context, token);
+    v1::ExportCalibrationRequest request;
+    request.set_actor(actor);
+    v1::ExportCalibrationResponse response;
+    return stub_->ExportCalibration(&context, request, &response);
   }
 };
 
@@ -169,6 +186,33 @@ TEST_F(CalibrationTokensTest, ResetNeedsTheAdminOrTheActorsPublishToken) {
   EXPECT_TRUE(Reset(kAny, "bob").ok());
   EXPECT_EQ(Reset(kAdmin, "carol").error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(Reset(kBob, "carol").error_code(), grpc::StatusCode::PERMISSION_DENIED);
+}
+
+TEST_F(CalibrationTokensTest, ImportAsCalibrationExportAsGetSkeleton) {
+  EXPECT_EQ(Import(nullptr, "alice").error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  grpc::Status s = Import(kViewer, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(s.error_message(), "calibration needs the admin or a publish token");
+  s = Import(kBob, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(s.error_message(), "this token may not calibrate actor 'alice'");
+  for (const char* token : {kAlice, kAdmin, kAny}) {
+    s = Import(token, "alice");
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << token;
+    EXPECT_THAT(s.error_message(), HasSubstr("the imported calibration: expected a string "
+                                             "\"skeleton_asf\""))
+        << token;
+  }
+  EXPECT_EQ(Export(nullptr, "alice").error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  s = Export(kBob, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(s.error_message(), "this token may not read actor 'alice'");
+  for (const char* token : {kViewer, kAlice, kAdmin}) {
+    s = Export(token, "alice");
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << token;
+    EXPECT_EQ(s.error_message(), "actor 'alice' is not calibrated") << token;
+  }
+  EXPECT_EQ(Export(kAdmin, "carol").error_code(), grpc::StatusCode::NOT_FOUND);
 }
 
 }  // namespace

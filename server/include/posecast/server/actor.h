@@ -65,6 +65,9 @@ struct ActorBody {
   int64_t calibrated_ns = 0;
   double rms_position_error_m = 0.0;
   double rms_orientation_error_rad = 0.0;
+  // The calibration file this body came from (applied, restored or imported; ExportCalibration
+  // returns it). Empty when the calibrated skeleton could not be written as a file.
+  std::string file_text;
 };
 
 // Collects the frames an actor accepts while a calibration capture listens (thread-safe; Add is

@@ -21,11 +21,10 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "posecast/server/actor.h"
+#include "posecast/server/engine.h"
 #include "posecast/synth/calibration.h"
 
 namespace posecast::server {
-
-class Engine;
 
 struct CaptureOutcome {
   int pose_index = 0;
@@ -70,6 +69,9 @@ class CalibrationSessions {
   // gets whether the actor was calibrated.
   using ResetDone = std::function<void(absl::StatusOr<bool>)>;
   void Reset(std::shared_ptr<Actor> actor, ResetDone done);
+  // Engine::ImportCalibration on the sessions' thread, likewise.
+  using ImportDone = std::function<void(absl::StatusOr<Engine::Imported>)>;
+  void Import(std::shared_ptr<Actor> actor, std::string text, ImportDone done);
 
   // Fails every pending capture, finish and reset with UNAVAILABLE and stops the thread.
   void Shutdown();
@@ -96,10 +98,13 @@ class CalibrationSessions {
     bool apply = false;
     FinishDone done;
   };
-  struct ResetJob {
-    std::shared_ptr<Actor> actor;
-    ResetDone done;
+  // A job that touches the state directory (reset, import): `run` does it and reports;
+  // `done` gets UNAVAILABLE instead when the server shuts down first.
+  struct StateJob {
+    std::function<void()> run;
+    std::function<void(absl::Status)> done;
   };
+  void PostStateJob(StateJob job);
 
   // Under mu_: the session, or NOT_FOUND naming it.
   absl::StatusOr<Session*> FindLocked(const std::string& session_id);
@@ -120,7 +125,7 @@ class CalibrationSessions {
   std::map<std::string, Session> sessions_;
   std::deque<CaptureJob> captures_;
   std::deque<FinishJob> finishes_;
-  std::deque<ResetJob> resets_;
+  std::deque<StateJob> state_jobs_;
   uint64_t next_id_ = 0;
   bool stopping_ = false;
   std::thread thread_;

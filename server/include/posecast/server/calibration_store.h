@@ -34,6 +34,7 @@ class CalibrationStore {
   struct Entry {
     std::string actor;  // the file's stem
     std::string path;
+    std::string text;                     // the file as read
     absl::StatusOr<CalibratedBody> body;  // the parsed file, or why it cannot be used
   };
   // Every DIR/calibrations/*.json, sorted by name; a file whose stem is not a valid actor name

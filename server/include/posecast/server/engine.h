@@ -16,6 +16,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -49,6 +50,10 @@ struct EngineOptions {
   // The state directory (CalibrationStore); empty: calibrations live in memory only.
   std::string state_dir;
 };
+
+// The warning a calibration result carries when ApplyCalibration / ImportCalibration could not
+// keep it in the state directory (`saved` is their status).
+std::string StateNotSavedWarning(const absl::Status& saved);
 
 class Engine {
  public:
@@ -84,6 +89,16 @@ class Engine {
   // when there is one; the status is the save's (counted in
   // posecast_calibration_state_errors_total and logged when it fails; the body is set anyway).
   absl::Status ApplyCalibration(Actor& actor, const CalibrationResult& result);
+  // Makes a calibration file (posecast-db calibrate --json, or ExportCalibration's) the actor's
+  // body, stamped with the actor and now, and keeps it in the state directory like
+  // ApplyCalibration. INVALID_ARGUMENT naming the field for a file that cannot be read,
+  // FAILED_PRECONDITION for a skeleton other than the database's; nothing changes then.
+  struct Imported {
+    bool was_calibrated = false;
+    std::shared_ptr<const ActorBody> body;  // the actor's new body
+    absl::Status saved;                     // as ApplyCalibration's status
+  };
+  absl::StatusOr<Imported> ImportCalibration(Actor& actor, std::string_view text);
   // Forgets the actor's calibration (body back to the database skeleton and default layout) and
   // removes its file from the state directory; returns whether it had one. When the file cannot
   // be removed nothing changes (the error says why).
@@ -124,9 +139,12 @@ class Engine {
   void WorkerLoop();
   // Load(): the actors' calibrated bodies from the state directory.
   void RestoreCalibrations();
-  // ApplyCalibration(): the result into the state directory (a no-op without one).
-  absl::Status SaveCalibration(const std::string& actor, const CalibrationResult& result,
-                               int64_t calibrated_ns);
+  // A calibration file's text into the state directory (a no-op without one); counts and logs
+  // a failure, including a file that could not be made (`text` not OK).
+  absl::Status SaveCalibration(const std::string& actor, const absl::StatusOr<std::string>& text);
+  // OK when `skeleton` can drive the synthesiser (the database's topology); else
+  // FAILED_PRECONDITION "NAME: its skeleton does not match the database's: …".
+  absl::Status CheckFits(const Skeleton& skeleton, std::string_view name) const;
   void Schedule(std::shared_ptr<Actor> actor);
   // Synthesises the actor's pending frame; false when there was none.
   bool Process(Actor& actor);

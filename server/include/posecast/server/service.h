@@ -89,6 +89,12 @@ class PoseCastService final
   grpc::ServerUnaryReactor* ResetCalibration(grpc::CallbackServerContext* context,
                                              const v1::ResetCalibrationRequest* request,
                                              v1::ResetCalibrationResponse* response) override;
+  grpc::ServerUnaryReactor* ImportCalibration(grpc::CallbackServerContext* context,
+                                              const v1::ImportCalibrationRequest* request,
+                                              v1::ImportCalibrationResponse* response) override;
+  grpc::ServerUnaryReactor* ExportCalibration(grpc::CallbackServerContext* context,
+                                              const v1::ExportCalibrationRequest* request,
+                                              v1::ExportCalibrationResponse* response) override;
   grpc::ServerWriteReactor<v1::ServerStats>* WatchStats(
       grpc::CallbackServerContext* context, const v1::WatchStatsRequest* request) override;
 
@@ -115,9 +121,13 @@ class PoseCastService final
   grpc::Status MayCalibrate(const Caller& caller, const std::string& actor);
   // Auth + readiness + the session's existence and actor, for the session-based RPCs.
   grpc::Status SessionAccess(const Caller& caller, const std::string& session_id);
-  // The actor `name` for StartCalibration / ResetCalibration, or why not, in this order: the
-  // caller's token, its right to calibrate the actor, the database loaded, a skeleton model
-  // (when `needs_model`), the actor existing.
+  // The actor `name` for GetSkeleton / ExportCalibration, or why not: the caller's token, its
+  // right to read the actor, the database loaded, the actor existing.
+  grpc::Status ViewableActor(const Caller& caller, const std::string& name,
+                             std::shared_ptr<Actor>* actor);
+  // The actor `name` for StartCalibration / ResetCalibration / ImportCalibration, or why not, in
+  // this order: the caller's token, its right to calibrate the actor, the database loaded, a
+  // skeleton model (when `needs_model`), the actor existing.
   grpc::Status CalibratableActor(grpc::CallbackServerContext* context, const std::string& name,
                                  bool needs_model, std::shared_ptr<Actor>* actor);
 
