@@ -231,6 +231,33 @@ absl::StatusOr<bool> Client::ResetCalibration(const std::string& actor) {
   return response.was_calibrated();
 }
 
+absl::StatusOr<ImportedCalibration> Client::ImportCalibration(const std::string& actor,
+                                                              const std::string& calibration_json) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::ImportCalibrationRequest request;
+  request.set_actor(actor);
+  request.set_calibration_json(calibration_json);
+  pb::ImportCalibrationResponse response;
+  grpc::Status status = core_->stub->ImportCalibration(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, "ImportCalibration");
+  return ImportedCalibration{response.was_calibrated(),
+                             response.calibration().calibrated_ns(),
+                             {response.warnings().begin(), response.warnings().end()}};
+}
+
+absl::StatusOr<ExportedCalibration> Client::ExportCalibration(const std::string& actor) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::ExportCalibrationRequest request;
+  request.set_actor(actor);
+  pb::ExportCalibrationResponse response;
+  grpc::Status status = core_->stub->ExportCalibration(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, "ExportCalibration");
+  return ExportedCalibration{std::move(*response.mutable_calibration_json()),
+                             response.calibration().calibrated_ns()};
+}
+
 // ---------------------------------------------------------------------------------------------
 // Subscriptions: a supervisor thread per subscription runs one callback-API stream at a time
 // and sleeps the backoff between streams; frames are delivered from gRPC's reactor threads.

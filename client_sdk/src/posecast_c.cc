@@ -1,6 +1,8 @@
 // The C API: thin wrappers that translate handles and absl::Status into the C types.
 #include "posecast/client/posecast_c.h"
 
+#include <cstdlib>
+#include <cstring>
 #include <memory>
 #include <string>
 #include <utility>
@@ -517,6 +519,51 @@ posecast_status posecast_calibration_reset(posecast_client* client, const char* 
   if (was_calibrated != nullptr) *was_calibrated = *was ? 1 : 0;
   return POSECAST_OK;
 }
+
+namespace {
+
+char* CopyToMalloc(const std::string& s) {
+  char* out = static_cast<char*>(std::malloc(s.size() + 1));
+  if (out != nullptr) std::memcpy(out, s.c_str(), s.size() + 1);
+  return out;
+}
+
+}  // namespace
+
+posecast_status posecast_calibration_import(posecast_client* client, const char* actor,
+                                            const char* calibration_json, int* was_calibrated,
+                                            char** warnings) {
+  if (warnings != nullptr) *warnings = nullptr;
+  if (client == nullptr || actor == nullptr || calibration_json == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "calibration_import: client, actor or calibration_json is NULL");
+  }
+  auto imported = client->client->ImportCalibration(actor, calibration_json);
+  if (!imported.ok()) return FromCalibrationStatus(imported.status());
+  if (was_calibrated != nullptr) *was_calibrated = imported->was_calibrated ? 1 : 0;
+  if (warnings != nullptr && !imported->warnings.empty()) {
+    std::string joined;
+    for (const std::string& w : imported->warnings) joined += w + "\n";
+    *warnings = CopyToMalloc(joined);
+  }
+  return POSECAST_OK;
+}
+
+posecast_status posecast_calibration_export(posecast_client* client, const char* actor,
+                                            char** calibration_json) {
+  if (client == nullptr || actor == nullptr || calibration_json == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "calibration_export: client, actor or calibration_json is NULL");
+  }
+  *calibration_json = nullptr;
+  auto exported = client->client->ExportCalibration(actor);
+  if (!exported.ok()) return FromCalibrationStatus(exported.status());
+  *calibration_json = CopyToMalloc(exported->calibration_json);
+  if (*calibration_json == nullptr) return Fail(POSECAST_ERROR_INTERNAL, "out of memory");
+  return POSECAST_OK;
+}
+
+void posecast_free(void* p) { std::free(p); }
 
 void posecast_calibration_destroy(posecast_calibration* session) { delete session; }
 

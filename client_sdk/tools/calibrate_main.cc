@@ -2,7 +2,8 @@
 // While the actor's agent streams, it walks the performer through the eight calibration poses —
 // prints each pose, waits until the server has seen it held still, asks again when it was not —
 // then has the server solve, prints the bone lengths, sensor offsets and residuals and (unless
-// --dry-run) applies them. --reset forgets an actor's calibration instead.
+// --dry-run) applies them. --reset forgets an actor's calibration instead; --import makes a
+// calibration file the actor's body, --export saves the actor's calibration as one.
 #include <pthread.h>
 
 #include <atomic>
@@ -32,11 +33,15 @@ constexpr char kUsage[] =
     "                          [--tls-ca F [--tls-server-name NAME]] [--timeout-s T]\n"
     "                          [--attempts N] [--dry-run] [--json FILE] [--quiet]\n"
     "       posecast-calibrate --server HOST:PORT --actor NAME --reset [--token-file F]\n"
+    "       posecast-calibrate --server HOST:PORT --actor NAME --import FILE [--token-file F]\n"
+    "       posecast-calibrate --server HOST:PORT --actor NAME --export FILE [--token-file F]\n"
     "Run it while the actor's agent streams. For each of the eight poses it says what to do and\n"
     "waits until the actor holds the pose still (up to T seconds, default 15; a pose not held\n"
     "is asked again, N attempts in all, default 3). The server then solves; the result is\n"
     "printed and, unless --dry-run, becomes the actor's body. --json writes the result.\n"
-    "--reset forgets the actor's calibration. Ctrl-C cancels the session.\n"
+    "--reset forgets the actor's calibration. --import makes a calibration file (from\n"
+    "'posecast-db calibrate --json', or --export) the actor's body; --export writes the actor's\n"
+    "calibration as one (to keep, or to import on another server). Ctrl-C cancels the session.\n"
     "Exit: 0 done, 1 failed (the message says why), 2 usage, 130 interrupted.\n";
 
 constexpr int kExitFailed = 1;
@@ -168,7 +173,7 @@ void PrintResult(const std::string& actor, const CalibrationOutcome& r) {
 int Run(const std::vector<std::string>& args) {
   auto flags = ToolFlags::Parse(args,
                                 {"server", "actor", "token-file", "tls-ca", "tls-server-name",
-                                 "timeout-s", "attempts", "json"},
+                                 "timeout-s", "attempts", "json", "import", "export"},
                                 {"dry-run", "reset", "quiet", "help"});
   if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
   if (flags->Has("help")) {
@@ -182,8 +187,20 @@ int Run(const std::vector<std::string>& args) {
   if (!timeout_s.ok()) return Fail(std::string(timeout_s.status().message()), kExitUsage);
   auto attempts = flags->GetInt("attempts", 3, 1, 100);
   if (!attempts.ok()) return Fail(std::string(attempts.status().message()), kExitUsage);
-  if (flags->Has("reset") && (flags->Has("dry-run") || flags->Has("json"))) {
-    return Fail("--reset takes no --dry-run or --json\n" + std::string(kUsage), kExitUsage);
+  const int one_shot = flags->Has("reset") + flags->Has("import") + flags->Has("export");
+  if (one_shot > 1) {
+    return Fail("give one of --reset, --import and --export\n" + std::string(kUsage), kExitUsage);
+  }
+  if (one_shot == 1 && (flags->Has("dry-run") || flags->Has("json"))) {
+    return Fail(
+        "--reset, --import and --export take no --dry-run or --json\n" + std::string(kUsage),
+        kExitUsage);
+  }
+  std::string import_text;
+  if (flags->Has("import")) {
+    absl::StatusOr<std::string> text = ReadFileBytes(flags->GetString("import"));
+    if (!text.ok()) return Fail(std::string(text.status().message()));
+    import_text = *std::move(text);
   }
   const bool quiet = flags->Has("quiet");
   const std::string actor = flags->GetString("actor");
@@ -204,6 +221,27 @@ int Run(const std::vector<std::string>& args) {
     if (!was.ok()) return Fail(was.status().ToString());
     std::printf("%s\n", *was ? ("calibration of '" + actor + "' reset").c_str()
                              : ("'" + actor + "' had no calibration").c_str());
+    return 0;
+  }
+  if (flags->Has("import")) {
+    absl::StatusOr<ImportedCalibration> imported = (*client)->ImportCalibration(actor, import_text);
+    if (!imported.ok()) {
+      return Fail(flags->GetString("import") + ": " + imported.status().ToString());
+    }
+    std::printf("%s is now the calibration of '%s'%s\n", flags->GetString("import").c_str(),
+                actor.c_str(), imported->was_calibrated ? " (it replaced the previous one)" : "");
+    for (const std::string& w : imported->warnings) std::printf("warning: %s\n", w.c_str());
+    return 0;
+  }
+  if (flags->Has("export")) {
+    absl::StatusOr<ExportedCalibration> exported = (*client)->ExportCalibration(actor);
+    if (!exported.ok()) return Fail(exported.status().ToString());
+    if (absl::Status s = WriteFileBytes(flags->GetString("export"), exported->calibration_json);
+        !s.ok()) {
+      return Fail(std::string(s.message()));
+    }
+    std::printf("calibration of '%s' written to %s\n", actor.c_str(),
+                flags->GetString("export").c_str());
     return 0;
   }
 

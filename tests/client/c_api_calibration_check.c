@@ -3,6 +3,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <stdio.h>
 #include <string.h>
 
 static void copy_text(char* dst, size_t size, const char* src) {
@@ -55,11 +56,42 @@ int c_calibration_check_errors(const char* server, const char* actor, c_calibrat
   out->reset_uncalibrated_was_calibrated = -1;
   out->reset_uncalibrated =
       posecast_calibration_reset(client, actor, &out->reset_uncalibrated_was_calibrated);
+  {
+    char* text = (char*)"untouched";
+    char* warnings = (char*)"untouched";
+    out->export_uncalibrated = posecast_calibration_export(client, actor, &text);
+    copy_text(out->export_uncalibrated_error, sizeof(out->export_uncalibrated_error),
+              posecast_last_error());
+    out->export_uncalibrated_left_null = text == NULL;
+    out->import_not_a_file = posecast_calibration_import(client, actor, "{}", NULL, &warnings);
+    copy_text(out->import_not_a_file_error, sizeof(out->import_not_a_file_error),
+              posecast_last_error());
+    out->import_not_a_file_left_null = warnings == NULL;
+    out->import_null_text = posecast_calibration_import(client, actor, NULL, NULL, NULL);
+    posecast_free(NULL);
+  }
   posecast_calibration_destroy(session);
   posecast_calibration_destroy(NULL);
   posecast_calibration_result_destroy(NULL);
   posecast_client_destroy(client);
   return 0;
+}
+
+void c_calibration_export_and_import(posecast_client* client, const char* actor,
+                                     c_calibration_round_trip* out) {
+  char* text = NULL;
+  char* warnings = NULL;
+  char needle[128];
+  memset(out, 0, sizeof(*out));
+  out->was_calibrated = -1;
+  out->exported = posecast_calibration_export(client, actor, &text);
+  if (out->exported != POSECAST_OK) return;
+  snprintf(needle, sizeof(needle), "\"actor\": \"%s\"", actor);
+  out->names_actor = strstr(text, needle) != NULL;
+  out->imported = posecast_calibration_import(client, actor, text, &out->was_calibrated, &warnings);
+  out->no_warnings = warnings == NULL;
+  posecast_free(warnings);
+  posecast_free(text);
 }
 
 posecast_status c_calibration_open(const char* server, const char* actor, posecast_client** client,

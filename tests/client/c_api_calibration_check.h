@@ -21,6 +21,13 @@ typedef struct c_calibration_errors {
   posecast_status reset_unknown;      /* reset an actor that does not exist */
   posecast_status reset_uncalibrated; /* reset the (never calibrated) actor */
   int reset_uncalibrated_was_calibrated;
+  posecast_status export_uncalibrated; /* export the (never calibrated) actor */
+  int export_uncalibrated_left_null;
+  char export_uncalibrated_error[512];
+  posecast_status import_not_a_file; /* import "{}" */
+  char import_not_a_file_error[512];
+  int import_not_a_file_left_null;
+  posecast_status import_null_text;
   int num_poses;
   char first_pose[64];
   int instructions_present; /* every pose has non-empty instructions */
@@ -55,6 +62,17 @@ typedef struct c_calibration_summary {
 
 /* Connects to `server` and runs the error cases for `actor` (which must exist, unstreamed). */
 int c_calibration_check_errors(const char* server, const char* actor, c_calibration_errors* out);
+/* Exports `actor`'s calibration and imports the text again (as `actor`). */
+typedef struct c_calibration_round_trip {
+  posecast_status exported;
+  int names_actor; /* the text contains "actor": "<actor>" */
+  posecast_status imported;
+  int was_calibrated;
+  int no_warnings;
+} c_calibration_round_trip;
+void c_calibration_export_and_import(posecast_client* client, const char* actor,
+                                     c_calibration_round_trip* out);
+
 /* Connects and starts a session for `actor`; *client and *session to be freed by the caller. */
 posecast_status c_calibration_open(const char* server, const char* actor, posecast_client** client,
                                    posecast_calibration** session);

@@ -64,6 +64,14 @@ TEST_F(CApiCalibrationTest, ErrorsMapToCStatusesWithTheServersMessage) {
   EXPECT_EQ(e.reset_unknown, POSECAST_ERROR_NOT_FOUND);
   EXPECT_EQ(e.reset_uncalibrated, POSECAST_OK);
   EXPECT_EQ(e.reset_uncalibrated_was_calibrated, 0);
+  EXPECT_EQ(e.export_uncalibrated, POSECAST_ERROR_FAILED_PRECONDITION);
+  EXPECT_THAT(e.export_uncalibrated_error, HasSubstr("is not calibrated"));
+  EXPECT_TRUE(e.export_uncalibrated_left_null);
+  EXPECT_EQ(e.import_not_a_file, POSECAST_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(e.import_not_a_file_error,
+              HasSubstr("the imported calibration: expected a string \"skeleton_asf\""));
+  EXPECT_TRUE(e.import_not_a_file_left_null);
+  EXPECT_EQ(e.import_null_text, POSECAST_ERROR_INVALID_ARGUMENT);
   EXPECT_STREQ(posecast_status_name(POSECAST_ERROR_FAILED_PRECONDITION), "FAILED_PRECONDITION");
 }
 
@@ -101,6 +109,9 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   });
   driver.get();
   publisher_thread.join();
+  // The applied calibration exports as a file naming the actor, which imports again.
+  c_calibration_round_trip round_trip;
+  c_calibration_export_and_import(client, actor.c_str(), &round_trip);
   // The applied calibration can be forgotten again from C.
   int was_calibrated = -1;
   const posecast_status reset = posecast_calibration_reset(client, actor.c_str(), &was_calibrated);
@@ -108,6 +119,11 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   posecast_client_destroy(client);
   EXPECT_EQ(reset, POSECAST_OK) << posecast_last_error();
   EXPECT_EQ(was_calibrated, summary.finish == POSECAST_OK ? 1 : 0);
+  EXPECT_EQ(round_trip.exported, POSECAST_OK);
+  EXPECT_TRUE(round_trip.names_actor);
+  EXPECT_EQ(round_trip.imported, POSECAST_OK);
+  EXPECT_EQ(round_trip.was_calibrated, 1);
+  EXPECT_TRUE(round_trip.no_warnings);
 
   for (int p = 0; p < kNumCalibrationPoses; ++p) {
     ASSERT_EQ(summary.captures[p], POSECAST_OK) << "pose " << p << ": " << summary.error;

@@ -1,18 +1,23 @@
 // posecast-calibrate as a real process against the real server: it walks a live simulated
 // session through the eight poses and applies the result; a pose nobody holds is asked again and
-// then the session is cancelled; Ctrl-C cancels it at once; --reset and usage errors.
+// then the session is cancelled; Ctrl-C cancels it at once; --import and --export move
+// calibration files; --reset and usage errors.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "posecast/core/file_io.h"
+#include "posecast/synth/calibration.h"
+#include "posecast/synth/calibration_file.h"
 #include "posecast/synth/skeleton_model.h"
 #include "tests/server/calibration_test_util.h"
 #include "tests/server/server_test_util.h"
@@ -167,6 +172,68 @@ TEST_F(CalibrateToolTest, CtrlCCancelsTheSessionAtOnce) {
   EXPECT_EQ(CaptureCode(session), grpc::StatusCode::NOT_FOUND);
 }
 
+TEST_F(CalibrateToolTest, ImportsAndExportsCalibrationFiles) {
+  // A calibration made offline, as `posecast-db calibrate --json` writes it.
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir_->File("model.skm"));
+  ASSERT_TRUE(model.ok()) << model.status();
+  absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream("tool_erin", 9);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  absl::StatusOr<CalibrationResult> offline = CalibrateRecording(*model, stream->sim.recording);
+  ASSERT_TRUE(offline.ok()) << offline.status();
+  const std::string offline_file = dir_->File("offline.json");
+  WriteFile(offline_file, *CalibrationFileText(*offline, *model));
+  CreateActor("tool_erin");
+  CreateActor("tool_frank");
+  const std::string log = dir_->File("tool_erin.log");
+  auto run = [&](const std::string& actor, std::vector<std::string> extra) {
+    return WaitExit(SpawnProcess(Tool(actor, std::move(extra)), log), std::chrono::seconds(20));
+  };
+
+  ASSERT_EQ(run("tool_erin", {"--import", offline_file}), 0) << ReadFile(log);
+  EXPECT_THAT(ReadFile(log), HasSubstr(offline_file + " is now the calibration of 'tool_erin'\n"));
+  v1::SkeletonInfo erin;
+  ASSERT_TRUE(GetSkeletonInfo(stub_.get(), "tool_erin", &erin).ok());
+  EXPECT_TRUE(erin.calibration().calibrated());
+  for (const v1::Joint& joint : erin.joints()) {
+    if (joint.name() != "lfemur") continue;
+    EXPECT_NEAR(joint.bone_length_m(), (*BoneLengths(offline->skeleton))[1], 1e-9);
+  }
+
+  // Exported, it names erin; imported for frank, frank has erin's body.
+  const std::string exported = dir_->File("erin-export.json");
+  ASSERT_EQ(run("tool_erin", {"--export", exported}), 0) << ReadFile(log);
+  EXPECT_THAT(ReadFile(log), HasSubstr("calibration of 'tool_erin' written to " + exported));
+  absl::StatusOr<CalibratedBody> body = ReadCalibrationFile(exported);
+  ASSERT_TRUE(body.ok()) << body.status();
+  EXPECT_EQ(body->info.actor, "tool_erin");
+  EXPECT_EQ(body->info.calibrated_unix_ns, erin.calibration().calibrated_ns());
+  ASSERT_EQ(run("tool_frank", {"--import", exported}), 0) << ReadFile(log);
+  ASSERT_EQ(run("tool_frank", {"--import", exported}), 0) << ReadFile(log);
+  EXPECT_THAT(ReadFile(log), HasSubstr("(it replaced the previous one)"));
+  v1::SkeletonInfo frank;
+  ASSERT_TRUE(GetSkeletonInfo(stub_.get(), "tool_frank", &frank).ok());
+  ASSERT_EQ(frank.joints_size(), erin.joints_size());
+  for (int j = 0; j < erin.joints_size(); ++j) {
+    EXPECT_NEAR(frank.joints(j).bone_length_m(), erin.joints(j).bone_length_m(), 1e-9);
+  }
+
+  // Failures name the file or the actor.
+  EXPECT_EQ(run("tool_erin", {"--import", dir_->File("missing.json")}), 1);
+  EXPECT_THAT(ReadFile(log), HasSubstr(dir_->File("missing.json")));
+  WriteFile(dir_->File("truncated.json"), "{\"format\": ");
+  EXPECT_EQ(run("tool_erin", {"--import", dir_->File("truncated.json")}), 1);
+  EXPECT_THAT(ReadFile(log),
+              HasSubstr(dir_->File("truncated.json") +
+                        ": INVALID_ARGUMENT: ImportCalibration: the imported calibration: not a "
+                        "JSON object"));
+  CreateActor("tool_gina");
+  EXPECT_EQ(run("tool_gina", {"--export", dir_->File("gina.json")}), 1);
+  EXPECT_THAT(ReadFile(log), HasSubstr("actor 'tool_gina' is not calibrated"));
+  EXPECT_FALSE(std::filesystem::exists(dir_->File("gina.json")));
+  EXPECT_EQ(run("tool_erin", {"--import", offline_file, "--export", exported}), 2);
+  EXPECT_THAT(ReadFile(log), HasSubstr("give one of --reset, --import and --export"));
+}
+
 TEST_F(CalibrateToolTest, ResetAndUsageErrors) {
   CreateActor("tool_dave");
   const std::string log = dir_->File("tool_dave.log");
@@ -182,7 +249,8 @@ TEST_F(CalibrateToolTest, ResetAndUsageErrors) {
   EXPECT_EQ(WaitExit(SpawnProcess(Tool("tool_dave", {"--reset", "--dry-run"}), log),
                      std::chrono::seconds(20)),
             2);
-  EXPECT_THAT(ReadFile(log), HasSubstr("--reset takes no --dry-run or --json"));
+  EXPECT_THAT(ReadFile(log),
+              HasSubstr("--reset, --import and --export take no --dry-run or --json"));
   EXPECT_EQ(WaitExit(SpawnProcess({POSECAST_CALIBRATE_BIN, "--server", server_->address()}, log),
                      std::chrono::seconds(20)),
             2);

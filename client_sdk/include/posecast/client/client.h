@@ -95,6 +95,17 @@ struct CalibrationSessionInfo {
   std::string session_id;
   std::vector<CalibrationPoseInfo> poses;
 };
+// A calibration file (JSON; docs/calibration.md, "Calibration files") made the actor's body.
+struct ImportedCalibration {
+  bool was_calibrated = false;        // it replaced an earlier calibration
+  int64_t calibrated_ns = 0;          // when the server applied it
+  std::vector<std::string> warnings;  // e.g. not kept in the server's state directory
+};
+// An actor's calibration as a calibration file, stamped with the actor and when it was applied.
+struct ExportedCalibration {
+  std::string calibration_json;
+  int64_t calibrated_ns = 0;
+};
 struct CapturedPose {
   int pose_index = 0;
   int frames_used = 0;
@@ -248,6 +259,13 @@ class Client {
   // and off the server's state directory); returns whether it had one. NOT_FOUND for an unknown
   // actor.
   absl::StatusOr<bool> ResetCalibration(const std::string& actor);
+  // Makes a calibration file (posecast-db calibrate --json, or another server's export) the
+  // actor's body. NOT_FOUND for an unknown actor, INVALID_ARGUMENT naming the field of a file
+  // the server cannot read, FAILED_PRECONDITION for a skeleton of another topology.
+  absl::StatusOr<ImportedCalibration> ImportCalibration(const std::string& actor,
+                                                        const std::string& calibration_json);
+  // FAILED_PRECONDITION when the actor is not calibrated.
+  absl::StatusOr<ExportedCalibration> ExportCalibration(const std::string& actor);
 
   // Streams poses to `callback` until the subscription is stopped or destroyed. Returns at once;
   // the stream (and any skeleton fetch) happens on SDK threads. A subscription may outlive its

@@ -225,6 +225,20 @@ void posecast_calibration_destroy(posecast_calibration* session); /* NULL is ign
  * POSECAST_ERROR_NOT_FOUND for an unknown actor. */
 posecast_status posecast_calibration_reset(posecast_client* client, const char* actor,
                                            int* was_calibrated);
+/* Makes a calibration file (JSON text, docs/calibration.md "Calibration files") the actor's
+ * body. *was_calibrated (may be NULL) tells whether it replaced a calibration; *warnings (may be
+ * NULL) gets NULL or the server's warnings, one per line, to free with posecast_free.
+ * POSECAST_ERROR_INVALID_ARGUMENT for a file the server cannot read (the message names the
+ * field), POSECAST_ERROR_FAILED_PRECONDITION for a skeleton of another topology. */
+posecast_status posecast_calibration_import(posecast_client* client, const char* actor,
+                                            const char* calibration_json, int* was_calibrated,
+                                            char** warnings);
+/* The actor's calibration as a calibration file: *calibration_json gets the text (free it with
+ * posecast_free). POSECAST_ERROR_FAILED_PRECONDITION when the actor is not calibrated. */
+posecast_status posecast_calibration_export(posecast_client* client, const char* actor,
+                                            char** calibration_json);
+/* Frees a string the library allocated (NULL is ignored). */
+void posecast_free(void* p);
 
 int posecast_calibration_result_applied(const posecast_calibration_result* result);
 int posecast_calibration_result_converged(const posecast_calibration_result* result);
