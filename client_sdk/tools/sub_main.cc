@@ -103,15 +103,15 @@ int Run(const std::vector<std::string>& args) {
   uint64_t received = 0, missed = 0, window_poses = 0, bvh_mismatch = 0;
   const Clock::time_point start = Clock::now();
   Clock::time_point window_start = start;
-  const std::optional<Clock::time_point> deadline =
-      flags->Has("seconds")
-          ? std::optional<Clock::time_point>(start + std::chrono::duration_cast<Clock::duration>(
-                                                         std::chrono::duration<double>(*seconds)))
-          : std::nullopt;
+  // Without --seconds there is no deadline (time_point::max(): never reached).
+  const Clock::time_point deadline = flags->Has("seconds")
+                                         ? start + std::chrono::duration_cast<Clock::duration>(
+                                                       std::chrono::duration<double>(*seconds))
+                                         : Clock::time_point::max();
   while (!interrupted) {
     if (flags->Has("count") && received >= static_cast<uint64_t>(*count)) break;
     const Clock::time_point now = Clock::now();
-    if (deadline.has_value() && now >= *deadline) break;
+    if (now >= deadline) break;
     if (now - window_start >= std::chrono::seconds(1)) {
       const double dt = std::chrono::duration<double>(now - window_start).count();
       const LatencySummary s = window_ms.Summarize();
@@ -128,8 +128,8 @@ int Run(const std::vector<std::string>& args) {
       window_start = now;
     }
     std::chrono::milliseconds wait(200);
-    if (deadline.has_value()) {
-      wait = std::min(wait, std::chrono::duration_cast<std::chrono::milliseconds>(*deadline - now) +
+    if (deadline != Clock::time_point::max()) {
+      wait = std::min(wait, std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now) +
                                 std::chrono::milliseconds(1));
     }
     std::optional<Pose> pose = (*subscription)->Pop(wait);
