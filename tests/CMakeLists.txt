@@ -48,7 +48,8 @@ if(TARGET posecast-server)
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(POSECAST_TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
   posecast_add_test(server_test
-    SOURCES server/server_integration_test.cc server/actor_metrics_test.cc server/server_test_util.cc
+    SOURCES server/server_integration_test.cc server/actor_metrics_test.cc
+            server/token_reload_test.cc server/server_test_util.cc
     LIBS posecast::core posecast::proto PkgConfig::POSECAST_TEST_HTTPLIB
     LABELS server)
   target_include_directories(server_test PRIVATE ${PROJECT_SOURCE_DIR})

@@ -88,6 +88,19 @@ groups:
             ("calibration not restored" or "not saved to the state directory"); fix or recalibrate,
             then restart the server.
 
+      # The tokens file was changed and SIGHUP sent, but the new file did not load: the old tokens
+      # (including any being revoked) stay in force until a reload succeeds.
+      - alert: PosecastTokensStale
+        expr: max by (job, instance) (posecast_tokens_stale) == 1
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast on {{ $labels.instance }} could not reload its tokens file"
+          description: >-
+            The last SIGHUP reload of --tokens failed, so the tokens in force are the previous
+            file's: revoked tokens still work and new ones do not. The server log says which line
+            is wrong ("tokens not reloaded: FILE:LINE: …"); fix the file and send SIGHUP again.
+
       # Per actor: the actor has a connected publisher (a Publish stream that has sent it at
       # least one frame and is still open) but no frame was accepted for it in 30 s, for 30 s.
       # Other actors on the same server may be fine. The series are bounded by --max-actors.

@@ -296,3 +296,31 @@ tests:
             exp_annotations:
               summary: "posecast metrics endpoint b:9464 is unreachable"
               description: Prometheus could not scrape /metrics for a minute; the server is down or its --metrics-listen address is wrong.
+
+  # Tokens: instance a's reload failed at 30 s and a fixed file loaded at 60 s; b never failed.
+  - interval: 15s
+    input_series:
+      - series: 'posecast_tokens_stale{job="posecast",instance="a:9464"}'
+        values: '0 0 1 1 0 0'
+      - series: 'posecast_tokens_stale{job="posecast",instance="b:9464"}'
+        values: '0x5'
+    alert_rule_test:
+      - alertname: PosecastTokensStale
+        eval_time: 15s
+        exp_alerts: []
+      - alertname: PosecastTokensStale
+        eval_time: 45s
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast on a:9464 could not reload its tokens file"
+              description: >-
+                The last SIGHUP reload of --tokens failed, so the tokens in force are the previous
+                file's: revoked tokens still work and new ones do not. The server log says which line
+                is wrong ("tokens not reloaded: FILE:LINE: …"); fix the file and send SIGHUP again.
+      - alertname: PosecastTokensStale
+        eval_time: 75s
+        exp_alerts: []

@@ -167,12 +167,22 @@ std::string ServiceMetrics::RenderPrometheus() const {
   Scalar(&out, "posecast_calibration_state_errors_total", "counter",
          "Calibration files of the state directory that could not be restored, saved or removed.",
          static_cast<double>(calibration_state_errors.value()));
+  Header(
+      &out, "posecast_token_reloads_total", "counter",
+      "Reloads of the --tokens file (SIGHUP) by result; a failed one keeps the previous tokens.");
+  StrAppend(&out, "posecast_token_reloads_total{result=\"ok\"} ", token_reloads.value(), "\n");
+  StrAppend(&out, "posecast_token_reloads_total{result=\"error\"} ", token_reload_failures.value(),
+            "\n");
   Header(&out, "posecast_rejects_total", "counter",
          "Frames rejected in the ack and calls refused with a status, by reason.");
   for (int k = 0; k < static_cast<int>(RejectKind::kCount); ++k) {
     StrAppend(&out, "posecast_rejects_total{reason=\"", RejectKindName(static_cast<RejectKind>(k)),
               "\"} ", rejects[k].value(), "\n");
   }
+  Scalar(&out, "posecast_tokens_stale", "gauge",
+         "1 when the last reload of the --tokens file failed: the tokens in force are older than "
+         "the file.",
+         static_cast<double>(tokens_stale.value()));
   Scalar(&out, "posecast_actors", "gauge", "Actors in the registry.",
          static_cast<double>(actors.value()));
   Scalar(&out, "posecast_subscribers", "gauge", "Open Subscribe streams.",

@@ -103,6 +103,32 @@ void ConfigureLogging(bool json, const std::string& level) {
   spdlog::set_default_logger(logger);
 }
 
+namespace {
+
+// SIGHUP: the tokens file again. A file that does not load changes nothing (the previous tokens
+// stay in force); streams of removed tokens end at their next frame (PoseCastService::Recheck).
+void ReloadTokens(const std::string& path, TokenStore* tokens, ServiceMetrics* metrics) {
+  if (tokens == nullptr) {
+    spdlog::warn("SIGHUP: authentication is off (no --tokens), nothing to reload");
+    return;
+  }
+  absl::StatusOr<TokenTable> table = TokenTable::Load(path);
+  if (!table.ok()) {
+    metrics->token_reload_failures.Add();
+    metrics->tokens_stale.Set(1);
+    spdlog::error("tokens not reloaded: {}; the previous {} tokens stay in force",
+                  std::string(table.status().message()), tokens->size());
+    return;
+  }
+  const int size = table->size();
+  tokens->Replace(*std::move(table));
+  metrics->token_reloads.Add();
+  metrics->tokens_stale.Set(0);
+  spdlog::info("tokens reloaded from {}: {} tokens; streams of removed tokens end", path, size);
+}
+
+}  // namespace
+
 int RunServer(const ServerOptions& options) {
   if (absl::Status s = ValidateServerOptions(options); !s.ok()) {
     spdlog::error("{}", std::string(s.message()));
@@ -114,16 +140,17 @@ int RunServer(const ServerOptions& options) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGHUP);  // reloads the tokens file
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  std::unique_ptr<TokenTable> tokens;
+  std::unique_ptr<TokenStore> tokens;
   if (!options.tokens_path.empty()) {
     absl::StatusOr<TokenTable> table = TokenTable::Load(options.tokens_path);
     if (!table.ok()) {
       spdlog::error("{}", std::string(table.status().message()));
       return 1;
     }
-    tokens = std::make_unique<TokenTable>(std::move(*table));
+    tokens = std::make_unique<TokenStore>(std::move(*table));
     spdlog::info("authentication on: {} tokens from {}", tokens->size(), options.tokens_path);
   } else {
     spdlog::warn("authentication off (no --tokens): anyone who can reach {} may publish",
@@ -272,7 +299,9 @@ int RunServer(const ServerOptions& options) {
   });
 
   int signal_number = 0;
-  sigwait(&signals, &signal_number);
+  while (sigwait(&signals, &signal_number) == 0 && signal_number == SIGHUP) {
+    ReloadTokens(options.tokens_path, tokens.get(), &metrics);
+  }
   loader.join();
   if (!load_status.ok()) {
     grpc_server->Shutdown(std::chrono::system_clock::now());

@@ -49,8 +49,8 @@ bool MayAdminister(const TokenGrant* grant, std::string_view actor) {
 // server's memory grown.
 class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck> {
  public:
-  PublishReactor(PoseCastService* service, const TokenGrant* grant)
-      : service_(service), grant_(grant), stream_id_(service->engine()->NewStreamId()) {
+  PublishReactor(PoseCastService* service, PoseCastService::Caller auth)
+      : service_(service), auth_(std::move(auth)), stream_id_(service->engine()->NewStreamId()) {
     service_->metrics()->publishers.Add(1);
     StartRead(&in_);
   }
@@ -73,7 +73,15 @@ class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::Publi
                                         service_->options().max_frame_bytes, " bytes")));
       return;
     }
-    if (grant_ != nullptr && !grant_->MayPublish(in_.actor())) {
+    if (grpc::Status s = service_->Recheck(&auth_); !s.ok()) {
+      RequestFinish(std::move(s));
+      return;
+    }
+    if (auth_.grant != nullptr && auth_.grant->role == Role::kViewer) {  // changed by a reload
+      RequestFinish(service_->Forbidden("a viewer token may not publish"));
+      return;
+    }
+    if (auth_.grant != nullptr && !auth_.grant->MayPublish(in_.actor())) {
       m->reject(RejectKind::kPermissionDenied).Add();
       RequestFinish(grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
                                  StrCat("this token may not publish actor '", in_.actor(), "'")));
@@ -176,7 +184,7 @@ class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::Publi
   }
 
   PoseCastService* const service_;
-  const TokenGrant* const grant_;
+  PoseCastService::Caller auth_;  // touched only by OnReadDone
   const uint64_t stream_id_;
   v1::SensorFrame in_;
   // Touched only by OnReadDone (reads are serialised) and OnDone.
@@ -226,9 +234,13 @@ std::shared_ptr<const void> EncodePose(const SolvedFrame& frame) {
 
 class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, public PoseSink {
  public:
-  SubscribeReactor(PoseCastService* service, std::shared_ptr<Actor> actor, bool globals,
-                   size_t capacity)
-      : service_(service), actor_(std::move(actor)), globals_(globals), capacity_(capacity) {
+  SubscribeReactor(PoseCastService* service, PoseCastService::Caller auth,
+                   std::shared_ptr<Actor> actor, bool globals, size_t capacity)
+      : service_(service),
+        auth_(std::move(auth)),
+        actor_(std::move(actor)),
+        globals_(globals),
+        capacity_(capacity) {
     service_->metrics()->subscribers.Add(1);
     actor_->AddSubscriber(this);
   }
@@ -237,8 +249,12 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
 
   void Offer(const std::shared_ptr<const SolvedFrame>& frame) override {
     {
-      std::lock_guard lock(mu_);
+      std::unique_lock lock(mu_);
       if (finishing_ || cancelled_) return;
+      if (grpc::Status allowed = AllowedLocked(); !allowed.ok()) {
+        EndLocked(std::move(lock), std::move(allowed));
+        return;
+      }
       if (queue_.size() >= capacity_) {
         queue_.pop_front();
         ++missed_since_last_;
@@ -280,9 +296,7 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
 
   void OnCancel() override {
     std::unique_lock lock(mu_);
-    cancelled_ = true;
-    queue_.clear();
-    MaybeFinishLocked(std::move(lock), grpc::Status::CANCELLED);
+    EndLocked(std::move(lock), grpc::Status::CANCELLED);
   }
 
   void OnDone() override {
@@ -323,15 +337,33 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
     m->stage(Stage::kEndToEnd).Observe((sent_ns - frame->capture_ns) * 1e-9);
   }
 
+  // The subscription's token still allows it (a reload may have revoked or changed it).
+  grpc::Status AllowedLocked() {
+    if (grpc::Status s = service_->Recheck(&auth_); !s.ok()) return s;
+    if (auth_.grant != nullptr && !auth_.grant->IsViewerOrAdmin()) {
+      return service_->Forbidden("subscribing needs a viewer or admin token");
+    }
+    return grpc::Status::OK;
+  }
+
+  // Drops what is queued and finishes with `status` once no write is in flight.
+  void EndLocked(std::unique_lock<std::mutex> lock, grpc::Status status) {
+    cancelled_ = true;
+    queue_.clear();
+    if (end_status_.ok()) end_status_ = status;
+    MaybeFinishLocked(std::move(lock), std::move(status));
+  }
+
   void MaybeFinishLocked(std::unique_lock<std::mutex> lock, grpc::Status status) {
     if (finishing_ || write_in_flight_) return;
     if (!cancelled_ && !(drain_ && queue_.empty())) return;
     finishing_ = true;
     lock.unlock();
-    Finish(status);
+    Finish(end_status_.ok() ? status : end_status_);
   }
 
   PoseCastService* const service_;
+  PoseCastService::Caller auth_;  // under mu_
   const std::shared_ptr<Actor> actor_;
   const bool globals_;
   const size_t capacity_;
@@ -343,6 +375,7 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
   bool finishing_ = false;
   bool cancelled_ = false;
   bool drain_ = false;
+  grpc::Status end_status_;  // why the stream was ended early (OK: it was not)
   uint64_t missed_since_last_ = 0;
   uint64_t missed_total_ = 0;
   uint64_t delivered_total_ = 0;
@@ -353,16 +386,29 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
 // and no write is in flight.
 class StatsReactor : public grpc::ServerWriteReactor<v1::ServerStats> {
  public:
-  StatsReactor(PoseCastService* service, std::chrono::milliseconds interval, bool include_actors)
-      : service_(service), interval_(interval), include_actors_(include_actors) {
+  StatsReactor(PoseCastService* service, PoseCastService::Caller auth,
+               std::chrono::milliseconds interval, bool include_actors)
+      : service_(service),
+        auth_(std::move(auth)),
+        interval_(interval),
+        include_actors_(include_actors) {
     previous_ = service_->TakeSnapshot();
     next_due_ = std::chrono::steady_clock::now() + interval_;
   }
 
   void Tick(std::chrono::steady_clock::time_point now) {
     {
-      std::lock_guard lock(mu_);
+      std::unique_lock lock(mu_);
       if (finishing_ || write_in_flight_ || now < next_due_) return;
+      grpc::Status allowed = service_->Recheck(&auth_);
+      if (allowed.ok() && auth_.grant != nullptr && !auth_.grant->IsViewerOrAdmin()) {
+        allowed = service_->Forbidden("watching stats needs a viewer or admin token");
+      }
+      if (!allowed.ok()) {
+        stop_ = true;
+        MaybeFinishLocked(std::move(lock), std::move(allowed));
+        return;
+      }
       next_due_ = now + interval_;
       write_in_flight_ = true;
       StatsSnapshot snapshot = service_->TakeSnapshot();
@@ -406,6 +452,7 @@ class StatsReactor : public grpc::ServerWriteReactor<v1::ServerStats> {
   }
 
   PoseCastService* const service_;
+  PoseCastService::Caller auth_;  // under mu_
   const std::chrono::milliseconds interval_;
   const bool include_actors_;
   std::mutex mu_;
@@ -420,7 +467,7 @@ class StatsReactor : public grpc::ServerWriteReactor<v1::ServerStats> {
 // ---------------------------------------------------------------------------------------------
 
 PoseCastService::PoseCastService(ServiceOptions options, Engine* engine, ServiceMetrics* metrics,
-                                 const TokenTable* tokens)
+                                 const TokenStore* tokens)
     : options_(options),
       engine_(engine),
       metrics_(metrics),
@@ -475,12 +522,31 @@ PoseCastService::Caller PoseCastService::Authenticate(const grpc::CallbackServer
         grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "expected 'authorization: Bearer <token>'");
     return caller;
   }
-  caller.grant = tokens_->Find(*token);
-  if (caller.grant == nullptr) {
+  TokenStore::Lookup lookup = tokens_->Find(*token);
+  if (lookup.grant == nullptr) {
     metrics_->reject(RejectKind::kUnauthenticated).Add();
     caller.status = grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "unknown token");
+    return caller;
   }
+  caller.grant = lookup.grant;
+  caller.table = std::move(lookup.table);
+  caller.token = std::string(*token);
+  caller.generation = lookup.generation;
   return caller;
+}
+
+grpc::Status PoseCastService::Recheck(Caller* caller) {
+  if (tokens_ == nullptr || caller->generation == tokens_->generation()) return grpc::Status::OK;
+  TokenStore::Lookup lookup = tokens_->Find(caller->token);
+  if (lookup.grant == nullptr) {
+    metrics_->reject(RejectKind::kUnauthenticated).Add();
+    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
+                        "the token was revoked (the server reloaded its tokens file)");
+  }
+  caller->grant = lookup.grant;
+  caller->table = std::move(lookup.table);
+  caller->generation = lookup.generation;
+  return grpc::Status::OK;
 }
 
 grpc::Status PoseCastService::Forbidden(std::string what) {
@@ -534,7 +600,7 @@ grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck>* PoseCastService::Publi
     return new RefusedBidi(
         grpc::Status(grpc::StatusCode::UNAVAILABLE, "the server is shutting down"));
   }
-  auto* reactor = new PublishReactor(this, caller.grant);
+  auto* reactor = new PublishReactor(this, std::move(caller));
   publishers_.insert(reactor);
   return reactor;
 }
@@ -578,8 +644,8 @@ grpc::ServerWriteReactor<grpc::ByteBuffer>* PoseCastService::Subscribe(
   size_t capacity = request->queue_size() == 0
                         ? options_.default_queue_size
                         : std::min<size_t>(request->queue_size(), options_.max_queue_size);
-  return new SubscribeReactor(this, std::move(actor), request->include_global_transforms(),
-                              capacity);
+  return new SubscribeReactor(this, std::move(caller), std::move(actor),
+                              request->include_global_transforms(), capacity);
 }
 
 grpc::ServerUnaryReactor* PoseCastService::ListActors(grpc::CallbackServerContext* context,
@@ -942,7 +1008,8 @@ grpc::ServerWriteReactor<v1::ServerStats>* PoseCastService::WatchStats(
   if (watchers_stopped_) {
     return new Refused(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the server is shutting down"));
   }
-  auto* reactor = new StatsReactor(this, std::chrono::milliseconds(ms), request->include_actors());
+  auto* reactor = new StatsReactor(this, std::move(caller), std::chrono::milliseconds(ms),
+                                   request->include_actors());
   watchers_.insert(reactor);
   return reactor;
 }

@@ -158,4 +158,30 @@ std::optional<std::string_view> ParseBearer(std::string_view value) {
   return token;
 }
 
+TokenStore::TokenStore(TokenTable table)
+    : table_(std::make_shared<const TokenTable>(std::move(table))) {}
+
+TokenStore::Lookup TokenStore::Find(std::string_view token) const {
+  Lookup lookup;
+  {
+    std::lock_guard lock(mu_);
+    lookup.table = table_;
+    lookup.generation = generation_.load(std::memory_order_relaxed);
+  }
+  lookup.grant = lookup.table->Find(token);
+  return lookup;
+}
+
+uint64_t TokenStore::Replace(TokenTable table) {
+  auto replacement = std::make_shared<const TokenTable>(std::move(table));
+  std::lock_guard lock(mu_);
+  table_.swap(replacement);
+  return generation_.fetch_add(1, std::memory_order_acq_rel) + 1;
+}
+
+int TokenStore::size() const {
+  std::lock_guard lock(mu_);
+  return table_->size();
+}
+
 }  // namespace posecast::server

@@ -116,7 +116,20 @@ int ServerProcess::Stop(std::chrono::milliseconds timeout) {
   return code;
 }
 
+void ServerProcess::Signal(int signal) const {
+  if (pid_ > 0) kill(pid_, signal);
+}
+
 std::string ServerProcess::log() const { return ReadFile(dir_.File("server.log")); }
+
+bool ServerProcess::WaitForLog(const std::string& text, std::chrono::milliseconds timeout) const {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (log().find(text) == std::string::npos) {
+    if (std::chrono::steady_clock::now() >= deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return true;
+}
 
 int RunServerToExit(const std::vector<std::string>& args, std::string* output,
                     std::chrono::milliseconds timeout) {

@@ -59,7 +59,12 @@ class ServerProcess {
   std::string address() const { return "127.0.0.1:" + std::to_string(grpc_port_); }
   // SIGTERM, then waits (up to `timeout`); returns the exit code, -1 if killed or timed out.
   int Stop(std::chrono::milliseconds timeout = std::chrono::seconds(20));
+  // Sends `signal` to the server (e.g. SIGHUP: reload the tokens file).
+  void Signal(int signal) const;
   std::string log() const;
+  // Waits until the log contains `text` (true) or `timeout` passes.
+  bool WaitForLog(const std::string& text,
+                  std::chrono::milliseconds timeout = std::chrono::seconds(20)) const;
 
  private:
   TempDir dir_;

@@ -124,6 +124,30 @@ TEST(TokenTableTest, LoadNamesAMissingFile) {
   EXPECT_EQ(table.status().message(), "/nonexistent/posecast.tokens: cannot open the tokens file");
 }
 
+TEST(TokenStoreTest, AReplacementMovesTheGenerationAndOldLookupsKeepTheirGrants) {
+  TokenStore store(*TokenTable::Parse(
+      std::string("admin ") + kAdmin + "\npublish " + kPublisher + " alice\n", "first"));
+  EXPECT_EQ(store.size(), 2);
+  TokenStore::Lookup before = store.Find(kPublisher);
+  ASSERT_NE(before.grant, nullptr);
+  EXPECT_EQ(before.generation, store.generation());
+  EXPECT_EQ(store.Find(kViewer).grant, nullptr);
+
+  const uint64_t generation = store.Replace(*TokenTable::Parse(
+      std::string("viewer ") + kViewer + "\npublish " + kPublisher + " bob\n", "second"));
+  EXPECT_EQ(generation, before.generation + 1);
+  EXPECT_EQ(store.generation(), generation);
+  EXPECT_EQ(store.Find(kAdmin).grant, nullptr);
+  ASSERT_NE(store.Find(kViewer).grant, nullptr);
+  TokenStore::Lookup after = store.Find(kPublisher);
+  ASSERT_NE(after.grant, nullptr);
+  EXPECT_FALSE(after.grant->MayPublish("alice"));
+  EXPECT_TRUE(after.grant->MayPublish("bob"));
+  // The earlier lookup still holds the first table: its grant is intact.
+  EXPECT_TRUE(before.grant->MayPublish("alice"));
+  EXPECT_EQ(before.table->size(), 2);
+}
+
 TEST(ParseBearerTest, AcceptsTheBearerSchemeInAnyCase) {
   EXPECT_EQ(ParseBearer("Bearer abc"), "abc");
   EXPECT_EQ(ParseBearer("bEaReR   abc  \r"), "abc");

@@ -91,12 +91,15 @@ struct ServiceMetrics {
   Counter solve_failures;            // synthesiser could not be created or rejected the input
   Counter calibrations_restored;     // actors given their saved calibration at start-up
   Counter calibration_state_errors;  // calibration files not restored or not saved
+  Counter token_reloads;             // --tokens file reloaded (SIGHUP)
+  Counter token_reload_failures;     // a reload refused (the previous tokens stay in force)
   std::array<Counter, static_cast<int>(RejectKind::kCount)> rejects;
   Gauge actors;
   Gauge subscribers;
   Gauge publishers;
   Gauge ready;  // 1 once the database and the synthesis model are loaded
   Gauge workers;
+  Gauge tokens_stale;  // 1 after a failed reload, until one succeeds
   std::array<Histogram, static_cast<int>(Stage::kCount)> stages;
 
   Counter& reject(RejectKind k) { return rejects[static_cast<int>(k)]; }

@@ -11,9 +11,10 @@ namespace posecast::server {
 // Configures spdlog's default logger (text or one JSON object per line) at `level`.
 void ConfigureLogging(bool json, const std::string& level);
 
-// Runs until SIGINT or SIGTERM; returns the process exit code (0 after a clean drain, 1 when
-// the options, the tokens, the TLS files or the database cannot be used, or a port cannot be
-// bound). Blocks SIGINT/SIGTERM in the calling thread (and the threads it starts).
+// Runs until SIGINT or SIGTERM; SIGHUP reloads the --tokens file. Returns the process exit code
+// (0 after a clean drain, 1 when the options, the tokens, the TLS files or the database cannot
+// be used, or a port cannot be bound). Blocks SIGINT/SIGTERM/SIGHUP in the calling thread (and
+// the threads it starts).
 int RunServer(const ServerOptions& options);
 
 }  // namespace posecast::server

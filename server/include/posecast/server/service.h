@@ -47,9 +47,10 @@ struct StatsSnapshot {
 class PoseCastService final
     : public v1::PoseCast::WithRawCallbackMethod_Subscribe<v1::PoseCast::CallbackService> {
  public:
-  // `tokens` null: no authentication.
+  // `tokens` null: no authentication. The store may be replaced while serving (a reload); a
+  // stream whose token a reload removed ends with UNAUTHENTICATED at its next frame.
   PoseCastService(ServiceOptions options, Engine* engine, ServiceMetrics* metrics,
-                  const TokenTable* tokens);
+                  const TokenStore* tokens);
   ~PoseCastService() override;
 
   // Ends every Publish stream (UNAVAILABLE) and stops ingest.
@@ -102,8 +103,16 @@ class PoseCastService final
   struct Caller {
     grpc::Status status;                // not OK: refuse the call with it
     const TokenGrant* grant = nullptr;  // null when authentication is off
+    // What the grant came from (it lives as long as `table`), for streams to check it again.
+    std::shared_ptr<const TokenTable> table;
+    std::string token;
+    uint64_t generation = 0;
   };
   Caller Authenticate(const grpc::CallbackServerContext* context);
+  // For a stream, before each frame: OK when the tokens were not reloaded since `caller`
+  // authenticated or its token is still in force (then `caller` holds its current grant);
+  // UNAUTHENTICATED, counted, when a reload removed the token.
+  grpc::Status Recheck(Caller* caller);
   grpc::Status Forbidden(std::string what);
   StatsSnapshot TakeSnapshot() const;
   void FillStats(const StatsSnapshot& previous, const StatsSnapshot& now, bool include_actors,
@@ -134,7 +143,7 @@ class PoseCastService final
   const ServiceOptions options_;
   Engine* const engine_;
   ServiceMetrics* const metrics_;
-  const TokenTable* const tokens_;
+  const TokenStore* const tokens_;
   const int64_t start_ns_;
   std::unique_ptr<CalibrationSessions> calibrations_;
 

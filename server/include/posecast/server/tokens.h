@@ -11,6 +11,10 @@
 #ifndef POSECAST_SERVER_TOKENS_H_
 #define POSECAST_SERVER_TOKENS_H_
 
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -45,6 +49,31 @@ class TokenTable {
 
  private:
   std::vector<std::pair<std::string, TokenGrant>> entries_;
+};
+
+// The tokens in force, replaceable while the server runs (posecast-server reloads its --tokens
+// file on SIGHUP). A lookup holds the table it came from, so its grant stays valid for as long
+// as a call or stream keeps the lookup; streams compare generation() with their lookup's and
+// look their token up again when it moved on.
+class TokenStore {
+ public:
+  explicit TokenStore(TokenTable table);
+
+  struct Lookup {
+    std::shared_ptr<const TokenTable> table;
+    const TokenGrant* grant = nullptr;  // null: an unknown token
+    uint64_t generation = 0;
+  };
+  Lookup Find(std::string_view token) const;
+  uint64_t generation() const { return generation_.load(std::memory_order_acquire); }
+  // Makes `table` the one in force; returns its generation.
+  uint64_t Replace(TokenTable table);
+  int size() const;
+
+ private:
+  mutable std::mutex mu_;
+  std::shared_ptr<const TokenTable> table_;
+  std::atomic<uint64_t> generation_{1};
 };
 
 // Extracts the token from an "authorization" metadata value "Bearer <token>" (scheme
