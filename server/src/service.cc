@@ -922,51 +922,51 @@ grpc::ServerUnaryReactor* PoseCastService::CancelCalibration(
   return Refuse(context, ToGrpc(calibrations_->Cancel(request->session_id())));
 }
 
-grpc::ServerUnaryReactor* PoseCastService::ResetCalibration(
-    grpc::CallbackServerContext* context, const v1::ResetCalibrationRequest* request,
-    v1::ResetCalibrationResponse* response) {
+template <typename Result, typename Post, typename Fill>
+grpc::ServerUnaryReactor* PoseCastService::OnCalibrationThread(grpc::CallbackServerContext* context,
+                                                               const std::string& name, Post post,
+                                                               Fill fill) {
   std::shared_ptr<Actor> actor;
-  if (grpc::Status found =
-          CalibratableActor(context, request->actor(), /*needs_model=*/false, &actor);
+  if (grpc::Status found = CalibratableActor(context, name, /*needs_model=*/false, &actor);
       !found.ok()) {
     return Refuse(context, found);
   }
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  calibrations_->Reset(std::move(actor), [reactor, response](absl::StatusOr<bool> was) {
-    if (!was.ok()) {
-      reactor->Finish(ToGrpc(was.status()));
+  post(std::move(actor), [reactor, fill](absl::StatusOr<Result> result) {
+    if (!result.ok()) {
+      reactor->Finish(ToGrpc(result.status()));
       return;
     }
-    response->set_was_calibrated(*was);
+    fill(*result);
     reactor->Finish(grpc::Status::OK);
   });
   return reactor;
 }
 
+grpc::ServerUnaryReactor* PoseCastService::ResetCalibration(
+    grpc::CallbackServerContext* context, const v1::ResetCalibrationRequest* request,
+    v1::ResetCalibrationResponse* response) {
+  return OnCalibrationThread<bool>(
+      context, request->actor(),
+      [this](std::shared_ptr<Actor> actor, CalibrationSessions::ResetDone done) {
+        calibrations_->Reset(std::move(actor), std::move(done));
+      },
+      [response](bool was_calibrated) { response->set_was_calibrated(was_calibrated); });
+}
+
 grpc::ServerUnaryReactor* PoseCastService::ImportCalibration(
     grpc::CallbackServerContext* context, const v1::ImportCalibrationRequest* request,
     v1::ImportCalibrationResponse* response) {
-  std::shared_ptr<Actor> actor;
-  if (grpc::Status found =
-          CalibratableActor(context, request->actor(), /*needs_model=*/false, &actor);
-      !found.ok()) {
-    return Refuse(context, found);
-  }
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  calibrations_->Import(actor, request->calibration_json(),
-                        [reactor, response](absl::StatusOr<Engine::Imported> imported) {
-                          if (!imported.ok()) {
-                            reactor->Finish(ToGrpc(imported.status()));
-                            return;
-                          }
-                          response->set_was_calibrated(imported->was_calibrated);
-                          SetCalibrationState(imported->body.get(),
-                                              response->mutable_calibration());
-                          if (!imported->saved.ok())
-                            response->add_warnings(StateNotSavedWarning(imported->saved));
-                          reactor->Finish(grpc::Status::OK);
-                        });
-  return reactor;
+  return OnCalibrationThread<Engine::Imported>(
+      context, request->actor(),
+      [this, request](std::shared_ptr<Actor> actor, CalibrationSessions::ImportDone done) {
+        calibrations_->Import(std::move(actor), request->calibration_json(), std::move(done));
+      },
+      [response](const Engine::Imported& imported) {
+        response->set_was_calibrated(imported.was_calibrated);
+        SetCalibrationState(imported.body.get(), response->mutable_calibration());
+        if (!imported.saved.ok()) response->add_warnings(StateNotSavedWarning(imported.saved));
+      });
 }
 
 grpc::ServerUnaryReactor* PoseCastService::ExportCalibration(

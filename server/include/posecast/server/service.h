@@ -139,6 +139,12 @@ class PoseCastService final
   // skeleton model (when `needs_model`), the actor existing.
   grpc::Status CalibratableActor(grpc::CallbackServerContext* context, const std::string& name,
                                  bool needs_model, std::shared_ptr<Actor>* actor);
+  // ResetCalibration / ImportCalibration: CalibratableActor's checks, then `post(actor, done)`
+  // queues the work on the calibration thread; `done` gives `fill` the result and finishes the
+  // call (or finishes it with the error).
+  template <typename Result, typename Post, typename Fill>
+  grpc::ServerUnaryReactor* OnCalibrationThread(grpc::CallbackServerContext* context,
+                                                const std::string& name, Post post, Fill fill);
 
   const ServiceOptions options_;
   Engine* const engine_;
