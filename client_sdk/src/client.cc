@@ -28,6 +28,9 @@ int64_t NowUnixNs() {
 
 absl::Status ClientOptions::Validate() const {
   if (server.empty()) return absl::InvalidArgumentError("client: server (HOST:PORT) is empty");
+  if (!token.empty() && !token_file.empty()) {
+    return absl::InvalidArgumentError("client: give token or token_file, not both");
+  }
   if (rpc_timeout.count() <= 0) {
     return absl::InvalidArgumentError(
         StrCat("client: rpc_timeout must be > 0 ms, got ", rpc_timeout.count()));
@@ -67,10 +70,25 @@ struct Client::Core {
   std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<pb::PoseCast::Stub> stub;
 
+  // The token in force: options.token, or the token file's, read again on every call (a few
+  // bytes; calls and stream starts are rare next to frames) so that a rotated file takes effect
+  // at the next call; a file that cannot be read meanwhile keeps the last token read.
+  std::string Token() const {
+    if (options.token_file.empty()) return options.token;
+    absl::StatusOr<std::string> read = ReadTokenFile(options.token_file);
+    std::lock_guard lock(token_mu);
+    if (read.ok()) file_token = *std::move(read);
+    return file_token;
+  }
+
   void Prepare(grpc::ClientContext* context, bool unary) const {
-    if (!options.token.empty()) context->AddMetadata("authorization", "Bearer " + options.token);
+    const std::string token = Token();
+    if (!token.empty()) context->AddMetadata("authorization", "Bearer " + token);
     if (unary) context->set_deadline(std::chrono::system_clock::now() + options.rpc_timeout);
   }
+
+  mutable std::mutex token_mu;
+  mutable std::string file_token;  // the last token read from options.token_file
 
   absl::StatusOr<ActorSkeleton> GetSkeleton(const std::string& actor) const {
     grpc::ClientContext context;
@@ -117,6 +135,11 @@ absl::StatusOr<std::unique_ptr<Client>> Client::Connect(const ClientOptions& opt
   if (absl::Status status = options.Validate(); !status.ok()) return status;
   auto core = std::make_shared<Core>();
   core->options = options;
+  if (!options.token_file.empty()) {
+    absl::StatusOr<std::string> token = ReadTokenFile(options.token_file);
+    if (!token.ok()) return token.status();
+    core->file_token = *std::move(token);
+  }
   core->channel = CreatePosecastChannel(options.server, options.tls, options.dedicated_connection);
   core->stub = pb::PoseCast::NewStub(core->channel);
   if (!core->channel->WaitForConnected(std::chrono::system_clock::now() +
@@ -435,7 +458,9 @@ void Subscription::State::Run() {
         result = fetched.status();
       }
     }
+    std::string token_used;  // to tell a rotated token file from a refused one
     if (result.ok()) {
+      token_used = core->Token();
       auto reactor = std::make_unique<SubscribeReactor>(this, request);
       {
         std::lock_guard<std::mutex> lock(mu);
@@ -455,12 +480,15 @@ void Subscription::State::Run() {
                    : FromGrpcStatus(reactor->status(), "Subscribe");
       if (stats.poses > poses_before) backoff.Reset();
     }
+    // Refused for its token while the token file now holds another one: try that one.
+    const bool rotated = result.code() == absl::StatusCode::kUnauthenticated &&
+                         !core->options.token_file.empty() && core->Token() != token_used;
     bool permanent = false;
     {
       std::lock_guard<std::mutex> lock(mu);
       if (stop) break;
       stats.last_error = result;
-      permanent = IsPermanent(result.code());
+      permanent = IsPermanent(result.code()) && !rotated;
       if (permanent) {
         stats.finished = true;
         cv.notify_all();

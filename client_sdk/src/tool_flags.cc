@@ -96,9 +96,10 @@ absl::StatusOr<ClientOptions> ConnectionFromFlags(const ToolFlags& flags) {
   ClientOptions options;
   options.server = flags.GetString("server");
   if (flags.Has("token-file")) {
+    // Checked now for a clear error; the client reads it again per call (a rotated token).
     absl::StatusOr<std::string> token = ReadTokenFile(flags.GetString("token-file"));
     if (!token.ok()) return token.status();
-    options.token = *token;
+    options.token_file = flags.GetString("token-file");
   }
   if (flags.Has("tls-ca")) {
     absl::StatusOr<std::string> pem = ReadFileBytes(flags.GetString("tls-ca"));

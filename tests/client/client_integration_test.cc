@@ -1,6 +1,7 @@
 // The SDK, its C API and its tools against the real posecast-server process on loopback.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <signal.h>
 
 #include <atomic>
 #include <filesystem>
@@ -531,6 +532,77 @@ TEST_F(ClientIntegrationTest, BenchToolWritesTheReport) {
                 &output, seconds(20)),
             1);
   EXPECT_THAT(output, HasSubstr("--server must be a loopback address"));
+}
+
+// A token file rotated while the client runs: the next calls use the new token, and the
+// subscription the server ends for the revoked one (its tokens reloaded) resumes with the new
+// token by itself; a client whose file still holds the revoked token finishes, as before.
+TEST(ClientAuthTest, ARotatedTokenFileIsPickedUpWithoutANewClient) {
+  testing::TempDir dir;
+  const std::string admin = "admin-token-0123456789";
+  const std::string old_viewer = "old-viewer-token-012345";
+  const std::string new_viewer = "new-viewer-token-012345";
+  const std::string stale_viewer = "stale-viewer-token-0123";
+  testing::WriteWholeFile(dir.File("tokens"), "admin " + admin + "\nviewer " + old_viewer +
+                                                  "\nviewer " + stale_viewer + "\n");
+  testing::WriteWholeFile(dir.File("viewer.token"), old_viewer + "\n");
+  testing::WriteWholeFile(dir.File("stale.token"), stale_viewer + "\n");
+  ServerProcess server({"--tokens", dir.File("tokens")});
+  std::string error;
+  ASSERT_TRUE(server.Start(&error)) << error;
+
+  ClientOptions options;
+  options.server = server.address();
+  options.token_file = dir.File("viewer.token");
+  options.reconnect.initial_delay = milliseconds(50);
+  auto viewing = Client::Connect(options);
+  ASSERT_TRUE(viewing.ok()) << viewing.status();
+  options.token_file = dir.File("stale.token");
+  auto stale = Client::Connect(options);
+  ASSERT_TRUE(stale.ok()) << stale.status();
+  auto publishing = ConnectTo(server.address(), admin);
+  ASSERT_NE(publishing, nullptr);
+  SubscribeOptions subscribe;
+  subscribe.actor = "rotating";
+  subscribe.wait_for_actor = true;
+  auto sub = (*viewing)->SubscribePull(subscribe);
+  auto stale_sub = (*stale)->SubscribePull(subscribe);
+  ASSERT_TRUE(sub.ok() && stale_sub.ok());
+  BackgroundPublisher publisher(publishing.get(), "rotating");
+  ASSERT_TRUE((*sub)->Pop(seconds(30)).has_value()) << server.log();
+  ASSERT_TRUE((*stale_sub)->Pop(seconds(30)).has_value()) << server.log();
+
+  // Rotation: the viewer's file gets the new token; the server drops both old viewer tokens.
+  testing::WriteWholeFile(dir.File("viewer.token"), new_viewer + "\n");
+  testing::WriteWholeFile(dir.File("tokens"), "admin " + admin + "\nviewer " + new_viewer + "\n");
+  server.Signal(SIGHUP);
+  const auto deadline = std::chrono::steady_clock::now() + seconds(30);
+  while ((*sub)->stats().reconnects < 1 && std::chrono::steady_clock::now() < deadline) {
+    (*sub)->Pop(std::chrono::milliseconds(100));
+  }
+  SubscriptionStats stats = (*sub)->stats();
+  EXPECT_GE(stats.reconnects, 1) << server.log();
+  EXPECT_EQ(stats.last_error.code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_THAT(std::string(stats.last_error.message()), ::testing::HasSubstr("revoked"));
+  ASSERT_TRUE((*sub)->Pop(seconds(30)).has_value()) << server.log();  // after the reconnect
+  EXPECT_FALSE((*sub)->stats().finished);
+  EXPECT_TRUE((*viewing)->ListActors().ok());  // unary calls use the new token too
+
+  while ((*stale_sub)->Pop(std::chrono::milliseconds(100)).has_value()) {
+  }
+  EXPECT_TRUE((*stale_sub)->stats().finished);
+  EXPECT_EQ((*stale_sub)->stats().last_error.code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ((*stale)->ListActors().status().code(), absl::StatusCode::kUnauthenticated);
+
+  // A token file that cannot be read is a Connect error naming it.
+  options.token_file = dir.File("missing.token");
+  auto missing = Client::Connect(options);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_THAT(std::string(missing.status().message()), ::testing::HasSubstr("missing.token"));
+  options.token = "both-given-0123456789";
+  EXPECT_EQ(Client::Connect(options).status().message(),
+            "client: give token or token_file, not both");
+  publisher.Stop();
 }
 
 }  // namespace

@@ -95,6 +95,10 @@ void ServerProcess::Kill() {
   pid_ = -1;
 }
 
+void ServerProcess::Signal(int signal) const {
+  if (pid_ > 0) kill(pid_, signal);
+}
+
 std::string ServerProcess::log() const { return ReadWholeFile(dir_.File("server.log")); }
 
 bool ServerProcess::Start(std::string* error) {

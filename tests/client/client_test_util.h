@@ -35,7 +35,8 @@ class ServerProcess {
   ~ServerProcess();
   // Starts and waits (bounded) until health is SERVING. False, with the log, on failure.
   bool Start(std::string* error);
-  void Kill();  // SIGKILL: the server vanishes without a goodbye
+  void Kill();                    // SIGKILL: the server vanishes without a goodbye
+  void Signal(int signal) const;  // e.g. SIGHUP: reload the tokens file
   int port() const { return port_; }
   std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
   std::string log() const;

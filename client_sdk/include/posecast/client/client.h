@@ -45,6 +45,11 @@ struct TlsOptions {
 struct ClientOptions {
   std::string server;  // "host:port"
   std::string token;   // bearer token (viewer, publish or admin); empty: none
+  // Instead of `token`: a token file (ReadTokenFile), read at Connect and again before each call
+  // and stream whenever the file changed, so a rotated token (the server reloads its tokens on
+  // SIGHUP) is picked up without a new Client; a subscription refused with UNAUTHENTICATED is
+  // retried (with backoff) while the file holds a token other than the refused one.
+  std::string token_file;
   TlsOptions tls;
   std::chrono::milliseconds rpc_timeout{5000};      // deadline of unary calls
   std::chrono::milliseconds connect_timeout{5000};  // Connect() waits this long for the server
