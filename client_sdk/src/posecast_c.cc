@@ -207,6 +207,7 @@ posecast_status posecast_connect(const posecast_client_options* options, posecas
   posecast::client::ClientOptions o;
   o.server = options->server;
   o.token = Str(options->token);
+  o.token_file = Str(options->token_file);
   o.tls.enabled = options->use_tls != 0;
   o.tls.root_ca_pem = Str(options->root_ca_pem);
   o.tls.client_cert_pem = Str(options->client_cert_pem);

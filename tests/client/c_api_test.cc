@@ -91,6 +91,20 @@ TEST(CApiTest, CallsOnNullHandlesFailCleanly) {
             POSECAST_ERROR_INVALID_ARGUMENT);
 }
 
+TEST(CApiTest, ATokenFileThatCannotBeReadOrATokenAsWellIsAConnectError) {
+  posecast_client_options options;
+  posecast_client_options_init(&options);
+  options.server = "127.0.0.1:1";
+  options.token_file = "/nonexistent/posecast.token";
+  posecast_client* client = nullptr;
+  EXPECT_EQ(posecast_connect(&options, &client), POSECAST_ERROR_NOT_FOUND);
+  EXPECT_THAT(posecast_last_error(), HasSubstr("/nonexistent/posecast.token"));
+  EXPECT_EQ(client, nullptr);
+  options.token = "a-token-0123456789";
+  EXPECT_EQ(posecast_connect(&options, &client), POSECAST_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(posecast_last_error(), HasSubstr("give token or token_file, not both"));
+}
+
 TEST(CApiTest, LastErrorIsPerThread) {
   posecast_client* client = nullptr;
   EXPECT_EQ(posecast_connect(nullptr, &client), POSECAST_ERROR_INVALID_ARGUMENT);
@@ -112,6 +126,7 @@ TEST(CApiTest, OptionDefaults) {
   posecast_client_options_init(&c);
   EXPECT_EQ(c.server, nullptr);
   EXPECT_EQ(c.token, nullptr);
+  EXPECT_EQ(c.token_file, nullptr);
   EXPECT_EQ(c.use_tls, 0);
   EXPECT_EQ(c.rpc_timeout_ms, 5000);
   EXPECT_EQ(c.connect_timeout_ms, 5000);

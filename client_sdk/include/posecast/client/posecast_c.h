@@ -66,6 +66,10 @@ typedef struct posecast_client_options {
   const char* server_name_override; /* NULL: the host in `server` */
   int rpc_timeout_ms;               /* unary call deadline */
   int connect_timeout_ms;           /* posecast_connect waits this long for the server */
+  /* Instead of `token`: a file whose first line is the token, read again before every call and
+   * stream, so a token rotated on disk is used without reconnecting (a subscription the server
+   * ends for the old token resumes with the new one). NULL: none. */
+  const char* token_file;
 } posecast_client_options;
 
 typedef struct posecast_subscribe_options {
