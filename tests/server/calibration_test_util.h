@@ -140,7 +140,8 @@ inline grpc::Status GetSkeletonInfo(v1::PoseCast::Stub* stub, const std::string&
 
 // Subscribes to `actor` with global transforms, publishes the first 20 of `frames` (sequences
 // from `first_sequence`, one every `period`) and returns the distance between the lfemur and
-// ltibia joints in the first pose that comes back: the femur length the synthesiser used.
+// ltibia joints in the first pose of those frames that comes back: the femur length the
+// synthesiser used.
 inline absl::StatusOr<double> SynthesisedFemurLength(v1::PoseCast::Stub* stub,
                                                      const std::string& actor,
                                                      const std::vector<v1::SensorFrame>& frames,
@@ -174,8 +175,12 @@ inline absl::StatusOr<double> SynthesisedFemurLength(v1::PoseCast::Stub* stub,
     }
     publisher.Finish();
   });
+  // Poses of earlier frames (a backlog the worker was still synthesising on the old body when
+  // the caller changed it — seen under ASan) are skipped: only this call's frames count.
   v1::PoseFrame pose;
-  const bool read = reader->Read(&pose);
+  bool read = false;
+  while ((read = reader->Read(&pose)) && pose.sequence() < first_sequence) {
+  }
   sub_context.TryCancel();
   more.join();
   if (!read) return absl::UnavailableError("no pose arrived");
