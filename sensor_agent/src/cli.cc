@@ -400,6 +400,7 @@ absl::StatusOr<UplinkOptions> UplinkFromFlags(const Flags& flags, bool* usage) {
     absl::StatusOr<std::string> token = client::ReadTokenFile(flags.Get("token-file"));
     if (!token.ok()) return token.status();
     o.token = *token;
+    o.token_file = flags.Get("token-file");  // read again per stream: a rotated token
   }
   o.tls.enabled = flags.Has("tls") || flags.Has("tls-ca") || flags.Has("tls-cert");
   const auto read = [&](const std::string& flag, std::string* out) -> absl::Status {

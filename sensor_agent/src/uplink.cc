@@ -71,7 +71,7 @@ absl::Status UplinkOptions::Validate() const {
 }
 
 struct Uplink::State {
-  explicit State(const UplinkOptions& o) : options(o), buffer(o.buffer_frames) {}
+  explicit State(const UplinkOptions& o) : options(o), buffer(o.buffer_frames), token(o.token) {}
 
   UplinkOptions options;
   std::shared_ptr<grpc::Channel> channel;
@@ -100,6 +100,12 @@ struct Uplink::State {
   bool GiveUp() const {
     return stopping && (buffer.size() == 0 || Clock::now() >= drain_deadline());
   }
+  // The uplink thread's: the token in force (the token file's, read again per stream) and the
+  // one the last stream was opened with.
+  std::string token;
+  std::string token_used;
+  std::string Token();
+
   void Run();
   bool WaitReady(milliseconds max_wait);
   void SleepUnlessStopping(milliseconds d);
@@ -148,9 +154,18 @@ void Uplink::State::OnAck(const pb::PublishAck& ack) {
   }
 }
 
+std::string Uplink::State::Token() {
+  if (!options.token_file.empty()) {
+    absl::StatusOr<std::string> read = client::ReadTokenFile(options.token_file);
+    if (read.ok()) token = *std::move(read);
+  }
+  return token;
+}
+
 std::pair<uint64_t, grpc::Status> Uplink::State::RunStream() {
   grpc::ClientContext context;
-  if (!options.token.empty()) context.AddMetadata("authorization", "Bearer " + options.token);
+  token_used = Token();
+  if (!token_used.empty()) context.AddMetadata("authorization", "Bearer " + token_used);
   std::unique_ptr<grpc::ClientReaderWriter<pb::SensorFrame, pb::PublishAck>> stream =
       stub->Publish(&context);
   {
@@ -230,7 +245,10 @@ void Uplink::State::Run() {
     if (!WaitReady(backoff.NextDelay())) continue;
     if (GiveUp()) break;
     auto [acks, status] = RunStream();
-    if (IsPermanent(status.error_code())) {
+    // Refused for its token while the token file now holds another one: try that one.
+    const bool rotated = status.error_code() == grpc::StatusCode::UNAUTHENTICATED &&
+                         !options.token_file.empty() && Token() != token_used;
+    if (IsPermanent(status.error_code()) && !rotated) {
       std::lock_guard<std::mutex> lock(mu);
       fatal = absl::Status(
           static_cast<absl::StatusCode>(status.error_code()),

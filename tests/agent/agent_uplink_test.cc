@@ -242,6 +242,43 @@ TEST_F(AgentAuthTest, TheActorsTokenPublishesAndABadTokenIsAFatalError) {
   EXPECT_THAT(out, HasSubstr("as 'bob' refused (PERMISSION_DENIED)"));
 }
 
+// A token rotated while the agent streams: the new token goes into the agent's token file and
+// the server's tokens file, the server reloads (SIGHUP) and ends the stream of the old token;
+// the agent reads its file again and goes on publishing with the new token.
+TEST_F(AgentAuthTest, ARotatedTokenFileKeepsTheAgentPublishing) {
+  client::testing::WriteWholeFile(dir_.File("rotating.token"), "aaaaaaaaaaaaaaaaaaaaaaaa\n");
+  Process agent({kAgent, "simulate", "--server", server_.address(), "--actor", "alice",
+                 "--token-file", dir_.File("rotating.token"), "--rate", "40", "--loop",
+                 "--reconnect-max-ms", "500", "--stats-json", dir_.File("rotated.json")},
+                dir_.File("rotated.log"));
+  std::this_thread::sleep_for(seconds(2));
+  ASSERT_TRUE(agent.running()) << agent.log();
+  client::testing::WriteWholeFile(dir_.File("rotating.token"), "cccccccccccccccccccccccc\n");
+  client::testing::WriteWholeFile(dir_.File("tokens"), "publish cccccccccccccccccccccccc alice\n");
+  server_.Signal(SIGHUP);
+  std::this_thread::sleep_for(seconds(3));
+  EXPECT_TRUE(agent.running()) << agent.log();
+  agent.Signal(SIGINT);
+  EXPECT_EQ(agent.Wait(seconds(20)), 0) << agent.log();
+  const nlohmann::json stats = ReadJson(dir_.File("rotated.json"));
+  EXPECT_EQ(stats["ok"], true) << stats.dump(2);
+  EXPECT_GE(stats["uplink"]["reconnects"].get<int>(), 1) << stats.dump(2);
+  // About 5 s at 40 Hz: frames were accepted after the rotation too, not only the first 2 s.
+  EXPECT_GE(stats["uplink"]["accepted"].get<int>(), 150) << stats.dump(2);
+  EXPECT_EQ(stats["uplink"]["rejected"], 0) << stats.dump(2);
+
+  // Without a rotation (the file still holds the removed token) it is a fatal error, as before.
+  client::testing::WriteWholeFile(dir_.File("tokens"), "publish dddddddddddddddddddddddd alice\n");
+  Process stale(
+      {kAgent, "simulate", "--server", server_.address(), "--actor", "alice", "--token-file",
+       dir_.File("rotating.token"), "--rate", "40", "--loop", "--reconnect-max-ms", "500"},
+      dir_.File("stale.log"));
+  std::this_thread::sleep_for(seconds(1));
+  server_.Signal(SIGHUP);
+  EXPECT_EQ(stale.Wait(seconds(20)), 1) << stale.log();
+  EXPECT_THAT(stale.log(), HasSubstr("the token was revoked"));
+}
+
 // The agent resumes by itself after the server is killed and restarted on the same port, and
 // poses flow again; what was lost in the outage is reported.
 TEST_F(AgentServerTest, ResumesAfterTheServerIsKilledAndRestarted) {

@@ -5,7 +5,9 @@
 // with exponential backoff and jitter (the client SDK's Backoff) until shut down; a shutdown
 // keeps connecting and sending until the buffer is delivered or the grace period ends. Acks and
 // rejects feed the counters (runner.h UplinkCounters). UNAUTHENTICATED and PERMISSION_DENIED
-// are permanent: the uplink stops and fatal_error() says why.
+// are permanent: the uplink stops and fatal_error() says why — except that with a token file a
+// stream refused with UNAUTHENTICATED while the file now holds another token (a rotation: the
+// server reloaded its tokens) reconnects with the new token.
 #ifndef POSECAST_AGENT_UPLINK_H_
 #define POSECAST_AGENT_UPLINK_H_
 
@@ -24,6 +26,9 @@ struct UplinkOptions {
   std::string server;  // HOST:PORT
   std::string actor;
   std::string token;  // empty: no authorization metadata
+  // When set, read again before every stream (the last token read stays while the file cannot
+  // be read); `token` is then the one read at start.
+  std::string token_file;
   client::TlsOptions tls;
   size_t buffer_frames = 64;
   client::BackoffOptions backoff;  // defaults: 100 ms doubling to 5 s, ±20 % jitter
