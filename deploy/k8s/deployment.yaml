@@ -48,6 +48,9 @@ spec:
             - --listen=0.0.0.0:50051
             - --metrics-listen=0.0.0.0:9464
             - --tokens=/etc/posecast/secret/tokens
+            # An updated posecast-tokens Secret reaches the mounted file within about a minute;
+            # the server then reloads it by itself (docs/operations.md, "Rotating a token").
+            - --tokens-watch-s=10
             - --log-json
             - --log-level=$(POSECAST_LOG_LEVEL)
             - --workers=$(POSECAST_WORKERS)

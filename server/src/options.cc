@@ -62,7 +62,10 @@ std::string ServerUsage() {
                             none, calibrations are lost with the process)
   --listen HOST:PORT        gRPC address (default 127.0.0.1:50051; port 0 picks a free port)
   --metrics-listen HOST:PORT  Prometheus /metrics (default 127.0.0.1:9464; "off" disables)
-  --tokens FILE             bearer tokens (admin / viewer / publish ACTOR); enforces auth
+  --tokens FILE             bearer tokens (admin / viewer / publish ACTOR); enforces auth;
+                            SIGHUP reloads it (streams of removed tokens end)
+  --tokens-watch-s N        also reload --tokens when its content changed, checked every N s
+                            (for a Kubernetes Secret; default 0: only on SIGHUP)
   --tls-cert FILE --tls-key FILE   serve TLS
   --tls-client-ca FILE      require client certificates signed by this CA
   --insecure                allow a non-loopback --listen without --tokens
@@ -114,6 +117,7 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
       {"--input-queue",
        num("--input-queue", &o.input_queue_frames, 1, Actor::kMaxInputQueueFrames)},
       {"--shutdown-grace-ms", num("--shutdown-grace-ms", &o.shutdown_grace_ms, 0, 600000)},
+      {"--tokens-watch-s", num("--tokens-watch-s", &o.tokens_watch_s, 0, 86400)},
   };
   const std::map<std::string_view, bool*> switches = {
       {"--insecure", &o.insecure}, {"--log-json", &o.log_json}, {"--mirror-db", &o.mirror_db}};
@@ -173,6 +177,9 @@ absl::Status ValidateServerOptions(const ServerOptions& o) {
   }
   if (!o.tls_client_ca_path.empty() && o.tls_cert_path.empty()) {
     return absl::InvalidArgumentError("--tls-client-ca needs --tls-cert and --tls-key");
+  }
+  if (o.tokens_watch_s > 0 && o.tokens_path.empty()) {
+    return absl::InvalidArgumentError("--tokens-watch-s needs --tokens");
   }
   if (!IsLoopbackAddress(o.listen) && o.tokens_path.empty() && !o.insecure) {
     return absl::FailedPreconditionError(

@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/engine.h"
 #include "posecast/server/metrics.h"
@@ -298,9 +299,35 @@ int RunServer(const ServerOptions& options) {
     }
   });
 
+  // SIGHUP reloads the tokens; with --tokens-watch-s, so does a change of the file's content
+  // (checked on every timeout of the wait; a file that failed to load is not retried until its
+  // content changes again).
+  std::string tokens_seen;
+  if (options.tokens_watch_s > 0) tokens_seen = ReadFileBytes(options.tokens_path).value_or("");
+  const timespec watch{.tv_sec = std::max(1, options.tokens_watch_s), .tv_nsec = 0};
   int signal_number = 0;
-  while (sigwait(&signals, &signal_number) == 0 && signal_number == SIGHUP) {
-    ReloadTokens(options.tokens_path, tokens.get(), &metrics);
+  while (true) {
+    if (options.tokens_watch_s > 0) {
+      signal_number = sigtimedwait(&signals, nullptr, &watch);  // -1: timed out (or EINTR)
+    } else if (sigwait(&signals, &signal_number) != 0) {
+      break;
+    }
+    if (signal_number == SIGHUP) {
+      if (options.tokens_watch_s > 0) {
+        tokens_seen = ReadFileBytes(options.tokens_path).value_or("");
+      }
+      ReloadTokens(options.tokens_path, tokens.get(), &metrics);
+      continue;
+    }
+    if (signal_number > 0) break;  // SIGINT / SIGTERM
+    if (options.tokens_watch_s > 0) {
+      absl::StatusOr<std::string> now = ReadFileBytes(options.tokens_path);
+      if (now.ok() && *now != tokens_seen) {
+        tokens_seen = *std::move(now);
+        spdlog::info("tokens file {} changed", options.tokens_path);
+        ReloadTokens(options.tokens_path, tokens.get(), &metrics);
+      }
+    }
   }
   loader.join();
   if (!load_status.ok()) {

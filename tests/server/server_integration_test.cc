@@ -519,6 +519,8 @@ TEST(ServerFlags, RejectsBadFlagsAndBadTokenFiles) {
   EXPECT_THAT(output, HasSubstr("--workers: expected an integer, got 'x'"));
   EXPECT_EQ(RunServerToExit({"--input-queue", "0"}, &output), 2);
   EXPECT_THAT(output, HasSubstr("--input-queue: expected a value in [1, 64], got 0"));
+  EXPECT_EQ(RunServerToExit({"--tokens-watch-s", "5"}, &output), 1);
+  EXPECT_THAT(output, HasSubstr("--tokens-watch-s needs --tokens"));
   EXPECT_EQ(RunServerToExit({"--tls-cert", "a.pem"}, &output), 1);
   EXPECT_THAT(output, HasSubstr("--tls-cert and --tls-key must be given together"));
   TempDir dir;

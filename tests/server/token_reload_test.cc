@@ -8,6 +8,7 @@
 #include <signal.h>
 
 #include <string>
+#include <thread>
 
 #include "tests/server/server_test_util.h"
 
@@ -114,6 +115,45 @@ TEST(TokenReloadTest, SighupReplacesTheTokensAndEndsTheStreamsOfRemovedOnes) {
   EXPECT_EQ(MetricValue(metrics, "posecast_token_reloads_total{result=\"error\"}"), 1);
   EXPECT_EQ(MetricValue(metrics, "posecast_tokens_stale"), 1);
   EXPECT_TRUE(admin.Finish().ok());
+  EXPECT_EQ(server.Stop(), 0) << server.log();
+}
+
+// --tokens-watch-s: a changed file is reloaded without a signal (a Kubernetes Secret being
+// refreshed); a file that does not load is tried once, not on every check, until it changes.
+TEST(TokenReloadTest, TheWatchReloadsAChangedFileWithoutASignal) {
+  TempDir dir;
+  const std::string tokens = dir.File("tokens");
+  WriteFile(tokens, std::string("admin ") + kAdmin + "\nviewer " + kViewer + "\n");
+  ServerProcess server({"--tokens", tokens, "--tokens-watch-s", "1", "--workers", "1"});
+  ASSERT_TRUE(server.started());
+  ASSERT_TRUE(WaitServing(InsecureChannel(server.address()).get(), std::chrono::seconds(60)))
+      << server.log();
+  auto stub = v1::PoseCast::NewStub(InsecureChannel(server.address()));
+  EXPECT_EQ(List(stub.get(), kNew).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+
+  WriteFile(tokens, std::string("admin ") + kAdmin + "\nviewer " + kNew + "\n");
+  ASSERT_TRUE(server.WaitForLog("tokens file " + tokens + " changed")) << server.log();
+  ASSERT_TRUE(server.WaitForLog("tokens reloaded from " + tokens + ": 2 tokens")) << server.log();
+  EXPECT_TRUE(List(stub.get(), kNew).ok());
+  EXPECT_EQ(List(stub.get(), kViewer).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+
+  WriteFile(tokens, std::string("admin ") + kAdmin + "\nviewer short\n");
+  ASSERT_TRUE(server.WaitForLog("tokens not reloaded: " + tokens + ":2:")) << server.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));  // two more checks
+  std::string metrics = HttpGet(server.metrics_port(), "/metrics");
+  EXPECT_EQ(MetricValue(metrics, "posecast_token_reloads_total{result=\"error\"}"), 1);
+  EXPECT_EQ(MetricValue(metrics, "posecast_tokens_stale"), 1);
+  EXPECT_TRUE(List(stub.get(), kNew).ok());  // the previous tokens stay in force
+
+  WriteFile(tokens, std::string("admin ") + kAdmin + "\nviewer " + kKept + "\n");
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (!List(stub.get(), kKept).ok() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_TRUE(List(stub.get(), kKept).ok()) << server.log();
+  metrics = HttpGet(server.metrics_port(), "/metrics");
+  EXPECT_EQ(MetricValue(metrics, "posecast_token_reloads_total{result=\"ok\"}"), 2);
+  EXPECT_EQ(MetricValue(metrics, "posecast_tokens_stale"), 0);
   EXPECT_EQ(server.Stop(), 0) << server.log();
 }
 

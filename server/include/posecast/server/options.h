@@ -20,6 +20,7 @@ struct ServerOptions {
   std::string listen = "127.0.0.1:50051";
   std::string metrics_listen = "127.0.0.1:9464";  // "off" disables the HTTP endpoint
   std::string tokens_path;                        // empty: no authentication
+  int tokens_watch_s = 0;  // > 0: reload tokens_path when its content changed, checked this often
   std::string tls_cert_path;
   std::string tls_key_path;
   std::string tls_client_ca_path;  // given: clients must present a certificate signed by it
