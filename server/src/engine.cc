@@ -234,7 +234,12 @@ void Engine::RestoreCalibrations() {
                             .count();
       }
     }
-    (*actor)->SetBody(MakeBody(*std::move(entry.body), calibrated_ns, std::move(entry.text)));
+    // Exported as the calibration of this actor at this time, like an applied one (a file made
+    // elsewhere names neither).
+    absl::StatusOr<std::string> stamped = StampCalibrationFile(
+        entry.text, entry.path, {.actor = entry.actor, .calibrated_unix_ns = calibrated_ns});
+    (*actor)->SetBody(MakeBody(*std::move(entry.body), calibrated_ns,
+                               stamped.ok() ? *std::move(stamped) : std::move(entry.text)));
     metrics_->calibrations_restored.Add();
     ++restored;
     spdlog::info("actor '{}': calibration restored from {}", entry.actor, entry.path);

@@ -104,6 +104,25 @@ void ExpectSameBody(const v1::SkeletonInfo& got, const v1::SkeletonInfo& want,
   }
 }
 
+grpc::Status Import(v1::PoseCast::Stub* stub, const std::string& actor, const std::string& text,
+                    v1::ImportCalibrationResponse* response) {
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  v1::ImportCalibrationRequest request;
+  request.set_actor(actor);
+  request.set_calibration_json(text);
+  return stub->ImportCalibration(&context, request, response);
+}
+
+grpc::Status Export(v1::PoseCast::Stub* stub, const std::string& actor,
+                    v1::ExportCalibrationResponse* response) {
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  v1::ExportCalibrationRequest request;
+  request.set_actor(actor);
+  return stub->ExportCalibration(&context, request, response);
+}
+
 TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   TempDir dir;
   ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
@@ -194,6 +213,14 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   ASSERT_TRUE(GetSkeletonInfo(stub.get(), "dave", &dave_info).ok());
   EXPECT_TRUE(dave_info.calibration().calibrated());
   EXPECT_GT(dave_info.calibration().calibrated_ns(), 0);  // the file's modification time
+  // Its export names dave and that time although the dropped-in file named neither.
+  v1::ExportCalibrationResponse dave_export;
+  ASSERT_TRUE(Export(stub.get(), "dave", &dave_export).ok());
+  absl::StatusOr<CalibratedBody> dave_file =
+      ParseCalibrationFile(dave_export.calibration_json(), "dave export");
+  ASSERT_TRUE(dave_file.ok()) << dave_file.status();
+  EXPECT_EQ(dave_file->info.actor, "dave");
+  EXPECT_EQ(dave_file->info.calibrated_unix_ns, dave_info.calibration().calibrated_ns());
   const std::map<std::string, double> dave_lengths = JointLengths(dave_info);
   for (size_t b = 0; b < dave->bone_names.size(); ++b) {
     EXPECT_NEAR(dave_lengths.at(dave->bone_names[b]), dave->bone_lengths_m[b], kExactM);
@@ -252,25 +279,6 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   EXPECT_EQ(unknown.error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(unknown.error_message(), "no actor named 'nobody'");
   EXPECT_TRUE(std::filesystem::exists(calibrations + "/dave.json"));
-}
-
-grpc::Status Import(v1::PoseCast::Stub* stub, const std::string& actor, const std::string& text,
-                    v1::ImportCalibrationResponse* response) {
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::ImportCalibrationRequest request;
-  request.set_actor(actor);
-  request.set_calibration_json(text);
-  return stub->ImportCalibration(&context, request, response);
-}
-
-grpc::Status Export(v1::PoseCast::Stub* stub, const std::string& actor,
-                    v1::ExportCalibrationResponse* response) {
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::ExportCalibrationRequest request;
-  request.set_actor(actor);
-  return stub->ExportCalibration(&context, request, response);
 }
 
 // A calibration made offline (posecast-db calibrate's file) is imported into a running server
