@@ -73,12 +73,8 @@ class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::Publi
                                         service_->options().max_frame_bytes, " bytes")));
       return;
     }
-    if (grpc::Status s = service_->Recheck(&auth_); !s.ok()) {
+    if (grpc::Status s = service_->Recheck(&auth_, PoseCastService::Stream::kPublish); !s.ok()) {
       RequestFinish(std::move(s));
-      return;
-    }
-    if (auth_.grant != nullptr && auth_.grant->role == Role::kViewer) {  // changed by a reload
-      RequestFinish(service_->Forbidden("a viewer token may not publish"));
       return;
     }
     if (auth_.grant != nullptr && !auth_.grant->MayPublish(in_.actor())) {
@@ -251,7 +247,8 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
     {
       std::unique_lock lock(mu_);
       if (finishing_ || cancelled_) return;
-      if (grpc::Status allowed = AllowedLocked(); !allowed.ok()) {
+      if (grpc::Status allowed = service_->Recheck(&auth_, PoseCastService::Stream::kSubscribe);
+          !allowed.ok()) {
         EndLocked(std::move(lock), std::move(allowed));
         return;
       }
@@ -337,15 +334,6 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
     m->stage(Stage::kEndToEnd).Observe((sent_ns - frame->capture_ns) * 1e-9);
   }
 
-  // The subscription's token still allows it (a reload may have revoked or changed it).
-  grpc::Status AllowedLocked() {
-    if (grpc::Status s = service_->Recheck(&auth_); !s.ok()) return s;
-    if (auth_.grant != nullptr && !auth_.grant->IsViewerOrAdmin()) {
-      return service_->Forbidden("subscribing needs a viewer or admin token");
-    }
-    return grpc::Status::OK;
-  }
-
   // Drops what is queued and finishes with `status` once no write is in flight.
   void EndLocked(std::unique_lock<std::mutex> lock, grpc::Status status) {
     cancelled_ = true;
@@ -400,11 +388,8 @@ class StatsReactor : public grpc::ServerWriteReactor<v1::ServerStats> {
     {
       std::unique_lock lock(mu_);
       if (finishing_ || write_in_flight_ || now < next_due_) return;
-      grpc::Status allowed = service_->Recheck(&auth_);
-      if (allowed.ok() && auth_.grant != nullptr && !auth_.grant->IsViewerOrAdmin()) {
-        allowed = service_->Forbidden("watching stats needs a viewer or admin token");
-      }
-      if (!allowed.ok()) {
+      if (grpc::Status allowed = service_->Recheck(&auth_, PoseCastService::Stream::kWatchStats);
+          !allowed.ok()) {
         stop_ = true;
         MaybeFinishLocked(std::move(lock), std::move(allowed));
         return;
@@ -535,7 +520,23 @@ PoseCastService::Caller PoseCastService::Authenticate(const grpc::CallbackServer
   return caller;
 }
 
-grpc::Status PoseCastService::Recheck(Caller* caller) {
+grpc::Status PoseCastService::MayStream(const Caller& caller, Stream stream) {
+  if (caller.grant == nullptr) return grpc::Status::OK;
+  switch (stream) {
+    case Stream::kPublish:
+      if (caller.grant->role != Role::kViewer) return grpc::Status::OK;
+      return Forbidden("a viewer token may not publish");
+    case Stream::kSubscribe:
+      if (caller.grant->IsViewerOrAdmin()) return grpc::Status::OK;
+      return Forbidden("subscribing needs a viewer or admin token");
+    case Stream::kWatchStats:
+      if (caller.grant->IsViewerOrAdmin()) return grpc::Status::OK;
+      return Forbidden("watching stats needs a viewer or admin token");
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status PoseCastService::Recheck(Caller* caller, Stream stream) {
   if (tokens_ == nullptr || caller->generation == tokens_->generation()) return grpc::Status::OK;
   TokenStore::Lookup lookup = tokens_->Find(caller->token);
   if (lookup.grant == nullptr) {
@@ -546,7 +547,7 @@ grpc::Status PoseCastService::Recheck(Caller* caller) {
   caller->grant = lookup.grant;
   caller->table = std::move(lookup.table);
   caller->generation = lookup.generation;
-  return grpc::Status::OK;
+  return MayStream(*caller, stream);
 }
 
 grpc::Status PoseCastService::Forbidden(std::string what) {
@@ -592,8 +593,8 @@ grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck>* PoseCastService::Publi
     grpc::CallbackServerContext* context) {
   Caller caller = Authenticate(context);
   if (!caller.status.ok()) return new RefusedBidi(caller.status);
-  if (caller.grant != nullptr && caller.grant->role == Role::kViewer) {
-    return new RefusedBidi(Forbidden("a viewer token may not publish"));
+  if (grpc::Status allowed = MayStream(caller, Stream::kPublish); !allowed.ok()) {
+    return new RefusedBidi(allowed);
   }
   std::lock_guard lock(live_mu_);
   if (publishers_stopped_) {
@@ -610,8 +611,8 @@ grpc::ServerWriteReactor<grpc::ByteBuffer>* PoseCastService::Subscribe(
   using Refused = RefusedWriter<grpc::ByteBuffer>;
   Caller caller = Authenticate(context);
   if (!caller.status.ok()) return new Refused(caller.status);
-  if (!IsViewer(caller.grant)) {
-    return new Refused(Forbidden("subscribing needs a viewer or admin token"));
+  if (grpc::Status allowed = MayStream(caller, Stream::kSubscribe); !allowed.ok()) {
+    return new Refused(allowed);
   }
   v1::SubscribeRequest parsed;
   grpc::ByteBuffer raw_copy(*raw_request);  // Deserialize consumes its buffer; this shares slices
@@ -999,8 +1000,8 @@ grpc::ServerWriteReactor<v1::ServerStats>* PoseCastService::WatchStats(
   using Refused = RefusedWriter<v1::ServerStats>;
   Caller caller = Authenticate(context);
   if (!caller.status.ok()) return new Refused(caller.status);
-  if (!IsViewer(caller.grant)) {
-    return new Refused(Forbidden("watching stats needs a viewer or admin token"));
+  if (grpc::Status allowed = MayStream(caller, Stream::kWatchStats); !allowed.ok()) {
+    return new Refused(allowed);
   }
   uint32_t ms = request->interval_ms() == 0 ? 1000 : request->interval_ms();
   ms = std::clamp<uint32_t>(ms, 100, 60000);

@@ -109,10 +109,15 @@ class PoseCastService final
     uint64_t generation = 0;
   };
   Caller Authenticate(const grpc::CallbackServerContext* context);
-  // For a stream, before each frame: OK when the tokens were not reloaded since `caller`
-  // authenticated or its token is still in force (then `caller` holds its current grant);
-  // UNAUTHENTICATED, counted, when a reload removed the token.
-  grpc::Status Recheck(Caller* caller);
+  // The streams, for the rule of who may hold one open (MayStream).
+  enum class Stream { kPublish, kSubscribe, kWatchStats };
+  // Whether `caller` (authenticated) may open or keep a stream of that kind: PERMISSION_DENIED,
+  // counted, for a viewer publishing or a publisher subscribing / watching stats.
+  grpc::Status MayStream(const Caller& caller, Stream stream);
+  // For a stream, before each frame: MayStream again, once the tokens were reloaded since
+  // `caller` authenticated and its token is still in force (then `caller` holds its current
+  // grant); UNAUTHENTICATED, counted, when a reload removed the token.
+  grpc::Status Recheck(Caller* caller, Stream stream);
   grpc::Status Forbidden(std::string what);
   StatsSnapshot TakeSnapshot() const;
   void FillStats(const StatsSnapshot& previous, const StatsSnapshot& now, bool include_actors,
