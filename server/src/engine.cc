@@ -186,18 +186,17 @@ absl::Status Engine::ApplyCalibration(Actor& actor, const CalibrationResult& res
 absl::StatusOr<Engine::Imported> Engine::ImportCalibration(Actor& actor, std::string_view text) {
   constexpr std::string_view kName = "the imported calibration";
   const int64_t calibrated_ns = NowNs();
-  absl::StatusOr<std::string> stamped = StampCalibrationFile(
-      text, kName, {.actor = actor.name(), .calibrated_unix_ns = calibrated_ns});
+  absl::StatusOr<StampedCalibration> stamped =
+      StampCalibration(text, kName, {.actor = actor.name(), .calibrated_unix_ns = calibrated_ns});
   if (!stamped.ok()) return stamped.status();
-  absl::StatusOr<CalibratedBody> body = ParseCalibrationFile(*stamped, kName);
-  if (!body.ok()) return body.status();
-  if (absl::Status fits = CheckFits(body->skeleton, kName); !fits.ok()) return fits;
+  if (absl::Status fits = CheckFits(stamped->body.skeleton, kName); !fits.ok()) return fits;
   const bool was_calibrated = actor.body() != nullptr;
-  std::shared_ptr<const ActorBody> made = MakeBody(*std::move(body), calibrated_ns, *stamped);
+  std::shared_ptr<const ActorBody> made =
+      MakeBody(std::move(stamped->body), calibrated_ns, stamped->text);
   actor.SetBody(made);
   Imported imported{.was_calibrated = was_calibrated,
                     .body = std::move(made),
-                    .saved = SaveCalibration(actor.name(), *stamped)};
+                    .saved = SaveCalibration(actor.name(), stamped->text)};
   spdlog::info("actor '{}': calibration imported ({} bytes)", actor.name(), text.size());
   return imported;
 }
@@ -234,12 +233,16 @@ void Engine::RestoreCalibrations() {
                             .count();
       }
     }
-    // Exported as the calibration of this actor at this time, like an applied one (a file made
-    // elsewhere names neither).
-    absl::StatusOr<std::string> stamped = StampCalibrationFile(
-        entry.text, entry.path, {.actor = entry.actor, .calibrated_unix_ns = calibrated_ns});
-    (*actor)->SetBody(MakeBody(*std::move(entry.body), calibrated_ns,
-                               stamped.ok() ? *std::move(stamped) : std::move(entry.text)));
+    // Exported as the calibration of this actor at this time, like an applied one. The files the
+    // server wrote say so already; one made elsewhere (posecast-db) names neither and is stamped.
+    std::string text = std::move(entry.text);
+    if (entry.body->info.actor != entry.actor ||
+        entry.body->info.calibrated_unix_ns != calibrated_ns) {
+      absl::StatusOr<std::string> stamped = StampCalibrationFile(
+          text, entry.path, {.actor = entry.actor, .calibrated_unix_ns = calibrated_ns});
+      if (stamped.ok()) text = *std::move(stamped);
+    }
+    (*actor)->SetBody(MakeBody(*std::move(entry.body), calibrated_ns, std::move(text)));
     metrics_->calibrations_restored.Add();
     ++restored;
     spdlog::info("actor '{}': calibration restored from {}", entry.actor, entry.path);

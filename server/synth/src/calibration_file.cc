@@ -149,11 +149,11 @@ absl::StatusOr<CalibratedBody> ReadCalibrationFile(const std::string& path) {
   return ParseCalibrationFile(*text, path);
 }
 
-absl::StatusOr<std::string> StampCalibrationFile(std::string_view text, std::string_view name,
-                                                 const CalibrationFileInfo& info) {
-  if (absl::StatusOr<CalibratedBody> body = ParseCalibrationFile(text, name); !body.ok()) {
-    return body.status();
-  }
+absl::StatusOr<StampedCalibration> StampCalibration(std::string_view text, std::string_view name,
+                                                    const CalibrationFileInfo& info) {
+  absl::StatusOr<CalibratedBody> body = ParseCalibrationFile(text, name);
+  if (!body.ok()) return body.status();
+  body->info = info;
   // Parsed again keeping the key order (ParseCalibrationFile accepted it, so it is an object).
   nlohmann::ordered_json j = nlohmann::ordered_json::parse(text, nullptr, false);
   nlohmann::ordered_json out;
@@ -166,7 +166,16 @@ absl::StatusOr<std::string> StampCalibrationFile(std::string_view text, std::str
       out[key] = std::move(value);
     }
   }
-  return out.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
+  return StampedCalibration{
+      *std::move(body),
+      out.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n"};
+}
+
+absl::StatusOr<std::string> StampCalibrationFile(std::string_view text, std::string_view name,
+                                                 const CalibrationFileInfo& info) {
+  absl::StatusOr<StampedCalibration> stamped = StampCalibration(text, name, info);
+  if (!stamped.ok()) return stamped.status();
+  return std::move(stamped->text);
 }
 
 absl::StatusOr<SensorPlacement> ParseSensorPlacement(std::string_view text, std::string_view name) {

@@ -51,6 +51,14 @@ absl::StatusOr<CalibratedBody> ReadCalibrationFile(const std::string& path);
 // field is kept as it was, in its order. Fails like ParseCalibrationFile on a file it refuses.
 absl::StatusOr<std::string> StampCalibrationFile(std::string_view text, std::string_view name,
                                                  const CalibrationFileInfo& info);
+// The same, with the body the file was read as (its `info` the new one): one parse for a caller
+// that needs both (the server importing a file).
+struct StampedCalibration {
+  CalibratedBody body;
+  std::string text;
+};
+absl::StatusOr<StampedCalibration> StampCalibration(std::string_view text, std::string_view name,
+                                                    const CalibrationFileInfo& info);
 
 // The sensor placement ("sensors": joint, translation_m, rotation_wxyz per site) of a truth or
 // calibration file, and its "bone_lengths_m" when present (empty otherwise). No skeleton needed.
