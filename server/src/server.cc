@@ -106,14 +106,17 @@ void ConfigureLogging(bool json, const std::string& level) {
 
 namespace {
 
-// SIGHUP: the tokens file again. A file that does not load changes nothing (the previous tokens
-// stay in force); streams of removed tokens end at their next frame (PoseCastService::Recheck).
-void ReloadTokens(const std::string& path, TokenStore* tokens, ServiceMetrics* metrics) {
+// The tokens file again: `text` when the caller has read it already (the watch), else read now.
+// A file that does not load changes nothing (the previous tokens stay in force); streams of
+// removed tokens end at their next frame (PoseCastService::Recheck).
+void ReloadTokens(const std::string& path, const std::string* text, TokenStore* tokens,
+                  ServiceMetrics* metrics) {
   if (tokens == nullptr) {
     spdlog::warn("SIGHUP: authentication is off (no --tokens), nothing to reload");
     return;
   }
-  absl::StatusOr<TokenTable> table = TokenTable::Load(path);
+  absl::StatusOr<TokenTable> table =
+      text != nullptr ? TokenTable::Parse(*text, path) : TokenTable::Load(path);
   if (!table.ok()) {
     metrics->token_reload_failures.Add();
     metrics->tokens_stale.Set(1);
@@ -313,10 +316,15 @@ int RunServer(const ServerOptions& options) {
       break;
     }
     if (signal_number == SIGHUP) {
-      if (options.tokens_watch_s > 0) {
-        tokens_seen = ReadFileBytes(options.tokens_path).value_or("");
+      // With the watch, what is loaded is what the next check compares with: read it once.
+      absl::StatusOr<std::string> now =
+          options.tokens_watch_s > 0 ? ReadFileBytes(options.tokens_path) : std::string();
+      if (options.tokens_watch_s > 0 && now.ok()) {
+        tokens_seen = *std::move(now);
+        ReloadTokens(options.tokens_path, &tokens_seen, tokens.get(), &metrics);
+      } else {
+        ReloadTokens(options.tokens_path, nullptr, tokens.get(), &metrics);  // reads (or says why)
       }
-      ReloadTokens(options.tokens_path, tokens.get(), &metrics);
       continue;
     }
     if (signal_number > 0) break;  // SIGINT / SIGTERM
@@ -325,7 +333,7 @@ int RunServer(const ServerOptions& options) {
       if (now.ok() && *now != tokens_seen) {
         tokens_seen = *std::move(now);
         spdlog::info("tokens file {} changed", options.tokens_path);
-        ReloadTokens(options.tokens_path, tokens.get(), &metrics);
+        ReloadTokens(options.tokens_path, &tokens_seen, tokens.get(), &metrics);
       }
     }
   }
