@@ -81,10 +81,12 @@ struct Client::Core {
     return file_token;
   }
 
-  void Prepare(grpc::ClientContext* context, bool unary) const {
-    const std::string token = Token();
+  // Returns the token the call carries.
+  std::string Prepare(grpc::ClientContext* context, bool unary) const {
+    std::string token = Token();
     if (!token.empty()) context->AddMetadata("authorization", "Bearer " + token);
     if (unary) context->set_deadline(std::chrono::system_clock::now() + options.rpc_timeout);
+    return token;
   }
 
   mutable std::mutex token_mu;
@@ -383,11 +385,10 @@ namespace {
 class SubscribeReactor : public grpc::ClientReadReactor<pb::PoseFrame> {
  public:
   SubscribeReactor(Subscription::State* state, const pb::SubscribeRequest& request)
-      : state_(state), request_(request) {
-    state_->core->Prepare(&context_, false);
-  }
+      : state_(state), request_(request), token_(state_->core->Prepare(&context_, false)) {}
 
   grpc::ClientContext* context() { return &context_; }
+  const std::string& token() const { return token_; }  // the one the stream was opened with
 
   void Start() {
     state_->core->stub->async()->Subscribe(&context_, &request_, this);
@@ -420,6 +421,7 @@ class SubscribeReactor : public grpc::ClientReadReactor<pb::PoseFrame> {
   Subscription::State* state_;
   grpc::ClientContext context_;
   pb::SubscribeRequest request_;
+  const std::string token_;
   pb::PoseFrame frame_;
   bool done_ = false;
   grpc::Status status_;
@@ -460,8 +462,8 @@ void Subscription::State::Run() {
     }
     std::string token_used;  // to tell a rotated token file from a refused one
     if (result.ok()) {
-      token_used = core->Token();
       auto reactor = std::make_unique<SubscribeReactor>(this, request);
+      token_used = reactor->token();
       {
         std::lock_guard<std::mutex> lock(mu);
         if (stop) break;
