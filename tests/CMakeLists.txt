@@ -58,14 +58,16 @@ if(TARGET posecast-server)
   add_dependencies(server_test posecast-server)
   posecast_add_test(server_calibration_test
     SOURCES server/calibration_integration_test.cc server/calibration_state_test.cc
-            server/calibrate_tool_test.cc server/server_test_util.cc
+            server/calibrate_tool_test.cc server/actor_lifecycle_test.cc
+            server/server_test_util.cc
     LIBS posecast::synth posecast::client posecast::proto PkgConfig::POSECAST_TEST_HTTPLIB
     LABELS server)
   target_include_directories(server_calibration_test PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(server_calibration_test PRIVATE
       POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
-      POSECAST_CALIBRATE_BIN="$<TARGET_FILE:posecast-calibrate>")
-  add_dependencies(server_calibration_test posecast-server posecast-calibrate)
+      POSECAST_CALIBRATE_BIN="$<TARGET_FILE:posecast-calibrate>"
+      POSECAST_ACTORS_BIN="$<TARGET_FILE:posecast-actors>")
+  add_dependencies(server_calibration_test posecast-server posecast-calibrate posecast-actors)
   posecast_add_test(server_calibration_tokens_test
     SOURCES server/calibration_tokens_test.cc server/server_test_util.cc
     LIBS posecast::synth posecast::proto PkgConfig::POSECAST_TEST_HTTPLIB

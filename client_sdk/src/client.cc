@@ -178,6 +178,29 @@ absl::StatusOr<ActorInfo> Client::GetActor(const std::string& actor) {
   return internal::ActorInfoFromProto(info);
 }
 
+absl::StatusOr<ActorInfo> Client::CreateActor(const std::string& actor) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::CreateActorRequest request;
+  request.set_actor(actor);
+  pb::ActorInfo info;
+  grpc::Status status = core_->stub->CreateActor(&context, request, &info);
+  if (!status.ok()) return FromGrpcStatus(status, StrCat("CreateActor('", actor, "')"));
+  return internal::ActorInfoFromProto(info);
+}
+
+absl::StatusOr<DeletedActor> Client::DeleteActor(const std::string& actor) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::DeleteActorRequest request;
+  request.set_actor(actor);
+  pb::DeleteActorResponse response;
+  grpc::Status status = core_->stub->DeleteActor(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, StrCat("DeleteActor('", actor, "')"));
+  return DeletedActor{response.was_calibrated(), std::move(*response.mutable_calibration_json()),
+                      response.subscribers_ended(), response.calibration_sessions_cancelled()};
+}
+
 absl::StatusOr<ActorSkeleton> Client::GetSkeleton(const std::string& actor) {
   return core_->GetSkeleton(actor);
 }

@@ -83,13 +83,20 @@ posecast_status FromStatus(const absl::Status& status) {
     case absl::StatusCode::kOutOfRange:
       code = POSECAST_ERROR_OUT_OF_RANGE;
       break;
+    case absl::StatusCode::kAlreadyExists:
+      code = POSECAST_ERROR_ALREADY_EXISTS;
+      break;
+    case absl::StatusCode::kResourceExhausted:
+      code = POSECAST_ERROR_RESOURCE_EXHAUSTED;
+      break;
     default:
       break;
   }
   return Fail(code, std::string(status.message()));
 }
 
-// Calibration calls: FAILED_PRECONDITION (pose not held, poses missing) is its own code there.
+// Calibration calls and actor deletion: FAILED_PRECONDITION (pose not held, poses missing, an
+// agent still publishing) is its own code there.
 posecast_status FromCalibrationStatus(const absl::Status& status) {
   if (status.code() == absl::StatusCode::kFailedPrecondition) {
     return Fail(POSECAST_ERROR_FAILED_PRECONDITION, std::string(status.message()));
@@ -193,6 +200,10 @@ const char* posecast_status_name(posecast_status status) {
       return "INTERNAL";
     case POSECAST_ERROR_FAILED_PRECONDITION:
       return "FAILED_PRECONDITION";
+    case POSECAST_ERROR_ALREADY_EXISTS:
+      return "ALREADY_EXISTS";
+    case POSECAST_ERROR_RESOURCE_EXHAUSTED:
+      return "RESOURCE_EXHAUSTED";
   }
   return "UNKNOWN";
 }
@@ -561,6 +572,29 @@ posecast_status posecast_calibration_export(posecast_client* client, const char*
   if (!exported.ok()) return FromCalibrationStatus(exported.status());
   *calibration_json = CopyToMalloc(exported->calibration_json);
   if (*calibration_json == nullptr) return Fail(POSECAST_ERROR_INTERNAL, "out of memory");
+  return POSECAST_OK;
+}
+
+posecast_status posecast_actor_create(posecast_client* client, const char* actor) {
+  if (client == nullptr || actor == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "actor_create: client or actor is NULL");
+  }
+  return FromStatus(client->client->CreateActor(actor).status());
+}
+
+posecast_status posecast_actor_delete(posecast_client* client, const char* actor,
+                                      int* was_calibrated, char** calibration_json) {
+  if (client == nullptr || actor == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "actor_delete: client or actor is NULL");
+  }
+  if (calibration_json != nullptr) *calibration_json = nullptr;
+  auto deleted = client->client->DeleteActor(actor);
+  if (!deleted.ok()) return FromCalibrationStatus(deleted.status());
+  if (was_calibrated != nullptr) *was_calibrated = deleted->was_calibrated ? 1 : 0;
+  if (calibration_json != nullptr && !deleted->calibration_json.empty()) {
+    *calibration_json = CopyToMalloc(deleted->calibration_json);
+    if (*calibration_json == nullptr) return Fail(POSECAST_ERROR_INTERNAL, "out of memory");
+  }
   return POSECAST_OK;
 }
 

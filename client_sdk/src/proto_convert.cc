@@ -160,6 +160,8 @@ ActorInfo ActorInfoFromProto(const pb::ActorInfo& info) {
   out.frames_dropped = info.frames_dropped();
   out.frames_synthesized = info.frames_synthesized();
   out.last_sequence = info.last_sequence();
+  out.last_frame_ns = info.last_frame_ns();
+  out.created_ns = info.created_ns();
   out.calibrated = info.calibrated();
   out.skeleton_name = info.skeleton_name();
   out.num_dofs = info.num_dofs();

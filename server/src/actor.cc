@@ -84,6 +84,7 @@ void Actor::AddSubscriber(PoseSink* sink) {
   std::lock_guard lock(subscribers_mu_);
   subscribers_.push_back(sink);
   if (sink->wants_globals()) wants_globals_.fetch_add(1, std::memory_order_relaxed);
+  if (!closed_.ok()) sink->Drain(closed_);  // subscribed as the actor was being deleted
 }
 
 void Actor::RemoveSubscriber(PoseSink* sink) {
@@ -104,14 +105,16 @@ void Actor::Deliver(const std::shared_ptr<const SolvedFrame>& frame) {
   for (PoseSink* sink : subscribers_) sink->Offer(frame);
 }
 
-void Actor::DrainSubscribers() {
+int Actor::DrainSubscribersWith(const absl::Status& status, bool close) {
   std::lock_guard lock(subscribers_mu_);
-  for (PoseSink* sink : subscribers_) sink->Drain();
+  if (close) closed_ = status;
+  for (PoseSink* sink : subscribers_) sink->Drain(status);
+  return static_cast<int>(subscribers_.size());
 }
 
 void Actor::FillInfo(v1::ActorInfo* info) const {
   info->set_name(name_);
-  info->set_publishers(publishers_.load(std::memory_order_relaxed));
+  info->set_publishers(publishers());
   info->set_subscribers(num_subscribers());
   info->set_frames_received(frames_received_.load(std::memory_order_relaxed));
   info->set_frames_rejected(frames_rejected_.load(std::memory_order_relaxed));

@@ -178,15 +178,27 @@ absl::Status CalibrationSessions::Cancel(const std::string& session_id) {
   std::lock_guard lock(mu_);
   absl::StatusOr<Session*> session = FindLocked(session_id);
   if (!session.ok()) return session.status();
-  if ((*session)->busy) {
-    // A running capture ends with CANCELLED at its next poll (the session is gone).
-    for (CaptureJob& job : captures_) {
-      if (job.session_id == session_id) job.deadline = std::chrono::steady_clock::time_point{};
-    }
-  }
-  sessions_.erase(session_id);
+  EndSessionLocked(session_id, "");
   spdlog::info("calibration session '{}' cancelled", session_id);
   return absl::OkStatus();
+}
+
+CalibrationSessions::Session* CalibrationSessions::SessionOfLocked(const std::string& actor) {
+  for (auto& [id, session] : sessions_) {
+    if (session.actor_name == actor) return &session;
+  }
+  return nullptr;
+}
+
+void CalibrationSessions::EndSessionLocked(std::string session_id, const std::string& because) {
+  // By value: callers pass the session's own id, which the erase destroys.
+  // A running capture ends with CANCELLED at its next poll (the session is gone).
+  for (CaptureJob& job : captures_) {
+    if (job.session_id != session_id) continue;
+    job.deadline = std::chrono::steady_clock::time_point{};
+    job.ended_because = because;
+  }
+  sessions_.erase(session_id);
 }
 
 void CalibrationSessions::Shutdown() {
@@ -225,8 +237,9 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
     if (it != sessions_.end()) actor_name = it->second.actor_name;
   }
   if (actor_name.empty()) {
-    EndCapture(job, absl::CancelledError(StrCat(label, " not captured: calibration session '",
-                                                job.session_id, "' was cancelled")));
+    EndCapture(job, absl::CancelledError(
+                        StrCat(label, " not captured: calibration session '", job.session_id, "' ",
+                               job.ended_because.empty() ? "was cancelled" : job.ended_because)));
     return true;
   }
   const bool timed_out = std::chrono::steady_clock::now() >= job.deadline;
@@ -396,7 +409,49 @@ void CalibrationSessions::Reset(std::shared_ptr<Actor> actor, ResetDone done) {
 
 void CalibrationSessions::Import(std::shared_ptr<Actor> actor, std::string text, ImportDone done) {
   PostStateJob({[this, actor = std::move(actor), text = std::move(text), done] {
-                  done(engine_->ImportCalibration(*actor, text));
+                  {
+                    std::lock_guard lock(mu_);
+                    const Session* open = SessionOfLocked(actor->name());
+                    if (open != nullptr && open->busy) {
+                      done(absl::FailedPreconditionError(
+                          StrCat("actor '", actor->name(), "' has calibration session '", open->id,
+                                 "' with a capture or solve running; wait for it or cancel the "
+                                 "session before importing")));
+                      return;
+                    }
+                  }
+                  absl::StatusOr<Engine::Imported> imported =
+                      engine_->ImportCalibration(*actor, text);
+                  if (imported.ok()) {
+                    std::lock_guard lock(mu_);
+                    // Only this thread imports, but a capture may have claimed it meanwhile.
+                    if (const Session* open = SessionOfLocked(actor->name())) {
+                      imported->warnings.push_back(absl::StrFormat(
+                          "calibration session '%s' (%d of %d poses captured) was ended: the "
+                          "imported calibration replaces it",
+                          open->id, open->observations.size(), kNumCalibrationPoses));
+                      spdlog::info("calibration session '{}' ended by an import", open->id);
+                      EndSessionLocked(open->id, "was ended by an imported calibration");
+                    }
+                  }
+                  done(std::move(imported));
+                },
+                [done](absl::Status s) { done(s); }});
+}
+
+void CalibrationSessions::Delete(std::string actor, DeleteDone done) {
+  PostStateJob({[this, actor = std::move(actor), done] {
+                  absl::StatusOr<Engine::Deleted> deleted = engine_->DeleteActor(actor);
+                  if (deleted.ok()) {
+                    std::lock_guard lock(mu_);
+                    while (const Session* open = SessionOfLocked(actor)) {
+                      spdlog::info("calibration session '{}' ended: actor '{}' was deleted",
+                                   open->id, actor);
+                      EndSessionLocked(open->id, StrCat("ended: actor '", actor, "' was deleted"));
+                      ++deleted->calibration_sessions_cancelled;
+                    }
+                  }
+                  done(std::move(deleted));
                 },
                 [done](absl::Status s) { done(s); }});
 }

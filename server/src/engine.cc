@@ -183,7 +183,15 @@ absl::Status Engine::ApplyCalibration(Actor& actor, const CalibrationResult& res
   return SaveCalibration(actor.name(), text);
 }
 
+absl::Status Engine::CheckRegistered(const Actor& actor) const {
+  std::lock_guard lock(actors_mu_);
+  auto it = actors_.find(actor.name());
+  if (it != actors_.end() && it->second.get() == &actor) return absl::OkStatus();
+  return absl::NotFoundError(StrCat("actor '", actor.name(), "' was deleted"));
+}
+
 absl::StatusOr<Engine::Imported> Engine::ImportCalibration(Actor& actor, std::string_view text) {
+  if (absl::Status registered = CheckRegistered(actor); !registered.ok()) return registered;
   constexpr std::string_view kName = "the imported calibration";
   const int64_t calibrated_ns = NowNs();
   absl::StatusOr<StampedCalibration> stamped =
@@ -196,7 +204,8 @@ absl::StatusOr<Engine::Imported> Engine::ImportCalibration(Actor& actor, std::st
   actor.SetBody(made);
   Imported imported{.was_calibrated = was_calibrated,
                     .body = std::move(made),
-                    .saved = SaveCalibration(actor.name(), stamped->text)};
+                    .saved = SaveCalibration(actor.name(), stamped->text),
+                    .warnings = {}};
   spdlog::info("actor '{}': calibration imported ({} bytes)", actor.name(), text.size());
   return imported;
 }
@@ -263,6 +272,7 @@ absl::Status Engine::SaveCalibration(const std::string& actor,
 }
 
 absl::StatusOr<bool> Engine::ResetCalibration(Actor& actor) {
+  if (absl::Status registered = CheckRegistered(actor); !registered.ok()) return registered;
   if (store_) {
     if (absl::Status removed = store_->Remove(actor.name()); !removed.ok()) {
       metrics_->calibration_state_errors.Add();
@@ -276,6 +286,59 @@ absl::StatusOr<bool> Engine::ResetCalibration(Actor& actor) {
   spdlog::info("actor '{}': calibration reset{}", actor.name(),
                was_calibrated ? "" : " (it had none)");
   return was_calibrated;
+}
+
+absl::StatusOr<Engine::Deleted> Engine::DeleteActor(const std::string& name) {
+  std::shared_ptr<Actor> actor = FindActor(name);
+  if (!actor) return absl::NotFoundError(StrCat("no actor named '", name, "'"));
+  auto streaming = [&]() -> absl::Status {
+    const int publishers = actor->publishers();
+    if (publishers == 0) return absl::OkStatus();
+    return absl::FailedPreconditionError(
+        StrCat("actor '", name, "' has ", publishers,
+               " Publish stream(s) open; stop its sensor agent first (its next frame would create "
+               "the actor again)"));
+  };
+  if (absl::Status s = streaming(); !s.ok()) return s;
+  std::shared_ptr<const ActorBody> body = actor->body();
+  const bool remove_file = store_ && body != nullptr;
+  if (remove_file) {
+    if (absl::Status removed = store_->Remove(name); !removed.ok()) {
+      metrics_->calibration_state_errors.Add();
+      spdlog::error("actor '{}' not deleted: {}", name, std::string(removed.message()));
+      return absl::Status(removed.code(),
+                          StrCat("actor '", name, "' not deleted: ", removed.message()));
+    }
+  }
+  absl::Status still_streaming;
+  {
+    std::lock_guard lock(actors_mu_);
+    // A Publish stream that opened meanwhile keeps the actor. (A stream whose first frame is
+    // being ingested right now is not counted yet: its next frame creates the actor afresh.)
+    still_streaming = streaming();
+    if (still_streaming.ok()) {
+      actors_.erase(name);
+      metrics_->actors.Set(static_cast<int64_t>(actors_.size()));
+    }
+  }
+  if (!still_streaming.ok()) {
+    if (remove_file && !body->file_text.empty()) {  // put its file back: nothing changes
+      if (absl::Status saved = store_->Save(name, body->file_text); !saved.ok()) {
+        metrics_->calibration_state_errors.Add();
+        spdlog::error("actor '{}': calibration file not put back after a refused deletion: {}",
+                      name, std::string(saved.message()));
+      }
+    }
+    return still_streaming;
+  }
+  Deleted deleted;
+  deleted.was_calibrated = body != nullptr;
+  if (body) deleted.calibration_json = body->file_text;
+  deleted.subscribers_ended =
+      actor->Close(absl::NotFoundError(StrCat("actor '", name, "' was deleted")));
+  spdlog::info("actor '{}' deleted ({} subscriber(s) ended{})", name, deleted.subscribers_ended,
+               deleted.was_calibrated ? ", calibration file removed" : "");
+  return deleted;
 }
 
 std::shared_ptr<Actor> Engine::FindActor(const std::string& name) const {

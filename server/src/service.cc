@@ -29,6 +29,10 @@ class RefusedBidi : public grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishA
   void OnDone() override { delete this; }
 };
 
+grpc::Status ToGrpc(const absl::Status& status) {
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
 grpc::Status NotReady() {
   return grpc::Status(grpc::StatusCode::UNAVAILABLE, "the database is still loading");
 }
@@ -265,9 +269,11 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
     StartWrite(&out_);
   }
 
-  void Drain() override {
+  void Drain(const absl::Status& status) override {
     std::unique_lock lock(mu_);
+    if (drain_) return;  // the first reason stands (a deleted actor's, then the shutdown's)
     drain_ = true;
+    drain_status_ = ToGrpc(status);
     MaybeFinishLocked(std::move(lock), grpc::Status::OK);
   }
 
@@ -347,7 +353,7 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
     if (!cancelled_ && !(drain_ && queue_.empty())) return;
     finishing_ = true;
     lock.unlock();
-    Finish(end_status_.ok() ? status : end_status_);
+    Finish(!end_status_.ok() ? end_status_ : drain_ ? drain_status_ : status);
   }
 
   PoseCastService* const service_;
@@ -363,7 +369,8 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
   bool finishing_ = false;
   bool cancelled_ = false;
   bool drain_ = false;
-  grpc::Status end_status_;  // why the stream was ended early (OK: it was not)
+  grpc::Status drain_status_;  // what a drained stream ends with
+  grpc::Status end_status_;    // why the stream was ended early (OK: it was not)
   uint64_t missed_since_last_ = 0;
   uint64_t missed_total_ = 0;
   uint64_t delivered_total_ = 0;
@@ -693,12 +700,9 @@ grpc::ServerUnaryReactor* PoseCastService::GetActor(grpc::CallbackServerContext*
 grpc::ServerUnaryReactor* PoseCastService::CreateActor(grpc::CallbackServerContext* context,
                                                        const v1::CreateActorRequest* request,
                                                        v1::ActorInfo* response) {
-  Caller caller = Authenticate(context);
-  if (!caller.status.ok()) return Refuse(context, caller.status);
-  if (caller.grant != nullptr && caller.grant->role != Role::kAdmin) {
-    return Refuse(context, Forbidden("creating actors needs the admin token"));
+  if (grpc::Status allowed = AdminOnly(Authenticate(context), "creating actors"); !allowed.ok()) {
+    return Refuse(context, allowed);
   }
-  if (!engine_->ready()) return Refuse(context, NotReady());
   bool created = false;
   absl::StatusOr<std::shared_ptr<Actor>> actor =
       engine_->GetOrCreateActor(request->actor(), &created);
@@ -716,6 +720,39 @@ grpc::ServerUnaryReactor* PoseCastService::CreateActor(grpc::CallbackServerConte
   response->set_skeleton_name(engine_->skeleton().name());
   response->set_num_dofs(engine_->skeleton().num_dofs());
   return Refuse(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* PoseCastService::DeleteActor(grpc::CallbackServerContext* context,
+                                                       const v1::DeleteActorRequest* request,
+                                                       v1::DeleteActorResponse* response) {
+  if (grpc::Status allowed = AdminOnly(Authenticate(context), "deleting actors"); !allowed.ok()) {
+    return Refuse(context, allowed);
+  }
+  // On the calibration thread: it removes the state file and ends the actor's sessions, in
+  // order with imports and resets.
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  calibrations_->Delete(
+      request->actor(), [reactor, response](absl::StatusOr<Engine::Deleted> deleted) {
+        if (!deleted.ok()) {
+          reactor->Finish(ToGrpc(deleted.status()));
+          return;
+        }
+        response->set_was_calibrated(deleted->was_calibrated);
+        response->set_calibration_json(std::move(deleted->calibration_json));
+        response->set_subscribers_ended(deleted->subscribers_ended);
+        response->set_calibration_sessions_cancelled(deleted->calibration_sessions_cancelled);
+        reactor->Finish(grpc::Status::OK);
+      });
+  return reactor;
+}
+
+grpc::Status PoseCastService::AdminOnly(const Caller& caller, std::string_view doing) {
+  if (!caller.status.ok()) return caller.status;
+  if (caller.grant != nullptr && caller.grant->role != Role::kAdmin) {
+    return Forbidden(StrCat(doing, " needs the admin token"));
+  }
+  if (!engine_->ready()) return NotReady();
+  return grpc::Status::OK;
 }
 
 grpc::Status PoseCastService::ViewableActor(const Caller& caller, const std::string& name,
@@ -750,10 +787,6 @@ grpc::ServerUnaryReactor* PoseCastService::GetSkeleton(grpc::CallbackServerConte
 }
 
 namespace {
-
-grpc::Status ToGrpc(const absl::Status& status) {
-  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
-}
 
 void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* out) {
   const CalibrationResult& r = outcome.result;
@@ -967,6 +1000,7 @@ grpc::ServerUnaryReactor* PoseCastService::ImportCalibration(
         response->set_was_calibrated(imported.was_calibrated);
         SetCalibrationState(imported.body.get(), response->mutable_calibration());
         if (!imported.saved.ok()) response->add_warnings(StateNotSavedWarning(imported.saved));
+        for (const std::string& w : imported.warnings) response->add_warnings(w);
       });
 }
 

@@ -94,6 +94,32 @@ void c_calibration_export_and_import(posecast_client* client, const char* actor,
   posecast_free(text);
 }
 
+void c_actor_create_and_delete(posecast_client* client, const char* actor, c_actor_lifecycle* out) {
+  char* text = NULL;
+  char* json = (char*)"untouched";
+  memset(out, 0, sizeof(*out));
+  out->delete_new_was_calibrated = -1;
+  out->create_new = posecast_actor_create(client, "c-new");
+  out->create_again = posecast_actor_create(client, "c-new");
+  copy_text(out->create_again_error, sizeof(out->create_again_error), posecast_last_error());
+  out->create_bad_name = posecast_actor_create(client, "bad name!");
+  out->imported = posecast_calibration_export(client, actor, &text);
+  if (out->imported == POSECAST_OK) {
+    out->imported = posecast_calibration_import(client, "c-new", text, NULL, NULL);
+  }
+  posecast_free(text);
+  out->delete_new = posecast_actor_delete(client, "c-new", &out->delete_new_was_calibrated, &json);
+  if (out->delete_new == POSECAST_OK) {
+    out->delete_new_json_names_it = json != NULL && strstr(json, "\"actor\": \"c-new\"") != NULL;
+    posecast_free(json);
+  }
+  json = (char*)"untouched";
+  out->delete_again = posecast_actor_delete(client, "c-new", NULL, &json);
+  copy_text(out->delete_again_error, sizeof(out->delete_again_error), posecast_last_error());
+  out->delete_again_left_null = json == NULL;
+  out->delete_null = posecast_actor_delete(client, NULL, NULL, NULL);
+}
+
 posecast_status c_calibration_open(const char* server, const char* actor, posecast_client** client,
                                    posecast_calibration** session) {
   posecast_status status = connect_to(server, client);

@@ -73,6 +73,24 @@ typedef struct c_calibration_round_trip {
 void c_calibration_export_and_import(posecast_client* client, const char* actor,
                                      c_calibration_round_trip* out);
 
+/* Creates "c-new" (twice, and a bad name), gives it `actor`'s calibration (export, import), and
+ * deletes it (twice, and NULL). */
+typedef struct c_actor_lifecycle {
+  posecast_status create_new;
+  posecast_status create_again;
+  char create_again_error[512];
+  posecast_status create_bad_name;
+  posecast_status imported;
+  posecast_status delete_new;
+  int delete_new_was_calibrated;
+  int delete_new_json_names_it; /* the returned file contains "actor": "c-new" */
+  posecast_status delete_again;
+  char delete_again_error[512];
+  int delete_again_left_null;
+  posecast_status delete_null;
+} c_actor_lifecycle;
+void c_actor_create_and_delete(posecast_client* client, const char* actor, c_actor_lifecycle* out);
+
 /* Connects and starts a session for `actor`; *client and *session to be freed by the caller. */
 posecast_status c_calibration_open(const char* server, const char* actor, posecast_client** client,
                                    posecast_calibration** session);

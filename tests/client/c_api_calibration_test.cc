@@ -112,6 +112,9 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   // The applied calibration exports as a file naming the actor, which imports again.
   c_calibration_round_trip round_trip;
   c_calibration_export_and_import(client, actor.c_str(), &round_trip);
+  // Actors are created and deleted from C; a deleted actor hands its calibration back.
+  c_actor_lifecycle lifecycle;
+  c_actor_create_and_delete(client, actor.c_str(), &lifecycle);
   // The applied calibration can be forgotten again from C.
   int was_calibrated = -1;
   const posecast_status reset = posecast_calibration_reset(client, actor.c_str(), &was_calibrated);
@@ -124,6 +127,20 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   EXPECT_EQ(round_trip.imported, POSECAST_OK);
   EXPECT_EQ(round_trip.was_calibrated, 1);
   EXPECT_TRUE(round_trip.no_warnings);
+  EXPECT_EQ(lifecycle.create_new, POSECAST_OK);
+  EXPECT_EQ(lifecycle.create_again, POSECAST_ERROR_ALREADY_EXISTS);
+  EXPECT_STREQ(lifecycle.create_again_error, "CreateActor('c-new'): actor 'c-new' already exists");
+  EXPECT_EQ(lifecycle.create_bad_name, POSECAST_ERROR_INVALID_ARGUMENT);
+  EXPECT_EQ(lifecycle.imported, POSECAST_OK);
+  EXPECT_EQ(lifecycle.delete_new, POSECAST_OK);
+  EXPECT_EQ(lifecycle.delete_new_was_calibrated, 1);
+  EXPECT_TRUE(lifecycle.delete_new_json_names_it);
+  EXPECT_EQ(lifecycle.delete_again, POSECAST_ERROR_NOT_FOUND);
+  EXPECT_STREQ(lifecycle.delete_again_error, "DeleteActor('c-new'): no actor named 'c-new'");
+  EXPECT_TRUE(lifecycle.delete_again_left_null);
+  EXPECT_EQ(lifecycle.delete_null, POSECAST_ERROR_INVALID_ARGUMENT);
+  EXPECT_STREQ(posecast_status_name(POSECAST_ERROR_ALREADY_EXISTS), "ALREADY_EXISTS");
+  EXPECT_STREQ(posecast_status_name(POSECAST_ERROR_RESOURCE_EXHAUSTED), "RESOURCE_EXHAUSTED");
 
   for (int p = 0; p < kNumCalibrationPoses; ++p) {
     ASSERT_EQ(summary.captures[p], POSECAST_OK) << "pose " << p << ": " << summary.error;

@@ -136,6 +136,49 @@ TEST_F(ClientIntegrationTest, UnknownActorIsNotFound) {
   EXPECT_EQ((*sub)->stats().reconnects, 0);  // a permanent error is not retried
 }
 
+TEST_F(ClientIntegrationTest, ADeletedActorEndsItsSubscriptionsForGood) {
+  auto client = ConnectTo(server_->address());
+  ASSERT_NE(client, nullptr);
+  absl::StatusOr<ActorInfo> created = client->CreateActor("del-ann");
+  ASSERT_TRUE(created.ok()) << created.status();
+  EXPECT_EQ(created->name, "del-ann");
+  EXPECT_GT(created->created_ns, 0);
+  EXPECT_EQ(created->last_frame_ns, 0);
+  absl::Status again = client->CreateActor("del-ann").status();
+  EXPECT_EQ(again.code(), absl::StatusCode::kAlreadyExists);
+  EXPECT_EQ(again.message(), "CreateActor('del-ann'): actor 'del-ann' already exists");
+  std::atomic<int> poses{0};
+  SubscribeOptions options;
+  options.actor = "del-ann";
+  auto sub = client->Subscribe(options, [&](const Pose&) { ++poses; });
+  ASSERT_TRUE(sub.ok()) << sub.status();
+  {
+    BackgroundPublisher publisher(client.get(), "del-ann");
+    ASSERT_TRUE(WaitFor([&] { return poses >= 10; }, seconds(30))) << server_->log();
+    absl::Status refused = client->DeleteActor("del-ann").status();
+    EXPECT_EQ(refused.code(), absl::StatusCode::kFailedPrecondition);
+    EXPECT_THAT(std::string(refused.message()), HasSubstr("stop its sensor agent first"));
+  }
+  ASSERT_TRUE(WaitFor([&] { return client->GetActor("del-ann")->publishers == 0; }, seconds(10)));
+  absl::StatusOr<ActorInfo> info = client->GetActor("del-ann");
+  ASSERT_TRUE(info.ok());
+  EXPECT_GT(info->last_frame_ns, info->created_ns);
+
+  absl::StatusOr<DeletedActor> deleted = client->DeleteActor("del-ann");
+  ASSERT_TRUE(deleted.ok()) << deleted.status();
+  EXPECT_FALSE(deleted->was_calibrated);
+  EXPECT_EQ(deleted->calibration_json, "");
+  EXPECT_EQ(deleted->subscribers_ended, 1);
+  // The subscription ends with the reason and is not retried (the actor is gone, not away).
+  ASSERT_TRUE(WaitFor([&] { return (*sub)->stats().finished; }, seconds(10)));
+  EXPECT_EQ((*sub)->stats().last_error.code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(std::string((*sub)->stats().last_error.message()),
+              HasSubstr("actor 'del-ann' was deleted"));
+  EXPECT_EQ((*sub)->stats().reconnects, 0);
+  EXPECT_EQ(client->GetActor("del-ann").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(client->DeleteActor("del-ann").status().code(), absl::StatusCode::kNotFound);
+}
+
 TEST_F(ClientIntegrationTest, CallbackReceivesPosesInOrderWithClientSideGlobalTransforms) {
   auto client = ConnectTo(server_->address());
   ASSERT_NE(client, nullptr);

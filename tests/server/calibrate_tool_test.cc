@@ -176,12 +176,11 @@ TEST_F(CalibrateToolTest, ImportsAndExportsCalibrationFiles) {
   // A calibration made offline, as `posecast-db calibrate --json` writes it.
   absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir_->File("model.skm"));
   ASSERT_TRUE(model.ok()) << model.status();
-  absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream("tool_erin", 9);
-  ASSERT_TRUE(stream.ok()) << stream.status();
-  absl::StatusOr<CalibrationResult> offline = CalibrateRecording(*model, stream->sim.recording);
-  ASSERT_TRUE(offline.ok()) << offline.status();
+  absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "tool_erin", 9);
+  ASSERT_TRUE(made.ok()) << made.status();
+  const CalibrationResult* offline = &made->result;
   const std::string offline_file = dir_->File("offline.json");
-  WriteFile(offline_file, *CalibrationFileText(*offline, *model));
+  WriteFile(offline_file, made->text);
   CreateActor("tool_erin");
   CreateActor("tool_frank");
   const std::string log = dir_->File("tool_erin.log");

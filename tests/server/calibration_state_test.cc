@@ -289,12 +289,11 @@ TEST(CalibrationStateTest, ImportAndExportMoveCalibrationsInAndOut) {
   ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
   absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
   ASSERT_TRUE(model.ok()) << model.status();
-  absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream("erin", 11);
-  ASSERT_TRUE(stream.ok()) << stream.status();
-  absl::StatusOr<CalibrationResult> offline = CalibrateRecording(*model, stream->sim.recording);
-  ASSERT_TRUE(offline.ok()) << offline.status();
-  absl::StatusOr<std::string> offline_text = CalibrationFileText(*offline, *model);
-  ASSERT_TRUE(offline_text.ok()) << offline_text.status();
+  absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "erin", 11);
+  ASSERT_TRUE(made.ok()) << made.status();
+  const SimulatedStream* stream = &made->stream;
+  const CalibrationResult* offline = &made->result;
+  const std::string* offline_text = &made->text;
 
   const std::string state = dir.File("state");
   const std::vector<std::string> args = {"--workers", "1", "--state-dir", state};  // no model

@@ -21,6 +21,7 @@
 #include "absl/status/status.h"
 #include "posecast/core/procedural.h"
 #include "posecast/synth/calibration.h"
+#include "posecast/synth/calibration_file.h"
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 #include "tests/server/server_test_util.h"
@@ -71,6 +72,29 @@ inline absl::StatusOr<SimulatedStream> SimulateCalibrationStream(const std::stri
   for (size_t i = 0; i < out.sim.recording.frames.size(); ++i) {
     out.frames.push_back(SensorFrameToProto(actor, i + 1, t0, out.sim.recording.frames[i]));
   }
+  return out;
+}
+
+// A calibration made offline from a simulated session (SimulateCalibrationStream(actor, seed)),
+// and its calibration file as `posecast-db calibrate --json` writes it.
+struct OfflineCalibration {
+  SimulatedStream stream;
+  CalibrationResult result;
+  std::string text;
+};
+inline absl::StatusOr<OfflineCalibration> CalibrateOffline(const SkeletonModel& model,
+                                                           const std::string& actor,
+                                                           uint32_t seed) {
+  OfflineCalibration out;
+  absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream(actor, seed);
+  if (!stream.ok()) return stream.status();
+  out.stream = *std::move(stream);
+  absl::StatusOr<CalibrationResult> result = CalibrateRecording(model, out.stream.sim.recording);
+  if (!result.ok()) return result.status();
+  out.result = *std::move(result);
+  absl::StatusOr<std::string> text = CalibrationFileText(out.result, model);
+  if (!text.ok()) return text.status();
+  out.text = *std::move(text);
   return out;
 }
 

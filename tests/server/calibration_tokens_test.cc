@@ -94,6 +94,14 @@ class CalibrationTokensTest : public CalibrationServerFixture {
     v1::ImportCalibrationResponse response;
     return stub_->ImportCalibration(&context, request, &response);
   }
+  grpc::Status Delete(const char* token, const std::string& actor) {
+    grpc::ClientContext context;
+    if (token != nullptr) Prepare(&context, token);
+    v1::DeleteActorRequest request;
+    request.set_actor(actor);
+    v1::DeleteActorResponse response;
+    return stub_->DeleteActor(&context, request, &response);
+  }
   grpc::Status Export(const char* token, const std::string& actor) {
     grpc::ClientContext context;
     if (token != nullptr) Prepare(&context, token);
@@ -186,6 +194,30 @@ TEST_F(CalibrationTokensTest, ResetNeedsTheAdminOrTheActorsPublishToken) {
   EXPECT_TRUE(Reset(kAny, "bob").ok());
   EXPECT_EQ(Reset(kAdmin, "carol").error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(Reset(kBob, "carol").error_code(), grpc::StatusCode::PERMISSION_DENIED);
+}
+
+TEST_F(CalibrationTokensTest, OnlyTheAdminDeletesActors) {
+  CreateActor("dora", kAdmin);
+  grpc::Status s = Delete(nullptr, "dora");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(s.error_message(), "missing 'authorization: Bearer <token>' metadata");
+  s = Delete(kUnknown, "dora");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(s.error_message(), "unknown token");
+  // Not even a publish token of that actor or of every actor.
+  for (const char* token : {kViewer, kAny}) {
+    s = Delete(token, "dora");
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << token;
+    EXPECT_EQ(s.error_message(), "deleting actors needs the admin token") << token;
+  }
+  s = Delete(kAlice, "alice");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(s.error_message(), "deleting actors needs the admin token");
+  EXPECT_EQ(Delete(kAdmin, "carol").error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_TRUE(Delete(kAdmin, "dora").ok());
+  s = Delete(kAdmin, "dora");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(s.error_message(), "no actor named 'dora'");
 }
 
 TEST_F(CalibrationTokensTest, ImportAsCalibrationExportAsGetSkeleton) {

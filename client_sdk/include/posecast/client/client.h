@@ -75,9 +75,18 @@ struct ActorInfo {
   uint64_t frames_dropped = 0;  // superseded before synthesis (newest frame wins)
   uint64_t frames_synthesized = 0;
   uint64_t last_sequence = 0;
+  int64_t last_frame_ns = 0;  // when the server received its last accepted frame (0: none yet)
+  int64_t created_ns = 0;
   bool calibrated = false;
   std::string skeleton_name;
   int num_dofs = 0;
+};
+// What DeleteActor removed.
+struct DeletedActor {
+  bool was_calibrated = false;
+  std::string calibration_json;  // its calibration file (ImportCalibration takes it back)
+  int subscribers_ended = 0;
+  int calibration_sessions_cancelled = 0;
 };
 
 // An actor's skeleton as the server holds it (calibrated bone lengths once calibrated).
@@ -247,6 +256,10 @@ class Client {
 
   absl::StatusOr<std::vector<ActorInfo>> ListActors();
   absl::StatusOr<ActorInfo> GetActor(const std::string& actor);
+  // The admin token. CreateActor: ALREADY_EXISTS when it exists. DeleteActor (docs/service.md,
+  // "Actors"): NOT_FOUND when unknown, FAILED_PRECONDITION while its agent still publishes.
+  absl::StatusOr<ActorInfo> CreateActor(const std::string& actor);
+  absl::StatusOr<DeletedActor> DeleteActor(const std::string& actor);
   // Empty `actor`: the database's reference skeleton.
   absl::StatusOr<ActorSkeleton> GetSkeleton(const std::string& actor);
 

@@ -32,9 +32,11 @@ typedef enum posecast_status {
   POSECAST_ERROR_FINISHED = 8,     /* the subscription ended (see posecast_last_error) */
   POSECAST_ERROR_WRONG_MODE = 9,   /* pop on a callback subscription */
   POSECAST_ERROR_INTERNAL = 10,
-  /* calibration only: a pose was not held, poses are missing, or the server has no skeleton
-   * model (posecast_last_error says which) */
-  POSECAST_ERROR_FAILED_PRECONDITION = 11
+  /* calibration: a pose was not held, poses are missing, or the server has no skeleton model;
+   * actor deletion: its agent still publishes (posecast_last_error says which) */
+  POSECAST_ERROR_FAILED_PRECONDITION = 11,
+  POSECAST_ERROR_ALREADY_EXISTS = 12,    /* posecast_actor_create of an existing actor */
+  POSECAST_ERROR_RESOURCE_EXHAUSTED = 13 /* e.g. the server's --max-actors reached */
 } posecast_status;
 
 typedef struct posecast_client posecast_client;
@@ -128,6 +130,20 @@ int posecast_actor_list_size(const posecast_actor_list* list);
 /* NULL when index is out of range. */
 const char* posecast_actor_list_name(const posecast_actor_list* list, int index);
 void posecast_actor_list_destroy(posecast_actor_list* list);
+
+/* Creates an actor (the admin token; needed when the server runs with --no-auto-create).
+ * POSECAST_ERROR_ALREADY_EXISTS when it exists, POSECAST_ERROR_INVALID_ARGUMENT for a bad name,
+ * POSECAST_ERROR_RESOURCE_EXHAUSTED when the server holds its maximum of actors. */
+posecast_status posecast_actor_create(posecast_client* client, const char* actor);
+/* Deletes an actor (the admin token; docs/service.md "Actors"): its name is free again, its
+ * subscriptions end (POSECAST_ERROR_FINISHED, "actor 'bob' was deleted"), its calibration
+ * sessions are cancelled and its calibration leaves the server's state directory.
+ * *was_calibrated (may be NULL) tells whether it was calibrated; *calibration_json (may be NULL)
+ * gets NULL or its calibration file, to free with posecast_free (posecast_calibration_import
+ * takes it back). POSECAST_ERROR_NOT_FOUND for an unknown actor,
+ * POSECAST_ERROR_FAILED_PRECONDITION while its agent still publishes. */
+posecast_status posecast_actor_delete(posecast_client* client, const char* actor,
+                                      int* was_calibrated, char** calibration_json);
 
 /* actor NULL or "": the database's reference skeleton. */
 posecast_status posecast_get_skeleton(posecast_client* client, const char* actor,

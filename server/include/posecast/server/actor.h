@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/status/status.h"
 #include "posecast/core/forward_kinematics.h"
 #include "posecast/core/sensor_model.h"
 #include "posecast/synth/synthesizer.h"
@@ -52,8 +53,9 @@ class PoseSink {
  public:
   virtual ~PoseSink() = default;
   virtual void Offer(const std::shared_ptr<const SolvedFrame>& frame) = 0;
-  // Finish once everything queued so far has been written.
-  virtual void Drain() = 0;
+  // Finish with `status` once everything queued so far has been written (OK at shutdown,
+  // NOT_FOUND when the actor was deleted).
+  virtual void Drain(const absl::Status& status) = 0;
   virtual bool wants_globals() const = 0;
 };
 
@@ -123,9 +125,15 @@ class Actor {
   int num_subscribers() const;
   bool any_wants_globals() const { return wants_globals_.load(std::memory_order_relaxed) > 0; }
   void Deliver(const std::shared_ptr<const SolvedFrame>& frame);
-  void DrainSubscribers();
+  // Drains every subscriber (with OK: the server is shutting down).
+  void DrainSubscribers() { DrainSubscribersWith(absl::OkStatus(), false); }
+  // The actor was deleted: drains every subscriber with `status`, and any subscriber added from
+  // now on at once; returns how many there were.
+  int Close(const absl::Status& status) { return DrainSubscribersWith(status, true); }
 
   void AddPublisher(int n) { publishers_.fetch_add(n, std::memory_order_relaxed); }
+  // Publish streams that sent a frame for this actor and are still open.
+  int publishers() const { return publishers_.load(std::memory_order_relaxed); }
   void CountSolved() { frames_synthesized_.fetch_add(1, std::memory_order_relaxed); }
   uint64_t frames_dropped() const { return frames_dropped_.load(std::memory_order_relaxed); }
 
@@ -167,8 +175,11 @@ class Actor {
   uint64_t last_sequence_ = 0;
   bool has_sequence_ = false;
 
+  int DrainSubscribersWith(const absl::Status& status, bool close);
+
   mutable std::mutex subscribers_mu_;
   std::vector<PoseSink*> subscribers_;
+  absl::Status closed_;  // not OK once Close()d
   std::atomic<int> wants_globals_{0};
 
   std::atomic<int> publishers_{0};

@@ -69,9 +69,15 @@ class CalibrationSessions {
   // gets whether the actor was calibrated.
   using ResetDone = std::function<void(absl::StatusOr<bool>)>;
   void Reset(std::shared_ptr<Actor> actor, ResetDone done);
-  // Engine::ImportCalibration on the sessions' thread, likewise.
+  // Engine::ImportCalibration on the sessions' thread, likewise. The import replaces an open
+  // session of the actor, as a new session does: an idle one ends (a warning says so; its
+  // captures are lost), one with a capture or solve running refuses the import.
   using ImportDone = std::function<void(absl::StatusOr<Engine::Imported>)>;
   void Import(std::shared_ptr<Actor> actor, std::string text, ImportDone done);
+  // Engine::DeleteActor on the sessions' thread; the actor's sessions end with it (a capture
+  // running for one fails saying the actor was deleted).
+  using DeleteDone = std::function<void(absl::StatusOr<Engine::Deleted>)>;
+  void Delete(std::string actor, DeleteDone done);
 
   // Fails every pending capture, finish and reset with UNAVAILABLE and stops the thread.
   void Shutdown();
@@ -92,6 +98,7 @@ class CalibrationSessions {
     std::shared_ptr<FrameTap> tap;
     std::weak_ptr<Actor> actor;
     CaptureDone done;
+    std::string ended_because;  // why its session ended early (empty: it was cancelled)
   };
   struct FinishJob {
     std::string session_id;
@@ -112,6 +119,11 @@ class CalibrationSessions {
   // Under mu_: the session marked busy for a capture or solve, or why it cannot be (shutting
   // down, unknown, already busy).
   absl::StatusOr<Session*> ClaimLocked(const std::string& session_id);
+  // Under mu_: the open session of `actor`, or null.
+  Session* SessionOfLocked(const std::string& actor);
+  // Under mu_: ends the session; a capture running for it fails at its next poll, saying
+  // `because` ("… was cancelled" when empty).
+  void EndSessionLocked(std::string session_id, const std::string& because);
 
   void Loop();
   // Checks one capture: true when it is finished (done called).

@@ -97,12 +97,30 @@ class Engine {
     bool was_calibrated = false;
     std::shared_ptr<const ActorBody> body;  // the actor's new body
     absl::Status saved;                     // as ApplyCalibration's status
+    std::vector<std::string> warnings;      // e.g. a calibration session it ended (sessions')
   };
   absl::StatusOr<Imported> ImportCalibration(Actor& actor, std::string_view text);
   // Forgets the actor's calibration (body back to the database skeleton and default layout) and
   // removes its file from the state directory; returns whether it had one. When the file cannot
   // be removed nothing changes (the error says why).
   absl::StatusOr<bool> ResetCalibration(Actor& actor);
+  // ImportCalibration and ResetCalibration of an actor deleted since it was looked up are
+  // NOT_FOUND "actor 'bob' was deleted".
+
+  // Removes the actor from the registry (its name is free, --max-actors no longer counts it),
+  // removes its calibration file from the state directory, and ends its subscribers' streams
+  // with NOT_FOUND "actor 'NAME' was deleted" after what is queued for them (a Subscribe that
+  // races the deletion is ended the same way). NOT_FOUND for an unknown actor;
+  // FAILED_PRECONDITION while a Publish stream for it is open; when the file cannot be removed
+  // nothing changes. Call on the calibration thread (it touches the state directory, and
+  // serialises with imports and resets).
+  struct Deleted {
+    bool was_calibrated = false;
+    std::string calibration_json;  // the actor's calibration file (empty: it had none)
+    int subscribers_ended = 0;
+    int calibration_sessions_cancelled = 0;  // filled by CalibrationSessions
+  };
+  absl::StatusOr<Deleted> DeleteActor(const std::string& name);
 
   std::shared_ptr<Actor> FindActor(const std::string& name) const;
   // The existing actor, or a new one (regardless of auto-create). Fails with
@@ -145,6 +163,9 @@ class Engine {
   // OK when `skeleton` can drive the synthesiser (the database's topology); else
   // FAILED_PRECONDITION "NAME: its skeleton does not match the database's: …".
   absl::Status CheckFits(const Skeleton& skeleton, std::string_view name) const;
+  // OK while `actor` is the registry's actor of its name; NOT_FOUND "… was deleted" after
+  // DeleteActor.
+  absl::Status CheckRegistered(const Actor& actor) const;
   void Schedule(std::shared_ptr<Actor> actor);
   // Synthesises the actor's pending frame; false when there was none.
   bool Process(Actor& actor);

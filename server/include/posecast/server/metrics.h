@@ -110,7 +110,7 @@ struct ServiceMetrics {
 };
 
 // One actor's figures for the per-actor series (posecast_actor_*{actor="…"}). The registry holds
-// at most --max-actors actors and never forgets one until restart, so these series are bounded
+// at most --max-actors actors (a deleted one's series go with it), so these series are bounded
 // by 5 × --max-actors.
 struct ActorMetricsSample {
   std::string_view name;

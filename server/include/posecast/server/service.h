@@ -72,6 +72,9 @@ class PoseCastService final
   grpc::ServerUnaryReactor* CreateActor(grpc::CallbackServerContext* context,
                                         const v1::CreateActorRequest* request,
                                         v1::ActorInfo* response) override;
+  grpc::ServerUnaryReactor* DeleteActor(grpc::CallbackServerContext* context,
+                                        const v1::DeleteActorRequest* request,
+                                        v1::DeleteActorResponse* response) override;
   grpc::ServerUnaryReactor* GetSkeleton(grpc::CallbackServerContext* context,
                                         const v1::GetSkeletonRequest* request,
                                         v1::SkeletonInfo* response) override;
@@ -139,6 +142,9 @@ class PoseCastService final
   // right to read the actor, the database loaded, the actor existing.
   grpc::Status ViewableActor(const Caller& caller, const std::string& name,
                              std::shared_ptr<Actor>* actor);
+  // CreateActor / DeleteActor: OK for the admin token (or without tokens), else why not
+  // (`doing` names the call: "creating actors").
+  grpc::Status AdminOnly(const Caller& caller, std::string_view doing);
   // The actor `name` for StartCalibration / ResetCalibration / ImportCalibration, or why not, in
   // this order: the caller's token, its right to calibrate the actor, the database loaded, a
   // skeleton model (when `needs_model`), the actor existing.

@@ -1,0 +1,186 @@
+// posecast-actors: lists, creates and deletes a server's actors (docs/service.md, "Actors").
+// Deleting a calibrated actor needs --export FILE (its calibration is written there first) or
+// --discard-calibration, so that no calibration is lost by accident.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "posecast/client/client.h"
+#include "posecast/core/file_io.h"
+#include "tool_flags.h"
+
+namespace {
+
+using namespace posecast;          // NOLINT
+using namespace posecast::client;  // NOLINT
+
+constexpr char kUsage[] =
+    "usage: posecast-actors --server HOST:PORT [--token-file F] [--tls-ca F [--tls-server-name "
+    "N]]\n"
+    "                       list [--json FILE]\n"
+    "       posecast-actors ... create NAME\n"
+    "       posecast-actors ... delete NAME [--export FILE | --discard-calibration]\n"
+    "list prints every actor (publishers, subscribers, frames, age of its last frame, whether it\n"
+    "is calibrated); --json also writes them as JSON. create and delete need the admin token.\n"
+    "delete ends the actor's subscriptions and frees its name; it refuses while the actor's\n"
+    "agent still publishes. A calibrated actor's calibration is written to FILE first\n"
+    "(--export; import it again with posecast-calibrate --import) or deleted with it\n"
+    "(--discard-calibration); without either, a calibrated actor is not deleted.\n"
+    "Exit: 0 done, 1 failed (the message says why), 2 usage.\n";
+
+constexpr int kExitFailed = 1;
+constexpr int kExitUsage = 2;
+
+int Fail(const std::string& message, int code = kExitFailed) {
+  std::cerr << "posecast-actors: " << message << "\n";
+  return code;
+}
+
+std::string Age(int64_t then_ns, int64_t now_ns) {
+  if (then_ns == 0) return "never";
+  return absl::StrFormat("%.1f s ago", std::max<int64_t>(0, now_ns - then_ns) * 1e-9);
+}
+
+int List(Client& client, const ToolFlags& flags) {
+  absl::StatusOr<std::vector<ActorInfo>> actors = client.ListActors();
+  if (!actors.ok()) return Fail(actors.status().ToString());
+  const int64_t now_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                             std::chrono::system_clock::now().time_since_epoch())
+                             .count();
+  std::printf("%-20s %10s %11s %12s %9s %14s %10s\n", "actor", "publishers", "subscribers",
+              "synthesised", "dropped", "last frame", "calibrated");
+  nlohmann::ordered_json json = nlohmann::ordered_json::array();
+  for (const ActorInfo& a : *actors) {
+    std::printf("%-20s %10d %11d %12llu %9llu %14s %10s\n", a.name.c_str(), a.publishers,
+                a.subscribers, static_cast<unsigned long long>(a.frames_synthesized),
+                static_cast<unsigned long long>(a.frames_dropped),
+                Age(a.last_frame_ns, now_ns).c_str(), a.calibrated ? "yes" : "no");
+    json.push_back({{"name", a.name},
+                    {"publishers", a.publishers},
+                    {"subscribers", a.subscribers},
+                    {"frames_received", a.frames_received},
+                    {"frames_rejected", a.frames_rejected},
+                    {"frames_dropped", a.frames_dropped},
+                    {"frames_synthesized", a.frames_synthesized},
+                    {"last_sequence", a.last_sequence},
+                    {"last_frame_ns", a.last_frame_ns},
+                    {"created_ns", a.created_ns},
+                    {"calibrated", a.calibrated}});
+  }
+  std::printf("%zu actor(s)\n", actors->size());
+  if (flags.Has("json")) {
+    if (absl::Status s = WriteFileBytes(flags.GetString("json"), json.dump(2) + "\n"); !s.ok()) {
+      return Fail(std::string(s.message()));
+    }
+  }
+  return 0;
+}
+
+int Delete(Client& client, const std::string& actor, const ToolFlags& flags) {
+  const std::string export_path = flags.GetString("export");
+  absl::StatusOr<ActorInfo> info = client.GetActor(actor);
+  if (!info.ok()) return Fail(info.status().ToString());
+  bool exported = false;
+  if (info->calibrated) {
+    if (export_path.empty() && !flags.Has("discard-calibration")) {
+      return Fail("actor '" + actor +
+                  "' is calibrated; pass --export FILE to keep its calibration or "
+                  "--discard-calibration to delete it too (nothing was deleted)");
+    }
+    if (!export_path.empty()) {
+      // Kept before anything is deleted, so that a file that cannot be written loses nothing.
+      absl::StatusOr<ExportedCalibration> calibration = client.ExportCalibration(actor);
+      if (!calibration.ok()) return Fail(calibration.status().ToString());
+      if (absl::Status s = WriteFileBytes(export_path, calibration->calibration_json); !s.ok()) {
+        return Fail(std::string(s.message()) + " (nothing was deleted)");
+      }
+      exported = true;
+    }
+  }
+  absl::StatusOr<DeletedActor> deleted = client.DeleteActor(actor);
+  if (!deleted.ok()) return Fail(deleted.status().ToString());
+  if (!export_path.empty() && !deleted->calibration_json.empty()) {
+    // The calibration the server held when it deleted the actor (one applied since the export
+    // replaces the file).
+    if (absl::Status s = WriteFileBytes(export_path, deleted->calibration_json); !s.ok()) {
+      return Fail("actor '" + actor + "' was deleted but its calibration could not be written: " +
+                  std::string(s.message()));
+    }
+    exported = true;
+  }
+  std::printf("actor '%s' deleted: %d subscription(s) ended, %d calibration session(s) cancelled",
+              actor.c_str(), deleted->subscribers_ended, deleted->calibration_sessions_cancelled);
+  if (exported) {
+    std::printf("; its calibration is in %s\n", export_path.c_str());
+  } else {
+    std::printf(deleted->was_calibrated ? "; its calibration was discarded\n" : "\n");
+  }
+  return 0;
+}
+
+int Run(const std::vector<std::string>& args) {
+  // The command and its NAME are the positional words; everything else is a flag.
+  std::vector<std::string> words;
+  std::vector<std::string> rest;
+  const std::set<std::string> valued = {"server",          "token-file", "tls-ca",
+                                        "tls-server-name", "json",       "export"};
+  for (size_t i = 0; i < args.size(); ++i) {
+    if (args[i].rfind("--", 0) == 0) {
+      rest.push_back(args[i]);
+      const std::string name = args[i].substr(2);
+      if (valued.count(name) > 0 && i + 1 < args.size()) rest.push_back(args[++i]);
+    } else {
+      words.push_back(args[i]);
+    }
+  }
+  auto flags = ToolFlags::Parse(rest, valued, {"discard-calibration", "help"});
+  if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
+  if (flags->Has("help")) {
+    std::cout << kUsage;
+    return 0;
+  }
+  if (auto s = flags->Require({"server"}); !s.ok()) {
+    return Fail(std::string(s.message()) + "\n" + kUsage, kExitUsage);
+  }
+  const std::string command = words.empty() ? "" : words[0];
+  const size_t want_words = command == "list" ? 1 : 2;
+  if ((command != "list" && command != "create" && command != "delete") ||
+      words.size() != want_words) {
+    return Fail("expected 'list', 'create NAME' or 'delete NAME'\n" + std::string(kUsage),
+                kExitUsage);
+  }
+  if (command != "list" && flags->Has("json")) {
+    return Fail("--json is for 'list'\n" + std::string(kUsage), kExitUsage);
+  }
+  if (command != "delete" && (flags->Has("export") || flags->Has("discard-calibration"))) {
+    return Fail("--export and --discard-calibration are for 'delete'\n" + std::string(kUsage),
+                kExitUsage);
+  }
+  if (flags->Has("export") && flags->Has("discard-calibration")) {
+    return Fail("give --export or --discard-calibration, not both\n" + std::string(kUsage),
+                kExitUsage);
+  }
+
+  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(*flags);
+  if (!options.ok()) return Fail(std::string(options.status().message()));
+  auto client = Client::Connect(*options);
+  if (!client.ok()) return Fail(client.status().ToString());
+  if (command == "list") return List(**client, *flags);
+  if (command == "create") {
+    absl::StatusOr<ActorInfo> created = (*client)->CreateActor(words[1]);
+    if (!created.ok()) return Fail(created.status().ToString());
+    std::printf("actor '%s' created\n", created->name.c_str());
+    return 0;
+  }
+  return Delete(**client, words[1], *flags);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return Run(std::vector<std::string>(argv + 1, argv + argc)); }
