@@ -59,8 +59,8 @@ if(TARGET posecast-server)
   posecast_add_test(server_calibration_test
     SOURCES server/calibration_integration_test.cc server/calibration_state_test.cc
             server/calibrate_tool_test.cc server/actor_lifecycle_test.cc
-            server/server_test_util.cc
-    LIBS posecast::synth posecast::client posecast::proto PkgConfig::POSECAST_TEST_HTTPLIB
+            server/engine_delete_test.cc server/server_test_util.cc
+    LIBS posecast::service posecast::client posecast::proto PkgConfig::POSECAST_TEST_HTTPLIB
     LABELS server)
   target_include_directories(server_calibration_test PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(server_calibration_test PRIVATE

@@ -1,0 +1,122 @@
+// Engine::DeleteActor on the engine itself (no gRPC), for the paths a client cannot line up:
+// a refusal (an open publisher, a state file that cannot be removed) changes nothing; a
+// subscriber that attaches to the actor after the deletion is ended at once; an import or a
+// reset through a handle taken before the deletion is refused instead of resurrecting the
+// actor's state file; the name then makes a new, uncalibrated actor.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+#include "posecast/server/engine.h"
+#include "posecast/synth/calibration_file.h"
+#include "posecast/synth/skeleton_model.h"
+#include "tests/server/calibration_test_util.h"
+#include "tests/server/server_test_util.h"
+
+namespace posecast::testing {
+namespace {
+
+using server::Actor;
+using server::Engine;
+using server::PoseSink;
+using server::SolvedFrame;
+using ::testing::HasSubstr;
+using ::testing::StartsWith;
+
+// Records how it was drained.
+class RecordingSink : public PoseSink {
+ public:
+  void Offer(const std::shared_ptr<const SolvedFrame>&) override {}
+  void Drain(const absl::Status& status) override {
+    ++drains;
+    last = status;
+  }
+  bool wants_globals() const override { return false; }
+  int drains = 0;
+  absl::Status last;
+};
+
+TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheActor) {
+  TempDir dir;
+  ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
+  ASSERT_TRUE(model.ok()) << model.status();
+  absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "ann", 3);
+  ASSERT_TRUE(made.ok()) << made.status();
+
+  server::ServiceMetrics metrics;
+  server::EngineOptions options;
+  options.workers = 1;
+  options.state_dir = dir.File("state");
+  Engine engine(options, &metrics);
+  ASSERT_TRUE(engine.Load("").ok());
+  absl::StatusOr<std::shared_ptr<Actor>> ann = engine.GetOrCreateActor("ann");
+  ASSERT_TRUE(ann.ok());
+  ASSERT_TRUE(engine.ImportCalibration(**ann, made->text).ok());
+  const std::string file = dir.File("state") + "/calibrations/ann.json";
+  ASSERT_TRUE(std::filesystem::exists(file));
+
+  // An open publisher: refused.
+  (*ann)->AddPublisher(1);
+  absl::StatusOr<Engine::Deleted> deleted = engine.DeleteActor("ann");
+  EXPECT_EQ(deleted.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(deleted.status().message()), HasSubstr("has 1 Publish stream(s) open"));
+  (*ann)->AddPublisher(-1);
+  EXPECT_EQ(engine.FindActor("ann"), *ann);
+  EXPECT_TRUE(std::filesystem::exists(file));
+
+  // The state file cannot be removed (a non-empty folder in its place): refused, still there.
+  const std::string text = ReadFile(file);
+  std::filesystem::remove(file);
+  std::filesystem::create_directories(file + "/in-the-way");
+  deleted = engine.DeleteActor("ann");
+  EXPECT_FALSE(deleted.ok());
+  EXPECT_THAT(std::string(deleted.status().message()), StartsWith("actor 'ann' not deleted: "));
+  EXPECT_EQ(engine.FindActor("ann"), *ann);
+  EXPECT_NE((*ann)->body(), nullptr);
+  EXPECT_EQ(metrics.actors.value(), 1);
+  std::filesystem::remove_all(file);
+  WriteFile(file, text);
+
+  // Deleted: the subscriber attached before is drained with the reason, and so is one that
+  // attaches through the old handle afterwards.
+  RecordingSink before, after;
+  (*ann)->AddSubscriber(&before);
+  deleted = engine.DeleteActor("ann");
+  ASSERT_TRUE(deleted.ok()) << deleted.status();
+  EXPECT_TRUE(deleted->was_calibrated);
+  EXPECT_EQ(deleted->subscribers_ended, 1);
+  EXPECT_EQ(deleted->calibration_json, text);
+  EXPECT_EQ(before.drains, 1);
+  EXPECT_EQ(before.last, absl::NotFoundError("actor 'ann' was deleted"));
+  (*ann)->AddSubscriber(&after);
+  EXPECT_EQ(after.drains, 1);
+  EXPECT_EQ(after.last, absl::NotFoundError("actor 'ann' was deleted"));
+  (*ann)->RemoveSubscriber(&before);
+  (*ann)->RemoveSubscriber(&after);
+  EXPECT_EQ(engine.FindActor("ann"), nullptr);
+  EXPECT_FALSE(std::filesystem::exists(file));
+  EXPECT_EQ(metrics.actors.value(), 0);
+
+  // The old handle can neither be calibrated nor reset: no state file comes back.
+  absl::StatusOr<Engine::Imported> imported = engine.ImportCalibration(**ann, made->text);
+  EXPECT_EQ(imported.status(), absl::NotFoundError("actor 'ann' was deleted"));
+  EXPECT_EQ(engine.ResetCalibration(**ann).status(),
+            absl::NotFoundError("actor 'ann' was deleted"));
+  EXPECT_FALSE(std::filesystem::exists(file));
+
+  // The name makes a new actor, uncalibrated, which the old handle is not.
+  absl::StatusOr<std::shared_ptr<Actor>> again = engine.GetOrCreateActor("ann");
+  ASSERT_TRUE(again.ok());
+  EXPECT_NE(*again, *ann);
+  EXPECT_EQ((*again)->body(), nullptr);
+  EXPECT_EQ(engine.ImportCalibration(**ann, made->text).status().code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ((*again)->body(), nullptr);
+  engine.Stop();
+}
+
+}  // namespace
+}  // namespace posecast::testing
