@@ -128,8 +128,22 @@ groups:
           summary: "posecast actor {{ $labels.actor }} on {{ $labels.instance }} has no publisher"
           description: >-
             The actor's agent disconnected (or never started) 2 minutes ago: its subscribers get
-            no new poses. Actors stay in the registry until the server restarts, so this clears
-            when the agent reconnects or the server is restarted without it.
+            no new poses. This clears when the agent reconnects, or when an actor that is gone
+            for good is deleted (posecast-actors delete NAME --export NAME.json).
+
+      # The registry is nearly full: at --max-actors, a first frame under a new name, CreateActor
+      # and Subscribe with wait_for_actor are refused (TOO_MANY_ACTORS).
+      - alert: PosecastActorsNearLimit
+        expr: posecast_actors >= 0.9 * posecast_max_actors
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast on {{ $labels.instance }} holds {{ $value }} actors, at least 90 % of its --max-actors"
+          description: >-
+            New actors are refused with TOO_MANY_ACTORS once the limit is reached. List them with
+            posecast-actors list and delete those gone for good (posecast-actors delete NAME
+            --export NAME.json keeps a calibration), or raise --max-actors.
 
       - alert: PosecastNotReady
         expr: posecast_ready == 0

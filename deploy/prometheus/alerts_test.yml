@@ -251,8 +251,41 @@ tests:
               summary: "posecast actor bob on a:9464 has no publisher"
               description: >-
                 The actor's agent disconnected (or never started) 2 minutes ago: its subscribers get
-                no new poses. Actors stay in the registry until the server restarts, so this clears
-                when the agent reconnects or the server is restarted without it.
+                no new poses. This clears when the agent reconnects, or when an actor that is gone
+                for good is deleted (posecast-actors delete NAME --export NAME.json).
+
+  # The registry fills: instance a reaches 29 of 32 actors at minute 2 (then one is deleted at
+  # minute 10); instance b stays at 10 of 32.
+  - interval: 1m
+    input_series:
+      - series: 'posecast_actors{job="posecast",instance="a:9464"}'
+        values: '20 25 29 30 30 30 30 30 30 30 28 28 28 28 28 28'
+      - series: 'posecast_max_actors{job="posecast",instance="a:9464"}'
+        values: '32x15'
+      - series: 'posecast_actors{job="posecast",instance="b:9464"}'
+        values: '10x15'
+      - series: 'posecast_max_actors{job="posecast",instance="b:9464"}'
+        values: '32x15'
+    alert_rule_test:
+      - alertname: PosecastActorsNearLimit
+        eval_time: 6m  # above 28.8 since minute 2, pending for 4 minutes
+        exp_alerts: []
+      - alertname: PosecastActorsNearLimit
+        eval_time: 8m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast on a:9464 holds 30 actors, at least 90 % of its --max-actors"
+              description: >-
+                New actors are refused with TOO_MANY_ACTORS once the limit is reached. List them with
+                posecast-actors list and delete those gone for good (posecast-actors delete NAME
+                --export NAME.json keeps a calibration), or raise --max-actors.
+      - alertname: PosecastActorsNearLimit
+        eval_time: 12m
+        exp_alerts: []
 
   # Readiness and reachability: instance a never becomes ready; instance b stops answering.
   - interval: 5s

@@ -135,6 +135,7 @@ absl::Status Engine::Load(const std::string& db_path) {
   int workers = std::max(1, options_.workers);
   for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { WorkerLoop(); });
   metrics_->workers.Set(workers);
+  metrics_->max_actors.Set(options_.max_actors);
   ready_.store(true, std::memory_order_release);
   metrics_->ready.Set(1);
   return absl::OkStatus();

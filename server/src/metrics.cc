@@ -185,6 +185,9 @@ std::string ServiceMetrics::RenderPrometheus() const {
          static_cast<double>(tokens_stale.value()));
   Scalar(&out, "posecast_actors", "gauge", "Actors in the registry.",
          static_cast<double>(actors.value()));
+  Scalar(&out, "posecast_max_actors", "gauge",
+         "The --max-actors limit: beyond it new actors are refused (TOO_MANY_ACTORS).",
+         static_cast<double>(max_actors.value()));
   Scalar(&out, "posecast_subscribers", "gauge", "Open Subscribe streams.",
          static_cast<double>(subscribers.value()));
   Scalar(&out, "posecast_publishers", "gauge", "Open Publish streams.",

@@ -226,6 +226,7 @@ TEST_F(ActorLifecycleTest, DeletingAnActorEndsItsStreamsAndFreesItsPlace) {
     EXPECT_EQ(s.error_message(), "no actor named 'erin'");
     const std::string metrics = HttpGet(server.metrics_port(), "/metrics");
     EXPECT_EQ(MetricValue(metrics, "posecast_actors"), 1);
+    EXPECT_EQ(MetricValue(metrics, "posecast_max_actors"), 2);
     EXPECT_EQ(MetricValue(metrics, "posecast_actor_frames_in_total{actor=\"erin\"}"), -1);
     EXPECT_EQ(MetricValue(metrics, "posecast_actor_frames_in_total{actor=\"gail\"}"), 0);
     ASSERT_TRUE(Create(stub.get(), "hank").ok());

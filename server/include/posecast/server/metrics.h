@@ -95,6 +95,7 @@ struct ServiceMetrics {
   Counter token_reload_failures;     // a reload refused (the previous tokens stay in force)
   std::array<Counter, static_cast<int>(RejectKind::kCount)> rejects;
   Gauge actors;
+  Gauge max_actors;  // --max-actors: beyond it new actors are refused (TOO_MANY_ACTORS)
   Gauge subscribers;
   Gauge publishers;
   Gauge ready;  // 1 once the database and the synthesis model are loaded
