@@ -27,12 +27,7 @@ using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 
 grpc::Status Create(v1::PoseCast::Stub* stub, const std::string& name) {
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::CreateActorRequest request;
-  request.set_actor(name);
-  v1::ActorInfo info;
-  return stub->CreateActor(&context, request, &info);
+  return CreateActorRpc(stub, name);
 }
 
 grpc::Status Delete(v1::PoseCast::Stub* stub, const std::string& name,
@@ -64,12 +59,7 @@ std::vector<std::string> ActorNames(v1::PoseCast::Stub* stub) {
 
 grpc::Status Import(v1::PoseCast::Stub* stub, const std::string& actor, const std::string& text,
                     v1::ImportCalibrationResponse* response) {
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::ImportCalibrationRequest request;
-  request.set_actor(actor);
-  request.set_calibration_json(text);
-  return stub->ImportCalibration(&context, request, response);
+  return ImportCalibrationRpc(stub, actor, text, response);
 }
 
 std::string StartSession(v1::PoseCast::Stub* stub, const std::string& actor) {

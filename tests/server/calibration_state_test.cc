@@ -31,12 +31,7 @@ constexpr auto kFramePeriod = std::chrono::milliseconds(10);  // 2.5 × real tim
 constexpr double kExactM = 1e-9;  // lengths and offsets survive the file to the last digits
 
 grpc::Status CreateActor(v1::PoseCast::Stub* stub, const std::string& name) {
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::CreateActorRequest request;
-  request.set_actor(name);
-  v1::ActorInfo info;
-  return stub->CreateActor(&context, request, &info);
+  return CreateActorRpc(stub, name);
 }
 
 // Streams a simulated session for `actor` and finishes it with apply.
@@ -106,12 +101,7 @@ void ExpectSameBody(const v1::SkeletonInfo& got, const v1::SkeletonInfo& want,
 
 grpc::Status Import(v1::PoseCast::Stub* stub, const std::string& actor, const std::string& text,
                     v1::ImportCalibrationResponse* response) {
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::ImportCalibrationRequest request;
-  request.set_actor(actor);
-  request.set_calibration_json(text);
-  return stub->ImportCalibration(&context, request, response);
+  return ImportCalibrationRpc(stub, actor, text, response);
 }
 
 grpc::Status Export(v1::PoseCast::Stub* stub, const std::string& actor,

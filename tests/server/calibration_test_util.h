@@ -152,6 +152,26 @@ inline LiveCaptures CaptureLive(v1::PoseCast::Stub* stub, const std::string& ses
   return out;
 }
 
+// CreateActor and ImportCalibration against a server without tokens.
+inline grpc::Status CreateActorRpc(v1::PoseCast::Stub* stub, const std::string& name) {
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  v1::CreateActorRequest request;
+  request.set_actor(name);
+  v1::ActorInfo info;
+  return stub->CreateActor(&context, request, &info);
+}
+inline grpc::Status ImportCalibrationRpc(v1::PoseCast::Stub* stub, const std::string& actor,
+                                         const std::string& text,
+                                         v1::ImportCalibrationResponse* response) {
+  grpc::ClientContext context;
+  Prepare(&context, "");
+  v1::ImportCalibrationRequest request;
+  request.set_actor(actor);
+  request.set_calibration_json(text);
+  return stub->ImportCalibration(&context, request, response);
+}
+
 // GetSkeleton of `actor` ("" for the database's reference skeleton).
 inline grpc::Status GetSkeletonInfo(v1::PoseCast::Stub* stub, const std::string& actor,
                                     v1::SkeletonInfo* info) {
