@@ -341,6 +341,7 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
 void CalibrationSessions::RunFinish(FinishJob& job) {
   std::vector<PoseObservation> observations;
   std::shared_ptr<Actor> actor;
+  std::string actor_name;
   {
     std::lock_guard lock(mu_);
     auto it = sessions_.find(job.session_id);
@@ -353,9 +354,8 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
       observations.push_back(observation);
     }
     actor = it->second.actor.lock();
+    actor_name = it->second.actor_name;
   }
-  absl::StatusOr<CalibrationResult> result =
-      Calibrate(*engine_->skeleton_model(), observations, CalibrationOptions{});
   auto release = [&](bool erase) {
     std::lock_guard lock(mu_);
     auto it = sessions_.find(job.session_id);
@@ -366,6 +366,16 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
       it->second.busy = false;
     }
   };
+  // A session opened as its actor was being deleted must not give the name a body (and a state
+  // file) back: DeleteActor runs on this thread, so the check holds until the apply below.
+  if (job.apply && (!actor || !engine_->CheckRegistered(*actor).ok())) {
+    release(false);
+    job.done(absl::FailedPreconditionError(
+        StrCat("actor '", actor_name, "' was deleted; the calibration is not applied")));
+    return;
+  }
+  absl::StatusOr<CalibrationResult> result =
+      Calibrate(*engine_->skeleton_model(), observations, CalibrationOptions{});
   if (!result.ok()) {
     release(false);  // capture the missing poses and finish again
     job.done(result.status());
@@ -373,11 +383,6 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
   }
   FinishOutcome outcome;
   if (job.apply) {
-    if (!actor) {
-      release(false);
-      job.done(absl::FailedPreconditionError("the calibrated actor no longer exists"));
-      return;
-    }
     outcome.applied = true;
     if (absl::Status saved = engine_->ApplyCalibration(*actor, *result); !saved.ok()) {
       result->warnings.push_back(StateNotSavedWarning(saved));

@@ -1,14 +1,17 @@
 // Engine::DeleteActor on the engine itself (no gRPC), for the paths a client cannot line up:
 // a refusal (an open publisher, a state file that cannot be removed) changes nothing; a
 // subscriber that attaches to the actor after the deletion is ended at once; an import or a
-// reset through a handle taken before the deletion is refused instead of resurrecting the
-// actor's state file; the name then makes a new, uncalibrated actor.
+// reset through a handle taken before the deletion, or a calibration session opened on it, is
+// refused instead of resurrecting the actor's state file; the name then makes a new,
+// uncalibrated actor.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <future>
 #include <string>
 
+#include "posecast/server/calibration_sessions.h"
 #include "posecast/server/engine.h"
 #include "posecast/synth/calibration_file.h"
 #include "posecast/synth/skeleton_model.h"
@@ -50,6 +53,7 @@ TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheAct
   server::EngineOptions options;
   options.workers = 1;
   options.state_dir = dir.File("state");
+  options.skeleton_model_path = dir.File("model.skm");
   Engine engine(options, &metrics);
   ASSERT_TRUE(engine.Load("").ok());
   absl::StatusOr<std::shared_ptr<Actor>> ann = engine.GetOrCreateActor("ann");
@@ -99,12 +103,29 @@ TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheAct
   EXPECT_EQ(engine.FindActor("ann"), nullptr);
   EXPECT_FALSE(std::filesystem::exists(file));
   EXPECT_EQ(metrics.actors.value(), 0);
+  const std::shared_ptr<const server::ActorBody> made_body = (*ann)->body();
 
   // The old handle can neither be calibrated nor reset: no state file comes back.
   absl::StatusOr<Engine::Imported> imported = engine.ImportCalibration(**ann, made->text);
   EXPECT_EQ(imported.status(), absl::NotFoundError("actor 'ann' was deleted"));
   EXPECT_EQ(engine.ResetCalibration(**ann).status(),
             absl::NotFoundError("actor 'ann' was deleted"));
+  EXPECT_FALSE(std::filesystem::exists(file));
+  // Nor can a calibration session opened on it as it was being deleted apply its result.
+  {
+    server::CalibrationSessions sessions(&engine);
+    absl::StatusOr<server::CalibrationSessions::Started> started = sessions.Start(*ann);
+    ASSERT_TRUE(started.ok()) << started.status();
+    std::promise<absl::Status> finished;
+    sessions.Finish(started->session_id, /*apply=*/true,
+                    [&](absl::StatusOr<server::FinishOutcome> outcome) {
+                      finished.set_value(outcome.status());
+                    });
+    EXPECT_EQ(
+        finished.get_future().get(),
+        absl::FailedPreconditionError("actor 'ann' was deleted; the calibration is not applied"));
+  }
+  EXPECT_EQ((*ann)->body(), made_body);
   EXPECT_FALSE(std::filesystem::exists(file));
 
   // The name makes a new actor, uncalibrated, which the old handle is not.

@@ -121,6 +121,9 @@ class Engine {
     int calibration_sessions_cancelled = 0;  // filled by CalibrationSessions
   };
   absl::StatusOr<Deleted> DeleteActor(const std::string& name);
+  // OK while `actor` is the registry's actor of its name; NOT_FOUND "actor 'NAME' was deleted"
+  // after DeleteActor (also when a new actor took the name since).
+  absl::Status CheckRegistered(const Actor& actor) const;
 
   std::shared_ptr<Actor> FindActor(const std::string& name) const;
   // The existing actor, or a new one (regardless of auto-create). Fails with
@@ -163,9 +166,7 @@ class Engine {
   // OK when `skeleton` can drive the synthesiser (the database's topology); else
   // FAILED_PRECONDITION "NAME: its skeleton does not match the database's: …".
   absl::Status CheckFits(const Skeleton& skeleton, std::string_view name) const;
-  // OK while `actor` is the registry's actor of its name; NOT_FOUND "… was deleted" after
-  // DeleteActor.
-  absl::Status CheckRegistered(const Actor& actor) const;
+
   void Schedule(std::shared_ptr<Actor> actor);
   // Synthesises the actor's pending frame; false when there was none.
   bool Process(Actor& actor);
