@@ -12,7 +12,9 @@
 #include "absl/strings/str_format.h"
 #include "database_tools/flags.h"
 #include "posecast/core/asf.h"
+#include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
+#include "posecast/core/procedural.h"
 #include "posecast/core/rotation.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/synth/calibration.h"
@@ -68,6 +70,31 @@ const CommandSpec& SimulateSpec() {
       "                  (default 5)\n"
       "  --help          show this help\n",
       {{"asf"}, {"seed"}, {"out"}, {"truth"}, {"rounds"}, {"pose-error-deg"}},
+      0,
+      0,
+      ""};
+  return *kSpec;
+}
+
+const CommandSpec& PosesSpec() {
+  static const CommandSpec* const kSpec = new CommandSpec{
+      "calibration-poses",
+      "Usage: posecast-db calibration-poses [--asf SUBJECT.asf | --model MODEL] --out POSES.bvh\n"
+      "                                     [--json FILE]\n"
+      "\n"
+      "Writes the eight calibration poses as a BVH motion, one frame per pose (1 fps), so that a\n"
+      "client can show them to the actor; prints each pose's name and why it is there. The\n"
+      "skeleton is the ASF's, the model's template (mean lengths), or without either the\n"
+      "embedded default skeleton. --json also writes the pose vectors (radians, metres) with the\n"
+      "skeleton's DOF names.\n"
+      "\n"
+      "Options:\n"
+      "  --asf FILE      the skeleton to pose\n"
+      "  --model MODEL   a skeleton model (posecast-db skeleton-model): its template skeleton\n"
+      "  --out FILE      the BVH to write\n"
+      "  --json FILE     the poses as JSON (names, purposes, dof_names, pose vectors)\n"
+      "  --help          show this help\n",
+      {{"asf"}, {"model"}, {"out"}, {"json"}},
       0,
       0,
       ""};
@@ -226,6 +253,55 @@ int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& er
   }
   out << absl::StrFormat("wrote %s (%d frames at %g Hz) and %s\n", *flags->Value("out"),
                          sim->recording.frames.size(), sim->recording.fps, *flags->Value("truth"));
+  return kExitOk;
+}
+
+int RunCalibrationPoses(const Args& args, std::ostream& out, std::ostream& err) {
+  const CommandSpec& spec = PosesSpec();
+  int exit_code = kExitOk;
+  std::optional<ParsedFlags> flags = ParseCommandLine(spec, args, {"out"}, out, err, &exit_code);
+  if (!flags) return exit_code;
+  if (flags->Has("asf") && flags->Has("model")) {
+    return UsageError(spec, "give --asf or --model, not both", err);
+  }
+  absl::StatusOr<Skeleton> skeleton = MakeDefaultSkeleton();
+  if (auto asf = flags->Value("asf")) {
+    skeleton = ReadAsf(*asf);
+  } else if (auto path = flags->Value("model")) {
+    absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(*path);
+    if (!model.ok()) return Failure(spec, model.status(), err);
+    skeleton = model->template_skeleton();
+  }
+  if (!skeleton.ok()) return Failure(spec, skeleton.status(), err);
+  absl::StatusOr<std::vector<CalibrationPose>> poses = CalibrationPoses(*skeleton);
+  if (!poses.ok()) return Failure(spec, poses.status(), err);
+  absl::StatusOr<Motion> motion = CalibrationPoseMotion(*skeleton);
+  if (!motion.ok()) return Failure(spec, motion.status(), err);
+  if (absl::Status s = WriteFileBytes(*flags->Value("out"), WriteBvh(*motion)); !s.ok()) {
+    return Failure(spec, s, err);
+  }
+  if (auto json_path = flags->Value("json")) {
+    nlohmann::ordered_json j;
+    j["format"] = "posecast-calibration-poses";
+    j["skeleton"] = skeleton->name();
+    j["dof_names"] = skeleton->dof_names();
+    nlohmann::ordered_json list = nlohmann::ordered_json::array();
+    for (size_t p = 0; p < poses->size(); ++p) {
+      list.push_back({{"index", p},
+                      {"name", (*poses)[p].name},
+                      {"purpose", (*poses)[p].purpose},
+                      {"pose", (*poses)[p].pose}});
+    }
+    j["poses"] = list;
+    if (absl::Status s = WriteFileBytes(*json_path, j.dump(2) + "\n"); !s.ok()) {
+      return Failure(spec, s, err);
+    }
+  }
+  for (size_t p = 0; p < poses->size(); ++p) {
+    out << absl::StrFormat("%d %-13s %s\n", p + 1, (*poses)[p].name, (*poses)[p].purpose);
+  }
+  out << absl::StrFormat("wrote %s (%d poses on skeleton '%s')\n", *flags->Value("out"),
+                         poses->size(), skeleton->name());
   return kExitOk;
 }
 

@@ -1,4 +1,5 @@
-// posecast-db skeleton-model, simulate-calibration and calibrate (docs/calibration.md). Same
+// posecast-db skeleton-model, simulate-calibration, calibrate and calibration-poses
+// (docs/calibration.md). Same
 // contract as commands.h: arguments without program and subcommand names, output to `out`,
 // diagnostics to `err`, the exit code returned (1 also for a rejected calibration).
 #ifndef POSECAST_DATABASE_TOOLS_CALIBRATION_COMMANDS_H_
@@ -13,6 +14,7 @@ namespace posecast::dbtools {
 int RunSkeletonModel(const Args& args, std::ostream& out, std::ostream& err);
 int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& err);
 int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err);
+int RunCalibrationPoses(const Args& args, std::ostream& out, std::ostream& err);
 
 }  // namespace posecast::dbtools
 

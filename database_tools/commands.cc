@@ -23,6 +23,7 @@ constexpr std::string_view kMainUsage =
     "  skeleton-model        learn a bone-length model from ASF skeletons\n"
     "  simulate-calibration  write a simulated eight-pose calibration recording\n"
     "  calibrate             fit bone lengths and sensor offsets to a calibration recording\n"
+    "  calibration-poses     write the eight calibration poses as BVH (to show the actor)\n"
     "\n"
     "Run 'posecast-db COMMAND --help' for a command's options. See docs/posecast-db.md.\n";
 
@@ -49,6 +50,7 @@ int RunPosecastDb(const Args& args, std::ostream& out, std::ostream& err) {
   if (command == "skeleton-model") return RunSkeletonModel(rest, out, err);
   if (command == "simulate-calibration") return RunSimulateCalibration(rest, out, err);
   if (command == "calibrate") return RunCalibrate(rest, out, err);
+  if (command == "calibration-poses") return RunCalibrationPoses(rest, out, err);
   err << "posecast-db: unknown command '" << command << "'\n"
       << "Run 'posecast-db --help' for the list of commands.\n";
   return kExitUsage;

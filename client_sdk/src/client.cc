@@ -216,7 +216,8 @@ absl::StatusOr<CalibrationSessionInfo> Client::StartCalibration(const std::strin
   CalibrationSessionInfo out;
   out.session_id = response.session_id();
   for (const pb::CalibrationPose& p : response.poses()) {
-    out.poses.push_back({p.index(), p.name(), p.instructions()});
+    out.poses.push_back(
+        {p.index(), p.name(), p.instructions(), {p.dof_values().begin(), p.dof_values().end()}});
   }
   return out;
 }

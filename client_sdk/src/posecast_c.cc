@@ -460,6 +460,17 @@ const char* posecast_calibration_pose_name(const posecast_calibration* session, 
   return session->info.poses[index].name.c_str();
 }
 
+const double* posecast_calibration_pose_dof_values(const posecast_calibration* session, int index,
+                                                   int* num_dofs) {
+  if (num_dofs != nullptr) *num_dofs = 0;
+  if (session == nullptr || index < 0 || index >= static_cast<int>(session->info.poses.size())) {
+    return nullptr;
+  }
+  const std::vector<double>& values = session->info.poses[index].dof_values;
+  if (num_dofs != nullptr) *num_dofs = static_cast<int>(values.size());
+  return values.data();
+}
+
 const char* posecast_calibration_pose_instructions(const posecast_calibration* session, int index) {
   if (session == nullptr || index < 0 || index >= static_cast<int>(session->info.poses.size())) {
     return nullptr;

@@ -19,6 +19,7 @@
 
 #include "absl/strings/str_format.h"
 #include "posecast/client/client.h"
+#include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/rotation.h"
 #include "tool_flags.h"
@@ -31,14 +32,17 @@ using namespace posecast::client;  // NOLINT
 constexpr char kUsage[] =
     "usage: posecast-calibrate --server HOST:PORT --actor NAME [--token-file F]\n"
     "                          [--tls-ca F [--tls-server-name NAME]] [--timeout-s T]\n"
-    "                          [--attempts N] [--dry-run] [--json FILE] [--quiet]\n"
+    "                          [--attempts N] [--dry-run] [--json FILE] [--poses-bvh FILE]\n"
+    "                          [--quiet]\n"
     "       posecast-calibrate --server HOST:PORT --actor NAME --reset [--token-file F]\n"
     "       posecast-calibrate --server HOST:PORT --actor NAME --import FILE [--token-file F]\n"
     "       posecast-calibrate --server HOST:PORT --actor NAME --export FILE [--token-file F]\n"
     "Run it while the actor's agent streams. For each of the eight poses it says what to do and\n"
     "waits until the actor holds the pose still (up to T seconds, default 15; a pose not held\n"
     "is asked again, N attempts in all, default 3). The server then solves; the result is\n"
-    "printed and, unless --dry-run, becomes the actor's body. --json writes the result.\n"
+    "printed and, unless --dry-run, becomes the actor's body. --json writes the result;\n"
+    "--poses-bvh writes the eight target poses on the actor's skeleton as BVH (one frame per\n"
+    "pose), for a display that shows the performer what to do.\n"
     "--reset forgets the actor's calibration. --import makes a calibration file (from\n"
     "'posecast-db calibrate --json', or --export) the actor's body; --export writes the actor's\n"
     "calibration as one (to keep, or to import on another server). Ctrl-C cancels the session.\n"
@@ -170,10 +174,28 @@ void PrintResult(const std::string& actor, const CalibrationOutcome& r) {
   for (const std::string& w : r.warnings) std::printf("warning: %s\n", w.c_str());
 }
 
+// The session's target poses on the actor's skeleton, one BVH frame per pose (1 fps).
+absl::Status WritePosesBvh(Client& client, const std::string& actor,
+                           const CalibrationSessionInfo& session, const std::string& path) {
+  absl::StatusOr<ActorSkeleton> skeleton = client.GetSkeleton(actor);
+  if (!skeleton.ok()) return skeleton.status();
+  Motion motion{"calibration_poses", skeleton->skeleton, 1.0, {}};
+  for (const CalibrationPoseInfo& pose : session.poses) {
+    if (static_cast<int>(pose.dof_values.size()) != motion.num_dofs()) {
+      return absl::FailedPreconditionError(absl::StrFormat(
+          "pose '%s' has %d DOF values for a skeleton of %d (is the server older than this "
+          "tool?)",
+          pose.name, pose.dof_values.size(), motion.num_dofs()));
+    }
+    motion.poses.insert(motion.poses.end(), pose.dof_values.begin(), pose.dof_values.end());
+  }
+  return WriteFileBytes(path, WriteBvh(motion));
+}
+
 int Run(const std::vector<std::string>& args) {
   auto flags = ToolFlags::Parse(args,
                                 {"server", "actor", "token-file", "tls-ca", "tls-server-name",
-                                 "timeout-s", "attempts", "json", "import", "export"},
+                                 "timeout-s", "attempts", "json", "import", "export", "poses-bvh"},
                                 {"dry-run", "reset", "quiet", "help"});
   if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
   if (flags->Has("help")) {
@@ -191,10 +213,10 @@ int Run(const std::vector<std::string>& args) {
   if (one_shot > 1) {
     return Fail("give one of --reset, --import and --export\n" + std::string(kUsage), kExitUsage);
   }
-  if (one_shot == 1 && (flags->Has("dry-run") || flags->Has("json"))) {
-    return Fail(
-        "--reset, --import and --export take no --dry-run or --json\n" + std::string(kUsage),
-        kExitUsage);
+  if (one_shot == 1 && (flags->Has("dry-run") || flags->Has("json") || flags->Has("poses-bvh"))) {
+    return Fail("--reset, --import and --export take no --dry-run, --json or --poses-bvh\n" +
+                    std::string(kUsage),
+                kExitUsage);
   }
   std::string import_text;
   if (flags->Has("import")) {
@@ -249,6 +271,15 @@ int Run(const std::vector<std::string>& args) {
   if (!session.ok()) return Fail(session.status().ToString());
   interrupts.SetSession(client->get(), session->session_id);
   const int num_poses = static_cast<int>(session->poses.size());
+  if (flags->Has("poses-bvh")) {
+    absl::Status written = WritePosesBvh(**client, actor, *session, flags->GetString("poses-bvh"));
+    if (!written.ok()) {
+      (void)(*client)->CancelCalibration(session->session_id);
+      return Fail(std::string(written.message()) + "; the calibration session was cancelled");
+    }
+    std::printf("the %d target poses are in %s\n", num_poses,
+                flags->GetString("poses-bvh").c_str());
+  }
   std::printf("calibrating '%s' (session %s): hold each of the %d poses still when asked\n",
               actor.c_str(), session->session_id.c_str(), num_poses);
   std::fflush(stdout);

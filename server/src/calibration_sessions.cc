@@ -47,7 +47,11 @@ absl::StatusOr<CalibrationSessions::Started> CalibrationSessions::Start(
     return absl::FailedPreconditionError(
         StrCat("calibration is unavailable: ", engine_->skeleton_model_error()));
   }
-  absl::StatusOr<std::vector<CalibrationPose>> poses = CalibrationPoses(model->template_skeleton());
+  // Posed on the actor's skeleton (its calibrated one, or the database's), so that a client can
+  // show each target on the skeleton GetSkeleton(actor) returns.
+  std::shared_ptr<const ActorBody> body = actor->body();
+  absl::StatusOr<std::vector<CalibrationPose>> poses =
+      CalibrationPoses(body ? body->skeleton : engine_->skeleton());
   if (!poses.ok()) return poses.status();
   std::lock_guard lock(mu_);
   if (stopping_) return absl::UnavailableError("the server is shutting down");

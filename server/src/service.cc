@@ -896,6 +896,7 @@ grpc::ServerUnaryReactor* PoseCastService::StartCalibration(
     pose->set_index(static_cast<int>(p));
     pose->set_name(started->poses[p].name);
     pose->set_instructions(started->poses[p].purpose);
+    pose->mutable_dof_values()->Add(started->poses[p].pose.begin(), started->poses[p].pose.end());
   }
   return Refuse(context, grpc::Status::OK);
 }

@@ -41,6 +41,17 @@ int c_calibration_check_errors(const char* server, const char* actor, c_calibrat
   out->out_of_range_pose_name_is_null =
       posecast_calibration_pose_name(session, out->num_poses) == NULL &&
       posecast_calibration_pose_name(session, -1) == NULL;
+  for (i = 0; i < out->num_poses && i < 16; ++i) {
+    const double* values = posecast_calibration_pose_dof_values(session, i, &out->pose_num_dofs[i]);
+    if (i == 4 && values != NULL && out->pose_num_dofs[i] <= 128) {
+      memcpy(out->squat_dofs, values, sizeof(double) * (size_t)out->pose_num_dofs[i]);
+    }
+  }
+  {
+    int n = -1;
+    out->out_of_range_dofs_null =
+        posecast_calibration_pose_dof_values(session, out->num_poses, &n) == NULL && n == 0;
+  }
   out->capture_no_frames = posecast_calibration_capture_pose(client, session, 0, 300, 0, NULL);
   copy_text(out->capture_no_frames_error, sizeof(out->capture_no_frames_error),
             posecast_last_error());

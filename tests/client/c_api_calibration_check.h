@@ -32,6 +32,9 @@ typedef struct c_calibration_errors {
   char first_pose[64];
   int instructions_present; /* every pose has non-empty instructions */
   int out_of_range_pose_name_is_null;
+  int pose_num_dofs[16];      /* posecast_calibration_pose_dof_values' count per pose */
+  double squat_dofs[128];     /* the squat's target pose (pose 5) */
+  int out_of_range_dofs_null; /* NULL and a count of 0 past the end */
 } c_calibration_errors;
 
 typedef struct c_calibration_summary {

@@ -55,6 +55,17 @@ TEST_F(CApiCalibrationTest, ErrorsMapToCStatusesWithTheServersMessage) {
   EXPECT_STREQ(e.first_pose, "t_pose");
   EXPECT_TRUE(e.instructions_present);
   EXPECT_TRUE(e.out_of_range_pose_name_is_null);
+  // Every target pose comes with its DOF values on the actor's (here the database's) skeleton.
+  const Skeleton skeleton = MakeDefaultSkeleton();
+  absl::StatusOr<std::vector<CalibrationPose>> targets = CalibrationPoses(skeleton);
+  ASSERT_TRUE(targets.ok()) << targets.status();
+  for (int p = 0; p < kNumCalibrationPoses; ++p) {
+    EXPECT_EQ(e.pose_num_dofs[p], skeleton.num_dofs()) << p;
+  }
+  for (int d = 0; d < skeleton.num_dofs(); ++d) {
+    EXPECT_NEAR(e.squat_dofs[d], (*targets)[4].pose[d], 1e-12) << skeleton.dof_names()[d];
+  }
+  EXPECT_TRUE(e.out_of_range_dofs_null);
   EXPECT_EQ(e.capture_no_frames, POSECAST_ERROR_FAILED_PRECONDITION);
   EXPECT_THAT(e.capture_no_frames_error, HasSubstr("no frames arrived from actor 'c_quiet'"));
   EXPECT_EQ(e.finish_missing, POSECAST_ERROR_FAILED_PRECONDITION);

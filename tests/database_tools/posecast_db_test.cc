@@ -19,7 +19,10 @@
 
 #include "posecast/core/amc.h"
 #include "posecast/core/asf.h"
+#include "posecast/core/bvh.h"
+#include "posecast/core/compare.h"
 #include "posecast/core/mirror.h"
+#include "posecast/core/procedural.h"
 
 extern char** environ;
 
@@ -682,6 +685,56 @@ void PosecastDbTest::MakeWalkSubjectAndModel(const std::string& seconds) {
   const ToolResult model =
       Run({"skeleton-model", "--out", Path("m.skm"), Path("walk.asf"), Path("big/big.asf")});
   ASSERT_EQ(model.exit_code, 0) << model.err;
+}
+
+TEST_F(PosecastDbTest, CalibrationPosesAreWrittenAsBvhAndJsonToShowTheActor) {
+  const ToolResult r =
+      Run({"calibration-poses", "--out", Path("poses.bvh"), "--json", Path("poses.json")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.out, ::testing::HasSubstr("\n5 squat         half squat"));
+  EXPECT_THAT(r.out, ::testing::HasSubstr("wrote " + Path("poses.bvh") +
+                                          " (8 poses on skeleton 'posecast-default-adult')"));
+  // The JSON: names, DOF names, the angles the poses are defined by.
+  const nlohmann::json j = nlohmann::json::parse(ReadText(dir_ / "poses.json"));
+  EXPECT_EQ(j["format"], "posecast-calibration-poses");
+  const Skeleton skeleton = MakeDefaultSkeleton();
+  ASSERT_EQ(j["dof_names"].size(), static_cast<size_t>(skeleton.num_dofs()));
+  ASSERT_EQ(j["poses"].size(), 8u);
+  std::vector<std::string> names;
+  for (const auto& p : j["poses"]) names.push_back(p["name"]);
+  EXPECT_THAT(names, ::testing::ElementsAre("t_pose", "a_pose", "arms_forward", "elbows_bent",
+                                            "squat", "lunge", "bend_forward", "head_turn"));
+  const int femur = *skeleton.FindDof("lfemur.rx"), knee = *skeleton.FindDof("rtibia.rx");
+  const int height = *skeleton.FindDof("root.ty");
+  EXPECT_NEAR(j["poses"][4]["pose"][femur].get<double>(), -70 * M_PI / 180, 1e-12);
+  EXPECT_NEAR(j["poses"][4]["pose"][knee].get<double>(), 100 * M_PI / 180, 1e-12);
+  EXPECT_LT(j["poses"][4]["pose"][height].get<double>(),
+            j["poses"][0]["pose"][height].get<double>());  // a squat stands lower
+  // The BVH is those poses, frame by frame.
+  Motion expected{"expected", skeleton, 1.0, {}};
+  for (const auto& p : j["poses"]) {
+    for (double v : p["pose"]) expected.poses.push_back(v);
+  }
+  absl::StatusOr<Motion> bvh = ReadBvh(Path("poses.bvh"));
+  ASSERT_TRUE(bvh.ok()) << bvh.status();
+  EXPECT_EQ(bvh->num_frames(), 8);
+  absl::StatusOr<MotionComparison> diff = CompareMotions(expected, *bvh);
+  ASSERT_TRUE(diff.ok()) << diff.status();
+  EXPECT_EQ(diff->frames_compared, 8);
+  EXPECT_LT(diff->max_position_mm, 0.01);
+
+  // Another skeleton; wrong uses say what is wrong.
+  const std::string tiny = (fs::path(POSECAST_TEST_DATA) / "tools/asf_amc/tiny.asf").string();
+  const ToolResult other = Run({"calibration-poses", "--asf", tiny, "--out", Path("t.bvh")});
+  EXPECT_EQ(other.exit_code, 1);
+  EXPECT_THAT(other.err, ::testing::HasSubstr("has no DOF 'lhumerus.rx' (the poses need a "
+                                              "CMU-topology skeleton)"));
+  EXPECT_FALSE(fs::exists(dir_ / "t.bvh"));
+  const ToolResult both =
+      Run({"calibration-poses", "--asf", tiny, "--model", Path("m.skm"), "--out", Path("t.bvh")});
+  EXPECT_EQ(both.exit_code, 2);
+  EXPECT_THAT(both.err, ::testing::HasSubstr("give --asf or --model, not both"));
+  EXPECT_EQ(Run({"calibration-poses"}).exit_code, 2);
 }
 
 TEST_F(PosecastDbTest, EvalSolvesWithTheCalibratedBodyAndSignalsFromTheTruth) {

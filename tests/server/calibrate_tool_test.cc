@@ -15,7 +15,10 @@
 #include <thread>
 #include <vector>
 
+#include "posecast/core/bvh.h"
+#include "posecast/core/compare.h"
 #include "posecast/core/file_io.h"
+#include "posecast/core/procedural.h"
 #include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_file.h"
 #include "posecast/synth/skeleton_model.h"
@@ -74,7 +77,8 @@ TEST_F(CalibrateToolTest, CalibratesALiveActorAndAppliesTheResult) {
   ASSERT_TRUE(stream.ok()) << stream.status();
   const std::string log = dir_->File("tool_alice.log");
   const std::string json = dir_->File("tool_alice.json");
-  const pid_t pid = SpawnProcess(Tool(actor, {"--json", json}), log);
+  const std::string poses_bvh = dir_->File("tool_alice_poses.bvh");
+  const pid_t pid = SpawnProcess(Tool(actor, {"--json", json, "--poses-bvh", poses_bvh}), log);
   // The performer starts once the tool asks for the first pose (it is listening by then).
   ASSERT_TRUE(WaitForOutput(log, "pose 1/8 't_pose'")) << ReadFile(log);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
@@ -94,6 +98,17 @@ TEST_F(CalibrateToolTest, CalibratesALiveActorAndAppliesTheResult) {
     EXPECT_THAT(output, HasSubstr(std::string("'") + pose + "'")) << pose;
   }
   EXPECT_THAT(output, HasSubstr("  held: "));
+  // The target poses it wrote for the stage display: the eight poses on the actor's skeleton
+  // (the database's, as the actor was not calibrated yet).
+  EXPECT_THAT(output, HasSubstr("the 8 target poses are in " + poses_bvh));
+  absl::StatusOr<Motion> shown = ReadBvh(poses_bvh);
+  ASSERT_TRUE(shown.ok()) << shown.status();
+  absl::StatusOr<Motion> targets = CalibrationPoseMotion(MakeDefaultSkeleton());
+  ASSERT_TRUE(targets.ok()) << targets.status();
+  absl::StatusOr<MotionComparison> diff = CompareMotions(*targets, *shown);
+  ASSERT_TRUE(diff.ok()) << diff.status();
+  EXPECT_EQ(diff->frames_compared, kNumCalibrationPoses);
+  EXPECT_LT(diff->max_position_mm, 0.01);
   EXPECT_THAT(output, HasSubstr("calibration converged in "));
   EXPECT_THAT(output, HasSubstr("and is now the body of 'tool_alice'"));
   EXPECT_THAT(output, HasSubstr("  lfemur "));
@@ -245,11 +260,15 @@ TEST_F(CalibrateToolTest, ResetAndUsageErrors) {
                      std::chrono::seconds(20)),
             2);
   EXPECT_THAT(ReadFile(log), HasSubstr("--timeout-s"));
-  EXPECT_EQ(WaitExit(SpawnProcess(Tool("tool_dave", {"--reset", "--dry-run"}), log),
-                     std::chrono::seconds(20)),
-            2);
-  EXPECT_THAT(ReadFile(log),
-              HasSubstr("--reset, --import and --export take no --dry-run or --json"));
+  for (const char* flag : {"--dry-run", "--poses-bvh"}) {
+    std::vector<std::string> extra = {"--reset", flag};
+    if (std::string(flag) == "--poses-bvh") extra.push_back(dir_->File("p.bvh"));
+    EXPECT_EQ(WaitExit(SpawnProcess(Tool("tool_dave", extra), log), std::chrono::seconds(20)), 2)
+        << flag;
+    EXPECT_THAT(ReadFile(log),
+                HasSubstr("--reset, --import and --export take no --dry-run, --json or "
+                          "--poses-bvh"));
+  }
   EXPECT_EQ(WaitExit(SpawnProcess({POSECAST_CALIBRATE_BIN, "--server", server_->address()}, log),
                      std::chrono::seconds(20)),
             2);

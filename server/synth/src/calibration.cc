@@ -56,7 +56,7 @@ const std::vector<PoseSpec>& PoseSpecs() {
        "A-pose's, pins the shoulder position in depth as well",
        {{"lhumerus.rx", 60}, {"lhumerus.rz", 90}, {"rhumerus.rx", 60}, {"rhumerus.rz", -90}}},
       {"elbows_bent",
-       "T-pose upper arms with the elbows bent 90 degrees and the wrists flexed 30 degrees: "
+       "T-pose upper arms with the elbows bent 90 degrees and the wrists flexed 60 degrees: "
        "separates humerus from forearm (radius) and the wrist bone from the hand sensor's offset",
        {{"lradius.rx", 90}, {"rradius.rx", 90}, {"lhand.rx", 60}, {"rhand.rx", 60}}},
       {"squat",

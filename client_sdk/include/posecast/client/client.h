@@ -104,6 +104,8 @@ struct CalibrationPoseInfo {
   int index = 0;
   std::string name;  // e.g. "t_pose"
   std::string instructions;
+  // The target pose on the actor's skeleton (GetSkeleton(actor)), to show the actor.
+  std::vector<double> dof_values;
 };
 struct CalibrationSessionInfo {
   std::string session_id;

@@ -225,6 +225,11 @@ int posecast_calibration_num_poses(const posecast_calibration* session);
 /* NULL when index is out of range. */
 const char* posecast_calibration_pose_name(const posecast_calibration* session, int index);
 const char* posecast_calibration_pose_instructions(const posecast_calibration* session, int index);
+/* The target pose on the actor's skeleton (posecast_get_skeleton(client, actor)), to show the
+ * actor: *num_dofs values (radians, metres), valid while the session handle lives; NULL when index
+ * is out of range. */
+const double* posecast_calibration_pose_dof_values(const posecast_calibration* session, int index,
+                                                   int* num_dofs);
 /* Blocks until the actor held pose `pose_index` (timeout_ms 0: the server's 10 s; min_frames 0:
  * a 1 s hold). POSECAST_ERROR_FAILED_PRECONDITION when it was not held (the message says why).
  * `out` may be NULL. */

@@ -51,7 +51,7 @@ class CalibrationSessions {
 
   struct Started {
     std::string session_id;
-    std::vector<CalibrationPose> poses;
+    std::vector<CalibrationPose> poses;  // posed on the actor's current skeleton
   };
   // FAILED_PRECONDITION when the server has no skeleton model.
   absl::StatusOr<Started> Start(const std::shared_ptr<Actor>& actor);
