@@ -106,17 +106,17 @@ void ConfigureLogging(bool json, const std::string& level) {
 
 namespace {
 
-// The tokens file again: `text` when the caller has read it already (the watch), else read now.
-// A file that does not load changes nothing (the previous tokens stay in force); streams of
-// removed tokens end at their next frame (PoseCastService::Recheck).
-void ReloadTokens(const std::string& path, const std::string* text, TokenStore* tokens,
-                  ServiceMetrics* metrics) {
+// Makes `text`, the tokens file as just read, the tokens in force. A file that could not be read
+// or does not load changes nothing (the previous tokens stay in force); streams of removed
+// tokens end at their next frame (PoseCastService::Recheck).
+void ReloadTokens(const std::string& path, const absl::StatusOr<std::string>& text,
+                  TokenStore* tokens, ServiceMetrics* metrics) {
   if (tokens == nullptr) {
     spdlog::warn("SIGHUP: authentication is off (no --tokens), nothing to reload");
     return;
   }
   absl::StatusOr<TokenTable> table =
-      text != nullptr ? TokenTable::Parse(*text, path) : TokenTable::Load(path);
+      text.ok() ? TokenTable::Parse(*text, path) : absl::StatusOr<TokenTable>(text.status());
   if (!table.ok()) {
     metrics->token_reload_failures.Add();
     metrics->tokens_stale.Set(1);
@@ -304,7 +304,7 @@ int RunServer(const ServerOptions& options) {
 
   // SIGHUP reloads the tokens; with --tokens-watch-s, so does a change of the file's content
   // (checked on every timeout of the wait; a file that failed to load is not retried until its
-  // content changes again).
+  // content changes again). What is loaded is what the watch compares with: it is read once.
   std::string tokens_seen;
   if (options.tokens_watch_s > 0) tokens_seen = ReadFileBytes(options.tokens_path).value_or("");
   const timespec watch{.tv_sec = std::max(1, options.tokens_watch_s), .tv_nsec = 0};
@@ -315,27 +315,15 @@ int RunServer(const ServerOptions& options) {
     } else if (sigwait(&signals, &signal_number) != 0) {
       break;
     }
-    if (signal_number == SIGHUP) {
-      // With the watch, what is loaded is what the next check compares with: read it once.
-      absl::StatusOr<std::string> now =
-          options.tokens_watch_s > 0 ? ReadFileBytes(options.tokens_path) : std::string();
-      if (options.tokens_watch_s > 0 && now.ok()) {
-        tokens_seen = *std::move(now);
-        ReloadTokens(options.tokens_path, &tokens_seen, tokens.get(), &metrics);
-      } else {
-        ReloadTokens(options.tokens_path, nullptr, tokens.get(), &metrics);  // reads (or says why)
-      }
-      continue;
+    if (signal_number > 0 && signal_number != SIGHUP) break;  // SIGINT / SIGTERM
+    // SIGHUP, or the watch's timeout (only --tokens-watch-s waits with one).
+    const absl::StatusOr<std::string> now = ReadFileBytes(options.tokens_path);
+    if (signal_number != SIGHUP) {  // the watch: reload only a changed file
+      if (!now.ok() || *now == tokens_seen) continue;
+      spdlog::info("tokens file {} changed", options.tokens_path);
     }
-    if (signal_number > 0) break;  // SIGINT / SIGTERM
-    if (options.tokens_watch_s > 0) {
-      absl::StatusOr<std::string> now = ReadFileBytes(options.tokens_path);
-      if (now.ok() && *now != tokens_seen) {
-        tokens_seen = *std::move(now);
-        spdlog::info("tokens file {} changed", options.tokens_path);
-        ReloadTokens(options.tokens_path, &tokens_seen, tokens.get(), &metrics);
-      }
-    }
+    if (now.ok()) tokens_seen = *now;
+    ReloadTokens(options.tokens_path, now, tokens.get(), &metrics);
   }
   loader.join();
   if (!load_status.ok()) {
