@@ -56,18 +56,14 @@ absl::StatusOr<CalibrationSessions::Started> CalibrationSessions::Start(
   std::lock_guard lock(mu_);
   if (stopping_) return absl::UnavailableError("the server is shutting down");
   // One session per actor: a new one replaces the old (an idle one; a busy one must end first).
-  for (auto it = sessions_.begin(); it != sessions_.end();) {
-    if (it->second.actor_name == actor->name()) {
-      if (it->second.busy) {
-        return absl::FailedPreconditionError(
-            StrCat("actor '", actor->name(), "' has calibration session '", it->first,
-                   "' with a capture or solve running; wait for it or cancel the session"));
-      }
-      spdlog::info("calibration session '{}' of actor '{}' replaced", it->first, actor->name());
-      it = sessions_.erase(it);
-    } else {
-      ++it;
+  if (const Session* open = SessionOfLocked(actor->name())) {
+    if (open->busy) {
+      return absl::FailedPreconditionError(
+          StrCat("actor '", actor->name(), "' has calibration session '", open->id,
+                 "' with a capture or solve running; wait for it or cancel the session"));
     }
+    spdlog::info("calibration session '{}' of actor '{}' replaced", open->id, actor->name());
+    EndSessionLocked(open->id, "");  // idle: no capture to tell
   }
   static thread_local std::mt19937_64 random(std::random_device{}());
   Session session;

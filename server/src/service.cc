@@ -33,6 +33,20 @@ grpc::Status ToGrpc(const absl::Status& status) {
   return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
 }
 
+// The completion of a unary call whose result arrives later (from the calibration thread): the
+// error finishes the call, or `fill(result)` writes the response and the call finishes OK.
+template <typename Result, typename Fill>
+auto FinishWith(grpc::ServerUnaryReactor* reactor, Fill fill) {
+  return [reactor, fill = std::move(fill)](absl::StatusOr<Result> result) {
+    if (!result.ok()) {
+      reactor->Finish(ToGrpc(result.status()));
+      return;
+    }
+    fill(*result);
+    reactor->Finish(grpc::Status::OK);
+  };
+}
+
 grpc::Status NotReady() {
   return grpc::Status(grpc::StatusCode::UNAVAILABLE, "the database is still loading");
 }
@@ -732,17 +746,12 @@ grpc::ServerUnaryReactor* PoseCastService::DeleteActor(grpc::CallbackServerConte
   // order with imports and resets.
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   calibrations_->Delete(
-      request->actor(), [reactor, response](absl::StatusOr<Engine::Deleted> deleted) {
-        if (!deleted.ok()) {
-          reactor->Finish(ToGrpc(deleted.status()));
-          return;
-        }
-        response->set_was_calibrated(deleted->was_calibrated);
-        response->set_calibration_json(std::move(deleted->calibration_json));
-        response->set_subscribers_ended(deleted->subscribers_ended);
-        response->set_calibration_sessions_cancelled(deleted->calibration_sessions_cancelled);
-        reactor->Finish(grpc::Status::OK);
-      });
+      request->actor(), FinishWith<Engine::Deleted>(reactor, [response](Engine::Deleted& deleted) {
+        response->set_was_calibrated(deleted.was_calibrated);
+        response->set_calibration_json(std::move(deleted.calibration_json));
+        response->set_subscribers_ended(deleted.subscribers_ended);
+        response->set_calibration_sessions_cancelled(deleted.calibration_sessions_cancelled);
+      }));
   return reactor;
 }
 
@@ -912,18 +921,13 @@ grpc::ServerUnaryReactor* PoseCastService::CapturePose(grpc::CallbackServerConte
   calibrations_->Capture(request->session_id(), request->pose_index(),
                          static_cast<int>(std::min<uint32_t>(request->frames(), 1u << 30)),
                          static_cast<int>(std::min<uint32_t>(request->timeout_ms(), 1u << 30)),
-                         [reactor, response](absl::StatusOr<CaptureOutcome> outcome) {
-                           if (!outcome.ok()) {
-                             reactor->Finish(ToGrpc(outcome.status()));
-                             return;
-                           }
-                           response->set_pose_index(outcome->pose_index);
-                           response->set_frames_used(outcome->frames_used);
-                           response->set_poses_captured(outcome->poses_captured);
-                           response->set_poses_remaining(outcome->poses_remaining);
-                           response->set_hold_s(outcome->hold_s);
-                           reactor->Finish(grpc::Status::OK);
-                         });
+                         FinishWith<CaptureOutcome>(reactor, [response](CaptureOutcome& outcome) {
+                           response->set_pose_index(outcome.pose_index);
+                           response->set_frames_used(outcome.frames_used);
+                           response->set_poses_captured(outcome.poses_captured);
+                           response->set_poses_remaining(outcome.poses_remaining);
+                           response->set_hold_s(outcome.hold_s);
+                         }));
   return reactor;
 }
 
@@ -936,14 +940,9 @@ grpc::ServerUnaryReactor* PoseCastService::FinishCalibration(
   }
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   calibrations_->Finish(request->session_id(), request->apply(),
-                        [reactor, response](absl::StatusOr<FinishOutcome> outcome) {
-                          if (!outcome.ok()) {
-                            reactor->Finish(ToGrpc(outcome.status()));
-                            return;
-                          }
-                          FillCalibrationResult(*outcome, response);
-                          reactor->Finish(grpc::Status::OK);
-                        });
+                        FinishWith<FinishOutcome>(reactor, [response](FinishOutcome& outcome) {
+                          FillCalibrationResult(outcome, response);
+                        }));
   return reactor;
 }
 
@@ -967,14 +966,7 @@ grpc::ServerUnaryReactor* PoseCastService::OnCalibrationThread(grpc::CallbackSer
     return Refuse(context, found);
   }
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  post(std::move(actor), [reactor, fill](absl::StatusOr<Result> result) {
-    if (!result.ok()) {
-      reactor->Finish(ToGrpc(result.status()));
-      return;
-    }
-    fill(*result);
-    reactor->Finish(grpc::Status::OK);
-  });
+  post(std::move(actor), FinishWith<Result>(reactor, std::move(fill)));
   return reactor;
 }
 
