@@ -75,9 +75,10 @@ class FdLink final : public Link {
       if (r < 0 && errno == EINTR) continue;
       if (r < 0) return absl::UnavailableError(StrCat(description_, ": poll failed: ", Errno()));
       if (r == 0) return size_t{0};
-      if (p.revents & (POLLERR | POLLNVAL)) {
-        return absl::UnavailableError(StrCat(description_, ": link error"));
+      if (p.revents & POLLNVAL) {
+        return absl::UnavailableError(StrCat(description_, ": the descriptor is not open"));
       }
+      // On POLLERR (a pty whose other end closed, a USB-serial adapter pulled) the read says why.
       const ssize_t n = ::read(fd_, buffer.data(), buffer.size());
       if (n > 0) return size_t(n);
       if (n == 0 && ((p.revents & POLLHUP) || !is_tty_)) {
@@ -88,6 +89,9 @@ class FdLink final : public Link {
       }
       if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) {
         return absl::UnavailableError(StrCat(description_, ": read failed: ", Errno()));
+      }
+      if (p.revents & POLLERR) {
+        return absl::UnavailableError(StrCat(description_, ": link error (POLLERR)"));
       }
       if (absl::Now() >= deadline) return size_t{0};
     }
