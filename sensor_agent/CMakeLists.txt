@@ -19,6 +19,7 @@ add_library(posecast_agent_core
   src/frame_buffer.cc
   src/hid_report.cc
   src/recording.cc
+  src/reopening_source.cc
   src/replay.cc
   src/runner.cc
   src/simulate.cc

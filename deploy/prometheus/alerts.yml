@@ -116,8 +116,9 @@ groups:
           summary: "posecast actor {{ $labels.actor }} receives no sensor frames on {{ $labels.instance }} although its publisher is connected"
           description: >-
             The actor's Publish stream is open but no frame was accepted for it for a minute: its
-            agent's trackers stopped delivering (serial link, tracker power), the agent hangs, or
-            every frame is rejected (posecast_actor_frames_rejected_total; PosecastFramesRejected).
+            agent's trackers stopped delivering (the agent logs each lost tracker link and keeps
+            opening it again: check the cable, adapter and tracker power), the agent hangs, or every
+            frame is rejected (posecast_actor_frames_rejected_total; PosecastFramesRejected).
 
       - alert: PosecastActorWithoutPublisher
         expr: posecast_actor_publishers == 0

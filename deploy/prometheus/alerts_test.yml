@@ -224,8 +224,9 @@ tests:
               summary: "posecast actor alice receives no sensor frames on a:9464 although its publisher is connected"
               description: >-
                 The actor's Publish stream is open but no frame was accepted for it for a minute: its
-                agent's trackers stopped delivering (serial link, tracker power), the agent hangs, or
-                every frame is rejected (posecast_actor_frames_rejected_total; PosecastFramesRejected).
+                agent's trackers stopped delivering (the agent logs each lost tracker link and keeps
+                opening it again: check the cable, adapter and tracker power), the agent hangs, or every
+                frame is rejected (posecast_actor_frames_rejected_total; PosecastFramesRejected).
 
   # Two actors with a publisher each; bob's agent disconnects at minute 5 (the server-wide
   # publisher count would still look healthy if another stream had two actors).

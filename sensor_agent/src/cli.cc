@@ -14,6 +14,7 @@
 #include "posecast/agent/flags.h"
 #include "posecast/agent/hid_source.h"
 #include "posecast/agent/is900_source.h"
+#include "posecast/agent/reopening_source.h"
 #include "posecast/agent/replay.h"
 #include "posecast/agent/simulate.h"
 #include "posecast/agent/simulate_is900.h"
@@ -40,7 +41,9 @@ struct Subcommand {
   std::vector<FlagSpec> flags;  // the subcommand's own
   bool uplink = true;           // takes the UPLINK flags and runs the agent loop
   std::vector<std::string> required;
-  std::function<SourceOrError(const Flags&)> make_source;
+  // `log` takes notices while the agent runs (e.g. a lost tracker link).
+  std::function<SourceOrError(const Flags&, const std::function<void(const std::string&)>& log)>
+      make_source;
   // For subcommands without an uplink (simulate-is900): the whole command.
   std::function<int(const Flags&, std::ostream&, std::ostream&, RunControl&)> run;
 };
@@ -77,7 +80,7 @@ std::vector<FlagSpec> AllFlags(const Subcommand& c) {
 SourceOrError UsageError(absl::Status s) { return {nullptr, std::move(s), true}; }
 SourceOrError RuntimeError(absl::Status s) { return {nullptr, std::move(s), false}; }
 
-SourceOrError MakeSimulate(const Flags& flags) {
+SourceOrError MakeSimulate(const Flags& flags, const std::function<void(const std::string&)>&) {
   SimulateOptions options;
   absl::StatusOr<double> rate = flags.GetDouble("rate", 40.0, 0.001, 1000.0);
   if (!rate.ok()) return UsageError(rate.status());
@@ -97,7 +100,7 @@ SourceOrError MakeSimulate(const Flags& flags) {
   return {*std::move(source), absl::OkStatus(), false};
 }
 
-SourceOrError MakeReplay(const Flags& flags) {
+SourceOrError MakeReplay(const Flags& flags, const std::function<void(const std::string&)>&) {
   absl::StatusOr<Recording> recording = ReadRecording(flags.Get("file"));
   if (!recording.ok()) return RuntimeError(recording.status());
   const bool realtime = flags.Has("realtime");
@@ -133,12 +136,55 @@ const FlagSpec kMapFlag = {"map", "FILE",
                            "station -> site map (default 1 head, 2 torso, 3 left_hand, "
                            "4 right_hand, 5 left_ankle, 6 right_ankle)"};
 
+const std::vector<FlagSpec>& LinkFlags() {
+  static const std::vector<FlagSpec> flags = {
+      {"link-retry-max-ms", "MS",
+       "when the tracker link is lost, open it again (setup included) with backoff from 250 ms "
+       "up to MS (default 5000; 0: exit 1 instead)"},
+      {"link-idle-ms", "MS",
+       "a link that delivers no frame for MS counts as lost (default 3000; 0: never)"},
+  };
+  return flags;
+}
+
+std::vector<FlagSpec> WithLinkFlags(std::vector<FlagSpec> flags) {
+  flags.insert(flags.end(), LinkFlags().begin(), LinkFlags().end());
+  return flags;
+}
+
+// Opens a live tracker source with `open(options)`, wrapped so that it survives losing its link
+// (LinkFlags). The flags are checked before the device is touched.
+template <typename Options, typename Source>
+SourceOrError OpenLive(const Flags& flags, const std::function<void(const std::string&)>& log,
+                       const Options& options,
+                       absl::StatusOr<std::unique_ptr<Source>> (*open)(const Options&)) {
+  absl::StatusOr<int64_t> retry_max = flags.GetInt("link-retry-max-ms", 5000, 0, 600000);
+  absl::StatusOr<int64_t> idle = flags.GetInt("link-idle-ms", 3000, 0, 3600000);
+  for (const absl::Status& s : {retry_max.status(), idle.status()}) {
+    if (!s.ok()) return UsageError(s);
+  }
+  ReopenOptions reopen;
+  reopen.max_backoff = std::chrono::milliseconds(*retry_max);
+  reopen.initial_backoff = std::min(reopen.initial_backoff, reopen.max_backoff);
+  reopen.idle_limit = std::chrono::milliseconds(*idle);
+  reopen.log = log;
+  absl::StatusOr<std::unique_ptr<Source>> first = open(options);
+  if (!first.ok()) return RuntimeError(first.status());
+  auto again = [options, open]() -> absl::StatusOr<std::unique_ptr<FrameSource>> {
+    absl::StatusOr<std::unique_ptr<Source>> source = open(options);
+    if (!source.ok()) return source.status();
+    return std::unique_ptr<FrameSource>(*std::move(source));
+  };
+  return {std::make_unique<ReopeningSource>(*std::move(first), std::move(again), reopen),
+          absl::OkStatus(), false};
+}
+
 absl::StatusOr<StationMap> MapFromFlags(const Flags& flags) {
   if (!flags.Has("map")) return StationMap::Default();
   return StationMap::Read(flags.Get("map"));
 }
 
-SourceOrError MakeIs900(const Flags& flags) {
+SourceOrError MakeIs900(const Flags& flags, const std::function<void(const std::string&)>& log) {
   Is900SourceOptions o;
   if (flags.Has("device") == flags.Has("tcp")) {
     return UsageError(absl::InvalidArgumentError("give exactly one of --device and --tcp"));
@@ -169,12 +215,10 @@ SourceOrError MakeIs900(const Flags& flags) {
   absl::StatusOr<StationMap> map = MapFromFlags(flags);
   if (!map.ok()) return RuntimeError(map.status());
   o.map = *map;
-  auto source = Is900Source::Open(o);
-  if (!source.ok()) return RuntimeError(source.status());
-  return {*std::move(source), absl::OkStatus(), false};
+  return OpenLive(flags, log, o, &Is900Source::Open);
 }
 
-SourceOrError MakeHid(const Flags& flags) {
+SourceOrError MakeHid(const Flags& flags, const std::function<void(const std::string&)>& log) {
   HidSourceOptions o;
   absl::StatusOr<int64_t> vid = flags.GetHexOrInt("vid", 0, 0xffff);
   absl::StatusOr<int64_t> pid = flags.GetHexOrInt("pid", 0, 0xffff);
@@ -197,9 +241,7 @@ SourceOrError MakeHid(const Flags& flags) {
     *p = server.position_m;
     *q = server.orientation;
   };
-  auto source = HidSource::Open(o);
-  if (!source.ok()) return RuntimeError(source.status());
-  return {*std::move(source), absl::OkStatus(), false};
+  return OpenLive(flags, log, o, &HidSource::Open);
 }
 
 int RunSimulateIs900(const Flags& flags, std::ostream& out, std::ostream& err,
@@ -284,15 +326,18 @@ const std::vector<Subcommand>& Subcommands() {
         "Reads an InterSense IS-900 over a serial port (raw 8N1) or a TCP byte stream: runs the\n"
         "setup sequence for the mapped stations (output list 2,11,21,40,1), decodes the records,\n"
         "maps stations to sites and converts the tracker frame (X forward, Y right, Z down) to\n"
-        "the server frame (metres, Y up). --record saves the raw bytes with arrival times.",
-        {{"device", "PATH", "serial device, e.g. /dev/ttyUSB0 (or a simulate-is900 --link)"},
-         {"baud", "N", "serial rate (default 115200; 0: probe 115200 … 9600)"},
-         {"tcp", "HOST:PORT", "a serial-to-Ethernet bridge carrying the same byte stream"},
-         kMapFlag,
-         {"units", "cm|inches", "tracker position units to configure (default cm)"},
-         {"format", "binary|ascii", "record format to configure (default binary)"},
-         kTrackerOriginFlag,
-         {"silence-ms", "MS", "a station with no record for this long is silent (default 250)"}},
+        "the server frame (metres, Y up). --record saves the raw bytes with arrival times. A lost\n"
+        "link (adapter unplugged, tracker power-cycled) is opened and set up again with backoff.",
+        WithLinkFlags(
+            {{"device", "PATH", "serial device, e.g. /dev/ttyUSB0 (or a simulate-is900 --link)"},
+             {"baud", "N", "serial rate (default 115200; 0: probe 115200 … 9600)"},
+             {"tcp", "HOST:PORT", "a serial-to-Ethernet bridge carrying the same byte stream"},
+             kMapFlag,
+             {"units", "cm|inches", "tracker position units to configure (default cm)"},
+             {"format", "binary|ascii", "record format to configure (default binary)"},
+             kTrackerOriginFlag,
+             {"silence-ms", "MS",
+              "a station with no record for this long is silent (default 250)"}}),
         true,
         {},
         MakeIs900,
@@ -303,14 +348,15 @@ const std::vector<Subcommand>& Subcommands() {
         "--actor NAME [...]",
         "Reads an InterSense-style USB tracker through hidapi (hidraw). The report layout is\n"
         "posecast's own (docs/agent.md: one station per report, 0.1 mm positions, Q14\n"
-        "quaternion, tracker frame).",
-        {{"vid", "0xVVVV", "USB vendor id (required)"},
-         {"pid", "0xPPPP", "USB product id (required)"},
-         {"path", "P", "this hidraw device path when several match (default: the first)"},
-         {"report-id", "N", "report id of the tracker reports (default 1)"},
-         {"unnumbered", "", "the device does not number its reports (no report id byte)"},
-         kMapFlag,
-         kTrackerOriginFlag},
+        "quaternion, tracker frame). A device that goes away is opened again with backoff.",
+        WithLinkFlags(
+            {{"vid", "0xVVVV", "USB vendor id (required)"},
+             {"pid", "0xPPPP", "USB product id (required)"},
+             {"path", "P", "this hidraw device path when several match (default: the first)"},
+             {"report-id", "N", "report id of the tracker reports (default 1)"},
+             {"unnumbered", "", "the device does not number its reports (no report id byte)"},
+             kMapFlag,
+             kTrackerOriginFlag}),
         true,
         {"vid", "pid"},
         MakeHid,
@@ -462,7 +508,7 @@ int RunWithUplink(const Subcommand& command, const Flags& flags, std::ostream& o
   if (!uplink_options.ok()) {
     return fail(usage ? kExitUsage : kExitRuntimeError, uplink_options.status());
   }
-  SourceOrError made = command.make_source(flags);
+  SourceOrError made = command.make_source(flags, run.log);
   if (!made.status.ok()) return fail(made.usage ? kExitUsage : kExitRuntimeError, made.status);
   FrameSource& source = *made.source;
 

@@ -116,6 +116,64 @@ TEST_F(AgentE2eTest, RawIs900RecordingReplaysThroughTheCli) {
   EXPECT_EQ(stats["uplink"]["accepted"], stats["frames_read"]);
 }
 
+// The tracker's link goes away mid-take (the simulator exits: its pty hangs up and its symlink
+// goes, as when a USB-serial adapter is pulled) and comes back (a new simulator on the same
+// path): the agent opens it again and runs the setup, poses flow again, the Publish stream
+// stayed open all along, and the raw recording spans the outage.
+TEST_F(AgentE2eTest, ALostTrackerLinkIsOpenedAgainWithoutDroppingTheStream) {
+  auto sim = StartSimulator({});
+  Process agent({kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor",
+                 "relink", "--link-retry-max-ms", "400", "--stats-interval", "1", "--record",
+                 dir_.File("raw.pcrec"), "--stats-json", dir_.File("agent.json")},
+                dir_.File("agent.log"));
+  testing::PoseCounter poses(server_.address(), "relink");
+  ASSERT_TRUE(poses.ok());
+  ASSERT_TRUE(poses.WaitFor(30, seconds(30))) << agent.log();
+  sim->Signal(SIGTERM);
+  ASSERT_EQ(sim->Wait(seconds(20)), 0) << sim->log();
+  ASSERT_TRUE(
+      Eventually([&] { return agent.log().find("link lost") != std::string::npos; }, seconds(20)))
+      << agent.log();
+  EXPECT_THAT(agent.log(), HasSubstr("link lost: serial " + link_));
+  std::this_thread::sleep_for(milliseconds(1500));  // a few failed attempts: no device
+  ASSERT_TRUE(agent.running()) << agent.log();
+  EXPECT_THAT(agent.log(), HasSubstr("still down after"));
+  EXPECT_THAT(agent.log(), HasSubstr(link_));  // the attempts name the missing device
+  const uint64_t before = poses.count();
+  sim = StartSimulator({});
+  ASSERT_TRUE(Eventually([&] { return agent.log().find("link open again") != std::string::npos; },
+                         seconds(20)))
+      << agent.log();
+  EXPECT_TRUE(poses.WaitFor(before + 30, seconds(30))) << agent.log();
+  agent.Signal(SIGTERM);
+  ASSERT_EQ(agent.Wait(seconds(20)), 0) << agent.log();
+  sim->Signal(SIGTERM);
+  EXPECT_EQ(sim->Wait(seconds(20)), 0);
+  const nlohmann::json stats = ReadJson(dir_.File("agent.json"));
+  ASSERT_TRUE(stats.is_object()) << agent.log();
+  const nlohmann::json& c = stats["source_counters"];
+  EXPECT_EQ(c["link_failures"], 1) << c.dump();
+  EXPECT_EQ(c["link_reopens"], 1);
+  EXPECT_GE(c["link_open_attempts"].get<int>(), 2);  // at least one while the device was gone
+  EXPECT_EQ(c["link_down"], 0);
+  EXPECT_GE(c["link_down_ms"].get<int>(), 1500);
+  EXPECT_EQ(stats["uplink"]["streams"], 1);  // the server never saw the outage as a disconnect
+  EXPECT_EQ(stats["uplink"]["rejected"], 0);
+  EXPECT_EQ(stats["uplink"]["accepted"], stats["frames_read"]);
+  // The recording holds both links' bytes: its replay decodes the same frames, give or take a
+  // partial cycle at each end and at the junction.
+  std::string out;
+  ASSERT_EQ(testing::Run(
+                {kAgent, "replay", "--file", dir_.File("raw.pcrec"), "--server", server_.address(),
+                 "--actor", "relink-replay", "--stats-json", dir_.File("replay.json")},
+                &out, seconds(60)),
+            0)
+      << out;
+  const nlohmann::json replay = ReadJson(dir_.File("replay.json"));
+  const int live = stats["frames_read"].get<int>();
+  EXPECT_NEAR(replay["frames_read"].get<int>(), live, 4) << replay.dump(2);
+}
+
 TEST(AgentCliHelpTest, EveryCommandHasHelpAndHidWithoutADeviceFails) {
   std::string out;
   for (const char* command : {"is900", "hid", "replay", "simulate", "simulate-is900"}) {
@@ -142,6 +200,14 @@ TEST(AgentCliHelpTest, EveryCommandHasHelpAndHidWithoutADeviceFails) {
                          &out),
             1);
   EXPECT_THAT(out, HasSubstr("/nonexistent/tty"));
+  // The link flags are checked before the device is touched.
+  EXPECT_EQ(testing::Run({kAgent, "is900", "--device", "/nonexistent/tty", "--link-retry-max-ms",
+                          "-5", "--server", "127.0.0.1:1", "--actor", "a"},
+                         &out),
+            2);
+  EXPECT_THAT(out, HasSubstr("--link-retry-max-ms"));
+  EXPECT_EQ(testing::Run({kAgent, "is900", "--help"}, &out), 0);
+  EXPECT_THAT(out, HasSubstr("--link-idle-ms"));
   EXPECT_EQ(
       testing::Run({kAgent, "simulate-is900", "--link", "/tmp/x", "--faults", "meteor"}, &out), 2);
   EXPECT_THAT(out, HasSubstr("unknown fault 'meteor'"));

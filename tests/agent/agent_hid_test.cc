@@ -5,6 +5,7 @@
 
 #include "fake_hidapi.h"
 #include "posecast/agent/hid_source.h"
+#include "posecast/agent/reopening_source.h"
 
 namespace posecast::agent {
 namespace {
@@ -151,6 +152,48 @@ TEST_F(HidSourceTest, AReadErrorIsFatalAndNamesTheDevice) {
   ASSERT_FALSE(r.ok());
   EXPECT_THAT(r.status().message(),
               HasSubstr("/dev/hidraw3: hid_read_timeout failed: device disconnected (fake)"));
+}
+
+// What the agent does with the error above: the device is closed, opened again (found again by
+// VID/PID) and read from where it left off.
+TEST_F(HidSourceTest, AnUnpluggedDeviceIsOpenedAgainByTheAgent) {
+  std::vector<Step> steps;
+  for (int station = 1; station <= 6; ++station) steps.push_back(ReportStep(station, 1, 200, 0.0));
+  steps.push_back(Step{Step::kError, {}});
+  for (int station = 1; station <= 6; ++station) steps.push_back(ReportStep(station, 2, 200, 5.0));
+  fake_hid::Script("/dev/hidraw3", steps);
+  auto first = HidSource::Open(Options());
+  ASSERT_TRUE(first.ok()) << first.status();
+  ReopenOptions options;
+  options.initial_backoff = milliseconds(1);
+  options.max_backoff = milliseconds(10);
+  std::vector<std::string> log;
+  options.log = [&](const std::string& line) { log.push_back(line); };
+  ReopeningSource source(
+      *std::move(first),
+      [this]() -> absl::StatusOr<std::unique_ptr<FrameSource>> {
+        auto again = HidSource::Open(Options());
+        if (!again.ok()) return again.status();
+        return std::unique_ptr<FrameSource>(*std::move(again));
+      },
+      options);
+  std::vector<double> xs;  // site 0's y after the swap: the report's x
+  AgentFrame frame;
+  for (int i = 0; i < 200 && xs.size() < 2; ++i) {
+    auto r = source.Next(milliseconds(10), &frame);
+    ASSERT_TRUE(r.ok()) << r.status();
+    if (*r == ReadResult::kFrame) xs.push_back(frame.sites[0].position_m.y());
+  }
+  ASSERT_EQ(xs.size(), 2u) << ::testing::PrintToString(log);
+  EXPECT_NEAR(xs[0], 1.0, 1e-9);
+  EXPECT_NEAR(xs[1], 6.0, 1e-9);  // from the device opened again
+  EXPECT_EQ(fake_hid::opens(), 2);
+  EXPECT_EQ(fake_hid::closes(), 1);
+  ASSERT_EQ(log.size(), 2u);
+  EXPECT_THAT(log[0], HasSubstr("link lost: /dev/hidraw3: hid_read_timeout failed: device "
+                                "disconnected (fake)"));
+  EXPECT_THAT(log[1], HasSubstr("link open again"));
+  EXPECT_EQ(source.counters().at("link_reopens"), 1u);
 }
 
 }  // namespace
