@@ -233,6 +233,7 @@ SourceOrError MakeHid(const Flags& flags, const std::function<void(const std::st
   o.path = flags.Get("path");
   o.format.numbered = !flags.Has("unnumbered");
   o.format.report_id = static_cast<uint8_t>(*report_id);
+  o.device_time = !flags.Has("arrival-time");
   absl::StatusOr<StationMap> map = MapFromFlags(flags);
   if (!map.ok()) return RuntimeError(map.status());
   o.map = *map;
@@ -355,6 +356,9 @@ const std::vector<Subcommand>& Subcommands() {
              {"path", "P", "this hidraw device path when several match (default: the first)"},
              {"report-id", "N", "report id of the tracker reports (default 1)"},
              {"unnumbered", "", "the device does not number its reports (no report id byte)"},
+             {"arrival-time", "",
+              "capture time = report arrival (default: the report's device time mapped to host "
+              "time; use for devices whose report time is not a running clock)"},
              kMapFlag,
              kTrackerOriginFlag}),
         true,

@@ -2,6 +2,8 @@
 
 #include <hidapi/hidapi.h>
 
+#include <chrono>
+#include <cmath>
 #include <cwchar>
 
 #include "posecast/agent/runner.h"
@@ -15,6 +17,19 @@ std::string Narrow(const wchar_t* w) {
   if (w == nullptr) return out;
   for (; *w != 0; ++w) out.push_back(*w < 0x80 ? static_cast<char>(*w) : '?');
   return out;
+}
+
+int64_t SteadyNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+// Device times are exact microsecond counts, not float32 seconds: never treat them as quantised.
+is900::TrackerClockOptions DeviceClockOptions() {
+  is900::TrackerClockOptions o;
+  o.timestamp_resolution_s = 1e9;
+  return o;
 }
 
 std::string VidPid(uint16_t vid, uint16_t pid) {
@@ -63,6 +78,30 @@ absl::StatusOr<size_t> HidDevice::Read(std::span<uint8_t> buffer, int timeout_ms
         StrCat(path_, ": hid_read_timeout failed: ", Narrow(hid_error(device_))));
   }
   return static_cast<size_t>(n);
+}
+
+HidSource::HidSource(const HidSourceOptions& options, std::unique_ptr<HidDevice> device)
+    : options_(options),
+      device_(std::move(device)),
+      assembler_(options.map),
+      clock_(DeviceClockOptions()),
+      steady_to_unix_ns_(UnixNowNs() - SteadyNowNs()) {
+  if (!options_.steady_now_ns) options_.steady_now_ns = SteadyNowNs;
+}
+
+int64_t HidSource::CaptureNs(uint32_t device_time_us, int64_t arrival_steady_ns) {
+  if (!options_.device_time) return arrival_steady_ns + steady_to_unix_ns_;
+  // One clock for all stations; a signed difference unwraps the u32 and keeps a report stamped
+  // a little before the previous one (another station) in place.
+  if (have_device_time_) {
+    device_time_us_ += static_cast<int32_t>(device_time_us - last_device_time_us_);
+  } else {
+    device_time_us_ = device_time_us;
+    have_device_time_ = true;
+  }
+  last_device_time_us_ = device_time_us;
+  const double host_s = clock_.Update(device_time_us_ * 1e-6, arrival_steady_ns * 1e-9);
+  return std::llround(host_s * 1e9) + steady_to_unix_ns_;
 }
 
 absl::StatusOr<std::unique_ptr<HidSource>> HidSource::Open(const HidSourceOptions& options) {
@@ -114,7 +153,7 @@ absl::StatusOr<ReadResult> HidSource::Next(std::chrono::milliseconds timeout, Ag
     last = sample->counter;
     StationSample s;
     s.station = sample->station;
-    s.t_ns = UnixNowNs();
+    s.t_ns = CaptureNs(sample->device_time_us, options_.steady_now_ns());
     s.reading.position_m = sample->position_tracker_m;
     s.reading.orientation = sample->orientation_tracker;
     options_.to_server(&s.reading.position_m, &s.reading.orientation);
@@ -128,7 +167,7 @@ absl::StatusOr<ReadResult> HidSource::Next(std::chrono::milliseconds timeout, Ag
 
 std::string HidSource::Describe() const {
   return StrCat("HID tracker ", VidPid(options_.vendor_id, options_.product_id), " at ",
-                device_->path());
+                device_->path(), options_.device_time ? " (device clock)" : " (arrival times)");
 }
 
 SourceCounters HidSource::counters() const {
@@ -137,7 +176,9 @@ SourceCounters HidSource::counters() const {
           {"bad_reports", bad_reports_},
           {"lost_reports", lost_reports_},
           {"unmapped_samples", a.unmapped_samples},
-          {"incomplete_frames", a.incomplete_frames}};
+          {"incomplete_frames", a.incomplete_frames},
+          {"clock_outliers", clock_.outliers()},
+          {"clock_resets", clock_.resets()}};
 }
 
 }  // namespace posecast::agent

@@ -23,8 +23,10 @@ void SwapXy(Eigen::Vector3d* p, Eigen::Quaterniond* q) {
   *q = Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY())) * *q;
 }
 
-Step ReportStep(int station, uint16_t counter, uint8_t status = 200, double x = 0.0) {
+Step ReportStep(int station, uint16_t counter, uint8_t status = 200, double x = 0.0,
+                uint32_t device_time_us = 0) {
   HidSample s;
+  s.device_time_us = device_time_us;
   s.station = station;
   s.counter = counter;
   s.tracking_status = status;
@@ -194,6 +196,68 @@ TEST_F(HidSourceTest, AnUnpluggedDeviceIsOpenedAgainByTheAgent) {
                                 "disconnected (fake)"));
   EXPECT_THAT(log[1], HasSubstr("link open again"));
   EXPECT_EQ(source.counters().at("link_reopens"), 1u);
+}
+
+// 120 cycles at 60 Hz whose device clock wraps after one second (u32 microseconds), read with
+// 5–9 ms of arrival latency jitter: the capture times follow the device clock (a steady 16.667 ms
+// apart, across the wrap), not the jittery arrivals; --arrival-time gives the arrivals.
+TEST_F(HidSourceTest, CaptureTimesFollowTheDeviceClockNotTheArrivalJitter) {
+  constexpr int kCycles = 120;
+  constexpr uint32_t kStartUs = 0xffffffffu - 1'000'000u;  // wraps at cycle 60
+  std::vector<Step> steps;
+  std::vector<int64_t> arrivals;  // injected steady clock, one reading per report
+  uint64_t jitter = 12345;
+  for (int k = 0; k < kCycles; ++k) {
+    const int64_t device_us = int64_t{k} * 1'000'000 / 60;
+    for (int station = 1; station <= 6; ++station) {
+      steps.push_back(ReportStep(station, static_cast<uint16_t>(k), 200, 0.0,
+                                 static_cast<uint32_t>(kStartUs + device_us)));
+      jitter = jitter * 6364136223846793005ull + 1442695040888963407ull;
+      const int64_t late_us = 5000 + static_cast<int64_t>((jitter >> 33) % 4000);
+      arrivals.push_back(int64_t{1'000'000'000'000} + (device_us + late_us + station * 50) * 1000);
+    }
+  }
+  const auto run = [&](bool device_time) {
+    fake_hid::Reset();
+    fake_hid::AddDevice(kVid, kPid, "/dev/hidraw3", "A1");
+    fake_hid::Script("/dev/hidraw3", steps);
+    HidSourceOptions o = Options();
+    o.device_time = device_time;
+    size_t next = 0;
+    o.steady_now_ns = [&] { return arrivals.at(next++); };
+    auto source = HidSource::Open(o);
+    EXPECT_TRUE(source.ok()) << source.status();
+    std::vector<int64_t> captures;
+    AgentFrame frame;
+    for (int i = 0; i < 4 * kCycles && captures.size() < size_t{kCycles}; ++i) {
+      auto r = (*source)->Next(milliseconds(10), &frame);
+      EXPECT_TRUE(r.ok()) << r.status();
+      if (r.ok() && *r == ReadResult::kFrame) captures.push_back(frame.t_capture_ns);
+    }
+    EXPECT_EQ(captures.size(), size_t{kCycles});
+    EXPECT_THAT((*source)->Describe(),
+                HasSubstr(device_time ? "(device clock)" : "(arrival times)"));
+    EXPECT_EQ((*source)->counters().at("clock_resets"), 0u);
+    return captures;
+  };
+  const std::vector<int64_t> mapped = run(true);
+  const std::vector<int64_t> arrived = run(false);
+  ASSERT_EQ(mapped.size(), size_t{kCycles});
+  ASSERT_EQ(arrived.size(), size_t{kCycles});
+  double worst_mapped = 0, worst_arrival = 0;
+  for (int k = 21; k < kCycles; ++k) {  // once the fit has 20 cycles
+    const double period_ns = 1e9 / 60;
+    worst_mapped = std::max(worst_mapped, std::abs((mapped[k] - mapped[k - 1]) - period_ns));
+    worst_arrival = std::max(worst_arrival, std::abs((arrived[k] - arrived[k - 1]) - period_ns));
+  }
+  EXPECT_LT(worst_mapped, 0.5e6) << "ns";  // the device clock's spacing, wrap included
+  EXPECT_GT(worst_arrival, 2e6) << "ns";   // the jitter the mapping removed
+  // The arrival times are the station 1 arrivals themselves (shifted to the Unix epoch).
+  EXPECT_EQ(arrived[1] - arrived[0], arrivals[6] - arrivals[0]);
+  // The mapping keeps the mean latency (fitted against arrivals): within the jitter band.
+  const double offset_ms = (mapped[kCycles - 1] - arrived[kCycles - 1]) * 1e-6;
+  EXPECT_GT(offset_ms, -4.5);
+  EXPECT_LT(offset_ms, 4.5);
 }
 
 }  // namespace

@@ -1,9 +1,11 @@
 // The HID source: InterSense-style USB trackers through hidapi. A thin adapter (HidDevice:
 // enumerate by VID/PID, hid_open_path, hid_read_timeout where 0 = timeout and −1 = error) feeds
 // the report decoder (hid_report.h); samples go through the tracker → server transform and the
-// station map into six-site frames (frame_assembler.h). Capture time = host arrival time of the
-// report. A read error (device unplugged) is fatal for the source; gaps in a station's sample
-// counter are counted as lost reports.
+// station map into six-site frames (frame_assembler.h). Capture time = the report's device time
+// (u32 µs, unwrapped) mapped to host time by is900::TrackerClock, or its arrival time
+// (HidSourceOptions::device_time). A read error (device unplugged) is fatal for the source (the
+// agent opens it again: reopening_source.h); gaps in a station's sample counter are counted as
+// lost reports.
 //
 // hidapi is linked into posecast-agent, not into this library, so that tests can link a fake
 // hidapi (tests/agent/fake_hidapi.cc) instead.
@@ -20,6 +22,7 @@
 #include "posecast/agent/frame_assembler.h"
 #include "posecast/agent/hid_report.h"
 #include "posecast/agent/source.h"
+#include "posecast/is900/clock.h"
 
 struct hid_device_;
 
@@ -62,6 +65,12 @@ struct HidSourceOptions {
   HidReportFormat format;
   StationMap map = StationMap::Default();
   TrackerToServerFn to_server;  // required
+  // Capture time: the report's device time mapped to host time (is900::TrackerClock: offset and
+  // drift fitted against arrival times, so USB polling jitter and late reads drop out), or, with
+  // false, the report's arrival time (for devices whose report time is not a running clock).
+  bool device_time = true;
+  // Host steady clock in nanoseconds (tests inject one); null: std::chrono::steady_clock.
+  std::function<int64_t()> steady_now_ns;
 };
 
 class HidSource : public FrameSource {
@@ -75,8 +84,9 @@ class HidSource : public FrameSource {
   SourceCounters counters() const override;
 
  private:
-  HidSource(const HidSourceOptions& options, std::unique_ptr<HidDevice> device)
-      : options_(options), device_(std::move(device)), assembler_(options.map) {}
+  HidSource(const HidSourceOptions& options, std::unique_ptr<HidDevice> device);
+  // The capture time of a report that arrived at `arrival_steady_ns` (see device_time).
+  int64_t CaptureNs(uint32_t device_time_us, int64_t arrival_steady_ns);
 
   HidSourceOptions options_;
   std::unique_ptr<HidDevice> device_;
@@ -86,6 +96,11 @@ class HidSource : public FrameSource {
   uint64_t reports_ = 0;
   uint64_t bad_reports_ = 0;
   uint64_t lost_reports_ = 0;
+  is900::TrackerClock clock_;
+  bool have_device_time_ = false;
+  uint32_t last_device_time_us_ = 0;
+  int64_t device_time_us_ = 0;  // unwrapped (the u32 wraps every 71.6 min)
+  int64_t steady_to_unix_ns_ = 0;
 };
 
 }  // namespace posecast::agent
