@@ -1,16 +1,24 @@
 // The IS-900 source against the is900 library's simulated tracker on a real pty: station → site
 // mapping, tracker units and frame → server metres, status mapping, faults, and raw recordings
 // decoded again by the replay source.
+#include <arpa/inet.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <filesystem>
+#include <mutex>
 #include <thread>
 
+#include "is900/is900_test_util.h"
 #include "posecast/agent/is900_source.h"
+#include "posecast/agent/reopening_source.h"
 #include "posecast/agent/runner.h"
+#include "posecast/is900/link.h"
 #include "posecast/is900/simulator.h"
 
 namespace posecast::agent {
@@ -217,6 +225,107 @@ TEST(Is900SourceTest, OpenFailuresNameTheLink) {
   bad.header.metadata = {{"source", "is900"}, {"format", "binary"}};
   EXPECT_THAT(MakeIs900ReplaySource(bad, false, "").status().message(),
               HasSubstr("metadata has no 'units'"));
+}
+
+// A serial-to-Ethernet bridge on loopback: accepts one connection after another and serves each
+// with its own emulated tracker (a fresh, unconfigured one) until the test drops it.
+class TcpBridge {
+ public:
+  TcpBridge() {
+    listener_ = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    bind(listener_, reinterpret_cast<sockaddr*>(&addr), sizeof(addr));
+    listen(listener_, 4);
+    socklen_t len = sizeof(addr);
+    getsockname(listener_, reinterpret_cast<sockaddr*>(&addr), &len);
+    port_ = ntohs(addr.sin_port);
+    thread_ = std::thread([this] {
+      while (!stop_) {
+        pollfd p{listener_, POLLIN, 0};
+        if (poll(&p, 1, 20) <= 0) continue;
+        const int fd = accept(listener_, nullptr, nullptr);
+        if (fd < 0) continue;
+        std::lock_guard<std::mutex> lock(mu_);
+        emulator_ = std::make_unique<is900::testing::EmulatorThread>(
+            is900::EmulatorOptions{}, poses_.AsSource(), is900::MakeFdLink(fd, "bridge"));
+        ++accepted_;
+      }
+    });
+  }
+  ~TcpBridge() {
+    stop_ = true;
+    thread_.join();
+    Drop();
+    close(listener_);
+  }
+  // The bridge restarts: the connection closes under the agent.
+  void Drop() {
+    std::lock_guard<std::mutex> lock(mu_);
+    emulator_.reset();
+  }
+  int port() const { return port_; }
+  int accepted() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return accepted_;
+  }
+
+ private:
+  int listener_ = -1;
+  int port_ = 0;
+  is900::testing::RecordingPoseSource poses_;
+  std::mutex mu_;
+  std::unique_ptr<is900::testing::EmulatorThread> emulator_;
+  int accepted_ = 0;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+TEST(Is900SourceTest, AClosedTcpBridgeIsConnectedAndSetUpAgain) {
+  TcpBridge bridge;
+  Is900SourceOptions options;
+  options.tcp = "127.0.0.1:" + std::to_string(bridge.port());
+  auto first = Is900Source::Open(options);
+  ASSERT_TRUE(first.ok()) << first.status();
+  ReopenOptions reopen;
+  reopen.initial_backoff = milliseconds(10);
+  reopen.max_backoff = milliseconds(50);
+  std::vector<std::string> log;
+  reopen.log = [&](const std::string& line) { log.push_back(line); };
+  ReopeningSource source(
+      *std::move(first),
+      [options]() -> absl::StatusOr<std::unique_ptr<FrameSource>> {
+        auto again = Is900Source::Open(options);
+        if (!again.ok()) return again.status();
+        return std::unique_ptr<FrameSource>(*std::move(again));
+      },
+      reopen);
+  const auto frames = [&](int n) {
+    int got = 0;
+    AgentFrame frame;
+    for (int i = 0; i < 300 && got < n; ++i) {
+      auto r = source.Next(milliseconds(50), &frame);
+      EXPECT_TRUE(r.ok()) << r.status();
+      if (r.ok() && *r == ReadResult::kFrame) {
+        ++got;
+        for (int s = 0; s < kNumSensorSites; ++s) EXPECT_TRUE(frame.sites[s].position_valid);
+      }
+    }
+    return got;
+  };
+  EXPECT_EQ(frames(20), 20);
+  bridge.Drop();
+  EXPECT_EQ(frames(20), 20) << ::testing::PrintToString(log);
+  EXPECT_EQ(bridge.accepted(), 2);  // the second connection ran the whole setup again
+  ASSERT_GE(log.size(), 2u);
+  EXPECT_THAT(log.front(), HasSubstr("link lost: tcp 127.0.0.1:"));
+  EXPECT_THAT(log.front(), HasSubstr("closed by the peer"));
+  EXPECT_THAT(log.back(), HasSubstr("link open again"));
+  const SourceCounters c = source.counters();
+  EXPECT_EQ(c.at("link_failures"), 1u);
+  EXPECT_EQ(c.at("link_reopens"), 1u);
+  EXPECT_GE(c.at("cycles"), 40u);  // summed over both connections
 }
 
 }  // namespace
