@@ -49,7 +49,7 @@ absl::StatusOr<ReadResult> ReopeningSource::Next(std::chrono::milliseconds timeo
   absl::StatusOr<ReadResult> result = inner_->Next(timeout, frame);
   if (!result.ok()) {
     if (!reopen) return result;
-    Lose(StrCat("link lost: ", result.status().message()));
+    Lose(StrCat("link lost: ", result.status().message()), Clock::now());
     return ReadResult::kTimeout;
   }
   if (*result == ReadResult::kFrame) {
@@ -58,24 +58,25 @@ absl::StatusOr<ReadResult> ReopeningSource::Next(std::chrono::milliseconds timeo
   }
   if (*result == ReadResult::kEnd) {
     if (!reopen) return result;
-    Lose("link lost: the stream ended");
+    Lose("link lost: the stream ended", Clock::now());
     return ReadResult::kTimeout;
   }
   const Clock::duration idle = Clock::now() - last_frame_;
   if (reopen && options_.idle_limit.count() > 0 && idle >= options_.idle_limit) {
     Lose(StrCat("no frame for ", SecondsText(idle),
-                " (the tracker stopped sending: powered off or reset?)"));
+                " (the tracker stopped sending: powered off or reset?)"),
+         last_frame_);
   }
   return ReadResult::kTimeout;
 }
 
-void ReopeningSource::Lose(const std::string& why) {
+void ReopeningSource::Lose(const std::string& why, Clock::time_point since) {
   for (const auto& [name, value] : inner_->counters()) retired_[name] += value;
   inner_->SetRawTap(nullptr);
   inner_.reset();  // closes the link before it is opened again
   ++failures_;
   const Clock::time_point now = Clock::now();
-  down_since_ = now;
+  down_since_ = since;
   backoff_ = std::max(options_.initial_backoff, std::chrono::milliseconds(1));
   next_attempt_ = now + backoff_;
   outage_attempts_ = 0;

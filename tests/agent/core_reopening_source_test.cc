@@ -191,6 +191,8 @@ TEST_F(ReopeningSourceTest, AnEndedOrSilentLinkCountsAsLost) {
                                     "ms"));
   EXPECT_EQ(source->counters().at("link_failures"), 2u);
   EXPECT_EQ(source->counters().at("link_reopens"), 2u);
+  // A silent link was down from its last frame, not from when the silence was noticed.
+  EXPECT_GE(source->counters().at("link_down_ms"), 30u);
 }
 
 TEST_F(ReopeningSourceTest, TimeoutsWithinTheIdleLimitKeepTheLink) {

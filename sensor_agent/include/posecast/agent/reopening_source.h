@@ -10,7 +10,8 @@
 //   link_failures       open links that failed (read error, end of stream, idle)
 //   link_reopens        links opened again successfully
 //   link_open_attempts  attempts to open again (successful or not)
-//   link_down_ms        time without a link: the sum of the outages, the current one included
+//   link_down_ms        time without a link (from the failure, or the last frame of a link
+//                       that fell silent): the sum of the outages, the current one included
 //   link_down           1 while the link is down
 //
 // With `max_backoff` zero a failure is returned as before (fatal: the agent exits 1 and leaves
@@ -57,8 +58,9 @@ class ReopeningSource : public FrameSource {
 
  private:
   using Clock = std::chrono::steady_clock;
-  // Closes the current source after `why`; schedules the first attempt.
-  void Lose(const std::string& why);
+  // Closes the current source after `why`; the outage counts from `since` (the last frame when
+  // the link fell silent); schedules the first attempt.
+  void Lose(const std::string& why, Clock::time_point since);
   void Log(const std::string& line) const;
   // Waits up to `timeout` for the next attempt and makes it when due.
   void TryReopen(std::chrono::milliseconds timeout);
