@@ -310,6 +310,9 @@ absl::StatusOr<Engine::Deleted> Engine::DeleteActor(const std::string& name) {
       return absl::Status(removed.code(),
                           StrCat("actor '", name, "' not deleted: ", removed.message()));
     }
+    if (options_.after_state_file_removed_for_testing) {
+      options_.after_state_file_removed_for_testing(name);
+    }
   }
   absl::Status still_streaming;
   {

@@ -139,5 +139,64 @@ TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheAct
   engine.Stop();
 }
 
+// A Publish stream that opens while the deletion removes the state file keeps the actor: the
+// deletion is refused and the file is put back as it was, so nothing changed.
+TEST(EngineDeleteTest, APublisherArrivingDuringTheDeletionKeepsTheActorAndItsFile) {
+  TempDir dir;
+  ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
+  ASSERT_TRUE(model.ok()) << model.status();
+  absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "bea", 4);
+  ASSERT_TRUE(made.ok()) << made.status();
+
+  server::ServiceMetrics metrics;
+  server::EngineOptions options;
+  options.workers = 1;
+  options.state_dir = dir.File("state");
+  options.skeleton_model_path = dir.File("model.skm");
+  const std::string file = dir.File("state") + "/calibrations/bea.json";
+  std::shared_ptr<Actor> bea;
+  int removals = 0;
+  bool file_gone_in_window = false;
+  options.after_state_file_removed_for_testing = [&](const std::string& actor) {
+    ++removals;
+    EXPECT_EQ(actor, "bea");
+    file_gone_in_window = !std::filesystem::exists(file);
+    if (removals == 1) bea->AddPublisher(1);  // the agent connects just now
+  };
+  Engine engine(options, &metrics);
+  ASSERT_TRUE(engine.Load("").ok());
+  absl::StatusOr<std::shared_ptr<Actor>> created = engine.GetOrCreateActor("bea");
+  ASSERT_TRUE(created.ok());
+  bea = *created;
+  ASSERT_TRUE(engine.ImportCalibration(*bea, made->text).ok());
+  const std::string text = ReadFile(file);
+  const std::shared_ptr<const server::ActorBody> body = bea->body();
+
+  absl::StatusOr<Engine::Deleted> deleted = engine.DeleteActor("bea");
+  EXPECT_EQ(removals, 1);
+  EXPECT_TRUE(file_gone_in_window);
+  EXPECT_EQ(deleted.status(),
+            absl::FailedPreconditionError("actor 'bea' has 1 Publish stream(s) open; stop its "
+                                          "sensor agent first (its next frame would create the "
+                                          "actor again)"));
+  EXPECT_EQ(engine.FindActor("bea"), bea);
+  EXPECT_EQ(bea->body(), body);
+  ASSERT_TRUE(std::filesystem::exists(file));
+  EXPECT_EQ(ReadFile(file), text);  // put back byte for byte
+  EXPECT_EQ(metrics.actors.value(), 1);
+  EXPECT_EQ(metrics.calibration_state_errors.value(), 0);
+
+  // Once the stream has gone, the deletion goes through.
+  bea->AddPublisher(-1);
+  deleted = engine.DeleteActor("bea");
+  ASSERT_TRUE(deleted.ok()) << deleted.status();
+  EXPECT_EQ(removals, 2);
+  EXPECT_EQ(deleted->calibration_json, text);
+  EXPECT_FALSE(std::filesystem::exists(file));
+  EXPECT_EQ(engine.FindActor("bea"), nullptr);
+  engine.Stop();
+}
+
 }  // namespace
 }  // namespace posecast::testing

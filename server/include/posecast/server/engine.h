@@ -49,6 +49,9 @@ struct EngineOptions {
   bool mirror_database = false;
   // The state directory (CalibrationStore); empty: calibrations live in memory only.
   std::string state_dir;
+  // Tests only: called by DeleteActor once the actor's state file is removed and before the
+  // actor leaves the registry, the window a Publish stream can open in.
+  std::function<void(const std::string& actor)> after_state_file_removed_for_testing;
 };
 
 // The warning a calibration result carries when ApplyCalibration / ImportCalibration could not
