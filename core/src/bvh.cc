@@ -642,18 +642,32 @@ absl::StatusOr<Motion> ReadBvh(const std::string& path, double length_to_m) {
   return ParseBvh(*bytes, path, length_to_m);
 }
 
-std::string WriteBvh(const Motion& motion, double length_to_m) {
-  if (!(length_to_m > 0) || !std::isfinite(length_to_m)) length_to_m = kBvhDefaultLengthToM;
-  const Skeleton& s = motion.skeleton;
-  const int n = s.num_joints();
-  const double to_file = 1.0 / length_to_m;
-  std::string out = "HIERARCHY\n";
+struct BvhWriter::Plan {
+  Skeleton skeleton;
+  double to_file = 1.0 / kBvhDefaultLengthToM;
+  std::vector<JointPlan> joints;
+  std::vector<int> order;  // joints in the order their channels appear
+  std::vector<Eigen::Vector3d> previous_angles;
+  std::string hierarchy;
+};
 
-  std::vector<JointPlan> plans(n);
+BvhWriter::BvhWriter(const Skeleton& skeleton, double length_to_m)
+    : plan_(std::make_unique<Plan>()) {
+  if (!(length_to_m > 0) || !std::isfinite(length_to_m)) length_to_m = kBvhDefaultLengthToM;
+  plan_->skeleton = skeleton;
+  const Skeleton& s = plan_->skeleton;
+  const int n = s.num_joints();
+  plan_->to_file = 1.0 / length_to_m;
+  const double to_file = plan_->to_file;
+  std::string& out = plan_->hierarchy;
+  out = "HIERARCHY\n";
+
+  std::vector<JointPlan>& plans = plan_->joints;
+  plans.resize(n);
+  plan_->previous_angles.assign(n, Eigen::Vector3d::Zero());
   const std::vector<std::string> names = UniqueTokenNames(s);
   std::vector<std::vector<int>> end_sites(n);
   for (int e = 0; e < s.num_end_sites(); ++e) end_sites[s.end_site(e).parent].push_back(e);
-
   // Offsets moved by a rest rotation carry rounding noise; exact ones are written as they are.
   auto append_vector = [&](const Eigen::Vector3d& v_m, bool computed) {
     for (int k = 0; k < 3; ++k) {
@@ -697,7 +711,7 @@ std::string WriteBvh(const Motion& motion, double length_to_m) {
   };
 
   // Depth-first with an explicit stack: skeletons can be deep chains.
-  std::vector<int> order;  // joints in the order their channels appear
+  std::vector<int>& order = plan_->order;
   order.reserve(n);
   if (n > 0) {
     std::vector<std::pair<int, size_t>> stack = {{0, 0}};
@@ -732,58 +746,77 @@ std::string WriteBvh(const Motion& motion, double length_to_m) {
       stack.pop_back();
     }
   }
+}
 
-  const int frames = motion.num_frames();
-  StrAppend(&out, "MOTION\nFrames: ", frames, "\nFrame Time: ");
-  AppendNumber(1.0 / motion.fps, &out);
+BvhWriter::~BvhWriter() = default;
+BvhWriter::BvhWriter(BvhWriter&&) noexcept = default;
+BvhWriter& BvhWriter::operator=(BvhWriter&&) noexcept = default;
+
+const std::string& BvhWriter::hierarchy() const { return plan_->hierarchy; }
+const Skeleton& BvhWriter::skeleton() const { return plan_->skeleton; }
+
+std::string BvhWriter::MotionHeader(int frames, double frame_time_s) {
+  std::string out = StrCat("MOTION\nFrames: ", frames, "\nFrame Time: ");
+  AppendNumber(frame_time_s, &out);
   out += "\n";
-  std::vector<Eigen::Vector3d> previous_angles(n, Eigen::Vector3d::Zero());
-  for (int f = 0; f < frames; ++f) {
-    const std::span<const double> pose = motion.frame(f);
-    bool first_value = true;
-    auto append_value = [&](double v, bool computed) {
-      if (!first_value) out.push_back(' ');
-      first_value = false;
-      if (computed) {
-        AppendComputed(v, &out);
-      } else {
-        AppendNumber(v, &out);
-      }
-    };
-    for (int j : order) {
-      const JointPlan& plan = plans[j];
-      if (plan.exact) {
-        for (const WriteChannel& c : plan.channels) {
-          append_value(IsRotation(c.type) ? RadToDeg(pose[c.dof]) : pose[c.dof] * to_file, false);
-        }
-        continue;
-      }
-      const RawJoint& joint = s.joint(j);
-      if (plan.position) {
-        Eigen::Vector3d t = joint.offset_m;
-        const std::array<int, 3>& translation = s.translation_dofs(j);
-        for (int k = 0; k < 3; ++k) {
-          if (translation[k] >= 0) t[k] = pose[translation[k]];
-        }
-        const Eigen::Vector3d written = plan.parent_rest * t;
-        for (int k = 0; k < 3; ++k) append_value(written[k] * to_file, true);
-      }
-      if (plan.rotation) {
-        Eigen::Vector3d angles = Eigen::Vector3d::Zero();
-        const std::array<int, 3>& rotation = s.rotation_dofs(j);
-        for (int k = 0; k < 3; ++k) {
-          if (rotation[k] >= 0) angles[k] = pose[rotation[k]];
-        }
-        // World-aligned rest frames: R = Q·E·Q⁻¹ (see bvh.h).
-        const Eigen::Quaterniond r = plan.global_rest *
-                                     EulerToQuaternion(joint.rotation_order, angles) *
-                                     plan.global_rest.conjugate();
-        previous_angles[j] = QuaternionToEulerNear(joint.rotation_order, r, previous_angles[j]);
-        for (int k = 0; k < 3; ++k) append_value(RadToDeg(previous_angles[j][k]), true);
-      }
+  return out;
+}
+
+void BvhWriter::AppendFrame(std::span<const double> pose, std::string* out_text) {
+  const Skeleton& s = plan_->skeleton;
+  const double to_file = plan_->to_file;
+  std::string& out = *out_text;
+  bool first_value = true;
+  auto append_value = [&](double v, bool computed) {
+    if (!first_value) out.push_back(' ');
+    first_value = false;
+    if (computed) {
+      AppendComputed(v, &out);
+    } else {
+      AppendNumber(v, &out);
     }
-    out += "\n";
+  };
+  for (int j : plan_->order) {
+    const JointPlan& plan = plan_->joints[j];
+    if (plan.exact) {
+      for (const WriteChannel& c : plan.channels) {
+        append_value(IsRotation(c.type) ? RadToDeg(pose[c.dof]) : pose[c.dof] * to_file, false);
+      }
+      continue;
+    }
+    const RawJoint& joint = s.joint(j);
+    if (plan.position) {
+      Eigen::Vector3d t = joint.offset_m;
+      const std::array<int, 3>& translation = s.translation_dofs(j);
+      for (int k = 0; k < 3; ++k) {
+        if (translation[k] >= 0) t[k] = pose[translation[k]];
+      }
+      const Eigen::Vector3d written = plan.parent_rest * t;
+      for (int k = 0; k < 3; ++k) append_value(written[k] * to_file, true);
+    }
+    if (plan.rotation) {
+      Eigen::Vector3d angles = Eigen::Vector3d::Zero();
+      const std::array<int, 3>& rotation = s.rotation_dofs(j);
+      for (int k = 0; k < 3; ++k) {
+        if (rotation[k] >= 0) angles[k] = pose[rotation[k]];
+      }
+      // World-aligned rest frames: R = Q·E·Q⁻¹ (see bvh.h).
+      const Eigen::Quaterniond r = plan.global_rest *
+                                   EulerToQuaternion(joint.rotation_order, angles) *
+                                   plan.global_rest.conjugate();
+      Eigen::Vector3d& previous = plan_->previous_angles[j];
+      previous = QuaternionToEulerNear(joint.rotation_order, r, previous);
+      for (int k = 0; k < 3; ++k) append_value(RadToDeg(previous[k]), true);
+    }
   }
+  out += "\n";
+}
+
+std::string WriteBvh(const Motion& motion, double length_to_m) {
+  BvhWriter writer(motion.skeleton, length_to_m);
+  const int frames = motion.num_frames();
+  std::string out = writer.hierarchy() + BvhWriter::MotionHeader(frames, 1.0 / motion.fps);
+  for (int f = 0; f < frames; ++f) writer.AppendFrame(motion.frame(f), &out);
   return out;
 }
 

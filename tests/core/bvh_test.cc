@@ -14,9 +14,11 @@
 #include <utility>
 #include <vector>
 
+#include "absl/strings/str_format.h"
 #include "core/test_util.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/forward_kinematics.h"
+#include "posecast/core/procedural.h"
 #include "posecast/core/rotation.h"
 
 namespace posecast {
@@ -601,6 +603,28 @@ TEST(WriteBvh, BvhRoundTripIsExact) {
     // Writing again gives the same text: nothing drifts.
     EXPECT_EQ(WriteBvh(b), written);
   }
+}
+
+// Frame by frame (as a take is recorded) gives WriteBvh's text, and a header whose count and
+// frame time were padded to be patched in place still reads.
+TEST(BvhWriter, FrameByFrameIsWriteBvhAndPaddedHeadersRead) {
+  std::optional<Motion> walk = GenerateDefaultMotion("walk");
+  ASSERT_TRUE(walk.has_value());
+  BvhWriter writer(walk->skeleton);
+  std::string frames;
+  for (int f = 0; f < walk->num_frames(); ++f) writer.AppendFrame(walk->frame(f), &frames);
+  EXPECT_EQ(
+      writer.hierarchy() + BvhWriter::MotionHeader(walk->num_frames(), 1.0 / walk->fps) + frames,
+      WriteBvh(*walk));
+  EXPECT_EQ(writer.skeleton().num_dofs(), walk->skeleton.num_dofs());
+  const std::string padded = writer.hierarchy() +
+                             absl::StrFormat("MOTION\nFrames: %10d\nFrame Time: %-16.9f\n",
+                                             walk->num_frames(), 1.0 / walk->fps) +
+                             frames;
+  const Motion read = ParseOrDie(padded);
+  EXPECT_EQ(read.num_frames(), walk->num_frames());
+  EXPECT_EQ(read.fps, walk->fps);
+  EXPECT_EQ(read.poses, ParseOrDie(WriteBvh(*walk)).poses);
 }
 
 TEST(WriteBvh, KeepsChannelsAndWritesChannelsZero) {
