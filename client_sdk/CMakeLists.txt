@@ -42,6 +42,10 @@ add_executable(posecast-actors tools/actors_main.cc)
 target_link_libraries(posecast-actors PRIVATE posecast_client_tools nlohmann_json::nlohmann_json)
 posecast_target_defaults(posecast-actors)
 
+add_executable(posecast-takes tools/takes_main.cc)
+target_link_libraries(posecast-takes PRIVATE posecast_client_tools nlohmann_json::nlohmann_json)
+posecast_target_defaults(posecast-takes)
+
 add_executable(posecast-bench tools/bench_main.cc)
 target_link_libraries(posecast-bench PRIVATE posecast_client_tools nlohmann_json::nlohmann_json)
 posecast_target_defaults(posecast-bench)
@@ -62,7 +66,7 @@ install(TARGETS posecast_client posecast_core posecast_proto
     ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
     INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS posecast-sub posecast-calibrate posecast-actors posecast-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS posecast-sub posecast-calibrate posecast-actors posecast-takes posecast-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/core/include/posecast/core
     DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/posecast)

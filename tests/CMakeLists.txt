@@ -90,7 +90,13 @@ if(TARGET posecast-server)
   posecast_add_test(server_wire_test
     SOURCES server/pose_wire_test.cc LIBS posecast::service posecast::proto LABELS server)
   posecast_add_test(server_unit_test
-    SOURCES server/actor_queue_test.cc server/tokens_test.cc LIBS posecast::service LABELS server)
+    SOURCES server/actor_queue_test.cc server/tokens_test.cc server/takes_test.cc
+            server/server_test_util.cc
+    LIBS posecast::service nlohmann_json::nlohmann_json PkgConfig::POSECAST_TEST_HTTPLIB
+    LABELS server)
+  target_include_directories(server_unit_test PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(server_unit_test PRIVATE
+      POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>")
 endif()
 
 # Client SDK: unit tests (no server) and integration tests against the real posecast-server.

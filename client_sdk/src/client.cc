@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "posecast/client/channel.h"
+#include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/v1/posecast.grpc.pb.h"
 #include "proto_convert.h"
@@ -305,6 +306,92 @@ absl::StatusOr<ExportedCalibration> Client::ExportCalibration(const std::string&
   if (!status.ok()) return FromGrpcStatus(status, "ExportCalibration");
   return ExportedCalibration{std::move(*response.mutable_calibration_json()),
                              response.calibration().calibrated_ns()};
+}
+
+namespace {
+
+TakeInfo FromProto(const pb::TakeInfo& t) {
+  TakeInfo out;
+  out.take = t.take();
+  out.actor = t.actor();
+  out.state = t.state() == pb::TAKE_RECORDING  ? "recording"
+              : t.state() == pb::TAKE_COMPLETE ? "complete"
+                                               : "interrupted";
+  out.started_unix_ns = t.started_unix_ns();
+  out.stopped_unix_ns = t.stopped_unix_ns();
+  out.frames = t.frames();
+  out.dropped = t.dropped();
+  out.frame_time_s = t.frame_time_s();
+  out.end_reason = t.end_reason();
+  out.calibrated = t.calibrated();
+  for (const pb::TakeFile& f : t.files()) out.files.push_back({f.name(), f.bytes()});
+  return out;
+}
+
+}  // namespace
+
+absl::StatusOr<TakeInfo> Client::StartTake(const std::string& actor, const std::string& name) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::StartTakeRequest request;
+  request.set_actor(actor);
+  request.set_name(name);
+  pb::TakeInfo response;
+  grpc::Status status = core_->stub->StartTake(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, StrCat("StartTake('", actor, "')"));
+  return FromProto(response);
+}
+
+absl::StatusOr<TakeInfo> Client::StopTake(const std::string& take) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::StopTakeRequest request;
+  request.set_take(take);
+  pb::TakeInfo response;
+  grpc::Status status = core_->stub->StopTake(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, StrCat("StopTake('", take, "')"));
+  return FromProto(response);
+}
+
+absl::StatusOr<std::vector<TakeInfo>> Client::ListTakes(const std::string& actor) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::ListTakesRequest request;
+  request.set_actor(actor);
+  pb::ListTakesResponse response;
+  grpc::Status status = core_->stub->ListTakes(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, "ListTakes");
+  std::vector<TakeInfo> takes;
+  for (const pb::TakeInfo& t : response.takes()) takes.push_back(FromProto(t));
+  return takes;
+}
+
+absl::StatusOr<uint64_t> Client::DownloadTake(const std::string& take, const std::string& file,
+                                              const std::string& path) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, false);  // as long as the file takes
+  pb::DownloadTakeRequest request;
+  request.set_take(take);
+  request.set_file(file);
+  std::unique_ptr<grpc::ClientReader<pb::TakeChunk>> reader =
+      core_->stub->DownloadTake(&context, request);
+  std::string bytes;
+  pb::TakeChunk chunk;
+  while (reader->Read(&chunk)) {
+    if (chunk.offset() != bytes.size()) {
+      context.TryCancel();
+      reader->Finish().ok();
+      return absl::DataLossError(StrCat("DownloadTake('", take, "', '", file, "'): chunk at ",
+                                        chunk.offset(), " after ", bytes.size(), " bytes"));
+    }
+    bytes += chunk.data();
+  }
+  grpc::Status status = reader->Finish();
+  if (!status.ok()) {
+    return FromGrpcStatus(status, StrCat("DownloadTake('", take, "', '", file, "')"));
+  }
+  if (absl::Status written = WriteFileBytes(path, bytes); !written.ok()) return written;
+  return static_cast<uint64_t>(bytes.size());
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -119,4 +119,16 @@ bool IsLoopbackTarget(const std::string& target) {
          host.rfind("127.", 0) == 0;
 }
 
+void SplitWordsAndFlags(const std::vector<std::string>& args, const std::set<std::string>& valued,
+                        std::vector<std::string>* words, std::vector<std::string>* flags) {
+  for (size_t i = 0; i < args.size(); ++i) {
+    if (args[i].rfind("--", 0) == 0) {
+      flags->push_back(args[i]);
+      if (valued.count(args[i].substr(2)) > 0 && i + 1 < args.size()) flags->push_back(args[++i]);
+    } else {
+      words->push_back(args[i]);
+    }
+  }
+}
+
 }  // namespace posecast::client

@@ -36,6 +36,12 @@ class ToolFlags {
   std::map<std::string, std::string> values_;
 };
 
+// For tools with subcommands (posecast-actors, posecast-takes): splits `args` into the
+// positional words (the command and its operands) and the flags ("--name", followed by its value
+// when `valued` has the name), in order.
+void SplitWordsAndFlags(const std::vector<std::string>& args, const std::set<std::string>& valued,
+                        std::vector<std::string>* words, std::vector<std::string>* flags);
+
 // The connection the tools' common flags describe: --server, --token-file (the token's file),
 // --tls-ca (TLS with that root CA) and --tls-server-name. Fails naming an unreadable file.
 absl::StatusOr<ClientOptions> ConnectionFromFlags(const ToolFlags& flags);

@@ -130,15 +130,7 @@ int Run(const std::vector<std::string>& args) {
   std::vector<std::string> rest;
   const std::set<std::string> valued = {"server",          "token-file", "tls-ca",
                                         "tls-server-name", "json",       "export"};
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i].rfind("--", 0) == 0) {
-      rest.push_back(args[i]);
-      const std::string name = args[i].substr(2);
-      if (valued.count(name) > 0 && i + 1 < args.size()) rest.push_back(args[++i]);
-    } else {
-      words.push_back(args[i]);
-    }
-  }
+  SplitWordsAndFlags(args, valued, &words, &rest);
   auto flags = ToolFlags::Parse(rest, valued, {"discard-calibration", "help"});
   if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
   if (flags->Has("help")) {

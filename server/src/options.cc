@@ -60,6 +60,8 @@ std::string ServerUsage() {
   --state-dir DIR           keep every applied calibration in DIR/calibrations/ACTOR.json and
                             give it back to the actor when the server starts again (default:
                             none, calibrations are lost with the process)
+  --takes-dir DIR           record takes (StartTake / StopTake, posecast-takes) into DIR/TAKE/:
+                            motion.bvh, frames.csv, take.json (default: none, no takes)
   --listen HOST:PORT        gRPC address (default 127.0.0.1:50051; port 0 picks a free port)
   --metrics-listen HOST:PORT  Prometheus /metrics (default 127.0.0.1:9464; "off" disables)
   --tokens FILE             bearer tokens (admin / viewer / publish ACTOR); enforces auth;
@@ -102,6 +104,7 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
       {"--db", str(&o.db_path)},
       {"--skeleton-model", str(&o.skeleton_model_path)},
       {"--state-dir", str(&o.state_dir)},
+      {"--takes-dir", str(&o.takes_dir)},
       {"--listen", str(&o.listen)},
       {"--metrics-listen", str(&o.metrics_listen)},
       {"--tokens", str(&o.tokens_path)},

@@ -202,6 +202,15 @@ int RunServer(const ServerOptions& options) {
   service_options.max_queue_size = options.max_queue_size;
   auto service =
       std::make_unique<PoseCastService>(service_options, &engine, &metrics, tokens.get());
+  if (!options.takes_dir.empty()) {
+    absl::StatusOr<std::unique_ptr<TakeStore>> takes = TakeStore::Open(options.takes_dir);
+    if (!takes.ok()) {
+      spdlog::error("{}", std::string(takes.status().message()));
+      return 1;
+    }
+    spdlog::info("takes are recorded into {}", options.takes_dir);
+    service->SetTakeStore(*std::move(takes));
+  }
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();

@@ -1,6 +1,7 @@
 #include "posecast/server/service.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <deque>
 
 #include "posecast/core/rotation.h"
@@ -850,11 +851,16 @@ void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* 
 
 // Calibration: the caller needs the admin token or a publish token for the session's actor.
 grpc::Status PoseCastService::MayCalibrate(const Caller& caller, const std::string& actor) {
+  return MayAdministerActor(caller, actor, "calibration", "calibrate");
+}
+
+grpc::Status PoseCastService::MayAdministerActor(const Caller& caller, const std::string& actor,
+                                                 std::string_view what, std::string_view verb) {
   if (caller.grant != nullptr && caller.grant->role == Role::kViewer) {
-    return Forbidden("calibration needs the admin or a publish token");
+    return Forbidden(StrCat(what, " needs the admin or a publish token"));
   }
   if (!MayAdminister(caller.grant, actor)) {
-    return Forbidden(StrCat("this token may not calibrate actor '", actor, "'"));
+    return Forbidden(StrCat("this token may not ", verb, " actor '", actor, "'"));
   }
   return grpc::Status::OK;
 }
@@ -1020,6 +1026,186 @@ grpc::ServerUnaryReactor* PoseCastService::ExportCalibration(
   response->set_calibration_json(body->file_text);
   SetCalibrationState(body.get(), response->mutable_calibration());
   return Refuse(context, grpc::Status::OK);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Takes
+
+namespace {
+
+void FillTake(const TakeInfo& info, v1::TakeInfo* out) {
+  out->set_take(info.take);
+  out->set_actor(info.actor);
+  out->set_state(info.state == TakeState::kRecording  ? v1::TAKE_RECORDING
+                 : info.state == TakeState::kComplete ? v1::TAKE_COMPLETE
+                                                      : v1::TAKE_INTERRUPTED);
+  out->set_started_unix_ns(info.started_unix_ns);
+  out->set_stopped_unix_ns(info.stopped_unix_ns);
+  out->set_frames(info.frames);
+  out->set_dropped(info.dropped);
+  out->set_frame_time_s(info.frame_time_s);
+  out->set_end_reason(info.end_reason);
+  out->set_calibrated(info.calibrated);
+  for (const TakeFileInfo& f : info.files) {
+    v1::TakeFile* file = out->add_files();
+    file->set_name(f.name);
+    file->set_bytes(f.bytes);
+  }
+}
+
+// Streams one file in chunks of kChunkBytes, one write in flight.
+class TakeDownloadReactor : public grpc::ServerWriteReactor<v1::TakeChunk> {
+ public:
+  static constexpr size_t kChunkBytes = 64 * 1024;
+  explicit TakeDownloadReactor(const std::string& path)
+      : path_(path), file_(std::fopen(path.c_str(), "rb")) {
+    if (file_ == nullptr) {
+      Finish(grpc::Status(grpc::StatusCode::NOT_FOUND, StrCat("cannot open ", path_)));
+      return;
+    }
+    std::fseek(file_, 0, SEEK_END);
+    total_ = static_cast<uint64_t>(std::max(0L, std::ftell(file_)));
+    std::fseek(file_, 0, SEEK_SET);
+    Next();
+  }
+  ~TakeDownloadReactor() override {
+    if (file_ != nullptr) std::fclose(file_);
+  }
+  void OnWriteDone(bool ok) override {
+    if (!ok) {
+      Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the download was cancelled"));
+      return;
+    }
+    Next();
+  }
+  void OnDone() override { delete this; }
+
+ private:
+  void Next() {
+    std::string* data = chunk_.mutable_data();
+    data->resize(kChunkBytes);
+    const size_t n = std::fread(data->data(), 1, kChunkBytes, file_);
+    data->resize(n);
+    if (n == 0) {
+      Finish(offset_ == total_
+                 ? grpc::Status::OK
+                 : grpc::Status(grpc::StatusCode::DATA_LOSS,
+                                StrCat(path_, " ended after ", offset_, " of ", total_, " bytes")));
+      return;
+    }
+    chunk_.set_offset(offset_);
+    chunk_.set_total_bytes(total_);
+    offset_ += n;
+    StartWrite(&chunk_);
+  }
+
+  const std::string path_;
+  std::FILE* file_;
+  uint64_t total_ = 0;
+  uint64_t offset_ = 0;
+  v1::TakeChunk chunk_;
+};
+
+}  // namespace
+
+grpc::Status PoseCastService::TakesAvailable() const {
+  if (takes_ == nullptr) {
+    return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                        "this server records no takes (start it with --takes-dir DIR)");
+  }
+  if (!engine_->ready()) return NotReady();
+  return grpc::Status::OK;
+}
+
+grpc::Status PoseCastService::TakeAccess(const Caller& caller, const std::string& take,
+                                         bool administer, TakeInfo* info) {
+  if (!caller.status.ok()) return caller.status;
+  if (grpc::Status available = TakesAvailable(); !available.ok()) return available;
+  absl::StatusOr<TakeInfo> found = takes_->Get(take);
+  if (!found.ok()) return ToGrpc(found.status());
+  if (administer) {
+    if (grpc::Status allowed =
+            MayAdministerActor(caller, found->actor, "recording takes", "record");
+        !allowed.ok()) {
+      return allowed;
+    }
+  } else if (!MayView(caller.grant, found->actor)) {
+    return Forbidden(StrCat("this token may not read actor '", found->actor, "'"));
+  }
+  *info = *std::move(found);
+  return grpc::Status::OK;
+}
+
+grpc::ServerUnaryReactor* PoseCastService::StartTake(grpc::CallbackServerContext* context,
+                                                     const v1::StartTakeRequest* request,
+                                                     v1::TakeInfo* response) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return Refuse(context, caller.status);
+  if (grpc::Status allowed =
+          MayAdministerActor(caller, request->actor(), "recording takes", "record");
+      !allowed.ok()) {
+    return Refuse(context, allowed);
+  }
+  if (grpc::Status available = TakesAvailable(); !available.ok()) {
+    return Refuse(context, available);
+  }
+  std::shared_ptr<Actor> actor = engine_->FindActor(request->actor());
+  if (!actor) {
+    return Refuse(context, grpc::Status(grpc::StatusCode::NOT_FOUND,
+                                        StrCat("no actor named '", request->actor(), "'")));
+  }
+  std::shared_ptr<const ActorBody> body = actor->body();
+  absl::StatusOr<TakeInfo> started =
+      takes_->Start(actor, body ? body->skeleton : engine_->skeleton(),
+                    body ? body->file_text : std::string(), request->name());
+  if (!started.ok()) return Refuse(context, ToGrpc(started.status()));
+  FillTake(*started, response);
+  return Refuse(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* PoseCastService::StopTake(grpc::CallbackServerContext* context,
+                                                    const v1::StopTakeRequest* request,
+                                                    v1::TakeInfo* response) {
+  TakeInfo info;
+  if (grpc::Status found = TakeAccess(Authenticate(context), request->take(), true, &info);
+      !found.ok()) {
+    return Refuse(context, found);
+  }
+  absl::StatusOr<TakeInfo> stopped = takes_->Stop(request->take());
+  if (!stopped.ok()) return Refuse(context, ToGrpc(stopped.status()));
+  FillTake(*stopped, response);
+  return Refuse(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* PoseCastService::ListTakes(grpc::CallbackServerContext* context,
+                                                     const v1::ListTakesRequest* request,
+                                                     v1::ListTakesResponse* response) {
+  Caller caller = Authenticate(context);
+  if (!caller.status.ok()) return Refuse(context, caller.status);
+  if (!request->actor().empty() && !MayView(caller.grant, request->actor())) {
+    return Refuse(context,
+                  Forbidden(StrCat("this token may not read actor '", request->actor(), "'")));
+  }
+  if (grpc::Status available = TakesAvailable(); !available.ok()) {
+    return Refuse(context, available);
+  }
+  for (const TakeInfo& take : takes_->List(request->actor())) {
+    if (MayView(caller.grant, take.actor)) FillTake(take, response->add_takes());
+  }
+  return Refuse(context, grpc::Status::OK);
+}
+
+grpc::ServerWriteReactor<v1::TakeChunk>* PoseCastService::DownloadTake(
+    grpc::CallbackServerContext* context, const v1::DownloadTakeRequest* request) {
+  using Refused = RefusedWriter<v1::TakeChunk>;
+  TakeInfo info;
+  if (grpc::Status found = TakeAccess(Authenticate(context), request->take(), false, &info);
+      !found.ok()) {
+    return new Refused(found);
+  }
+  absl::StatusOr<std::string> path = takes_->FilePath(request->take(), request->file());
+  if (!path.ok()) return new Refused(ToGrpc(path.status()));
+  return new TakeDownloadReactor(*path);
 }
 
 grpc::ServerWriteReactor<v1::ServerStats>* PoseCastService::WatchStats(

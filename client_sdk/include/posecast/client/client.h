@@ -81,6 +81,25 @@ struct ActorInfo {
   std::string skeleton_name;
   int num_dofs = 0;
 };
+// A take the server recorded or is recording (docs/service.md "Takes").
+struct TakeFile {
+  std::string name;  // "motion.bvh", "frames.csv", "take.json", "calibration.json"
+  uint64_t bytes = 0;
+};
+struct TakeInfo {
+  std::string take;
+  std::string actor;
+  std::string state;  // "recording", "complete", "interrupted"
+  int64_t started_unix_ns = 0;
+  int64_t stopped_unix_ns = 0;
+  uint64_t frames = 0;
+  uint64_t dropped = 0;
+  double frame_time_s = 0.0;
+  std::string end_reason;
+  bool calibrated = false;
+  std::vector<TakeFile> files;
+};
+
 // What DeleteActor removed.
 struct DeletedActor {
   bool was_calibrated = false;
@@ -286,6 +305,17 @@ class Client {
                                                         const std::string& calibration_json);
   // FAILED_PRECONDITION when the actor is not calibrated.
   absl::StatusOr<ExportedCalibration> ExportCalibration(const std::string& actor);
+
+  // Takes, recorded on the server (posecast-server --takes-dir). Start / Stop: the tokens of
+  // calibration; List / Download: those of GetSkeleton. `name` empty: ACTOR_YYYYMMDDTHHMMSSZ.
+  // StopTake waits until every pose made so far is written. DownloadTake writes one file of an
+  // ended take to `path` (replacing it) and returns its size; FAILED_PRECONDITION while it
+  // records.
+  absl::StatusOr<TakeInfo> StartTake(const std::string& actor, const std::string& name = "");
+  absl::StatusOr<TakeInfo> StopTake(const std::string& take);
+  absl::StatusOr<std::vector<TakeInfo>> ListTakes(const std::string& actor = "");
+  absl::StatusOr<uint64_t> DownloadTake(const std::string& take, const std::string& file,
+                                        const std::string& path);
 
   // Streams poses to `callback` until the subscription is stopped or destroyed. Returns at once;
   // the stream (and any skeleton fetch) happens on SDK threads. A subscription may outlive its

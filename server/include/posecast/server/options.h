@@ -17,6 +17,7 @@ struct ServerOptions {
   std::string db_path;              // empty: the embedded procedural default database
   std::string skeleton_model_path;  // calibration prior; empty: learnt from the database
   std::string state_dir;            // applied calibrations kept here; empty: in memory only
+  std::string takes_dir;            // takes recorded here; empty: no takes
   std::string listen = "127.0.0.1:50051";
   std::string metrics_listen = "127.0.0.1:9464";  // "off" disables the HTTP endpoint
   std::string tokens_path;                        // empty: no authentication

@@ -20,6 +20,7 @@
 #include "posecast/server/calibration_sessions.h"
 #include "posecast/server/engine.h"
 #include "posecast/server/metrics.h"
+#include "posecast/server/takes.h"
 #include "posecast/server/tokens.h"
 #include "posecast/v1/posecast.grpc.pb.h"
 
@@ -99,6 +100,21 @@ class PoseCastService final
   grpc::ServerUnaryReactor* ExportCalibration(grpc::CallbackServerContext* context,
                                               const v1::ExportCalibrationRequest* request,
                                               v1::ExportCalibrationResponse* response) override;
+  grpc::ServerUnaryReactor* StartTake(grpc::CallbackServerContext* context,
+                                      const v1::StartTakeRequest* request,
+                                      v1::TakeInfo* response) override;
+  grpc::ServerUnaryReactor* StopTake(grpc::CallbackServerContext* context,
+                                     const v1::StopTakeRequest* request,
+                                     v1::TakeInfo* response) override;
+  grpc::ServerUnaryReactor* ListTakes(grpc::CallbackServerContext* context,
+                                      const v1::ListTakesRequest* request,
+                                      v1::ListTakesResponse* response) override;
+  grpc::ServerWriteReactor<v1::TakeChunk>* DownloadTake(
+      grpc::CallbackServerContext* context, const v1::DownloadTakeRequest* request) override;
+
+  // Takes are recorded into `store` (posecast-server --takes-dir); without one the take RPCs
+  // are FAILED_PRECONDITION. Set before serving.
+  void SetTakeStore(std::unique_ptr<TakeStore> store) { takes_ = std::move(store); }
   grpc::ServerWriteReactor<v1::ServerStats>* WatchStats(
       grpc::CallbackServerContext* context, const v1::WatchStatsRequest* request) override;
 
@@ -136,6 +152,10 @@ class PoseCastService final
   void TickerLoop();
   grpc::ServerUnaryReactor* Refuse(grpc::CallbackServerContext* context, grpc::Status status);
   grpc::Status MayCalibrate(const Caller& caller, const std::string& actor);
+  // The admin token, or a publish token for `actor`: "<what> needs the admin or a publish
+  // token" for a viewer, "this token may not <verb> actor 'x'" for another actor's.
+  grpc::Status MayAdministerActor(const Caller& caller, const std::string& actor,
+                                  std::string_view what, std::string_view verb);
   // Auth + readiness + the session's existence and actor, for the session-based RPCs.
   grpc::Status SessionAccess(const Caller& caller, const std::string& session_id);
   // The actor `name` for GetSkeleton / ExportCalibration, or why not: the caller's token, its
@@ -150,6 +170,11 @@ class PoseCastService final
   // skeleton model (when `needs_model`), the actor existing.
   grpc::Status CalibratableActor(grpc::CallbackServerContext* context, const std::string& name,
                                  bool needs_model, std::shared_ptr<Actor>* actor);
+  // The take store for a take RPC, or why not (no --takes-dir, not ready).
+  grpc::Status TakesAvailable() const;
+  // The take `take` for ListTakes / DownloadTake / StopTake, with the caller's right to it.
+  grpc::Status TakeAccess(const Caller& caller, const std::string& take, bool administer,
+                          TakeInfo* info);
   // ResetCalibration / ImportCalibration: CalibratableActor's checks, then `post(actor, done)`
   // queues the work on the calibration thread; `done` gives `fill` the result and finishes the
   // call (or finishes it with the error).
@@ -163,6 +188,7 @@ class PoseCastService final
   const TokenStore* const tokens_;
   const int64_t start_ns_;
   std::unique_ptr<CalibrationSessions> calibrations_;
+  std::unique_ptr<TakeStore> takes_;  // null: no --takes-dir
 
   std::mutex live_mu_;
   std::set<PublishReactor*> publishers_;

@@ -1,0 +1,171 @@
+// posecast-takes: starts, stops, lists and downloads the takes a server records (posecast-server
+// --takes-dir, docs/service.md "Takes").
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "absl/time/time.h"
+#include "posecast/client/client.h"
+#include "posecast/core/file_io.h"
+#include "tool_flags.h"
+
+namespace {
+
+using namespace posecast;          // NOLINT
+using namespace posecast::client;  // NOLINT
+
+constexpr char kUsage[] =
+    "usage: posecast-takes --server HOST:PORT [--token-file F] [--tls-ca F [--tls-server-name N]]\n"
+    "                      start ACTOR [--name TAKE]\n"
+    "       posecast-takes ... stop TAKE\n"
+    "       posecast-takes ... list [ACTOR] [--json FILE]\n"
+    "       posecast-takes ... download TAKE [--out DIR] [--file NAME]\n"
+    "start records every pose the actor's synthesis makes, on the server, until stop (which\n"
+    "waits until all of them are written and prints the take). list prints the takes, newest\n"
+    "first. download writes an ended take's files (motion.bvh, frames.csv, take.json,\n"
+    "calibration.json) to DIR/TAKE/ (default DIR: .), or only --file NAME.\n"
+    "start and stop need the admin or the actor's publish token; list and download a viewer's.\n"
+    "Exit: 0 done, 1 failed (the message says why), 2 usage.\n";
+
+constexpr int kExitFailed = 1;
+constexpr int kExitUsage = 2;
+
+int Fail(const std::string& message, int code = kExitFailed) {
+  std::cerr << "posecast-takes: " << message << "\n";
+  return code;
+}
+
+std::string When(int64_t unix_ns) {
+  if (unix_ns == 0) return "-";
+  return absl::FormatTime("%Y-%m-%d %H:%M:%S", absl::FromUnixNanos(unix_ns), absl::UTCTimeZone());
+}
+
+double Seconds(const TakeInfo& t) {
+  return t.frames > 1 ? static_cast<double>(t.frames - 1) * t.frame_time_s : 0.0;
+}
+
+void Print(const TakeInfo& t) {
+  std::printf("take '%s' of actor '%s': %s, %llu poses (%.1f s at %.1f Hz), %llu dropped%s%s\n",
+              t.take.c_str(), t.actor.c_str(), t.state.c_str(),
+              static_cast<unsigned long long>(t.frames), Seconds(t),
+              t.frame_time_s > 0 ? 1.0 / t.frame_time_s : 0.0,
+              static_cast<unsigned long long>(t.dropped),
+              t.end_reason.empty() ? "" : ", ended: ", t.end_reason.c_str());
+}
+
+int List(Client& client, const std::string& actor, const ToolFlags& flags) {
+  absl::StatusOr<std::vector<TakeInfo>> takes = client.ListTakes(actor);
+  if (!takes.ok()) return Fail(takes.status().ToString());
+  std::printf("%-40s %-16s %-12s %-19s %8s %8s %8s\n", "take", "actor", "state", "started (UTC)",
+              "poses", "seconds", "dropped");
+  nlohmann::ordered_json json = nlohmann::ordered_json::array();
+  for (const TakeInfo& t : *takes) {
+    std::printf("%-40s %-16s %-12s %-19s %8llu %8.1f %8llu\n", t.take.c_str(), t.actor.c_str(),
+                t.state.c_str(), When(t.started_unix_ns).c_str(),
+                static_cast<unsigned long long>(t.frames), Seconds(t),
+                static_cast<unsigned long long>(t.dropped));
+    nlohmann::ordered_json files = nlohmann::ordered_json::object();
+    for (const TakeFile& f : t.files) files[f.name] = f.bytes;
+    json.push_back({{"take", t.take},
+                    {"actor", t.actor},
+                    {"state", t.state},
+                    {"started_unix_ns", t.started_unix_ns},
+                    {"stopped_unix_ns", t.stopped_unix_ns},
+                    {"frames", t.frames},
+                    {"dropped", t.dropped},
+                    {"frame_time_s", t.frame_time_s},
+                    {"end_reason", t.end_reason},
+                    {"calibrated", t.calibrated},
+                    {"files", files}});
+  }
+  std::printf("%zu take(s)\n", takes->size());
+  if (flags.Has("json")) {
+    if (absl::Status s = WriteFileBytes(flags.GetString("json"), json.dump(2) + "\n"); !s.ok()) {
+      return Fail(std::string(s.message()));
+    }
+  }
+  return 0;
+}
+
+int Download(Client& client, const std::string& take, const ToolFlags& flags) {
+  std::vector<std::string> files;
+  if (flags.Has("file")) {
+    files.push_back(flags.GetString("file"));
+  } else {
+    absl::StatusOr<std::vector<TakeInfo>> takes = client.ListTakes();
+    if (!takes.ok()) return Fail(takes.status().ToString());
+    for (const TakeInfo& t : *takes) {
+      if (t.take != take) continue;
+      for (const TakeFile& f : t.files) files.push_back(f.name);
+    }
+    if (files.empty()) return Fail("no take named '" + take + "'");
+  }
+  const std::filesystem::path folder = std::filesystem::path(flags.GetString("out", ".")) / take;
+  std::error_code ec;
+  std::filesystem::create_directories(folder, ec);
+  if (ec) return Fail("cannot create " + folder.string() + ": " + ec.message());
+  for (const std::string& file : files) {
+    const std::string path = (folder / file).string();
+    absl::StatusOr<uint64_t> bytes = client.DownloadTake(take, file, path);
+    if (!bytes.ok()) return Fail(bytes.status().ToString());
+    std::printf("%s (%llu bytes)\n", path.c_str(), static_cast<unsigned long long>(*bytes));
+  }
+  return 0;
+}
+
+int Run(const std::vector<std::string>& args) {
+  std::vector<std::string> words;
+  std::vector<std::string> rest;
+  const std::set<std::string> valued = {"server", "token-file", "tls-ca", "tls-server-name",
+                                        "json",   "name",       "out",    "file"};
+  SplitWordsAndFlags(args, valued, &words, &rest);
+  auto flags = ToolFlags::Parse(rest, valued, {"help"});
+  if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
+  if (flags->Has("help")) {
+    std::cout << kUsage;
+    return 0;
+  }
+  if (auto s = flags->Require({"server"}); !s.ok()) {
+    return Fail(std::string(s.message()) + "\n" + kUsage, kExitUsage);
+  }
+  const std::string command = words.empty() ? "" : words[0];
+  const bool known =
+      command == "start" || command == "stop" || command == "list" || command == "download";
+  const bool operands_ok =
+      command == "list" ? words.size() <= 2 : words.size() == 2;  // list takes an optional ACTOR
+  if (!known || !operands_ok) {
+    return Fail("expected 'start ACTOR', 'stop TAKE', 'list [ACTOR]' or 'download TAKE'\n" +
+                    std::string(kUsage),
+                kExitUsage);
+  }
+  const std::vector<std::pair<std::string, std::string>> only = {
+      {"name", "start"}, {"json", "list"}, {"out", "download"}, {"file", "download"}};
+  for (const auto& [flag, for_command] : only) {
+    if (flags->Has(flag) && command != for_command) {
+      return Fail("--" + flag + " is for '" + for_command + "'\n" + std::string(kUsage),
+                  kExitUsage);
+    }
+  }
+
+  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(*flags);
+  if (!options.ok()) return Fail(std::string(options.status().message()));
+  auto client = Client::Connect(*options);
+  if (!client.ok()) return Fail(client.status().ToString());
+  if (command == "list") return List(**client, words.size() == 2 ? words[1] : "", *flags);
+  if (command == "download") return Download(**client, words[1], *flags);
+  absl::StatusOr<TakeInfo> take = command == "start"
+                                      ? (*client)->StartTake(words[1], flags->GetString("name"))
+                                      : (*client)->StopTake(words[1]);
+  if (!take.ok()) return Fail(take.status().ToString());
+  Print(*take);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return Run(std::vector<std::string>(argv + 1, argv + argc)); }

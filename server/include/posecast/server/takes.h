@@ -1,0 +1,103 @@
+// Takes (posecast-server --takes-dir DIR, docs/service.md "Takes"): the server records an
+// actor's synthesised poses as they are made, every pose from StartTake to StopTake whatever
+// the actor's subscribers keep up with. A take is a folder DIR/TAKE/:
+//
+//   motion.bvh        the poses on the actor's skeleton as it was at the start (calibrated or
+//                     not), written a frame at a time; its "Frames:" and "Frame Time:" (the mean
+//                     capture interval) are patched in place when the take ends
+//   frames.csv        one line per pose: sequence, capture_unix_ns, solved_unix_ns,
+//                     sites_missing, prior_only — the exact timing the uniform BVH cannot hold
+//   take.json         what TakeInfo says (format "posecast-take", version 1)
+//   calibration.json  the actor's calibration file, when it was calibrated
+//
+// The recorder is one more PoseSink of the actor: Offer() only queues (it runs under the
+// actor's subscriber lock, on a synthesis worker); a thread per take writes. A queue that
+// outgrows `max_backlog` poses (the disk fell behind) drops the newest and counts them. The
+// files are flushed after every batch, so a crash loses at most the last batch; a take found
+// "recording" when the store opens is repaired (frames counted, header patched) and reported
+// INTERRUPTED. No gRPC here.
+#ifndef POSECAST_SERVER_TAKES_H_
+#define POSECAST_SERVER_TAKES_H_
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "posecast/core/skeleton.h"
+#include "posecast/server/actor.h"
+
+namespace posecast::server {
+
+enum class TakeState { kRecording, kComplete, kInterrupted };
+std::string_view TakeStateName(TakeState state);  // "recording", "complete", "interrupted"
+
+struct TakeFileInfo {
+  std::string name;
+  uint64_t bytes = 0;
+};
+
+struct TakeInfo {
+  std::string take;
+  std::string actor;
+  TakeState state = TakeState::kRecording;
+  int64_t started_unix_ns = 0;
+  int64_t stopped_unix_ns = 0;
+  uint64_t frames = 0;
+  uint64_t dropped = 0;
+  double frame_time_s = 0.0;
+  std::string end_reason;
+  bool calibrated = false;
+  std::vector<TakeFileInfo> files;  // filled by List/Get/Stop from the folder
+};
+
+struct TakeStoreOptions {
+  size_t max_backlog = 4096;  // poses queued for the writer before new ones are dropped
+};
+
+class TakeRecorder;
+
+class TakeStore {
+ public:
+  // Creates DIR when missing; fails naming the path when it cannot, or when it is not writable.
+  // Repairs takes a crash left "recording".
+  static absl::StatusOr<std::unique_ptr<TakeStore>> Open(const std::string& dir,
+                                                         TakeStoreOptions options = {});
+  ~TakeStore();  // ends every running take ("server shutdown")
+
+  const std::string& directory() const { return dir_; }
+
+  // Starts recording `actor` on `skeleton` (the actor's current one); `calibration_json` is the
+  // actor's calibration file ("" when uncalibrated). `name` empty: ACTOR_YYYYMMDDTHHMMSSZ.
+  absl::StatusOr<TakeInfo> Start(const std::shared_ptr<Actor>& actor, const Skeleton& skeleton,
+                                 const std::string& calibration_json, const std::string& name);
+  // Waits until every pose queued so far is written, then ends the take. Idempotent: an ended
+  // take returns its info.
+  absl::StatusOr<TakeInfo> Stop(const std::string& take);
+  absl::StatusOr<TakeInfo> Get(const std::string& take) const;
+  // Newest first; `actor` empty: all.
+  std::vector<TakeInfo> List(const std::string& actor) const;
+  // The path of one of an ended take's files (FAILED_PRECONDITION while recording).
+  absl::StatusOr<std::string> FilePath(const std::string& take, const std::string& file) const;
+  // Ends every running take with `reason` (shutdown).
+  void StopAll(const std::string& reason);
+
+ private:
+  TakeStore(std::string dir, TakeStoreOptions options);
+  absl::StatusOr<TakeInfo> ReadInfo(const std::string& take) const;
+
+  const std::string dir_;
+  const TakeStoreOptions options_;
+  mutable std::mutex mu_;
+  std::map<std::string, std::unique_ptr<TakeRecorder>> running_;  // by take id
+};
+
+// Valid take ids: 1-64 characters from [A-Za-z0-9_.-], not starting with '.'.
+bool IsValidTakeName(std::string_view name);
+
+}  // namespace posecast::server
+
+#endif  // POSECAST_SERVER_TAKES_H_

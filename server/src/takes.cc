@@ -1,0 +1,549 @@
+#include "posecast/server/takes.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "absl/time/time.h"
+#include "posecast/core/bvh.h"
+#include "posecast/core/file_io.h"
+#include "posecast/core/str_cat.h"
+#include "spdlog/spdlog.h"
+
+namespace posecast::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr char kBvh[] = "motion.bvh";
+constexpr char kCsv[] = "frames.csv";
+constexpr char kJson[] = "take.json";
+constexpr char kCalibration[] = "calibration.json";
+constexpr char kCsvHeader[] = "sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only\n";
+constexpr int kMaxTakeName = 64;
+// The patched header fields: a count right-aligned in 10 characters, a frame time left-aligned
+// in 16, so that the final values fit where the placeholders were.
+constexpr char kFramesFormat[] = "%10llu";
+constexpr char kFrameTimeFormat[] = "%-16.9f";
+constexpr double kPlaceholderFrameTime = 1.0 / 60.0;
+
+int64_t NowUnixNs() { return absl::ToUnixNanos(absl::Now()); }
+
+std::string Json(const TakeInfo& info) {
+  nlohmann::ordered_json doc = {{"format", "posecast-take"},
+                        {"version", 1},
+                        {"take", info.take},
+                        {"actor", info.actor},
+                        {"state", std::string(TakeStateName(info.state))},
+                        {"started_unix_ns", info.started_unix_ns},
+                        {"stopped_unix_ns", info.stopped_unix_ns},
+                        {"frames", info.frames},
+                        {"dropped", info.dropped},
+                        {"frame_time_s", info.frame_time_s},
+                        {"end_reason", info.end_reason},
+                        {"calibrated", info.calibrated}};
+  return doc.dump(2) + "\n";
+}
+
+absl::StatusOr<TakeInfo> ParseInfo(const std::string& text, const std::string& path) {
+  nlohmann::json doc = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (!doc.is_object() || doc.value("format", "") != "posecast-take") {
+    return absl::DataLossError(StrCat(path, ": not a posecast take file"));
+  }
+  TakeInfo info;
+  try {
+    info.take = doc.at("take").get<std::string>();
+    info.actor = doc.at("actor").get<std::string>();
+    const std::string state = doc.at("state").get<std::string>();
+    info.state = state == "recording"  ? TakeState::kRecording
+                 : state == "complete" ? TakeState::kComplete
+                                       : TakeState::kInterrupted;
+    info.started_unix_ns = doc.at("started_unix_ns").get<int64_t>();
+    info.stopped_unix_ns = doc.at("stopped_unix_ns").get<int64_t>();
+    info.frames = doc.at("frames").get<uint64_t>();
+    info.dropped = doc.at("dropped").get<uint64_t>();
+    info.frame_time_s = doc.at("frame_time_s").get<double>();
+    info.end_reason = doc.at("end_reason").get<std::string>();
+    info.calibrated = doc.at("calibrated").get<bool>();
+  } catch (const nlohmann::json::exception& e) {
+    return absl::DataLossError(StrCat(path, ": ", e.what()));
+  }
+  return info;
+}
+
+void ListFiles(const std::string& folder, TakeInfo* info) {
+  info->files.clear();
+  for (const char* name : {kBvh, kCsv, kJson, kCalibration}) {
+    std::error_code ec;
+    const uintmax_t size = fs::file_size(fs::path(folder) / name, ec);
+    if (!ec) info->files.push_back({name, static_cast<uint64_t>(size)});
+  }
+}
+
+// Writes the patched header fields at their offsets.
+absl::Status PatchHeader(std::FILE* file, long frames_at, long time_at, uint64_t frames,
+                         double frame_time_s) {
+  const std::string count = absl::StrFormat(kFramesFormat, static_cast<unsigned long long>(frames));
+  const std::string time = absl::StrFormat(kFrameTimeFormat, frame_time_s);
+  if (std::fseek(file, frames_at, SEEK_SET) != 0 ||
+      std::fwrite(count.data(), 1, count.size(), file) != count.size() ||
+      std::fseek(file, time_at, SEEK_SET) != 0 ||
+      std::fwrite(time.data(), 1, time.size(), file) != time.size() || std::fflush(file) != 0 ||
+      ::fsync(fileno(file)) != 0) {
+    return absl::InternalError("cannot patch the BVH header");
+  }
+  return absl::OkStatus();
+}
+
+double FrameTime(uint64_t frames, int64_t first_ns, int64_t last_ns) {
+  if (frames < 2 || last_ns <= first_ns) return kPlaceholderFrameTime;
+  return std::clamp(
+      static_cast<double>(last_ns - first_ns) * 1e-9 / static_cast<double>(frames - 1), 1e-4,
+      1000.0);
+}
+
+}  // namespace
+
+std::string_view TakeStateName(TakeState state) {
+  switch (state) {
+    case TakeState::kRecording:
+      return "recording";
+    case TakeState::kComplete:
+      return "complete";
+    case TakeState::kInterrupted:
+      return "interrupted";
+  }
+  return "interrupted";
+}
+
+bool IsValidTakeName(std::string_view name) {
+  if (name.empty() || name.size() > kMaxTakeName || name.front() == '.') return false;
+  return std::all_of(name.begin(), name.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
+           c == '.' || c == '-';
+  });
+}
+
+// One take being recorded: a PoseSink of its actor and a writer thread.
+class TakeRecorder final : public PoseSink {
+ public:
+  TakeRecorder(std::string folder, TakeInfo info, const Skeleton& skeleton,
+               std::shared_ptr<Actor> actor, size_t max_backlog)
+      : folder_(std::move(folder)),
+        info_(std::move(info)),
+        writer_(skeleton),
+        actor_(std::move(actor)),
+        max_backlog_(max_backlog) {}
+
+  ~TakeRecorder() override {
+    End("server shutdown");
+    if (bvh_ != nullptr) std::fclose(bvh_);
+    if (csv_ != nullptr) std::fclose(csv_);
+  }
+
+  // Creates the files and starts writing; then the actor delivers to it.
+  absl::Status Begin(const std::string& calibration_json) {
+    const std::string bvh_path = (fs::path(folder_) / kBvh).string();
+    const std::string csv_path = (fs::path(folder_) / kCsv).string();
+    bvh_ = std::fopen(bvh_path.c_str(), "wb");
+    csv_ = std::fopen(csv_path.c_str(), "wb");
+    if (bvh_ == nullptr || csv_ == nullptr) {
+      return absl::InternalError(StrCat("cannot create ", bvh_ == nullptr ? bvh_path : csv_path));
+    }
+    std::string header = writer_.hierarchy() + "MOTION\nFrames: ";
+    frames_at_ = static_cast<long>(header.size());
+    header += absl::StrFormat(kFramesFormat, 0ull);
+    header += "\nFrame Time: ";
+    time_at_ = static_cast<long>(header.size());
+    header += absl::StrFormat(kFrameTimeFormat, kPlaceholderFrameTime);
+    header += "\n";
+    if (std::fwrite(header.data(), 1, header.size(), bvh_) != header.size() ||
+        std::fputs(kCsvHeader, csv_) < 0 || std::fflush(bvh_) != 0 || std::fflush(csv_) != 0) {
+      return absl::InternalError(StrCat("cannot write ", bvh_path));
+    }
+    if (!calibration_json.empty()) {
+      if (absl::Status s = WriteFileBytes((fs::path(folder_) / kCalibration).string(),
+                                          calibration_json, WriteDurability::kSynced);
+          !s.ok()) {
+        return s;
+      }
+    }
+    if (absl::Status s = SaveInfo(); !s.ok()) return s;
+    thread_ = std::thread([this] { Run(); });
+    actor_->AddSubscriber(this);
+    return absl::OkStatus();
+  }
+
+  void Offer(const std::shared_ptr<const SolvedFrame>& frame) override {
+    {
+      std::lock_guard lock(mu_);
+      if (closing_) return;
+      if (queue_.size() >= max_backlog_) {
+        ++info_.dropped;
+        return;
+      }
+      queue_.push_back(frame);
+    }
+    cv_.notify_one();
+  }
+
+  // The actor was deleted (or the server drains): write what is queued and end.
+  void Drain(const absl::Status& status) override {
+    Close(status.ok() ? "server shutdown" : std::string(status.message()));
+  }
+  bool wants_globals() const override { return false; }
+
+  // Detaches from the actor, writes everything queued and ends the take (idempotent).
+  TakeInfo End(const std::string& reason) {
+    actor_->RemoveSubscriber(this);
+    Close(reason);
+    if (thread_.joinable()) thread_.join();
+    return info();
+  }
+
+  TakeInfo info() const {
+    std::lock_guard lock(mu_);
+    TakeInfo copy = info_;
+    ListFiles(folder_, &copy);
+    return copy;
+  }
+  bool ended() const {
+    std::lock_guard lock(mu_);
+    return info_.state != TakeState::kRecording;
+  }
+
+ private:
+  void Close(const std::string& reason) {
+    {
+      std::lock_guard lock(mu_);
+      if (closing_) return;
+      closing_ = true;
+      close_reason_ = reason;
+    }
+    cv_.notify_one();
+  }
+
+  absl::Status SaveInfo() {
+    TakeInfo snapshot;
+    {
+      std::lock_guard lock(mu_);
+      snapshot = info_;
+    }
+    return WriteFileBytes((fs::path(folder_) / kJson).string(), Json(snapshot),
+                          WriteDurability::kSynced);
+  }
+
+  void Run() {
+    std::deque<std::shared_ptr<const SolvedFrame>> batch;
+    std::string bvh_text, csv_text;
+    while (true) {
+      bool closing = false;
+      {
+        std::unique_lock lock(mu_);
+        cv_.wait(lock, [&] { return closing_ || !queue_.empty(); });
+        batch.swap(queue_);
+        closing = closing_;
+      }
+      bvh_text.clear();
+      csv_text.clear();
+      for (const std::shared_ptr<const SolvedFrame>& frame : batch) {
+        const v1::PoseFrame& pose = frame->base;
+        writer_.AppendFrame(std::span<const double>(pose.dof_values().data(),
+                                                    static_cast<size_t>(pose.dof_values_size())),
+                            &bvh_text);
+        StrAppend(&csv_text, pose.sequence(), ",", frame->capture_ns, ",", frame->solved_ns, ",",
+                  pose.status().sites_missing(), ",", pose.status().prior_only() ? 1 : 0, "\n");
+        if (first_capture_ns_ == 0) first_capture_ns_ = frame->capture_ns;
+        last_capture_ns_ = frame->capture_ns;
+      }
+      const uint64_t written = batch.size();
+      batch.clear();
+      if (written > 0 &&
+          (std::fwrite(bvh_text.data(), 1, bvh_text.size(), bvh_) != bvh_text.size() ||
+           std::fwrite(csv_text.data(), 1, csv_text.size(), csv_) != csv_text.size() ||
+           std::fflush(bvh_) != 0 || std::fflush(csv_) != 0)) {
+        write_error_ = true;
+      }
+      {
+        std::lock_guard lock(mu_);
+        if (!write_error_) info_.frames += written;
+        if (closing && queue_.empty()) break;
+      }
+    }
+    Finish();
+  }
+
+  void Finish() {
+    std::string reason;
+    {
+      std::lock_guard lock(mu_);
+      reason = close_reason_;
+      info_.frame_time_s = FrameTime(info_.frames, first_capture_ns_, last_capture_ns_);
+    }
+    absl::Status patched =
+        PatchHeader(bvh_, frames_at_, time_at_, info_.frames, info_.frame_time_s);
+    if (patched.ok() && (std::fflush(csv_) != 0 || ::fsync(fileno(csv_)) != 0)) {
+      patched = absl::InternalError("cannot sync frames.csv");
+    }
+    {
+      std::lock_guard lock(mu_);
+      info_.state = TakeState::kComplete;
+      info_.stopped_unix_ns = NowUnixNs();
+      info_.end_reason = reason;
+      if (write_error_ || !patched.ok()) {
+        info_.end_reason += write_error_ ? " (a write failed: the take is cut short)"
+                                         : " (the BVH header could not be patched)";
+      }
+    }
+    if (absl::Status s = SaveInfo(); !s.ok()) {
+      spdlog::error("take '{}': {}", info_.take, std::string(s.message()));
+    }
+    spdlog::info("take '{}' of actor '{}' ended ({}): {} poses, {} dropped", info_.take,
+                 info_.actor, info_.end_reason, info_.frames, info_.dropped);
+  }
+
+  const std::string folder_;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  TakeInfo info_;  // under mu_
+  std::deque<std::shared_ptr<const SolvedFrame>> queue_;
+  bool closing_ = false;
+  std::string close_reason_;
+  // Writer thread only:
+  BvhWriter writer_;
+  std::FILE* bvh_ = nullptr;
+  std::FILE* csv_ = nullptr;
+  long frames_at_ = 0;
+  long time_at_ = 0;
+  int64_t first_capture_ns_ = 0;
+  int64_t last_capture_ns_ = 0;
+  bool write_error_ = false;
+  std::shared_ptr<Actor> actor_;
+  const size_t max_backlog_;
+  std::thread thread_;
+};
+
+namespace {
+
+// A take the server left "recording": keeps the complete BVH lines, patches the header from
+// them and the CSV's capture times, and marks it interrupted.
+void Repair(const std::string& folder, TakeInfo* info) {
+  const std::string bvh_path = (fs::path(folder) / kBvh).string();
+  absl::StatusOr<std::string> bvh = ReadFileBytes(bvh_path);
+  uint64_t frames = 0;
+  if (bvh.ok()) {
+    const size_t frames_label = bvh->find("\nFrames: ");
+    const size_t time_label = bvh->find("\nFrame Time: ");
+    const size_t data =
+        time_label == std::string::npos ? std::string::npos : bvh->find('\n', time_label + 1);
+    if (frames_label != std::string::npos && data != std::string::npos) {
+      const size_t complete = bvh->rfind('\n') + 1;  // drop a half-written last line
+      frames = static_cast<uint64_t>(std::count(bvh->begin() + static_cast<long>(data) + 1,
+                                                bvh->begin() + static_cast<long>(complete), '\n'));
+      std::error_code ec;
+      fs::resize_file(bvh_path, complete, ec);
+      int64_t first = 0, last = 0;
+      if (absl::StatusOr<std::string> csv = ReadFileBytes((fs::path(folder) / kCsv).string());
+          csv.ok()) {
+        uint64_t row = 0;
+        for (absl::string_view line : absl::StrSplit(*csv, '\n', absl::SkipEmpty())) {
+          if (row++ == 0 || row > frames + 1) continue;
+          const std::vector<absl::string_view> fields = absl::StrSplit(line, ',');
+          int64_t capture = 0;
+          if (fields.size() >= 2 && absl::SimpleAtoi(fields[1], &capture)) {
+            if (first == 0) first = capture;
+            last = capture;
+          }
+        }
+      }
+      info->frame_time_s = FrameTime(frames, first, last);
+      if (std::FILE* f = std::fopen(bvh_path.c_str(), "r+b")) {
+        PatchHeader(f, static_cast<long>(frames_label + 9), static_cast<long>(time_label + 13),
+                    frames, info->frame_time_s)
+            .IgnoreError();
+        std::fclose(f);
+      }
+    }
+  }
+  info->frames = frames;
+  info->state = TakeState::kInterrupted;
+  info->end_reason = StrCat("the server stopped while recording (", frames, " poses kept)");
+  WriteFileBytes((fs::path(folder) / kJson).string(), Json(*info), WriteDurability::kSynced)
+      .IgnoreError();
+  spdlog::warn("take '{}' was interrupted: {}", info->take, info->end_reason);
+}
+
+}  // namespace
+
+TakeStore::TakeStore(std::string dir, TakeStoreOptions options)
+    : dir_(std::move(dir)), options_(options) {}
+
+TakeStore::~TakeStore() { StopAll("server shutdown"); }
+
+absl::StatusOr<std::unique_ptr<TakeStore>> TakeStore::Open(const std::string& dir,
+                                                           TakeStoreOptions options) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) {
+    return absl::FailedPreconditionError(
+        StrCat("--takes-dir ", dir, ": cannot create the folder", ec ? ": " + ec.message() : ""));
+  }
+  const std::string probe = (fs::path(dir) / ".posecast-probe").string();
+  if (absl::Status s = WriteFileBytes(probe, "probe"); !s.ok()) {
+    return absl::FailedPreconditionError(
+        StrCat("--takes-dir ", dir, ": not writable: ", s.message()));
+  }
+  fs::remove(probe, ec);
+  auto store = std::unique_ptr<TakeStore>(new TakeStore(dir, options));
+  for (const fs::directory_entry& entry : fs::directory_iterator(dir, ec)) {
+    if (!entry.is_directory()) continue;
+    const std::string name = entry.path().filename().string();
+    absl::StatusOr<TakeInfo> info = store->ReadInfo(name);
+    if (info.ok() && info->state == TakeState::kRecording) {
+      Repair(entry.path().string(), &*info);
+    }
+  }
+  return store;
+}
+
+absl::StatusOr<TakeInfo> TakeStore::ReadInfo(const std::string& take) const {
+  if (!IsValidTakeName(take)) return absl::NotFoundError(StrCat("no take named '", take, "'"));
+  const std::string folder = (fs::path(dir_) / take).string();
+  const std::string path = (fs::path(folder) / kJson).string();
+  absl::StatusOr<std::string> text = ReadFileBytes(path);
+  if (!text.ok()) return absl::NotFoundError(StrCat("no take named '", take, "'"));
+  absl::StatusOr<TakeInfo> info = ParseInfo(*text, path);
+  if (info.ok()) ListFiles(folder, &*info);
+  return info;
+}
+
+absl::StatusOr<TakeInfo> TakeStore::Start(const std::shared_ptr<Actor>& actor,
+                                          const Skeleton& skeleton,
+                                          const std::string& calibration_json,
+                                          const std::string& name) {
+  std::lock_guard lock(mu_);
+  for (auto it = running_.begin(); it != running_.end();) {
+    if (it->second->ended()) {  // ended by itself (its actor was deleted): let it go
+      it->second->End("");
+      it = running_.erase(it);
+      continue;
+    }
+    if (it->second->info().actor == actor->name()) {
+      return absl::AlreadyExistsError(
+          StrCat("actor '", actor->name(), "' is being recorded already (take '", it->first, "')"));
+    }
+    ++it;
+  }
+  std::string take = name;
+  if (take.empty()) {
+    const std::string stamp = absl::FormatTime("%Y%m%dT%H%M%SZ", absl::Now(), absl::UTCTimeZone());
+    take = StrCat(actor->name(), "_", stamp);
+    for (int k = 2; fs::exists(fs::path(dir_) / take); ++k) {
+      take = StrCat(actor->name(), "_", stamp, "_", k);
+    }
+  }
+  if (!IsValidTakeName(take)) {
+    return absl::InvalidArgumentError(StrCat("take name '", take, "': 1-", kMaxTakeName,
+                                             " characters from [A-Za-z0-9_.-], not starting "
+                                             "with '.'"));
+  }
+  const fs::path folder = fs::path(dir_) / take;
+  std::error_code ec;
+  if (fs::exists(folder, ec)) {
+    return absl::AlreadyExistsError(StrCat("take '", take, "' exists already"));
+  }
+  if (!fs::create_directory(folder, ec)) {
+    return absl::InternalError(StrCat("cannot create ", folder.string(), ": ", ec.message()));
+  }
+  TakeInfo info;
+  info.take = take;
+  info.actor = actor->name();
+  info.started_unix_ns = NowUnixNs();
+  info.calibrated = !calibration_json.empty();
+  auto recorder =
+      std::make_unique<TakeRecorder>(folder.string(), info, skeleton, actor, options_.max_backlog);
+  if (absl::Status s = recorder->Begin(calibration_json); !s.ok()) {
+    recorder.reset();
+    fs::remove_all(folder, ec);
+    return s;
+  }
+  spdlog::info("take '{}' of actor '{}' started", take, actor->name());
+  TakeInfo started = recorder->info();
+  running_[take] = std::move(recorder);
+  return started;
+}
+
+absl::StatusOr<TakeInfo> TakeStore::Stop(const std::string& take) {
+  std::unique_ptr<TakeRecorder> recorder;
+  {
+    std::lock_guard lock(mu_);
+    auto it = running_.find(take);
+    if (it == running_.end()) return ReadInfo(take);  // ended before (or never existed)
+    recorder = std::move(it->second);
+    running_.erase(it);
+  }
+  recorder->End("stopped");
+  recorder.reset();
+  return ReadInfo(take);
+}
+
+absl::StatusOr<TakeInfo> TakeStore::Get(const std::string& take) const {
+  {
+    std::lock_guard lock(mu_);
+    if (auto it = running_.find(take); it != running_.end()) return it->second->info();
+  }
+  return ReadInfo(take);
+}
+
+std::vector<TakeInfo> TakeStore::List(const std::string& actor) const {
+  std::vector<TakeInfo> takes;
+  std::error_code ec;
+  for (const fs::directory_entry& entry : fs::directory_iterator(dir_, ec)) {
+    if (!entry.is_directory()) continue;
+    absl::StatusOr<TakeInfo> info = Get(entry.path().filename().string());
+    if (info.ok() && (actor.empty() || info->actor == actor)) takes.push_back(*std::move(info));
+  }
+  std::sort(takes.begin(), takes.end(), [](const TakeInfo& a, const TakeInfo& b) {
+    return a.started_unix_ns != b.started_unix_ns ? a.started_unix_ns > b.started_unix_ns
+                                                  : a.take < b.take;
+  });
+  return takes;
+}
+
+absl::StatusOr<std::string> TakeStore::FilePath(const std::string& take,
+                                                const std::string& file) const {
+  if (!IsValidTakeName(take)) return absl::NotFoundError(StrCat("no take named '", take, "'"));
+  absl::StatusOr<TakeInfo> info = Get(take);
+  if (!info.ok()) return info.status();
+  if (info->state == TakeState::kRecording) {
+    return absl::FailedPreconditionError(
+        StrCat("take '", take, "' is still recording; stop it first"));
+  }
+  for (const TakeFileInfo& f : info->files) {
+    if (f.name == file) return (fs::path(dir_) / take / file).string();
+  }
+  std::string names;
+  for (const TakeFileInfo& f : info->files) StrAppend(&names, names.empty() ? "" : ", ", f.name);
+  return absl::NotFoundError(
+      StrCat("take '", take, "' has no file '", file, "' (it has ", names, ")"));
+}
+
+void TakeStore::StopAll(const std::string& reason) {
+  std::map<std::string, std::unique_ptr<TakeRecorder>> running;
+  {
+    std::lock_guard lock(mu_);
+    running.swap(running_);
+  }
+  for (auto& [take, recorder] : running) recorder->End(reason);
+}
+
+}  // namespace posecast::server

@@ -1,0 +1,259 @@
+// TakeStore on an in-process actor (no gRPC): every delivered pose lands in the take's BVH and
+// CSV exactly as WriteBvh would write it; poses are either written or counted as dropped; a
+// deleted actor or a shutdown ends a take; refusals name what is wrong; a take a crash left
+// "recording" is repaired into a readable, INTERRUPTED take.
+#include "posecast/server/takes.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_split.h"
+#include "posecast/core/bvh.h"
+#include "posecast/core/procedural.h"
+#include "tests/server/server_test_util.h"
+
+namespace posecast::server {
+namespace {
+
+using posecast::testing::ReadFile;
+using posecast::testing::TempDir;
+using posecast::testing::WriteFile;
+using ::testing::HasSubstr;
+
+constexpr int64_t kStartNs = 1'700'000'000'000'000'000;
+constexpr int64_t kPeriodNs = 10'000'000;  // 100 Hz
+
+// Frame `f` of the procedural walk as the engine would deliver it.
+std::shared_ptr<const SolvedFrame> FrameOf(const Motion& walk, int f, int sites_missing = 0) {
+  auto frame = std::make_shared<SolvedFrame>();
+  const std::span<const double> pose = walk.frame(f % walk.num_frames());
+  frame->base.mutable_dof_values()->Add(pose.begin(), pose.end());
+  frame->base.set_sequence(static_cast<uint64_t>(f + 1));
+  frame->base.mutable_status()->set_sites_missing(sites_missing);
+  frame->base.mutable_status()->set_prior_only(sites_missing == 6);
+  frame->capture_ns = kStartNs + f * kPeriodNs;
+  frame->solved_ns = frame->capture_ns + 2'000'000;
+  return frame;
+}
+
+// The BVH text without its "Frames:" and "Frame Time:" lines (formatted differently).
+std::string WithoutMotionHeader(const std::string& bvh) {
+  std::string out;
+  for (absl::string_view line : absl::StrSplit(bvh, '\n')) {
+    if (line.rfind("Frames:", 0) == 0 || line.rfind("Frame Time:", 0) == 0) continue;
+    out.append(line.data(), line.size());
+    out += '\n';
+  }
+  return out;
+}
+
+class TakeStoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::optional<Motion> walk = GenerateDefaultMotion("walk");
+    ASSERT_TRUE(walk.has_value());
+    walk_ = *std::move(walk);
+  }
+  std::string TakeFile(const std::string& take, const std::string& file) const {
+    return dir_.File("takes") + "/" + take + "/" + file;
+  }
+  TempDir dir_;
+  Motion walk_;
+};
+
+TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
+  absl::StatusOr<std::unique_ptr<TakeStore>> store = TakeStore::Open(dir_.File("takes"));
+  ASSERT_TRUE(store.ok()) << store.status();
+  auto actor = std::make_shared<Actor>("ann", kStartNs);
+  absl::StatusOr<TakeInfo> started = (*store)->Start(actor, walk_.skeleton, "", "walk-1");
+  ASSERT_TRUE(started.ok()) << started.status();
+  EXPECT_EQ(started->take, "walk-1");
+  EXPECT_EQ(started->actor, "ann");
+  EXPECT_EQ(started->state, TakeState::kRecording);
+  EXPECT_FALSE(started->calibrated);
+  EXPECT_EQ(actor->num_subscribers(), 1);  // the recorder
+  constexpr int kFrames = 150;
+  for (int f = 0; f < kFrames; ++f) actor->Deliver(FrameOf(walk_, f, f == 7 ? 2 : 0));
+  absl::StatusOr<TakeInfo> stopped = (*store)->Stop("walk-1");
+  ASSERT_TRUE(stopped.ok()) << stopped.status();
+  EXPECT_EQ(actor->num_subscribers(), 0);
+  EXPECT_EQ(stopped->state, TakeState::kComplete);
+  EXPECT_EQ(stopped->end_reason, "stopped");
+  EXPECT_EQ(stopped->frames, static_cast<uint64_t>(kFrames));
+  EXPECT_EQ(stopped->dropped, 0u);
+  EXPECT_NEAR(stopped->frame_time_s, 0.01, 1e-12);
+  EXPECT_GE(stopped->stopped_unix_ns, stopped->started_unix_ns);
+  std::vector<std::string> names;
+  for (const TakeFileInfo& f : stopped->files) names.push_back(f.name);
+  EXPECT_EQ(names, (std::vector<std::string>{"motion.bvh", "frames.csv", "take.json"}));
+
+  // The BVH: WriteBvh's text for the same poses, with the patched count and frame time.
+  const std::string bvh = ReadFile(TakeFile("walk-1", "motion.bvh"));
+  Motion expected{walk_.name, walk_.skeleton, 100.0, {}};
+  for (int f = 0; f < kFrames; ++f) {
+    const std::span<const double> pose = walk_.frame(f % walk_.num_frames());
+    expected.poses.insert(expected.poses.end(), pose.begin(), pose.end());
+  }
+  EXPECT_EQ(WithoutMotionHeader(bvh), WithoutMotionHeader(WriteBvh(expected)));
+  absl::StatusOr<Motion> read = ParseBvh(bvh, "motion.bvh");
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->num_frames(), kFrames);
+  EXPECT_EQ(read->fps, 100.0);
+
+  // The CSV: one row per pose, with its sequence, times and status.
+  const std::vector<std::string> rows =
+      absl::StrSplit(ReadFile(TakeFile("walk-1", "frames.csv")), '\n', absl::SkipEmpty());
+  ASSERT_EQ(rows.size(), static_cast<size_t>(kFrames + 1));
+  EXPECT_EQ(rows[0], "sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only");
+  EXPECT_EQ(rows[1], "1,1700000000000000000,1700000000002000000,0,0");
+  EXPECT_EQ(rows[8], "8,1700000000070000000,1700000000072000000,2,0");
+
+  // take.json says what Stop said; Get and List read it back.
+  const nlohmann::json json = nlohmann::json::parse(ReadFile(TakeFile("walk-1", "take.json")));
+  EXPECT_EQ(json["format"], "posecast-take");
+  EXPECT_EQ(json["state"], "complete");
+  EXPECT_EQ(json["frames"], kFrames);
+  absl::StatusOr<TakeInfo> again = (*store)->Stop("walk-1");  // idempotent
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->frames, static_cast<uint64_t>(kFrames));
+  std::vector<TakeInfo> listed = (*store)->List("");
+  ASSERT_EQ(listed.size(), 1u);
+  EXPECT_EQ(listed[0].take, "walk-1");
+  EXPECT_TRUE((*store)->List("bob").empty());
+}
+
+TEST_F(TakeStoreTest, RefusalsNameWhatIsWrong) {
+  absl::StatusOr<std::unique_ptr<TakeStore>> store = TakeStore::Open(dir_.File("takes"));
+  ASSERT_TRUE(store.ok());
+  auto ann = std::make_shared<Actor>("ann", kStartNs);
+  auto bob = std::make_shared<Actor>("bob", kStartNs);
+  for (const std::string& bad :
+       std::vector<std::string>{"../escape", ".hidden", "a b", std::string(65, 'x')}) {
+    absl::Status s = (*store)->Start(ann, walk_.skeleton, "", bad).status();
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_THAT(std::string(s.message()), HasSubstr("characters from [A-Za-z0-9_.-]"));
+  }
+  absl::StatusOr<TakeInfo> first = (*store)->Start(ann, walk_.skeleton, "", "");
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_THAT(first->take, ::testing::MatchesRegex("ann_[0-9]{8}T[0-9]{6}Z"));
+  EXPECT_EQ((*store)->Start(ann, walk_.skeleton, "", "other").status(),
+            absl::AlreadyExistsError("actor 'ann' is being recorded already (take '" + first->take +
+                                     "')"));
+  EXPECT_EQ((*store)->Start(bob, walk_.skeleton, "", first->take).status(),
+            absl::AlreadyExistsError("take '" + first->take + "' exists already"));
+  EXPECT_EQ((*store)->FilePath(first->take, "motion.bvh").status(),
+            absl::FailedPreconditionError("take '" + first->take +
+                                          "' is still recording; stop it first"));
+  ASSERT_TRUE((*store)->Stop(first->take).ok());
+  EXPECT_TRUE((*store)->FilePath(first->take, "motion.bvh").ok());
+  EXPECT_EQ((*store)->FilePath(first->take, "calibration.json").status(),
+            absl::NotFoundError("take '" + first->take +
+                                "' has no file 'calibration.json' (it has motion.bvh, "
+                                "frames.csv, take.json)"));
+  EXPECT_EQ((*store)->FilePath(first->take, "../../etc/passwd").status().code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ((*store)->Stop("../takes").status(), absl::NotFoundError("no take named '../takes'"));
+  EXPECT_EQ((*store)->Get("nope").status(), absl::NotFoundError("no take named 'nope'"));
+  // A second take of the same actor is fine once the first has ended.
+  EXPECT_TRUE((*store)->Start(ann, walk_.skeleton, "", "second").ok());
+
+  // A folder that cannot be created or written.
+  WriteFile(dir_.File("file"), "x");
+  EXPECT_THAT(std::string(TakeStore::Open(dir_.File("file")).status().message()),
+              HasSubstr("--takes-dir " + dir_.File("file")));
+}
+
+TEST_F(TakeStoreTest, ADeletedActorOrAShutdownEndsTheTakeAndTheCalibrationIsKept) {
+  auto store = TakeStore::Open(dir_.File("takes"));
+  ASSERT_TRUE(store.ok());
+  auto ann = std::make_shared<Actor>("ann", kStartNs);
+  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "{\"calibration\": 1}\n", "cal").ok());
+  for (int f = 0; f < 20; ++f) ann->Deliver(FrameOf(walk_, f));
+  EXPECT_EQ(ann->Close(absl::NotFoundError("actor 'ann' was deleted")), 1);
+  // The take ends by itself; Stop then reports it.
+  absl::StatusOr<TakeInfo> ended;
+  for (int i = 0; i < 500; ++i) {
+    ended = (*store)->Get("cal");
+    if (ended.ok() && ended->state != TakeState::kRecording) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_TRUE(ended.ok());
+  EXPECT_EQ(ended->state, TakeState::kComplete);
+  EXPECT_EQ(ended->end_reason, "actor 'ann' was deleted");
+  EXPECT_EQ(ended->frames, 20u);
+  EXPECT_TRUE(ended->calibrated);
+  EXPECT_EQ(ReadFile(TakeFile("cal", "calibration.json")), "{\"calibration\": 1}\n");
+  EXPECT_EQ((*store)->Stop("cal")->end_reason, "actor 'ann' was deleted");
+  // A new actor of that name can be recorded.
+  auto ann2 = std::make_shared<Actor>("ann", kStartNs);
+  ASSERT_TRUE((*store)->Start(ann2, walk_.skeleton, "", "after").ok());
+  for (int f = 0; f < 5; ++f) ann2->Deliver(FrameOf(walk_, f));
+  store->reset();  // the server shuts down
+  EXPECT_EQ(ann2->num_subscribers(), 0);
+  const nlohmann::json json = nlohmann::json::parse(ReadFile(TakeFile("after", "take.json")));
+  EXPECT_EQ(json["state"], "complete");
+  EXPECT_EQ(json["end_reason"], "server shutdown");
+  EXPECT_EQ(json["frames"], 5);
+}
+
+TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
+  TakeStoreOptions options;
+  options.max_backlog = 2;  // a writer that falls behind at once
+  auto store = TakeStore::Open(dir_.File("takes"), options);
+  ASSERT_TRUE(store.ok());
+  auto ann = std::make_shared<Actor>("ann", kStartNs);
+  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "", "burst").ok());
+  constexpr int kFrames = 3000;
+  for (int f = 0; f < kFrames; ++f) ann->Deliver(FrameOf(walk_, f));
+  absl::StatusOr<TakeInfo> stopped = (*store)->Stop("burst");
+  ASSERT_TRUE(stopped.ok());
+  EXPECT_EQ(stopped->frames + stopped->dropped, static_cast<uint64_t>(kFrames));
+  absl::StatusOr<Motion> read = ReadBvh(TakeFile("burst", "motion.bvh"));
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), stopped->frames);
+  const std::vector<std::string> rows =
+      absl::StrSplit(ReadFile(TakeFile("burst", "frames.csv")), '\n', absl::SkipEmpty());
+  EXPECT_EQ(rows.size(), stopped->frames + 1);
+}
+
+TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
+  {
+    auto store = TakeStore::Open(dir_.File("takes"));
+    ASSERT_TRUE(store.ok());
+    auto ann = std::make_shared<Actor>("ann", kStartNs);
+    ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "", "crash").ok());
+    for (int f = 0; f < 12; ++f) ann->Deliver(FrameOf(walk_, f));
+    ASSERT_TRUE((*store)->Stop("crash").ok());
+  }
+  // What a crash leaves: take.json still "recording", the header never patched, half a line.
+  const std::string json_path = TakeFile("crash", "take.json");
+  nlohmann::json json = nlohmann::json::parse(ReadFile(json_path));
+  json["state"] = "recording";
+  json["frames"] = 0;
+  WriteFile(json_path, json.dump(2));
+  std::string bvh = ReadFile(TakeFile("crash", "motion.bvh"));
+  const size_t count = bvh.find("Frames: ") + 8;
+  bvh.replace(count, 10, "         0");
+  WriteFile(TakeFile("crash", "motion.bvh"), bvh + "1.5 2.5 3");
+
+  auto reopened = TakeStore::Open(dir_.File("takes"));
+  ASSERT_TRUE(reopened.ok());
+  absl::StatusOr<TakeInfo> info = (*reopened)->Get("crash");
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->state, TakeState::kInterrupted);
+  EXPECT_EQ(info->frames, 12u);
+  EXPECT_EQ(info->end_reason, "the server stopped while recording (12 poses kept)");
+  EXPECT_NEAR(info->frame_time_s, 0.01, 1e-12);
+  absl::StatusOr<Motion> read = ReadBvh(TakeFile("crash", "motion.bvh"));
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->num_frames(), 12);
+  EXPECT_EQ(read->fps, 100.0);
+  EXPECT_TRUE((*reopened)->FilePath("crash", "motion.bvh").ok());
+}
+
+}  // namespace
+}  // namespace posecast::server
