@@ -353,6 +353,17 @@ absl::StatusOr<TakeInfo> Client::StopTake(const std::string& take) {
   return FromProto(response);
 }
 
+absl::StatusOr<TakeInfo> Client::DeleteTake(const std::string& take) {
+  grpc::ClientContext context;
+  core_->Prepare(&context, true);
+  pb::DeleteTakeRequest request;
+  request.set_take(take);
+  pb::DeleteTakeResponse response;
+  grpc::Status status = core_->stub->DeleteTake(&context, request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, StrCat("DeleteTake('", take, "')"));
+  return FromProto(response.take());
+}
+
 absl::StatusOr<std::vector<TakeInfo>> Client::ListTakes(const std::string& actor) {
   grpc::ClientContext context;
   core_->Prepare(&context, true);

@@ -134,14 +134,16 @@ int Run(const std::vector<std::string>& args) {
     return Fail(std::string(s.message()) + "\n" + kUsage, kExitUsage);
   }
   const std::string command = words.empty() ? "" : words[0];
-  const bool known =
-      command == "start" || command == "stop" || command == "list" || command == "download";
+  const bool known = command == "start" || command == "stop" || command == "list" ||
+                     command == "download" || command == "delete";
   const bool operands_ok =
       command == "list" ? words.size() <= 2 : words.size() == 2;  // list takes an optional ACTOR
   if (!known || !operands_ok) {
-    return Fail("expected 'start ACTOR', 'stop TAKE', 'list [ACTOR]' or 'download TAKE'\n" +
-                    std::string(kUsage),
-                kExitUsage);
+    return Fail(
+        "expected 'start ACTOR', 'stop TAKE', 'list [ACTOR]', 'download TAKE' or "
+        "'delete TAKE'\n" +
+            std::string(kUsage),
+        kExitUsage);
   }
   const std::vector<std::pair<std::string, std::string>> only = {
       {"name", "start"}, {"json", "list"}, {"out", "download"}, {"file", "download"}};
@@ -160,8 +162,10 @@ int Run(const std::vector<std::string>& args) {
   if (command == "download") return Download(**client, words[1], *flags);
   absl::StatusOr<TakeInfo> take = command == "start"
                                       ? (*client)->StartTake(words[1], flags->GetString("name"))
-                                      : (*client)->StopTake(words[1]);
+                                  : command == "stop" ? (*client)->StopTake(words[1])
+                                                      : (*client)->DeleteTake(words[1]);
   if (!take.ok()) return Fail(take.status().ToString());
+  if (command == "delete") std::printf("deleted: ");
   Print(*take);
   return 0;
 }

@@ -59,6 +59,8 @@ spec:
             - --shutdown-grace-ms=$(POSECAST_SHUTDOWN_GRACE_MS)
             # Applied calibrations survive restarts and rescheduling (state-pvc.yaml).
             - --state-dir=/var/lib/posecast/state
+            # Recorded takes (takes-pvc.yaml; posecast-takes download fetches them).
+            - --takes-dir=/var/lib/posecast/takes
             # A corpus database instead of the embedded one: mount it (volume below) and add
             # - --db=/var/lib/posecast/db/cmu.pcdb
           envFrom:
@@ -116,6 +118,8 @@ spec:
               mountPath: /tmp
             - name: state
               mountPath: /var/lib/posecast/state
+            - name: takes
+              mountPath: /var/lib/posecast/takes
       volumes:
         - name: tokens
           secret:
@@ -127,6 +131,9 @@ spec:
         - name: state
           persistentVolumeClaim:
             claimName: posecast-state
+        - name: takes
+          persistentVolumeClaim:
+            claimName: posecast-takes
         # - name: db
         #   persistentVolumeClaim:
         #     claimName: posecast-db   # mount at /var/lib/posecast/db, readOnly: true

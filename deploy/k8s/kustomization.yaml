@@ -6,6 +6,7 @@ resources:
   - namespace.yaml
   - configmap.yaml
   - state-pvc.yaml
+  - takes-pvc.yaml
   - deployment.yaml
   - service.yaml
   - networkpolicy.yaml

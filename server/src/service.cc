@@ -1177,6 +1177,20 @@ grpc::ServerUnaryReactor* PoseCastService::StopTake(grpc::CallbackServerContext*
   return Refuse(context, grpc::Status::OK);
 }
 
+grpc::ServerUnaryReactor* PoseCastService::DeleteTake(grpc::CallbackServerContext* context,
+                                                      const v1::DeleteTakeRequest* request,
+                                                      v1::DeleteTakeResponse* response) {
+  TakeInfo info;
+  if (grpc::Status found = TakeAccess(Authenticate(context), request->take(), true, &info);
+      !found.ok()) {
+    return Refuse(context, found);
+  }
+  absl::StatusOr<TakeInfo> deleted = takes_->Delete(request->take());
+  if (!deleted.ok()) return Refuse(context, ToGrpc(deleted.status()));
+  FillTake(*deleted, response->mutable_take());
+  return Refuse(context, grpc::Status::OK);
+}
+
 grpc::ServerUnaryReactor* PoseCastService::ListTakes(grpc::CallbackServerContext* context,
                                                      const v1::ListTakesRequest* request,
                                                      v1::ListTakesResponse* response) {

@@ -40,17 +40,17 @@ int64_t NowUnixNs() { return absl::ToUnixNanos(absl::Now()); }
 
 std::string Json(const TakeInfo& info) {
   nlohmann::ordered_json doc = {{"format", "posecast-take"},
-                        {"version", 1},
-                        {"take", info.take},
-                        {"actor", info.actor},
-                        {"state", std::string(TakeStateName(info.state))},
-                        {"started_unix_ns", info.started_unix_ns},
-                        {"stopped_unix_ns", info.stopped_unix_ns},
-                        {"frames", info.frames},
-                        {"dropped", info.dropped},
-                        {"frame_time_s", info.frame_time_s},
-                        {"end_reason", info.end_reason},
-                        {"calibrated", info.calibrated}};
+                                {"version", 1},
+                                {"take", info.take},
+                                {"actor", info.actor},
+                                {"state", std::string(TakeStateName(info.state))},
+                                {"started_unix_ns", info.started_unix_ns},
+                                {"stopped_unix_ns", info.stopped_unix_ns},
+                                {"frames", info.frames},
+                                {"dropped", info.dropped},
+                                {"frame_time_s", info.frame_time_s},
+                                {"end_reason", info.end_reason},
+                                {"calibrated", info.calibrated}};
   return doc.dump(2) + "\n";
 }
 
@@ -535,6 +535,27 @@ absl::StatusOr<std::string> TakeStore::FilePath(const std::string& take,
   for (const TakeFileInfo& f : info->files) StrAppend(&names, names.empty() ? "" : ", ", f.name);
   return absl::NotFoundError(
       StrCat("take '", take, "' has no file '", file, "' (it has ", names, ")"));
+}
+
+absl::StatusOr<TakeInfo> TakeStore::Delete(const std::string& take) {
+  std::lock_guard lock(mu_);
+  if (auto it = running_.find(take); it != running_.end()) {
+    if (!it->second->ended()) {
+      return absl::FailedPreconditionError(
+          StrCat("take '", take, "' is still recording; stop it first"));
+    }
+    it->second->End("");
+    running_.erase(it);
+  }
+  absl::StatusOr<TakeInfo> info = ReadInfo(take);
+  if (!info.ok()) return info.status();
+  std::error_code ec;
+  fs::remove_all(fs::path(dir_) / take, ec);
+  if (ec) {
+    return absl::InternalError(StrCat("take '", take, "' not deleted: ", ec.message()));
+  }
+  spdlog::info("take '{}' of actor '{}' deleted", take, info->actor);
+  return info;
 }
 
 void TakeStore::StopAll(const std::string& reason) {

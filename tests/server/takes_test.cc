@@ -160,6 +160,17 @@ TEST_F(TakeStoreTest, RefusalsNameWhatIsWrong) {
   EXPECT_EQ((*store)->Get("nope").status(), absl::NotFoundError("no take named 'nope'"));
   // A second take of the same actor is fine once the first has ended.
   EXPECT_TRUE((*store)->Start(ann, walk_.skeleton, "", "second").ok());
+  // Deleting: refused while recording, then the folder goes.
+  EXPECT_EQ((*store)->Delete("second").status(),
+            absl::FailedPreconditionError("take 'second' is still recording; stop it first"));
+  absl::StatusOr<TakeInfo> deleted = (*store)->Delete(first->take);
+  ASSERT_TRUE(deleted.ok()) << deleted.status();
+  EXPECT_EQ(deleted->take, first->take);
+  EXPECT_FALSE(std::filesystem::exists(TakeFile(first->take, "take.json")));
+  EXPECT_EQ((*store)->Delete(first->take).status(),
+            absl::NotFoundError("no take named '" + first->take + "'"));
+  EXPECT_EQ((*store)->Delete("..").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_TRUE(std::filesystem::exists(dir_.File("takes")));
 
   // A folder that cannot be created or written.
   WriteFile(dir_.File("file"), "x");

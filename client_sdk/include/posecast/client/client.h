@@ -316,6 +316,8 @@ class Client {
   absl::StatusOr<std::vector<TakeInfo>> ListTakes(const std::string& actor = "");
   absl::StatusOr<uint64_t> DownloadTake(const std::string& take, const std::string& file,
                                         const std::string& path);
+  // Removes an ended take from the server (tokens as StopTake); returns what it was.
+  absl::StatusOr<TakeInfo> DeleteTake(const std::string& take);
 
   // Streams poses to `callback` until the subscription is stopped or destroyed. Returns at once;
   // the stream (and any skeleton fetch) happens on SDK threads. A subscription may outlive its

@@ -109,6 +109,9 @@ class PoseCastService final
   grpc::ServerUnaryReactor* ListTakes(grpc::CallbackServerContext* context,
                                       const v1::ListTakesRequest* request,
                                       v1::ListTakesResponse* response) override;
+  grpc::ServerUnaryReactor* DeleteTake(grpc::CallbackServerContext* context,
+                                       const v1::DeleteTakeRequest* request,
+                                       v1::DeleteTakeResponse* response) override;
   grpc::ServerWriteReactor<v1::TakeChunk>* DownloadTake(
       grpc::CallbackServerContext* context, const v1::DownloadTakeRequest* request) override;
 

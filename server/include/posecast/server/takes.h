@@ -80,6 +80,8 @@ class TakeStore {
   absl::StatusOr<TakeInfo> Get(const std::string& take) const;
   // Newest first; `actor` empty: all.
   std::vector<TakeInfo> List(const std::string& actor) const;
+  // Removes an ended take's folder; returns what it was (FAILED_PRECONDITION while recording).
+  absl::StatusOr<TakeInfo> Delete(const std::string& take);
   // The path of one of an ended take's files (FAILED_PRECONDITION while recording).
   absl::StatusOr<std::string> FilePath(const std::string& take, const std::string& file) const;
   // Ends every running take with `reason` (shutdown).

@@ -1,0 +1,316 @@
+// Takes against the real posecast-server process (--takes-dir, --tokens): every pose a
+// subscriber saw is in the take, as WriteBvh writes it; the download is the server's file; the
+// refusals and the token rules; a server killed mid-take gives it back repaired; posecast-takes.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <filesystem>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "absl/strings/str_split.h"
+#include "client_test_util.h"
+#include "posecast/client/client.h"
+#include "posecast/core/bvh.h"
+
+namespace posecast::client {
+namespace {
+
+using std::chrono::milliseconds;
+using std::chrono::seconds;
+using ::testing::HasSubstr;
+using testing::ServerProcess;
+
+constexpr char kAdmin[] = "admin-token-0123456789";
+constexpr char kViewer[] = "viewer-token-0123456789";
+constexpr char kAnn[] = "publish-ann-0123456789";
+
+std::unique_ptr<Client> ConnectTo(const std::string& address, const std::string& token) {
+  ClientOptions options;
+  options.server = address;
+  options.token = token;
+  options.connect_timeout = seconds(10);
+  auto client = Client::Connect(options);
+  EXPECT_TRUE(client.ok()) << client.status();
+  return client.ok() ? *std::move(client) : nullptr;
+}
+
+// Sends `n` frames of the simulated walk at about 100 Hz and waits for their acks.
+void PublishFrames(Client& client, const std::string& actor, uint64_t n) {
+  auto publisher = client.Publish(actor);
+  ASSERT_TRUE(publisher.ok()) << publisher.status();
+  const auto& frames = testing::SimulatedWalk();
+  auto next = std::chrono::steady_clock::now();
+  for (uint64_t i = 0; i < n; ++i) {
+    ASSERT_TRUE((*publisher)->Send(frames[i % frames.size()], i + 1, NowUnixNs()).ok());
+    next += milliseconds(10);
+    std::this_thread::sleep_until(next);
+  }
+  EXPECT_TRUE((*publisher)->WaitForAcks(n, seconds(20)));
+  EXPECT_TRUE((*publisher)->Finish().ok());
+}
+
+template <typename F>
+bool WaitFor(F done, milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (done()) return true;
+    std::this_thread::sleep_for(milliseconds(10));
+  }
+  return done();
+}
+
+std::string WithoutMotionHeader(const std::string& bvh) {
+  std::string out;
+  for (absl::string_view line : absl::StrSplit(bvh, '\n')) {
+    if (line.rfind("Frames:", 0) == 0 || line.rfind("Frame Time:", 0) == 0) continue;
+    out.append(line.data(), line.size());
+    out += '\n';
+  }
+  return out;
+}
+
+class TakesTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    testing::WriteWholeFile(dir_.File("tokens"), std::string("admin ") + kAdmin + "\nviewer " +
+                                                     kViewer + "\npublish " + kAnn + " ann\n");
+    server_ = std::make_unique<ServerProcess>(
+        std::vector<std::string>{"--takes-dir", takes_dir(), "--tokens", dir_.File("tokens")});
+    std::string error;
+    ASSERT_TRUE(server_->Start(&error)) << error;
+    admin_ = ConnectTo(server_->address(), kAdmin);
+    ASSERT_NE(admin_, nullptr);
+    ASSERT_TRUE(admin_->CreateActor("ann").ok());
+    ASSERT_TRUE(admin_->CreateActor("bob").ok());
+  }
+  std::string takes_dir() const { return dir_.File("takes"); }
+
+  testing::TempDir dir_;
+  std::unique_ptr<ServerProcess> server_;
+  std::unique_ptr<Client> admin_;
+};
+
+TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
+  auto viewer = ConnectTo(server_->address(), kViewer);
+  auto ann = ConnectTo(server_->address(), kAnn);
+  ASSERT_NE(viewer, nullptr);
+  ASSERT_NE(ann, nullptr);
+  std::mutex mu;
+  std::vector<Pose> seen;
+  SubscribeOptions options;
+  options.actor = "ann";
+  options.server_queue_size = 1024;
+  auto sub = viewer->Subscribe(options, [&](const Pose& pose) {
+    std::lock_guard lock(mu);
+    seen.push_back(pose);
+  });
+  ASSERT_TRUE(sub.ok()) << sub.status();
+  ASSERT_TRUE(WaitFor([&] { return admin_->GetActor("ann")->subscribers == 1; }, seconds(10)));
+
+  absl::StatusOr<TakeInfo> started = ann->StartTake("ann", "walk-1");  // the actor's own token
+  ASSERT_TRUE(started.ok()) << started.status();
+  EXPECT_EQ(started->state, "recording");
+  EXPECT_EQ(started->actor, "ann");
+  constexpr uint64_t kFrames = 120;
+  PublishFrames(*ann, "ann", kFrames);
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        std::lock_guard lock(mu);
+        return seen.size() >= kFrames;
+      },
+      seconds(30)))
+      << server_->log();
+  absl::StatusOr<TakeInfo> stopped = ann->StopTake("walk-1");
+  ASSERT_TRUE(stopped.ok()) << stopped.status();
+  EXPECT_EQ(stopped->state, "complete");
+  EXPECT_EQ(stopped->end_reason, "stopped");
+  EXPECT_EQ(stopped->frames, kFrames);
+  EXPECT_EQ(stopped->dropped, 0u);
+  EXPECT_NEAR(stopped->frame_time_s, 0.01, 0.003);
+  EXPECT_FALSE(stopped->calibrated);
+
+  // The take holds exactly the poses the subscriber received, in order.
+  absl::StatusOr<ActorSkeleton> skeleton = viewer->GetSkeleton("ann");
+  ASSERT_TRUE(skeleton.ok());
+  Motion expected{"ann", skeleton->skeleton, 100.0, {}};
+  {
+    std::lock_guard lock(mu);
+    ASSERT_EQ(seen.size(), kFrames);
+    for (const Pose& pose : seen) {
+      expected.poses.insert(expected.poses.end(), pose.dof_values.begin(), pose.dof_values.end());
+    }
+  }
+  const std::string on_disk = testing::ReadWholeFile(takes_dir() + "/walk-1/motion.bvh");
+  EXPECT_EQ(WithoutMotionHeader(on_disk), WithoutMotionHeader(WriteBvh(expected)));
+
+  // A viewer downloads every file; each is the server's file byte for byte.
+  absl::StatusOr<std::vector<TakeInfo>> listed = viewer->ListTakes();
+  ASSERT_TRUE(listed.ok()) << listed.status();
+  ASSERT_EQ(listed->size(), 1u);
+  ASSERT_EQ((*listed)[0].files.size(), 3u);
+  for (const TakeFile& file : (*listed)[0].files) {
+    const std::string path = dir_.File("dl-" + file.name);
+    absl::StatusOr<uint64_t> bytes = viewer->DownloadTake("walk-1", file.name, path);
+    ASSERT_TRUE(bytes.ok()) << bytes.status();
+    EXPECT_EQ(*bytes, file.bytes);
+    EXPECT_EQ(testing::ReadWholeFile(path),
+              testing::ReadWholeFile(takes_dir() + "/walk-1/" + file.name))
+        << file.name;
+  }
+  absl::StatusOr<Motion> read = ReadBvh(dir_.File("dl-motion.bvh"));
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->num_frames(), static_cast<int>(kFrames));
+  EXPECT_EQ(
+      absl::StrSplit(testing::ReadWholeFile(dir_.File("dl-frames.csv")), '\n', absl::SkipEmpty())
+          .begin()
+          ->size(),
+      std::string("sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only").size());
+}
+
+TEST_F(TakesTest, RefusalsAndTokens) {
+  auto viewer = ConnectTo(server_->address(), kViewer);
+  auto ann = ConnectTo(server_->address(), kAnn);
+  const auto status = [](const auto& result) { return result.status(); };
+  EXPECT_EQ(status(viewer->StartTake("ann")),
+            absl::PermissionDeniedError(
+                "StartTake('ann'): recording takes needs the admin or a publish token"));
+  EXPECT_EQ(status(ann->StartTake("bob")),
+            absl::PermissionDeniedError("StartTake('bob'): this token may not record actor 'bob'"));
+  EXPECT_EQ(status(admin_->StartTake("nobody")),
+            absl::NotFoundError("StartTake('nobody'): no actor named 'nobody'"));
+  EXPECT_EQ(status(admin_->StartTake("ann", "a b")).code(), absl::StatusCode::kInvalidArgument);
+  ASSERT_TRUE(admin_->StartTake("bob", "bob-1").ok());
+  EXPECT_EQ(status(admin_->StartTake("bob", "bob-2")),
+            absl::AlreadyExistsError(
+                "StartTake('bob'): actor 'bob' is being recorded already (take 'bob-1')"));
+  EXPECT_EQ(status(viewer->DownloadTake("bob-1", "motion.bvh", dir_.File("x.bvh"))),
+            absl::FailedPreconditionError("DownloadTake('bob-1', 'motion.bvh'): take 'bob-1' is "
+                                          "still recording; stop it first"));
+  EXPECT_FALSE(std::filesystem::exists(dir_.File("x.bvh")));
+  EXPECT_EQ(
+      status(ann->StopTake("bob-1")),
+      absl::PermissionDeniedError("StopTake('bob-1'): this token may not record actor 'bob'"));
+  EXPECT_EQ(status(admin_->StopTake("missing")),
+            absl::NotFoundError("StopTake('missing'): no take named 'missing'"));
+  ASSERT_TRUE(admin_->StopTake("bob-1").ok());
+  EXPECT_EQ(status(viewer->DownloadTake("bob-1", "nope", dir_.File("x"))).code(),
+            absl::StatusCode::kNotFound);
+  // ann's publish token sees ann's takes only.
+  ASSERT_TRUE(ann->StartTake("ann", "ann-1").ok());
+  ASSERT_TRUE(ann->StopTake("ann-1").ok());
+  absl::StatusOr<std::vector<TakeInfo>> mine = ann->ListTakes();
+  ASSERT_TRUE(mine.ok()) << mine.status();
+  ASSERT_EQ(mine->size(), 1u);
+  EXPECT_EQ((*mine)[0].take, "ann-1");
+  EXPECT_EQ(viewer->ListTakes()->size(), 2u);
+  EXPECT_EQ(status(ann->ListTakes("bob")),
+            absl::PermissionDeniedError("ListTakes: this token may not read actor 'bob'"));
+  // Deleting: the tokens of StopTake; the take is gone from the list and the disk.
+  EXPECT_EQ(status(viewer->DeleteTake("ann-1")),
+            absl::PermissionDeniedError(
+                "DeleteTake('ann-1'): recording takes needs the admin or a publish token"));
+  absl::StatusOr<TakeInfo> deleted = ann->DeleteTake("ann-1");
+  ASSERT_TRUE(deleted.ok()) << deleted.status();
+  EXPECT_EQ(deleted->take, "ann-1");
+  EXPECT_TRUE(ann->ListTakes()->empty());
+  EXPECT_FALSE(std::filesystem::exists(takes_dir() + "/ann-1"));
+  EXPECT_EQ(status(ann->DeleteTake("ann-1")),
+            absl::NotFoundError("DeleteTake('ann-1'): no take named 'ann-1'"));
+
+  // A server without --takes-dir says how to get takes.
+  ServerProcess plain;
+  std::string error;
+  ASSERT_TRUE(plain.Start(&error)) << error;
+  auto client = ConnectTo(plain.address(), "");
+  ASSERT_TRUE(client->CreateActor("ann").ok());
+  EXPECT_EQ(status(client->StartTake("ann")),
+            absl::FailedPreconditionError(
+                "StartTake('ann'): this server records no takes (start it with --takes-dir DIR)"));
+  EXPECT_EQ(status(client->ListTakes()).code(), absl::StatusCode::kFailedPrecondition);
+}
+
+// The server is killed mid-take (SIGKILL: nothing is finalised); started again it repairs the
+// take, which then reads as the poses written before the kill.
+TEST_F(TakesTest, AServerKilledMidTakeGivesTheTakeBackRepaired) {
+  auto ann = ConnectTo(server_->address(), kAnn);
+  ASSERT_TRUE(ann->StartTake("ann", "cut").ok());
+  PublishFrames(*ann, "ann", 60);
+  ASSERT_TRUE(
+      WaitFor([&] { return admin_->GetActor("ann")->frames_synthesized >= 60; }, seconds(20)));
+  std::this_thread::sleep_for(milliseconds(300));  // the writer's last batch reaches the file
+  server_->Kill();
+  std::string error;
+  ASSERT_TRUE(server_->Start(&error)) << error;
+  auto viewer = ConnectTo(server_->address(), kViewer);
+  absl::StatusOr<std::vector<TakeInfo>> takes = viewer->ListTakes();
+  ASSERT_TRUE(takes.ok()) << takes.status();
+  ASSERT_EQ(takes->size(), 1u);
+  const TakeInfo& cut = (*takes)[0];
+  EXPECT_EQ(cut.state, "interrupted");
+  EXPECT_EQ(cut.frames, 60u);
+  EXPECT_EQ(cut.end_reason, "the server stopped while recording (60 poses kept)");
+  ASSERT_TRUE(viewer->DownloadTake("cut", "motion.bvh", dir_.File("cut.bvh")).ok());
+  absl::StatusOr<Motion> read = ReadBvh(dir_.File("cut.bvh"));
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->num_frames(), 60);
+}
+
+TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
+  const std::string tool = POSECAST_TAKES_BIN;
+  testing::WriteWholeFile(dir_.File("admin.token"), std::string(kAdmin) + "\n");
+  const std::vector<std::string> connect = {tool, "--server", server_->address(), "--token-file",
+                                            dir_.File("admin.token")};
+  const auto run = [&](std::vector<std::string> words, std::string* out) {
+    std::vector<std::string> argv = connect;
+    argv.insert(argv.end(), words.begin(), words.end());
+    return testing::RunProcess(argv, out, seconds(30));
+  };
+  std::string out;
+  ASSERT_EQ(run({"start", "ann", "--name", "cli-1"}, &out), 0) << out;
+  EXPECT_THAT(out, HasSubstr("take 'cli-1' of actor 'ann': recording, 0 poses"));
+  auto ann = ConnectTo(server_->address(), kAnn);
+  PublishFrames(*ann, "ann", 30);
+  ASSERT_TRUE(
+      WaitFor([&] { return admin_->GetActor("ann")->frames_synthesized >= 30; }, seconds(20)));
+  ASSERT_EQ(run({"stop", "cli-1"}, &out), 0) << out;
+  EXPECT_THAT(out, HasSubstr("take 'cli-1' of actor 'ann': complete, 30 poses"));
+  EXPECT_THAT(out, HasSubstr("ended: stopped"));
+  ASSERT_EQ(run({"list", "--json", dir_.File("takes.json")}, &out), 0) << out;
+  EXPECT_THAT(out, HasSubstr("cli-1"));
+  EXPECT_THAT(out, HasSubstr("1 take(s)"));
+  const nlohmann::json json =
+      nlohmann::json::parse(testing::ReadWholeFile(dir_.File("takes.json")));
+  ASSERT_EQ(json.size(), 1u);
+  EXPECT_EQ(json[0]["frames"], 30);
+  EXPECT_EQ(json[0]["state"], "complete");
+  ASSERT_EQ(run({"download", "cli-1", "--out", dir_.File("out")}, &out), 0) << out;
+  for (const char* file : {"motion.bvh", "frames.csv", "take.json"}) {
+    EXPECT_EQ(testing::ReadWholeFile(dir_.File("out") + "/cli-1/" + file),
+              testing::ReadWholeFile(takes_dir() + "/cli-1/" + file))
+        << file;
+  }
+  ASSERT_EQ(run({"download", "cli-1", "--out", dir_.File("one"), "--file", "frames.csv"}, &out), 0)
+      << out;
+  EXPECT_FALSE(std::filesystem::exists(dir_.File("one") + "/cli-1/motion.bvh"));
+  EXPECT_TRUE(std::filesystem::exists(dir_.File("one") + "/cli-1/frames.csv"));
+  ASSERT_EQ(run({"delete", "cli-1"}, &out), 0) << out;
+  EXPECT_THAT(out, HasSubstr("deleted: take 'cli-1' of actor 'ann': complete, 30 poses"));
+  EXPECT_FALSE(std::filesystem::exists(takes_dir() + "/cli-1"));
+  // Failures and usage.
+  EXPECT_EQ(run({"stop", "nope"}, &out), 1);
+  EXPECT_THAT(out, HasSubstr("no take named 'nope'"));
+  EXPECT_EQ(run({"download", "nope"}, &out), 1);
+  EXPECT_THAT(out, HasSubstr("no take named 'nope'"));
+  EXPECT_EQ(run({"dance"}, &out), 2);
+  EXPECT_THAT(out, HasSubstr("expected 'start ACTOR', 'stop TAKE'"));
+  EXPECT_EQ(run({"stop", "cli-1", "--json", "x"}, &out), 2);
+  EXPECT_THAT(out, HasSubstr("--json is for 'list'"));
+  EXPECT_EQ(testing::RunProcess({tool, "--help"}, &out, seconds(10)), 0);
+  EXPECT_THAT(out, HasSubstr("usage: posecast-takes"));
+}
+
+}  // namespace
+}  // namespace posecast::client
