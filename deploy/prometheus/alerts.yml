@@ -88,6 +88,22 @@ groups:
             ("calibration not restored" or "not saved to the state directory"); fix or recalibrate,
             then restart the server.
 
+      # A take (--takes-dir) lost poses in the last 5 minutes: its writer fell more than 4096
+      # poses behind, or a write failed and the take was cut short.
+      - alert: PosecastTakeLosingPoses
+        expr: |
+          sum by (job, instance) (increase(posecast_take_poses_dropped_total[5m])) > 0
+          or sum by (job, instance) (increase(posecast_take_write_errors_total[5m])) > 0
+        labels:
+          severity: critical
+        annotations:
+          summary: "posecast on {{ $labels.instance }} is losing poses from the takes it records"
+          description: >-
+            A take being recorded under --takes-dir dropped poses (its writer fell behind the
+            synthesis) or was cut short by a failed write: the disk is too slow or full. The take's
+            take.json counts the dropped poses and says why it ended; free or move the takes
+            (posecast-takes download, then delete) and record it again.
+
       # The tokens file was changed and SIGHUP sent, but the new file did not load: the old tokens
       # (including any being revoked) stay in force until a reload succeeds.
       - alert: PosecastTokensStale

@@ -167,6 +167,17 @@ std::string ServiceMetrics::RenderPrometheus() const {
   Scalar(&out, "posecast_calibration_state_errors_total", "counter",
          "Calibration files of the state directory that could not be restored, saved or removed.",
          static_cast<double>(calibration_state_errors.value()));
+  Scalar(&out, "posecast_take_poses_written_total", "counter",
+         "Poses written into takes (--takes-dir).",
+         static_cast<double>(take_poses_written.value()));
+  Scalar(&out, "posecast_take_poses_dropped_total", "counter",
+         "Poses lost from takes because their writer fell too far behind (the disk is slow).",
+         static_cast<double>(take_poses_dropped.value()));
+  Scalar(&out, "posecast_take_write_errors_total", "counter",
+         "Takes cut short by a failed write (the disk under --takes-dir is full or failing).",
+         static_cast<double>(take_write_errors.value()));
+  Scalar(&out, "posecast_takes_recording", "gauge", "Takes being recorded.",
+         static_cast<double>(takes_recording.value()));
   Header(
       &out, "posecast_token_reloads_total", "counter",
       "Reloads of the --tokens file (SIGHUP) by result; a failed one keeps the previous tokens.");

@@ -203,7 +203,10 @@ int RunServer(const ServerOptions& options) {
   auto service =
       std::make_unique<PoseCastService>(service_options, &engine, &metrics, tokens.get());
   if (!options.takes_dir.empty()) {
-    absl::StatusOr<std::unique_ptr<TakeStore>> takes = TakeStore::Open(options.takes_dir);
+    TakeStoreOptions take_options;
+    take_options.metrics = &metrics;
+    absl::StatusOr<std::unique_ptr<TakeStore>> takes =
+        TakeStore::Open(options.takes_dir, take_options);
     if (!takes.ok()) {
       spdlog::error("{}", std::string(takes.status().message()));
       return 1;

@@ -137,12 +137,13 @@ bool IsValidTakeName(std::string_view name) {
 class TakeRecorder final : public PoseSink {
  public:
   TakeRecorder(std::string folder, TakeInfo info, const Skeleton& skeleton,
-               std::shared_ptr<Actor> actor, size_t max_backlog)
+               std::shared_ptr<Actor> actor, const TakeStoreOptions& options)
       : folder_(std::move(folder)),
         info_(std::move(info)),
         writer_(skeleton),
         actor_(std::move(actor)),
-        max_backlog_(max_backlog) {}
+        max_backlog_(options.max_backlog),
+        metrics_(options.metrics) {}
 
   ~TakeRecorder() override {
     End("server shutdown");
@@ -178,6 +179,7 @@ class TakeRecorder final : public PoseSink {
       }
     }
     if (absl::Status s = SaveInfo(); !s.ok()) return s;
+    if (metrics_ != nullptr) metrics_->takes_recording.Add(1);
     thread_ = std::thread([this] { Run(); });
     actor_->AddSubscriber(this);
     return absl::OkStatus();
@@ -189,6 +191,7 @@ class TakeRecorder final : public PoseSink {
       if (closing_) return;
       if (queue_.size() >= max_backlog_) {
         ++info_.dropped;
+        if (metrics_ != nullptr) metrics_->take_poses_dropped.Add();
         return;
       }
       queue_.push_back(frame);
@@ -271,8 +274,10 @@ class TakeRecorder final : public PoseSink {
           (std::fwrite(bvh_text.data(), 1, bvh_text.size(), bvh_) != bvh_text.size() ||
            std::fwrite(csv_text.data(), 1, csv_text.size(), csv_) != csv_text.size() ||
            std::fflush(bvh_) != 0 || std::fflush(csv_) != 0)) {
+        if (!write_error_ && metrics_ != nullptr) metrics_->take_write_errors.Add();
         write_error_ = true;
       }
+      if (!write_error_ && metrics_ != nullptr) metrics_->take_poses_written.Add(written);
       {
         std::lock_guard lock(mu_);
         if (!write_error_) info_.frames += written;
@@ -307,6 +312,7 @@ class TakeRecorder final : public PoseSink {
     if (absl::Status s = SaveInfo(); !s.ok()) {
       spdlog::error("take '{}': {}", info_.take, std::string(s.message()));
     }
+    if (metrics_ != nullptr) metrics_->takes_recording.Add(-1);
     spdlog::info("take '{}' of actor '{}' ended ({}): {} poses, {} dropped", info_.take,
                  info_.actor, info_.end_reason, info_.frames, info_.dropped);
   }
@@ -329,6 +335,7 @@ class TakeRecorder final : public PoseSink {
   bool write_error_ = false;
   std::shared_ptr<Actor> actor_;
   const size_t max_backlog_;
+  ServiceMetrics* const metrics_;
   std::thread thread_;
 };
 
@@ -469,8 +476,7 @@ absl::StatusOr<TakeInfo> TakeStore::Start(const std::shared_ptr<Actor>& actor,
   info.actor = actor->name();
   info.started_unix_ns = NowUnixNs();
   info.calibrated = !calibration_json.empty();
-  auto recorder =
-      std::make_unique<TakeRecorder>(folder.string(), info, skeleton, actor, options_.max_backlog);
+  auto recorder = std::make_unique<TakeRecorder>(folder.string(), info, skeleton, actor, options_);
   if (absl::Status s = recorder->Begin(calibration_json); !s.ok()) {
     recorder.reset();
     fs::remove_all(folder, ec);

@@ -66,7 +66,10 @@ class TakeStoreTest : public ::testing::Test {
 };
 
 TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
-  absl::StatusOr<std::unique_ptr<TakeStore>> store = TakeStore::Open(dir_.File("takes"));
+  ServiceMetrics metrics;
+  TakeStoreOptions options;
+  options.metrics = &metrics;
+  absl::StatusOr<std::unique_ptr<TakeStore>> store = TakeStore::Open(dir_.File("takes"), options);
   ASSERT_TRUE(store.ok()) << store.status();
   auto actor = std::make_shared<Actor>("ann", kStartNs);
   absl::StatusOr<TakeInfo> started = (*store)->Start(actor, walk_.skeleton, "", "walk-1");
@@ -76,11 +79,16 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   EXPECT_EQ(started->state, TakeState::kRecording);
   EXPECT_FALSE(started->calibrated);
   EXPECT_EQ(actor->num_subscribers(), 1);  // the recorder
+  EXPECT_EQ(metrics.takes_recording.value(), 1);
   constexpr int kFrames = 150;
   for (int f = 0; f < kFrames; ++f) actor->Deliver(FrameOf(walk_, f, f == 7 ? 2 : 0));
   absl::StatusOr<TakeInfo> stopped = (*store)->Stop("walk-1");
   ASSERT_TRUE(stopped.ok()) << stopped.status();
   EXPECT_EQ(actor->num_subscribers(), 0);
+  EXPECT_EQ(metrics.takes_recording.value(), 0);
+  EXPECT_EQ(metrics.take_poses_written.value(), static_cast<uint64_t>(kFrames));
+  EXPECT_EQ(metrics.take_poses_dropped.value(), 0u);
+  EXPECT_EQ(metrics.take_write_errors.value(), 0u);
   EXPECT_EQ(stopped->state, TakeState::kComplete);
   EXPECT_EQ(stopped->end_reason, "stopped");
   EXPECT_EQ(stopped->frames, static_cast<uint64_t>(kFrames));
@@ -212,8 +220,10 @@ TEST_F(TakeStoreTest, ADeletedActorOrAShutdownEndsTheTakeAndTheCalibrationIsKept
 }
 
 TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
+  ServiceMetrics metrics;
   TakeStoreOptions options;
   options.max_backlog = 2;  // a writer that falls behind at once
+  options.metrics = &metrics;
   auto store = TakeStore::Open(dir_.File("takes"), options);
   ASSERT_TRUE(store.ok());
   auto ann = std::make_shared<Actor>("ann", kStartNs);
@@ -223,6 +233,8 @@ TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
   absl::StatusOr<TakeInfo> stopped = (*store)->Stop("burst");
   ASSERT_TRUE(stopped.ok());
   EXPECT_EQ(stopped->frames + stopped->dropped, static_cast<uint64_t>(kFrames));
+  EXPECT_EQ(metrics.take_poses_written.value(), stopped->frames);
+  EXPECT_EQ(metrics.take_poses_dropped.value(), stopped->dropped);
   absl::StatusOr<Motion> read = ReadBvh(TakeFile("burst", "motion.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
   EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), stopped->frames);

@@ -93,6 +93,9 @@ struct ServiceMetrics {
   Counter calibration_state_errors;  // calibration files not restored or not saved
   Counter token_reloads;             // --tokens file reloaded (SIGHUP)
   Counter token_reload_failures;     // a reload refused (the previous tokens stay in force)
+  Counter take_poses_written;        // poses written into takes (--takes-dir)
+  Counter take_poses_dropped;        // poses a take's writer fell too far behind to keep
+  Counter take_write_errors;         // takes cut short by a failed write (disk full?)
   std::array<Counter, static_cast<int>(RejectKind::kCount)> rejects;
   Gauge actors;
   Gauge max_actors;  // --max-actors: beyond it new actors are refused (TOO_MANY_ACTORS)
@@ -100,7 +103,8 @@ struct ServiceMetrics {
   Gauge publishers;
   Gauge ready;  // 1 once the database and the synthesis model are loaded
   Gauge workers;
-  Gauge tokens_stale;  // 1 after a failed reload, until one succeeds
+  Gauge tokens_stale;     // 1 after a failed reload, until one succeeds
+  Gauge takes_recording;  // takes being recorded now
   std::array<Histogram, static_cast<int>(Stage::kCount)> stages;
 
   Counter& reject(RejectKind k) { return rejects[static_cast<int>(k)]; }

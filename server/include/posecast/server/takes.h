@@ -29,6 +29,7 @@
 #include "absl/status/statusor.h"
 #include "posecast/core/skeleton.h"
 #include "posecast/server/actor.h"
+#include "posecast/server/metrics.h"
 
 namespace posecast::server {
 
@@ -56,6 +57,9 @@ struct TakeInfo {
 
 struct TakeStoreOptions {
   size_t max_backlog = 4096;  // poses queued for the writer before new ones are dropped
+  // posecast_take_poses_{written,dropped}_total, posecast_take_write_errors_total,
+  // posecast_takes_recording; may be null.
+  ServiceMetrics* metrics = nullptr;
 };
 
 class TakeRecorder;
