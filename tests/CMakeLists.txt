@@ -110,7 +110,8 @@ if(TARGET posecast_client)
   if(TARGET posecast-server)
     find_package(nlohmann_json 3 REQUIRED)
     posecast_add_test(client_integration_test
-      SOURCES client/client_integration_test.cc client/takes_test.cc client/client_test_util.cc
+      SOURCES client/client_integration_test.cc client/takes_test.cc client/c_api_takes_check.c
+              client/client_test_util.cc
       LIBS posecast::client posecast::proto nlohmann_json::nlohmann_json
       LABELS client)
     target_compile_definitions(client_integration_test PRIVATE
@@ -118,6 +119,7 @@ if(TARGET posecast_client)
         POSECAST_SUB_BIN="$<TARGET_FILE:posecast-sub>"
         POSECAST_BENCH_BIN="$<TARGET_FILE:posecast-bench>"
         POSECAST_TAKES_BIN="$<TARGET_FILE:posecast-takes>")
+    target_include_directories(client_integration_test PRIVATE ${PROJECT_SOURCE_DIR})
     add_dependencies(client_integration_test posecast-server posecast-sub posecast-bench
                      posecast-takes)
   endif()

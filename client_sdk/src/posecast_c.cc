@@ -611,6 +611,51 @@ posecast_status posecast_actor_delete(posecast_client* client, const char* actor
 
 void posecast_free(void* p) { std::free(p); }
 
+posecast_status posecast_take_start(posecast_client* client, const char* actor, const char* name,
+                                    char** take) {
+  if (client == nullptr || actor == nullptr || take == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "take_start: client, actor or take is NULL");
+  }
+  *take = nullptr;
+  auto started = client->client->StartTake(actor, Str(name));
+  if (!started.ok()) return FromCalibrationStatus(started.status());
+  *take = CopyToMalloc(started->take);
+  if (*take == nullptr) return Fail(POSECAST_ERROR_INTERNAL, "out of memory");
+  return POSECAST_OK;
+}
+
+posecast_status posecast_take_stop(posecast_client* client, const char* take, uint64_t* frames,
+                                   uint64_t* dropped) {
+  if (client == nullptr || take == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "take_stop: client or take is NULL");
+  }
+  auto stopped = client->client->StopTake(take);
+  if (!stopped.ok()) return FromCalibrationStatus(stopped.status());
+  if (frames != nullptr) *frames = stopped->frames;
+  if (dropped != nullptr) *dropped = stopped->dropped;
+  return POSECAST_OK;
+}
+
+posecast_status posecast_take_download(posecast_client* client, const char* take, const char* file,
+                                       const char* path, uint64_t* bytes) {
+  if (client == nullptr || take == nullptr || file == nullptr || path == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
+                "take_download: client, take, file or path is NULL");
+  }
+  auto written = client->client->DownloadTake(take, file, path);
+  if (!written.ok()) return FromCalibrationStatus(written.status());
+  if (bytes != nullptr) *bytes = *written;
+  return POSECAST_OK;
+}
+
+posecast_status posecast_take_delete(posecast_client* client, const char* take) {
+  if (client == nullptr || take == nullptr) {
+    return Fail(POSECAST_ERROR_INVALID_ARGUMENT, "take_delete: client or take is NULL");
+  }
+  auto deleted = client->client->DeleteTake(take);
+  return deleted.ok() ? POSECAST_OK : FromCalibrationStatus(deleted.status());
+}
+
 void posecast_calibration_destroy(posecast_calibration* session) { delete session; }
 
 int posecast_calibration_result_applied(const posecast_calibration_result* r) {

@@ -554,8 +554,8 @@ bool Engine::Process(Actor& actor) {
   if (encoder_) solved->encoded = encoder_(*solved);
   metrics_->stage(Stage::kSolve).Observe((solved->solved_ns - dequeued_ns) * 1e-9);
   metrics_->frames_solved.Add();
-  actor.CountSolved();
   actor.Deliver(solved);
+  actor.CountSolved();  // after the fan-out: a pose counted has reached every sink's queue
   return true;
 }
 

@@ -14,6 +14,7 @@
 #include "client_test_util.h"
 #include "posecast/client/client.h"
 #include "posecast/core/bvh.h"
+#include "tests/client/c_api_takes_check.h"
 
 namespace posecast::client {
 namespace {
@@ -310,6 +311,44 @@ TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
   EXPECT_THAT(out, HasSubstr("--json is for 'list'"));
   EXPECT_EQ(testing::RunProcess({tool, "--help"}, &out, seconds(10)), 0);
   EXPECT_THAT(out, HasSubstr("usage: posecast-takes"));
+}
+
+// The C API's take calls, made from C.
+TEST_F(TakesTest, TheCApiStartsStopsDownloadsAndDeletes) {
+  struct Context {
+    std::string address;
+    uint64_t frames = 40;
+  } context{server_->address()};
+  c_takes_summary c;
+  c_takes_check(
+      server_->address().c_str(), kAnn, "ann", dir_.File("c.bvh").c_str(),
+      [](void* p) {
+        auto* ctx = static_cast<Context*>(p);
+        auto client = ConnectTo(ctx->address, kAnn);
+        PublishFrames(*client, "ann", ctx->frames);
+        EXPECT_TRUE(
+            WaitFor([&] { return client->GetActor("ann")->frames_synthesized >= ctx->frames; },
+                    seconds(20)));
+      },
+      &context, &c);
+  ASSERT_EQ(c.connect, POSECAST_OK);
+  EXPECT_EQ(c.start_null, POSECAST_ERROR_INVALID_ARGUMENT);
+  EXPECT_EQ(c.start, POSECAST_OK);
+  EXPECT_STREQ(c.take, "c-take");
+  EXPECT_EQ(c.start_again, POSECAST_ERROR_ALREADY_EXISTS);
+  EXPECT_THAT(c.start_again_error, HasSubstr("actor 'ann' is being recorded already"));
+  EXPECT_EQ(c.download_recording, POSECAST_ERROR_FAILED_PRECONDITION);
+  EXPECT_EQ(c.stop, POSECAST_OK);
+  EXPECT_EQ(c.frames, 40u);
+  EXPECT_EQ(c.dropped, 0u);
+  EXPECT_EQ(c.download, POSECAST_OK);
+  EXPECT_EQ(c.bytes, std::filesystem::file_size(dir_.File("c.bvh")));
+  absl::StatusOr<Motion> read = ReadBvh(dir_.File("c.bvh"));
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->num_frames(), 40);
+  EXPECT_EQ(c.delete_take, POSECAST_OK);
+  EXPECT_EQ(c.delete_again, POSECAST_ERROR_NOT_FOUND);
+  EXPECT_THAT(c.delete_again_error, HasSubstr("no take named 'c-take'"));
 }
 
 }  // namespace

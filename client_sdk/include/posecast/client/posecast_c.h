@@ -265,6 +265,25 @@ posecast_status posecast_calibration_export(posecast_client* client, const char*
 /* Frees a string the library allocated (NULL is ignored). */
 void posecast_free(void* p);
 
+/* Takes, recorded on a server started with --takes-dir (docs/service.md "Takes"): every pose the
+ * actor's synthesis makes from start to stop. posecast_take_start: `name` NULL or "" names the
+ * take ACTOR_YYYYMMDDTHHMMSSZ; *take gets its id (free it with posecast_free).
+ * POSECAST_ERROR_ALREADY_EXISTS when the actor is being recorded already,
+ * POSECAST_ERROR_FAILED_PRECONDITION when the server records no takes. */
+posecast_status posecast_take_start(posecast_client* client, const char* actor, const char* name,
+                                    char** take);
+/* Ends the take once every pose made so far is written; *frames and *dropped (either may be
+ * NULL) get its counts. An ended take is reported again. */
+posecast_status posecast_take_stop(posecast_client* client, const char* take, uint64_t* frames,
+                                   uint64_t* dropped);
+/* Writes one file of an ended take ("motion.bvh", "frames.csv", "take.json",
+ * "calibration.json") to `path`; *bytes (may be NULL) gets its size.
+ * POSECAST_ERROR_FAILED_PRECONDITION while the take records. */
+posecast_status posecast_take_download(posecast_client* client, const char* take, const char* file,
+                                       const char* path, uint64_t* bytes);
+/* Removes an ended take from the server. */
+posecast_status posecast_take_delete(posecast_client* client, const char* take);
+
 int posecast_calibration_result_applied(const posecast_calibration_result* result);
 int posecast_calibration_result_converged(const posecast_calibration_result* result);
 int posecast_calibration_result_iterations(const posecast_calibration_result* result);
