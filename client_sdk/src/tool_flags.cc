@@ -3,6 +3,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
+#include <iostream>
 
 #include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
@@ -129,6 +130,35 @@ void SplitWordsAndFlags(const std::vector<std::string>& args, const std::set<std
       words->push_back(args[i]);
     }
   }
+}
+
+int ToolFail(const std::string& tool, const std::string& message, int code) {
+  std::cerr << tool << ": " << message << "\n";
+  return code;
+}
+
+std::optional<SubcommandLine> ParseSubcommandLine(const std::string& tool,
+                                                  const std::vector<std::string>& args,
+                                                  const std::set<std::string>& valued,
+                                                  std::set<std::string> switches,
+                                                  const std::string& usage, int* exit_code) {
+  std::vector<std::string> words;
+  std::vector<std::string> rest;
+  SplitWordsAndFlags(args, valued, &words, &rest);
+  switches.insert("help");
+  absl::StatusOr<ToolFlags> flags = ToolFlags::Parse(rest, valued, switches);
+  absl::Status problem = flags.ok() ? absl::OkStatus() : flags.status();
+  if (flags.ok() && flags->Has("help")) {
+    std::cout << usage;
+    *exit_code = 0;
+    return std::nullopt;
+  }
+  if (problem.ok()) problem = flags->Require({"server"});
+  if (!problem.ok()) {
+    *exit_code = ToolFail(tool, std::string(problem.message()) + "\n" + usage, kToolExitUsage);
+    return std::nullopt;
+  }
+  return SubcommandLine{std::move(words), *std::move(flags)};
 }
 
 }  // namespace posecast::client

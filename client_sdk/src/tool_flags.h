@@ -36,11 +36,30 @@ class ToolFlags {
   std::map<std::string, std::string> values_;
 };
 
+// The tools' exit codes: done, failed (the message says why), usage.
+inline constexpr int kToolExitFailed = 1;
+inline constexpr int kToolExitUsage = 2;
+// Prints "TOOL: message" on stderr and returns `code`.
+int ToolFail(const std::string& tool, const std::string& message, int code = kToolExitFailed);
+
 // For tools with subcommands (posecast-actors, posecast-takes): splits `args` into the
 // positional words (the command and its operands) and the flags ("--name", followed by its value
 // when `valued` has the name), in order.
 void SplitWordsAndFlags(const std::vector<std::string>& args, const std::set<std::string>& valued,
                         std::vector<std::string>* words, std::vector<std::string>* flags);
+
+// A subcommand tool's command line: its words and its flags, with --server required. nullopt
+// when the tool is done: --help printed `usage` on stdout (*exit_code 0), or a usage error was
+// printed on stderr with `usage` (*exit_code kToolExitUsage).
+struct SubcommandLine {
+  std::vector<std::string> words;
+  ToolFlags flags;
+};
+std::optional<SubcommandLine> ParseSubcommandLine(const std::string& tool,
+                                                  const std::vector<std::string>& args,
+                                                  const std::set<std::string>& valued,
+                                                  std::set<std::string> switches,
+                                                  const std::string& usage, int* exit_code);
 
 // The connection the tools' common flags describe: --server, --token-file (the token's file),
 // --tls-ca (TLS with that root CA) and --tls-server-name. Fails naming an unreadable file.

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -34,12 +35,10 @@ constexpr char kUsage[] =
     "(--discard-calibration); without either, a calibrated actor is not deleted.\n"
     "Exit: 0 done, 1 failed (the message says why), 2 usage.\n";
 
-constexpr int kExitFailed = 1;
-constexpr int kExitUsage = 2;
+constexpr int kExitUsage = kToolExitUsage;
 
-int Fail(const std::string& message, int code = kExitFailed) {
-  std::cerr << "posecast-actors: " << message << "\n";
-  return code;
+int Fail(const std::string& message, int code = kToolExitFailed) {
+  return ToolFail("posecast-actors", message, code);
 }
 
 std::string Age(int64_t then_ns, int64_t now_ns) {
@@ -125,21 +124,15 @@ int Delete(Client& client, const std::string& actor, const ToolFlags& flags) {
 }
 
 int Run(const std::vector<std::string>& args) {
-  // The command and its NAME are the positional words; everything else is a flag.
-  std::vector<std::string> words;
-  std::vector<std::string> rest;
+  // The command and its operands are the positional words; everything else is a flag.
   const std::set<std::string> valued = {"server",          "token-file", "tls-ca",
                                         "tls-server-name", "json",       "export"};
-  SplitWordsAndFlags(args, valued, &words, &rest);
-  auto flags = ToolFlags::Parse(rest, valued, {"discard-calibration", "help"});
-  if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
-  if (flags->Has("help")) {
-    std::cout << kUsage;
-    return 0;
-  }
-  if (auto s = flags->Require({"server"}); !s.ok()) {
-    return Fail(std::string(s.message()) + "\n" + kUsage, kExitUsage);
-  }
+  int exit_code = 0;
+  std::optional<SubcommandLine> line = ParseSubcommandLine(
+      "posecast-actors", args, valued, {"discard-calibration"}, kUsage, &exit_code);
+  if (!line) return exit_code;
+  const std::vector<std::string>& words = line->words;
+  const ToolFlags* flags = &line->flags;
   const std::string command = words.empty() ? "" : words[0];
   const size_t want_words = command == "list" ? 1 : 2;
   if ((command != "list" && command != "create" && command != "delete") ||

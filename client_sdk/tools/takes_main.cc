@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -32,12 +33,10 @@ constexpr char kUsage[] =
     "start and stop need the admin or the actor's publish token; list and download a viewer's.\n"
     "Exit: 0 done, 1 failed (the message says why), 2 usage.\n";
 
-constexpr int kExitFailed = 1;
-constexpr int kExitUsage = 2;
+constexpr int kExitUsage = kToolExitUsage;
 
-int Fail(const std::string& message, int code = kExitFailed) {
-  std::cerr << "posecast-takes: " << message << "\n";
-  return code;
+int Fail(const std::string& message, int code = kToolExitFailed) {
+  return ToolFail("posecast-takes", message, code);
 }
 
 std::string When(int64_t unix_ns) {
@@ -119,20 +118,15 @@ int Download(Client& client, const std::string& take, const ToolFlags& flags) {
 }
 
 int Run(const std::vector<std::string>& args) {
-  std::vector<std::string> words;
-  std::vector<std::string> rest;
+  // The command and its operands are the positional words; everything else is a flag.
   const std::set<std::string> valued = {"server", "token-file", "tls-ca", "tls-server-name",
                                         "json",   "name",       "out",    "file"};
-  SplitWordsAndFlags(args, valued, &words, &rest);
-  auto flags = ToolFlags::Parse(rest, valued, {"help"});
-  if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
-  if (flags->Has("help")) {
-    std::cout << kUsage;
-    return 0;
-  }
-  if (auto s = flags->Require({"server"}); !s.ok()) {
-    return Fail(std::string(s.message()) + "\n" + kUsage, kExitUsage);
-  }
+  int exit_code = 0;
+  std::optional<SubcommandLine> line =
+      ParseSubcommandLine("posecast-takes", args, valued, {}, kUsage, &exit_code);
+  if (!line) return exit_code;
+  const std::vector<std::string>& words = line->words;
+  const ToolFlags* flags = &line->flags;
   const std::string command = words.empty() ? "" : words[0];
   const bool known = command == "start" || command == "stop" || command == "list" ||
                      command == "download" || command == "delete";

@@ -170,12 +170,7 @@ SourceOrError OpenLive(const Flags& flags, const std::function<void(const std::s
   reopen.log = log;
   absl::StatusOr<std::unique_ptr<Source>> first = open(options);
   if (!first.ok()) return RuntimeError(first.status());
-  auto again = [options, open]() -> absl::StatusOr<std::unique_ptr<FrameSource>> {
-    absl::StatusOr<std::unique_ptr<Source>> source = open(options);
-    if (!source.ok()) return source.status();
-    return std::unique_ptr<FrameSource>(*std::move(source));
-  };
-  return {std::make_unique<ReopeningSource>(*std::move(first), std::move(again), reopen),
+  return {std::make_unique<ReopeningSource>(*std::move(first), MakeOpener(open, options), reopen),
           absl::OkStatus(), false};
 }
 

@@ -171,14 +171,7 @@ TEST_F(HidSourceTest, AnUnpluggedDeviceIsOpenedAgainByTheAgent) {
   options.max_backoff = milliseconds(10);
   std::vector<std::string> log;
   options.log = [&](const std::string& line) { log.push_back(line); };
-  ReopeningSource source(
-      *std::move(first),
-      [this]() -> absl::StatusOr<std::unique_ptr<FrameSource>> {
-        auto again = HidSource::Open(Options());
-        if (!again.ok()) return again.status();
-        return std::unique_ptr<FrameSource>(*std::move(again));
-      },
-      options);
+  ReopeningSource source(*std::move(first), MakeOpener(&HidSource::Open, Options()), options);
   std::vector<double> xs;  // site 0's y after the swap: the report's x
   AgentFrame frame;
   for (int i = 0; i < 200 && xs.size() < 2; ++i) {

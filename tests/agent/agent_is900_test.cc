@@ -293,14 +293,7 @@ TEST(Is900SourceTest, AClosedTcpBridgeIsConnectedAndSetUpAgain) {
   reopen.max_backoff = milliseconds(50);
   std::vector<std::string> log;
   reopen.log = [&](const std::string& line) { log.push_back(line); };
-  ReopeningSource source(
-      *std::move(first),
-      [options]() -> absl::StatusOr<std::unique_ptr<FrameSource>> {
-        auto again = Is900Source::Open(options);
-        if (!again.ok()) return again.status();
-        return std::unique_ptr<FrameSource>(*std::move(again));
-      },
-      reopen);
+  ReopeningSource source(*std::move(first), MakeOpener(&Is900Source::Open, options), reopen);
   const auto frames = [&](int n) {
     int got = 0;
     AgentFrame frame;

@@ -21,6 +21,7 @@ using std::chrono::milliseconds;
 using std::chrono::seconds;
 using ::testing::HasSubstr;
 using testing::ServerProcess;
+using testing::WaitFor;
 
 std::unique_ptr<Client> ConnectTo(const std::string& address, const std::string& token = "") {
   ClientOptions options;
@@ -69,17 +70,6 @@ class BackgroundPublisher {
   PublisherStats stats_;
   std::thread thread_;
 };
-
-// Polls `done` every 10 ms for up to `timeout`.
-template <typename F>
-bool WaitFor(F done, milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (done()) return true;
-    std::this_thread::sleep_for(milliseconds(10));
-  }
-  return done();
-}
 
 class ClientIntegrationTest : public ::testing::Test {
  protected:

@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "posecast/core/sensor_model.h"
@@ -68,6 +69,17 @@ class ChildProcess {
 
 // Sensor frames of a procedural walk through the default sensor layout (cached; ~10 s at 40 Hz).
 const std::vector<SensorFrame>& SimulatedWalk();
+
+// Polls `done` every 10 ms for up to `timeout`; its last answer.
+template <typename F>
+bool WaitFor(F done, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return done();
+}
 
 }  // namespace posecast::client::testing
 

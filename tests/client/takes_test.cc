@@ -23,6 +23,7 @@ using std::chrono::milliseconds;
 using std::chrono::seconds;
 using ::testing::HasSubstr;
 using testing::ServerProcess;
+using testing::WaitFor;
 
 constexpr char kAdmin[] = "admin-token-0123456789";
 constexpr char kViewer[] = "viewer-token-0123456789";
@@ -51,26 +52,6 @@ void PublishFrames(Client& client, const std::string& actor, uint64_t n) {
   }
   EXPECT_TRUE((*publisher)->WaitForAcks(n, seconds(20)));
   EXPECT_TRUE((*publisher)->Finish().ok());
-}
-
-template <typename F>
-bool WaitFor(F done, milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (done()) return true;
-    std::this_thread::sleep_for(milliseconds(10));
-  }
-  return done();
-}
-
-std::string WithoutMotionHeader(const std::string& bvh) {
-  std::string out;
-  for (absl::string_view line : absl::StrSplit(bvh, '\n')) {
-    if (line.rfind("Frames:", 0) == 0 || line.rfind("Frame Time:", 0) == 0) continue;
-    out.append(line.data(), line.size());
-    out += '\n';
-  }
-  return out;
 }
 
 class TakesTest : public ::testing::Test {
@@ -145,7 +126,13 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
     }
   }
   const std::string on_disk = testing::ReadWholeFile(takes_dir() + "/walk-1/motion.bvh");
-  EXPECT_EQ(WithoutMotionHeader(on_disk), WithoutMotionHeader(WriteBvh(expected)));
+  // Same hierarchy, same frame lines; only the patched "Frames:"/"Frame Time:" differ in format.
+  const std::string written = WriteBvh(expected);
+  const auto split = [](const std::string& t) {
+    return std::pair(t.substr(0, t.find("MOTION\n")),
+                     t.substr(t.find('\n', t.find("Frame Time:"))));
+  };
+  EXPECT_EQ(split(on_disk), split(written));
 
   // A viewer downloads every file; each is the server's file byte for byte.
   absl::StatusOr<std::vector<TakeInfo>> listed = viewer->ListTakes();

@@ -41,19 +41,28 @@ class RecordingSink : public PoseSink {
   absl::Status last;
 };
 
-TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheActor) {
-  TempDir dir;
-  ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
+// A skeleton model and an offline calibration of `actor` in `dir`, and the options of an engine
+// with a state directory there.
+server::EngineOptions CalibratedSetup(const TempDir& dir, const std::string& actor, int seed,
+                                      absl::StatusOr<OfflineCalibration>* made) {
+  EXPECT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
   absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
-  ASSERT_TRUE(model.ok()) << model.status();
-  absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "ann", 3);
-  ASSERT_TRUE(made.ok()) << made.status();
-
-  server::ServiceMetrics metrics;
+  EXPECT_TRUE(model.ok()) << model.status();
+  *made = model.ok() ? CalibrateOffline(*model, actor, seed) : model.status();
+  EXPECT_TRUE(made->ok()) << made->status();
   server::EngineOptions options;
   options.workers = 1;
   options.state_dir = dir.File("state");
   options.skeleton_model_path = dir.File("model.skm");
+  return options;
+}
+
+TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheActor) {
+  TempDir dir;
+  absl::StatusOr<OfflineCalibration> made;
+  server::EngineOptions options = CalibratedSetup(dir, "ann", 3, &made);
+  ASSERT_TRUE(made.ok());
+  server::ServiceMetrics metrics;
   Engine engine(options, &metrics);
   ASSERT_TRUE(engine.Load("").ok());
   absl::StatusOr<std::shared_ptr<Actor>> ann = engine.GetOrCreateActor("ann");
@@ -143,17 +152,10 @@ TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheAct
 // deletion is refused and the file is put back as it was, so nothing changed.
 TEST(EngineDeleteTest, APublisherArrivingDuringTheDeletionKeepsTheActorAndItsFile) {
   TempDir dir;
-  ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
-  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
-  ASSERT_TRUE(model.ok()) << model.status();
-  absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "bea", 4);
-  ASSERT_TRUE(made.ok()) << made.status();
-
+  absl::StatusOr<OfflineCalibration> made;
+  server::EngineOptions options = CalibratedSetup(dir, "bea", 4, &made);
+  ASSERT_TRUE(made.ok());
   server::ServiceMetrics metrics;
-  server::EngineOptions options;
-  options.workers = 1;
-  options.state_dir = dir.File("state");
-  options.skeleton_model_path = dir.File("model.skm");
   const std::string file = dir.File("state") + "/calibrations/bea.json";
   std::shared_ptr<Actor> bea;
   int removals = 0;

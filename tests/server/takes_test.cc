@@ -40,17 +40,6 @@ std::shared_ptr<const SolvedFrame> FrameOf(const Motion& walk, int f, int sites_
   return frame;
 }
 
-// The BVH text without its "Frames:" and "Frame Time:" lines (formatted differently).
-std::string WithoutMotionHeader(const std::string& bvh) {
-  std::string out;
-  for (absl::string_view line : absl::StrSplit(bvh, '\n')) {
-    if (line.rfind("Frames:", 0) == 0 || line.rfind("Frame Time:", 0) == 0) continue;
-    out.append(line.data(), line.size());
-    out += '\n';
-  }
-  return out;
-}
-
 class TakeStoreTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -106,7 +95,13 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
     const std::span<const double> pose = walk_.frame(f % walk_.num_frames());
     expected.poses.insert(expected.poses.end(), pose.begin(), pose.end());
   }
-  EXPECT_EQ(WithoutMotionHeader(bvh), WithoutMotionHeader(WriteBvh(expected)));
+  // Same hierarchy, same frame lines; only the patched "Frames:"/"Frame Time:" differ in format.
+  const std::string written = WriteBvh(expected);
+  const auto split = [](const std::string& t) {
+    return std::pair(t.substr(0, t.find("MOTION\n")),
+                     t.substr(t.find('\n', t.find("Frame Time:"))));
+  };
+  EXPECT_EQ(split(bvh), split(written));
   absl::StatusOr<Motion> read = ParseBvh(bvh, "motion.bvh");
   ASSERT_TRUE(read.ok()) << read.status();
   EXPECT_EQ(read->num_frames(), kFrames);

@@ -85,6 +85,17 @@ class ReopeningSource : public FrameSource {
   std::string last_attempt_error_;
 };
 
+// An Opener that calls `open(options)` (e.g. &Is900Source::Open with its options).
+template <typename Options, typename Source>
+ReopeningSource::Opener MakeOpener(absl::StatusOr<std::unique_ptr<Source>> (*open)(const Options&),
+                                   Options options) {
+  return [open, options = std::move(options)]() -> absl::StatusOr<std::unique_ptr<FrameSource>> {
+    absl::StatusOr<std::unique_ptr<Source>> source = open(options);
+    if (!source.ok()) return source.status();
+    return std::unique_ptr<FrameSource>(*std::move(source));
+  };
+}
+
 }  // namespace posecast::agent
 
 #endif  // POSECAST_AGENT_REOPENING_SOURCE_H_
