@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
 #include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_file.h"
@@ -407,6 +408,61 @@ TEST(CalibrationStateTest, ImportAndExportMoveCalibrationsInAndOut) {
   EXPECT_EQ(MetricValue(HttpGet(server.metrics_port(), "/metrics"),
                         "posecast_calibration_state_errors_total"),
             1);
+}
+
+// A take of a calibrated actor is written on its calibrated skeleton and keeps its calibration.
+TEST(CalibrationStateTest, ATakeOfACalibratedActorIsOnItsCalibratedSkeleton) {
+  TempDir dir;
+  ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
+  ASSERT_TRUE(model.ok()) << model.status();
+  absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "gwen", 5);
+  ASSERT_TRUE(made.ok()) << made.status();
+  const std::string takes = dir.File("takes");
+  ServerProcess server({"--workers", "1", "--takes-dir", takes});
+  ASSERT_TRUE(server.started());
+  ASSERT_TRUE(WaitServing(InsecureChannel(server.address()).get(), std::chrono::seconds(60)))
+      << server.log();
+  auto stub = v1::PoseCast::NewStub(InsecureChannel(server.address()));
+  ASSERT_TRUE(CreateActor(stub.get(), "gwen").ok());
+  v1::ImportCalibrationResponse imported;
+  ASSERT_TRUE(Import(stub.get(), "gwen", made->text, &imported).ok());
+  v1::ExportCalibrationResponse exported;
+  ASSERT_TRUE(Export(stub.get(), "gwen", &exported).ok());
+  {
+    grpc::ClientContext context;
+    Prepare(&context, "", std::chrono::seconds(10));
+    v1::StartTakeRequest request;
+    request.set_actor("gwen");
+    request.set_name("gwen-1");
+    v1::TakeInfo started;
+    ASSERT_TRUE(stub->StartTake(&context, request, &started).ok());
+    EXPECT_TRUE(started.calibrated());
+  }
+  absl::StatusOr<double> femur =
+      SynthesisedFemurLength(stub.get(), "gwen", made->stream.frames, 1, kFramePeriod);
+  ASSERT_TRUE(femur.ok()) << femur.status();
+  v1::TakeInfo stopped;
+  {
+    grpc::ClientContext context;
+    Prepare(&context, "", std::chrono::seconds(10));
+    v1::StopTakeRequest request;
+    request.set_take("gwen-1");
+    ASSERT_TRUE(stub->StopTake(&context, request, &stopped).ok());
+  }
+  EXPECT_GT(stopped.frames(), 0u);
+  EXPECT_TRUE(stopped.calibrated());
+  EXPECT_EQ(ReadFile(takes + "/gwen-1/calibration.json"), exported.calibration_json());
+  absl::StatusOr<Motion> take = ReadBvh(takes + "/gwen-1/motion.bvh");
+  ASSERT_TRUE(take.ok()) << take.status();
+  const std::optional<int> tibia = take->skeleton.FindJoint("ltibia");
+  ASSERT_TRUE(tibia.has_value());
+  // The BVH's femur (the tibia's offset) is the calibrated one the synthesis used, not the
+  // database's.
+  EXPECT_NEAR(take->skeleton.joint(*tibia).offset_m.norm(), *femur, 1e-6);
+  v1::SkeletonInfo reference;
+  ASSERT_TRUE(GetSkeletonInfo(stub.get(), "", &reference).ok());
+  EXPECT_GT(std::abs(*femur - JointLengths(reference).at("lfemur")), 1e-3);
 }
 
 TEST(CalibrationStateTest, RefusesAStateDirectoryItCannotCreate) {
