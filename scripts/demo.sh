@@ -4,6 +4,7 @@
 #   posecast-agent simulate-is900  — a pseudo-terminal that behaves like an IS-900
 #   posecast-agent is900           — the sensor agent reading it, publishing actor "demo"
 #   two posecast-sub subscribers   — one writes the motion as BVH, the other a PNG snapshot
+#   a take the server records      — fetched with posecast-takes into OUT/demo-take/
 # prints one live summary line per second and stops everything cleanly after N seconds
 # (default 20) or on Ctrl-C.
 # Usage: scripts/demo.sh [--seconds N] [--out DIR]
@@ -23,11 +24,12 @@ done
 case "$seconds" in ''|*[!0-9]*) echo "demo: --seconds expects a whole number, got '$seconds'" >&2; exit 2 ;; esac
 
 if [ -z "${POSECAST_SKIP_SETUP:-}" ]; then scripts/setup.sh; fi
-scripts/build.sh posecast-server posecast-agent posecast-sub >/dev/null
+scripts/build.sh posecast-server posecast-agent posecast-sub posecast-takes >/dev/null
 BIN=${POSECAST_BUILD_DIR:-build}
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
 rm -f "$out"/*.log "$out/ports" "$out/is900" "$out"/*.bvh "$out"/*.png "$out"/*.json
+rm -rf "$out/takes" "$out/demo-take"
 
 pids=()
 cleanup() {
@@ -46,7 +48,7 @@ trap cleanup EXIT
 trap 'echo; echo "demo: interrupted, stopping"; exit 130' INT TERM
 
 "$ROOT/$BIN/server/posecast-server" --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 \
-  --port-file "$out/ports" >"$out/server.log" 2>&1 &
+  --port-file "$out/ports" --takes-dir "$out/takes" >"$out/server.log" 2>&1 &
 server_pid=$!; pids+=("$server_pid")
 for _ in $(seq 100); do [ -f "$out/ports" ] && break; sleep 0.1; done
 [ -f "$out/ports" ] || { echo "demo: the server did not start; see $out/server.log" >&2; exit 1; }
@@ -73,6 +75,11 @@ for _ in $(seq 100); do [ -e "$out/is900" ] && break; sleep 0.1; done
 "$ROOT/$BIN/sensor_agent/posecast-agent" is900 --device "$out/is900" --server "$server" --actor demo \
   --stats-json "$out/agent.json" >"$out/agent.log" 2>&1 &
 agent_pid=$!; pids+=("$agent_pid")
+
+# The server records the whole performance as a take too, from the agent's first frame.
+takes() { "$ROOT/$BIN/client_sdk/posecast-takes" --server "$server" "$@"; }
+for _ in $(seq 100); do takes start demo --name demo-take >"$out/take.log" 2>&1 && break; sleep 0.1; done
+grep -q "recording" "$out/take.log" || { echo "demo: the take did not start; see $out/take.log" >&2; exit 1; }
 
 sub_pids=()
 "$ROOT/$BIN/client_sdk/posecast-sub" --server "$server" --actor demo --seconds "$seconds" \
@@ -110,8 +117,12 @@ done
 echo
 for pid in "${sub_pids[@]}"; do wait "$pid" || { echo "demo: a subscriber failed; see $out/subscriber*.log" >&2; exit 1; }; done
 sub_pids=()
+takes stop demo-take >>"$out/take.log" 2>&1 && takes download demo-take --out "$out" >>"$out/take.log" 2>&1 \
+  || { echo "demo: the take could not be stopped or fetched; see $out/take.log" >&2; exit 1; }
 cleanup
 echo "demo: final figures"
 grep -ah 'poses in' "$out/subscriber1.log" "$out/subscriber2.log" | sed 's/^/  /'
+grep -a "complete" "$out/take.log" | sed 's/^/  server-side /'
 echo "demo: wrote $out/demo.bvh (the synthesised motion), $out/demo.png (the avatar's last pose),"
+echo "      $out/demo-take/ (the server's take: motion.bvh, frames.csv, take.json),"
 echo "      $out/subscriber{1,2}.json (per-frame latency), $out/agent.json (agent counters), logs in $out"
