@@ -83,6 +83,7 @@ bool Actor::FinishWork() {
 void Actor::AddSubscriber(PoseSink* sink) {
   std::lock_guard lock(subscribers_mu_);
   subscribers_.push_back(sink);
+  if (sink->is_subscription()) ++subscriptions_;
   if (sink->wants_globals()) wants_globals_.fetch_add(1, std::memory_order_relaxed);
   if (!closed_.ok()) sink->Drain(closed_);  // subscribed as the actor was being deleted
 }
@@ -92,12 +93,13 @@ void Actor::RemoveSubscriber(PoseSink* sink) {
   auto it = std::find(subscribers_.begin(), subscribers_.end(), sink);
   if (it == subscribers_.end()) return;
   subscribers_.erase(it);
+  if (sink->is_subscription()) --subscriptions_;
   if (sink->wants_globals()) wants_globals_.fetch_sub(1, std::memory_order_relaxed);
 }
 
 int Actor::num_subscribers() const {
   std::lock_guard lock(subscribers_mu_);
-  return static_cast<int>(subscribers_.size());
+  return subscriptions_;
 }
 
 void Actor::Deliver(const std::shared_ptr<const SolvedFrame>& frame) {
@@ -109,7 +111,7 @@ int Actor::DrainSubscribersWith(const absl::Status& status, bool close) {
   std::lock_guard lock(subscribers_mu_);
   if (close) closed_ = status;
   for (PoseSink* sink : subscribers_) sink->Drain(status);
-  return static_cast<int>(subscribers_.size());
+  return subscriptions_;
 }
 
 void Actor::FillInfo(v1::ActorInfo* info) const {

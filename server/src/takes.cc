@@ -204,6 +204,7 @@ class TakeRecorder final : public PoseSink {
     Close(status.ok() ? "server shutdown" : std::string(status.message()));
   }
   bool wants_globals() const override { return false; }
+  bool is_subscription() const override { return false; }
 
   // Detaches from the actor, writes everything queued and ends the take (idempotent).
   TakeInfo End(const std::string& reason) {

@@ -94,6 +94,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
 
   absl::StatusOr<TakeInfo> started = ann->StartTake("ann", "walk-1");  // the actor's own token
   ASSERT_TRUE(started.ok()) << started.status();
+  EXPECT_EQ(admin_->GetActor("ann")->subscribers, 1);  // the take is not a subscriber
   EXPECT_EQ(started->state, "recording");
   EXPECT_EQ(started->actor, "ann");
   constexpr uint64_t kFrames = 120;

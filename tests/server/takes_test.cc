@@ -67,7 +67,7 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   EXPECT_EQ(started->actor, "ann");
   EXPECT_EQ(started->state, TakeState::kRecording);
   EXPECT_FALSE(started->calibrated);
-  EXPECT_EQ(actor->num_subscribers(), 1);  // the recorder
+  EXPECT_EQ(actor->num_subscribers(), 0);  // the recorder is not a subscription
   EXPECT_EQ(metrics.takes_recording.value(), 1);
   constexpr int kFrames = 150;
   for (int f = 0; f < kFrames; ++f) actor->Deliver(FrameOf(walk_, f, f == 7 ? 2 : 0));
@@ -187,7 +187,7 @@ TEST_F(TakeStoreTest, ADeletedActorOrAShutdownEndsTheTakeAndTheCalibrationIsKept
   auto ann = std::make_shared<Actor>("ann", kStartNs);
   ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "{\"calibration\": 1}\n", "cal").ok());
   for (int f = 0; f < 20; ++f) ann->Deliver(FrameOf(walk_, f));
-  EXPECT_EQ(ann->Close(absl::NotFoundError("actor 'ann' was deleted")), 1);
+  EXPECT_EQ(ann->Close(absl::NotFoundError("actor 'ann' was deleted")), 0);  // no subscription
   // The take ends by itself; Stop then reports it.
   absl::StatusOr<TakeInfo> ended;
   for (int i = 0; i < 500; ++i) {

@@ -57,6 +57,9 @@ class PoseSink {
   // NOT_FOUND when the actor was deleted).
   virtual void Drain(const absl::Status& status) = 0;
   virtual bool wants_globals() const = 0;
+  // False for the server's own sinks (a take's recorder): not counted as subscribers
+  // (ActorInfo.subscribers, posecast_actor_subscribers, DeleteActor's subscribers_ended).
+  virtual bool is_subscription() const { return true; }
 };
 
 // The actor's calibrated body: the skeleton (database topology) and sensor layout synthesis
@@ -179,7 +182,8 @@ class Actor {
 
   mutable std::mutex subscribers_mu_;
   std::vector<PoseSink*> subscribers_;
-  absl::Status closed_;  // not OK once Close()d
+  int subscriptions_ = 0;  // subscribers_ that are subscriptions (PoseSink::is_subscription)
+  absl::Status closed_;    // not OK once Close()d
   std::atomic<int> wants_globals_{0};
 
   std::atomic<int> publishers_{0};

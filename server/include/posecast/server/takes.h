@@ -10,12 +10,12 @@
 //   take.json         what TakeInfo says (format "posecast-take", version 1)
 //   calibration.json  the actor's calibration file, when it was calibrated
 //
-// The recorder is one more PoseSink of the actor: Offer() only queues (it runs under the
-// actor's subscriber lock, on a synthesis worker); a thread per take writes. A queue that
-// outgrows `max_backlog` poses (the disk fell behind) drops the newest and counts them. The
-// files are flushed after every batch, so a crash loses at most the last batch; a take found
-// "recording" when the store opens is repaired (frames counted, header patched) and reported
-// INTERRUPTED. No gRPC here.
+// The recorder is one more PoseSink of the actor (not counted as a subscriber): Offer() only
+// queues (it runs under the actor's subscriber lock, on a synthesis worker); a thread per take
+// writes. A queue that outgrows `max_backlog` poses (the disk fell behind) drops the newest and
+// counts them. The files are flushed after every batch, so a crash loses at most the last
+// batch; a take found "recording" when the store opens is repaired (frames counted, header
+// patched) and reported INTERRUPTED. No gRPC here.
 #ifndef POSECAST_SERVER_TAKES_H_
 #define POSECAST_SERVER_TAKES_H_
 
