@@ -163,6 +163,7 @@ ActorInfo ActorInfoFromProto(const pb::ActorInfo& info) {
   out.last_frame_ns = info.last_frame_ns();
   out.created_ns = info.created_ns();
   out.calibrated = info.calibrated();
+  out.recording_take = info.recording_take();
   out.skeleton_name = info.skeleton_name();
   out.num_dofs = info.num_dofs();
   return out;

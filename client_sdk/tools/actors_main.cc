@@ -52,14 +52,15 @@ int List(Client& client, const ToolFlags& flags) {
   const int64_t now_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
                              std::chrono::system_clock::now().time_since_epoch())
                              .count();
-  std::printf("%-20s %10s %11s %12s %9s %14s %10s\n", "actor", "publishers", "subscribers",
-              "synthesised", "dropped", "last frame", "calibrated");
+  std::printf("%-20s %10s %11s %12s %9s %14s %10s  %s\n", "actor", "publishers", "subscribers",
+              "synthesised", "dropped", "last frame", "calibrated", "recording");
   nlohmann::ordered_json json = nlohmann::ordered_json::array();
   for (const ActorInfo& a : *actors) {
-    std::printf("%-20s %10d %11d %12llu %9llu %14s %10s\n", a.name.c_str(), a.publishers,
+    std::printf("%-20s %10d %11d %12llu %9llu %14s %10s  %s\n", a.name.c_str(), a.publishers,
                 a.subscribers, static_cast<unsigned long long>(a.frames_synthesized),
                 static_cast<unsigned long long>(a.frames_dropped),
-                Age(a.last_frame_ns, now_ns).c_str(), a.calibrated ? "yes" : "no");
+                Age(a.last_frame_ns, now_ns).c_str(), a.calibrated ? "yes" : "no",
+                a.recording_take.empty() ? "-" : a.recording_take.c_str());
     json.push_back({{"name", a.name},
                     {"publishers", a.publishers},
                     {"subscribers", a.subscribers},
@@ -70,7 +71,8 @@ int List(Client& client, const ToolFlags& flags) {
                     {"last_sequence", a.last_sequence},
                     {"last_frame_ns", a.last_frame_ns},
                     {"created_ns", a.created_ns},
-                    {"calibrated", a.calibrated}});
+                    {"calibrated", a.calibrated},
+                    {"recording_take", a.recording_take}});
   }
   std::printf("%zu actor(s)\n", actors->size());
   if (flags.Has("json")) {

@@ -125,7 +125,19 @@ void Actor::FillInfo(v1::ActorInfo* info) const {
   info->set_last_sequence(last_sequence_seen_.load(std::memory_order_relaxed));
   info->set_last_frame_ns(last_frame_ns_.load(std::memory_order_relaxed));
   info->set_created_ns(created_ns_);
-  info->set_calibrated(body() != nullptr);
+  std::lock_guard lock(body_mu_);
+  info->set_calibrated(body_ != nullptr);
+  info->set_recording_take(recording_take_);
+}
+
+void Actor::SetRecordingTake(const std::string& take) {
+  std::lock_guard lock(body_mu_);
+  recording_take_ = take;
+}
+
+void Actor::ClearRecordingTake(const std::string& take) {
+  std::lock_guard lock(body_mu_);
+  if (recording_take_ == take) recording_take_.clear();
 }
 
 void Actor::SetBody(std::shared_ptr<const ActorBody> body) {

@@ -181,6 +181,7 @@ class TakeRecorder final : public PoseSink {
     if (absl::Status s = SaveInfo(); !s.ok()) return s;
     if (metrics_ != nullptr) metrics_->takes_recording.Add(1);
     thread_ = std::thread([this] { Run(); });
+    actor_->SetRecordingTake(info_.take);
     actor_->AddSubscriber(this);
     return absl::OkStatus();
   }
@@ -295,6 +296,7 @@ class TakeRecorder final : public PoseSink {
       reason = close_reason_;
       info_.frame_time_s = FrameTime(info_.frames, first_capture_ns_, last_capture_ns_);
     }
+    actor_->ClearRecordingTake(info_.take);
     absl::Status patched =
         PatchHeader(bvh_, frames_at_, time_at_, info_.frames, info_.frame_time_s);
     if (patched.ok() && (std::fflush(csv_) != 0 || ::fsync(fileno(csv_)) != 0)) {

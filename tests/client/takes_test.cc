@@ -95,6 +95,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   absl::StatusOr<TakeInfo> started = ann->StartTake("ann", "walk-1");  // the actor's own token
   ASSERT_TRUE(started.ok()) << started.status();
   EXPECT_EQ(admin_->GetActor("ann")->subscribers, 1);  // the take is not a subscriber
+  EXPECT_EQ(admin_->GetActor("ann")->recording_take, "walk-1");
   EXPECT_EQ(started->state, "recording");
   EXPECT_EQ(started->actor, "ann");
   constexpr uint64_t kFrames = 120;
@@ -110,6 +111,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   ASSERT_TRUE(stopped.ok()) << stopped.status();
   EXPECT_EQ(stopped->state, "complete");
   EXPECT_EQ(stopped->end_reason, "stopped");
+  EXPECT_EQ(admin_->GetActor("ann")->recording_take, "");
   EXPECT_EQ(stopped->frames, kFrames);
   EXPECT_EQ(stopped->dropped, 0u);
   EXPECT_NEAR(stopped->frame_time_s, 0.01, 0.003);

@@ -68,6 +68,9 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   EXPECT_EQ(started->state, TakeState::kRecording);
   EXPECT_FALSE(started->calibrated);
   EXPECT_EQ(actor->num_subscribers(), 0);  // the recorder is not a subscription
+  v1::ActorInfo during;
+  actor->FillInfo(&during);
+  EXPECT_EQ(during.recording_take(), "walk-1");
   EXPECT_EQ(metrics.takes_recording.value(), 1);
   constexpr int kFrames = 150;
   for (int f = 0; f < kFrames; ++f) actor->Deliver(FrameOf(walk_, f, f == 7 ? 2 : 0));
@@ -75,6 +78,9 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   ASSERT_TRUE(stopped.ok()) << stopped.status();
   EXPECT_EQ(actor->num_subscribers(), 0);
   EXPECT_EQ(metrics.takes_recording.value(), 0);
+  v1::ActorInfo after;
+  actor->FillInfo(&after);
+  EXPECT_EQ(after.recording_take(), "");
   EXPECT_EQ(metrics.take_poses_written.value(), static_cast<uint64_t>(kFrames));
   EXPECT_EQ(metrics.take_poses_dropped.value(), 0u);
   EXPECT_EQ(metrics.take_write_errors.value(), 0u);

@@ -80,6 +80,7 @@ struct ActorInfo {
   bool calibrated = false;
   std::string skeleton_name;
   int num_dofs = 0;
+  std::string recording_take;  // the take the server is recording of this actor, or empty
 };
 // A take the server recorded or is recording (docs/service.md "Takes").
 struct TakeFile {

@@ -142,6 +142,10 @@ class Actor {
 
   void FillInfo(v1::ActorInfo* info) const;
 
+  // The take being recorded of this actor (ActorInfo.recording_take); Clear only clears `take`.
+  void SetRecordingTake(const std::string& take);
+  void ClearRecordingTake(const std::string& take);
+
   // The calibrated body (null: the database skeleton and the default layout). body_version()
   // changes with every SetBody, so the worker knows to rebuild the synthesiser.
   void SetBody(std::shared_ptr<const ActorBody> body);
@@ -196,6 +200,7 @@ class Actor {
 
   mutable std::mutex body_mu_;
   std::shared_ptr<const ActorBody> body_;
+  std::string recording_take_;  // under body_mu_
   std::atomic<uint64_t> body_version_{0};
 
   mutable std::mutex taps_mu_;
