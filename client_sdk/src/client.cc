@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <condition_variable>
 #include <deque>
+#include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <sstream>
@@ -12,7 +13,6 @@
 #include <utility>
 
 #include "posecast/client/channel.h"
-#include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/v1/posecast.grpc.pb.h"
 #include "proto_convert.h"
@@ -384,25 +384,43 @@ absl::StatusOr<uint64_t> Client::DownloadTake(const std::string& take, const std
   pb::DownloadTakeRequest request;
   request.set_take(take);
   request.set_file(file);
+  const std::string what = StrCat("DownloadTake('", take, "', '", file, "')");
+  // Written as it arrives into PATH.part, renamed once complete: a take can be large, and a
+  // broken download never leaves a truncated file under the final name.
+  const std::string part = path + ".part";
+  std::ofstream out(part, std::ios::binary | std::ios::trunc);
+  if (!out) return absl::UnavailableError(StrCat(what, ": cannot create ", part));
   std::unique_ptr<grpc::ClientReader<pb::TakeChunk>> reader =
       core_->stub->DownloadTake(&context, request);
-  std::string bytes;
+  uint64_t received = 0;
+  absl::Status failed;
   pb::TakeChunk chunk;
-  while (reader->Read(&chunk)) {
-    if (chunk.offset() != bytes.size()) {
+  while (failed.ok() && reader->Read(&chunk)) {
+    if (chunk.offset() != received) {
+      failed = absl::DataLossError(
+          StrCat(what, ": chunk at ", chunk.offset(), " after ", received, " bytes"));
       context.TryCancel();
-      reader->Finish().ok();
-      return absl::DataLossError(StrCat("DownloadTake('", take, "', '", file, "'): chunk at ",
-                                        chunk.offset(), " after ", bytes.size(), " bytes"));
+      break;
     }
-    bytes += chunk.data();
+    out.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
+    if (!out) failed = absl::UnavailableError(StrCat(what, ": cannot write ", part));
+    received += chunk.data().size();
   }
   grpc::Status status = reader->Finish();
-  if (!status.ok()) {
-    return FromGrpcStatus(status, StrCat("DownloadTake('", take, "', '", file, "')"));
+  out.close();
+  if (failed.ok() && !status.ok()) failed = FromGrpcStatus(status, what);
+  if (failed.ok() && !out) failed = absl::UnavailableError(StrCat(what, ": cannot write ", part));
+  std::error_code ec;
+  if (failed.ok()) {
+    std::filesystem::rename(part, path, ec);
+    if (ec)
+      failed = absl::UnavailableError(StrCat(what, ": cannot write ", path, ": ", ec.message()));
   }
-  if (absl::Status written = WriteFileBytes(path, bytes); !written.ok()) return written;
-  return static_cast<uint64_t>(bytes.size());
+  if (!failed.ok()) {
+    std::filesystem::remove(part, ec);
+    return failed;
+  }
+  return received;
 }
 
 // ---------------------------------------------------------------------------------------------

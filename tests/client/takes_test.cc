@@ -181,6 +181,7 @@ TEST_F(TakesTest, RefusalsAndTokens) {
             absl::FailedPreconditionError("DownloadTake('bob-1', 'motion.bvh'): take 'bob-1' is "
                                           "still recording; stop it first"));
   EXPECT_FALSE(std::filesystem::exists(dir_.File("x.bvh")));
+  EXPECT_FALSE(std::filesystem::exists(dir_.File("x.bvh.part")));  // nothing half-written
   EXPECT_EQ(
       status(ann->StopTake("bob-1")),
       absl::PermissionDeniedError("StopTake('bob-1'): this token may not record actor 'bob'"));

@@ -310,8 +310,8 @@ class Client {
   // Takes, recorded on the server (posecast-server --takes-dir). Start / Stop: the tokens of
   // calibration; List / Download: those of GetSkeleton. `name` empty: ACTOR_YYYYMMDDTHHMMSSZ.
   // StopTake waits until every pose made so far is written. DownloadTake writes one file of an
-  // ended take to `path` (replacing it) and returns its size; FAILED_PRECONDITION while it
-  // records.
+  // ended take to `path` (replacing it; streamed into PATH.part and renamed when complete, so a
+  // failed download leaves nothing) and returns its size; FAILED_PRECONDITION while it records.
   absl::StatusOr<TakeInfo> StartTake(const std::string& actor, const std::string& name = "");
   absl::StatusOr<TakeInfo> StopTake(const std::string& take);
   absl::StatusOr<std::vector<TakeInfo>> ListTakes(const std::string& actor = "");
