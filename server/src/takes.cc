@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <condition_variable>
 #include <cstdio>
+#include <cstring>
 #include <deque>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -158,8 +159,12 @@ class TakeRecorder final : public PoseSink {
     bvh_ = std::fopen(bvh_path.c_str(), "wb");
     csv_ = std::fopen(csv_path.c_str(), "wb");
     if (bvh_ == nullptr || csv_ == nullptr) {
-      return absl::InternalError(StrCat("cannot create ", bvh_ == nullptr ? bvh_path : csv_path));
+      return absl::InternalError(StrCat("cannot create ", bvh_path, " and ", csv_path));
     }
+    // Unbuffered: each batch is one write(2), so after a failed one the files can be cut back
+    // to the last complete batch (nothing left in a stdio buffer to land later).
+    std::setvbuf(bvh_, nullptr, _IONBF, 0);
+    std::setvbuf(csv_, nullptr, _IONBF, 0);
     std::string header = writer_.hierarchy() + "MOTION\nFrames: ";
     frames_at_ = static_cast<long>(header.size());
     header += absl::StrFormat(kFramesFormat, 0ull);
@@ -168,9 +173,11 @@ class TakeRecorder final : public PoseSink {
     header += absl::StrFormat(kFrameTimeFormat, kPlaceholderFrameTime);
     header += "\n";
     if (std::fwrite(header.data(), 1, header.size(), bvh_) != header.size() ||
-        std::fputs(kCsvHeader, csv_) < 0 || std::fflush(bvh_) != 0 || std::fflush(csv_) != 0) {
+        std::fputs(kCsvHeader, csv_) < 0) {
       return absl::InternalError(StrCat("cannot write ", bvh_path));
     }
+    bvh_bytes_ = static_cast<long>(header.size());
+    csv_bytes_ = static_cast<long>(std::strlen(kCsvHeader));
     if (!calibration_json.empty()) {
       if (absl::Status s = WriteFileBytes((fs::path(folder_) / kCalibration).string(),
                                           calibration_json, WriteDurability::kSynced);
@@ -258,31 +265,48 @@ class TakeRecorder final : public PoseSink {
         batch.swap(queue_);
         closing = closing_;
       }
-      bvh_text.clear();
-      csv_text.clear();
-      for (const std::shared_ptr<const SolvedFrame>& frame : batch) {
-        const v1::PoseFrame& pose = frame->base;
-        writer_.AppendFrame(std::span<const double>(pose.dof_values().data(),
-                                                    static_cast<size_t>(pose.dof_values_size())),
-                            &bvh_text);
-        StrAppend(&csv_text, pose.sequence(), ",", frame->capture_ns, ",", frame->solved_ns, ",",
-                  pose.status().sites_missing(), ",", pose.status().prior_only() ? 1 : 0, "\n");
-        if (first_capture_ns_ == 0) first_capture_ns_ = frame->capture_ns;
-        last_capture_ns_ = frame->capture_ns;
+      const uint64_t n = batch.size();
+      uint64_t written = 0;
+      if (n > 0 && !write_error_) {
+        bvh_text.clear();
+        csv_text.clear();
+        int64_t first = first_capture_ns_, last = last_capture_ns_;
+        for (const std::shared_ptr<const SolvedFrame>& frame : batch) {
+          const v1::PoseFrame& pose = frame->base;
+          writer_.AppendFrame(std::span<const double>(pose.dof_values().data(),
+                                                      static_cast<size_t>(pose.dof_values_size())),
+                              &bvh_text);
+          StrAppend(&csv_text, pose.sequence(), ",", frame->capture_ns, ",", frame->solved_ns, ",",
+                    pose.status().sites_missing(), ",", pose.status().prior_only() ? 1 : 0, "\n");
+          if (first == 0) first = frame->capture_ns;
+          last = frame->capture_ns;
+        }
+        if (std::fwrite(bvh_text.data(), 1, bvh_text.size(), bvh_) == bvh_text.size() &&
+            std::fwrite(csv_text.data(), 1, csv_text.size(), csv_) == csv_text.size()) {
+          bvh_bytes_ += static_cast<long>(bvh_text.size());
+          csv_bytes_ += static_cast<long>(csv_text.size());
+          first_capture_ns_ = first;
+          last_capture_ns_ = last;
+          written = n;
+        } else {
+          // Disk full or failing: cut both files back to the last complete batch and stop.
+          write_error_ = true;
+          if (::ftruncate(fileno(bvh_), bvh_bytes_) != 0 ||
+              ::ftruncate(fileno(csv_), csv_bytes_) != 0) {
+            spdlog::error("take '{}': cannot cut its files back after a failed write", info_.take);
+          }
+          if (metrics_ != nullptr) metrics_->take_write_errors.Add();
+        }
       }
-      const uint64_t written = batch.size();
       batch.clear();
-      if (written > 0 &&
-          (std::fwrite(bvh_text.data(), 1, bvh_text.size(), bvh_) != bvh_text.size() ||
-           std::fwrite(csv_text.data(), 1, csv_text.size(), csv_) != csv_text.size() ||
-           std::fflush(bvh_) != 0 || std::fflush(csv_) != 0)) {
-        if (!write_error_ && metrics_ != nullptr) metrics_->take_write_errors.Add();
-        write_error_ = true;
+      if (metrics_ != nullptr) {
+        metrics_->take_poses_written.Add(written);
+        metrics_->take_poses_dropped.Add(n - written);
       }
-      if (!write_error_ && metrics_ != nullptr) metrics_->take_poses_written.Add(written);
       {
         std::lock_guard lock(mu_);
-        if (!write_error_) info_.frames += written;
+        info_.frames += written;
+        info_.dropped += n - written;  // lost to a failed write: counted, never silent
         if (closing && queue_.empty()) break;
       }
     }
@@ -333,6 +357,8 @@ class TakeRecorder final : public PoseSink {
   std::FILE* csv_ = nullptr;
   long frames_at_ = 0;
   long time_at_ = 0;
+  long bvh_bytes_ = 0;  // the files' sizes after the last complete batch
+  long csv_bytes_ = 0;
   int64_t first_capture_ns_ = 0;
   int64_t last_capture_ns_ = 0;
   bool write_error_ = false;

@@ -6,8 +6,10 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
@@ -241,6 +243,47 @@ TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
   EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), stopped->frames);
   const std::vector<std::string> rows =
       absl::StrSplit(ReadFile(TakeFile("burst", "frames.csv")), '\n', absl::SkipEmpty());
+  EXPECT_EQ(rows.size(), stopped->frames + 1);
+}
+
+// The disk fills up mid-take (a file size limit stands in for it): the take stops writing,
+// keeps every complete pose readable, and counts the rest as dropped.
+TEST_F(TakeStoreTest, AFailedWriteCutsTheTakeShortButKeepsItReadable) {
+  ServiceMetrics metrics;
+  TakeStoreOptions options;
+  options.metrics = &metrics;
+  auto store = TakeStore::Open(dir_.File("takes"), options);
+  ASSERT_TRUE(store.ok());
+  auto ann = std::make_shared<Actor>("ann", kStartNs);
+  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "", "full").ok());
+  for (int f = 0; f < 10; ++f) ann->Deliver(FrameOf(walk_, f));
+  for (int i = 0; i < 500 && (*store)->Get("full")->frames < 10; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ((*store)->Get("full")->frames, 10u);
+  const uintmax_t size = std::filesystem::file_size(TakeFile("full", "motion.bvh"));
+  // From now on no file may grow beyond a few more poses (SIGXFSZ ignored: write fails EFBIG).
+  std::signal(SIGXFSZ, SIG_IGN);
+  rlimit saved{};
+  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &saved), 0);
+  rlimit limited = saved;
+  limited.rlim_cur = size + 4000;
+  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &limited), 0);
+  for (int f = 10; f < 200; ++f) ann->Deliver(FrameOf(walk_, f));
+  absl::StatusOr<TakeInfo> stopped = (*store)->Stop("full");
+  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &saved), 0);
+  ASSERT_TRUE(stopped.ok()) << stopped.status();
+  EXPECT_EQ(stopped->end_reason, "stopped (a write failed: the take is cut short)");
+  EXPECT_GE(stopped->frames, 10u);
+  EXPECT_LT(stopped->frames, 200u);
+  EXPECT_EQ(stopped->frames + stopped->dropped, 200u);
+  EXPECT_EQ(metrics.take_write_errors.value(), 1u);
+  EXPECT_EQ(metrics.take_poses_dropped.value(), stopped->dropped);
+  absl::StatusOr<Motion> read = ReadBvh(TakeFile("full", "motion.bvh"));
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), stopped->frames);
+  const std::vector<std::string> rows =
+      absl::StrSplit(ReadFile(TakeFile("full", "frames.csv")), '\n', absl::SkipEmpty());
   EXPECT_EQ(rows.size(), stopped->frames + 1);
 }
 
