@@ -26,11 +26,14 @@ constexpr char kUsage[] =
     "       posecast-takes ... stop TAKE\n"
     "       posecast-takes ... list [ACTOR] [--json FILE]\n"
     "       posecast-takes ... download TAKE [--out DIR] [--file NAME]\n"
+    "       posecast-takes ... delete TAKE\n"
     "start records every pose the actor's synthesis makes, on the server, until stop (which\n"
     "waits until all of them are written and prints the take). list prints the takes, newest\n"
     "first. download writes an ended take's files (motion.bvh, frames.csv, take.json,\n"
-    "calibration.json) to DIR/TAKE/ (default DIR: .), or only --file NAME.\n"
-    "start and stop need the admin or the actor's publish token; list and download a viewer's.\n"
+    "calibration.json) to DIR/TAKE/ (default DIR: .), or only --file NAME. delete removes an\n"
+    "ended take from the server.\n"
+    "start, stop and delete need the admin or the actor's publish token; list and download a\n"
+    "viewer's.\n"
     "Exit: 0 done, 1 failed (the message says why), 2 usage.\n";
 
 constexpr int kExitUsage = kToolExitUsage;

@@ -302,6 +302,7 @@ TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
   EXPECT_THAT(out, HasSubstr("--json is for 'list'"));
   EXPECT_EQ(testing::RunProcess({tool, "--help"}, &out, seconds(10)), 0);
   EXPECT_THAT(out, HasSubstr("usage: posecast-takes"));
+  EXPECT_THAT(out, HasSubstr("posecast-takes ... delete TAKE"));
 }
 
 // The C API's take calls, made from C.
