@@ -54,6 +54,21 @@ void PublishFrames(Client& client, const std::string& actor, uint64_t n) {
   EXPECT_TRUE((*publisher)->Finish().ok());
 }
 
+// Waits until each of the `sent` frames was synthesised or superseded (the newest frame wins
+// when synthesis falls behind, as under a sanitizer); returns how many were synthesised.
+uint64_t SynthesisedOnceDone(Client& client, const std::string& actor, uint64_t sent) {
+  uint64_t synthesised = 0;
+  EXPECT_TRUE(WaitFor(
+      [&] {
+        absl::StatusOr<ActorInfo> info = client.GetActor(actor);
+        if (!info.ok()) return false;
+        synthesised = info->frames_synthesized;
+        return info->frames_synthesized + info->frames_dropped >= sent;
+      },
+      seconds(60)));
+  return synthesised;
+}
+
 class TakesTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -98,12 +113,13 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   EXPECT_EQ(admin_->GetActor("ann")->recording_take, "walk-1");
   EXPECT_EQ(started->state, "recording");
   EXPECT_EQ(started->actor, "ann");
-  constexpr uint64_t kFrames = 120;
-  PublishFrames(*ann, "ann", kFrames);
+  PublishFrames(*ann, "ann", 120);
+  const uint64_t synthesised = SynthesisedOnceDone(*admin_, "ann", 120);
+  ASSERT_GT(synthesised, 0u);
   ASSERT_TRUE(WaitFor(
       [&] {
         std::lock_guard lock(mu);
-        return seen.size() >= kFrames;
+        return seen.size() >= synthesised;
       },
       seconds(30)))
       << server_->log();
@@ -112,7 +128,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   EXPECT_EQ(stopped->state, "complete");
   EXPECT_EQ(stopped->end_reason, "stopped");
   EXPECT_EQ(admin_->GetActor("ann")->recording_take, "");
-  EXPECT_EQ(stopped->frames, kFrames);
+  EXPECT_EQ(stopped->frames, synthesised);
   EXPECT_EQ(stopped->dropped, 0u);
   EXPECT_NEAR(stopped->frame_time_s, 0.01, 0.003);
   EXPECT_FALSE(stopped->calibrated);
@@ -123,7 +139,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   Motion expected{"ann", skeleton->skeleton, 100.0, {}};
   {
     std::lock_guard lock(mu);
-    ASSERT_EQ(seen.size(), kFrames);
+    ASSERT_EQ(seen.size(), synthesised);
     for (const Pose& pose : seen) {
       expected.poses.insert(expected.poses.end(), pose.dof_values.begin(), pose.dof_values.end());
     }
@@ -153,7 +169,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   }
   absl::StatusOr<Motion> read = ReadBvh(dir_.File("dl-motion.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
-  EXPECT_EQ(read->num_frames(), static_cast<int>(kFrames));
+  EXPECT_EQ(read->num_frames(), static_cast<int>(synthesised));
   EXPECT_EQ(
       absl::StrSplit(testing::ReadWholeFile(dir_.File("dl-frames.csv")), '\n', absl::SkipEmpty())
           .begin()
@@ -230,9 +246,14 @@ TEST_F(TakesTest, AServerKilledMidTakeGivesTheTakeBackRepaired) {
   auto ann = ConnectTo(server_->address(), kAnn);
   ASSERT_TRUE(ann->StartTake("ann", "cut").ok());
   PublishFrames(*ann, "ann", 60);
-  ASSERT_TRUE(
-      WaitFor([&] { return admin_->GetActor("ann")->frames_synthesized >= 60; }, seconds(20)));
-  std::this_thread::sleep_for(milliseconds(300));  // the writer's last batch reaches the file
+  const uint64_t synthesised = SynthesisedOnceDone(*admin_, "ann", 60);
+  // The writer has put every pose in the file (a running take's frames count what is written).
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        absl::StatusOr<std::vector<TakeInfo>> running = ann->ListTakes();
+        return running.ok() && running->size() == 1 && (*running)[0].frames == synthesised;
+      },
+      seconds(20)));
   server_->Kill();
   std::string error;
   ASSERT_TRUE(server_->Start(&error)) << error;
@@ -242,12 +263,13 @@ TEST_F(TakesTest, AServerKilledMidTakeGivesTheTakeBackRepaired) {
   ASSERT_EQ(takes->size(), 1u);
   const TakeInfo& cut = (*takes)[0];
   EXPECT_EQ(cut.state, "interrupted");
-  EXPECT_EQ(cut.frames, 60u);
-  EXPECT_EQ(cut.end_reason, "the server stopped while recording (60 poses kept)");
+  EXPECT_EQ(cut.frames, synthesised);
+  EXPECT_EQ(cut.end_reason,
+            "the server stopped while recording (" + std::to_string(synthesised) + " poses kept)");
   ASSERT_TRUE(viewer->DownloadTake("cut", "motion.bvh", dir_.File("cut.bvh")).ok());
   absl::StatusOr<Motion> read = ReadBvh(dir_.File("cut.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
-  EXPECT_EQ(read->num_frames(), 60);
+  EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), synthesised);
 }
 
 TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
@@ -265,10 +287,9 @@ TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
   EXPECT_THAT(out, HasSubstr("take 'cli-1' of actor 'ann': recording, 0 poses"));
   auto ann = ConnectTo(server_->address(), kAnn);
   PublishFrames(*ann, "ann", 30);
-  ASSERT_TRUE(
-      WaitFor([&] { return admin_->GetActor("ann")->frames_synthesized >= 30; }, seconds(20)));
+  const std::string poses = std::to_string(SynthesisedOnceDone(*admin_, "ann", 30)) + " poses";
   ASSERT_EQ(run({"stop", "cli-1"}, &out), 0) << out;
-  EXPECT_THAT(out, HasSubstr("take 'cli-1' of actor 'ann': complete, 30 poses"));
+  EXPECT_THAT(out, HasSubstr("take 'cli-1' of actor 'ann': complete, " + poses));
   EXPECT_THAT(out, HasSubstr("ended: stopped"));
   ASSERT_EQ(run({"list", "--json", dir_.File("takes.json")}, &out), 0) << out;
   EXPECT_THAT(out, HasSubstr("cli-1"));
@@ -276,7 +297,7 @@ TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
   const nlohmann::json json =
       nlohmann::json::parse(testing::ReadWholeFile(dir_.File("takes.json")));
   ASSERT_EQ(json.size(), 1u);
-  EXPECT_EQ(json[0]["frames"], 30);
+  EXPECT_EQ(std::to_string(json[0]["frames"].get<uint64_t>()) + " poses", poses);
   EXPECT_EQ(json[0]["state"], "complete");
   ASSERT_EQ(run({"download", "cli-1", "--out", dir_.File("out")}, &out), 0) << out;
   for (const char* file : {"motion.bvh", "frames.csv", "take.json"}) {
@@ -289,7 +310,7 @@ TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
   EXPECT_FALSE(std::filesystem::exists(dir_.File("one") + "/cli-1/motion.bvh"));
   EXPECT_TRUE(std::filesystem::exists(dir_.File("one") + "/cli-1/frames.csv"));
   ASSERT_EQ(run({"delete", "cli-1"}, &out), 0) << out;
-  EXPECT_THAT(out, HasSubstr("deleted: take 'cli-1' of actor 'ann': complete, 30 poses"));
+  EXPECT_THAT(out, HasSubstr("deleted: take 'cli-1' of actor 'ann': complete, " + poses));
   EXPECT_FALSE(std::filesystem::exists(takes_dir() + "/cli-1"));
   // Failures and usage.
   EXPECT_EQ(run({"stop", "nope"}, &out), 1);
@@ -309,7 +330,7 @@ TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
 TEST_F(TakesTest, TheCApiStartsStopsDownloadsAndDeletes) {
   struct Context {
     std::string address;
-    uint64_t frames = 40;
+    uint64_t synthesised = 0;
   } context{server_->address()};
   c_takes_summary c;
   c_takes_check(
@@ -317,10 +338,8 @@ TEST_F(TakesTest, TheCApiStartsStopsDownloadsAndDeletes) {
       [](void* p) {
         auto* ctx = static_cast<Context*>(p);
         auto client = ConnectTo(ctx->address, kAnn);
-        PublishFrames(*client, "ann", ctx->frames);
-        EXPECT_TRUE(
-            WaitFor([&] { return client->GetActor("ann")->frames_synthesized >= ctx->frames; },
-                    seconds(20)));
+        PublishFrames(*client, "ann", 40);
+        ctx->synthesised = SynthesisedOnceDone(*client, "ann", 40);
       },
       &context, &c);
   ASSERT_EQ(c.connect, POSECAST_OK);
@@ -331,13 +350,14 @@ TEST_F(TakesTest, TheCApiStartsStopsDownloadsAndDeletes) {
   EXPECT_THAT(c.start_again_error, HasSubstr("actor 'ann' is being recorded already"));
   EXPECT_EQ(c.download_recording, POSECAST_ERROR_FAILED_PRECONDITION);
   EXPECT_EQ(c.stop, POSECAST_OK);
-  EXPECT_EQ(c.frames, 40u);
+  EXPECT_EQ(c.frames, context.synthesised);
+  EXPECT_GT(c.frames, 0u);
   EXPECT_EQ(c.dropped, 0u);
   EXPECT_EQ(c.download, POSECAST_OK);
   EXPECT_EQ(c.bytes, std::filesystem::file_size(dir_.File("c.bvh")));
   absl::StatusOr<Motion> read = ReadBvh(dir_.File("c.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
-  EXPECT_EQ(read->num_frames(), 40);
+  EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), context.synthesised);
   EXPECT_EQ(c.delete_take, POSECAST_OK);
   EXPECT_EQ(c.delete_again, POSECAST_ERROR_NOT_FOUND);
   EXPECT_THAT(c.delete_again_error, HasSubstr("no take named 'c-take'"));
