@@ -19,12 +19,6 @@ std::string Narrow(const wchar_t* w) {
   return out;
 }
 
-int64_t SteadyNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-
 // Device times are exact microsecond counts, not float32 seconds: never treat them as quantised.
 is900::TrackerClockOptions DeviceClockOptions() {
   is900::TrackerClockOptions o;

@@ -15,12 +15,6 @@
 namespace posecast::agent {
 namespace {
 
-int64_t SteadyNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-
 // A decoded record → a site reading in the server frame and its status.
 void SiteFromRecord(const is900::StationRecord& record, const is900::TrackerFrame& frame,
                     SiteReading* site, TrackerStatus* status) {

@@ -30,6 +30,12 @@ int64_t UnixNowNs() {
       .count();
 }
 
+int64_t SteadyNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
 void RecorderTap::OnBytes(int64_t arrival_unix_ns, std::span<const uint8_t> bytes) {
   if (bytes.empty()) return;
   writer_->AppendChunk(arrival_unix_ns - start_unix_ns_, bytes).IgnoreError();

@@ -1118,7 +1118,7 @@ grpc::Status PoseCastService::TakesAvailable() const {
 }
 
 grpc::Status PoseCastService::TakeAccess(const Caller& caller, const std::string& take,
-                                         bool administer, TakeInfo* info) {
+                                         bool administer) {
   if (!caller.status.ok()) return caller.status;
   if (grpc::Status available = TakesAvailable(); !available.ok()) return available;
   absl::StatusOr<TakeInfo> found = takes_->Get(take);
@@ -1132,7 +1132,6 @@ grpc::Status PoseCastService::TakeAccess(const Caller& caller, const std::string
   } else if (!MayView(caller.grant, found->actor)) {
     return Forbidden(StrCat("this token may not read actor '", found->actor, "'"));
   }
-  *info = *std::move(found);
   return grpc::Status::OK;
 }
 
@@ -1163,32 +1162,29 @@ grpc::ServerUnaryReactor* PoseCastService::StartTake(grpc::CallbackServerContext
   return Refuse(context, grpc::Status::OK);
 }
 
+grpc::ServerUnaryReactor* PoseCastService::AdministerTake(
+    grpc::CallbackServerContext* context, const std::string& take,
+    absl::StatusOr<TakeInfo> (TakeStore::*act)(const std::string&), v1::TakeInfo* response) {
+  if (grpc::Status allowed = TakeAccess(Authenticate(context), take, /*administer=*/true);
+      !allowed.ok()) {
+    return Refuse(context, allowed);
+  }
+  absl::StatusOr<TakeInfo> done = (takes_.get()->*act)(take);
+  if (!done.ok()) return Refuse(context, ToGrpc(done.status()));
+  FillTake(*done, response);
+  return Refuse(context, grpc::Status::OK);
+}
+
 grpc::ServerUnaryReactor* PoseCastService::StopTake(grpc::CallbackServerContext* context,
                                                     const v1::StopTakeRequest* request,
                                                     v1::TakeInfo* response) {
-  TakeInfo info;
-  if (grpc::Status found = TakeAccess(Authenticate(context), request->take(), true, &info);
-      !found.ok()) {
-    return Refuse(context, found);
-  }
-  absl::StatusOr<TakeInfo> stopped = takes_->Stop(request->take());
-  if (!stopped.ok()) return Refuse(context, ToGrpc(stopped.status()));
-  FillTake(*stopped, response);
-  return Refuse(context, grpc::Status::OK);
+  return AdministerTake(context, request->take(), &TakeStore::Stop, response);
 }
 
 grpc::ServerUnaryReactor* PoseCastService::DeleteTake(grpc::CallbackServerContext* context,
                                                       const v1::DeleteTakeRequest* request,
                                                       v1::DeleteTakeResponse* response) {
-  TakeInfo info;
-  if (grpc::Status found = TakeAccess(Authenticate(context), request->take(), true, &info);
-      !found.ok()) {
-    return Refuse(context, found);
-  }
-  absl::StatusOr<TakeInfo> deleted = takes_->Delete(request->take());
-  if (!deleted.ok()) return Refuse(context, ToGrpc(deleted.status()));
-  FillTake(*deleted, response->mutable_take());
-  return Refuse(context, grpc::Status::OK);
+  return AdministerTake(context, request->take(), &TakeStore::Delete, response->mutable_take());
 }
 
 grpc::ServerUnaryReactor* PoseCastService::ListTakes(grpc::CallbackServerContext* context,
@@ -1212,9 +1208,7 @@ grpc::ServerUnaryReactor* PoseCastService::ListTakes(grpc::CallbackServerContext
 grpc::ServerWriteReactor<v1::TakeChunk>* PoseCastService::DownloadTake(
     grpc::CallbackServerContext* context, const v1::DownloadTakeRequest* request) {
   using Refused = RefusedWriter<v1::TakeChunk>;
-  TakeInfo info;
-  if (grpc::Status found = TakeAccess(Authenticate(context), request->take(), false, &info);
-      !found.ok()) {
+  if (grpc::Status found = TakeAccess(Authenticate(context), request->take(), false); !found.ok()) {
     return new Refused(found);
   }
   absl::StatusOr<std::string> path = takes_->FilePath(request->take(), request->file());

@@ -223,11 +223,15 @@ class TakeRecorder final : public PoseSink {
   }
 
   TakeInfo info() const {
-    std::lock_guard lock(mu_);
-    TakeInfo copy = info_;
+    TakeInfo copy;
+    {
+      std::lock_guard lock(mu_);  // Offer takes it on the synthesis worker: no I/O under it
+      copy = info_;
+    }
     ListFiles(folder_, &copy);
     return copy;
   }
+  const std::string& actor() const { return actor_->name(); }
   bool ended() const {
     std::lock_guard lock(mu_);
     return info_.state != TakeState::kRecording;
@@ -473,7 +477,7 @@ absl::StatusOr<TakeInfo> TakeStore::Start(const std::shared_ptr<Actor>& actor,
       it = running_.erase(it);
       continue;
     }
-    if (it->second->info().actor == actor->name()) {
+    if (it->second->actor() == actor->name()) {
       return absl::AlreadyExistsError(
           StrCat("actor '", actor->name(), "' is being recorded already (take '", it->first, "')"));
     }

@@ -112,6 +112,8 @@ class RecorderTap : public RawTap {
 };
 
 int64_t UnixNowNs();
+// std::chrono::steady_clock in nanoseconds (device clocks are mapped onto it).
+int64_t SteadyNowNs();
 
 }  // namespace posecast::agent
 

@@ -175,9 +175,13 @@ class PoseCastService final
                                  bool needs_model, std::shared_ptr<Actor>* actor);
   // The take store for a take RPC, or why not (no --takes-dir, not ready).
   grpc::Status TakesAvailable() const;
-  // The take `take` for ListTakes / DownloadTake / StopTake, with the caller's right to it.
-  grpc::Status TakeAccess(const Caller& caller, const std::string& take, bool administer,
-                          TakeInfo* info);
+  // Whether the caller may read (DownloadTake) or administer (StopTake, DeleteTake) the take,
+  // which must exist.
+  grpc::Status TakeAccess(const Caller& caller, const std::string& take, bool administer);
+  // StopTake / DeleteTake: TakeAccess to administer, then `act` on the store.
+  grpc::ServerUnaryReactor* AdministerTake(
+      grpc::CallbackServerContext* context, const std::string& take,
+      absl::StatusOr<TakeInfo> (TakeStore::*act)(const std::string&), v1::TakeInfo* response);
   // ResetCalibration / ImportCalibration: CalibratableActor's checks, then `post(actor, done)`
   // queues the work on the calibration thread; `done` gives `fill` the result and finishes the
   // call (or finishes it with the error).
