@@ -312,6 +312,25 @@ int RunSimulateIs900(const Flags& flags, std::ostream& out, std::ostream& err,
   return kExitOk;
 }
 
+// Makes a recording the agent (or a server's take) could not end readable again.
+int RunRepair(const Flags& flags, std::ostream& out, std::ostream& err, RunControl&) {
+  const std::string path = flags.Get("file");
+  absl::StatusOr<RecordingRepair> repair = RepairRecording(path);
+  if (!repair.ok()) {
+    err << "posecast-agent repair: " << repair.status().message() << "\n";
+    return kExitRuntimeError;
+  }
+  if (repair->was_complete) {
+    out << "posecast-agent repair: " << path << " is complete (" << repair->records
+        << " records); nothing to do" << std::endl;
+    return kExitOk;
+  }
+  out << "posecast-agent repair: " << path << ": " << repair->problem << "\n"
+      << "posecast-agent repair: kept " << repair->records << " records, cut " << repair->bytes_cut
+      << " bytes, wrote the end record" << std::endl;
+  return kExitOk;
+}
+
 const std::vector<Subcommand>& Subcommands() {
   static const std::vector<Subcommand>* commands = [] {
     auto* c = new std::vector<Subcommand>;
@@ -414,6 +433,18 @@ const std::vector<Subcommand>& Subcommands() {
         {"link"},
         nullptr,
         RunSimulateIs900});
+    c->push_back(Subcommand{
+        "repair",
+        "posecast-agent repair --file REC",
+        "Makes a recording whose writer was killed readable: keeps every complete record up to\n"
+        "the first one that does not read (a torn or damaged record and what follows are cut)\n"
+        "and writes the end record. Works on --record files and on a take's sensors.pcrec. A\n"
+        "complete recording is left as it is.",
+        {{"file", "REC", "the recording (required; rewritten in place)"}},
+        false,
+        {"file"},
+        nullptr,
+        RunRepair});
     return c;
   }();
   return *commands;

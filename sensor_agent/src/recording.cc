@@ -26,15 +26,19 @@ uint32_t Crc(const uint8_t* data, size_t n) {
   return static_cast<uint32_t>(crc32(crc, data, static_cast<uInt>(n)));
 }
 
-void PutU16(std::vector<uint8_t>* out, uint16_t v) {
-  out->push_back(v & 0xff);
-  out->push_back(v >> 8);
+uint32_t Crc(std::string_view bytes) {
+  return Crc(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
 }
-void PutU32(std::vector<uint8_t>* out, uint32_t v) {
-  for (int i = 0; i < 4; ++i) out->push_back((v >> (8 * i)) & 0xff);
+
+void PutU16(std::string* out, uint16_t v) {
+  out->push_back(static_cast<char>(v & 0xff));
+  out->push_back(static_cast<char>(v >> 8));
 }
-void PutU64(std::vector<uint8_t>* out, uint64_t v) {
-  for (int i = 0; i < 8; ++i) out->push_back((v >> (8 * i)) & 0xff);
+void PutU32(std::string* out, uint32_t v) {
+  for (int i = 0; i < 4; ++i) out->push_back(static_cast<char>((v >> (8 * i)) & 0xff));
+}
+void PutU64(std::string* out, uint64_t v) {
+  for (int i = 0; i < 8; ++i) out->push_back(static_cast<char>((v >> (8 * i)) & 0xff));
 }
 void PutU64At(uint8_t* out, uint64_t v) {
   for (int i = 0; i < 8; ++i) out[i] = (v >> (8 * i)) & 0xff;
@@ -99,27 +103,67 @@ void EncodeRecordedFrame(const AgentFrame& frame, uint8_t out[kRecordedFrameByte
   }
 }
 
-absl::StatusOr<std::unique_ptr<RecordingWriter>> RecordingWriter::Create(
-    const std::string& path, const RecordingHeader& header) {
+absl::StatusOr<std::string> EncodeRecordingHeader(const RecordingHeader& header) {
   if (header.kind != RecordingKind::kRawBytes && header.kind != RecordingKind::kFrames) {
     return absl::InvalidArgumentError(
-        StrCat(path, ": unknown recording kind ", static_cast<int>(header.kind)));
+        StrCat("unknown recording kind ", static_cast<int>(header.kind)));
   }
   std::string meta;
   for (const auto& [key, value] : header.metadata) {
     if (!ValidKey(key)) {
       return absl::InvalidArgumentError(
-          StrCat(path, ": recording metadata key '", key, "' must match [a-z0-9_.-]+"));
+          StrCat("recording metadata key '", key, "' must match [a-z0-9_.-]+"));
     }
     if (!ValidValue(value)) {
       return absl::InvalidArgumentError(
-          StrCat(path, ": recording metadata value of '", key, "' has control characters"));
+          StrCat("recording metadata value of '", key, "' has control characters"));
     }
     StrAppend(&meta, key, "=", value, "\n");
   }
   if (meta.size() > kMaxRecordingMetadataBytes) {
-    return absl::InvalidArgumentError(StrCat(path, ": recording metadata is ", meta.size(),
+    return absl::InvalidArgumentError(StrCat("recording metadata is ", meta.size(),
                                              " bytes, at most ", kMaxRecordingMetadataBytes));
+  }
+  std::string head(kRecordingMagic, kRecordingMagicSize);
+  PutU16(&head, kRecordingVersion);
+  PutU16(&head, static_cast<uint16_t>(header.kind));
+  PutU64(&head, static_cast<uint64_t>(header.start_unix_ns));
+  PutU32(&head, static_cast<uint32_t>(meta.size()));
+  head += meta;
+  PutU32(&head, Crc(head));
+  return head;
+}
+
+namespace {
+
+void AppendRecord(uint8_t type, int64_t t_ns, std::span<const uint8_t> payload, std::string* out) {
+  const size_t start = out->size();
+  out->push_back(static_cast<char>(type));
+  PutU32(out, static_cast<uint32_t>(payload.size()));
+  PutU64(out, static_cast<uint64_t>(t_ns));
+  out->append(reinterpret_cast<const char*>(payload.data()), payload.size());
+  PutU32(out, Crc(std::string_view(*out).substr(start)));
+}
+
+}  // namespace
+
+void AppendFrameRecord(int64_t t_ns, const AgentFrame& frame, std::string* out) {
+  uint8_t payload[kRecordedFrameBytes];
+  EncodeRecordedFrame(frame, payload);
+  AppendRecord(kFrameRecord, t_ns, payload, out);
+}
+
+void AppendEndRecord(int64_t t_ns, uint64_t records, std::string* out) {
+  uint8_t count[8];
+  PutU64At(count, records);
+  AppendRecord(kEndRecord, t_ns, count, out);
+}
+
+absl::StatusOr<std::unique_ptr<RecordingWriter>> RecordingWriter::Create(
+    const std::string& path, const RecordingHeader& header) {
+  absl::StatusOr<std::string> head = EncodeRecordingHeader(header);
+  if (!head.ok()) {
+    return absl::InvalidArgumentError(StrCat(path, ": ", head.status().message()));
   }
   std::FILE* file = std::fopen(path.c_str(), "wb");
   if (file == nullptr) {
@@ -127,14 +171,7 @@ absl::StatusOr<std::unique_ptr<RecordingWriter>> RecordingWriter::Create(
         StrCat(path, ": cannot create recording: ", std::strerror(errno)));
   }
   std::setvbuf(file, nullptr, _IOFBF, kFlushBytes);  // before any I/O on the stream
-  std::vector<uint8_t> head(kRecordingMagic, kRecordingMagic + kRecordingMagicSize);
-  PutU16(&head, kRecordingVersion);
-  PutU16(&head, static_cast<uint16_t>(header.kind));
-  PutU64(&head, static_cast<uint64_t>(header.start_unix_ns));
-  PutU32(&head, static_cast<uint32_t>(meta.size()));
-  head.insert(head.end(), meta.begin(), meta.end());
-  PutU32(&head, Crc(head.data(), head.size()));
-  if (std::fwrite(head.data(), 1, head.size(), file) != head.size()) {
+  if (std::fwrite(head->data(), 1, head->size(), file) != head->size()) {
     std::fclose(file);
     return absl::UnavailableError(StrCat(path, ": cannot write recording header"));
   }
@@ -157,11 +194,7 @@ absl::Status RecordingWriter::WriteRecordLocked(uint8_t type, int64_t t_ns,
   if (t_ns < last_t_ns_) t_ns = last_t_ns_;  // the format promises non-decreasing times
   last_t_ns_ = t_ns;
   scratch_.clear();
-  scratch_.push_back(type);
-  PutU32(&scratch_, static_cast<uint32_t>(payload.size()));
-  PutU64(&scratch_, static_cast<uint64_t>(t_ns));
-  scratch_.insert(scratch_.end(), payload.begin(), payload.end());
-  PutU32(&scratch_, Crc(scratch_.data(), scratch_.size()));
+  AppendRecord(type, t_ns, payload, &scratch_);
   if (std::fwrite(scratch_.data(), 1, scratch_.size(), file_) != scratch_.size()) {
     error_ = absl::UnavailableError(StrCat(path_, ": write failed: ", std::strerror(errno)));
     return error_;
@@ -207,7 +240,20 @@ absl::Status RecordingWriter::Close() {
   return status;
 }
 
-absl::StatusOr<Recording> ParseRecording(std::string_view text, std::string_view source) {
+namespace {
+
+// How far a recording read: the header, then every record up to `good_end`.
+struct ReadProgress {
+  bool header_read = false;
+  size_t good_end = 0;  // the end of the last record that read
+  uint64_t records = 0;
+  int64_t last_t_ns = 0;
+  bool ended = false;  // the end record read
+};
+
+absl::Status Walk(std::string_view text, std::string_view source, Recording* out,
+                  ReadProgress* progress) {
+  Recording& rec = *out;
   const auto* data = reinterpret_cast<const uint8_t*>(text.data());
   const size_t size = text.size();
   auto fail = [&](size_t offset, const std::string& what) {
@@ -220,7 +266,6 @@ absl::StatusOr<Recording> ParseRecording(std::string_view text, std::string_view
     return fail(
         size, StrCat("truncated header: ", size, " bytes, expected at least ", kFileHeadBytes + 4));
   }
-  Recording rec;
   rec.version = GetU16(data + 8);
   if (rec.version != kRecordingVersion) {
     return fail(8, StrCat("unsupported recording version ", rec.version, " (this reader knows ",
@@ -265,6 +310,8 @@ absl::StatusOr<Recording> ParseRecording(std::string_view text, std::string_view
   }
 
   size_t offset = header_end + 4;
+  progress->header_read = true;
+  progress->good_end = offset;
   uint64_t index = 0;  // records read so far (the next record's number is index + 1)
   int64_t last_t_ns = 0;
   while (true) {
@@ -313,10 +360,12 @@ absl::StatusOr<Recording> ParseRecording(std::string_view text, std::string_view
         return fail(offset,
                     StrCat(where, "end record counts ", count, " records, file has ", index));
       }
+      progress->ended = true;
+      progress->good_end = next;
       if (next != size) {
         return fail(next, StrCat(size - next, " bytes after the end record"));
       }
-      return rec;
+      return absl::OkStatus();
     }
     if (type == kChunkRecord) {
       if (rec.header.kind != RecordingKind::kRawBytes) {
@@ -362,13 +411,49 @@ absl::StatusOr<Recording> ParseRecording(std::string_view text, std::string_view
     }
     ++index;
     offset = next;
+    progress->good_end = next;
+    progress->records = index;
+    progress->last_t_ns = t_ns;
   }
+}
+
+}  // namespace
+
+absl::StatusOr<Recording> ParseRecording(std::string_view text, std::string_view source) {
+  Recording rec;
+  ReadProgress progress;
+  if (absl::Status s = Walk(text, source, &rec, &progress); !s.ok()) return s;
+  return rec;
 }
 
 absl::StatusOr<Recording> ReadRecording(const std::string& path) {
   absl::StatusOr<std::string> bytes = ReadFileBytes(path);
   if (!bytes.ok()) return bytes.status();
   return ParseRecording(*bytes, path);
+}
+
+absl::StatusOr<RecordingRepair> RepairRecording(const std::string& path) {
+  absl::StatusOr<std::string> bytes = ReadFileBytes(path);
+  if (!bytes.ok()) return bytes.status();
+  Recording rec;
+  ReadProgress progress;
+  const absl::Status read = Walk(*bytes, path, &rec, &progress);
+  RecordingRepair repair;
+  repair.records = progress.records;
+  if (read.ok()) {
+    repair.was_complete = true;
+    return repair;
+  }
+  if (!progress.header_read) {
+    return absl::InvalidArgumentError(
+        StrCat(read.message(), "; a recording whose header does not read cannot be repaired"));
+  }
+  repair.problem = std::string(read.message());
+  repair.bytes_cut = bytes->size() - progress.good_end;
+  std::string repaired = bytes->substr(0, progress.good_end);
+  if (!progress.ended) AppendEndRecord(progress.last_t_ns, progress.records, &repaired);
+  if (absl::Status s = WriteFileBytes(path, repaired, WriteDurability::kSynced); !s.ok()) return s;
+  return repair;
 }
 
 }  // namespace posecast::agent

@@ -200,6 +200,90 @@ TEST_F(DamagedRecordingTest, ReadRecordingNamesTheFile) {
   EXPECT_THAT(rec.status().message(), HasSubstr(path_ + ".missing"));
 }
 
+// A recording whose writer was killed: every cut point repairs to the records before it.
+TEST_F(DamagedRecordingTest, EveryTruncationAfterTheHeaderRepairsToItsCompleteRecords) {
+  for (size_t n = header_bytes_; n < bytes_.size(); ++n) {
+    {
+      std::ofstream out(path_, std::ios::binary | std::ios::trunc);
+      out << bytes_.substr(0, n);
+    }
+    const uint64_t complete = (n - header_bytes_) / record_bytes_;
+    absl::StatusOr<RecordingRepair> repair = RepairRecording(path_);
+    ASSERT_TRUE(repair.ok()) << n << ": " << repair.status();
+    EXPECT_FALSE(repair->was_complete);
+    EXPECT_EQ(repair->records, complete) << n;
+    EXPECT_EQ(repair->bytes_cut, n - header_bytes_ - complete * record_bytes_) << n;
+    EXPECT_THAT(repair->problem, HasSubstr("truncated")) << n;
+    absl::StatusOr<Recording> rec = ReadRecording(path_);
+    ASSERT_TRUE(rec.ok()) << n << ": " << rec.status();
+    ASSERT_EQ(rec->frames.size(), complete);
+    for (uint64_t i = 0; i < complete; ++i) {
+      EXPECT_EQ(rec->frames[i].t_ns, static_cast<int64_t>(i));
+      EXPECT_EQ(rec->frames[i].frame.sites[2].position_m, TestFrame(i).sites[2].position_m);
+    }
+    // The repaired file is the one the writer would have closed after `complete` frames.
+    EXPECT_EQ(Slurp(path_).substr(0, header_bytes_ + complete * record_bytes_),
+              bytes_.substr(0, header_bytes_ + complete * record_bytes_));
+  }
+}
+
+TEST_F(DamagedRecordingTest, RepairCutsFromTheFirstDamagedRecordAndSaysWhy) {
+  std::string bad = bytes_.substr(0, header_bytes_ + 3 * record_bytes_);
+  bad[header_bytes_ + record_bytes_ + 13 + 40] ^= 0x01;  // record 2's payload
+  {
+    std::ofstream out(path_, std::ios::binary | std::ios::trunc);
+    out << bad;
+  }
+  absl::StatusOr<RecordingRepair> repair = RepairRecording(path_);
+  ASSERT_TRUE(repair.ok()) << repair.status();
+  EXPECT_EQ(repair->records, 1u);
+  EXPECT_EQ(repair->bytes_cut, 2 * record_bytes_);
+  EXPECT_THAT(repair->problem, HasSubstr("record 2: checksum mismatch"));
+  absl::StatusOr<Recording> rec = ReadRecording(path_);
+  ASSERT_TRUE(rec.ok()) << rec.status();
+  EXPECT_EQ(rec->frames.size(), 1u);
+}
+
+TEST_F(DamagedRecordingTest, RepairLeavesAReadableFileAloneAndRefusesABadHeader) {
+  absl::StatusOr<RecordingRepair> repair = RepairRecording(path_);
+  ASSERT_TRUE(repair.ok()) << repair.status();
+  EXPECT_TRUE(repair->was_complete);
+  EXPECT_EQ(repair->records, 3u);
+  EXPECT_EQ(repair->bytes_cut, 0u);
+  EXPECT_EQ(Slurp(path_), bytes_);
+  {
+    std::ofstream out(path_, std::ios::binary | std::ios::trunc);
+    out << bytes_ << "junk";
+  }
+  repair = RepairRecording(path_);
+  ASSERT_TRUE(repair.ok()) << repair.status();
+  EXPECT_EQ(repair->bytes_cut, 4u);
+  EXPECT_EQ(Slurp(path_), bytes_);
+  {
+    std::ofstream out(path_, std::ios::binary | std::ios::trunc);
+    out << bytes_.substr(0, header_bytes_ - 1);
+  }
+  repair = RepairRecording(path_);
+  ASSERT_FALSE(repair.ok());
+  EXPECT_THAT(repair.status().message(), HasSubstr(path_ + ": offset"));
+  EXPECT_THAT(repair.status().message(), HasSubstr("cannot be repaired"));
+  EXPECT_FALSE(RepairRecording(path_ + ".missing").ok());
+}
+
+TEST_F(DamagedRecordingTest, TheByteEncodersWriteWhatTheWriterWrites) {
+  RecordingHeader header;
+  header.kind = RecordingKind::kFrames;
+  header.metadata = {{"source", "test"}};
+  absl::StatusOr<std::string> bytes = EncodeRecordingHeader(header);
+  ASSERT_TRUE(bytes.ok()) << bytes.status();
+  for (int i = 0; i < 3; ++i) AppendFrameRecord(i, TestFrame(i), &*bytes);
+  AppendEndRecord(2, 3, &*bytes);
+  EXPECT_EQ(*bytes, bytes_);
+  header.metadata = {{"Bad", "x"}};
+  EXPECT_THAT(EncodeRecordingHeader(header).status().message(),
+              HasSubstr("metadata key 'Bad' must match"));
+}
+
 }  // namespace
 }  // namespace posecast::agent
 

@@ -109,7 +109,7 @@ class RecordingWriter {
   uint64_t records_ = 0;
   int64_t last_t_ns_ = 0;
   absl::Status error_;
-  std::vector<uint8_t> scratch_;
+  std::string scratch_;
 };
 
 // Parses a whole recording. `source` names it in errors (a path, or "<memory>").
@@ -118,6 +118,29 @@ absl::StatusOr<Recording> ReadRecording(const std::string& path);
 
 // The 356-byte frame payload (exposed for tests and tools).
 void EncodeRecordedFrame(const AgentFrame& frame, uint8_t out[kRecordedFrameBytes]);
+
+// The bytes of a recording, for writers that do their own I/O (the server's takes write each
+// batch with one write(2) and cut a failed one back). RecordingWriter is made of these.
+// Fails on bad metadata keys/values or kind (messages without a path: prefix your own).
+absl::StatusOr<std::string> EncodeRecordingHeader(const RecordingHeader& header);
+// Appends one record; `t_ns` must not be less than the previous record's.
+void AppendFrameRecord(int64_t t_ns, const AgentFrame& frame, std::string* out);
+void AppendEndRecord(int64_t t_ns, uint64_t records, std::string* out);
+
+// What RepairRecording did.
+struct RecordingRepair {
+  bool was_complete = false;  // the file read as it was: nothing changed
+  uint64_t records = 0;       // complete records in the repaired file
+  uint64_t bytes_cut = 0;     // a torn last record, or everything from the first damaged one
+  // Why the file did not read (ParseRecording's message): "… no end record …" when the writer
+  // was only killed, a record's damage otherwise.
+  std::string problem;
+};
+// Makes a recording whose writer was killed (power loss, SIGKILL, a crashed server) readable:
+// keeps every record up to the first one that does not read (a torn or damaged record, and
+// everything after it, is cut off) and writes the end record. A file whose header does not read
+// cannot be repaired (the error names the file). Files that read are left untouched.
+absl::StatusOr<RecordingRepair> RepairRecording(const std::string& path);
 
 }  // namespace posecast::agent
 
