@@ -15,7 +15,7 @@ target_include_directories(posecast_service PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(posecast_service
   PUBLIC posecast::synth posecast::proto posecast_tokens spdlog::spdlog
-  PRIVATE posecast_grpcxx_reflection PkgConfig::POSECAST_HTTPLIB nlohmann_json::nlohmann_json)
+  PRIVATE posecast::agent_core posecast_grpcxx_reflection PkgConfig::POSECAST_HTTPLIB nlohmann_json::nlohmann_json)
 posecast_target_defaults(posecast_service)
 
 add_executable(posecast-server main.cc)

@@ -92,7 +92,7 @@ if(TARGET posecast-server)
   posecast_add_test(server_unit_test
     SOURCES server/actor_queue_test.cc server/tokens_test.cc server/takes_test.cc
             server/server_test_util.cc
-    LIBS posecast::service nlohmann_json::nlohmann_json PkgConfig::POSECAST_TEST_HTTPLIB
+    LIBS posecast::service posecast::agent_core nlohmann_json::nlohmann_json PkgConfig::POSECAST_TEST_HTTPLIB
     LABELS server)
   target_include_directories(server_unit_test PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(server_unit_test PRIVATE

@@ -324,6 +324,8 @@ TakeInfo FromProto(const pb::TakeInfo& t) {
   out.frame_time_s = t.frame_time_s();
   out.end_reason = t.end_reason();
   out.calibrated = t.calibrated();
+  out.sensor_frames = t.sensor_frames();
+  out.sensor_frames_dropped = t.sensor_frames_dropped();
   for (const pb::TakeFile& f : t.files()) out.files.push_back({f.name(), f.bytes()});
   return out;
 }

@@ -52,25 +52,28 @@ double Seconds(const TakeInfo& t) {
 }
 
 void Print(const TakeInfo& t) {
-  std::printf("take '%s' of actor '%s': %s, %llu poses (%.1f s at %.1f Hz), %llu dropped%s%s\n",
-              t.take.c_str(), t.actor.c_str(), t.state.c_str(),
-              static_cast<unsigned long long>(t.frames), Seconds(t),
-              t.frame_time_s > 0 ? 1.0 / t.frame_time_s : 0.0,
-              static_cast<unsigned long long>(t.dropped),
-              t.end_reason.empty() ? "" : ", ended: ", t.end_reason.c_str());
+  std::printf(
+      "take '%s' of actor '%s': %s, %llu poses (%.1f s at %.1f Hz), %llu dropped, %llu sensor "
+      "frames (%llu dropped)%s%s\n",
+      t.take.c_str(), t.actor.c_str(), t.state.c_str(), static_cast<unsigned long long>(t.frames),
+      Seconds(t), t.frame_time_s > 0 ? 1.0 / t.frame_time_s : 0.0,
+      static_cast<unsigned long long>(t.dropped), static_cast<unsigned long long>(t.sensor_frames),
+      static_cast<unsigned long long>(t.sensor_frames_dropped),
+      t.end_reason.empty() ? "" : ", ended: ", t.end_reason.c_str());
 }
 
 int List(Client& client, const std::string& actor, const ToolFlags& flags) {
   absl::StatusOr<std::vector<TakeInfo>> takes = client.ListTakes(actor);
   if (!takes.ok()) return Fail(takes.status().ToString());
-  std::printf("%-40s %-16s %-12s %-19s %8s %8s %8s\n", "take", "actor", "state", "started (UTC)",
-              "poses", "seconds", "dropped");
+  std::printf("%-40s %-16s %-12s %-19s %8s %8s %8s %8s\n", "take", "actor", "state",
+              "started (UTC)", "poses", "seconds", "dropped", "sensors");
   nlohmann::ordered_json json = nlohmann::ordered_json::array();
   for (const TakeInfo& t : *takes) {
-    std::printf("%-40s %-16s %-12s %-19s %8llu %8.1f %8llu\n", t.take.c_str(), t.actor.c_str(),
-                t.state.c_str(), When(t.started_unix_ns).c_str(),
+    std::printf("%-40s %-16s %-12s %-19s %8llu %8.1f %8llu %8llu\n", t.take.c_str(),
+                t.actor.c_str(), t.state.c_str(), When(t.started_unix_ns).c_str(),
                 static_cast<unsigned long long>(t.frames), Seconds(t),
-                static_cast<unsigned long long>(t.dropped));
+                static_cast<unsigned long long>(t.dropped),
+                static_cast<unsigned long long>(t.sensor_frames));
     nlohmann::ordered_json files = nlohmann::ordered_json::object();
     for (const TakeFile& f : t.files) files[f.name] = f.bytes;
     json.push_back({{"take", t.take},
@@ -83,6 +86,8 @@ int List(Client& client, const std::string& actor, const ToolFlags& flags) {
                     {"frame_time_s", t.frame_time_s},
                     {"end_reason", t.end_reason},
                     {"calibrated", t.calibrated},
+                    {"sensor_frames", t.sensor_frames},
+                    {"sensor_frames_dropped", t.sensor_frames_dropped},
                     {"files", files}});
   }
   std::printf("%zu take(s)\n", takes->size());

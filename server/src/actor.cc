@@ -36,7 +36,7 @@ Actor::IngestOutcome Actor::Ingest(PendingFrame frame, uint64_t stream_id) {
   frames_received_.fetch_add(1, std::memory_order_relaxed);
   if (num_taps_.load(std::memory_order_acquire) > 0) {
     std::lock_guard taps(taps_mu_);
-    for (const std::shared_ptr<FrameTap>& tap : taps_) tap->Add(frame.frame, frame.capture_ns);
+    for (const std::shared_ptr<SensorTap>& tap : taps_) tap->Add(frame);
   }
   if (queue_count_ == queue_.size()) {
     // Full: the oldest waiting frame gives way (synthesis fell behind; the newest wins).
@@ -151,21 +151,21 @@ std::shared_ptr<const ActorBody> Actor::body() const {
   return body_;
 }
 
-void Actor::AddTap(std::shared_ptr<FrameTap> tap) {
+void Actor::AddTap(std::shared_ptr<SensorTap> tap) {
   std::lock_guard lock(taps_mu_);
   taps_.push_back(std::move(tap));
   num_taps_.store(static_cast<int>(taps_.size()), std::memory_order_release);
 }
 
-void Actor::RemoveTap(const FrameTap* tap) {
+void Actor::RemoveTap(const SensorTap* tap) {
   std::lock_guard lock(taps_mu_);
-  std::erase_if(taps_, [tap](const std::shared_ptr<FrameTap>& t) { return t.get() == tap; });
+  std::erase_if(taps_, [tap](const std::shared_ptr<SensorTap>& t) { return t.get() == tap; });
   num_taps_.store(static_cast<int>(taps_.size()), std::memory_order_release);
 }
 
-void FrameTap::Add(const SensorFrame& frame, int64_t capture_ns) {
+void FrameTap::Add(const PendingFrame& frame) {
   std::lock_guard lock(mu_);
-  if (samples_.size() < max_frames_) samples_.push_back({frame, capture_ns});
+  if (samples_.size() < max_frames_) samples_.push_back({frame.frame, frame.capture_ns});
 }
 
 std::vector<FrameTap::Sample> FrameTap::Snapshot() const {

@@ -1046,6 +1046,8 @@ void FillTake(const TakeInfo& info, v1::TakeInfo* out) {
   out->set_frame_time_s(info.frame_time_s);
   out->set_end_reason(info.end_reason);
   out->set_calibrated(info.calibrated);
+  out->set_sensor_frames(info.sensor_frames);
+  out->set_sensor_frames_dropped(info.sensor_frames_dropped);
   for (const TakeFileInfo& f : info.files) {
     v1::TakeFile* file = out->add_files();
     file->set_name(f.name);

@@ -15,6 +15,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "absl/time/time.h"
+#include "posecast/agent/recording.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
@@ -29,6 +30,7 @@ constexpr char kBvh[] = "motion.bvh";
 constexpr char kCsv[] = "frames.csv";
 constexpr char kJson[] = "take.json";
 constexpr char kCalibration[] = "calibration.json";
+constexpr char kSensors[] = "sensors.pcrec";
 constexpr char kCsvHeader[] = "sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only\n";
 constexpr int kMaxTakeName = 64;
 // The patched header fields: a count right-aligned in 10 characters, a frame time left-aligned
@@ -51,7 +53,9 @@ std::string Json(const TakeInfo& info) {
                                 {"dropped", info.dropped},
                                 {"frame_time_s", info.frame_time_s},
                                 {"end_reason", info.end_reason},
-                                {"calibrated", info.calibrated}};
+                                {"calibrated", info.calibrated},
+                                {"sensor_frames", info.sensor_frames},
+                                {"sensor_frames_dropped", info.sensor_frames_dropped}};
   return doc.dump(2) + "\n";
 }
 
@@ -75,6 +79,8 @@ absl::StatusOr<TakeInfo> ParseInfo(const std::string& text, const std::string& p
     info.frame_time_s = doc.at("frame_time_s").get<double>();
     info.end_reason = doc.at("end_reason").get<std::string>();
     info.calibrated = doc.at("calibrated").get<bool>();
+    info.sensor_frames = doc.value("sensor_frames", uint64_t{0});
+    info.sensor_frames_dropped = doc.value("sensor_frames_dropped", uint64_t{0});
   } catch (const nlohmann::json::exception& e) {
     return absl::DataLossError(StrCat(path, ": ", e.what()));
   }
@@ -83,7 +89,7 @@ absl::StatusOr<TakeInfo> ParseInfo(const std::string& text, const std::string& p
 
 void ListFiles(const std::string& folder, TakeInfo* info) {
   info->files.clear();
-  for (const char* name : {kBvh, kCsv, kJson, kCalibration}) {
+  for (const char* name : {kBvh, kCsv, kSensors, kJson, kCalibration}) {
     std::error_code ec;
     const uintmax_t size = fs::file_size(fs::path(folder) / name, ec);
     if (!ec) info->files.push_back({name, static_cast<uint64_t>(size)});
@@ -112,6 +118,22 @@ double FrameTime(uint64_t frames, int64_t first_ns, int64_t last_ns) {
       1000.0);
 }
 
+// A frame the actor accepted, as the agent's recording holds it: the validity the server
+// applied (a site's status says whether it tracked at all), times since the take's start.
+agent::RecordedFrame ToRecorded(const PendingFrame& frame, int64_t start_unix_ns) {
+  agent::RecordedFrame out;
+  out.t_ns = std::max<int64_t>(0, frame.received_ns - start_unix_ns);
+  out.frame.t_capture_ns = frame.capture_ns;
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    const SiteReading& r = frame.frame.sites[s];
+    out.frame.sites[s] = r;
+    out.frame.status[s] = r.position_valid || r.orientation_valid
+                              ? agent::TrackerStatus::kOk
+                              : agent::TrackerStatus::kNotTracking;
+  }
+  return out;
+}
+
 }  // namespace
 
 std::string_view TakeStateName(TakeState state) {
@@ -134,7 +156,7 @@ bool IsValidTakeName(std::string_view name) {
   });
 }
 
-// One take being recorded: a PoseSink of its actor and a writer thread.
+// One take being recorded: a PoseSink and a SensorTap of its actor, and a writer thread.
 class TakeRecorder final : public PoseSink {
  public:
   TakeRecorder(std::string folder, TakeInfo info, const Skeleton& skeleton,
@@ -144,27 +166,49 @@ class TakeRecorder final : public PoseSink {
         writer_(skeleton),
         actor_(std::move(actor)),
         max_backlog_(options.max_backlog),
-        metrics_(options.metrics) {}
+        metrics_(options.metrics),
+        tap_(std::make_shared<Tap>(this)) {
+    // Both ends of the frame queue hold max_backlog frames, so queueing never allocates.
+    inputs_.reserve(max_backlog_);
+    input_batch_.reserve(max_backlog_);
+  }
 
   ~TakeRecorder() override {
     End("server shutdown");
-    if (bvh_ != nullptr) std::fclose(bvh_);
-    if (csv_ != nullptr) std::fclose(csv_);
+    for (std::FILE* file : {bvh_, csv_, sensors_}) {
+      if (file != nullptr) std::fclose(file);
+    }
   }
 
   // Creates the files and starts writing; then the actor delivers to it.
   absl::Status Begin(const std::string& calibration_json) {
     const std::string bvh_path = (fs::path(folder_) / kBvh).string();
     const std::string csv_path = (fs::path(folder_) / kCsv).string();
+    const std::string sensors_path = (fs::path(folder_) / kSensors).string();
     bvh_ = std::fopen(bvh_path.c_str(), "wb");
     csv_ = std::fopen(csv_path.c_str(), "wb");
-    if (bvh_ == nullptr || csv_ == nullptr) {
-      return absl::InternalError(StrCat("cannot create ", bvh_path, " and ", csv_path));
+    sensors_ = std::fopen(sensors_path.c_str(), "wb");
+    if (bvh_ == nullptr || csv_ == nullptr || sensors_ == nullptr) {
+      return absl::InternalError(
+          StrCat("cannot create ", bvh_path, ", ", csv_path, " and ", sensors_path));
     }
     // Unbuffered: each batch is one write(2), so after a failed one the files can be cut back
     // to the last complete batch (nothing left in a stdio buffer to land later).
-    std::setvbuf(bvh_, nullptr, _IONBF, 0);
-    std::setvbuf(csv_, nullptr, _IONBF, 0);
+    for (std::FILE* file : {bvh_, csv_, sensors_}) std::setvbuf(file, nullptr, _IONBF, 0);
+    agent::RecordingHeader sensors_header;
+    sensors_header.kind = agent::RecordingKind::kFrames;
+    sensors_header.start_unix_ns = info_.started_unix_ns;
+    sensors_header.metadata = {
+        {"source", "posecast-take"}, {"actor", info_.actor}, {"take", info_.take}};
+    absl::StatusOr<std::string> sensors_head = agent::EncodeRecordingHeader(sensors_header);
+    if (!sensors_head.ok()) {
+      return absl::InternalError(StrCat(sensors_path, ": ", sensors_head.status().message()));
+    }
+    if (std::fwrite(sensors_head->data(), 1, sensors_head->size(), sensors_) !=
+        sensors_head->size()) {
+      return absl::InternalError(StrCat("cannot write ", sensors_path));
+    }
+    sensors_bytes_ = static_cast<long>(sensors_head->size());
     std::string header = writer_.hierarchy() + "MOTION\nFrames: ";
     frames_at_ = static_cast<long>(header.size());
     header += absl::StrFormat(kFramesFormat, 0ull);
@@ -189,6 +233,9 @@ class TakeRecorder final : public PoseSink {
     if (metrics_ != nullptr) metrics_->takes_recording.Add(1);
     thread_ = std::thread([this] { Run(); });
     actor_->SetRecordingTake(info_.take);
+    // The tap first: every pose recorded from here on has its frame in sensors.pcrec (unless a
+    // frame queued before the take started is synthesised after it).
+    actor_->AddTap(tap_);
     actor_->AddSubscriber(this);
     return absl::OkStatus();
   }
@@ -217,6 +264,7 @@ class TakeRecorder final : public PoseSink {
   // Detaches from the actor, writes everything queued and ends the take (idempotent).
   TakeInfo End(const std::string& reason) {
     actor_->RemoveSubscriber(this);
+    actor_->RemoveTap(tap_.get());
     Close(reason);
     if (thread_.joinable()) thread_.join();
     return info();
@@ -238,6 +286,30 @@ class TakeRecorder final : public PoseSink {
   }
 
  private:
+  // The actor's tap hands each accepted frame to the recorder (RemoveTap in End comes before
+  // the recorder goes).
+  class Tap final : public SensorTap {
+   public:
+    explicit Tap(TakeRecorder* recorder) : recorder_(recorder) {}
+    void Add(const PendingFrame& frame) override { recorder_->OfferInput(frame); }
+
+   private:
+    TakeRecorder* const recorder_;
+  };
+
+  void OfferInput(const PendingFrame& frame) {
+    {
+      std::lock_guard lock(mu_);
+      if (closing_) return;
+      if (inputs_.size() >= max_backlog_) {
+        ++info_.sensor_frames_dropped;
+        return;
+      }
+      inputs_.push_back(ToRecorded(frame, info_.started_unix_ns));
+    }
+    cv_.notify_one();
+  }
+
   void Close(const std::string& reason) {
     {
       std::lock_guard lock(mu_);
@@ -260,20 +332,23 @@ class TakeRecorder final : public PoseSink {
 
   void Run() {
     std::deque<std::shared_ptr<const SolvedFrame>> batch;
-    std::string bvh_text, csv_text;
+    std::string bvh_text, csv_text, sensors_text;
     while (true) {
       bool closing = false;
       {
         std::unique_lock lock(mu_);
-        cv_.wait(lock, [&] { return closing_ || !queue_.empty(); });
+        cv_.wait(lock, [&] { return closing_ || !queue_.empty() || !inputs_.empty(); });
         batch.swap(queue_);
+        input_batch_.swap(inputs_);  // both keep their reserved capacity
         closing = closing_;
       }
       const uint64_t n = batch.size();
-      uint64_t written = 0;
-      if (n > 0 && !write_error_) {
+      const uint64_t inputs = input_batch_.size();
+      uint64_t written = 0, inputs_written = 0;
+      if ((n > 0 || inputs > 0) && !write_error_) {
         bvh_text.clear();
         csv_text.clear();
+        sensors_text.clear();
         int64_t first = first_capture_ns_, last = last_capture_ns_;
         for (const std::shared_ptr<const SolvedFrame>& frame : batch) {
           const v1::PoseFrame& pose = frame->base;
@@ -285,24 +360,33 @@ class TakeRecorder final : public PoseSink {
           if (first == 0) first = frame->capture_ns;
           last = frame->capture_ns;
         }
-        if (std::fwrite(bvh_text.data(), 1, bvh_text.size(), bvh_) == bvh_text.size() &&
-            std::fwrite(csv_text.data(), 1, csv_text.size(), csv_) == csv_text.size()) {
+        int64_t last_t = last_sensor_t_ns_;
+        for (const agent::RecordedFrame& f : input_batch_) {
+          last_t = std::max(last_t, f.t_ns);  // two publishers may interleave by a hair
+          agent::AppendFrameRecord(last_t, f.frame, &sensors_text);
+        }
+        if (Write(bvh_, bvh_text) && Write(csv_, csv_text) && Write(sensors_, sensors_text)) {
           bvh_bytes_ += static_cast<long>(bvh_text.size());
           csv_bytes_ += static_cast<long>(csv_text.size());
+          sensors_bytes_ += static_cast<long>(sensors_text.size());
           first_capture_ns_ = first;
           last_capture_ns_ = last;
+          last_sensor_t_ns_ = last_t;
           written = n;
+          inputs_written = inputs;
         } else {
-          // Disk full or failing: cut both files back to the last complete batch and stop.
+          // Disk full or failing: cut the files back to the last complete batch and stop.
           write_error_ = true;
           if (::ftruncate(fileno(bvh_), bvh_bytes_) != 0 ||
-              ::ftruncate(fileno(csv_), csv_bytes_) != 0) {
+              ::ftruncate(fileno(csv_), csv_bytes_) != 0 ||
+              ::ftruncate(fileno(sensors_), sensors_bytes_) != 0) {
             spdlog::error("take '{}': cannot cut its files back after a failed write", info_.take);
           }
           if (metrics_ != nullptr) metrics_->take_write_errors.Add();
         }
       }
       batch.clear();
+      input_batch_.clear();
       if (metrics_ != nullptr) {
         metrics_->take_poses_written.Add(written);
         metrics_->take_poses_dropped.Add(n - written);
@@ -311,10 +395,16 @@ class TakeRecorder final : public PoseSink {
         std::lock_guard lock(mu_);
         info_.frames += written;
         info_.dropped += n - written;  // lost to a failed write: counted, never silent
-        if (closing && queue_.empty()) break;
+        info_.sensor_frames += inputs_written;
+        info_.sensor_frames_dropped += inputs - inputs_written;
+        if (closing && queue_.empty() && inputs_.empty()) break;
       }
     }
     Finish();
+  }
+
+  static bool Write(std::FILE* file, const std::string& text) {
+    return text.empty() || std::fwrite(text.data(), 1, text.size(), file) == text.size();
   }
 
   void Finish() {
@@ -329,6 +419,13 @@ class TakeRecorder final : public PoseSink {
         PatchHeader(bvh_, frames_at_, time_at_, info_.frames, info_.frame_time_s);
     if (patched.ok() && (std::fflush(csv_) != 0 || ::fsync(fileno(csv_)) != 0)) {
       patched = absl::InternalError("cannot sync frames.csv");
+    }
+    // The end record makes sensors.pcrec a complete recording (after a failed write too: the
+    // file was cut back to its last complete batch).
+    std::string end;
+    agent::AppendEndRecord(last_sensor_t_ns_, info_.sensor_frames, &end);
+    if (!Write(sensors_, end) || ::fsync(fileno(sensors_)) != 0) {
+      spdlog::error("take '{}': cannot end {}", info_.take, kSensors);
     }
     {
       std::lock_guard lock(mu_);
@@ -353,6 +450,7 @@ class TakeRecorder final : public PoseSink {
   std::condition_variable cv_;
   TakeInfo info_;  // under mu_
   std::deque<std::shared_ptr<const SolvedFrame>> queue_;
+  std::vector<agent::RecordedFrame> inputs_;  // reserved to max_backlog_
   bool closing_ = false;
   std::string close_reason_;
   // Writer thread only:
@@ -361,14 +459,19 @@ class TakeRecorder final : public PoseSink {
   std::FILE* csv_ = nullptr;
   long frames_at_ = 0;
   long time_at_ = 0;
+  std::FILE* sensors_ = nullptr;
   long bvh_bytes_ = 0;  // the files' sizes after the last complete batch
   long csv_bytes_ = 0;
+  long sensors_bytes_ = 0;
+  int64_t last_sensor_t_ns_ = 0;
+  std::vector<agent::RecordedFrame> input_batch_;
   int64_t first_capture_ns_ = 0;
   int64_t last_capture_ns_ = 0;
   bool write_error_ = false;
   std::shared_ptr<Actor> actor_;
   const size_t max_backlog_;
   ServiceMetrics* const metrics_;
+  const std::shared_ptr<Tap> tap_;
   std::thread thread_;
 };
 
@@ -415,8 +518,19 @@ void Repair(const std::string& folder, TakeInfo* info) {
     }
   }
   info->frames = frames;
+  info->sensor_frames = 0;
+  const std::string sensors_path = (fs::path(folder) / kSensors).string();
+  if (fs::exists(sensors_path)) {
+    absl::StatusOr<agent::RecordingRepair> repair = agent::RepairRecording(sensors_path);
+    if (repair.ok()) {
+      info->sensor_frames = repair->records;
+    } else {
+      spdlog::warn("take '{}': {}", info->take, std::string(repair.status().message()));
+    }
+  }
   info->state = TakeState::kInterrupted;
-  info->end_reason = StrCat("the server stopped while recording (", frames, " poses kept)");
+  info->end_reason = StrCat("the server stopped while recording (", frames, " poses and ",
+                            info->sensor_frames, " sensor frames kept)");
   WriteFileBytes((fs::path(folder) / kJson).string(), Json(*info), WriteDurability::kSynced)
       .IgnoreError();
   spdlog::warn("take '{}' was interrupted: {}", info->take, info->end_reason);

@@ -1,15 +1,20 @@
 // End to end with real processes: posecast-agent simulate-is900 (a pty) → posecast-agent is900
 // --device <link> → posecast-server → posecast-sub, with and without faults; a raw recording of
-// the IS-900 replayed through the CLI.
+// the IS-900 replayed through the CLI; a server take's sensor recording replayed into another
+// actor solves to the take's poses; posecast-agent repair.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include "agent_test_util.h"
 #include "client_test_util.h"
+#include "posecast/agent/recording.h"
+#include "posecast/core/bvh.h"
 
 namespace posecast::agent {
 namespace {
@@ -174,9 +179,156 @@ TEST_F(AgentE2eTest, ALostTrackerLinkIsOpenedAgainWithoutDroppingTheStream) {
   EXPECT_NEAR(replay["frames_read"].get<int>(), live, 4) << replay.dump(2);
 }
 
+// Synthesised with every frame (never superseded), and each frame's take written.
+client::TakeInfo RecordTake(client::Client& client, const std::string& actor,
+                            const std::string& take, uint64_t frames,
+                            const std::function<void()>& publish) {
+  EXPECT_TRUE(client.StartTake(actor, take).ok());
+  publish();
+  EXPECT_TRUE(Eventually(
+      [&] {
+        absl::StatusOr<client::ActorInfo> info = client.GetActor(actor);
+        return info.ok() && info->frames_synthesized + info->frames_dropped >= frames;
+      },
+      seconds(60)));
+  absl::StatusOr<client::ActorInfo> info = client.GetActor(actor);
+  EXPECT_TRUE(info.ok());
+  if (info.ok()) EXPECT_EQ(info->frames_dropped, 0u) << actor << ": a frame was superseded";
+  absl::StatusOr<client::TakeInfo> stopped = client.StopTake(take);
+  EXPECT_TRUE(stopped.ok()) << stopped.status();
+  return stopped.ok() ? *stopped : client::TakeInfo{};
+}
+
+// A take keeps its sensor input: posecast-agent replays the downloaded sensors.pcrec into a new
+// actor, and that actor's take is the same frames (capture times shifted to the replay) and,
+// solved from them by the same synthesiser, the same poses.
+TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
+  client::testing::TempDir dir;
+  // A deep input queue: no frame is superseded even on a slow machine, so both actors solve
+  // exactly the same frame sequence.
+  client::testing::ServerProcess server({"--takes-dir", dir.File("takes"), "--input-queue", "64"});
+  std::string error;
+  ASSERT_TRUE(server.Start(&error)) << error;
+  client::ClientOptions options;
+  options.server = server.address();
+  absl::StatusOr<std::unique_ptr<client::Client>> client = client::Client::Connect(options);
+  ASSERT_TRUE(client.ok()) << client.status();
+  constexpr uint64_t kFrames = 80;
+  ASSERT_TRUE((*client)->CreateActor("live").ok());
+  const client::TakeInfo live = RecordTake(**client, "live", "live-1", kFrames, [&] {
+    std::string out;
+    ASSERT_EQ(testing::Run({kAgent, "simulate", "--motion", "builtin:walk", "--rate", "40",
+                            "--frames", std::to_string(kFrames), "--noise",
+                            "pos=0.003,ori=0.5,outliers=0.02,dropouts=0.05,dropout_frames=4,seed=3",
+                            "--server", server.address(), "--actor", "live"},
+                           &out, seconds(60)),
+              0)
+        << out;
+  });
+  ASSERT_EQ(live.frames, kFrames) << server.log();
+  EXPECT_EQ(live.sensor_frames, kFrames);
+  EXPECT_EQ(live.sensor_frames_dropped, 0u);
+  absl::StatusOr<uint64_t> bytes =
+      (*client)->DownloadTake("live-1", "sensors.pcrec", dir.File("live.pcrec"));
+  ASSERT_TRUE(bytes.ok()) << bytes.status();
+
+  ASSERT_TRUE((*client)->CreateActor("again").ok());
+  const client::TakeInfo again = RecordTake(**client, "again", "again-1", kFrames, [&] {
+    std::string out;
+    ASSERT_EQ(testing::Run(
+                  {kAgent, "replay", "--file", dir.File("live.pcrec"), "--realtime", "--server",
+                   server.address(), "--actor", "again", "--stats-json", dir.File("replay.json")},
+                  &out, seconds(60)),
+              0)
+        << out;
+    EXPECT_THAT(out, HasSubstr("recorded from posecast-take"));
+  });
+  ASSERT_EQ(again.frames, kFrames);
+  ASSERT_EQ(again.sensor_frames, kFrames);
+
+  // The same sensor frames arrived.
+  absl::StatusOr<agent::Recording> first = agent::ReadRecording(dir.File("live.pcrec"));
+  absl::StatusOr<agent::Recording> second =
+      agent::ReadRecording(dir.File("takes") + "/again-1/sensors.pcrec");
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ(second->header.metadata.at("actor"), "again");
+  ASSERT_EQ(first->frames.size(), kFrames);
+  ASSERT_EQ(second->frames.size(), kFrames);
+  int invalid_sites = 0;
+  for (size_t f = 0; f < kFrames; ++f) {
+    const AgentFrame& a = first->frames[f].frame;
+    const AgentFrame& b = second->frames[f].frame;
+    EXPECT_EQ(b.t_capture_ns - second->frames[0].frame.t_capture_ns,
+              a.t_capture_ns - first->frames[0].frame.t_capture_ns)
+        << f;
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      EXPECT_EQ(a.sites[s].position_valid, b.sites[s].position_valid);
+      EXPECT_EQ(a.sites[s].orientation_valid, b.sites[s].orientation_valid);
+      invalid_sites += a.sites[s].position_valid && a.sites[s].orientation_valid ? 0 : 1;
+      if (a.sites[s].position_valid) {
+        EXPECT_EQ(a.sites[s].position_m, b.sites[s].position_m) << f << " " << s;
+      }
+      if (a.sites[s].orientation_valid) {
+        EXPECT_LT(a.sites[s].orientation.angularDistance(b.sites[s].orientation), 1e-12);
+      }
+    }
+  }
+  EXPECT_GT(invalid_sites, 0);  // dropped sites travel as dropped sites
+  // And the synthesiser made the same poses of them.
+  absl::StatusOr<Motion> poses_live = ReadBvh(dir.File("takes") + "/live-1/motion.bvh");
+  absl::StatusOr<Motion> poses_again = ReadBvh(dir.File("takes") + "/again-1/motion.bvh");
+  ASSERT_TRUE(poses_live.ok()) << poses_live.status();
+  ASSERT_TRUE(poses_again.ok()) << poses_again.status();
+  ASSERT_EQ(poses_live->poses.size(), poses_again->poses.size());
+  double worst = 0.0;
+  for (size_t i = 0; i < poses_live->poses.size(); ++i) {
+    worst = std::max(worst, std::abs(poses_live->poses[i] - poses_again->poses[i]));
+  }
+  EXPECT_LT(worst, 1e-3) << "largest difference of a BVH channel (degrees or cm)";
+  std::printf("replayed take: %llu frames (%d sites invalid), largest BVH channel difference %g\n",
+              static_cast<unsigned long long>(kFrames), invalid_sites, worst);
+}
+
+TEST(AgentRepairTest, AKilledRecordingIsMadeReadableAndACompleteOneIsLeftAlone) {
+  client::testing::TempDir dir;
+  const std::string path = dir.File("cut.pcrec");
+  RecordingHeader header;
+  header.kind = RecordingKind::kFrames;
+  header.metadata = {{"source", "simulate"}, {"actor", "a"}};
+  {
+    auto writer = RecordingWriter::Create(path, header);
+    ASSERT_TRUE(writer.ok()) << writer.status();
+    AgentFrame frame;
+    for (int i = 0; i < 5; ++i) ASSERT_TRUE((*writer)->AppendFrame(i, frame).ok());
+    ASSERT_TRUE((*writer)->Close().ok());
+  }
+  std::string out;
+  ASSERT_EQ(testing::Run({kAgent, "repair", "--file", path}, &out), 0) << out;
+  EXPECT_THAT(out, HasSubstr("is complete (5 records); nothing to do"));
+  // Killed in the middle of the fourth record: no end record, a torn last record.
+  std::filesystem::resize_file(path, std::filesystem::file_size(path) - 25 - 100);
+  EXPECT_EQ(
+      testing::Run({kAgent, "replay", "--file", path, "--server", "127.0.0.1:1", "--actor", "a"},
+                   &out),
+      1);
+  EXPECT_THAT(out, HasSubstr("truncated"));
+  ASSERT_EQ(testing::Run({kAgent, "repair", "--file", path}, &out), 0) << out;
+  EXPECT_THAT(out, HasSubstr("record 5: truncated"));
+  EXPECT_THAT(out, HasSubstr("kept 4 records, cut 273 bytes, wrote the end record"));
+  absl::StatusOr<Recording> rec = ReadRecording(path);
+  ASSERT_TRUE(rec.ok()) << rec.status();
+  EXPECT_EQ(rec->frames.size(), 4u);
+  std::filesystem::resize_file(path, 10);
+  EXPECT_EQ(testing::Run({kAgent, "repair", "--file", path}, &out), 1);
+  EXPECT_THAT(out, HasSubstr("cannot be repaired"));
+  EXPECT_EQ(testing::Run({kAgent, "repair"}, &out), 2);
+  EXPECT_THAT(out, HasSubstr("--file"));
+}
+
 TEST(AgentCliHelpTest, EveryCommandHasHelpAndHidWithoutADeviceFails) {
   std::string out;
-  for (const char* command : {"is900", "hid", "replay", "simulate", "simulate-is900"}) {
+  for (const char* command : {"is900", "hid", "replay", "simulate", "simulate-is900", "repair"}) {
     EXPECT_EQ(testing::Run({kAgent, command, "--help"}, &out), 0) << command;
     EXPECT_THAT(out, HasSubstr(std::string("usage: posecast-agent ") + command));
   }

@@ -132,6 +132,9 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   EXPECT_EQ(stopped->dropped, 0u);
   EXPECT_NEAR(stopped->frame_time_s, 0.01, 0.003);
   EXPECT_FALSE(stopped->calibrated);
+  // Every accepted frame is in sensors.pcrec, a superseded one too.
+  EXPECT_EQ(stopped->sensor_frames, 120u);
+  EXPECT_EQ(stopped->sensor_frames_dropped, 0u);
 
   // The take holds exactly the poses the subscriber received, in order.
   absl::StatusOr<ActorSkeleton> skeleton = viewer->GetSkeleton("ann");
@@ -157,7 +160,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   absl::StatusOr<std::vector<TakeInfo>> listed = viewer->ListTakes();
   ASSERT_TRUE(listed.ok()) << listed.status();
   ASSERT_EQ(listed->size(), 1u);
-  ASSERT_EQ((*listed)[0].files.size(), 3u);
+  ASSERT_EQ((*listed)[0].files.size(), 4u);  // motion.bvh, frames.csv, sensors.pcrec, take.json
   for (const TakeFile& file : (*listed)[0].files) {
     const std::string path = dir_.File("dl-" + file.name);
     absl::StatusOr<uint64_t> bytes = viewer->DownloadTake("walk-1", file.name, path);
@@ -251,7 +254,8 @@ TEST_F(TakesTest, AServerKilledMidTakeGivesTheTakeBackRepaired) {
   ASSERT_TRUE(WaitFor(
       [&] {
         absl::StatusOr<std::vector<TakeInfo>> running = ann->ListTakes();
-        return running.ok() && running->size() == 1 && (*running)[0].frames == synthesised;
+        return running.ok() && running->size() == 1 && (*running)[0].frames == synthesised &&
+               (*running)[0].sensor_frames == 60;
       },
       seconds(20)));
   server_->Kill();
@@ -264,8 +268,9 @@ TEST_F(TakesTest, AServerKilledMidTakeGivesTheTakeBackRepaired) {
   const TakeInfo& cut = (*takes)[0];
   EXPECT_EQ(cut.state, "interrupted");
   EXPECT_EQ(cut.frames, synthesised);
-  EXPECT_EQ(cut.end_reason,
-            "the server stopped while recording (" + std::to_string(synthesised) + " poses kept)");
+  EXPECT_EQ(cut.end_reason, "the server stopped while recording (" + std::to_string(synthesised) +
+                                " poses and 60 sensor frames kept)");
+  EXPECT_EQ(cut.sensor_frames, 60u);
   ASSERT_TRUE(viewer->DownloadTake("cut", "motion.bvh", dir_.File("cut.bvh")).ok());
   absl::StatusOr<Motion> read = ReadBvh(dir_.File("cut.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
@@ -300,7 +305,7 @@ TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
   EXPECT_EQ(std::to_string(json[0]["frames"].get<uint64_t>()) + " poses", poses);
   EXPECT_EQ(json[0]["state"], "complete");
   ASSERT_EQ(run({"download", "cli-1", "--out", dir_.File("out")}, &out), 0) << out;
-  for (const char* file : {"motion.bvh", "frames.csv", "take.json"}) {
+  for (const char* file : {"motion.bvh", "frames.csv", "sensors.pcrec", "take.json"}) {
     EXPECT_EQ(testing::ReadWholeFile(dir_.File("out") + "/cli-1/" + file),
               testing::ReadWholeFile(takes_dir() + "/cli-1/" + file))
         << file;

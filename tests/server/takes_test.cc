@@ -1,7 +1,8 @@
 // TakeStore on an in-process actor (no gRPC): every delivered pose lands in the take's BVH and
-// CSV exactly as WriteBvh would write it; poses are either written or counted as dropped; a
-// deleted actor or a shutdown ends a take; refusals name what is wrong; a take a crash left
-// "recording" is repaired into a readable, INTERRUPTED take.
+// CSV exactly as WriteBvh would write it, every accepted sensor frame in its sensors.pcrec bit
+// for bit; poses and frames are either written or counted as dropped; a deleted actor or a
+// shutdown ends a take; refusals name what is wrong; a take a crash left "recording" is
+// repaired into a readable, INTERRUPTED take.
 #include "posecast/server/takes.h"
 
 #include <gmock/gmock.h>
@@ -14,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_split.h"
+#include "posecast/agent/recording.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/procedural.h"
 #include "tests/server/server_test_util.h"
@@ -40,6 +42,38 @@ std::shared_ptr<const SolvedFrame> FrameOf(const Motion& walk, int f, int sites_
   frame->capture_ns = kStartNs + f * kPeriodNs;
   frame->solved_ns = frame->capture_ns + 2'000'000;
   return frame;
+}
+
+int64_t UnixNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// Sensor frame `f` as ingest accepts it: every value distinct, some sites not tracking.
+PendingFrame InputOf(int f) {
+  PendingFrame in;
+  in.sequence = static_cast<uint64_t>(f + 1);
+  in.capture_ns = kStartNs + f * kPeriodNs;
+  in.received_ns = UnixNowNs();
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    SiteReading& r = in.frame.sites[s];
+    r.position_m = Eigen::Vector3d(0.01 * f + s, -0.5 * s, 1.0 / (f + s + 1));
+    r.orientation =
+        Eigen::Quaterniond(Eigen::AngleAxisd(0.01 * f + 0.3 * s, Eigen::Vector3d::UnitY()));
+    r.position_valid = (f + s) % 7 != 0;
+    r.orientation_valid = (f + s) % 5 != 0;
+  }
+  in.frame.time_s = static_cast<double>(in.capture_ns) * 1e-9;
+  return in;
+}
+
+// Accepts sensor frames [from, to) and delivers their poses, as the engine does.
+void Feed(Actor& actor, const Motion& walk, int from, int to) {
+  for (int f = from; f < to; ++f) {
+    actor.Ingest(InputOf(f), /*stream_id=*/1);
+    actor.Deliver(FrameOf(walk, f));
+  }
 }
 
 class TakeStoreTest : public ::testing::Test {
@@ -75,7 +109,10 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   EXPECT_EQ(during.recording_take(), "walk-1");
   EXPECT_EQ(metrics.takes_recording.value(), 1);
   constexpr int kFrames = 150;
-  for (int f = 0; f < kFrames; ++f) actor->Deliver(FrameOf(walk_, f, f == 7 ? 2 : 0));
+  for (int f = 0; f < kFrames; ++f) {
+    actor->Ingest(InputOf(f), /*stream_id=*/1);
+    actor->Deliver(FrameOf(walk_, f, f == 7 ? 2 : 0));
+  }
   absl::StatusOr<TakeInfo> stopped = (*store)->Stop("walk-1");
   ASSERT_TRUE(stopped.ok()) << stopped.status();
   EXPECT_EQ(actor->num_subscribers(), 0);
@@ -94,7 +131,41 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   EXPECT_GE(stopped->stopped_unix_ns, stopped->started_unix_ns);
   std::vector<std::string> names;
   for (const TakeFileInfo& f : stopped->files) names.push_back(f.name);
-  EXPECT_EQ(names, (std::vector<std::string>{"motion.bvh", "frames.csv", "take.json"}));
+  EXPECT_EQ(names,
+            (std::vector<std::string>{"motion.bvh", "frames.csv", "sensors.pcrec", "take.json"}));
+  EXPECT_EQ(stopped->sensor_frames, static_cast<uint64_t>(kFrames));
+  EXPECT_EQ(stopped->sensor_frames_dropped, 0u);
+
+  // sensors.pcrec: the agent's frame recording of every accepted frame, as it was accepted.
+  absl::StatusOr<agent::Recording> sensors =
+      agent::ReadRecording(TakeFile("walk-1", "sensors.pcrec"));
+  ASSERT_TRUE(sensors.ok()) << sensors.status();
+  EXPECT_EQ(sensors->header.kind, agent::RecordingKind::kFrames);
+  EXPECT_EQ(sensors->header.start_unix_ns, started->started_unix_ns);
+  EXPECT_EQ(sensors->header.metadata.at("source"), "posecast-take");
+  EXPECT_EQ(sensors->header.metadata.at("actor"), "ann");
+  EXPECT_EQ(sensors->header.metadata.at("take"), "walk-1");
+  ASSERT_EQ(sensors->frames.size(), static_cast<size_t>(kFrames));
+  int64_t previous_t = 0;
+  for (int f = 0; f < kFrames; ++f) {
+    const agent::RecordedFrame& got = sensors->frames[f];
+    const PendingFrame want = InputOf(f);
+    EXPECT_GE(got.t_ns, previous_t);
+    previous_t = got.t_ns;
+    EXPECT_EQ(got.frame.t_capture_ns, want.capture_ns);
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      const SiteReading& a = got.frame.sites[s];
+      const SiteReading& b = want.frame.sites[s];
+      EXPECT_EQ(a.position_m, b.position_m) << f << " " << s;
+      EXPECT_EQ(a.orientation.coeffs(), b.orientation.coeffs()) << f << " " << s;
+      EXPECT_EQ(a.position_valid, b.position_valid) << f << " " << s;
+      EXPECT_EQ(a.orientation_valid, b.orientation_valid) << f << " " << s;
+      EXPECT_EQ(got.frame.status[s], b.position_valid || b.orientation_valid
+                                         ? agent::TrackerStatus::kOk
+                                         : agent::TrackerStatus::kNotTracking);
+    }
+  }
+  EXPECT_LE(sensors->frames.back().t_ns, stopped->stopped_unix_ns - stopped->started_unix_ns);
 
   // The BVH: WriteBvh's text for the same poses, with the patched count and frame time.
   const std::string bvh = ReadFile(TakeFile("walk-1", "motion.bvh"));
@@ -164,7 +235,7 @@ TEST_F(TakeStoreTest, RefusalsNameWhatIsWrong) {
   EXPECT_EQ((*store)->FilePath(first->take, "calibration.json").status(),
             absl::NotFoundError("take '" + first->take +
                                 "' has no file 'calibration.json' (it has motion.bvh, "
-                                "frames.csv, take.json)"));
+                                "frames.csv, sensors.pcrec, take.json)"));
   EXPECT_EQ((*store)->FilePath(first->take, "../../etc/passwd").status().code(),
             absl::StatusCode::kNotFound);
   EXPECT_EQ((*store)->Stop("../takes").status(), absl::NotFoundError("no take named '../takes'"));
@@ -232,10 +303,16 @@ TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
   auto ann = std::make_shared<Actor>("ann", kStartNs);
   ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "", "burst").ok());
   constexpr int kFrames = 3000;
-  for (int f = 0; f < kFrames; ++f) ann->Deliver(FrameOf(walk_, f));
+  Feed(*ann, walk_, 0, kFrames);
   absl::StatusOr<TakeInfo> stopped = (*store)->Stop("burst");
   ASSERT_TRUE(stopped.ok());
   EXPECT_EQ(stopped->frames + stopped->dropped, static_cast<uint64_t>(kFrames));
+  EXPECT_EQ(stopped->sensor_frames + stopped->sensor_frames_dropped,
+            static_cast<uint64_t>(kFrames));
+  absl::StatusOr<agent::Recording> sensors =
+      agent::ReadRecording(TakeFile("burst", "sensors.pcrec"));
+  ASSERT_TRUE(sensors.ok()) << sensors.status();
+  EXPECT_EQ(sensors->frames.size(), stopped->sensor_frames);
   EXPECT_EQ(metrics.take_poses_written.value(), stopped->frames);
   EXPECT_EQ(metrics.take_poses_dropped.value(), stopped->dropped);
   absl::StatusOr<Motion> read = ReadBvh(TakeFile("burst", "motion.bvh"));
@@ -256,8 +333,10 @@ TEST_F(TakeStoreTest, AFailedWriteCutsTheTakeShortButKeepsItReadable) {
   ASSERT_TRUE(store.ok());
   auto ann = std::make_shared<Actor>("ann", kStartNs);
   ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "", "full").ok());
-  for (int f = 0; f < 10; ++f) ann->Deliver(FrameOf(walk_, f));
-  for (int i = 0; i < 500 && (*store)->Get("full")->frames < 10; ++i) {
+  Feed(*ann, walk_, 0, 10);
+  for (int i = 0;
+       i < 500 && ((*store)->Get("full")->frames < 10 || (*store)->Get("full")->sensor_frames < 10);
+       ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   ASSERT_EQ((*store)->Get("full")->frames, 10u);
@@ -269,7 +348,7 @@ TEST_F(TakeStoreTest, AFailedWriteCutsTheTakeShortButKeepsItReadable) {
   rlimit limited = saved;
   limited.rlim_cur = size + 4000;
   ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &limited), 0);
-  for (int f = 10; f < 200; ++f) ann->Deliver(FrameOf(walk_, f));
+  Feed(*ann, walk_, 10, 200);
   absl::StatusOr<TakeInfo> stopped = (*store)->Stop("full");
   ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &saved), 0);
   ASSERT_TRUE(stopped.ok()) << stopped.status();
@@ -277,6 +356,8 @@ TEST_F(TakeStoreTest, AFailedWriteCutsTheTakeShortButKeepsItReadable) {
   EXPECT_GE(stopped->frames, 10u);
   EXPECT_LT(stopped->frames, 200u);
   EXPECT_EQ(stopped->frames + stopped->dropped, 200u);
+  EXPECT_GE(stopped->sensor_frames, 10u);
+  EXPECT_EQ(stopped->sensor_frames + stopped->sensor_frames_dropped, 200u);
   EXPECT_EQ(metrics.take_write_errors.value(), 1u);
   EXPECT_EQ(metrics.take_poses_dropped.value(), stopped->dropped);
   absl::StatusOr<Motion> read = ReadBvh(TakeFile("full", "motion.bvh"));
@@ -285,6 +366,10 @@ TEST_F(TakeStoreTest, AFailedWriteCutsTheTakeShortButKeepsItReadable) {
   const std::vector<std::string> rows =
       absl::StrSplit(ReadFile(TakeFile("full", "frames.csv")), '\n', absl::SkipEmpty());
   EXPECT_EQ(rows.size(), stopped->frames + 1);
+  absl::StatusOr<agent::Recording> sensors =
+      agent::ReadRecording(TakeFile("full", "sensors.pcrec"));
+  ASSERT_TRUE(sensors.ok()) << sensors.status();  // cut back and ended
+  EXPECT_EQ(sensors->frames.size(), stopped->sensor_frames);
 }
 
 TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
@@ -293,7 +378,7 @@ TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
     ASSERT_TRUE(store.ok());
     auto ann = std::make_shared<Actor>("ann", kStartNs);
     ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "", "crash").ok());
-    for (int f = 0; f < 12; ++f) ann->Deliver(FrameOf(walk_, f));
+    Feed(*ann, walk_, 0, 12);
     ASSERT_TRUE((*store)->Stop("crash").ok());
   }
   // What a crash leaves: take.json still "recording", the header never patched, half a line.
@@ -306,6 +391,9 @@ TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
   const size_t count = bvh.find("Frames: ") + 8;
   bvh.replace(count, 10, "         0");
   WriteFile(TakeFile("crash", "motion.bvh"), bvh + "1.5 2.5 3");
+  // The sensor recording: no end record, the last frame record torn.
+  const std::string sensors = ReadFile(TakeFile("crash", "sensors.pcrec"));
+  WriteFile(TakeFile("crash", "sensors.pcrec"), sensors.substr(0, sensors.size() - 25 - 100));
 
   auto reopened = TakeStore::Open(dir_.File("takes"));
   ASSERT_TRUE(reopened.ok());
@@ -313,13 +401,20 @@ TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
   ASSERT_TRUE(info.ok());
   EXPECT_EQ(info->state, TakeState::kInterrupted);
   EXPECT_EQ(info->frames, 12u);
-  EXPECT_EQ(info->end_reason, "the server stopped while recording (12 poses kept)");
+  EXPECT_EQ(info->end_reason,
+            "the server stopped while recording (12 poses and 11 sensor frames kept)");
+  EXPECT_EQ(info->sensor_frames, 11u);
   EXPECT_NEAR(info->frame_time_s, 0.01, 1e-12);
   absl::StatusOr<Motion> read = ReadBvh(TakeFile("crash", "motion.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
   EXPECT_EQ(read->num_frames(), 12);
   EXPECT_EQ(read->fps, 100.0);
   EXPECT_TRUE((*reopened)->FilePath("crash", "motion.bvh").ok());
+  absl::StatusOr<agent::Recording> repaired =
+      agent::ReadRecording(TakeFile("crash", "sensors.pcrec"));
+  ASSERT_TRUE(repaired.ok()) << repaired.status();
+  ASSERT_EQ(repaired->frames.size(), 11u);
+  EXPECT_EQ(repaired->frames[10].frame.t_capture_ns, InputOf(10).capture_ns);
 }
 
 }  // namespace

@@ -84,7 +84,8 @@ struct ActorInfo {
 };
 // A take the server recorded or is recording (docs/service.md "Takes").
 struct TakeFile {
-  std::string name;  // "motion.bvh", "frames.csv", "take.json", "calibration.json"
+  // "motion.bvh", "frames.csv", "sensors.pcrec", "take.json", "calibration.json"
+  std::string name;
   uint64_t bytes = 0;
 };
 struct TakeInfo {
@@ -98,6 +99,9 @@ struct TakeInfo {
   double frame_time_s = 0.0;
   std::string end_reason;
   bool calibrated = false;
+  // Sensor frames in sensors.pcrec (`posecast-agent replay` publishes them again), and lost.
+  uint64_t sensor_frames = 0;
+  uint64_t sensor_frames_dropped = 0;
   std::vector<TakeFile> files;
 };
 

@@ -75,16 +75,23 @@ struct ActorBody {
   std::string file_text;
 };
 
-// Collects the frames an actor accepts while a calibration capture listens (thread-safe; Add is
-// called from ingest, under no actor lock).
-class FrameTap {
+// Sees every frame an actor accepts, as it is accepted (Actor::AddTap). Add is called from
+// ingest, under the actor's input lock: it must not block or call back into the actor.
+class SensorTap {
+ public:
+  virtual ~SensorTap() = default;
+  virtual void Add(const PendingFrame& frame) = 0;
+};
+
+// Collects the frames an actor accepts while a calibration capture listens (thread-safe).
+class FrameTap final : public SensorTap {
  public:
   explicit FrameTap(size_t max_frames) : max_frames_(max_frames) {}
   struct Sample {
     SensorFrame frame;
     int64_t capture_ns = 0;
   };
-  void Add(const SensorFrame& frame, int64_t capture_ns);
+  void Add(const PendingFrame& frame) override;
   std::vector<Sample> Snapshot() const;
 
  private:
@@ -152,9 +159,10 @@ class Actor {
   std::shared_ptr<const ActorBody> body() const;
   uint64_t body_version() const { return body_version_.load(std::memory_order_acquire); }
 
-  // Frame taps for calibration captures: every accepted frame is copied to each tap.
-  void AddTap(std::shared_ptr<FrameTap> tap);
-  void RemoveTap(const FrameTap* tap);
+  // Frame taps (calibration captures, takes): every accepted frame is shown to each tap. After
+  // RemoveTap returns the tap is not called again.
+  void AddTap(std::shared_ptr<SensorTap> tap);
+  void RemoveTap(const SensorTap* tap);
 
   // The synthesis workspace: touched only by the worker holding the actor (between
   // TakePending and FinishWork).
@@ -204,7 +212,7 @@ class Actor {
   std::atomic<uint64_t> body_version_{0};
 
   mutable std::mutex taps_mu_;
-  std::vector<std::shared_ptr<FrameTap>> taps_;
+  std::vector<std::shared_ptr<SensorTap>> taps_;
   std::atomic<int> num_taps_{0};
 
   Workspace workspace_;

@@ -9,13 +9,16 @@
 //                     sites_missing, prior_only — the exact timing the uniform BVH cannot hold
 //   take.json         what TakeInfo says (format "posecast-take", version 1)
 //   calibration.json  the actor's calibration file, when it was calibrated
+//   sensors.pcrec     every sensor frame the actor accepted while recording, as received (the
+//                     agent's frame recording format, docs/agent.md), so that the take can be
+//                     solved again: `posecast-agent replay --file sensors.pcrec` publishes it
 //
-// The recorder is one more PoseSink of the actor (not counted as a subscriber): Offer() only
-// queues (it runs under the actor's subscriber lock, on a synthesis worker); a thread per take
-// writes. A queue that outgrows `max_backlog` poses (the disk fell behind) drops the newest and
-// counts them. The files are flushed after every batch, so a crash loses at most the last
-// batch; a take found "recording" when the store opens is repaired (frames counted, header
-// patched) and reported INTERRUPTED. No gRPC here.
+// The recorder is one more PoseSink of the actor (not counted as a subscriber) and one of its
+// SensorTaps: Offer() and the tap only queue (they run under the actor's locks, on a synthesis
+// worker and in ingest); a thread per take writes. A queue that outgrows `max_backlog` poses or
+// frames (the disk fell behind) drops the newest and counts them. The files are flushed after every
+// batch, so a crash loses at most the last batch; a take found "recording" when the store opens is
+// repaired (frames counted, header patched) and reported INTERRUPTED. No gRPC here.
 #ifndef POSECAST_SERVER_TAKES_H_
 #define POSECAST_SERVER_TAKES_H_
 
@@ -52,11 +55,14 @@ struct TakeInfo {
   double frame_time_s = 0.0;
   std::string end_reason;
   bool calibrated = false;
+  uint64_t sensor_frames = 0;  // in sensors.pcrec
+  uint64_t sensor_frames_dropped = 0;
   std::vector<TakeFileInfo> files;  // filled by List/Get/Stop from the folder
 };
 
 struct TakeStoreOptions {
-  size_t max_backlog = 4096;  // poses queued for the writer before new ones are dropped
+  // Poses (and, separately, sensor frames) queued for the writer before new ones are dropped.
+  size_t max_backlog = 4096;
   // posecast_take_poses_{written,dropped}_total, posecast_take_write_errors_total,
   // posecast_takes_recording; may be null.
   ServiceMetrics* metrics = nullptr;
