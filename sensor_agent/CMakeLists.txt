@@ -28,7 +28,7 @@ add_library(posecast::agent_core ALIAS posecast_agent_core)
 target_include_directories(posecast_agent_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(posecast_agent_core
   PUBLIC posecast::core Threads::Threads
-  PRIVATE ZLIB::ZLIB nlohmann_json::nlohmann_json)
+  PRIVATE nlohmann_json::nlohmann_json)
 posecast_target_defaults(posecast_agent_core)
 
 if(NOT POSECAST_BUILD_FUZZERS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/agent.cmake)

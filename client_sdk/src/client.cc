@@ -12,7 +12,9 @@
 #include <thread>
 #include <utility>
 
+#include "posecast/client/backoff.h"
 #include "posecast/client/channel.h"
+#include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/v1/posecast.grpc.pb.h"
 #include "proto_convert.h"
@@ -381,48 +383,106 @@ absl::StatusOr<std::vector<TakeInfo>> Client::ListTakes(const std::string& actor
 
 absl::StatusOr<uint64_t> Client::DownloadTake(const std::string& take, const std::string& file,
                                               const std::string& path) {
-  grpc::ClientContext context;
-  core_->Prepare(&context, false);  // as long as the file takes
-  pb::DownloadTakeRequest request;
-  request.set_take(take);
-  request.set_file(file);
+  absl::StatusOr<TakeDownload> done = DownloadTake(take, file, path, TakeDownloadOptions{});
+  if (!done.ok()) return done.status();
+  return done->bytes;
+}
+
+namespace {
+
+constexpr uint64_t kResumeCheckBytes = 64 * 1024;  // as the server's TakeDownloadReactor
+
+// The size of `part` and the CRC-32 of its last kResumeCheckBytes (what DownloadTakeRequest
+// checks); 0 bytes when it is missing or unreadable.
+std::pair<uint64_t, uint32_t> PartialFile(const std::string& part) {
+  std::ifstream in(part, std::ios::binary | std::ios::ate);
+  if (!in) return {0, 0};
+  const auto size = static_cast<uint64_t>(std::max<std::streamoff>(0, in.tellg()));
+  const uint64_t from = size - std::min(size, kResumeCheckBytes);
+  std::string window(size - from, '\0');
+  in.seekg(static_cast<std::streamoff>(from));
+  if (!in.read(window.data(), static_cast<std::streamsize>(window.size()))) return {0, 0};
+  return {size, Crc32(window)};
+}
+
+}  // namespace
+
+absl::StatusOr<TakeDownload> Client::DownloadTake(const std::string& take, const std::string& file,
+                                                  const std::string& path,
+                                                  const TakeDownloadOptions& options) {
   const std::string what = StrCat("DownloadTake('", take, "', '", file, "')");
-  // Written as it arrives into PATH.part, renamed once complete: a take can be large, and a
-  // broken download never leaves a truncated file under the final name.
+  // Written as it arrives into PATH.part, renamed once complete: a take can be large, and the
+  // final name never holds a truncated file.
   const std::string part = path + ".part";
-  std::ofstream out(part, std::ios::binary | std::ios::trunc);
-  if (!out) return absl::UnavailableError(StrCat(what, ": cannot create ", part));
-  std::unique_ptr<grpc::ClientReader<pb::TakeChunk>> reader =
-      core_->stub->DownloadTake(&context, request);
-  uint64_t received = 0;
+  TakeDownload result;
+  auto [received, crc] = options.resume ? PartialFile(part) : std::pair<uint64_t, uint32_t>{0, 0};
+  result.resumed_at = received;
+  Backoff backoff(core_->options.reconnect);
   absl::Status failed;
-  pb::TakeChunk chunk;
-  while (failed.ok() && reader->Read(&chunk)) {
-    if (chunk.offset() != received) {
-      failed = absl::DataLossError(
-          StrCat(what, ": chunk at ", chunk.offset(), " after ", received, " bytes"));
-      context.TryCancel();
-      break;
+  bool restarted = false;  // the server refused to resume: started again from 0
+  while (true) {
+    ++result.attempts;
+    std::ofstream out(part, std::ios::binary | (received > 0 ? std::ios::app : std::ios::trunc));
+    if (!out) return absl::UnavailableError(StrCat(what, ": cannot create ", part));
+    grpc::ClientContext context;
+    core_->Prepare(&context, false);  // as long as the file takes
+    pb::DownloadTakeRequest request;
+    request.set_take(take);
+    request.set_file(file);
+    request.set_offset(received);
+    request.set_check_crc32(crc);
+    std::unique_ptr<grpc::ClientReader<pb::TakeChunk>> reader =
+        core_->stub->DownloadTake(&context, request);
+    failed = absl::OkStatus();
+    pb::TakeChunk chunk;
+    while (failed.ok() && reader->Read(&chunk)) {
+      if (chunk.offset() != received) {
+        failed = absl::DataLossError(
+            StrCat(what, ": chunk at ", chunk.offset(), " after ", received, " bytes"));
+        context.TryCancel();
+        break;
+      }
+      out.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
+      if (!out) {
+        failed = absl::UnavailableError(StrCat(what, ": cannot write ", part));
+        context.TryCancel();
+        break;
+      }
+      received += chunk.data().size();
+      result.bytes = chunk.total_bytes();
+      if (options.on_progress) options.on_progress(received, chunk.total_bytes());
     }
-    out.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
-    if (!out) failed = absl::UnavailableError(StrCat(what, ": cannot write ", part));
-    received += chunk.data().size();
+    const grpc::Status status = reader->Finish();
+    out.close();
+    if (failed.ok() && !status.ok()) failed = FromGrpcStatus(status, what);
+    if (failed.ok() && !out) failed = absl::UnavailableError(StrCat(what, ": cannot write ", part));
+    if (failed.ok()) break;
+    const absl::StatusCode code = failed.code();
+    if ((code == absl::StatusCode::kAborted || code == absl::StatusCode::kOutOfRange) &&
+        received > 0 && !restarted) {
+      // PATH.part is not the start of this file (another take's, or longer): start again.
+      restarted = true;
+      received = 0;
+      crc = 0;
+      result.resumed_at = 0;
+      continue;
+    }
+    if (code != absl::StatusCode::kUnavailable || result.attempts >= options.max_attempts) break;
+    std::this_thread::sleep_for(backoff.NextDelay());
+    crc = PartialFile(part).second;  // resume after what the broken stream wrote
   }
-  grpc::Status status = reader->Finish();
-  out.close();
-  if (failed.ok() && !status.ok()) failed = FromGrpcStatus(status, what);
-  if (failed.ok() && !out) failed = absl::UnavailableError(StrCat(what, ": cannot write ", part));
   std::error_code ec;
   if (failed.ok()) {
+    result.bytes = received;
     std::filesystem::rename(part, path, ec);
-    if (ec)
-      failed = absl::UnavailableError(StrCat(what, ": cannot write ", path, ": ", ec.message()));
+    if (!ec) return result;
+    failed = absl::UnavailableError(StrCat(what, ": cannot write ", path, ": ", ec.message()));
   }
-  if (!failed.ok()) {
+  // Keep what arrived for a later resume; an empty or unusable part goes.
+  if (received == 0 || failed.code() == absl::StatusCode::kDataLoss) {
     std::filesystem::remove(part, ec);
-    return failed;
   }
-  return received;
+  return failed;
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -25,13 +25,14 @@ constexpr char kUsage[] =
     "                      start ACTOR [--name TAKE]\n"
     "       posecast-takes ... stop TAKE\n"
     "       posecast-takes ... list [ACTOR] [--json FILE]\n"
-    "       posecast-takes ... download TAKE [--out DIR] [--file NAME]\n"
+    "       posecast-takes ... download TAKE [--out DIR] [--file NAME] [--no-resume]\n"
     "       posecast-takes ... delete TAKE\n"
     "start records every pose the actor's synthesis makes, on the server, until stop (which\n"
     "waits until all of them are written and prints the take). list prints the takes, newest\n"
-    "first. download writes an ended take's files (motion.bvh, frames.csv, take.json,\n"
-    "calibration.json) to DIR/TAKE/ (default DIR: .), or only --file NAME. delete removes an\n"
-    "ended take from the server.\n"
+    "first. download writes an ended take's files (motion.bvh, frames.csv, sensors.pcrec,\n"
+    "take.json, calibration.json) to DIR/TAKE/ (default DIR: .), or only --file NAME; a\n"
+    "dropped connection continues where it stopped, and a FILE.part an interrupted download\n"
+    "left is resumed (--no-resume: start again). delete removes an ended take from the server.\n"
     "start, stop and delete need the admin or the actor's publish token; list and download a\n"
     "viewer's.\n"
     "Exit: 0 done, 1 failed (the message says why), 2 usage.\n";
@@ -118,9 +119,17 @@ int Download(Client& client, const std::string& take, const ToolFlags& flags) {
   if (ec) return Fail("cannot create " + folder.string() + ": " + ec.message());
   for (const std::string& file : files) {
     const std::string path = (folder / file).string();
-    absl::StatusOr<uint64_t> bytes = client.DownloadTake(take, file, path);
-    if (!bytes.ok()) return Fail(bytes.status().ToString());
-    std::printf("%s (%llu bytes)\n", path.c_str(), static_cast<unsigned long long>(*bytes));
+    TakeDownloadOptions options;
+    options.resume = !flags.Has("no-resume");
+    absl::StatusOr<TakeDownload> done = client.DownloadTake(take, file, path, options);
+    if (!done.ok()) return Fail(done.status().ToString());
+    std::string how;
+    if (done->resumed_at > 0) {
+      how += ", resumed at byte " + std::to_string(done->resumed_at);
+    }
+    if (done->attempts > 1) how += ", " + std::to_string(done->attempts) + " streams";
+    std::printf("%s (%llu bytes%s)\n", path.c_str(), static_cast<unsigned long long>(done->bytes),
+                how.c_str());
   }
   return 0;
 }
@@ -131,7 +140,7 @@ int Run(const std::vector<std::string>& args) {
                                         "json",   "name",       "out",    "file"};
   int exit_code = 0;
   std::optional<SubcommandLine> line =
-      ParseSubcommandLine("posecast-takes", args, valued, {}, kUsage, &exit_code);
+      ParseSubcommandLine("posecast-takes", args, valued, {"no-resume"}, kUsage, &exit_code);
   if (!line) return exit_code;
   const std::vector<std::string>& words = line->words;
   const ToolFlags* flags = &line->flags;
@@ -147,8 +156,11 @@ int Run(const std::vector<std::string>& args) {
             std::string(kUsage),
         kExitUsage);
   }
-  const std::vector<std::pair<std::string, std::string>> only = {
-      {"name", "start"}, {"json", "list"}, {"out", "download"}, {"file", "download"}};
+  const std::vector<std::pair<std::string, std::string>> only = {{"name", "start"},
+                                                                 {"json", "list"},
+                                                                 {"out", "download"},
+                                                                 {"file", "download"},
+                                                                 {"no-resume", "download"}};
   for (const auto& [flag, for_command] : only) {
     if (flags->Has(flag) && command != for_command) {
       return Fail("--" + flag + " is for '" + for_command + "'\n" + std::string(kUsage),

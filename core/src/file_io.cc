@@ -4,6 +4,7 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -40,6 +41,17 @@ absl::Status SyncFolderOf(const std::string& path) {
 }
 
 }  // namespace
+
+uint32_t Crc32(std::string_view bytes, uint32_t crc) {
+  // zlib takes uInt lengths: feed it at most 1 GiB at a time.
+  while (!bytes.empty()) {
+    const size_t n = std::min<size_t>(bytes.size(), size_t{1} << 30);
+    crc = static_cast<uint32_t>(
+        crc32(crc, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(n)));
+    bytes.remove_prefix(n);
+  }
+  return crc;
+}
 
 absl::StatusOr<std::string> Gunzip(std::string_view bytes, std::string_view source) {
   std::string out;

@@ -1,7 +1,5 @@
 #include "posecast/agent/recording.h"
 
-#include <zlib.h>
-
 #include <bit>
 #include <cerrno>
 #include <cmath>
@@ -20,14 +18,9 @@ constexpr size_t kRecordHeadBytes = 1 + 4 + 8;  // type, payload_len, t_ns
 constexpr size_t kFileHeadBytes = kRecordingMagicSize + 2 + 2 + 8 + 4;
 constexpr size_t kFlushBytes = 64 * 1024;
 
+uint32_t Crc(std::string_view bytes) { return Crc32(bytes); }
 uint32_t Crc(const uint8_t* data, size_t n) {
-  uLong crc = crc32(0L, Z_NULL, 0);
-  // zlib takes uInt lengths; our inputs are bounded well below 4 GiB.
-  return static_cast<uint32_t>(crc32(crc, data, static_cast<uInt>(n)));
-}
-
-uint32_t Crc(std::string_view bytes) {
-  return Crc(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
+  return Crc32(std::string_view(reinterpret_cast<const char*>(data), n));
 }
 
 void PutU16(std::string* out, uint16_t v) {

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <deque>
 
+#include "posecast/core/file_io.h"
 #include "posecast/core/rotation.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/pose_wire.h"
@@ -1056,10 +1057,13 @@ void FillTake(const TakeInfo& info, v1::TakeInfo* out) {
 }
 
 // Streams one file in chunks of kChunkBytes, one write in flight.
+// Streams one file of an ended take from `request.offset()` (a resumed download, checked
+// against `check_crc32` over the 64 KiB before it; the take's files never change once it ended).
 class TakeDownloadReactor : public grpc::ServerWriteReactor<v1::TakeChunk> {
  public:
   static constexpr size_t kChunkBytes = 64 * 1024;
-  explicit TakeDownloadReactor(const std::string& path)
+  static constexpr uint64_t kResumeCheckBytes = 64 * 1024;
+  TakeDownloadReactor(const std::string& path, const v1::DownloadTakeRequest& request)
       : path_(path), file_(std::fopen(path.c_str(), "rb")) {
     if (file_ == nullptr) {
       Finish(grpc::Status(grpc::StatusCode::NOT_FOUND, StrCat("cannot open ", path_)));
@@ -1067,7 +1071,29 @@ class TakeDownloadReactor : public grpc::ServerWriteReactor<v1::TakeChunk> {
     }
     std::fseek(file_, 0, SEEK_END);
     total_ = static_cast<uint64_t>(std::max(0L, std::ftell(file_)));
-    std::fseek(file_, 0, SEEK_SET);
+    const std::string what = StrCat("take '", request.take(), "' file '", request.file(), "'");
+    if (request.offset() > total_) {
+      Finish(grpc::Status(grpc::StatusCode::OUT_OF_RANGE,
+                          StrCat("cannot resume at byte ", request.offset(), ": ", what, " has ",
+                                 total_, " bytes")));
+      return;
+    }
+    if (request.offset() > 0) {
+      const uint64_t from = request.offset() - std::min(request.offset(), kResumeCheckBytes);
+      std::string window(request.offset() - from, '\0');
+      std::fseek(file_, static_cast<long>(from), SEEK_SET);
+      if (std::fread(window.data(), 1, window.size(), file_) != window.size() ||
+          Crc32(window) != request.check_crc32()) {
+        Finish(grpc::Status(grpc::StatusCode::ABORTED,
+                            StrCat("cannot resume at byte ", request.offset(),
+                                   ": the bytes before "
+                                   "it are not those of ",
+                                   what, "; download it from the start")));
+        return;
+      }
+    }
+    std::fseek(file_, static_cast<long>(request.offset()), SEEK_SET);
+    offset_ = request.offset();
     Next();
   }
   ~TakeDownloadReactor() override {
@@ -1215,7 +1241,7 @@ grpc::ServerWriteReactor<v1::TakeChunk>* PoseCastService::DownloadTake(
   }
   absl::StatusOr<std::string> path = takes_->FilePath(request->take(), request->file());
   if (!path.ok()) return new Refused(ToGrpc(path.status()));
-  return new TakeDownloadReactor(*path);
+  return new TakeDownloadReactor(*path, *request);
 }
 
 grpc::ServerWriteReactor<v1::ServerStats>* PoseCastService::WatchStats(

@@ -277,6 +277,83 @@ TEST_F(TakesTest, AServerKilledMidTakeGivesTheTakeBackRepaired) {
   EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), synthesised);
 }
 
+// Large takes over unreliable links: a stream that breaks (here the server is killed and
+// started again mid-file) continues where it stopped; a FILE.part an earlier download left is
+// resumed when its last 64 KiB are the file's, and started again when they are not.
+TEST_F(TakesTest, ADownloadContinuesAfterARestartAndResumesOnlyItsOwnPartialFile) {
+  auto viewer = ConnectTo(server_->address(), kViewer);
+  ASSERT_NE(viewer, nullptr);
+  ASSERT_TRUE(admin_->StartTake("ann", "big").ok());
+  ASSERT_TRUE(admin_->StopTake("big").ok());
+  // A file of 8 MiB (an hour of poses is hundreds), every byte position distinct enough.
+  const std::string server_file = takes_dir() + "/big/frames.csv";
+  std::string content(8 << 20, '\0');
+  uint64_t x = 12345;
+  for (char& c : content) {
+    x = x * 6364136223846793005ull + 1442695040888963407ull;
+    c = static_cast<char>(x >> 56);
+  }
+  testing::WriteWholeFile(server_file, content);
+  const std::string path = dir_.File("big.csv");
+
+  // The server dies after the first MiB and comes back on the same port.
+  TakeDownloadOptions options;
+  bool restarted = false;
+  std::string restart_error;
+  options.on_progress = [&](uint64_t received, uint64_t total) {
+    EXPECT_EQ(total, content.size());
+    if (!restarted && received >= (1u << 20)) {
+      restarted = true;
+      server_->Kill();
+      if (!server_->Start(&restart_error)) ADD_FAILURE() << restart_error;
+    }
+  };
+  absl::StatusOr<TakeDownload> done = viewer->DownloadTake("big", "frames.csv", path, options);
+  ASSERT_TRUE(done.ok()) << done.status();
+  EXPECT_TRUE(restarted);
+  EXPECT_EQ(done->bytes, content.size());
+  EXPECT_EQ(done->resumed_at, 0u);
+  EXPECT_GE(done->attempts, 2);
+  EXPECT_TRUE(testing::ReadWholeFile(path) == content);
+  EXPECT_FALSE(std::filesystem::exists(path + ".part"));
+
+  // A partial file of this take: only the rest is fetched.
+  options.on_progress = nullptr;
+  testing::WriteWholeFile(path + ".part", content.substr(0, 3'000'000));
+  done = viewer->DownloadTake("big", "frames.csv", path, options);
+  ASSERT_TRUE(done.ok()) << done.status();
+  EXPECT_EQ(done->resumed_at, 3'000'000u);
+  EXPECT_EQ(done->attempts, 1);
+  EXPECT_TRUE(testing::ReadWholeFile(path) == content);
+  // One of another file (same size, other bytes), or longer than the file: started again.
+  for (const std::string& foreign :
+       {std::string(3'000'000, 'x'), content + "and more", content.substr(1, 70'000)}) {
+    testing::WriteWholeFile(path + ".part", foreign);
+    done = viewer->DownloadTake("big", "frames.csv", path, options);
+    ASSERT_TRUE(done.ok()) << done.status();
+    EXPECT_EQ(done->resumed_at, 0u);
+    EXPECT_EQ(done->attempts, 2);  // the refused resume, then the whole file
+    EXPECT_TRUE(testing::ReadWholeFile(path) == content);
+  }
+  // --no-resume's way: the partial file is ignored.
+  testing::WriteWholeFile(path + ".part", content.substr(0, 1000));
+  options.resume = false;
+  done = viewer->DownloadTake("big", "frames.csv", path, options);
+  ASSERT_TRUE(done.ok()) << done.status();
+  EXPECT_EQ(done->resumed_at, 0u);
+  EXPECT_EQ(done->attempts, 1);
+  EXPECT_TRUE(testing::ReadWholeFile(path) == content);
+  // A server that stays away: the download gives up after max_attempts, keeping what arrived
+  // for the next one.
+  options.resume = true;
+  options.max_attempts = 3;
+  testing::WriteWholeFile(path + ".part", content.substr(0, 5000));
+  server_->Kill();
+  done = viewer->DownloadTake("big", "frames.csv", path, options);
+  EXPECT_EQ(done.status().code(), absl::StatusCode::kUnavailable) << done.status();
+  EXPECT_EQ(testing::ReadWholeFile(path + ".part"), content.substr(0, 5000));
+}
+
 TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
   const std::string tool = POSECAST_TAKES_BIN;
   testing::WriteWholeFile(dir_.File("admin.token"), std::string(kAdmin) + "\n");
@@ -310,8 +387,23 @@ TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
               testing::ReadWholeFile(takes_dir() + "/cli-1/" + file))
         << file;
   }
+  // A partial file left by an interrupted download is resumed.
+  std::filesystem::create_directories(dir_.File("one") + "/cli-1");
+  testing::WriteWholeFile(dir_.File("one") + "/cli-1/frames.csv.part",
+                          testing::ReadWholeFile(takes_dir() + "/cli-1/frames.csv").substr(0, 10));
   ASSERT_EQ(run({"download", "cli-1", "--out", dir_.File("one"), "--file", "frames.csv"}, &out), 0)
       << out;
+  EXPECT_THAT(out, HasSubstr("frames.csv ("));
+  EXPECT_THAT(out, HasSubstr(" bytes, resumed at byte 10)"));
+  EXPECT_EQ(testing::ReadWholeFile(dir_.File("one") + "/cli-1/frames.csv"),
+            testing::ReadWholeFile(takes_dir() + "/cli-1/frames.csv"));
+  testing::WriteWholeFile(dir_.File("one") + "/cli-1/frames.csv.part", "0123456789");
+  ASSERT_EQ(
+      run({"download", "cli-1", "--out", dir_.File("one"), "--file", "frames.csv", "--no-resume"},
+          &out),
+      0)
+      << out;
+  EXPECT_THAT(out, ::testing::Not(HasSubstr("resumed")));
   EXPECT_FALSE(std::filesystem::exists(dir_.File("one") + "/cli-1/motion.bvh"));
   EXPECT_TRUE(std::filesystem::exists(dir_.File("one") + "/cli-1/frames.csv"));
   ASSERT_EQ(run({"delete", "cli-1"}, &out), 0) << out;

@@ -20,6 +20,12 @@ std::string TempPath(const std::string& name) {
       .string();
 }
 
+TEST(FileIoTest, Crc32IsZlibsAndContinues) {
+  EXPECT_EQ(Crc32("123456789"), 0xCBF43926u);  // the standard check value
+  EXPECT_EQ(Crc32(""), 0u);
+  EXPECT_EQ(Crc32("56789", Crc32("1234")), 0xCBF43926u);
+}
+
 TEST(FileIoTest, MissingFileNamesPath) {
   auto bytes = ReadFileBytes("/nonexistent/dir/x.amc");
   ASSERT_FALSE(bytes.ok());

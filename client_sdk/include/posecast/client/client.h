@@ -105,6 +105,24 @@ struct TakeInfo {
   std::vector<TakeFile> files;
 };
 
+// How DownloadTake goes about a file.
+struct TakeDownloadOptions {
+  // Continue a PATH.part an interrupted download left (the server checks that its last 64 KiB
+  // are the file's; when they are not, the download starts again from the beginning).
+  bool resume = true;
+  // A stream that breaks (UNAVAILABLE: the connection dropped, the server restarted) continues
+  // where it stopped after the client's reconnect backoff, up to this many streams in all.
+  int max_attempts = 8;
+  // Called after every chunk written (bytes in PATH.part so far, the file's size).
+  std::function<void(uint64_t received, uint64_t total)> on_progress;
+};
+// What DownloadTake did.
+struct TakeDownload {
+  uint64_t bytes = 0;       // the file's size
+  uint64_t resumed_at = 0;  // bytes kept from a PATH.part of an earlier download (0: none)
+  int attempts = 0;         // streams it took (1 when nothing broke)
+};
+
 // What DeleteActor removed.
 struct DeletedActor {
   bool was_calibrated = false;
@@ -314,13 +332,18 @@ class Client {
   // Takes, recorded on the server (posecast-server --takes-dir). Start / Stop: the tokens of
   // calibration; List / Download: those of GetSkeleton. `name` empty: ACTOR_YYYYMMDDTHHMMSSZ.
   // StopTake waits until every pose made so far is written. DownloadTake writes one file of an
-  // ended take to `path` (replacing it; streamed into PATH.part and renamed when complete, so a
-  // failed download leaves nothing) and returns its size; FAILED_PRECONDITION while it records.
+  // ended take to `path` (replacing it; streamed into PATH.part and renamed when complete, so
+  // the final name never holds a partial file) and returns its size; FAILED_PRECONDITION while
+  // it records. A download that fails for good (the server's answer, or `max_attempts`
+  // exhausted) keeps PATH.part when it holds something, for the next DownloadTake to resume.
   absl::StatusOr<TakeInfo> StartTake(const std::string& actor, const std::string& name = "");
   absl::StatusOr<TakeInfo> StopTake(const std::string& take);
   absl::StatusOr<std::vector<TakeInfo>> ListTakes(const std::string& actor = "");
   absl::StatusOr<uint64_t> DownloadTake(const std::string& take, const std::string& file,
                                         const std::string& path);
+  absl::StatusOr<TakeDownload> DownloadTake(const std::string& take, const std::string& file,
+                                            const std::string& path,
+                                            const TakeDownloadOptions& options);
   // Removes an ended take from the server (tokens as StopTake); returns what it was.
   absl::StatusOr<TakeInfo> DeleteTake(const std::string& take);
 

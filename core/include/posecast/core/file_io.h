@@ -17,6 +17,9 @@ absl::StatusOr<std::string> ReadFileBytes(const std::string& path);
 // Gunzips `bytes` (one or more concatenated gzip members). `source` names it in errors.
 absl::StatusOr<std::string> Gunzip(std::string_view bytes, std::string_view source);
 
+// CRC-32 (zlib's, the PNG/gzip polynomial) of `bytes`; `crc` continues an earlier value.
+uint32_t Crc32(std::string_view bytes, uint32_t crc = 0);
+
 enum class WriteDurability {
   kAtomic,  // readers see the old file or the new one (temporary file + rename)
   // ... and a power cut does too: the file is fsynced before the rename, its folder after it
