@@ -93,16 +93,17 @@ groups:
       - alert: PosecastTakeLosingPoses
         expr: |
           sum by (job, instance) (increase(posecast_take_poses_dropped_total[5m])) > 0
+          or sum by (job, instance) (increase(posecast_take_sensor_frames_dropped_total[5m])) > 0
           or sum by (job, instance) (increase(posecast_take_write_errors_total[5m])) > 0
         labels:
           severity: critical
         annotations:
           summary: "posecast on {{ $labels.instance }} is losing poses from the takes it records"
           description: >-
-            A take being recorded under --takes-dir dropped poses (its writer fell behind the
-            synthesis) or was cut short by a failed write: the disk is too slow or full. The take's
-            take.json counts the dropped poses and says why it ended; free or move the takes
-            (posecast-takes download, then delete) and record it again.
+            A take being recorded under --takes-dir dropped poses or sensor frames (its writer
+            fell behind) or was cut short by a failed write: the disk is too slow or full. The
+            take's take.json counts what was dropped and says why it ended; free or move the
+            takes (posecast-takes download, then delete) and record it again.
 
       # The tokens file was changed and SIGHUP sent, but the new file did not load: the old tokens
       # (including any being revoked) stay in force until a reload succeeds.

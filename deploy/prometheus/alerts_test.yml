@@ -360,7 +360,7 @@ tests:
         exp_alerts: []
 
   # Takes: instance a drops 3 poses at minute 1 (then nothing), b's takes are fine, c has a
-  # failed write at minute 2. The alert holds while the loss is inside the 5-minute window.
+  # failed write at minute 2, d drops 4 sensor frames at minute 2. The alert holds while the loss is inside the 5-minute window.
   - interval: 5s
     input_series:
       - series: 'posecast_take_poses_dropped_total{job="posecast",instance="a:9464"}'
@@ -375,6 +375,12 @@ tests:
         values: '0x200'
       - series: 'posecast_take_write_errors_total{job="posecast",instance="c:9464"}'
         values: '0x23 1x200'
+      - series: 'posecast_take_sensor_frames_dropped_total{job="posecast",instance="b:9464"}'
+        values: '0x200'
+      - series: 'posecast_take_sensor_frames_dropped_total{job="posecast",instance="d:9464"}'
+        values: '0x23 4x200'
+      - series: 'posecast_take_poses_dropped_total{job="posecast",instance="d:9464"}'
+        values: '0x200'
     alert_rule_test:
       - alertname: PosecastTakeLosingPoses
         eval_time: 30s
@@ -389,10 +395,10 @@ tests:
             exp_annotations:
               summary: "posecast on a:9464 is losing poses from the takes it records"
               description: >-
-                A take being recorded under --takes-dir dropped poses (its writer fell behind the
-                synthesis) or was cut short by a failed write: the disk is too slow or full. The take's
-                take.json counts the dropped poses and says why it ended; free or move the takes
-                (posecast-takes download, then delete) and record it again.
+                A take being recorded under --takes-dir dropped poses or sensor frames (its writer
+                fell behind) or was cut short by a failed write: the disk is too slow or full. The
+                take's take.json counts what was dropped and says why it ended; free or move the
+                takes (posecast-takes download, then delete) and record it again.
       - alertname: PosecastTakeLosingPoses
         eval_time: 2m30s
         exp_alerts:
@@ -403,10 +409,10 @@ tests:
             exp_annotations:
               summary: "posecast on a:9464 is losing poses from the takes it records"
               description: >-
-                A take being recorded under --takes-dir dropped poses (its writer fell behind the
-                synthesis) or was cut short by a failed write: the disk is too slow or full. The take's
-                take.json counts the dropped poses and says why it ended; free or move the takes
-                (posecast-takes download, then delete) and record it again.
+                A take being recorded under --takes-dir dropped poses or sensor frames (its writer
+                fell behind) or was cut short by a failed write: the disk is too slow or full. The
+                take's take.json counts what was dropped and says why it ended; free or move the
+                takes (posecast-takes download, then delete) and record it again.
           - exp_labels:
               severity: critical
               job: posecast
@@ -414,10 +420,21 @@ tests:
             exp_annotations:
               summary: "posecast on c:9464 is losing poses from the takes it records"
               description: >-
-                A take being recorded under --takes-dir dropped poses (its writer fell behind the
-                synthesis) or was cut short by a failed write: the disk is too slow or full. The take's
-                take.json counts the dropped poses and says why it ended; free or move the takes
-                (posecast-takes download, then delete) and record it again.
+                A take being recorded under --takes-dir dropped poses or sensor frames (its writer
+                fell behind) or was cut short by a failed write: the disk is too slow or full. The
+                take's take.json counts what was dropped and says why it ended; free or move the
+                takes (posecast-takes download, then delete) and record it again.
+          - exp_labels:
+              severity: critical
+              job: posecast
+              instance: d:9464
+            exp_annotations:
+              summary: "posecast on d:9464 is losing poses from the takes it records"
+              description: >-
+                A take being recorded under --takes-dir dropped poses or sensor frames (its writer
+                fell behind) or was cut short by a failed write: the disk is too slow or full. The
+                take's take.json counts what was dropped and says why it ended; free or move the
+                takes (posecast-takes download, then delete) and record it again.
       - alertname: PosecastTakeLosingPoses
         eval_time: 15m
         exp_alerts: []

@@ -173,6 +173,12 @@ std::string ServiceMetrics::RenderPrometheus() const {
   Scalar(&out, "posecast_take_poses_dropped_total", "counter",
          "Poses lost from takes because their writer fell too far behind (the disk is slow).",
          static_cast<double>(take_poses_dropped.value()));
+  Scalar(&out, "posecast_take_sensor_frames_written_total", "counter",
+         "Sensor frames written into takes (their sensors.pcrec).",
+         static_cast<double>(take_sensor_frames_written.value()));
+  Scalar(&out, "posecast_take_sensor_frames_dropped_total", "counter",
+         "Sensor frames lost from takes (the writer fell too far behind, or a write failed).",
+         static_cast<double>(take_sensor_frames_dropped.value()));
   Scalar(&out, "posecast_take_write_errors_total", "counter",
          "Takes cut short by a failed write (the disk under --takes-dir is full or failing).",
          static_cast<double>(take_write_errors.value()));

@@ -303,6 +303,7 @@ class TakeRecorder final : public PoseSink {
       if (closing_) return;
       if (inputs_.size() >= max_backlog_) {
         ++info_.sensor_frames_dropped;
+        if (metrics_ != nullptr) metrics_->take_sensor_frames_dropped.Add();
         return;
       }
       inputs_.push_back(ToRecorded(frame, info_.started_unix_ns));
@@ -390,6 +391,8 @@ class TakeRecorder final : public PoseSink {
       if (metrics_ != nullptr) {
         metrics_->take_poses_written.Add(written);
         metrics_->take_poses_dropped.Add(n - written);
+        metrics_->take_sensor_frames_written.Add(inputs_written);
+        metrics_->take_sensor_frames_dropped.Add(inputs - inputs_written);
       }
       {
         std::lock_guard lock(mu_);

@@ -122,6 +122,8 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   EXPECT_EQ(after.recording_take(), "");
   EXPECT_EQ(metrics.take_poses_written.value(), static_cast<uint64_t>(kFrames));
   EXPECT_EQ(metrics.take_poses_dropped.value(), 0u);
+  EXPECT_EQ(metrics.take_sensor_frames_written.value(), static_cast<uint64_t>(kFrames));
+  EXPECT_EQ(metrics.take_sensor_frames_dropped.value(), 0u);
   EXPECT_EQ(metrics.take_write_errors.value(), 0u);
   EXPECT_EQ(stopped->state, TakeState::kComplete);
   EXPECT_EQ(stopped->end_reason, "stopped");
@@ -313,6 +315,8 @@ TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
       agent::ReadRecording(TakeFile("burst", "sensors.pcrec"));
   ASSERT_TRUE(sensors.ok()) << sensors.status();
   EXPECT_EQ(sensors->frames.size(), stopped->sensor_frames);
+  EXPECT_EQ(metrics.take_sensor_frames_written.value(), stopped->sensor_frames);
+  EXPECT_EQ(metrics.take_sensor_frames_dropped.value(), stopped->sensor_frames_dropped);
   EXPECT_EQ(metrics.take_poses_written.value(), stopped->frames);
   EXPECT_EQ(metrics.take_poses_dropped.value(), stopped->dropped);
   absl::StatusOr<Motion> read = ReadBvh(TakeFile("burst", "motion.bvh"));

@@ -83,19 +83,21 @@ enum class Stage : int { kIngest = 0, kQueueWait, kSolve, kFanout, kEndToEnd, kC
 std::string_view StageName(Stage stage);  // "ingest", "queue_wait", "solve", "fanout", "end_to_end"
 
 struct ServiceMetrics {
-  Counter frames_in;                 // accepted sensor frames
-  Counter frames_solved;             // poses synthesised
-  Counter frames_out;                // pose frames written to subscribers
-  Counter frames_dropped;            // superseded in a full actor input queue (newest wins)
-  Counter frames_missed;             // discarded from subscriber queues (slow subscriber)
-  Counter solve_failures;            // synthesiser could not be created or rejected the input
-  Counter calibrations_restored;     // actors given their saved calibration at start-up
-  Counter calibration_state_errors;  // calibration files not restored or not saved
-  Counter token_reloads;             // --tokens file reloaded (SIGHUP)
-  Counter token_reload_failures;     // a reload refused (the previous tokens stay in force)
-  Counter take_poses_written;        // poses written into takes (--takes-dir)
-  Counter take_poses_dropped;        // poses a take's writer fell too far behind to keep
-  Counter take_write_errors;         // takes cut short by a failed write (disk full?)
+  Counter frames_in;                   // accepted sensor frames
+  Counter frames_solved;               // poses synthesised
+  Counter frames_out;                  // pose frames written to subscribers
+  Counter frames_dropped;              // superseded in a full actor input queue (newest wins)
+  Counter frames_missed;               // discarded from subscriber queues (slow subscriber)
+  Counter solve_failures;              // synthesiser could not be created or rejected the input
+  Counter calibrations_restored;       // actors given their saved calibration at start-up
+  Counter calibration_state_errors;    // calibration files not restored or not saved
+  Counter token_reloads;               // --tokens file reloaded (SIGHUP)
+  Counter token_reload_failures;       // a reload refused (the previous tokens stay in force)
+  Counter take_poses_written;          // poses written into takes (--takes-dir)
+  Counter take_poses_dropped;          // poses a take's writer fell too far behind to keep
+  Counter take_write_errors;           // takes cut short by a failed write (disk full?)
+  Counter take_sensor_frames_written;  // accepted sensor frames written into takes' sensors.pcrec
+  Counter take_sensor_frames_dropped;  // ... lost: the writer fell behind or a write failed
   std::array<Counter, static_cast<int>(RejectKind::kCount)> rejects;
   Gauge actors;
   Gauge max_actors;  // --max-actors: beyond it new actors are refused (TOO_MANY_ACTORS)
