@@ -425,16 +425,17 @@ absl::StatusOr<Recording> ReadRecording(const std::string& path) {
   return ParseRecording(*bytes, path);
 }
 
-absl::StatusOr<RecordingRepair> RepairRecording(const std::string& path) {
-  absl::StatusOr<std::string> bytes = ReadFileBytes(path);
-  if (!bytes.ok()) return bytes.status();
+absl::StatusOr<RecordingRepair> RepairRecordingBytes(std::string_view bytes,
+                                                     std::string_view source,
+                                                     std::string* repaired) {
   Recording rec;
   ReadProgress progress;
-  const absl::Status read = Walk(*bytes, path, &rec, &progress);
+  const absl::Status read = Walk(bytes, source, &rec, &progress);
   RecordingRepair repair;
   repair.records = progress.records;
   if (read.ok()) {
     repair.was_complete = true;
+    repaired->assign(bytes);
     return repair;
   }
   if (!progress.header_read) {
@@ -442,9 +443,18 @@ absl::StatusOr<RecordingRepair> RepairRecording(const std::string& path) {
         StrCat(read.message(), "; a recording whose header does not read cannot be repaired"));
   }
   repair.problem = std::string(read.message());
-  repair.bytes_cut = bytes->size() - progress.good_end;
-  std::string repaired = bytes->substr(0, progress.good_end);
-  if (!progress.ended) AppendEndRecord(progress.last_t_ns, progress.records, &repaired);
+  repair.bytes_cut = bytes.size() - progress.good_end;
+  repaired->assign(bytes.substr(0, progress.good_end));
+  if (!progress.ended) AppendEndRecord(progress.last_t_ns, progress.records, repaired);
+  return repair;
+}
+
+absl::StatusOr<RecordingRepair> RepairRecording(const std::string& path) {
+  absl::StatusOr<std::string> bytes = ReadFileBytes(path);
+  if (!bytes.ok()) return bytes.status();
+  std::string repaired;
+  absl::StatusOr<RecordingRepair> repair = RepairRecordingBytes(*bytes, path, &repaired);
+  if (!repair.ok() || repair->was_complete) return repair;
   if (absl::Status s = WriteFileBytes(path, repaired, WriteDurability::kSynced); !s.ok()) return s;
   return repair;
 }

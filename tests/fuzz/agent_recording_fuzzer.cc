@@ -1,6 +1,7 @@
-// Fuzzes the agent's recording reader (posecast::agent::ParseRecording). Each input is tried as
-// is and with every checksum it contains recomputed, so that mutations reach the record and
-// frame decoding instead of stopping at the first CRC mismatch.
+// Fuzzes the agent's recording reader (posecast::agent::ParseRecording) and its repair. Each
+// input is tried as is and with every checksum it contains recomputed, so that mutations reach
+// the record and frame decoding instead of stopping at the first CRC mismatch. Invariant of the
+// repair: whatever it accepts reads afterwards, with the records it says it kept.
 #include <zlib.h>
 
 #include <cstddef>
@@ -47,6 +48,18 @@ std::string Reseal(std::string s) {
 
 void Exercise(const std::string& bytes) {
   absl::StatusOr<posecast::agent::Recording> rec = posecast::agent::ParseRecording(bytes, "<fuzz>");
+  std::string repaired;
+  absl::StatusOr<posecast::agent::RecordingRepair> repair =
+      posecast::agent::RepairRecordingBytes(bytes, "<fuzz>", &repaired);
+  if (repair.ok() != rec.ok() && rec.ok()) __builtin_trap();  // a readable file is repairable
+  if (repair.ok()) {
+    if (repair->was_complete != rec.ok()) __builtin_trap();
+    if (repair->bytes_cut > bytes.size()) __builtin_trap();
+    absl::StatusOr<posecast::agent::Recording> again =
+        posecast::agent::ParseRecording(repaired, "<repaired>");
+    if (!again.ok()) __builtin_trap();
+    if (again->frames.size() + again->chunks.size() != repair->records) __builtin_trap();
+  }
   if (!rec.ok()) {
     if (rec.status().message().empty()) __builtin_trap();
     return;

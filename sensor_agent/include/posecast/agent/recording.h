@@ -141,6 +141,10 @@ struct RecordingRepair {
 // everything after it, is cut off) and writes the end record. A file whose header does not read
 // cannot be repaired (the error names the file). Files that read are left untouched.
 absl::StatusOr<RecordingRepair> RepairRecording(const std::string& path);
+// The same on bytes in memory: `*repaired` gets the repaired file (the input when it read).
+absl::StatusOr<RecordingRepair> RepairRecordingBytes(std::string_view bytes,
+                                                     std::string_view source,
+                                                     std::string* repaired);
 
 }  // namespace posecast::agent
 
