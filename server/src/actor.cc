@@ -130,14 +130,37 @@ void Actor::FillInfo(v1::ActorInfo* info) const {
   info->set_recording_take(recording_take_);
 }
 
-void Actor::SetRecordingTake(const std::string& take) {
+std::shared_ptr<const ActorBody> Actor::BeginRecording(const std::string& take) {
   std::lock_guard lock(body_mu_);
   recording_take_ = take;
+  return body_;
 }
 
-void Actor::ClearRecordingTake(const std::string& take) {
+std::string Actor::recording_take() const {
+  std::lock_guard lock(body_mu_);
+  return recording_take_;
+}
+
+void Actor::EndRecording(const std::string& take) {
   std::lock_guard lock(body_mu_);
   if (recording_take_ == take) recording_take_.clear();
+}
+
+absl::Status Actor::ChangeBody(std::shared_ptr<const ActorBody> body,
+                               const std::function<absl::Status()>& commit) {
+  std::lock_guard lock(body_mu_);
+  if (!recording_take_.empty()) {
+    return absl::FailedPreconditionError(StrCat("actor '", name_, "' is being recorded (take '",
+                                                recording_take_,
+                                                "'); stop the take before changing its "
+                                                "calibration"));
+  }
+  if (commit) {
+    if (absl::Status s = commit(); !s.ok()) return s;
+  }
+  body_ = std::move(body);
+  body_version_.fetch_add(1, std::memory_order_acq_rel);
+  return absl::OkStatus();
 }
 
 void Actor::SetBody(std::shared_ptr<const ActorBody> body) {

@@ -374,6 +374,18 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
         StrCat("actor '", actor_name, "' was deleted; the calibration is not applied")));
     return;
   }
+  // A take holds one skeleton: refuse before solving, keeping the session and its captures for
+  // a Finish once the take is stopped.
+  if (job.apply) {
+    if (const std::string take = actor->recording_take(); !take.empty()) {
+      release(false);
+      job.done(absl::FailedPreconditionError(
+          StrCat("actor '", actor_name, "' is being recorded (take '", take,
+                 "'); stop the take before changing its calibration (the session stays open: "
+                 "finish it again then)")));
+      return;
+    }
+  }
   absl::StatusOr<CalibrationResult> result =
       Calibrate(*engine_->skeleton_model(), observations, CalibrationOptions{});
   if (!result.ok()) {
@@ -384,9 +396,13 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
   FinishOutcome outcome;
   if (job.apply) {
     outcome.applied = true;
-    if (absl::Status saved = engine_->ApplyCalibration(*actor, *result); !saved.ok()) {
-      result->warnings.push_back(StateNotSavedWarning(saved));
+    absl::StatusOr<absl::Status> saved = engine_->ApplyCalibration(*actor, *result);
+    if (!saved.ok()) {  // a take started while it solved
+      release(false);
+      job.done(saved.status());
+      return;
     }
+    if (!saved->ok()) result->warnings.push_back(StateNotSavedWarning(*saved));
     spdlog::info("actor '{}' calibrated (session '{}'): rms {:.2f} mm / {:.3f} deg", actor->name(),
                  job.session_id, result->rms_position_mm, result->rms_orientation_deg);
   }

@@ -168,19 +168,24 @@ absl::Status Engine::CheckFits(const Skeleton& skeleton, std::string_view name) 
   return absl::OkStatus();
 }
 
-absl::Status Engine::ApplyCalibration(Actor& actor, const CalibrationResult& result) {
+absl::StatusOr<absl::Status> Engine::ApplyCalibration(Actor& actor,
+                                                      const CalibrationResult& result) {
   const int64_t calibrated_ns = NowNs();
   absl::StatusOr<std::string> text =
       skeleton_model_
           ? CalibrationFileText(result, *skeleton_model_,
                                 {.actor = actor.name(), .calibrated_unix_ns = calibrated_ns})
           : absl::FailedPreconditionError("no skeleton model");
-  actor.SetBody(MakeBody({.skeleton = result.skeleton,
-                          .layout = result.layout,
-                          .rms_position_mm = result.rms_position_mm,
-                          .rms_orientation_deg = result.rms_orientation_deg,
-                          .info = {}},
-                         calibrated_ns, text.ok() ? *text : std::string()));
+  if (absl::Status changed =
+          actor.ChangeBody(MakeBody({.skeleton = result.skeleton,
+                                     .layout = result.layout,
+                                     .rms_position_mm = result.rms_position_mm,
+                                     .rms_orientation_deg = result.rms_orientation_deg,
+                                     .info = {}},
+                                    calibrated_ns, text.ok() ? *text : std::string()));
+      !changed.ok()) {
+    return changed;
+  }
   return SaveCalibration(actor.name(), text);
 }
 
@@ -202,7 +207,7 @@ absl::StatusOr<Engine::Imported> Engine::ImportCalibration(Actor& actor, std::st
   const bool was_calibrated = actor.body() != nullptr;
   std::shared_ptr<const ActorBody> made =
       MakeBody(std::move(stamped->body), calibrated_ns, stamped->text);
-  actor.SetBody(made);
+  if (absl::Status changed = actor.ChangeBody(made); !changed.ok()) return changed;
   Imported imported{.was_calibrated = was_calibrated,
                     .body = std::move(made),
                     .saved = SaveCalibration(actor.name(), stamped->text),
@@ -274,16 +279,24 @@ absl::Status Engine::SaveCalibration(const std::string& actor,
 
 absl::StatusOr<bool> Engine::ResetCalibration(Actor& actor) {
   if (absl::Status registered = CheckRegistered(actor); !registered.ok()) return registered;
-  if (store_) {
-    if (absl::Status removed = store_->Remove(actor.name()); !removed.ok()) {
-      metrics_->calibration_state_errors.Add();
-      spdlog::error("actor '{}': calibration not reset: {}", actor.name(),
-                    std::string(removed.message()));
-      return removed;
-    }
-  }
   const bool was_calibrated = actor.body() != nullptr;
-  actor.SetBody(nullptr);
+  // The state file goes first (inside ChangeBody, so that a take cannot start in between):
+  // when it cannot be removed nothing changes.
+  if (absl::Status changed = actor.ChangeBody(nullptr,
+                                              [&]() -> absl::Status {
+                                                if (!store_) return absl::OkStatus();
+                                                absl::Status removed = store_->Remove(actor.name());
+                                                if (!removed.ok()) {
+                                                  metrics_->calibration_state_errors.Add();
+                                                  spdlog::error(
+                                                      "actor '{}': calibration not reset: {}",
+                                                      actor.name(), std::string(removed.message()));
+                                                }
+                                                return removed;
+                                              });
+      !changed.ok()) {
+    return changed;
+  }
   spdlog::info("actor '{}': calibration reset{}", actor.name(),
                was_calibrated ? "" : " (it had none)");
   return was_calibrated;

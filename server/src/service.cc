@@ -1181,10 +1181,7 @@ grpc::ServerUnaryReactor* PoseCastService::StartTake(grpc::CallbackServerContext
     return Refuse(context, grpc::Status(grpc::StatusCode::NOT_FOUND,
                                         StrCat("no actor named '", request->actor(), "'")));
   }
-  std::shared_ptr<const ActorBody> body = actor->body();
-  absl::StatusOr<TakeInfo> started =
-      takes_->Start(actor, body ? body->skeleton : engine_->skeleton(),
-                    body ? body->file_text : std::string(), request->name());
+  absl::StatusOr<TakeInfo> started = takes_->Start(actor, engine_->skeleton(), request->name());
   if (!started.ok()) return Refuse(context, ToGrpc(started.status()));
   FillTake(*started, response);
   return Refuse(context, grpc::Status::OK);

@@ -232,7 +232,6 @@ class TakeRecorder final : public PoseSink {
     if (absl::Status s = SaveInfo(); !s.ok()) return s;
     if (metrics_ != nullptr) metrics_->takes_recording.Add(1);
     thread_ = std::thread([this] { Run(); });
-    actor_->SetRecordingTake(info_.take);
     // The tap first: every pose recorded from here on has its frame in sensors.pcrec (unless a
     // frame queued before the take started is synthesised after it).
     actor_->AddTap(tap_);
@@ -417,7 +416,7 @@ class TakeRecorder final : public PoseSink {
       reason = close_reason_;
       info_.frame_time_s = FrameTime(info_.frames, first_capture_ns_, last_capture_ns_);
     }
-    actor_->ClearRecordingTake(info_.take);
+    actor_->EndRecording(info_.take);
     absl::Status patched =
         PatchHeader(bvh_, frames_at_, time_at_, info_.frames, info_.frame_time_s);
     if (patched.ok() && (std::fflush(csv_) != 0 || ::fsync(fileno(csv_)) != 0)) {
@@ -584,9 +583,7 @@ absl::StatusOr<TakeInfo> TakeStore::ReadInfo(const std::string& take) const {
 }
 
 absl::StatusOr<TakeInfo> TakeStore::Start(const std::shared_ptr<Actor>& actor,
-                                          const Skeleton& skeleton,
-                                          const std::string& calibration_json,
-                                          const std::string& name) {
+                                          const Skeleton& uncalibrated, const std::string& name) {
   std::lock_guard lock(mu_);
   for (auto it = running_.begin(); it != running_.end();) {
     if (it->second->ended()) {  // ended by itself (its actor was deleted): let it go
@@ -621,14 +618,18 @@ absl::StatusOr<TakeInfo> TakeStore::Start(const std::shared_ptr<Actor>& actor,
   if (!fs::create_directory(folder, ec)) {
     return absl::InternalError(StrCat("cannot create ", folder.string(), ": ", ec.message()));
   }
+  // From here the actor's body cannot change until the take ends: the BVH is on this one.
+  const std::shared_ptr<const ActorBody> body = actor->BeginRecording(take);
   TakeInfo info;
   info.take = take;
   info.actor = actor->name();
   info.started_unix_ns = NowUnixNs();
-  info.calibrated = !calibration_json.empty();
-  auto recorder = std::make_unique<TakeRecorder>(folder.string(), info, skeleton, actor, options_);
-  if (absl::Status s = recorder->Begin(calibration_json); !s.ok()) {
+  info.calibrated = body != nullptr;
+  auto recorder = std::make_unique<TakeRecorder>(
+      folder.string(), info, body ? body->skeleton : uncalibrated, actor, options_);
+  if (absl::Status s = recorder->Begin(body ? body->file_text : std::string()); !s.ok()) {
     recorder.reset();
+    actor->EndRecording(take);
     fs::remove_all(folder, ec);
     return s;
   }

@@ -439,6 +439,21 @@ TEST(CalibrationStateTest, ATakeOfACalibratedActorIsOnItsCalibratedSkeleton) {
     ASSERT_TRUE(stub->StartTake(&context, request, &started).ok());
     EXPECT_TRUE(started.calibrated());
   }
+  // While it records, gwen's calibration cannot change: the take holds one skeleton.
+  const grpc::Status refused_import = Import(stub.get(), "gwen", made->text, &imported);
+  EXPECT_EQ(refused_import.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(refused_import.error_message(),
+              HasSubstr("actor 'gwen' is being recorded (take 'gwen-1'); stop the take before "
+                        "changing its calibration"));
+  const auto reset = [&] {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::ResetCalibrationRequest request;
+    request.set_actor("gwen");
+    v1::ResetCalibrationResponse response;
+    return stub->ResetCalibration(&context, request, &response);
+  };
+  EXPECT_EQ(reset().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
   absl::StatusOr<double> femur =
       SynthesisedFemurLength(stub.get(), "gwen", made->stream.frames, 1, kFramePeriod);
   ASSERT_TRUE(femur.ok()) << femur.status();
@@ -463,6 +478,8 @@ TEST(CalibrationStateTest, ATakeOfACalibratedActorIsOnItsCalibratedSkeleton) {
   v1::SkeletonInfo reference;
   ASSERT_TRUE(GetSkeletonInfo(stub.get(), "", &reference).ok());
   EXPECT_GT(std::abs(*femur - JointLengths(reference).at("lfemur")), 1e-3);
+  // The take has ended: the calibration may change again.
+  EXPECT_TRUE(reset().ok());
 }
 
 TEST(CalibrationStateTest, RefusesAStateDirectoryItCannotCreate) {

@@ -3,7 +3,8 @@
 // subscriber that attaches to the actor after the deletion is ended at once; an import or a
 // reset through a handle taken before the deletion, or a calibration session opened on it, is
 // refused instead of resurrecting the actor's state file; the name then makes a new,
-// uncalibrated actor.
+// uncalibrated actor. And a take holds one skeleton: while one records, no calibration path
+// (apply, import, reset) changes the actor's body or its state file.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -13,6 +14,7 @@
 
 #include "posecast/server/calibration_sessions.h"
 #include "posecast/server/engine.h"
+#include "posecast/server/takes.h"
 #include "posecast/synth/calibration_file.h"
 #include "posecast/synth/skeleton_model.h"
 #include "tests/server/calibration_test_util.h"
@@ -145,6 +147,66 @@ TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheAct
   EXPECT_EQ(engine.ImportCalibration(**ann, made->text).status().code(),
             absl::StatusCode::kNotFound);
   EXPECT_EQ((*again)->body(), nullptr);
+  engine.Stop();
+}
+
+TEST(EngineTakeTest, NoCalibrationChangesTheBodyOfAnActorBeingRecorded) {
+  TempDir dir;
+  absl::StatusOr<OfflineCalibration> made;
+  server::EngineOptions options = CalibratedSetup(dir, "ann", 3, &made);
+  ASSERT_TRUE(made.ok());
+  server::ServiceMetrics metrics;
+  Engine engine(options, &metrics);
+  ASSERT_TRUE(engine.Load("").ok());
+  absl::StatusOr<std::shared_ptr<Actor>> ann = engine.GetOrCreateActor("ann");
+  ASSERT_TRUE(ann.ok());
+  ASSERT_TRUE(engine.ImportCalibration(**ann, made->text).ok());
+  const std::string file = dir.File("state") + "/calibrations/ann.json";
+  const std::string text = ReadFile(file);
+  const std::shared_ptr<const server::ActorBody> body = (*ann)->body();
+  absl::StatusOr<std::unique_ptr<server::TakeStore>> takes =
+      server::TakeStore::Open(dir.File("takes"));
+  ASSERT_TRUE(takes.ok()) << takes.status();
+  absl::StatusOr<server::TakeInfo> started = (*takes)->Start(*ann, engine.skeleton(), "t1");
+  ASSERT_TRUE(started.ok()) << started.status();
+  EXPECT_TRUE(started->calibrated);
+  EXPECT_EQ(ReadFile(dir.File("takes") + "/t1/calibration.json"), body->file_text);
+
+  const absl::Status refused = absl::FailedPreconditionError(
+      "actor 'ann' is being recorded (take 't1'); stop the take before changing its calibration");
+  EXPECT_EQ(engine.ImportCalibration(**ann, made->text).status(), refused);
+  EXPECT_EQ(engine.ResetCalibration(**ann).status(), refused);
+  {
+    server::CalibrationSessions sessions(&engine);
+    absl::StatusOr<server::CalibrationSessions::Started> session = sessions.Start(*ann);
+    ASSERT_TRUE(session.ok()) << session.status();
+    const auto finish = [&] {
+      std::promise<absl::Status> finished;
+      sessions.Finish(session->session_id, /*apply=*/true,
+                      [&](absl::StatusOr<server::FinishOutcome> outcome) {
+                        finished.set_value(outcome.status());
+                      });
+      return finished.get_future().get();
+    };
+    const absl::Status finished = finish();
+    EXPECT_EQ(finished.code(), absl::StatusCode::kFailedPrecondition);
+    EXPECT_THAT(std::string(finished.message()),
+                HasSubstr("is being recorded (take 't1'); stop the take before changing its "
+                          "calibration (the session stays open: finish it again then)"));
+    // The session is still there: after the take it is solved (and refused for its missing
+    // poses, none having been captured).
+    ASSERT_TRUE((*takes)->Stop("t1").ok());
+    const absl::Status again = finish();
+    EXPECT_NE(again.code(), absl::StatusCode::kNotFound) << again;
+    EXPECT_THAT(std::string(again.message()), ::testing::Not(HasSubstr("being recorded")));
+  }
+  EXPECT_EQ((*ann)->body(), body);
+  EXPECT_EQ(ReadFile(file), text);
+  // The take has ended: the calibration may change again.
+  absl::StatusOr<bool> reset = engine.ResetCalibration(**ann);
+  ASSERT_TRUE(reset.ok()) << reset.status();
+  EXPECT_TRUE(*reset);
+  EXPECT_FALSE(std::filesystem::exists(file));
   engine.Stop();
 }
 

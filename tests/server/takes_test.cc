@@ -97,7 +97,7 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   absl::StatusOr<std::unique_ptr<TakeStore>> store = TakeStore::Open(dir_.File("takes"), options);
   ASSERT_TRUE(store.ok()) << store.status();
   auto actor = std::make_shared<Actor>("ann", kStartNs);
-  absl::StatusOr<TakeInfo> started = (*store)->Start(actor, walk_.skeleton, "", "walk-1");
+  absl::StatusOr<TakeInfo> started = (*store)->Start(actor, walk_.skeleton, "walk-1");
   ASSERT_TRUE(started.ok()) << started.status();
   EXPECT_EQ(started->take, "walk-1");
   EXPECT_EQ(started->actor, "ann");
@@ -217,17 +217,17 @@ TEST_F(TakeStoreTest, RefusalsNameWhatIsWrong) {
   auto bob = std::make_shared<Actor>("bob", kStartNs);
   for (const std::string& bad :
        std::vector<std::string>{"../escape", ".hidden", "a b", std::string(65, 'x')}) {
-    absl::Status s = (*store)->Start(ann, walk_.skeleton, "", bad).status();
+    absl::Status s = (*store)->Start(ann, walk_.skeleton, bad).status();
     EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << bad;
     EXPECT_THAT(std::string(s.message()), HasSubstr("characters from [A-Za-z0-9_.-]"));
   }
-  absl::StatusOr<TakeInfo> first = (*store)->Start(ann, walk_.skeleton, "", "");
+  absl::StatusOr<TakeInfo> first = (*store)->Start(ann, walk_.skeleton, "");
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_THAT(first->take, ::testing::MatchesRegex("ann_[0-9]{8}T[0-9]{6}Z"));
-  EXPECT_EQ((*store)->Start(ann, walk_.skeleton, "", "other").status(),
+  EXPECT_EQ((*store)->Start(ann, walk_.skeleton, "other").status(),
             absl::AlreadyExistsError("actor 'ann' is being recorded already (take '" + first->take +
                                      "')"));
-  EXPECT_EQ((*store)->Start(bob, walk_.skeleton, "", first->take).status(),
+  EXPECT_EQ((*store)->Start(bob, walk_.skeleton, first->take).status(),
             absl::AlreadyExistsError("take '" + first->take + "' exists already"));
   EXPECT_EQ((*store)->FilePath(first->take, "motion.bvh").status(),
             absl::FailedPreconditionError("take '" + first->take +
@@ -243,7 +243,7 @@ TEST_F(TakeStoreTest, RefusalsNameWhatIsWrong) {
   EXPECT_EQ((*store)->Stop("../takes").status(), absl::NotFoundError("no take named '../takes'"));
   EXPECT_EQ((*store)->Get("nope").status(), absl::NotFoundError("no take named 'nope'"));
   // A second take of the same actor is fine once the first has ended.
-  EXPECT_TRUE((*store)->Start(ann, walk_.skeleton, "", "second").ok());
+  EXPECT_TRUE((*store)->Start(ann, walk_.skeleton, "second").ok());
   // Deleting: refused while recording, then the folder goes.
   EXPECT_EQ((*store)->Delete("second").status(),
             absl::FailedPreconditionError("take 'second' is still recording; stop it first"));
@@ -266,7 +266,24 @@ TEST_F(TakeStoreTest, ADeletedActorOrAShutdownEndsTheTakeAndTheCalibrationIsKept
   auto store = TakeStore::Open(dir_.File("takes"));
   ASSERT_TRUE(store.ok());
   auto ann = std::make_shared<Actor>("ann", kStartNs);
-  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "{\"calibration\": 1}\n", "cal").ok());
+  auto body = std::make_shared<ActorBody>();
+  body->skeleton = walk_.skeleton;
+  body->file_text = "{\"calibration\": 1}\n";
+  ann->SetBody(body);
+  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "cal").ok());
+  // While it records, the actor's body stays the one the take is on.
+  EXPECT_EQ(ann->ChangeBody(nullptr),
+            absl::FailedPreconditionError("actor 'ann' is being recorded (take 'cal'); stop the "
+                                          "take before changing its calibration"));
+  bool committed = false;
+  EXPECT_FALSE(ann->ChangeBody(nullptr,
+                               [&] {
+                                 committed = true;
+                                 return absl::OkStatus();
+                               })
+                   .ok());
+  EXPECT_FALSE(committed);
+  EXPECT_EQ(ann->body(), body);
   for (int f = 0; f < 20; ++f) ann->Deliver(FrameOf(walk_, f));
   EXPECT_EQ(ann->Close(absl::NotFoundError("actor 'ann' was deleted")), 0);  // no subscription
   // The take ends by itself; Stop then reports it.
@@ -283,9 +300,11 @@ TEST_F(TakeStoreTest, ADeletedActorOrAShutdownEndsTheTakeAndTheCalibrationIsKept
   EXPECT_TRUE(ended->calibrated);
   EXPECT_EQ(ReadFile(TakeFile("cal", "calibration.json")), "{\"calibration\": 1}\n");
   EXPECT_EQ((*store)->Stop("cal")->end_reason, "actor 'ann' was deleted");
+  EXPECT_TRUE(ann->ChangeBody(nullptr).ok());  // the take has ended
+  EXPECT_EQ(ann->body(), nullptr);
   // A new actor of that name can be recorded.
   auto ann2 = std::make_shared<Actor>("ann", kStartNs);
-  ASSERT_TRUE((*store)->Start(ann2, walk_.skeleton, "", "after").ok());
+  ASSERT_TRUE((*store)->Start(ann2, walk_.skeleton, "after").ok());
   for (int f = 0; f < 5; ++f) ann2->Deliver(FrameOf(walk_, f));
   store->reset();  // the server shuts down
   EXPECT_EQ(ann2->num_subscribers(), 0);
@@ -303,7 +322,7 @@ TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
   auto store = TakeStore::Open(dir_.File("takes"), options);
   ASSERT_TRUE(store.ok());
   auto ann = std::make_shared<Actor>("ann", kStartNs);
-  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "", "burst").ok());
+  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "burst").ok());
   constexpr int kFrames = 3000;
   Feed(*ann, walk_, 0, kFrames);
   absl::StatusOr<TakeInfo> stopped = (*store)->Stop("burst");
@@ -336,7 +355,7 @@ TEST_F(TakeStoreTest, AFailedWriteCutsTheTakeShortButKeepsItReadable) {
   auto store = TakeStore::Open(dir_.File("takes"), options);
   ASSERT_TRUE(store.ok());
   auto ann = std::make_shared<Actor>("ann", kStartNs);
-  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "", "full").ok());
+  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "full").ok());
   Feed(*ann, walk_, 0, 10);
   for (int i = 0;
        i < 500 && ((*store)->Get("full")->frames < 10 || (*store)->Get("full")->sensor_frames < 10);
@@ -381,7 +400,7 @@ TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
     auto store = TakeStore::Open(dir_.File("takes"));
     ASSERT_TRUE(store.ok());
     auto ann = std::make_shared<Actor>("ann", kStartNs);
-    ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "", "crash").ok());
+    ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "crash").ok());
     Feed(*ann, walk_, 0, 12);
     ASSERT_TRUE((*store)->Stop("crash").ok());
   }

@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -149,13 +150,24 @@ class Actor {
 
   void FillInfo(v1::ActorInfo* info) const;
 
-  // The take being recorded of this actor (ActorInfo.recording_take); Clear only clears `take`.
-  void SetRecordingTake(const std::string& take);
-  void ClearRecordingTake(const std::string& take);
+  // The take being recorded of this actor (ActorInfo.recording_take). A take holds one
+  // skeleton, so while it records the body cannot change: BeginRecording marks the actor and
+  // returns its body in one step (what the take's BVH is on), ChangeBody refuses, and
+  // EndRecording (which only clears `take`) lets it change again.
+  std::shared_ptr<const ActorBody> BeginRecording(const std::string& take);
+  void EndRecording(const std::string& take);
+  std::string recording_take() const;  // "" when none
 
   // The calibrated body (null: the database skeleton and the default layout). body_version()
-  // changes with every SetBody, so the worker knows to rebuild the synthesiser.
+  // changes with every change, so the worker knows to rebuild the synthesiser. SetBody is for
+  // an actor nobody records yet (restoring the state at start-up); every other change goes
+  // through ChangeBody: FAILED_PRECONDITION while a take records ("actor 'ann' is being
+  // recorded (take 'walk-1'); stop the take before changing its calibration"), else `commit`
+  // (may be empty: e.g. removing the state file) runs, and only when it succeeds the body
+  // changes — all under the body lock, so no take starts in between.
   void SetBody(std::shared_ptr<const ActorBody> body);
+  absl::Status ChangeBody(std::shared_ptr<const ActorBody> body,
+                          const std::function<absl::Status()>& commit = {});
   std::shared_ptr<const ActorBody> body() const;
   uint64_t body_version() const { return body_version_.load(std::memory_order_acquire); }
 

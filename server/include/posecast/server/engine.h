@@ -89,9 +89,11 @@ class Engine {
   const std::string& skeleton_model_error() const { return skeleton_model_error_; }
 
   // Makes the result the actor's body (from its next frame) and keeps it in the state directory
-  // when there is one; the status is the save's (counted in
+  // when there is one; the value is the save's status (counted in
   // posecast_calibration_state_errors_total and logged when it fails; the body is set anyway).
-  absl::Status ApplyCalibration(Actor& actor, const CalibrationResult& result);
+  // While a take records the actor nothing changes: FAILED_PRECONDITION (Actor::ChangeBody), as
+  // for ImportCalibration and ResetCalibration.
+  absl::StatusOr<absl::Status> ApplyCalibration(Actor& actor, const CalibrationResult& result);
   // Makes a calibration file (posecast-db calibrate --json, or ExportCalibration's) the actor's
   // body, stamped with the actor and now, and keeps it in the state directory like
   // ApplyCalibration. INVALID_ARGUMENT naming the field for a file that cannot be read,

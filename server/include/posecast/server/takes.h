@@ -80,10 +80,11 @@ class TakeStore {
 
   const std::string& directory() const { return dir_; }
 
-  // Starts recording `actor` on `skeleton` (the actor's current one); `calibration_json` is the
-  // actor's calibration file ("" when uncalibrated). `name` empty: ACTOR_YYYYMMDDTHHMMSSZ.
-  absl::StatusOr<TakeInfo> Start(const std::shared_ptr<Actor>& actor, const Skeleton& skeleton,
-                                 const std::string& calibration_json, const std::string& name);
+  // Starts recording `actor` on its calibrated skeleton (and keeps its calibration file), or on
+  // `uncalibrated` (the database's) when it has none; its body cannot change until the take
+  // ends (Actor::ChangeBody). `name` empty: ACTOR_YYYYMMDDTHHMMSSZ.
+  absl::StatusOr<TakeInfo> Start(const std::shared_ptr<Actor>& actor, const Skeleton& uncalibrated,
+                                 const std::string& name);
   // Waits until every pose queued so far is written, then ends the take. Idempotent: an ended
   // take returns its info.
   absl::StatusOr<TakeInfo> Stop(const std::string& take);
