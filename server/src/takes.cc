@@ -167,6 +167,7 @@ class TakeRecorder final : public PoseSink {
         actor_(std::move(actor)),
         max_backlog_(options.max_backlog),
         metrics_(options.metrics),
+        started_unix_ns_(info_.started_unix_ns),
         tap_(std::make_shared<Tap>(this)) {
     // Both ends of the frame queue hold max_backlog frames, so queueing never allocates.
     inputs_.reserve(max_backlog_);
@@ -240,17 +241,7 @@ class TakeRecorder final : public PoseSink {
   }
 
   void Offer(const std::shared_ptr<const SolvedFrame>& frame) override {
-    {
-      std::lock_guard lock(mu_);
-      if (closing_) return;
-      if (queue_.size() >= max_backlog_) {
-        ++info_.dropped;
-        if (metrics_ != nullptr) metrics_->take_poses_dropped.Add();
-        return;
-      }
-      queue_.push_back(frame);
-    }
-    cv_.notify_one();
+    Enqueue(queue_, frame, &TakeInfo::dropped, &ServiceMetrics::take_poses_dropped);
   }
 
   // The actor was deleted (or the server drains): write what is queued and end.
@@ -297,15 +288,24 @@ class TakeRecorder final : public PoseSink {
   };
 
   void OfferInput(const PendingFrame& frame) {
+    Enqueue(inputs_, ToRecorded(frame, started_unix_ns_), &TakeInfo::sensor_frames_dropped,
+            &ServiceMetrics::take_sensor_frames_dropped);
+  }
+
+  // Queues `item` for the writer unless the take is closing; beyond max_backlog_ it is dropped
+  // and counted (in `dropped` of the take's info and in `counter`). Never blocks on I/O.
+  template <typename Queue, typename Item>
+  void Enqueue(Queue& queue, const Item& item, uint64_t TakeInfo::*dropped,
+               Counter ServiceMetrics::*counter) {
     {
       std::lock_guard lock(mu_);
       if (closing_) return;
-      if (inputs_.size() >= max_backlog_) {
-        ++info_.sensor_frames_dropped;
-        if (metrics_ != nullptr) metrics_->take_sensor_frames_dropped.Add();
+      if (queue.size() >= max_backlog_) {
+        ++(info_.*dropped);
+        if (metrics_ != nullptr) (metrics_->*counter).Add();
         return;
       }
-      inputs_.push_back(ToRecorded(frame, info_.started_unix_ns));
+      queue.push_back(item);
     }
     cv_.notify_one();
   }
@@ -473,6 +473,7 @@ class TakeRecorder final : public PoseSink {
   std::shared_ptr<Actor> actor_;
   const size_t max_backlog_;
   ServiceMetrics* const metrics_;
+  const int64_t started_unix_ns_;
   const std::shared_ptr<Tap> tap_;
   std::thread thread_;
 };

@@ -59,73 +59,89 @@ server::EngineOptions CalibratedSetup(const TempDir& dir, const std::string& act
   return options;
 }
 
-TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheActor) {
-  TempDir dir;
-  absl::StatusOr<OfflineCalibration> made;
-  server::EngineOptions options = CalibratedSetup(dir, "ann", 3, &made);
-  ASSERT_TRUE(made.ok());
-  server::ServiceMetrics metrics;
-  Engine engine(options, &metrics);
-  ASSERT_TRUE(engine.Load("").ok());
-  absl::StatusOr<std::shared_ptr<Actor>> ann = engine.GetOrCreateActor("ann");
-  ASSERT_TRUE(ann.ok());
-  ASSERT_TRUE(engine.ImportCalibration(**ann, made->text).ok());
-  const std::string file = dir.File("state") + "/calibrations/ann.json";
-  ASSERT_TRUE(std::filesystem::exists(file));
+// An engine with a state directory whose actor "ann" is calibrated (its state file written).
+class CalibratedEngineTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    options_ = CalibratedSetup(dir_, "ann", 3, &made_);
+    ASSERT_TRUE(made_.ok());
+    engine_ = std::make_unique<Engine>(options_, &metrics_);
+    ASSERT_TRUE(engine_->Load("").ok());
+    absl::StatusOr<std::shared_ptr<Actor>> ann = engine_->GetOrCreateActor("ann");
+    ASSERT_TRUE(ann.ok()) << ann.status();
+    ann_ = *ann;
+    ASSERT_TRUE(engine_->ImportCalibration(*ann_, made_->text).ok());
+    ASSERT_TRUE(std::filesystem::exists(file_));
+  }
+  void TearDown() override {
+    if (engine_) engine_->Stop();
+  }
+
+  TempDir dir_;
+  absl::StatusOr<OfflineCalibration> made_;
+  server::EngineOptions options_;
+  server::ServiceMetrics metrics_;
+  std::unique_ptr<Engine> engine_;
+  std::shared_ptr<Actor> ann_;
+  const std::string file_ = dir_.File("state") + "/calibrations/ann.json";
+};
+
+TEST_F(CalibratedEngineTest, ARefusedDeletionChangesNothingAndAStaleHandleCannotResurrectIt) {
+  ASSERT_TRUE(std::filesystem::exists(file_));
 
   // An open publisher: refused.
-  (*ann)->AddPublisher(1);
-  absl::StatusOr<Engine::Deleted> deleted = engine.DeleteActor("ann");
+  ann_->AddPublisher(1);
+  absl::StatusOr<Engine::Deleted> deleted = engine_->DeleteActor("ann");
   EXPECT_EQ(deleted.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(std::string(deleted.status().message()), HasSubstr("has 1 Publish stream(s) open"));
-  (*ann)->AddPublisher(-1);
-  EXPECT_EQ(engine.FindActor("ann"), *ann);
-  EXPECT_TRUE(std::filesystem::exists(file));
+  ann_->AddPublisher(-1);
+  EXPECT_EQ(engine_->FindActor("ann"), ann_);
+  EXPECT_TRUE(std::filesystem::exists(file_));
 
   // The state file cannot be removed (a non-empty folder in its place): refused, still there.
-  const std::string text = ReadFile(file);
-  std::filesystem::remove(file);
-  std::filesystem::create_directories(file + "/in-the-way");
-  deleted = engine.DeleteActor("ann");
+  const std::string text = ReadFile(file_);
+  std::filesystem::remove(file_);
+  std::filesystem::create_directories(file_ + "/in-the-way");
+  deleted = engine_->DeleteActor("ann");
   EXPECT_FALSE(deleted.ok());
   EXPECT_THAT(std::string(deleted.status().message()), StartsWith("actor 'ann' not deleted: "));
-  EXPECT_EQ(engine.FindActor("ann"), *ann);
-  EXPECT_NE((*ann)->body(), nullptr);
-  EXPECT_EQ(metrics.actors.value(), 1);
-  std::filesystem::remove_all(file);
-  WriteFile(file, text);
+  EXPECT_EQ(engine_->FindActor("ann"), ann_);
+  EXPECT_NE(ann_->body(), nullptr);
+  EXPECT_EQ(metrics_.actors.value(), 1);
+  std::filesystem::remove_all(file_);
+  WriteFile(file_, text);
 
   // Deleted: the subscriber attached before is drained with the reason, and so is one that
   // attaches through the old handle afterwards.
   RecordingSink before, after;
-  (*ann)->AddSubscriber(&before);
-  deleted = engine.DeleteActor("ann");
+  ann_->AddSubscriber(&before);
+  deleted = engine_->DeleteActor("ann");
   ASSERT_TRUE(deleted.ok()) << deleted.status();
   EXPECT_TRUE(deleted->was_calibrated);
   EXPECT_EQ(deleted->subscribers_ended, 1);
   EXPECT_EQ(deleted->calibration_json, text);
   EXPECT_EQ(before.drains, 1);
   EXPECT_EQ(before.last, absl::NotFoundError("actor 'ann' was deleted"));
-  (*ann)->AddSubscriber(&after);
+  ann_->AddSubscriber(&after);
   EXPECT_EQ(after.drains, 1);
   EXPECT_EQ(after.last, absl::NotFoundError("actor 'ann' was deleted"));
-  (*ann)->RemoveSubscriber(&before);
-  (*ann)->RemoveSubscriber(&after);
-  EXPECT_EQ(engine.FindActor("ann"), nullptr);
-  EXPECT_FALSE(std::filesystem::exists(file));
-  EXPECT_EQ(metrics.actors.value(), 0);
-  const std::shared_ptr<const server::ActorBody> made_body = (*ann)->body();
+  ann_->RemoveSubscriber(&before);
+  ann_->RemoveSubscriber(&after);
+  EXPECT_EQ(engine_->FindActor("ann"), nullptr);
+  EXPECT_FALSE(std::filesystem::exists(file_));
+  EXPECT_EQ(metrics_.actors.value(), 0);
+  const std::shared_ptr<const server::ActorBody> made_body = ann_->body();
 
   // The old handle can neither be calibrated nor reset: no state file comes back.
-  absl::StatusOr<Engine::Imported> imported = engine.ImportCalibration(**ann, made->text);
+  absl::StatusOr<Engine::Imported> imported = engine_->ImportCalibration(*ann_, made_->text);
   EXPECT_EQ(imported.status(), absl::NotFoundError("actor 'ann' was deleted"));
-  EXPECT_EQ(engine.ResetCalibration(**ann).status(),
+  EXPECT_EQ(engine_->ResetCalibration(*ann_).status(),
             absl::NotFoundError("actor 'ann' was deleted"));
-  EXPECT_FALSE(std::filesystem::exists(file));
+  EXPECT_FALSE(std::filesystem::exists(file_));
   // Nor can a calibration session opened on it as it was being deleted apply its result.
   {
-    server::CalibrationSessions sessions(&engine);
-    absl::StatusOr<server::CalibrationSessions::Started> started = sessions.Start(*ann);
+    server::CalibrationSessions sessions(engine_.get());
+    absl::StatusOr<server::CalibrationSessions::Started> started = sessions.Start(ann_);
     ASSERT_TRUE(started.ok()) << started.status();
     std::promise<absl::Status> finished;
     sessions.Finish(started->session_id, /*apply=*/true,
@@ -136,49 +152,37 @@ TEST(EngineDeleteTest, RefusalsChangeNothingAndAStaleHandleCannotResurrectTheAct
         finished.get_future().get(),
         absl::FailedPreconditionError("actor 'ann' was deleted; the calibration is not applied"));
   }
-  EXPECT_EQ((*ann)->body(), made_body);
-  EXPECT_FALSE(std::filesystem::exists(file));
+  EXPECT_EQ(ann_->body(), made_body);
+  EXPECT_FALSE(std::filesystem::exists(file_));
 
   // The name makes a new actor, uncalibrated, which the old handle is not.
-  absl::StatusOr<std::shared_ptr<Actor>> again = engine.GetOrCreateActor("ann");
+  absl::StatusOr<std::shared_ptr<Actor>> again = engine_->GetOrCreateActor("ann");
   ASSERT_TRUE(again.ok());
-  EXPECT_NE(*again, *ann);
+  EXPECT_NE(*again, ann_);
   EXPECT_EQ((*again)->body(), nullptr);
-  EXPECT_EQ(engine.ImportCalibration(**ann, made->text).status().code(),
+  EXPECT_EQ(engine_->ImportCalibration(*ann_, made_->text).status().code(),
             absl::StatusCode::kNotFound);
   EXPECT_EQ((*again)->body(), nullptr);
-  engine.Stop();
 }
 
-TEST(EngineTakeTest, NoCalibrationChangesTheBodyOfAnActorBeingRecorded) {
-  TempDir dir;
-  absl::StatusOr<OfflineCalibration> made;
-  server::EngineOptions options = CalibratedSetup(dir, "ann", 3, &made);
-  ASSERT_TRUE(made.ok());
-  server::ServiceMetrics metrics;
-  Engine engine(options, &metrics);
-  ASSERT_TRUE(engine.Load("").ok());
-  absl::StatusOr<std::shared_ptr<Actor>> ann = engine.GetOrCreateActor("ann");
-  ASSERT_TRUE(ann.ok());
-  ASSERT_TRUE(engine.ImportCalibration(**ann, made->text).ok());
-  const std::string file = dir.File("state") + "/calibrations/ann.json";
-  const std::string text = ReadFile(file);
-  const std::shared_ptr<const server::ActorBody> body = (*ann)->body();
+TEST_F(CalibratedEngineTest, NoCalibrationChangesTheBodyOfAnActorBeingRecorded) {
+  const std::string text = ReadFile(file_);
+  const std::shared_ptr<const server::ActorBody> body = ann_->body();
   absl::StatusOr<std::unique_ptr<server::TakeStore>> takes =
-      server::TakeStore::Open(dir.File("takes"));
+      server::TakeStore::Open(dir_.File("takes"));
   ASSERT_TRUE(takes.ok()) << takes.status();
-  absl::StatusOr<server::TakeInfo> started = (*takes)->Start(*ann, engine.skeleton(), "t1");
+  absl::StatusOr<server::TakeInfo> started = (*takes)->Start(ann_, engine_->skeleton(), "t1");
   ASSERT_TRUE(started.ok()) << started.status();
   EXPECT_TRUE(started->calibrated);
-  EXPECT_EQ(ReadFile(dir.File("takes") + "/t1/calibration.json"), body->file_text);
+  EXPECT_EQ(ReadFile(dir_.File("takes") + "/t1/calibration.json"), body->file_text);
 
   const absl::Status refused = absl::FailedPreconditionError(
       "actor 'ann' is being recorded (take 't1'); stop the take before changing its calibration");
-  EXPECT_EQ(engine.ImportCalibration(**ann, made->text).status(), refused);
-  EXPECT_EQ(engine.ResetCalibration(**ann).status(), refused);
+  EXPECT_EQ(engine_->ImportCalibration(*ann_, made_->text).status(), refused);
+  EXPECT_EQ(engine_->ResetCalibration(*ann_).status(), refused);
   {
-    server::CalibrationSessions sessions(&engine);
-    absl::StatusOr<server::CalibrationSessions::Started> session = sessions.Start(*ann);
+    server::CalibrationSessions sessions(engine_.get());
+    absl::StatusOr<server::CalibrationSessions::Started> session = sessions.Start(ann_);
     ASSERT_TRUE(session.ok()) << session.status();
     const auto finish = [&] {
       std::promise<absl::Status> finished;
@@ -200,14 +204,13 @@ TEST(EngineTakeTest, NoCalibrationChangesTheBodyOfAnActorBeingRecorded) {
     EXPECT_NE(again.code(), absl::StatusCode::kNotFound) << again;
     EXPECT_THAT(std::string(again.message()), ::testing::Not(HasSubstr("being recorded")));
   }
-  EXPECT_EQ((*ann)->body(), body);
-  EXPECT_EQ(ReadFile(file), text);
+  EXPECT_EQ(ann_->body(), body);
+  EXPECT_EQ(ReadFile(file_), text);
   // The take has ended: the calibration may change again.
-  absl::StatusOr<bool> reset = engine.ResetCalibration(**ann);
+  absl::StatusOr<bool> reset = engine_->ResetCalibration(*ann_);
   ASSERT_TRUE(reset.ok()) << reset.status();
   EXPECT_TRUE(*reset);
-  EXPECT_FALSE(std::filesystem::exists(file));
-  engine.Stop();
+  EXPECT_FALSE(std::filesystem::exists(file_));
 }
 
 // A Publish stream that opens while the deletion removes the state file keeps the actor: the
