@@ -2,6 +2,7 @@
 
 #include <signal.h>
 
+#include <algorithm>
 #include <fstream>
 #include <functional>
 #include <iostream>
@@ -10,7 +11,9 @@
 #include <thread>
 
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "absl/time/time.h"
 #include "posecast/agent/flags.h"
 #include "posecast/agent/hid_source.h"
 #include "posecast/agent/is900_source.h"
@@ -331,6 +334,50 @@ int RunRepair(const Flags& flags, std::ostream& out, std::ostream& err, RunContr
   return kExitOk;
 }
 
+// What a recording holds, for a look before replaying it (a take's sensors.pcrec, --record).
+int RunInfo(const Flags& flags, std::ostream& out, std::ostream& err, RunControl&) {
+  absl::StatusOr<Recording> rec = ReadRecording(flags.Get("file"));
+  if (!rec.ok()) {
+    err << "posecast-agent info: " << rec.status().message() << "\n";
+    return kExitRuntimeError;
+  }
+  const bool frames = rec->header.kind == RecordingKind::kFrames;
+  const size_t records = frames ? rec->frames.size() : rec->chunks.size();
+  const int64_t span_ns = records == 0 ? 0
+                          : frames     ? rec->frames.back().t_ns - rec->frames.front().t_ns
+                                       : rec->chunks.back().t_ns - rec->chunks.front().t_ns;
+  const double seconds = static_cast<double>(span_ns) * 1e-9;
+  out << flags.Get("file") << ": version " << rec->version << ", "
+      << (frames ? "decoded frames" : "raw tracker bytes") << ", started "
+      << absl::FormatTime("%Y-%m-%d %H:%M:%E3S UTC", absl::FromUnixNanos(rec->header.start_unix_ns),
+                          absl::UTCTimeZone())
+      << "\n";
+  for (const auto& [key, value] : rec->header.metadata) out << "  " << key << "=" << value << "\n";
+  if (!frames) {
+    out << rec->chunks.size() << " chunks, " << rec->bytes.size() << " bytes over "
+        << absl::StrFormat("%.3f", seconds) << " s\n";
+    return kExitOk;
+  }
+  out << rec->frames.size() << " frames over " << absl::StrFormat("%.3f", seconds) << " s";
+  if (rec->frames.size() > 1 && span_ns > 0) {
+    out << absl::StrFormat(" (%.2f Hz)", static_cast<double>(rec->frames.size() - 1) / seconds);
+  }
+  out << "\n";
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    size_t position = 0, orientation = 0;
+    for (const RecordedFrame& f : rec->frames) {
+      position += f.frame.sites[s].position_valid ? 1 : 0;
+      orientation += f.frame.sites[s].orientation_valid ? 1 : 0;
+    }
+    const double n = std::max<double>(1.0, static_cast<double>(rec->frames.size()));
+    out << absl::StrFormat("  %-12s position valid %5.1f %%, orientation valid %5.1f %%\n",
+                           std::string(SensorSiteName(static_cast<SensorSite>(s))),
+                           100.0 * static_cast<double>(position) / n,
+                           100.0 * static_cast<double>(orientation) / n);
+  }
+  return kExitOk;
+}
+
 const std::vector<Subcommand>& Subcommands() {
   static const std::vector<Subcommand>* commands = [] {
     auto* c = new std::vector<Subcommand>;
@@ -445,6 +492,16 @@ const std::vector<Subcommand>& Subcommands() {
         {"file"},
         nullptr,
         RunRepair});
+    c->push_back(Subcommand{"info",
+                            "posecast-agent info --file REC",
+                            "Prints what a recording holds: its kind, start, metadata, frames "
+                            "(or chunks),\nduration and rate, and how often each site was "
+                            "valid.",
+                            {{"file", "REC", "the recording (required)"}},
+                            false,
+                            {"file"},
+                            nullptr,
+                            RunInfo});
     return c;
   }();
   return *commands;

@@ -231,6 +231,10 @@ TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
   absl::StatusOr<uint64_t> bytes =
       (*client)->DownloadTake("live-1", "sensors.pcrec", dir.File("live.pcrec"));
   ASSERT_TRUE(bytes.ok()) << bytes.status();
+  std::string info;
+  ASSERT_EQ(testing::Run({kAgent, "info", "--file", dir.File("live.pcrec")}, &info), 0) << info;
+  EXPECT_THAT(info, HasSubstr("  source=posecast-take\n  take=live-1\n"));
+  EXPECT_THAT(info, HasSubstr("80 frames over"));
 
   ASSERT_TRUE((*client)->CreateActor("again").ok());
   const client::TakeInfo again = RecordTake(**client, "again", "again-1", kFrames, [&] {
@@ -290,7 +294,7 @@ TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
               static_cast<unsigned long long>(kFrames), invalid_sites, worst);
 }
 
-TEST(AgentRepairTest, AKilledRecordingIsMadeReadableAndACompleteOneIsLeftAlone) {
+TEST(AgentRepairTest, AKilledRecordingIsMadeReadableAndInfoSaysWhatItHolds) {
   client::testing::TempDir dir;
   const std::string path = dir.File("cut.pcrec");
   RecordingHeader header;
@@ -319,7 +323,14 @@ TEST(AgentRepairTest, AKilledRecordingIsMadeReadableAndACompleteOneIsLeftAlone) 
   absl::StatusOr<Recording> rec = ReadRecording(path);
   ASSERT_TRUE(rec.ok()) << rec.status();
   EXPECT_EQ(rec->frames.size(), 4u);
+  ASSERT_EQ(testing::Run({kAgent, "info", "--file", path}, &out), 0) << out;
+  EXPECT_THAT(out, HasSubstr("version 1, decoded frames"));
+  EXPECT_THAT(out, HasSubstr("  actor=a\n  source=simulate\n"));
+  EXPECT_THAT(out, HasSubstr("4 frames over 0.000 s"));  // t_ns 0..3
+  EXPECT_THAT(out, HasSubstr("head         position valid 100.0 %, orientation valid 100.0 %"));
   std::filesystem::resize_file(path, 10);
+  EXPECT_EQ(testing::Run({kAgent, "info", "--file", path}, &out), 1);
+  EXPECT_THAT(out, HasSubstr("truncated header"));
   EXPECT_EQ(testing::Run({kAgent, "repair", "--file", path}, &out), 1);
   EXPECT_THAT(out, HasSubstr("cannot be repaired"));
   EXPECT_EQ(testing::Run({kAgent, "repair"}, &out), 2);
@@ -328,7 +339,8 @@ TEST(AgentRepairTest, AKilledRecordingIsMadeReadableAndACompleteOneIsLeftAlone) 
 
 TEST(AgentCliHelpTest, EveryCommandHasHelpAndHidWithoutADeviceFails) {
   std::string out;
-  for (const char* command : {"is900", "hid", "replay", "simulate", "simulate-is900", "repair"}) {
+  for (const char* command :
+       {"is900", "hid", "replay", "simulate", "simulate-is900", "repair", "info"}) {
     EXPECT_EQ(testing::Run({kAgent, command, "--help"}, &out), 0) << command;
     EXPECT_THAT(out, HasSubstr(std::string("usage: posecast-agent ") + command));
   }
