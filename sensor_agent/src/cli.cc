@@ -35,6 +35,14 @@ struct SourceOrError {
   std::unique_ptr<FrameSource> source;
   absl::Status status;
   bool usage = false;
+  bool stopped = false;  // a signal came while it waited for the device (--wait-for-device)
+};
+
+// What a source is made with: `log` takes notices while the agent runs (e.g. a lost tracker
+// link); `stop` is set by SIGINT/SIGTERM.
+struct SourceContext {
+  std::function<void(const std::string&)> log;
+  const std::atomic<bool>* stop = nullptr;
 };
 
 struct Subcommand {
@@ -44,9 +52,7 @@ struct Subcommand {
   std::vector<FlagSpec> flags;  // the subcommand's own
   bool uplink = true;           // takes the UPLINK flags and runs the agent loop
   std::vector<std::string> required;
-  // `log` takes notices while the agent runs (e.g. a lost tracker link).
-  std::function<SourceOrError(const Flags&, const std::function<void(const std::string&)>& log)>
-      make_source;
+  std::function<SourceOrError(const Flags&, const SourceContext&)> make_source;
   // For subcommands without an uplink (simulate-is900): the whole command.
   std::function<int(const Flags&, std::ostream&, std::ostream&, RunControl&)> run;
 };
@@ -83,7 +89,7 @@ std::vector<FlagSpec> AllFlags(const Subcommand& c) {
 SourceOrError UsageError(absl::Status s) { return {nullptr, std::move(s), true}; }
 SourceOrError RuntimeError(absl::Status s) { return {nullptr, std::move(s), false}; }
 
-SourceOrError MakeSimulate(const Flags& flags, const std::function<void(const std::string&)>&) {
+SourceOrError MakeSimulate(const Flags& flags, const SourceContext&) {
   SimulateOptions options;
   absl::StatusOr<double> rate = flags.GetDouble("rate", 40.0, 0.001, 1000.0);
   if (!rate.ok()) return UsageError(rate.status());
@@ -103,7 +109,7 @@ SourceOrError MakeSimulate(const Flags& flags, const std::function<void(const st
   return {*std::move(source), absl::OkStatus(), false};
 }
 
-SourceOrError MakeReplay(const Flags& flags, const std::function<void(const std::string&)>&) {
+SourceOrError MakeReplay(const Flags& flags, const SourceContext&) {
   absl::StatusOr<Recording> recording = ReadRecording(flags.Get("file"));
   if (!recording.ok()) return RuntimeError(recording.status());
   const bool realtime = flags.Has("realtime");
@@ -146,6 +152,9 @@ const std::vector<FlagSpec>& LinkFlags() {
        "up to MS (default 5000; 0: exit 1 instead)"},
       {"link-idle-ms", "MS",
        "a link that delivers no frame for MS counts as lost (default 3000; 0: never)"},
+      {"wait-for-device", "",
+       "at start, wait for a tracker that is not there yet (the same backoff) instead of "
+       "exiting 1"},
   };
   return flags;
 }
@@ -158,8 +167,7 @@ std::vector<FlagSpec> WithLinkFlags(std::vector<FlagSpec> flags) {
 // Opens a live tracker source with `open(options)`, wrapped so that it survives losing its link
 // (LinkFlags). The flags are checked before the device is touched.
 template <typename Options, typename Source>
-SourceOrError OpenLive(const Flags& flags, const std::function<void(const std::string&)>& log,
-                       const Options& options,
+SourceOrError OpenLive(const Flags& flags, const SourceContext& context, const Options& options,
                        absl::StatusOr<std::unique_ptr<Source>> (*open)(const Options&)) {
   absl::StatusOr<int64_t> retry_max = flags.GetInt("link-retry-max-ms", 5000, 0, 600000);
   absl::StatusOr<int64_t> idle = flags.GetInt("link-idle-ms", 3000, 0, 3600000);
@@ -170,10 +178,22 @@ SourceOrError OpenLive(const Flags& flags, const std::function<void(const std::s
   reopen.max_backoff = std::chrono::milliseconds(*retry_max);
   reopen.initial_backoff = std::min(reopen.initial_backoff, reopen.max_backoff);
   reopen.idle_limit = std::chrono::milliseconds(*idle);
-  reopen.log = log;
-  absl::StatusOr<std::unique_ptr<Source>> first = open(options);
-  if (!first.ok()) return RuntimeError(first.status());
-  return {std::make_unique<ReopeningSource>(*std::move(first), MakeOpener(open, options), reopen),
+  reopen.log = context.log;
+  if (flags.Has("wait-for-device") && reopen.max_backoff.count() == 0) {
+    return UsageError(absl::InvalidArgumentError(
+        "--wait-for-device needs --link-retry-max-ms above 0 (the backoff it waits with)"));
+  }
+  ReopeningSource::Opener opener = MakeOpener(open, options);
+  ReopenOptions first_open = reopen;
+  if (!flags.Has("wait-for-device")) first_open.max_backoff = std::chrono::milliseconds(0);
+  absl::StatusOr<std::unique_ptr<FrameSource>> first =
+      OpenWhenPresent(opener, first_open, *context.stop);
+  if (!first.ok()) {
+    SourceOrError failed = RuntimeError(first.status());
+    failed.stopped = first.status().code() == absl::StatusCode::kCancelled;
+    return failed;
+  }
+  return {std::make_unique<ReopeningSource>(*std::move(first), std::move(opener), reopen),
           absl::OkStatus(), false};
 }
 
@@ -182,7 +202,7 @@ absl::StatusOr<StationMap> MapFromFlags(const Flags& flags) {
   return StationMap::Read(flags.Get("map"));
 }
 
-SourceOrError MakeIs900(const Flags& flags, const std::function<void(const std::string&)>& log) {
+SourceOrError MakeIs900(const Flags& flags, const SourceContext& context) {
   Is900SourceOptions o;
   if (flags.Has("device") == flags.Has("tcp")) {
     return UsageError(absl::InvalidArgumentError("give exactly one of --device and --tcp"));
@@ -213,10 +233,10 @@ SourceOrError MakeIs900(const Flags& flags, const std::function<void(const std::
   absl::StatusOr<StationMap> map = MapFromFlags(flags);
   if (!map.ok()) return RuntimeError(map.status());
   o.map = *map;
-  return OpenLive(flags, log, o, &Is900Source::Open);
+  return OpenLive(flags, context, o, &Is900Source::Open);
 }
 
-SourceOrError MakeHid(const Flags& flags, const std::function<void(const std::string&)>& log) {
+SourceOrError MakeHid(const Flags& flags, const SourceContext& context) {
   HidSourceOptions o;
   absl::StatusOr<int64_t> vid = flags.GetHexOrInt("vid", 0, 0xffff);
   absl::StatusOr<int64_t> pid = flags.GetHexOrInt("pid", 0, 0xffff);
@@ -240,7 +260,7 @@ SourceOrError MakeHid(const Flags& flags, const std::function<void(const std::st
     *p = server.position_m;
     *q = server.orientation;
   };
-  return OpenLive(flags, log, o, &HidSource::Open);
+  return OpenLive(flags, context, o, &HidSource::Open);
 }
 
 int RunSimulateIs900(const Flags& flags, std::ostream& out, std::ostream& err,
@@ -595,7 +615,11 @@ int RunWithUplink(const Subcommand& command, const Flags& flags, std::ostream& o
   if (!uplink_options.ok()) {
     return fail(usage ? kExitUsage : kExitRuntimeError, uplink_options.status());
   }
-  SourceOrError made = command.make_source(flags, run.log);
+  SourceOrError made = command.make_source(flags, SourceContext{run.log, &control.stop});
+  if (made.stopped) {
+    out << "posecast-agent: stopped (signal): " << made.status.message() << std::endl;
+    return kExitOk;
+  }
   if (!made.status.ok()) return fail(made.usage ? kExitUsage : kExitRuntimeError, made.status);
   FrameSource& source = *made.source;
 

@@ -130,4 +130,46 @@ SourceCounters ReopeningSource::counters() const {
   return out;
 }
 
+absl::StatusOr<std::unique_ptr<FrameSource>> OpenWhenPresent(const ReopeningSource::Opener& open,
+                                                             const ReopenOptions& options,
+                                                             const std::atomic<bool>& stop) {
+  using Clock = std::chrono::steady_clock;
+  const auto log = [&](const std::string& line) {
+    if (options.log) options.log(line);
+  };
+  const Clock::time_point since = Clock::now();
+  absl::StatusOr<std::unique_ptr<FrameSource>> opened = open();
+  if (opened.ok() || options.max_backoff.count() == 0) return opened;
+  std::chrono::milliseconds backoff =
+      std::clamp(options.initial_backoff, std::chrono::milliseconds(1), options.max_backoff);
+  std::string last_error(opened.status().message());
+  log(StrCat("waiting for the tracker: ", last_error, "; next attempt in ", backoff.count(),
+             " ms"));
+  for (uint64_t attempts = 1;; ++attempts) {
+    for (const Clock::time_point due = Clock::now() + backoff; Clock::now() < due;) {
+      if (stop.load()) {
+        return absl::CancelledError(StrCat("stopped while waiting for the tracker (", attempts,
+                                           attempts == 1 ? " attempt" : " attempts", " in ",
+                                           SecondsText(Clock::now() - since), "): ", last_error));
+      }
+      std::this_thread::sleep_for(
+          std::min<Clock::duration>(std::chrono::milliseconds(20), due - Clock::now()));
+    }
+    opened = open();
+    if (opened.ok()) {
+      log(StrCat("tracker found after ", SecondsText(Clock::now() - since), " (", attempts + 1,
+                 " attempts)"));
+      return opened;
+    }
+    backoff = std::min(backoff * 2, options.max_backoff);
+    std::string error(opened.status().message());
+    if (error != last_error || (attempts + 1) % kRepeatLogEvery == 0) {
+      log(StrCat("still waiting for the tracker after ", SecondsText(Clock::now() - since),
+                 " (attempt ", attempts + 1, "): ", error, "; next attempt in ", backoff.count(),
+                 " ms"));
+    }
+    last_error = std::move(error);
+  }
+}
+
 }  // namespace posecast::agent

@@ -179,6 +179,61 @@ TEST_F(AgentE2eTest, ALostTrackerLinkIsOpenedAgainWithoutDroppingTheStream) {
   EXPECT_NEAR(replay["frames_read"].get<int>(), live, 4) << replay.dump(2);
 }
 
+// Started before its tracker (the PC boots first, the tracker is plugged in later): with
+// --wait-for-device the agent waits, saying for what, and publishes once the tracker is there;
+// a signal while it waits stops it cleanly.
+TEST_F(AgentE2eTest, WithWaitForDeviceTheAgentWaitsForATrackerThatIsNotThereYet) {
+  Process agent(
+      {kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor", "early",
+       "--wait-for-device", "--link-retry-max-ms", "400", "--stats-json", dir_.File("agent.json")},
+      dir_.File("agent.log"));
+  ASSERT_TRUE(
+      Eventually([&] { return agent.log().find("waiting for the tracker") != std::string::npos; },
+                 seconds(20)))
+      << agent.log();
+  std::this_thread::sleep_for(milliseconds(1000));  // a few attempts: no device
+  ASSERT_TRUE(agent.running()) << agent.log();
+  EXPECT_THAT(agent.log(), HasSubstr(link_));  // the attempts name the missing device
+  testing::PoseCounter poses(server_.address(), "early");
+  ASSERT_TRUE(poses.ok());
+  auto sim = StartSimulator({});
+  ASSERT_TRUE(Eventually(
+      [&] { return agent.log().find("tracker found after") != std::string::npos; }, seconds(20)))
+      << agent.log();
+  EXPECT_TRUE(poses.WaitFor(30, seconds(30))) << agent.log();
+  agent.Signal(SIGTERM);
+  ASSERT_EQ(agent.Wait(seconds(20)), 0) << agent.log();
+  sim->Signal(SIGTERM);
+  EXPECT_EQ(sim->Wait(seconds(20)), 0);
+  const nlohmann::json stats = ReadJson(dir_.File("agent.json"));
+  ASSERT_TRUE(stats.is_object()) << agent.log();
+  EXPECT_GE(stats["uplink"]["accepted"].get<int>(), 30);
+  EXPECT_EQ(stats["source_counters"]["link_failures"], 0);  // waiting at start is not a loss
+
+  // Stopped while it waits: exit 0, saying so; without --wait-for-device: exit 1 at once.
+  Process waiting({kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor",
+                   "early", "--wait-for-device"},
+                  dir_.File("waiting.log"));
+  ASSERT_TRUE(
+      Eventually([&] { return waiting.log().find("waiting for the tracker") != std::string::npos; },
+                 seconds(20)))
+      << waiting.log();
+  waiting.Signal(SIGTERM);
+  EXPECT_EQ(waiting.Wait(seconds(20)), 0) << waiting.log();
+  EXPECT_THAT(waiting.log(), HasSubstr("stopped (signal): stopped while waiting for the tracker"));
+  std::string out;
+  EXPECT_EQ(testing::Run({kAgent, "is900", "--device", link_, "--server", server_.address(),
+                          "--actor", "early"},
+                         &out, seconds(30)),
+            1);
+  EXPECT_THAT(out, HasSubstr(link_));
+  EXPECT_EQ(testing::Run({kAgent, "is900", "--device", link_, "--server", server_.address(),
+                          "--actor", "early", "--wait-for-device", "--link-retry-max-ms", "0"},
+                         &out, seconds(30)),
+            2);
+  EXPECT_THAT(out, HasSubstr("--wait-for-device needs --link-retry-max-ms above 0"));
+}
+
 // Synthesised with every frame (never superseded), and each frame's take written.
 client::TakeInfo RecordTake(client::Client& client, const std::string& actor,
                             const std::string& take, uint64_t frames,

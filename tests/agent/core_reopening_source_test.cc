@@ -2,6 +2,7 @@
 // with backoff while Next keeps returning timeouts; the frames of every source opened come out
 // in order; counters are summed over the sources; the log names every loss, new error and
 // recovery; the raw tap moves to each new source; without reopening a failure stays fatal.
+// OpenWhenPresent waits for a tracker that is not there yet at start.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -81,16 +82,19 @@ class ReopeningSourceTest : public ::testing::Test {
     attempts_ = std::deque<Attempt>(attempts.begin(), attempts.end());
     options.log = [this](const std::string& line) { log_.push_back(line); };
     return std::make_unique<ReopeningSource>(
-        std::make_unique<ScriptedLink>(std::move(first), &taps_),
-        [this]() -> absl::StatusOr<std::unique_ptr<FrameSource>> {
-          ++open_calls_;
-          if (attempts_.empty()) return absl::NotFoundError("no more attempts scripted");
-          Attempt a = attempts_.front();
-          attempts_.pop_front();
-          if (!a.error.empty()) return absl::UnavailableError(a.error);
-          return std::unique_ptr<FrameSource>(new ScriptedLink(std::move(a.steps), &taps_));
-        },
-        options);
+        std::make_unique<ScriptedLink>(std::move(first), &taps_), ScriptedOpener(), options);
+  }
+
+  // Plays attempts_, one per call; fails once they are used up.
+  ReopeningSource::Opener ScriptedOpener() {
+    return [this]() -> absl::StatusOr<std::unique_ptr<FrameSource>> {
+      ++open_calls_;
+      if (attempts_.empty()) return absl::NotFoundError("no more attempts scripted");
+      Attempt a = attempts_.front();
+      attempts_.pop_front();
+      if (!a.error.empty()) return absl::UnavailableError(a.error);
+      return std::unique_ptr<FrameSource>(new ScriptedLink(std::move(a.steps), &taps_));
+    };
   }
 
   // Calls Next until `count` frames came out (or 2000 calls); returns their ids.
@@ -237,6 +241,54 @@ TEST_F(ReopeningSourceTest, TheRawTapAndMetadataFollowEverySourceOpened) {
   source->SetRawTap(nullptr);
   // First link: given the tap, then cleared as it closed; the new link: the tap, then cleared.
   EXPECT_THAT(taps_, ElementsAre(&tap, nullptr, &tap, nullptr));
+}
+
+TEST_F(ReopeningSourceTest, ATrackerMissingAtStartIsWaitedForWithBackoff) {
+  attempts_ = {{{}, "/dev/ttyUSB0: No such file or directory"},
+               {{}, "/dev/ttyUSB0: No such file or directory"},
+               {{}, "IS-900 setup step 2 (S, read status): no status record within 1s"},
+               {{Frame(5)}, ""}};
+  const ReopeningSource::Opener opener = ScriptedOpener();
+  ReopenOptions options = Fast();
+  options.log = [this](const std::string& line) { log_.push_back(line); };
+  std::atomic<bool> stop{false};
+  absl::StatusOr<std::unique_ptr<FrameSource>> opened = OpenWhenPresent(opener, options, stop);
+  ASSERT_TRUE(opened.ok()) << opened.status();
+  AgentFrame frame;
+  EXPECT_EQ(*(*opened)->Next(milliseconds(5), &frame), ReadResult::kFrame);
+  EXPECT_EQ(frame.t_capture_ns, 5);
+  EXPECT_EQ(open_calls_, 4);
+  // The first error, the new one (the repeat is not logged), the success.
+  ASSERT_EQ(log_.size(), 3u) << ::testing::PrintToString(log_);
+  EXPECT_EQ(log_[0],
+            "waiting for the tracker: /dev/ttyUSB0: No such file or directory; next attempt in 5 "
+            "ms");
+  EXPECT_THAT(log_[1],
+              MatchesRegex("still waiting for the tracker after [0-9.]+ s \\(attempt 3\\): "
+                           "IS-900 setup step 2 .*; next attempt in 20 ms"));
+  EXPECT_THAT(log_[2], MatchesRegex("tracker found after [0-9.]+ s \\(4 attempts\\)"));
+
+  // Not waiting (max_backoff 0): the first error, at once.
+  log_.clear();
+  attempts_ = {{{}, "/dev/ttyUSB0: No such file or directory"}};
+  options.max_backoff = milliseconds(0);
+  opened = OpenWhenPresent(opener, options, stop);
+  EXPECT_EQ(opened.status(), absl::UnavailableError("/dev/ttyUSB0: No such file or directory"));
+  EXPECT_TRUE(log_.empty());
+
+  // A stop while waiting: CANCELLED, saying how long and why.
+  attempts_.clear();  // every attempt fails
+  options.max_backoff = milliseconds(20);
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(milliseconds(100));
+    stop = true;
+  });
+  opened = OpenWhenPresent(opener, options, stop);
+  stopper.join();
+  EXPECT_EQ(opened.status().code(), absl::StatusCode::kCancelled);
+  EXPECT_THAT(std::string(opened.status().message()),
+              MatchesRegex("stopped while waiting for the tracker \\([0-9]+ attempts in [0-9.]+ "
+                           "s\\): no more attempts scripted"));
 }
 
 }  // namespace

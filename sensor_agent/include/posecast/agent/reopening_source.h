@@ -21,6 +21,7 @@
 #ifndef POSECAST_AGENT_REOPENING_SOURCE_H_
 #define POSECAST_AGENT_REOPENING_SOURCE_H_
 
+#include <atomic>
 #include <chrono>
 #include <functional>
 #include <memory>
@@ -84,6 +85,15 @@ class ReopeningSource : public FrameSource {
   uint64_t outage_attempts_ = 0;
   std::string last_attempt_error_;
 };
+
+// The agent started before its tracker is there (plugged in later, powered on after the PC, a
+// bridge still booting; posecast-agent --wait-for-device): tries `open` until it works, with
+// the backoff of `options` (the first retry after initial_backoff), logging the first error,
+// every new one (and every 12th repeat) and the success. Returns the source, the last error
+// when max_backoff is zero (no waiting), or CANCELLED once `stop` is set (checked every 20 ms).
+absl::StatusOr<std::unique_ptr<FrameSource>> OpenWhenPresent(const ReopeningSource::Opener& open,
+                                                             const ReopenOptions& options,
+                                                             const std::atomic<bool>& stop);
 
 // An Opener that calls `open(options)` (e.g. &Is900Source::Open with its options).
 template <typename Options, typename Source>
