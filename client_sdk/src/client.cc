@@ -10,6 +10,7 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
+#include <tuple>
 #include <utility>
 
 #include "posecast/client/backoff.h"
@@ -420,10 +421,15 @@ absl::StatusOr<TakeDownload> Client::DownloadTake(const std::string& take, const
   Backoff backoff(core_->options.reconnect);
   absl::Status failed;
   bool restarted = false;  // the server refused to resume: started again from 0
+  // This machine's side (the disk under PATH): never retried. Not UNAVAILABLE, which callers
+  // read as the server's.
+  const auto local_failure = [&](const std::string& doing) {
+    return absl::InternalError(StrCat(what, ": cannot ", doing, " ", part));
+  };
   while (true) {
     ++result.attempts;
     std::ofstream out(part, std::ios::binary | (received > 0 ? std::ios::app : std::ios::trunc));
-    if (!out) return absl::UnavailableError(StrCat(what, ": cannot create ", part));
+    if (!out) return local_failure("create");
     grpc::ClientContext context;
     core_->Prepare(&context, false);  // as long as the file takes
     pb::DownloadTakeRequest request;
@@ -444,7 +450,7 @@ absl::StatusOr<TakeDownload> Client::DownloadTake(const std::string& take, const
       }
       out.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
       if (!out) {
-        failed = absl::UnavailableError(StrCat(what, ": cannot write ", part));
+        failed = local_failure("write");
         context.TryCancel();
         break;
       }
@@ -455,7 +461,7 @@ absl::StatusOr<TakeDownload> Client::DownloadTake(const std::string& take, const
     const grpc::Status status = reader->Finish();
     out.close();
     if (failed.ok() && !status.ok()) failed = FromGrpcStatus(status, what);
-    if (failed.ok() && !out) failed = absl::UnavailableError(StrCat(what, ": cannot write ", part));
+    if (failed.ok() && !out) failed = local_failure("write");
     if (failed.ok()) break;
     const absl::StatusCode code = failed.code();
     if ((code == absl::StatusCode::kAborted || code == absl::StatusCode::kOutOfRange) &&
@@ -469,14 +475,14 @@ absl::StatusOr<TakeDownload> Client::DownloadTake(const std::string& take, const
     }
     if (code != absl::StatusCode::kUnavailable || result.attempts >= options.max_attempts) break;
     std::this_thread::sleep_for(backoff.NextDelay());
-    crc = PartialFile(part).second;  // resume after what the broken stream wrote
+    std::tie(received, crc) = PartialFile(part);  // resume after what reached the disk
   }
   std::error_code ec;
   if (failed.ok()) {
     result.bytes = received;
     std::filesystem::rename(part, path, ec);
     if (!ec) return result;
-    failed = absl::UnavailableError(StrCat(what, ": cannot write ", path, ": ", ec.message()));
+    failed = absl::InternalError(StrCat(what, ": cannot write ", path, ": ", ec.message()));
   }
   // Keep what arrived for a later resume; an empty or unusable part goes.
   if (received == 0 || failed.code() == absl::StatusCode::kDataLoss) {

@@ -343,6 +343,11 @@ TEST_F(TakesTest, ADownloadContinuesAfterARestartAndResumesOnlyItsOwnPartialFile
   EXPECT_EQ(done->resumed_at, 0u);
   EXPECT_EQ(done->attempts, 1);
   EXPECT_TRUE(testing::ReadWholeFile(path) == content);
+  // This machine's side failing is not the server's: no retry, and not UNAVAILABLE.
+  done = viewer->DownloadTake("big", "frames.csv", dir_.File("no-such-folder/big.csv"), options);
+  EXPECT_EQ(done.status().code(), absl::StatusCode::kInternal) << done.status();
+  EXPECT_THAT(std::string(done.status().message()),
+              HasSubstr("cannot create " + dir_.File("no-such-folder/big.csv.part")));
   // A server that stays away: the download gives up after max_attempts, keeping what arrived
   // for the next one.
   options.resume = true;
