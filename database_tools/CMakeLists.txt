@@ -14,14 +14,15 @@ add_library(posecast_dbtools
   generate_command.cc
   import_command.cc
   info_command.cc
-  inputs.cc)
+  inputs.cc
+  solve_command.cc)
 add_library(posecast::dbtools ALIAS posecast_dbtools)
 target_include_directories(posecast_dbtools PUBLIC ${PROJECT_SOURCE_DIR})
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 target_link_libraries(posecast_dbtools
   PUBLIC posecast::core posecast::synth nlohmann_json::nlohmann_json
-  PRIVATE PkgConfig::CAIRO)
+  PRIVATE PkgConfig::CAIRO posecast::agent_core)
 posecast_target_defaults(posecast_dbtools)
 
 add_executable(posecast-db main.cc)

@@ -1,8 +1,8 @@
 #include "database_tools/commands.h"
 
-#include "database_tools/calibration_commands.h"
-
 #include <string_view>
+
+#include "database_tools/calibration_commands.h"
 
 namespace posecast::dbtools {
 namespace {
@@ -20,6 +20,8 @@ constexpr std::string_view kMainUsage =
     "  compare      joint position / angle errors between two motions\n"
     "  generate     write the procedural default database\n"
     "  eval         synthesise test motions from simulated sensors and measure the errors\n"
+    "  solve        synthesise the poses of a recording of sensor frames (a take's\n"
+    "               sensors.pcrec) offline, as posecast-server would\n"
     "  skeleton-model        learn a bone-length model from ASF skeletons\n"
     "  simulate-calibration  write a simulated eight-pose calibration recording\n"
     "  calibrate             fit bone lengths and sensor offsets to a calibration recording\n"
@@ -47,6 +49,7 @@ int RunPosecastDb(const Args& args, std::ostream& out, std::ostream& err) {
   if (command == "compare") return RunCompare(rest, out, err);
   if (command == "generate") return RunGenerate(rest, out, err);
   if (command == "eval") return RunEval(rest, out, err);
+  if (command == "solve") return RunSolve(rest, out, err);
   if (command == "skeleton-model") return RunSkeletonModel(rest, out, err);
   if (command == "simulate-calibration") return RunSimulateCalibration(rest, out, err);
   if (command == "calibrate") return RunCalibrate(rest, out, err);

@@ -27,6 +27,7 @@ int RunExportAmc(const Args& args, std::ostream& out, std::ostream& err);
 int RunCompare(const Args& args, std::ostream& out, std::ostream& err);
 int RunGenerate(const Args& args, std::ostream& out, std::ostream& err);
 int RunEval(const Args& args, std::ostream& out, std::ostream& err);
+int RunSolve(const Args& args, std::ostream& out, std::ostream& err);
 
 // Dispatches on args[0] (the subcommand); `posecast-db --help` lists the subcommands.
 int RunPosecastDb(const Args& args, std::ostream& out, std::ostream& err);

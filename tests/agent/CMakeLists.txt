@@ -28,6 +28,7 @@ if(TARGET posecast-server)
   target_compile_definitions(agent_test PRIVATE
       POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
       POSECAST_SUB_BIN="$<TARGET_FILE:posecast-sub>"
-      POSECAST_AGENT_BIN="$<TARGET_FILE:posecast-agent>")
-  add_dependencies(agent_test posecast-server posecast-sub posecast-agent)
+      POSECAST_AGENT_BIN="$<TARGET_FILE:posecast-agent>"
+      POSECAST_DB_BIN="$<TARGET_FILE:posecast-db>")
+  add_dependencies(agent_test posecast-server posecast-sub posecast-agent posecast-db)
 endif()

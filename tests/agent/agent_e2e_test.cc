@@ -28,6 +28,7 @@ using testing::ReadJson;
 
 const std::string kAgent = POSECAST_AGENT_BIN;
 const std::string kSub = POSECAST_SUB_BIN;
+const std::string kDb = POSECAST_DB_BIN;
 
 class AgentE2eTest : public ::testing::Test {
  protected:
@@ -347,6 +348,32 @@ TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
   EXPECT_LT(worst, 1e-3) << "largest difference of a BVH channel (degrees or cm)";
   std::printf("replayed take: %llu frames (%d sites invalid), largest BVH channel difference %g\n",
               static_cast<unsigned long long>(kFrames), invalid_sites, worst);
+
+  // Solved offline (no server) from the same recording: the take's poses again.
+  std::string out;
+  ASSERT_EQ(testing::Run({kDb, "solve", "--recording", dir.File("live.pcrec"), "--bvh",
+                          dir.File("offline.bvh"), "--csv", dir.File("offline.csv")},
+                         &out, seconds(120)),
+            0)
+      << out;
+  EXPECT_THAT(out, HasSubstr("80 frames solved (0 left out) on the database skeleton"));
+  absl::StatusOr<Motion> offline = ReadBvh(dir.File("offline.bvh"));
+  ASSERT_TRUE(offline.ok()) << offline.status();
+  ASSERT_EQ(offline->poses.size(), poses_live->poses.size());
+  double worst_offline = 0.0;
+  for (size_t i = 0; i < offline->poses.size(); ++i) {
+    worst_offline = std::max(worst_offline, std::abs(offline->poses[i] - poses_live->poses[i]));
+  }
+  EXPECT_LT(worst_offline, 1e-3);
+  EXPECT_NEAR(offline->fps, poses_live->fps, 1e-6 * poses_live->fps);
+  std::printf("offline solve: largest BVH channel difference to the take %g\n", worst_offline);
+  std::ifstream csv(dir.File("offline.csv"));
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "frame,capture_unix_ns,sites_missing,prior_only");
+  int rows = 0;
+  for (std::string line; std::getline(csv, line);) ++rows;
+  EXPECT_EQ(rows, static_cast<int>(kFrames));
 }
 
 TEST(AgentRepairTest, AKilledRecordingIsMadeReadableAndInfoSaysWhatItHolds) {

@@ -17,12 +17,14 @@
 #include <string>
 #include <vector>
 
+#include "posecast/agent/recording.h"
 #include "posecast/core/amc.h"
 #include "posecast/core/asf.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/compare.h"
 #include "posecast/core/mirror.h"
 #include "posecast/core/procedural.h"
+#include "posecast/core/sensor_signals.h"
 
 extern char** environ;
 
@@ -685,6 +687,135 @@ void PosecastDbTest::MakeWalkSubjectAndModel(const std::string& seconds) {
   const ToolResult model =
       Run({"skeleton-model", "--out", Path("m.skm"), Path("walk.asf"), Path("big/big.asf")});
   ASSERT_EQ(model.exit_code, 0) << model.err;
+}
+
+// A recording of sensor frames as the agent (or a take) writes it: the signals of the first
+// `frames` frames of the default walk, with `edit` applied to each frame.
+void WriteWalkRecording(const std::string& path, int frames,
+                        const std::function<void(int, agent::AgentFrame*)>& edit = {}) {
+  const std::optional<Motion> walk = GenerateDefaultMotion("walk");
+  ASSERT_TRUE(walk.has_value());
+  absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(walk->skeleton);
+  ASSERT_TRUE(layout.ok());
+  absl::StatusOr<std::vector<SensorFrame>> signals =
+      SynthesizeSignals(*walk, *layout, SignalOptions{});
+  ASSERT_TRUE(signals.ok()) << signals.status();
+  agent::RecordingHeader header;
+  header.kind = agent::RecordingKind::kFrames;
+  header.start_unix_ns = 1'700'000'000'000'000'000;
+  header.metadata = {{"source", "test"}, {"actor", "ann"}};
+  auto writer = agent::RecordingWriter::Create(path, header);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  for (int f = 0; f < frames; ++f) {
+    agent::AgentFrame frame;
+    frame.t_capture_ns =
+        header.start_unix_ns + static_cast<int64_t>(std::llround((*signals)[f].time_s * 1e9));
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      frame.sites[s] = (*signals)[f].sites[s];
+      frame.status[s] = agent::TrackerStatus::kOk;
+    }
+    if (edit) edit(f, &frame);
+    ASSERT_TRUE((*writer)->AppendFrame(frame.t_capture_ns - header.start_unix_ns, frame).ok());
+  }
+  ASSERT_TRUE((*writer)->Close().ok());
+}
+
+TEST_F(PosecastDbTest, SolveSynthesisesARecordingOfSensorFramesOffline) {
+  constexpr int kFrames = 120;
+  WriteWalkRecording(Path("walk.pcrec"), kFrames);
+  if (HasFatalFailure()) return;
+  const ToolResult r = Run(
+      {"solve", "--recording", Path("walk.pcrec"), "--bvh", Path("o.bvh"), "--csv", Path("o.csv")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("120 frames solved (0 left out) on the database skeleton"));
+  absl::StatusOr<Motion> solved = ReadBvh(Path("o.bvh"));
+  ASSERT_TRUE(solved.ok()) << solved.status();
+  ASSERT_EQ(solved->num_frames(), kFrames);
+  const std::optional<Motion> walk = GenerateDefaultMotion("walk");
+  EXPECT_NEAR(solved->fps, walk->fps, 1e-6);
+  // The walk is in the embedded database and its signals are IS-900-like: the solve follows it
+  // (mean joint-angle error over the rotation DOFs, root translation left out).
+  double sum = 0.0;
+  int n = 0;
+  for (int f = 0; f < kFrames; ++f) {
+    for (int d = 3; d < walk->skeleton.num_dofs(); ++d) {
+      sum += std::abs(solved->frame(f)[d] - walk->frame(f)[d]);
+      ++n;
+    }
+  }
+  const double mean_deg = sum / n;
+  EXPECT_LT(mean_deg, 3.0);
+  std::printf("solve: mean joint-angle error %.3f deg over %d frames\n", mean_deg, kFrames);
+  EXPECT_EQ(ReadText(dir_ / "o.csv").substr(0, 47),
+            "frame,capture_unix_ns,sites_missing,prior_only\n");
+
+  // On a calibrated body (a `calibrate --json` file, as a take's calibration.json): the BVH is
+  // on the calibrated skeleton.
+  MakeWalkSubjectAndModel("2");
+  if (HasFatalFailure()) return;
+  ASSERT_EQ(Run({"simulate-calibration", "--asf", Path("walk.asf"), "--seed", "3", "--out",
+                 Path("s.rec"), "--truth", Path("truth.json")})
+                .exit_code,
+            0);
+  ASSERT_EQ(Run({"calibrate", "--model", Path("m.skm"), "--recording", Path("s.rec"), "--json",
+                 Path("cal.json")})
+                .exit_code,
+            0);
+  const ToolResult on_db = Run(
+      {"solve", "--db", Path("g.pcdb"), "--recording", Path("walk.pcrec"), "--bvh", Path("g.bvh")});
+  ASSERT_EQ(on_db.exit_code, 0) << on_db.err;
+  const ToolResult calibrated =
+      Run({"solve", "--db", Path("g.pcdb"), "--recording", Path("walk.pcrec"), "--bvh",
+           Path("cal.bvh"), "--calibration", Path("cal.json")});
+  ASSERT_EQ(calibrated.exit_code, 0) << calibrated.err;
+  EXPECT_THAT(calibrated.out, HasSubstr("120 frames solved (0 left out) on the calibrated body"));
+  absl::StatusOr<Motion> plain_bvh = ReadBvh(Path("g.bvh"));
+  absl::StatusOr<Motion> cal_bvh = ReadBvh(Path("cal.bvh"));
+  ASSERT_TRUE(plain_bvh.ok() && cal_bvh.ok());
+  const std::optional<int> tibia = cal_bvh->skeleton.FindJoint("ltibia");
+  ASSERT_TRUE(tibia.has_value());
+  EXPECT_GT(std::abs(cal_bvh->skeleton.joint(*tibia).offset_m.norm() -
+                     plain_bvh->skeleton.joint(*tibia).offset_m.norm()),
+            1e-4);  // the calibrated femur, not the database's
+  WriteText(dir_ / "bad-cal.json", "{\"format\": \"posecast-calibration\"}");
+  const ToolResult bad_cal = Run({"solve", "--recording", Path("walk.pcrec"), "--bvh",
+                                  Path("x.bvh"), "--calibration", Path("bad-cal.json")});
+  EXPECT_EQ(bad_cal.exit_code, 1);
+  EXPECT_THAT(bad_cal.err, HasSubstr(Path("bad-cal.json")));
+
+  // A frame the server would reject is left out and named; a site not tracking is invalid.
+  WriteWalkRecording(Path("bad.pcrec"), kFrames, [](int f, agent::AgentFrame* frame) {
+    if (f == 2) frame->sites[0].orientation.coeffs() *= 2.0;
+    if (f == 5) frame->status[1] = agent::TrackerStatus::kNotTracking;
+  });
+  const ToolResult bad = Run(
+      {"solve", "--recording", Path("bad.pcrec"), "--bvh", Path("b.bvh"), "--csv", Path("b.csv")});
+  ASSERT_EQ(bad.exit_code, 0) << bad.err;
+  EXPECT_THAT(bad.err, HasSubstr("frame 3 left out (the server would reject it): site 0: "
+                                 "orientation |q| = 2"));
+  EXPECT_THAT(bad.out, HasSubstr("119 frames solved (1 left out)"));
+  EXPECT_THAT(ReadText(dir_ / "b.csv"), HasSubstr("\n6,1700000000125000000,1,0\n"));
+
+  // What it cannot solve is refused, naming why.
+  agent::RecordingHeader raw;
+  raw.kind = agent::RecordingKind::kRawBytes;
+  raw.metadata = {{"source", "is900"}};
+  ASSERT_TRUE(agent::RecordingWriter::Create(Path("raw.pcrec"), raw).value()->Close().ok());
+  const ToolResult raw_run =
+      Run({"solve", "--recording", Path("raw.pcrec"), "--bvh", Path("r.bvh")});
+  EXPECT_EQ(raw_run.exit_code, 1);
+  EXPECT_THAT(raw_run.err, HasSubstr("holds raw tracker bytes, not frames; publish it with "
+                                     "posecast-agent replay"));
+  WriteText(dir_ / "cut.pcrec", ReadText(dir_ / "walk.pcrec").substr(0, 500));
+  const ToolResult cut = Run({"solve", "--recording", Path("cut.pcrec"), "--bvh", Path("c.bvh")});
+  EXPECT_EQ(cut.exit_code, 1);
+  EXPECT_THAT(cut.err, HasSubstr("truncated"));
+  EXPECT_FALSE(fs::exists(dir_ / "c.bvh"));
+  EXPECT_EQ(Run({"solve", "--recording", Path("walk.pcrec")}).exit_code, 2);  // no --bvh
+  const ToolResult no_db = Run({"solve", "--recording", Path("walk.pcrec"), "--bvh", Path("d.bvh"),
+                                "--db", Path("none.pcdb")});
+  EXPECT_EQ(no_db.exit_code, 1);
+  EXPECT_THAT(no_db.err, HasSubstr(Path("none.pcdb")));
 }
 
 TEST_F(PosecastDbTest, CalibrationPosesAreWrittenAsBvhAndJsonToShowTheActor) {

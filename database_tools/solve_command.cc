@@ -1,0 +1,202 @@
+// posecast-db solve: a recording of sensor frames (a take's sensors.pcrec, or a posecast-agent
+// --record of a decoded source) → the poses posecast-server would synthesise from it, offline.
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "database_tools/calibration_body.h"
+#include "database_tools/commands.h"
+#include "database_tools/flags.h"
+#include "posecast/agent/recording.h"
+#include "posecast/core/bvh.h"
+#include "posecast/core/file_io.h"
+#include "posecast/core/motion_database.h"
+#include "posecast/core/procedural.h"
+#include "posecast/synth/synthesizer.h"
+
+namespace posecast::dbtools {
+namespace {
+
+// As the server's frame validation (server/include/posecast/server/frame_validation.h).
+constexpr double kUnitQuaternionTolerance = 1e-3;
+
+const CommandSpec& SolveSpec() {
+  static const CommandSpec* const kSpec = new CommandSpec{
+      "solve",
+      "Usage: posecast-db solve --recording REC --bvh OUT.bvh [--db DB] [--calibration FILE]\n"
+      "                         [--mirror-db] [--csv OUT.csv]\n"
+      "\n"
+      "Solves a recording of sensor frames offline, frame by frame with the synthesiser\n"
+      "posecast-server runs for an actor: a take's sensors.pcrec (solve it again with a new\n"
+      "calibration or database), or a posecast-agent --record file of a decoded source. From a\n"
+      "cold start, with every frame (none superseded), so the poses are those of a server with\n"
+      "the same database and body that kept up.\n"
+      "\n"
+      "Options:\n"
+      "  --recording REC     the recording (required; raw IS-900 byte recordings are replayed\n"
+      "                      through posecast-agent replay instead)\n"
+      "  --bvh OUT.bvh       the poses (required), on the body's skeleton; Frame Time is the\n"
+      "                      mean capture interval\n"
+      "  --db DB             the motion database (default: the embedded procedural one, as\n"
+      "                      posecast-server without --db)\n"
+      "  --calibration FILE  the actor's calibration file (a take's calibration.json,\n"
+      "                      ExportCalibration's, or posecast-db calibrate --json); default: the\n"
+      "                      database skeleton and the default sensor layout\n"
+      "  --mirror-db         learn from the database's mirror images too (posecast-server\n"
+      "                      --mirror-db)\n"
+      "  --csv OUT.csv       per frame: frame,capture_unix_ns,sites_missing,prior_only\n"
+      "  --help              show this help\n"
+      "\n"
+      "Example:\n"
+      "  posecast-db solve --db cmu.pcdb --recording walk-1/sensors.pcrec \\\n"
+      "      --calibration ann.json --bvh walk-1-again.bvh\n",
+      {{"recording"}, {"bvh"}, {"db"}, {"calibration"}, {"mirror-db", false}, {"csv"}},
+      0,
+      0,
+      ""};
+  return *kSpec;
+}
+
+// The frame the server's validation would make of a recorded one: a site that is not tracking
+// is invalid, orientations are normalised. False (with *why) where the server would reject it.
+bool ToSensorFrame(const agent::AgentFrame& in, SensorFrame* out, std::string* why) {
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    const SiteReading& r = in.sites[s];
+    SiteReading& o = out->sites[s];
+    const bool tracking = in.status[s] != agent::TrackerStatus::kNotTracking &&
+                          in.status[s] != agent::TrackerStatus::kDisconnected;
+    o.position_valid = tracking && r.position_valid;
+    o.orientation_valid = tracking && r.orientation_valid;
+    o.position_m = o.position_valid ? r.position_m : Eigen::Vector3d::Zero();
+    o.orientation = Eigen::Quaterniond::Identity();
+    if (o.position_valid && !r.position_m.allFinite()) {
+      *why = absl::StrCat("site ", s, ": position is not finite");
+      return false;
+    }
+    if (o.orientation_valid) {
+      const double norm = r.orientation.norm();
+      if (!std::isfinite(norm) || std::abs(norm - 1.0) > kUnitQuaternionTolerance) {
+        *why = absl::StrCat("site ", s, ": orientation |q| = ", norm);
+        return false;
+      }
+      o.orientation = r.orientation.normalized();
+    }
+  }
+  out->time_s = static_cast<double>(in.t_capture_ns) * 1e-9;
+  return true;
+}
+
+}  // namespace
+
+int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
+  const CommandSpec& spec = SolveSpec();
+  int exit_code = kExitOk;
+  std::optional<ParsedFlags> flags =
+      ParseCommandLine(spec, args, {"recording", "bvh"}, out, err, &exit_code);
+  if (!flags) return exit_code;
+  const std::string recording_path = *flags->Value("recording");
+  absl::StatusOr<agent::Recording> recording = agent::ReadRecording(recording_path);
+  if (!recording.ok()) return Failure(spec, recording.status(), err);
+  if (recording->header.kind != agent::RecordingKind::kFrames) {
+    return Failure(spec,
+                   absl::StrCat(recording_path,
+                                ": holds raw tracker bytes, not frames; publish it with "
+                                "posecast-agent replay --file ",
+                                recording_path, " and record a take of it"),
+                   err);
+  }
+  if (recording->frames.empty()) {
+    return Failure(spec, absl::StrCat(recording_path, ": holds no frames"), err);
+  }
+
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::optional<std::string> db_path = flags->Value("db");
+  absl::StatusOr<MotionDatabase> db =
+      db_path ? MotionDatabase::Open(*db_path) : BuildDefaultDatabase();
+  if (!db.ok()) return Failure(spec, db.status(), err);
+  absl::StatusOr<SensorLayout> default_layout = SensorLayout::DefaultFor(db->skeleton());
+  if (!default_layout.ok()) return Failure(spec, default_layout.status(), err);
+  synth::SynthesisOptions options;
+  options.windows.mirror = flags->Has("mirror-db");
+  absl::StatusOr<std::shared_ptr<const synth::SynthesisModel>> model =
+      synth::SynthesisModel::Build(*db, *default_layout, options);
+  if (!model.ok()) return Failure(spec, model.status(), err);
+  synth::EvalBody body{db->skeleton(), *default_layout};
+  if (const std::optional<std::string> calibration = flags->Value("calibration")) {
+    absl::StatusOr<synth::EvalBody> calibrated = ReadCalibratedBody(*calibration);
+    if (!calibrated.ok()) return Failure(spec, calibrated.status(), err);
+    std::string difference;
+    if (!db->skeleton().SameTopology(calibrated->skeleton, &difference)) {
+      return Failure(
+          spec,
+          absl::StrCat(*calibration, ": its skeleton does not match the database's: ", difference),
+          err);
+    }
+    body = *std::move(calibrated);
+  }
+  absl::StatusOr<std::unique_ptr<synth::Synthesizer>> synthesizer =
+      synth::Synthesizer::Create(*model, body.skeleton, body.layout);
+  if (!synthesizer.ok()) return Failure(spec, synthesizer.status(), err);
+  const auto t1 = std::chrono::steady_clock::now();
+
+  Motion motion{recording->header.metadata.count("take") ? recording->header.metadata.at("take")
+                                                         : StemOf(recording_path),
+                body.skeleton,
+                0.0,
+                {}};
+  motion.poses.reserve(recording->frames.size() * static_cast<size_t>(body.skeleton.num_dofs()));
+  std::vector<double> pose(static_cast<size_t>(body.skeleton.num_dofs()), 0.0);
+  std::string csv = "frame,capture_unix_ns,sites_missing,prior_only\n";
+  uint64_t rejected = 0, solved = 0;
+  int64_t first_ns = 0, last_ns = 0;
+  SensorFrame frame;
+  for (size_t i = 0; i < recording->frames.size(); ++i) {
+    const agent::AgentFrame& in = recording->frames[i].frame;
+    std::string why;
+    if (!ToSensorFrame(in, &frame, &why)) {
+      ++rejected;
+      err << "posecast-db solve: frame " << i + 1
+          << " left out (the server would reject it): " << why << "\n";
+      continue;
+    }
+    const synth::StepStats stats = (*synthesizer)->Step(frame, pose);
+    motion.poses.insert(motion.poses.end(), pose.begin(), pose.end());
+    int missing = 0;
+    for (const SiteReading& r : frame.sites) {
+      missing += r.position_valid || r.orientation_valid ? 0 : 1;
+    }
+    absl::StrAppend(&csv, i + 1, ",", in.t_capture_ns, ",", missing, ",", stats.prior_only ? 1 : 0,
+                    "\n");
+    if (solved++ == 0) first_ns = in.t_capture_ns;
+    last_ns = in.t_capture_ns;
+  }
+  const auto t2 = std::chrono::steady_clock::now();
+  motion.fps =
+      solved > 1 && last_ns > first_ns
+          ? static_cast<double>(solved - 1) / (static_cast<double>(last_ns - first_ns) * 1e-9)
+          : 60.0;
+  const std::string bvh_path = *flags->Value("bvh");
+  if (absl::Status s = WriteFileBytes(bvh_path, WriteBvh(motion)); !s.ok()) {
+    return Failure(spec, s, err);
+  }
+  if (const std::optional<std::string> csv_path = flags->Value("csv")) {
+    if (absl::Status s = WriteFileBytes(*csv_path, csv); !s.ok()) return Failure(spec, s, err);
+  }
+  const double solve_s = std::chrono::duration<double>(t2 - t1).count();
+  out << absl::StrFormat(
+      "posecast-db solve: %llu frames solved (%llu left out) on %s in %.2f s (%.0f frames/s; "
+      "model %.2f s) -> %s\n",
+      static_cast<unsigned long long>(solved), static_cast<unsigned long long>(rejected),
+      flags->Has("calibration") ? "the calibrated body" : "the database skeleton", solve_s,
+      solve_s > 0 ? static_cast<double>(solved) / solve_s : 0.0,
+      std::chrono::duration<double>(t1 - t0).count(), bvh_path);
+  return kExitOk;
+}
+
+}  // namespace posecast::dbtools
