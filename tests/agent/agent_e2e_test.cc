@@ -47,6 +47,17 @@ class AgentE2eTest : public ::testing::Test {
         << sim->log();
     return sim;
   }
+  // Stops the agent and the simulator (each must exit 0); returns the agent's --stats-json
+  // (agent.json).
+  nlohmann::json StopAgentAndSimulator(Process& agent, Process& sim) {
+    agent.Signal(SIGTERM);
+    EXPECT_EQ(agent.Wait(seconds(20)), 0) << agent.log();
+    sim.Signal(SIGTERM);
+    EXPECT_EQ(sim.Wait(seconds(20)), 0) << sim.log();
+    nlohmann::json stats = ReadJson(dir_.File("agent.json"));
+    EXPECT_TRUE(stats.is_object()) << agent.log();
+    return stats;
+  }
   client::testing::TempDir dir_;
   client::testing::ServerProcess server_;
   const std::string link_ = dir_.File("is900");
@@ -151,12 +162,8 @@ TEST_F(AgentE2eTest, ALostTrackerLinkIsOpenedAgainWithoutDroppingTheStream) {
                          seconds(20)))
       << agent.log();
   EXPECT_TRUE(poses.WaitFor(before + 30, seconds(30))) << agent.log();
-  agent.Signal(SIGTERM);
-  ASSERT_EQ(agent.Wait(seconds(20)), 0) << agent.log();
-  sim->Signal(SIGTERM);
-  EXPECT_EQ(sim->Wait(seconds(20)), 0);
-  const nlohmann::json stats = ReadJson(dir_.File("agent.json"));
-  ASSERT_TRUE(stats.is_object()) << agent.log();
+  const nlohmann::json stats = StopAgentAndSimulator(agent, *sim);
+  ASSERT_TRUE(stats.is_object());
   const nlohmann::json& c = stats["source_counters"];
   EXPECT_EQ(c["link_failures"], 1) << c.dump();
   EXPECT_EQ(c["link_reopens"], 1);
@@ -202,12 +209,8 @@ TEST_F(AgentE2eTest, WithWaitForDeviceTheAgentWaitsForATrackerThatIsNotThereYet)
       [&] { return agent.log().find("tracker found after") != std::string::npos; }, seconds(20)))
       << agent.log();
   EXPECT_TRUE(poses.WaitFor(30, seconds(30))) << agent.log();
-  agent.Signal(SIGTERM);
-  ASSERT_EQ(agent.Wait(seconds(20)), 0) << agent.log();
-  sim->Signal(SIGTERM);
-  EXPECT_EQ(sim->Wait(seconds(20)), 0);
-  const nlohmann::json stats = ReadJson(dir_.File("agent.json"));
-  ASSERT_TRUE(stats.is_object()) << agent.log();
+  const nlohmann::json stats = StopAgentAndSimulator(agent, *sim);
+  ASSERT_TRUE(stats.is_object());
   EXPECT_GE(stats["uplink"]["accepted"].get<int>(), 30);
   EXPECT_EQ(stats["source_counters"]["link_failures"], 0);  // waiting at start is not a loss
 
