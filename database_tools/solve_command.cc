@@ -23,9 +23,6 @@
 namespace posecast::dbtools {
 namespace {
 
-// As the server's frame validation (server/include/posecast/server/frame_validation.h).
-constexpr double kUnitQuaternionTolerance = 1e-3;
-
 const CommandSpec& SolveSpec() {
   static const CommandSpec* const kSpec = new CommandSpec{
       "solve",
@@ -63,29 +60,20 @@ const CommandSpec& SolveSpec() {
   return *kSpec;
 }
 
-// The frame the server's validation would make of a recorded one: a site that is not tracking
-// is invalid, orientations are normalised. False (with *why) where the server would reject it.
+// The frame the server's validation would make of a recorded one (AcceptSiteReading: a site
+// that is not tracking is invalid, orientations are normalised). False, with *why, where the
+// server would reject it.
 bool ToSensorFrame(const agent::AgentFrame& in, SensorFrame* out, std::string* why) {
   for (int s = 0; s < kNumSensorSites; ++s) {
     const SiteReading& r = in.sites[s];
-    SiteReading& o = out->sites[s];
     const bool tracking = in.status[s] != agent::TrackerStatus::kNotTracking &&
                           in.status[s] != agent::TrackerStatus::kDisconnected;
-    o.position_valid = tracking && r.position_valid;
-    o.orientation_valid = tracking && r.orientation_valid;
-    o.position_m = o.position_valid ? r.position_m : Eigen::Vector3d::Zero();
-    o.orientation = Eigen::Quaterniond::Identity();
-    if (o.position_valid && !r.position_m.allFinite()) {
-      *why = absl::StrCat("site ", s, ": position is not finite");
+    const ReadingProblem problem =
+        AcceptSiteReading(tracking, r.position_valid, r.position_m, r.orientation_valid,
+                          r.orientation, &out->sites[s]);
+    if (problem != ReadingProblem::kNone) {
+      *why = DescribeReadingProblem(s, problem, r.orientation);
       return false;
-    }
-    if (o.orientation_valid) {
-      const double norm = r.orientation.norm();
-      if (!std::isfinite(norm) || std::abs(norm - 1.0) > kUnitQuaternionTolerance) {
-        *why = absl::StrCat("site ", s, ": orientation |q| = ", norm);
-        return false;
-      }
-      o.orientation = r.orientation.normalized();
     }
   }
   out->time_s = static_cast<double>(in.t_capture_ns) * 1e-9;

@@ -163,6 +163,45 @@ SensorModelWorkspace::SensorModelWorkspace(const Skeleton& skeleton)
       dof_axis_world(skeleton.num_dofs(), Eigen::Vector3d::Zero()),
       dof_origin_world(skeleton.num_dofs(), Eigen::Vector3d::Zero()) {}
 
+ReadingProblem AcceptSiteReading(bool tracking, bool position_valid,
+                                 const Eigen::Vector3d& position_m, bool orientation_valid,
+                                 const Eigen::Quaterniond& orientation, SiteReading* out) {
+  out->position_valid = tracking && position_valid;
+  out->orientation_valid = tracking && orientation_valid;
+  out->position_m = Eigen::Vector3d::Zero();
+  out->orientation = Eigen::Quaterniond::Identity();
+  if (out->position_valid) {
+    if (!position_m.allFinite()) return ReadingProblem::kNonFinitePosition;
+    out->position_m = position_m;
+  }
+  if (out->orientation_valid) {
+    if (!orientation.coeffs().allFinite()) return ReadingProblem::kNonFiniteOrientation;
+    if (std::abs(orientation.norm() - 1.0) > kUnitQuaternionTolerance) {
+      return ReadingProblem::kNonUnitQuaternion;
+    }
+    out->orientation = orientation.normalized();
+  }
+  return ReadingProblem::kNone;
+}
+
+std::string DescribeReadingProblem(int site, ReadingProblem problem,
+                                   const Eigen::Quaterniond& orientation) {
+  const std::string prefix =
+      StrCat("site ", site, " (", SensorSiteName(static_cast<SensorSite>(site)), "): ");
+  switch (problem) {
+    case ReadingProblem::kNone:
+      return prefix + "ok";
+    case ReadingProblem::kNonFinitePosition:
+      return prefix + "position is not finite";
+    case ReadingProblem::kNonFiniteOrientation:
+      return prefix + "orientation is not finite";
+    case ReadingProblem::kNonUnitQuaternion:
+      return StrCat(prefix, "orientation |q| = ", orientation.norm(), ", expected 1 within ",
+                    kUnitQuaternionTolerance);
+  }
+  return prefix;
+}
+
 bool PredictSites(const Skeleton& skeleton, const SensorLayout& layout,
                   std::span<const double> pose, SensorModelWorkspace* workspace, SensorFrame* out) {
   if (!Compatible(skeleton, layout, pose, workspace, out)) return false;

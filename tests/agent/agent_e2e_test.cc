@@ -252,7 +252,9 @@ client::TakeInfo RecordTake(client::Client& client, const std::string& actor,
       seconds(60)));
   absl::StatusOr<client::ActorInfo> info = client.GetActor(actor);
   EXPECT_TRUE(info.ok());
-  if (info.ok()) EXPECT_EQ(info->frames_dropped, 0u) << actor << ": a frame was superseded";
+  if (info.ok()) {
+    EXPECT_EQ(info->frames_dropped, 0u) << actor << ": a frame was superseded";
+  }
   absl::StatusOr<client::TakeInfo> stopped = client.StopTake(take);
   EXPECT_TRUE(stopped.ok()) << stopped.status();
   return stopped.ok() ? *stopped : client::TakeInfo{};

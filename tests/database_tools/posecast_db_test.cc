@@ -791,8 +791,8 @@ TEST_F(PosecastDbTest, SolveSynthesisesARecordingOfSensorFramesOffline) {
   const ToolResult bad = Run(
       {"solve", "--recording", Path("bad.pcrec"), "--bvh", Path("b.bvh"), "--csv", Path("b.csv")});
   ASSERT_EQ(bad.exit_code, 0) << bad.err;
-  EXPECT_THAT(bad.err, HasSubstr("frame 3 left out (the server would reject it): site 0: "
-                                 "orientation |q| = 2"));
+  EXPECT_THAT(bad.err, HasSubstr("frame 3 left out (the server would reject it): site 0 (head): "
+                                 "orientation |q| = 2, expected 1 within 0.001"));
   EXPECT_THAT(bad.out, HasSubstr("119 frames solved (1 left out)"));
   EXPECT_THAT(ReadText(dir_ / "b.csv"), HasSubstr("\n6,1700000000125000000,1,0\n"));
 

@@ -17,7 +17,6 @@ namespace {
 
 constexpr char kMagic[] = "posecast-calibration-recording";
 constexpr int kValuesPerSite = 8;
-constexpr double kUnitQuaternionTolerance = 1e-3;
 constexpr long long kMaxFrames = 10'000'000;
 
 class LineReader {

@@ -82,6 +82,28 @@ struct SiteReading {
   bool orientation_valid = true;
 };
 
+// How far |q| of a reading may be from 1 before the reading is refused (it is renormalised).
+inline constexpr double kUnitQuaternionTolerance = 1e-3;
+
+enum class ReadingProblem {
+  kNone,
+  kNonFinitePosition,
+  kNonFiniteOrientation,
+  kNonUnitQuaternion,  // |q| off 1 by more than kUnitQuaternionTolerance
+};
+
+// One site's reading as the synthesis takes it — posecast-server's frame validation and
+// posecast-db solve share this: a site that is not tracking is invalid; a component flagged valid
+// must be finite, and a valid orientation unit within the tolerance (then renormalised); invalid
+// components become zero / identity. Fills *out and returns kNone, or returns what is wrong
+// (*out then undefined). No allocation.
+ReadingProblem AcceptSiteReading(bool tracking, bool position_valid,
+                                 const Eigen::Vector3d& position_m, bool orientation_valid,
+                                 const Eigen::Quaterniond& orientation, SiteReading* out);
+// "site 0 (head): orientation |q| = 2, expected 1 within 0.001" (`orientation` as given).
+std::string DescribeReadingProblem(int site, ReadingProblem problem,
+                                   const Eigen::Quaterniond& orientation);
+
 // One frame of all six sites.
 struct SensorFrame {
   std::array<SiteReading, kNumSensorSites> sites;

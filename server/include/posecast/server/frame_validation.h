@@ -11,7 +11,6 @@
 
 namespace posecast::server {
 
-inline constexpr double kUnitQuaternionTolerance = 1e-3;
 inline constexpr size_t kMaxActorNameLength = 64;
 
 // 1–64 characters from [A-Za-z0-9_.-].
