@@ -157,15 +157,19 @@ absl::StatusOr<Motion> Resample(const Motion& motion, double target_fps) {
       std::copy(f0.begin(), f0.end(), dst.begin());
       continue;
     }
-    const std::span<const double> f1 = motion.frame(i0 + 1);
-    for (int d = 0; d < num_dofs; ++d) {
-      if (!IsRotation(skeleton.dofs()[d].type)) dst[d] = f0[d] + alpha * (f1[d] - f0[d]);
-    }
-    for (int j = 0; j < skeleton.num_joints(); ++j) {
-      InterpolateJointRotation(skeleton, j, f0, f1, alpha, dst);
-    }
+    InterpolatePose(skeleton, f0, motion.frame(i0 + 1), alpha, dst);
   }
   return out;
+}
+
+void InterpolatePose(const Skeleton& skeleton, std::span<const double> f0,
+                     std::span<const double> f1, double alpha, std::span<double> out) {
+  for (int d = 0; d < skeleton.num_dofs(); ++d) {
+    if (!IsRotation(skeleton.dofs()[d].type)) out[d] = f0[d] + alpha * (f1[d] - f0[d]);
+  }
+  for (int j = 0; j < skeleton.num_joints(); ++j) {
+    InterpolateJointRotation(skeleton, j, f0, f1, alpha, out);
+  }
 }
 
 }  // namespace posecast

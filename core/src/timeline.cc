@@ -1,0 +1,68 @@
+#include "posecast/core/timeline.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "posecast/core/resample.h"
+
+namespace posecast {
+
+UniformTimeline::UniformTimeline(Skeleton skeleton, TimelineOptions options)
+    : skeleton_(std::move(skeleton)),
+      max_fill_ns_(static_cast<int64_t>(std::max(0.0, options.max_fill_s) * 1e9)),
+      previous_(static_cast<size_t>(skeleton_.num_dofs()), 0.0),
+      scratch_(static_cast<size_t>(skeleton_.num_dofs()), 0.0) {}
+
+int64_t UniformTimeline::Period() const {
+  const int n = intervals_seen_;
+  if (n < kLearnIntervals) return 0;
+  std::array<int64_t, kWindow> sorted = intervals_;
+  std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.begin() + n);
+  return sorted[static_cast<size_t>(n / 2)];
+}
+
+int64_t UniformTimeline::Add(int64_t capture_ns, std::span<const double> pose, Emit emit) {
+  if (poses_ > 0) {
+    const int64_t interval = capture_ns - last_ns_;
+    int64_t missing = 0;
+    bool broken = false;
+    const int64_t period = Period();
+    if (interval > 0 && period > 0) {
+      const int64_t intervals = std::llround(static_cast<double>(interval) / period);
+      if (intervals >= 2) {
+        broken = interval > max_fill_ns_;
+        if (!broken) missing = intervals - 1;
+      }
+    }
+    for (int64_t i = 1; i <= missing; ++i) {
+      InterpolatePose(skeleton_, previous_, pose, static_cast<double>(i) / (missing + 1), scratch_);
+      emit(scratch_);
+    }
+    filled_ += missing;
+    if (broken) {
+      ++breaks_;
+      elapsed_ns_ += period;
+      ++slots_;
+    } else {
+      elapsed_ns_ += std::max<int64_t>(interval, 0);
+      slots_ += missing + 1;
+    }
+    if (interval > 0) {
+      intervals_[static_cast<size_t>(next_interval_)] = interval;
+      next_interval_ = (next_interval_ + 1) % kWindow;
+      intervals_seen_ = std::min(intervals_seen_ + 1, kWindow);
+    }
+  }
+  emit(pose);
+  std::copy(pose.begin(), pose.end(), previous_.begin());
+  last_ns_ = capture_ns;
+  ++poses_;
+  return frames() - 1;
+}
+
+double UniformTimeline::frame_time_s(double fallback_s) const {
+  if (slots_ == 0 || elapsed_ns_ <= 0) return fallback_s;
+  return static_cast<double>(elapsed_ns_) * 1e-9 / static_cast<double>(slots_);
+}
+
+}  // namespace posecast
