@@ -18,6 +18,7 @@
 #include "posecast/core/file_io.h"
 #include "posecast/core/motion_database.h"
 #include "posecast/core/procedural.h"
+#include "posecast/core/timeline.h"
 #include "posecast/synth/synthesizer.h"
 
 namespace posecast::dbtools {
@@ -38,8 +39,10 @@ const CommandSpec& SolveSpec() {
       "Options:\n"
       "  --recording REC     the recording (required; raw IS-900 byte recordings are replayed\n"
       "                      through posecast-agent replay instead)\n"
-      "  --bvh OUT.bvh       the poses (required), on the body's skeleton; Frame Time is the\n"
-      "                      mean capture interval\n"
+      "  --bvh OUT.bvh       the poses (required), on the body's skeleton, on the capture\n"
+      "                      timeline as a take's motion.bvh: frames missing from the recording\n"
+      "                      (or left out) are interpolated; Frame Time is the mean capture\n"
+      "                      interval\n"
       "  --db DB             the motion database (default: the embedded procedural one, as\n"
       "                      posecast-server without --db)\n"
       "  --calibration FILE  the actor's calibration file (a take's calibration.json,\n"
@@ -47,7 +50,8 @@ const CommandSpec& SolveSpec() {
       "                      database skeleton and the default sensor layout\n"
       "  --mirror-db         learn from the database's mirror images too (posecast-server\n"
       "                      --mirror-db)\n"
-      "  --csv OUT.csv       per frame: frame,capture_unix_ns,sites_missing,prior_only\n"
+      "  --csv OUT.csv       per frame solved: frame,capture_unix_ns,sites_missing,prior_only,\n"
+      "                      bvh_frame (its frame in OUT.bvh, from 0)\n"
       "  --help              show this help\n"
       "\n"
       "Example:\n"
@@ -140,9 +144,9 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
                 {}};
   motion.poses.reserve(recording->frames.size() * static_cast<size_t>(body.skeleton.num_dofs()));
   std::vector<double> pose(static_cast<size_t>(body.skeleton.num_dofs()), 0.0);
-  std::string csv = "frame,capture_unix_ns,sites_missing,prior_only\n";
+  std::string csv = "frame,capture_unix_ns,sites_missing,prior_only,bvh_frame\n";
   uint64_t rejected = 0, solved = 0;
-  int64_t first_ns = 0, last_ns = 0;
+  UniformTimeline timeline(body.skeleton);  // as a take's motion.bvh keeps the capture timeline
   SensorFrame frame;
   for (size_t i = 0; i < recording->frames.size(); ++i) {
     const agent::AgentFrame& in = recording->frames[i].frame;
@@ -154,21 +158,20 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
       continue;
     }
     const synth::StepStats stats = (*synthesizer)->Step(frame, pose);
-    motion.poses.insert(motion.poses.end(), pose.begin(), pose.end());
+    const int64_t bvh_frame =
+        timeline.Add(in.t_capture_ns, pose, [&](std::span<const double> dofs) {
+          motion.poses.insert(motion.poses.end(), dofs.begin(), dofs.end());
+        });
     int missing = 0;
     for (const SiteReading& r : frame.sites) {
       missing += r.position_valid || r.orientation_valid ? 0 : 1;
     }
     absl::StrAppend(&csv, i + 1, ",", in.t_capture_ns, ",", missing, ",", stats.prior_only ? 1 : 0,
-                    "\n");
-    if (solved++ == 0) first_ns = in.t_capture_ns;
-    last_ns = in.t_capture_ns;
+                    ",", bvh_frame, "\n");
+    ++solved;
   }
   const auto t2 = std::chrono::steady_clock::now();
-  motion.fps =
-      solved > 1 && last_ns > first_ns
-          ? static_cast<double>(solved - 1) / (static_cast<double>(last_ns - first_ns) * 1e-9)
-          : 60.0;
+  motion.fps = 1.0 / timeline.frame_time_s(1.0 / 60.0);
   const std::string bvh_path = *flags->Value("bvh");
   if (absl::Status s = WriteFileBytes(bvh_path, WriteBvh(motion)); !s.ok()) {
     return Failure(spec, s, err);
@@ -178,9 +181,13 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
   }
   const double solve_s = std::chrono::duration<double>(t2 - t1).count();
   out << absl::StrFormat(
-      "posecast-db solve: %llu frames solved (%llu left out) on %s in %.2f s (%.0f frames/s; "
+      "posecast-db solve: %llu frames solved (%llu left out%s) on %s in %.2f s (%.0f frames/s; "
       "model %.2f s) -> %s\n",
       static_cast<unsigned long long>(solved), static_cast<unsigned long long>(rejected),
+      timeline.filled() > 0 || timeline.breaks() > 0
+          ? absl::StrFormat("; %lld missing filled, %lld gaps over 10 s", timeline.filled(),
+                            timeline.breaks())
+          : std::string(),
       flags->Has("calibration") ? "the calibrated body" : "the database skeleton", solve_s,
       solve_s > 0 ? static_cast<double>(solved) / solve_s : 0.0,
       std::chrono::duration<double>(t1 - t0).count(), bvh_path);

@@ -329,6 +329,8 @@ TakeInfo FromProto(const pb::TakeInfo& t) {
   out.calibrated = t.calibrated();
   out.sensor_frames = t.sensor_frames();
   out.sensor_frames_dropped = t.sensor_frames_dropped();
+  out.filled_frames = t.filled_frames();
+  out.timeline_breaks = t.timeline_breaks();
   for (const pb::TakeFile& f : t.files()) out.files.push_back({f.name(), f.bytes()});
   return out;
 }

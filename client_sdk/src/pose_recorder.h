@@ -1,5 +1,7 @@
 // Collects streamed poses into a Motion on the subscription's skeleton, so that posecast-sub can
-// write the stream as BVH (core's WriteBvh).
+// write the stream as BVH (core's WriteBvh). Poses the subscriber missed (a slow subscriber
+// loses its oldest frames) are interpolated, as in a server-recorded take, so that the BVH keeps
+// the capture timeline (core's UniformTimeline).
 #ifndef POSECAST_CLIENT_SRC_POSE_RECORDER_H_
 #define POSECAST_CLIENT_SRC_POSE_RECORDER_H_
 
@@ -10,26 +12,28 @@
 #include "posecast/client/client.h"
 #include "posecast/core/motion.h"
 #include "posecast/core/skeleton.h"
+#include "posecast/core/timeline.h"
 
 namespace posecast::client {
 
 class PoseRecorder {
  public:
-  explicit PoseRecorder(Skeleton skeleton) : skeleton_(std::move(skeleton)) {}
+  explicit PoseRecorder(Skeleton skeleton) : skeleton_(skeleton), timeline_(std::move(skeleton)) {}
 
   // False (pose not recorded) when its DOF count differs from the skeleton's.
   bool Add(const Pose& pose);
-  int num_frames() const { return static_cast<int>(capture_ns_.size()); }
+  int64_t poses() const { return timeline_.poses(); }
+  int64_t filled() const { return timeline_.filled(); }
+  int64_t breaks() const { return timeline_.breaks(); }
 
-  // The frame rate is estimated from the median capture-time step (the stream's own rate, not
-  // the reception jitter); `default_fps` when fewer than two frames or no timestamps.
+  // The frame time is the mean capture interval over the frames; `default_fps` when fewer than
+  // two poses or no timestamps.
   Motion ToMotion(const std::string& name, double default_fps = 40.0) const;
-  double EstimateFps(double default_fps) const;
 
  private:
   Skeleton skeleton_;
+  UniformTimeline timeline_;
   std::vector<double> poses_;
-  std::vector<int64_t> capture_ns_;
 };
 
 }  // namespace posecast::client

@@ -195,6 +195,14 @@ int Run(const std::vector<std::string>& args) {
       std::cerr << "posecast-sub: " << bvh_mismatch
                 << " poses did not match the skeleton's DOF count and were not recorded\n";
     }
+    if (recorder->filled() > 0 || recorder->breaks() > 0) {
+      std::cerr << "posecast-sub: --bvh: " << recorder->filled()
+                << " missing poses interpolated to keep the capture timeline"
+                << (recorder->breaks() > 0
+                        ? ", " + std::to_string(recorder->breaks()) + " gaps over 10 s not filled"
+                        : std::string())
+                << "\n";
+    }
     std::ofstream out(flags->GetString("bvh"));
     out << WriteBvh(recorder->ToMotion(actor));
     if (!out) return Fail(flags->GetString("bvh") + ": cannot write");

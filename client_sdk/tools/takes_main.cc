@@ -48,16 +48,29 @@ std::string When(int64_t unix_ns) {
   return absl::FormatTime("%Y-%m-%d %H:%M:%S", absl::FromUnixNanos(unix_ns), absl::UTCTimeZone());
 }
 
+// The BVH's length: its frames (poses and interpolated ones) a frame time apart.
 double Seconds(const TakeInfo& t) {
-  return t.frames > 1 ? static_cast<double>(t.frames - 1) * t.frame_time_s : 0.0;
+  const uint64_t frames = t.frames + t.filled_frames;
+  return frames > 1 ? static_cast<double>(frames - 1) * t.frame_time_s : 0.0;
+}
+
+// ", 3 missing filled" / ", 1 gap over 10 s" when the BVH's timeline needed either.
+std::string Gaps(const TakeInfo& t) {
+  std::string out;
+  if (t.filled_frames > 0) out += absl::StrFormat(", %llu missing filled", t.filled_frames);
+  if (t.timeline_breaks > 0) {
+    out += absl::StrFormat(", %llu gap%s over 10 s", t.timeline_breaks,
+                           t.timeline_breaks == 1 ? "" : "s");
+  }
+  return out;
 }
 
 void Print(const TakeInfo& t) {
   std::printf(
-      "take '%s' of actor '%s': %s, %llu poses (%.1f s at %.1f Hz), %llu dropped, %llu sensor "
+      "take '%s' of actor '%s': %s, %llu poses (%.1f s at %.1f Hz%s), %llu dropped, %llu sensor "
       "frames (%llu dropped)%s%s\n",
       t.take.c_str(), t.actor.c_str(), t.state.c_str(), static_cast<unsigned long long>(t.frames),
-      Seconds(t), t.frame_time_s > 0 ? 1.0 / t.frame_time_s : 0.0,
+      Seconds(t), t.frame_time_s > 0 ? 1.0 / t.frame_time_s : 0.0, Gaps(t).c_str(),
       static_cast<unsigned long long>(t.dropped), static_cast<unsigned long long>(t.sensor_frames),
       static_cast<unsigned long long>(t.sensor_frames_dropped),
       t.end_reason.empty() ? "" : ", ended: ", t.end_reason.c_str());
@@ -89,6 +102,8 @@ int List(Client& client, const std::string& actor, const ToolFlags& flags) {
                     {"calibrated", t.calibrated},
                     {"sensor_frames", t.sensor_frames},
                     {"sensor_frames_dropped", t.sensor_frames_dropped},
+                    {"filled_frames", t.filled_frames},
+                    {"timeline_breaks", t.timeline_breaks},
                     {"files", files}});
   }
   std::printf("%zu take(s)\n", takes->size());

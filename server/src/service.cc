@@ -1049,6 +1049,8 @@ void FillTake(const TakeInfo& info, v1::TakeInfo* out) {
   out->set_calibrated(info.calibrated);
   out->set_sensor_frames(info.sensor_frames);
   out->set_sensor_frames_dropped(info.sensor_frames_dropped);
+  out->set_filled_frames(info.filled_frames);
+  out->set_timeline_breaks(info.timeline_breaks);
   for (const TakeFileInfo& f : info.files) {
     v1::TakeFile* file = out->add_files();
     file->set_name(f.name);

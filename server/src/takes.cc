@@ -19,6 +19,7 @@
 #include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
+#include "posecast/core/timeline.h"
 #include "spdlog/spdlog.h"
 
 namespace posecast::server {
@@ -31,7 +32,8 @@ constexpr char kCsv[] = "frames.csv";
 constexpr char kJson[] = "take.json";
 constexpr char kCalibration[] = "calibration.json";
 constexpr char kSensors[] = "sensors.pcrec";
-constexpr char kCsvHeader[] = "sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only\n";
+constexpr char kCsvHeader[] =
+    "sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only,bvh_frame\n";
 constexpr int kMaxTakeName = 64;
 // The patched header fields: a count right-aligned in 10 characters, a frame time left-aligned
 // in 16, so that the final values fit where the placeholders were.
@@ -50,6 +52,8 @@ std::string Json(const TakeInfo& info) {
                                 {"started_unix_ns", info.started_unix_ns},
                                 {"stopped_unix_ns", info.stopped_unix_ns},
                                 {"frames", info.frames},
+                                {"filled_frames", info.filled_frames},
+                                {"timeline_breaks", info.timeline_breaks},
                                 {"dropped", info.dropped},
                                 {"frame_time_s", info.frame_time_s},
                                 {"end_reason", info.end_reason},
@@ -75,6 +79,8 @@ absl::StatusOr<TakeInfo> ParseInfo(const std::string& text, const std::string& p
     info.started_unix_ns = doc.at("started_unix_ns").get<int64_t>();
     info.stopped_unix_ns = doc.at("stopped_unix_ns").get<int64_t>();
     info.frames = doc.at("frames").get<uint64_t>();
+    info.filled_frames = doc.value("filled_frames", uint64_t{0});
+    info.timeline_breaks = doc.value("timeline_breaks", uint64_t{0});
     info.dropped = doc.at("dropped").get<uint64_t>();
     info.frame_time_s = doc.at("frame_time_s").get<double>();
     info.end_reason = doc.at("end_reason").get<std::string>();
@@ -111,11 +117,11 @@ absl::Status PatchHeader(std::FILE* file, long frames_at, long time_at, uint64_t
   return absl::OkStatus();
 }
 
-double FrameTime(uint64_t frames, int64_t first_ns, int64_t last_ns) {
-  if (frames < 2 || last_ns <= first_ns) return kPlaceholderFrameTime;
-  return std::clamp(
-      static_cast<double>(last_ns - first_ns) * 1e-9 / static_cast<double>(frames - 1), 1e-4,
-      1000.0);
+// The BVH frame time for `intervals` frame intervals over `elapsed_ns` of capture time.
+double FrameTime(int64_t intervals, int64_t elapsed_ns) {
+  if (intervals < 1 || elapsed_ns <= 0) return kPlaceholderFrameTime;
+  return std::clamp(static_cast<double>(elapsed_ns) * 1e-9 / static_cast<double>(intervals), 1e-4,
+                    1000.0);
 }
 
 // A frame the actor accepted, as the agent's recording holds it: the validity the server
@@ -164,6 +170,7 @@ class TakeRecorder final : public PoseSink {
       : folder_(std::move(folder)),
         info_(std::move(info)),
         writer_(skeleton),
+        timeline_(skeleton),
         actor_(std::move(actor)),
         max_backlog_(options.max_backlog),
         metrics_(options.metrics),
@@ -349,16 +356,17 @@ class TakeRecorder final : public PoseSink {
         bvh_text.clear();
         csv_text.clear();
         sensors_text.clear();
-        int64_t first = first_capture_ns_, last = last_capture_ns_;
         for (const std::shared_ptr<const SolvedFrame>& frame : batch) {
           const v1::PoseFrame& pose = frame->base;
-          writer_.AppendFrame(std::span<const double>(pose.dof_values().data(),
-                                                      static_cast<size_t>(pose.dof_values_size())),
-                              &bvh_text);
+          // Missing poses get interpolated frames, so that the BVH keeps the capture timeline.
+          const int64_t bvh_frame = timeline_.Add(
+              frame->capture_ns,
+              std::span<const double>(pose.dof_values().data(),
+                                      static_cast<size_t>(pose.dof_values_size())),
+              [&](std::span<const double> dofs) { writer_.AppendFrame(dofs, &bvh_text); });
           StrAppend(&csv_text, pose.sequence(), ",", frame->capture_ns, ",", frame->solved_ns, ",",
-                    pose.status().sites_missing(), ",", pose.status().prior_only() ? 1 : 0, "\n");
-          if (first == 0) first = frame->capture_ns;
-          last = frame->capture_ns;
+                    pose.status().sites_missing(), ",", pose.status().prior_only() ? 1 : 0, ",",
+                    bvh_frame, "\n");
         }
         int64_t last_t = last_sensor_t_ns_;
         for (const agent::RecordedFrame& f : input_batch_) {
@@ -369,8 +377,8 @@ class TakeRecorder final : public PoseSink {
           bvh_bytes_ += static_cast<long>(bvh_text.size());
           csv_bytes_ += static_cast<long>(csv_text.size());
           sensors_bytes_ += static_cast<long>(sensors_text.size());
-          first_capture_ns_ = first;
-          last_capture_ns_ = last;
+          bvh_frames_ = timeline_.frames();
+          frame_time_s_ = timeline_.frame_time_s(kPlaceholderFrameTime);
           last_sensor_t_ns_ = last_t;
           written = n;
           inputs_written = inputs;
@@ -396,6 +404,8 @@ class TakeRecorder final : public PoseSink {
       {
         std::lock_guard lock(mu_);
         info_.frames += written;
+        info_.filled_frames = static_cast<uint64_t>(bvh_frames_) - info_.frames;
+        info_.timeline_breaks = static_cast<uint64_t>(timeline_.breaks());
         info_.dropped += n - written;  // lost to a failed write: counted, never silent
         info_.sensor_frames += inputs_written;
         info_.sensor_frames_dropped += inputs - inputs_written;
@@ -414,11 +424,11 @@ class TakeRecorder final : public PoseSink {
     {
       std::lock_guard lock(mu_);
       reason = close_reason_;
-      info_.frame_time_s = FrameTime(info_.frames, first_capture_ns_, last_capture_ns_);
+      info_.frame_time_s = std::clamp(frame_time_s_, 1e-4, 1000.0);
     }
     actor_->EndRecording(info_.take);
-    absl::Status patched =
-        PatchHeader(bvh_, frames_at_, time_at_, info_.frames, info_.frame_time_s);
+    absl::Status patched = PatchHeader(bvh_, frames_at_, time_at_,
+                                       static_cast<uint64_t>(bvh_frames_), info_.frame_time_s);
     if (patched.ok() && (std::fflush(csv_) != 0 || ::fsync(fileno(csv_)) != 0)) {
       patched = absl::InternalError("cannot sync frames.csv");
     }
@@ -457,6 +467,9 @@ class TakeRecorder final : public PoseSink {
   std::string close_reason_;
   // Writer thread only:
   BvhWriter writer_;
+  UniformTimeline timeline_;
+  int64_t bvh_frames_ = 0;  // the timeline's frames and frame time after the last complete batch
+  double frame_time_s_ = kPlaceholderFrameTime;
   std::FILE* bvh_ = nullptr;
   std::FILE* csv_ = nullptr;
   long frames_at_ = 0;
@@ -467,8 +480,6 @@ class TakeRecorder final : public PoseSink {
   long sensors_bytes_ = 0;
   int64_t last_sensor_t_ns_ = 0;
   std::vector<agent::RecordedFrame> input_batch_;
-  int64_t first_capture_ns_ = 0;
-  int64_t last_capture_ns_ = 0;
   bool write_error_ = false;
   std::shared_ptr<Actor> actor_;
   const size_t max_backlog_;
@@ -485,7 +496,9 @@ namespace {
 void Repair(const std::string& folder, TakeInfo* info) {
   const std::string bvh_path = (fs::path(folder) / kBvh).string();
   absl::StatusOr<std::string> bvh = ReadFileBytes(bvh_path);
-  uint64_t frames = 0;
+  uint64_t frames = 0;      // BVH lines
+  uint64_t poses = 0;       // CSV rows of poses within them
+  int64_t last_frame = -1;  // the BVH frame of the last of them
   if (bvh.ok()) {
     const size_t frames_label = bvh->find("\nFrames: ");
     const size_t time_label = bvh->find("\nFrame Time: ");
@@ -497,21 +510,30 @@ void Repair(const std::string& folder, TakeInfo* info) {
                                                 bvh->begin() + static_cast<long>(complete), '\n'));
       std::error_code ec;
       fs::resize_file(bvh_path, complete, ec);
-      int64_t first = 0, last = 0;
+      // The capture times and BVH frames of the first and last pose within the kept lines.
+      int64_t first = 0, last = 0, first_frame = 0;
       if (absl::StatusOr<std::string> csv = ReadFileBytes((fs::path(folder) / kCsv).string());
           csv.ok()) {
         uint64_t row = 0;
         for (absl::string_view line : absl::StrSplit(*csv, '\n', absl::SkipEmpty())) {
-          if (row++ == 0 || row > frames + 1) continue;
+          if (row++ == 0) continue;
           const std::vector<absl::string_view> fields = absl::StrSplit(line, ',');
-          int64_t capture = 0;
-          if (fields.size() >= 2 && absl::SimpleAtoi(fields[1], &capture)) {
-            if (first == 0) first = capture;
-            last = capture;
+          // Takes of an earlier version have no bvh_frame column: a line per pose.
+          int64_t capture = 0, frame = static_cast<int64_t>(poses);
+          if (fields.size() < 5 || !absl::SimpleAtoi(fields[1], &capture) ||
+              (fields.size() >= 6 && !absl::SimpleAtoi(fields[5], &frame)) || frame <= last_frame ||
+              static_cast<uint64_t>(frame) >= frames) {
+            break;  // a half-written row, or a pose whose BVH line was not written
           }
+          if (poses++ == 0) {
+            first = capture;
+            first_frame = frame;
+          }
+          last = capture;
+          last_frame = frame;
         }
       }
-      info->frame_time_s = FrameTime(frames, first, last);
+      info->frame_time_s = FrameTime(last_frame - first_frame, last - first);
       if (std::FILE* f = std::fopen(bvh_path.c_str(), "r+b")) {
         PatchHeader(f, static_cast<long>(frames_label + 9), static_cast<long>(time_label + 13),
                     frames, info->frame_time_s)
@@ -520,7 +542,10 @@ void Repair(const std::string& folder, TakeInfo* info) {
       }
     }
   }
-  info->frames = frames;
+  // Lines after the last pose's (written before the crash reached the CSV) are poses too.
+  const uint64_t filled = static_cast<uint64_t>(last_frame + 1) - poses;  // frames increase
+  info->frames = frames - filled;
+  info->filled_frames = filled;
   info->sensor_frames = 0;
   const std::string sensors_path = (fs::path(folder) / kSensors).string();
   if (fs::exists(sensors_path)) {
@@ -532,7 +557,7 @@ void Repair(const std::string& folder, TakeInfo* info) {
     }
   }
   info->state = TakeState::kInterrupted;
-  info->end_reason = StrCat("the server stopped while recording (", frames, " poses and ",
+  info->end_reason = StrCat("the server stopped while recording (", info->frames, " poses and ",
                             info->sensor_frames, " sensor frames kept)");
   WriteFileBytes((fs::path(folder) / kJson).string(), Json(*info), WriteDurability::kSynced)
       .IgnoreError();

@@ -375,7 +375,7 @@ TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
   std::ifstream csv(dir.File("offline.csv"));
   std::string header;
   std::getline(csv, header);
-  EXPECT_EQ(header, "frame,capture_unix_ns,sites_missing,prior_only");
+  EXPECT_EQ(header, "frame,capture_unix_ns,sites_missing,prior_only,bvh_frame");
   int rows = 0;
   for (std::string line; std::getline(csv, line);) ++rows;
   EXPECT_EQ(rows, static_cast<int>(kFrames));

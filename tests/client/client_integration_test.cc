@@ -513,7 +513,14 @@ TEST_F(ClientIntegrationTest, SubToolCountJsonBvhAndPng) {
   }
   auto bvh = ReadBvh(dir.File("out.bvh"));
   ASSERT_TRUE(bvh.ok()) << bvh.status();
-  EXPECT_EQ(bvh->num_frames(), 25);
+  // 25 poses, plus the frames interpolated where the publisher's capture times left a gap (a
+  // stall of this shared machine), which posecast-sub reports.
+  int filled = 0;
+  if (const size_t at = log.find("--bvh: "); at != std::string::npos) {
+    filled = std::atoi(log.c_str() + at + 7);
+    EXPECT_THAT(log, HasSubstr("missing poses interpolated to keep the capture timeline"));
+  }
+  EXPECT_EQ(bvh->num_frames(), 25 + filled);
   EXPECT_EQ(bvh->skeleton.num_joints(), 31);
   const std::string png = testing::ReadWholeFile(dir.File("out.png"));
   ASSERT_GT(png.size(), 8u);

@@ -177,7 +177,8 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
       absl::StrSplit(testing::ReadWholeFile(dir_.File("dl-frames.csv")), '\n', absl::SkipEmpty())
           .begin()
           ->size(),
-      std::string("sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only").size());
+      std::string("sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only,bvh_frame")
+          .size());
 }
 
 TEST_F(TakesTest, RefusalsAndTokens) {

@@ -92,19 +92,23 @@ TEST(PoseRecorderTest, RejectsPoseOfAnotherSize) {
   Pose pose;
   pose.dof_values = {1.0, 2.0};
   EXPECT_FALSE(recorder.Add(pose));
-  EXPECT_EQ(recorder.num_frames(), 0);
+  EXPECT_EQ(recorder.poses(), 0);
 }
 
-TEST(PoseRecorderTest, FpsFromTheMedianCaptureStep) {
+TEST(PoseRecorderTest, MissedPosesAreInterpolatedSoThatTheBvhKeepsTheStreamsRate) {
   const Skeleton skeleton = MakeDefaultSkeleton();
   PoseRecorder recorder(skeleton);
-  EXPECT_EQ(recorder.EstimateFps(40.0), 40.0);  // no frames: the default
+  EXPECT_EQ(recorder.ToMotion("a", 40.0).fps, 40.0);  // no frames: the default
   int64_t t = 1'000'000'000;
   for (int i = 0; i < 9; ++i) {
     ASSERT_TRUE(recorder.Add(MakePose(skeleton, t, i)));
-    t += (i == 4) ? 200'000'000 : 20'000'000;  // one long gap must not move the estimate
+    t += (i == 4) ? 200'000'000 : 20'000'000;  // 9 poses missed after the fifth
   }
-  EXPECT_NEAR(recorder.EstimateFps(40.0), 50.0, 1e-9);
+  EXPECT_EQ(recorder.poses(), 9);
+  EXPECT_EQ(recorder.filled(), 9);
+  const Motion motion = recorder.ToMotion("a", 40.0);
+  EXPECT_EQ(motion.num_frames(), 18);
+  EXPECT_NEAR(motion.fps, 50.0, 1e-9);
 }
 
 TEST(PoseRecorderTest, BvhOfTheRecordingReadsBackWithTheSamePoses) {

@@ -746,8 +746,8 @@ TEST_F(PosecastDbTest, SolveSynthesisesARecordingOfSensorFramesOffline) {
   const double mean_deg = sum / n;
   EXPECT_LT(mean_deg, 3.0);
   std::printf("solve: mean joint-angle error %.3f deg over %d frames\n", mean_deg, kFrames);
-  EXPECT_EQ(ReadText(dir_ / "o.csv").substr(0, 47),
-            "frame,capture_unix_ns,sites_missing,prior_only\n");
+  EXPECT_EQ(ReadText(dir_ / "o.csv").substr(0, 57),
+            "frame,capture_unix_ns,sites_missing,prior_only,bvh_frame\n");
 
   // On a calibrated body (a `calibrate --json` file, as a take's calibration.json): the BVH is
   // on the calibrated skeleton.
@@ -783,18 +783,25 @@ TEST_F(PosecastDbTest, SolveSynthesisesARecordingOfSensorFramesOffline) {
   EXPECT_EQ(bad_cal.exit_code, 1);
   EXPECT_THAT(bad_cal.err, HasSubstr(Path("bad-cal.json")));
 
-  // A frame the server would reject is left out and named; a site not tracking is invalid.
+  // A frame the server would reject is left out and named, and its pose interpolated so that
+  // the BVH keeps the capture timeline; a site not tracking is invalid.
   WriteWalkRecording(Path("bad.pcrec"), kFrames, [](int f, agent::AgentFrame* frame) {
-    if (f == 2) frame->sites[0].orientation.coeffs() *= 2.0;
+    if (f == 40) frame->sites[0].orientation.coeffs() *= 2.0;
     if (f == 5) frame->status[1] = agent::TrackerStatus::kNotTracking;
   });
   const ToolResult bad = Run(
       {"solve", "--recording", Path("bad.pcrec"), "--bvh", Path("b.bvh"), "--csv", Path("b.csv")});
   ASSERT_EQ(bad.exit_code, 0) << bad.err;
-  EXPECT_THAT(bad.err, HasSubstr("frame 3 left out (the server would reject it): site 0 (head): "
+  EXPECT_THAT(bad.err, HasSubstr("frame 41 left out (the server would reject it): site 0 (head): "
                                  "orientation |q| = 2, expected 1 within 0.001"));
-  EXPECT_THAT(bad.out, HasSubstr("119 frames solved (1 left out)"));
-  EXPECT_THAT(ReadText(dir_ / "b.csv"), HasSubstr("\n6,1700000000125000000,1,0\n"));
+  EXPECT_THAT(bad.out, HasSubstr("119 frames solved (1 left out; 1 missing filled, 0 gaps over "
+                                 "10 s)"));
+  EXPECT_THAT(ReadText(dir_ / "b.csv"), HasSubstr("\n6,1700000000125000000,1,0,5\n"));
+  EXPECT_THAT(ReadText(dir_ / "b.csv"), HasSubstr("\n42,1700000001025000000,0,0,41\n"));
+  absl::StatusOr<Motion> gap_filled = ReadBvh(Path("b.bvh"));
+  ASSERT_TRUE(gap_filled.ok()) << gap_filled.status();
+  EXPECT_EQ(gap_filled->num_frames(), kFrames);
+  EXPECT_NEAR(gap_filled->fps, walk->fps, 1e-6);
 
   // What it cannot solve is refused, naming why.
   agent::RecordingHeader raw;

@@ -18,6 +18,7 @@
 #include "posecast/agent/recording.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/procedural.h"
+#include "posecast/core/resample.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::server {
@@ -192,15 +193,18 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   const std::vector<std::string> rows =
       absl::StrSplit(ReadFile(TakeFile("walk-1", "frames.csv")), '\n', absl::SkipEmpty());
   ASSERT_EQ(rows.size(), static_cast<size_t>(kFrames + 1));
-  EXPECT_EQ(rows[0], "sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only");
-  EXPECT_EQ(rows[1], "1,1700000000000000000,1700000000002000000,0,0");
-  EXPECT_EQ(rows[8], "8,1700000000070000000,1700000000072000000,2,0");
+  EXPECT_EQ(rows[0], "sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only,bvh_frame");
+  EXPECT_EQ(rows[1], "1,1700000000000000000,1700000000002000000,0,0,0");
+  EXPECT_EQ(rows[8], "8,1700000000070000000,1700000000072000000,2,0,7");
 
   // take.json says what Stop said; Get and List read it back.
   const nlohmann::json json = nlohmann::json::parse(ReadFile(TakeFile("walk-1", "take.json")));
   EXPECT_EQ(json["format"], "posecast-take");
   EXPECT_EQ(json["state"], "complete");
   EXPECT_EQ(json["frames"], kFrames);
+  EXPECT_EQ(json["filled_frames"], 0);
+  EXPECT_EQ(stopped->filled_frames, 0u);
+  EXPECT_EQ(stopped->timeline_breaks, 0u);
   absl::StatusOr<TakeInfo> again = (*store)->Stop("walk-1");  // idempotent
   ASSERT_TRUE(again.ok());
   EXPECT_EQ(again->frames, static_cast<uint64_t>(kFrames));
@@ -340,7 +344,9 @@ TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
   EXPECT_EQ(metrics.take_poses_dropped.value(), stopped->dropped);
   absl::StatusOr<Motion> read = ReadBvh(TakeFile("burst", "motion.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
-  EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), stopped->frames);
+  // The dropped poses' frames are interpolated (gaps over 10 s are not) on the timeline.
+  EXPECT_GT(stopped->filled_frames, 0u);
+  EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), stopped->frames + stopped->filled_frames);
   const std::vector<std::string> rows =
       absl::StrSplit(ReadFile(TakeFile("burst", "frames.csv")), '\n', absl::SkipEmpty());
   EXPECT_EQ(rows.size(), stopped->frames + 1);
@@ -438,6 +444,83 @@ TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
   ASSERT_TRUE(repaired.ok()) << repaired.status();
   ASSERT_EQ(repaired->frames.size(), 11u);
   EXPECT_EQ(repaired->frames[10].frame.t_capture_ns, InputOf(10).capture_ns);
+}
+
+TEST_F(TakeStoreTest, MissingPosesAreInterpolatedSoThatTheBvhKeepsTheCaptureTimeline) {
+  auto store = TakeStore::Open(dir_.File("takes"));
+  ASSERT_TRUE(store.ok());
+  auto ann = std::make_shared<Actor>("ann", kStartNs);
+  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "gaps").ok());
+  // 40 frames at 100 Hz; the poses of frames 10 and 20–22 never reach the take (superseded
+  // before synthesis, rejected, lost on the way).
+  const auto missing = [](int f) { return f == 10 || (f >= 20 && f <= 22); };
+  for (int f = 0; f < 40; ++f) {
+    if (!missing(f)) ann->Deliver(FrameOf(walk_, f));
+  }
+  absl::StatusOr<TakeInfo> stopped = (*store)->Stop("gaps");
+  ASSERT_TRUE(stopped.ok()) << stopped.status();
+  EXPECT_EQ(stopped->frames, 36u);
+  EXPECT_EQ(stopped->filled_frames, 4u);
+  EXPECT_EQ(stopped->timeline_breaks, 0u);
+  EXPECT_NEAR(stopped->frame_time_s, 0.01, 1e-12);  // not 39 intervals over 35 frames
+
+  // Frame f of the BVH is frame f of the capture: the poses where they were, the missing ones
+  // interpolated between their neighbours.
+  absl::StatusOr<Motion> read = ReadBvh(TakeFile("gaps", "motion.bvh"));
+  ASSERT_TRUE(read.ok()) << read.status();
+  ASSERT_EQ(read->num_frames(), 40);
+  EXPECT_EQ(read->fps, 100.0);
+  Motion expected{walk_.name, walk_.skeleton, 100.0, {}};
+  std::vector<double> between(static_cast<size_t>(walk_.num_dofs()));
+  for (int f = 0; f < 40; ++f) {
+    if (f == 10) {
+      InterpolatePose(walk_.skeleton, walk_.frame(9), walk_.frame(11), 0.5, between);
+    } else if (missing(f)) {
+      InterpolatePose(walk_.skeleton, walk_.frame(19), walk_.frame(23), (f - 19) / 4.0, between);
+    } else {
+      const std::span<const double> pose = walk_.frame(f);
+      between.assign(pose.begin(), pose.end());
+    }
+    expected.poses.insert(expected.poses.end(), between.begin(), between.end());
+  }
+  absl::StatusOr<Motion> want = ParseBvh(WriteBvh(expected), "expected");
+  ASSERT_TRUE(want.ok());
+  EXPECT_EQ(read->poses, want->poses);  // the same text, so the same values read back
+
+  // frames.csv says which BVH frame each pose is.
+  const std::vector<std::string> rows =
+      absl::StrSplit(ReadFile(TakeFile("gaps", "frames.csv")), '\n', absl::SkipEmpty());
+  ASSERT_EQ(rows.size(), 37u);
+  EXPECT_EQ(rows[10], "10,1700000000090000000,1700000000092000000,0,0,9");
+  EXPECT_EQ(rows[11], "12,1700000000110000000,1700000000112000000,0,0,11");
+  EXPECT_EQ(rows[20], "24,1700000000230000000,1700000000232000000,0,0,23");
+  const nlohmann::json json = nlohmann::json::parse(ReadFile(TakeFile("gaps", "take.json")));
+  EXPECT_EQ(json["frames"], 36);
+  EXPECT_EQ(json["filled_frames"], 4);
+  EXPECT_EQ(json["timeline_breaks"], 0);
+
+  // A crash: the repair counts poses and filled frames from the CSV's bvh_frame column.
+  store->reset();
+  nlohmann::json crashed = json;
+  crashed["state"] = "recording";
+  crashed["frames"] = 0;
+  crashed["filled_frames"] = 0;
+  WriteFile(TakeFile("gaps", "take.json"), crashed.dump(2));
+  std::string bvh = ReadFile(TakeFile("gaps", "motion.bvh"));
+  bvh.replace(bvh.find("Frames: ") + 8, 10, "         0");
+  WriteFile(TakeFile("gaps", "motion.bvh"), bvh);
+  auto reopened = TakeStore::Open(dir_.File("takes"));
+  ASSERT_TRUE(reopened.ok());
+  absl::StatusOr<TakeInfo> info = (*reopened)->Get("gaps");
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->state, TakeState::kInterrupted);
+  EXPECT_EQ(info->frames, 36u);
+  EXPECT_EQ(info->filled_frames, 4u);
+  EXPECT_NEAR(info->frame_time_s, 0.01, 1e-12);
+  absl::StatusOr<Motion> repaired = ReadBvh(TakeFile("gaps", "motion.bvh"));
+  ASSERT_TRUE(repaired.ok()) << repaired.status();
+  EXPECT_EQ(repaired->num_frames(), 40);
+  EXPECT_EQ(repaired->fps, 100.0);
 }
 
 }  // namespace

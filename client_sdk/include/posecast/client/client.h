@@ -102,6 +102,11 @@ struct TakeInfo {
   // Sensor frames in sensors.pcrec (`posecast-agent replay` publishes them again), and lost.
   uint64_t sensor_frames = 0;
   uint64_t sensor_frames_dropped = 0;
+  // motion.bvh holds frames + filled_frames frames, frame_time_s apart: poses missing from the
+  // stream are interpolated so that it keeps the capture timeline; gaps over 10 s are not
+  // filled (timeline_breaks).
+  uint64_t filled_frames = 0;
+  uint64_t timeline_breaks = 0;
   std::vector<TakeFile> files;
 };
 

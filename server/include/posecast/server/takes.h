@@ -50,7 +50,9 @@ struct TakeInfo {
   TakeState state = TakeState::kRecording;
   int64_t started_unix_ns = 0;
   int64_t stopped_unix_ns = 0;
-  uint64_t frames = 0;
+  uint64_t frames = 0;           // poses written
+  uint64_t filled_frames = 0;    // interpolated into motion.bvh where poses were missing
+  uint64_t timeline_breaks = 0;  // gaps too long to fill (UniformTimeline)
   uint64_t dropped = 0;
   double frame_time_s = 0.0;
   std::string end_reason;
