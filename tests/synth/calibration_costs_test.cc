@@ -114,9 +114,9 @@ class CalibrationCostGradientTest : public ::testing::Test {
     lengths_ = Lengths(skeleton_);
   }
 
-  // The ProbeResults stay inside Ceres: they hold Eigen matrices allocated by the Ceres library,
-  // whose alignment differs from this -march=native build's, so destroying them here would free
-  // them with the wrong allocator.
+  // The ProbeResults stay inside Ceres: they hold Eigen matrices allocated by the Ceres library
+  // (built for baseline x86-64), whose heap alignment differs from this engine's x86-64-v3 Eigen,
+  // so destroying them here would free them with the wrong allocator.
   static void ExpectGradientsMatch(const ceres::CostFunction& cost,
                                    const std::vector<const ceres::Manifold*>* manifolds,
                                    std::vector<double*> parameters) {

@@ -10,9 +10,7 @@
 #include <random>
 #include <vector>
 
-#include "ceres/gradient_checker.h"
-#include "ceres/manifold.h"
-#include "ceres/numeric_diff_options.h"
+#include "ceres/cost_function.h"
 #include "core/test_util.h"
 #include "posecast/core/procedural.h"
 #include "posecast/core/rotation.h"
@@ -55,33 +53,47 @@ HeadingFrame RandomReference(uint32_t seed) {
   return {unit(rng) * 3.0, unit(rng) * 2.0, unit(rng) * 2.0};
 }
 
-const std::vector<const ceres::Manifold*>* kNoManifolds = nullptr;
-
-// GradientChecker differentiates by Ridders' extrapolation, whose first step is
-// 32·max(|x|, 1)·initial_step (1e-2 by default). Within that of a residual angle of π the step
-// crosses the branch cut of Log (π ≡ −π), so orientation checks pass a first step scaled to the
-// margin (RiddersStepFor). The checker's test is purely relative, so an entry that is zero up to
-// round-off (~1e-14 both ways, e.g. a joint axis that happens to be parallel to the site's
-// rotation) fails it; such entries are held to kZeroEntryTol in absolute terms instead.
+// The analytic Jacobian of a one-block cost against a numeric one: central differences with one
+// Richardson extrapolation step (error O(h⁴)), h = initial_step · max(|x|, 1). Within h of a
+// residual angle of π a difference would cross the branch cut of Log (π ≡ −π), so orientation
+// checks pass a step scaled to the margin (StepFor). An entry that is zero up to round-off
+// (~1e-14 both ways, e.g. a joint axis that happens to be parallel to the site's rotation) is
+// held to kZeroEntryTol in absolute terms, every other one to kGradientTol relative.
+// (Not ceres::GradientChecker: its ProbeResults hold Eigen matrices the Ceres library allocates
+// for baseline x86-64, which this engine's x86-64-v3 Eigen must not free; docs/performance.md
+// "CPU level".)
 constexpr double kZeroEntryTol = 1e-10;
 
 void ExpectGradientOk(const ceres::CostFunction& cost, const std::vector<double>& pose,
                       double initial_step = 1e-2) {
-  ceres::NumericDiffOptions numeric;
-  numeric.ridders_relative_initial_step_size = initial_step;
-  const ceres::GradientChecker checker(&cost, kNoManifolds, numeric);
-  ceres::GradientChecker::ProbeResults results;
+  ASSERT_EQ(cost.parameter_block_sizes().size(), 1u);
+  const int n = cost.parameter_block_sizes()[0];
+  const int m = cost.num_residuals();
+  ASSERT_EQ(static_cast<int>(pose.size()), n);
+  std::vector<double> residuals(static_cast<size_t>(m));
+  std::vector<double> analytic(static_cast<size_t>(m) * n);  // row-major, as Ceres fills it
   const double* parameters[] = {pose.data()};
-  const bool passed = checker.Probe(parameters, kGradientTol, &results);
-  ASSERT_TRUE(results.return_value);
-  if (passed) return;
-  ASSERT_EQ(results.jacobians.size(), 1u);
-  const Eigen::MatrixXd& analytic = results.jacobians[0];
-  const Eigen::MatrixXd& finite = results.numeric_jacobians[0];
-  for (int r = 0; r < analytic.rows(); ++r) {
-    for (int c = 0; c < analytic.cols(); ++c) {
-      const double a = analytic(r, c);
-      const double f = finite(r, c);
+  double* jacobians[] = {analytic.data()};
+  ASSERT_TRUE(cost.Evaluate(parameters, residuals.data(), jacobians));
+  std::vector<double> x = pose, plus(static_cast<size_t>(m)), minus(static_cast<size_t>(m));
+  const double* shifted[] = {x.data()};
+  // (f(x + h e_c) − f(x − h e_c)) / 2h for column c.
+  const auto central = [&](int c, double h, std::vector<double>* out) {
+    x[c] = pose[c] + h;
+    ASSERT_TRUE(cost.Evaluate(shifted, plus.data(), nullptr));
+    x[c] = pose[c] - h;
+    ASSERT_TRUE(cost.Evaluate(shifted, minus.data(), nullptr));
+    x[c] = pose[c];
+    for (int r = 0; r < m; ++r) (*out)[r] = (plus[r] - minus[r]) / (2 * h);
+  };
+  std::vector<double> coarse(static_cast<size_t>(m)), fine(static_cast<size_t>(m));
+  for (int c = 0; c < n; ++c) {
+    const double h = initial_step * std::max(std::abs(pose[c]), 1.0);
+    central(c, h, &coarse);
+    central(c, h / 2, &fine);
+    for (int r = 0; r < m; ++r) {
+      const double a = analytic[static_cast<size_t>(r) * n + c];
+      const double f = (4 * fine[r] - coarse[r]) / 3;
       EXPECT_LE(std::abs(a - f),
                 std::max(kZeroEntryTol, kGradientTol * std::max(std::abs(a), std::abs(f))))
           << "row " << r << " col " << c << ": analytic " << a << ", numeric " << f;
@@ -89,10 +101,8 @@ void ExpectGradientOk(const ceres::CostFunction& cost, const std::vector<double>
   }
 }
 
-// Keeps Ridders' first step (≤ 32 · 1.5 · step for |x| ≤ 1.5) below a fifth of the margin to π.
-double RiddersStepFor(double residual_angle) {
-  return std::min(1e-2, 0.004 * (kPi - residual_angle));
-}
+// Keeps the step (≤ 1.5 · step for |x| ≤ 1.5) well below the margin to π.
+double StepFor(double residual_angle) { return std::min(1e-2, 0.004 * (kPi - residual_angle)); }
 
 Eigen::Vector3d Evaluate3(const ceres::CostFunction& cost, const std::vector<double>& pose) {
   Eigen::Vector3d r;
@@ -280,7 +290,7 @@ TEST(SensorOrientationCostTest, GradientCheckOnRandomSkeletons) {
       const double angle = Evaluate3(*cost, pose).norm() * 0.035;
       SCOPED_TRACE(::testing::Message()
                    << "site " << SensorSiteName(site) << ", residual angle " << angle);
-      ExpectGradientOk(*cost, pose, RiddersStepFor(angle));
+      ExpectGradientOk(*cost, pose, StepFor(angle));
     }
   }
 }
@@ -304,7 +314,7 @@ TEST(SensorOrientationCostTest, GradientCheckNearZeroAndNearPi) {
       const std::unique_ptr<ceres::CostFunction> cost(
           SensorOrientationCost::Create(&context, site, target, 0.01));
       EXPECT_NEAR(Evaluate3(*cost, pose).norm() * 0.01, angle, 1e-8);
-      ExpectGradientOk(*cost, pose, RiddersStepFor(angle));
+      ExpectGradientOk(*cost, pose, StepFor(angle));
     }
   }
 }
