@@ -16,16 +16,6 @@ message(STATUS "posecast: POSECAST_BUILD_TESTS=${POSECAST_BUILD_TESTS}")
 message(STATUS "posecast: POSECAST_BUILD_BENCHMARKS=${POSECAST_BUILD_BENCHMARKS}")
 message(STATUS "posecast: POSECAST_BUILD_FUZZERS=${POSECAST_BUILD_FUZZERS}")
 
-# The hot paths (KNN distances, normal equations) are Eigen matrix-vector work that AVX2/FMA
-# would speed up, but Debian's Ceres is built for baseline x86-64: mixing the two changes the
-# alignment Eigen assumes for the types that cross into Ceres and crashes (seen in the gradient
-# checks). Only turn this on with every Eigen-using dependency built the same way.
-option(POSECAST_MARCH_NATIVE "Compile for the build machine's CPU (-march=native)" OFF)
-message(STATUS "posecast: POSECAST_MARCH_NATIVE=${POSECAST_MARCH_NATIVE}")
-if(POSECAST_MARCH_NATIVE AND NOT POSECAST_BUILD_FUZZERS)
-  add_compile_options(-march=native)
-endif()
-
 # Sanitizer build of the tests (scripts/sanitize.sh): AddressSanitizer with LeakSanitizer and
 # UndefinedBehaviorSanitizer on every posecast target; dependencies stay uninstrumented.
 # (ThreadSanitizer is not offered: Debian's gRPC, Abseil and protobuf are not instrumented, so it
@@ -53,6 +43,7 @@ endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(PosecastHelpers)
+include(PosecastCpuLevel)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(absl REQUIRED)

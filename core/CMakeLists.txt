@@ -8,3 +8,4 @@ target_link_libraries(posecast_core
   PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format
   PRIVATE ZLIB::ZLIB)
 posecast_target_defaults(posecast_core)
+posecast_cpu_check(posecast_core)

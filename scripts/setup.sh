@@ -17,6 +17,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev googletest libbenchmark-dev python3 python3-matplotlib
   # service integration tests (self-signed TLS certificates)
   openssl
+  # the start-up CPU check's test (an older CPU, emulated by qemu-user)
+  qemu-user
   # operations tests (tests/ops: prometheus, promtool)
   prometheus
 )

@@ -15,7 +15,7 @@ if(POSECAST_TOOLS_TEST_SOURCES AND TARGET posecast-db)
     LIBS posecast::core posecast::agent_core nlohmann_json::nlohmann_json
     LABELS tools)
   target_compile_definitions(database_tools_test PRIVATE
-      POSECAST_DB_TOOL="$<TARGET_FILE:posecast-db>")
+      POSECAST_DB_TOOL="$<TARGET_FILE:posecast-db>" POSECAST_CPU_LEVEL="${POSECAST_CPU_LEVEL}")
   add_dependencies(database_tools_test posecast-db)
 endif()
 

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -72,6 +73,13 @@ class PosecastDbTest : public ::testing::Test {
 
   // Runs posecast-db with `args`, capturing stdout and stderr.
   ToolResult Run(const std::vector<std::string>& args) {
+    std::vector<std::string> command = {POSECAST_DB_TOOL};
+    command.insert(command.end(), args.begin(), args.end());
+    return RunCommand(command);
+  }
+
+  // Runs `command` (its program found on PATH), capturing stdout and stderr.
+  ToolResult RunCommand(std::vector<std::string> command) {
     const std::string out_path = (dir_ / "stdout.txt").string();
     const std::string err_path = (dir_ / "stderr.txt").string();
     posix_spawn_file_actions_t actions;
@@ -80,17 +88,15 @@ class PosecastDbTest : public ::testing::Test {
                                      0644);
     posix_spawn_file_actions_addopen(&actions, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
                                      0644);
-    std::vector<std::string> argv_strings = {POSECAST_DB_TOOL};
-    argv_strings.insert(argv_strings.end(), args.begin(), args.end());
     std::vector<char*> argv;
-    for (std::string& a : argv_strings) argv.push_back(a.data());
+    for (std::string& a : command) argv.push_back(a.data());
     argv.push_back(nullptr);
     pid_t pid = 0;
     ToolResult result;
-    const int spawn = posix_spawn(&pid, POSECAST_DB_TOOL, &actions, nullptr, argv.data(), environ);
+    const int spawn = posix_spawnp(&pid, argv[0], &actions, nullptr, argv.data(), environ);
     posix_spawn_file_actions_destroy(&actions);
     if (spawn != 0) {
-      ADD_FAILURE() << "cannot start " << POSECAST_DB_TOOL;
+      ADD_FAILURE() << "cannot start " << command[0];
       return result;
     }
     int status = 0;
@@ -1041,4 +1047,26 @@ TEST_F(PosecastDbTest, CalibrateTakesRoundsAndRejectsBadFlags) {
 }
 
 }  // namespace
+// A program compiled for x86-64-v3 (the default on a build machine that has it) started on an
+// older CPU, here one qemu-user emulates, says how to rebuild it instead of dying of an illegal
+// instruction (core/cpu_check).
+TEST_F(PosecastDbTest, OnACpuOlderThanItsBuildAProgramSaysHowToRebuildIt) {
+  if (std::string(POSECAST_CPU_LEVEL) != "x86-64-v3") {
+    GTEST_SKIP() << "compiled for " << POSECAST_CPU_LEVEL << ": there is no CPU check";
+  }
+  if (std::system("command -v qemu-x86_64 >/dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "qemu-x86_64 is not installed (Debian qemu-user; scripts/setup.sh installs it)";
+  }
+  const ToolResult old =
+      RunCommand({"qemu-x86_64", "-cpu", "Westmere", POSECAST_DB_TOOL, "--help"});
+  EXPECT_EQ(old.exit_code, 1);
+  EXPECT_THAT(old.err, HasSubstr("posecast: this program was compiled for x86-64-v3 CPUs (AVX2, "
+                                 "FMA, BMI2: Intel Haswell, AMD Excavator or newer) and this CPU "
+                                 "is older; rebuild with cmake -DPOSECAST_CPU=baseline"));
+  EXPECT_EQ(old.out, "");  // nothing else ran
+  const ToolResult v3 = RunCommand({"qemu-x86_64", "-cpu", "max", POSECAST_DB_TOOL, "--help"});
+  EXPECT_EQ(v3.exit_code, 0) << v3.err;
+  EXPECT_THAT(v3.out, HasSubstr("Usage: posecast-db"));
+}
+
 }  // namespace posecast
