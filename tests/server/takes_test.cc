@@ -87,6 +87,35 @@ class TakeStoreTest : public ::testing::Test {
   std::string TakeFile(const std::string& take, const std::string& file) const {
     return dir_.File("takes") + "/" + take + "/" + file;
   }
+  // What a crash leaves of an ended take: take.json still "recording" with no counts, the BVH
+  // header never patched, `bvh_tail` (half a line) after the last frame.
+  void LeaveAsACrashWould(const std::string& take, const std::string& bvh_tail = "") {
+    const std::string json_path = TakeFile(take, "take.json");
+    nlohmann::json json = nlohmann::json::parse(ReadFile(json_path));
+    json["state"] = "recording";
+    json["frames"] = 0;
+    json["filled_frames"] = 0;
+    WriteFile(json_path, json.dump(2));
+    std::string bvh = ReadFile(TakeFile(take, "motion.bvh"));
+    bvh.replace(bvh.find("Frames: ") + 8, 10, "         0");
+    WriteFile(TakeFile(take, "motion.bvh"), bvh + bvh_tail);
+  }
+  // The take's motion.bvh reads as `frames` frames at `fps`.
+  void ExpectBvh(const std::string& take, int frames, double fps) {
+    absl::StatusOr<Motion> read = ReadBvh(TakeFile(take, "motion.bvh"));
+    ASSERT_TRUE(read.ok()) << read.status();
+    EXPECT_EQ(read->num_frames(), frames);
+    EXPECT_EQ(read->fps, fps);
+  }
+  // The take as a server starting on the folder finds it (repaired).
+  TakeInfo Reopened(const std::string& take) {
+    absl::StatusOr<std::unique_ptr<TakeStore>> store = TakeStore::Open(dir_.File("takes"));
+    EXPECT_TRUE(store.ok()) << store.status();
+    if (!store.ok()) return {};
+    absl::StatusOr<TakeInfo> info = (*store)->Get(take);
+    EXPECT_TRUE(info.ok()) << info.status();
+    return info.ok() ? *info : TakeInfo{};
+  }
   TempDir dir_;
   Motion walk_;
 };
@@ -344,8 +373,8 @@ TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
   EXPECT_EQ(metrics.take_poses_dropped.value(), stopped->dropped);
   absl::StatusOr<Motion> read = ReadBvh(TakeFile("burst", "motion.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
-  // The dropped poses' frames are interpolated (gaps over 10 s are not) on the timeline.
-  EXPECT_GT(stopped->filled_frames, 0u);
+  // The dropped poses' frames are interpolated on the timeline (how many depends on which poses
+  // the writer kept: none before it has learnt the period, none across gaps over 10 s).
   EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), stopped->frames + stopped->filled_frames);
   const std::vector<std::string> rows =
       absl::StrSplit(ReadFile(TakeFile("burst", "frames.csv")), '\n', absl::SkipEmpty());
@@ -410,35 +439,20 @@ TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
     Feed(*ann, walk_, 0, 12);
     ASSERT_TRUE((*store)->Stop("crash").ok());
   }
-  // What a crash leaves: take.json still "recording", the header never patched, half a line.
-  const std::string json_path = TakeFile("crash", "take.json");
-  nlohmann::json json = nlohmann::json::parse(ReadFile(json_path));
-  json["state"] = "recording";
-  json["frames"] = 0;
-  WriteFile(json_path, json.dump(2));
-  std::string bvh = ReadFile(TakeFile("crash", "motion.bvh"));
-  const size_t count = bvh.find("Frames: ") + 8;
-  bvh.replace(count, 10, "         0");
-  WriteFile(TakeFile("crash", "motion.bvh"), bvh + "1.5 2.5 3");
+  LeaveAsACrashWould("crash", "1.5 2.5 3");
   // The sensor recording: no end record, the last frame record torn.
   const std::string sensors = ReadFile(TakeFile("crash", "sensors.pcrec"));
   WriteFile(TakeFile("crash", "sensors.pcrec"), sensors.substr(0, sensors.size() - 25 - 100));
 
-  auto reopened = TakeStore::Open(dir_.File("takes"));
-  ASSERT_TRUE(reopened.ok());
-  absl::StatusOr<TakeInfo> info = (*reopened)->Get("crash");
-  ASSERT_TRUE(info.ok());
-  EXPECT_EQ(info->state, TakeState::kInterrupted);
-  EXPECT_EQ(info->frames, 12u);
-  EXPECT_EQ(info->end_reason,
+  const TakeInfo info = Reopened("crash");
+  EXPECT_EQ(info.state, TakeState::kInterrupted);
+  EXPECT_EQ(info.frames, 12u);
+  EXPECT_EQ(info.end_reason,
             "the server stopped while recording (12 poses and 11 sensor frames kept)");
-  EXPECT_EQ(info->sensor_frames, 11u);
-  EXPECT_NEAR(info->frame_time_s, 0.01, 1e-12);
-  absl::StatusOr<Motion> read = ReadBvh(TakeFile("crash", "motion.bvh"));
-  ASSERT_TRUE(read.ok()) << read.status();
-  EXPECT_EQ(read->num_frames(), 12);
-  EXPECT_EQ(read->fps, 100.0);
-  EXPECT_TRUE((*reopened)->FilePath("crash", "motion.bvh").ok());
+  EXPECT_EQ(info.sensor_frames, 11u);
+  EXPECT_NEAR(info.frame_time_s, 0.01, 1e-12);
+  ExpectBvh("crash", 12, 100.0);
+  EXPECT_TRUE((*TakeStore::Open(dir_.File("takes")))->FilePath("crash", "motion.bvh").ok());
   absl::StatusOr<agent::Recording> repaired =
       agent::ReadRecording(TakeFile("crash", "sensors.pcrec"));
   ASSERT_TRUE(repaired.ok()) << repaired.status();
@@ -501,26 +515,13 @@ TEST_F(TakeStoreTest, MissingPosesAreInterpolatedSoThatTheBvhKeepsTheCaptureTime
 
   // A crash: the repair counts poses and filled frames from the CSV's bvh_frame column.
   store->reset();
-  nlohmann::json crashed = json;
-  crashed["state"] = "recording";
-  crashed["frames"] = 0;
-  crashed["filled_frames"] = 0;
-  WriteFile(TakeFile("gaps", "take.json"), crashed.dump(2));
-  std::string bvh = ReadFile(TakeFile("gaps", "motion.bvh"));
-  bvh.replace(bvh.find("Frames: ") + 8, 10, "         0");
-  WriteFile(TakeFile("gaps", "motion.bvh"), bvh);
-  auto reopened = TakeStore::Open(dir_.File("takes"));
-  ASSERT_TRUE(reopened.ok());
-  absl::StatusOr<TakeInfo> info = (*reopened)->Get("gaps");
-  ASSERT_TRUE(info.ok());
-  EXPECT_EQ(info->state, TakeState::kInterrupted);
-  EXPECT_EQ(info->frames, 36u);
-  EXPECT_EQ(info->filled_frames, 4u);
-  EXPECT_NEAR(info->frame_time_s, 0.01, 1e-12);
-  absl::StatusOr<Motion> repaired = ReadBvh(TakeFile("gaps", "motion.bvh"));
-  ASSERT_TRUE(repaired.ok()) << repaired.status();
-  EXPECT_EQ(repaired->num_frames(), 40);
-  EXPECT_EQ(repaired->fps, 100.0);
+  LeaveAsACrashWould("gaps");
+  const TakeInfo info = Reopened("gaps");
+  EXPECT_EQ(info.state, TakeState::kInterrupted);
+  EXPECT_EQ(info.frames, 36u);
+  EXPECT_EQ(info.filled_frames, 4u);
+  EXPECT_NEAR(info.frame_time_s, 0.01, 1e-12);
+  ExpectBvh("gaps", 40, 100.0);
 }
 
 }  // namespace
