@@ -172,7 +172,8 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   }
   absl::StatusOr<Motion> read = ReadBvh(dir_.File("dl-motion.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
-  EXPECT_EQ(read->num_frames(), static_cast<int>(synthesised));
+  // Superseded poses (the newest frame wins when synthesis falls behind) are interpolated.
+  EXPECT_EQ(read->num_frames(), static_cast<int>(synthesised + stopped->filled_frames));
   EXPECT_EQ(
       absl::StrSplit(testing::ReadWholeFile(dir_.File("dl-frames.csv")), '\n', absl::SkipEmpty())
           .begin()
