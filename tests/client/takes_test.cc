@@ -148,13 +148,29 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
     }
   }
   const std::string on_disk = testing::ReadWholeFile(takes_dir() + "/walk-1/motion.bvh");
-  // Same hierarchy, same frame lines; only the patched "Frames:"/"Frame Time:" differ in format.
+  // Same hierarchy, and each pose's frame line (at the BVH frame frames.csv gives it; a publisher
+  // stalled by the machine leaves a gap in the capture times, filled with interpolated frames)
+  // is WriteBvh's line for it; only the patched "Frames:"/"Frame Time:" differ in format.
   const std::string written = WriteBvh(expected);
-  const auto split = [](const std::string& t) {
-    return std::pair(t.substr(0, t.find("MOTION\n")),
-                     t.substr(t.find('\n', t.find("Frame Time:"))));
+  EXPECT_EQ(on_disk.substr(0, on_disk.find("MOTION\n")),
+            written.substr(0, written.find("MOTION\n")));
+  const auto frame_lines = [](const std::string& t) {
+    return std::vector<std::string>(
+        absl::StrSplit(t.substr(t.find('\n', t.find("Frame Time:")) + 1), '\n', absl::SkipEmpty()));
   };
-  EXPECT_EQ(split(on_disk), split(written));
+  const std::vector<std::string> disk_lines = frame_lines(on_disk);
+  const std::vector<std::string> pose_lines = frame_lines(written);
+  EXPECT_EQ(disk_lines.size(), pose_lines.size() + stopped->filled_frames);
+  const std::vector<std::string> rows = absl::StrSplit(
+      testing::ReadWholeFile(takes_dir() + "/walk-1/frames.csv"), '\n', absl::SkipEmpty());
+  ASSERT_EQ(rows.size(), pose_lines.size() + 1);
+  for (size_t i = 0; i < pose_lines.size(); ++i) {
+    const std::vector<std::string> fields = absl::StrSplit(rows[i + 1], ',');
+    ASSERT_EQ(fields.size(), 6u) << rows[i + 1];
+    const size_t frame = std::stoul(fields[5]);
+    ASSERT_LT(frame, disk_lines.size());
+    EXPECT_EQ(disk_lines[frame], pose_lines[i]) << "pose " << i;
+  }
 
   // A viewer downloads every file; each is the server's file byte for byte.
   absl::StatusOr<std::vector<TakeInfo>> listed = viewer->ListTakes();
