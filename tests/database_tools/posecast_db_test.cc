@@ -1054,6 +1054,9 @@ TEST_F(PosecastDbTest, OnACpuOlderThanItsBuildAProgramSaysHowToRebuildIt) {
   if (std::string(POSECAST_CPU_LEVEL) != "x86-64-v3") {
     GTEST_SKIP() << "compiled for " << POSECAST_CPU_LEVEL << ": there is no CPU check";
   }
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "qemu-user cannot run AddressSanitizer programs (their shadow memory mapping)";
+#endif
   if (std::system("command -v qemu-x86_64 >/dev/null 2>&1") != 0) {
     GTEST_SKIP() << "qemu-x86_64 is not installed (Debian qemu-user; scripts/setup.sh installs it)";
   }
