@@ -18,7 +18,7 @@ namespace posecast::client {
 
 class PoseRecorder {
  public:
-  explicit PoseRecorder(Skeleton skeleton) : skeleton_(skeleton), timeline_(std::move(skeleton)) {}
+  explicit PoseRecorder(Skeleton skeleton) : timeline_(std::move(skeleton)) {}
 
   // False (pose not recorded) when its DOF count differs from the skeleton's.
   bool Add(const Pose& pose);
@@ -31,7 +31,6 @@ class PoseRecorder {
   Motion ToMotion(const std::string& name, double default_fps = 40.0) const;
 
  private:
-  Skeleton skeleton_;
   UniformTimeline timeline_;
   std::vector<double> poses_;
 };

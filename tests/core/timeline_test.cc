@@ -52,6 +52,7 @@ TEST_F(UniformTimelineTest, AStreamWithoutGapsComesOutAsItWent) {
   EXPECT_EQ(timeline.poses(), 20);
   EXPECT_EQ(timeline.filled(), 0);
   EXPECT_EQ(timeline.breaks(), 0);
+  EXPECT_EQ(timeline.skeleton().num_dofs(), skeleton_.num_dofs());
   // The mean capture interval.
   EXPECT_DOUBLE_EQ(timeline.frame_time_s(0.5), (times.back() - times.front()) * 1e-9 / 19);
 }

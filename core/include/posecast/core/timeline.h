@@ -39,6 +39,7 @@ class UniformTimeline {
   // does not advance is never a gap. `pose` has the skeleton's DOF count. Allocates nothing.
   int64_t Add(int64_t capture_ns, std::span<const double> pose, Emit emit);
 
+  const Skeleton& skeleton() const { return skeleton_; }
   int64_t poses() const { return poses_; }
   // Frames emitted: poses() + filled().
   int64_t frames() const { return poses_ + filled_; }
