@@ -1,5 +1,6 @@
-// posecast-db solve: a recording of sensor frames (a take's sensors.pcrec, or a posecast-agent
-// --record of a decoded source) → the poses posecast-server would synthesise from it, offline.
+// posecast-db solve: a recording of sensor frames (a take's sensors.pcrec, a posecast-agent
+// --record of a decoded source, or the raw bytes an IS-900 agent recorded, decoded again) → the
+// poses posecast-server would synthesise from it, offline.
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -13,6 +14,7 @@
 #include "database_tools/calibration_body.h"
 #include "database_tools/commands.h"
 #include "database_tools/flags.h"
+#include "posecast/agent/is900_replay.h"
 #include "posecast/agent/recording.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
@@ -28,17 +30,18 @@ const CommandSpec& SolveSpec() {
   static const CommandSpec* const kSpec = new CommandSpec{
       "solve",
       "Usage: posecast-db solve --recording REC --bvh OUT.bvh [--db DB] [--calibration FILE]\n"
-      "                         [--mirror-db] [--csv OUT.csv]\n"
+      "                         [--mirror-db] [--csv OUT.csv] [--map FILE]\n"
       "\n"
       "Solves a recording of sensor frames offline, frame by frame with the synthesiser\n"
       "posecast-server runs for an actor: a take's sensors.pcrec (solve it again with a new\n"
-      "calibration or database), or a posecast-agent --record file of a decoded source. From a\n"
-      "cold start, with every frame (none superseded), so the poses are those of a server with\n"
-      "the same database and body that kept up.\n"
+      "calibration or database), or a posecast-agent --record file: the frames of a decoded\n"
+      "source, or the raw bytes of an IS-900 source, decoded again as posecast-agent replay\n"
+      "decodes them (frames stamped with the recorded arrival times). From a cold start, with\n"
+      "every frame (none superseded), so the poses are those of a server with the same database\n"
+      "and body that kept up.\n"
       "\n"
       "Options:\n"
-      "  --recording REC     the recording (required; raw IS-900 byte recordings are replayed\n"
-      "                      through posecast-agent replay instead)\n"
+      "  --recording REC     the recording (required)\n"
       "  --bvh OUT.bvh       the poses (required), on the body's skeleton, on the capture\n"
       "                      timeline as a take's motion.bvh: frames missing from the recording\n"
       "                      (or left out) are interpolated; Frame Time is the mean capture\n"
@@ -52,12 +55,14 @@ const CommandSpec& SolveSpec() {
       "                      --mirror-db)\n"
       "  --csv OUT.csv       per frame solved: frame,capture_unix_ns,sites_missing,prior_only,\n"
       "                      bvh_frame (its frame in OUT.bvh, from 0)\n"
+      "  --map FILE          a raw IS-900 recording's station map (posecast-agent --map\n"
+      "                      format); default: the map stored in the recording\n"
       "  --help              show this help\n"
       "\n"
       "Example:\n"
       "  posecast-db solve --db cmu.pcdb --recording walk-1/sensors.pcrec \\\n"
       "      --calibration ann.json --bvh walk-1-again.bvh\n",
-      {{"recording"}, {"bvh"}, {"db"}, {"calibration"}, {"mirror-db", false}, {"csv"}},
+      {{"recording"}, {"bvh"}, {"db"}, {"calibration"}, {"mirror-db", false}, {"csv"}, {"map"}},
       0,
       0,
       ""};
@@ -95,15 +100,45 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
   const std::string recording_path = *flags->Value("recording");
   absl::StatusOr<agent::Recording> recording = agent::ReadRecording(recording_path);
   if (!recording.ok()) return Failure(spec, recording.status(), err);
-  if (recording->header.kind != agent::RecordingKind::kFrames) {
-    return Failure(spec,
-                   absl::StrCat(recording_path,
-                                ": holds raw tracker bytes, not frames; publish it with "
-                                "posecast-agent replay --file ",
-                                recording_path, " and record a take of it"),
-                   err);
+  // The frames to solve: recorded as they are, or decoded from the raw bytes.
+  std::vector<agent::AgentFrame> frames;
+  if (recording->header.kind == agent::RecordingKind::kRawBytes) {
+    absl::StatusOr<agent::DecodedRecording> decoded =
+        agent::DecodeIs900Recording(*recording, flags->Value("map").value_or(""));
+    if (!decoded.ok()) {
+      return Failure(spec, absl::StrCat(recording_path, ": ", decoded.status().message()), err);
+    }
+    frames = std::move(decoded->frames);
+    if (frames.empty() && decoded->counters["records"] > 0) {
+      return Failure(spec,
+                     absl::StrCat(recording_path, ": none of its ", decoded->counters["records"],
+                                  " IS-900 records is from a station the station map wires to a "
+                                  "site (",
+                                  flags->Has("map") ? "--map" : "the recording's map",
+                                  "); give the wiring with --map FILE"),
+                     err);
+    }
+    out << absl::StrFormat(
+        "posecast-db solve: %s: %llu frames decoded from %llu raw IS-900 chunks (%llu records, "
+        "%llu resyncs, %llu bytes skipped, %llu incomplete frames)\n",
+        recording_path, static_cast<unsigned long long>(frames.size()),
+        static_cast<unsigned long long>(decoded->counters["chunks"]),
+        static_cast<unsigned long long>(decoded->counters["records"]),
+        static_cast<unsigned long long>(decoded->counters["resyncs"]),
+        static_cast<unsigned long long>(decoded->counters["bytes_skipped"]),
+        static_cast<unsigned long long>(decoded->counters["incomplete_frames"]));
+  } else {
+    if (flags->Has("map")) {
+      return Failure(spec,
+                     absl::StrCat(recording_path,
+                                  ": --map applies to raw IS-900 recordings; this one holds "
+                                  "decoded frames"),
+                     err);
+    }
+    frames.reserve(recording->frames.size());
+    for (const agent::RecordedFrame& f : recording->frames) frames.push_back(f.frame);
   }
-  if (recording->frames.empty()) {
+  if (frames.empty()) {
     return Failure(spec, absl::StrCat(recording_path, ": holds no frames"), err);
   }
 
@@ -142,14 +177,14 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
                 body.skeleton,
                 0.0,
                 {}};
-  motion.poses.reserve(recording->frames.size() * static_cast<size_t>(body.skeleton.num_dofs()));
+  motion.poses.reserve(frames.size() * static_cast<size_t>(body.skeleton.num_dofs()));
   std::vector<double> pose(static_cast<size_t>(body.skeleton.num_dofs()), 0.0);
   std::string csv = "frame,capture_unix_ns,sites_missing,prior_only,bvh_frame\n";
   uint64_t rejected = 0, solved = 0;
   UniformTimeline timeline(body.skeleton);  // as a take's motion.bvh keeps the capture timeline
   SensorFrame frame;
-  for (size_t i = 0; i < recording->frames.size(); ++i) {
-    const agent::AgentFrame& in = recording->frames[i].frame;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const agent::AgentFrame& in = frames[i];
     std::string why;
     if (!ToSensorFrame(in, &frame, &why)) {
       ++rejected;

@@ -2,8 +2,8 @@
 #   is900/  posecast_is900: the IS-900 protocol (decoder, encoder, setup, links, pty simulator);
 #           depends on core only, so the fuzz build has it too.
 #   posecast_agent_core: the gRPC-free part of the agent (frames, station map, boresight, frame
-#           assembly, HID report decoding, recordings, replay, simulate, the run loop); in the
-#           fuzz build too (tests/fuzz/agent_recording_fuzzer.cc).
+#           assembly, HID report decoding, recordings, replay and raw IS-900 decoding, simulate,
+#           the run loop); in the fuzz build too (tests/fuzz/agent_recording_fuzzer.cc).
 #   agent.cmake: the uplink, the sources that need hidapi or the is900 driver, posecast-agent
 #           (gRPC; not in the fuzz build).
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/is900/CMakeLists.txt)
@@ -18,6 +18,7 @@ add_library(posecast_agent_core
   src/flags.cc
   src/frame_buffer.cc
   src/hid_report.cc
+  src/is900_replay.cc
   src/recording.cc
   src/reopening_source.cc
   src/replay.cc
@@ -27,7 +28,7 @@ add_library(posecast_agent_core
 add_library(posecast::agent_core ALIAS posecast_agent_core)
 target_include_directories(posecast_agent_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(posecast_agent_core
-  PUBLIC posecast::core Threads::Threads
+  PUBLIC posecast::core posecast::is900 Threads::Threads
   PRIVATE nlohmann_json::nlohmann_json)
 posecast_target_defaults(posecast_agent_core)
 

@@ -131,6 +131,15 @@ TEST_F(AgentE2eTest, RawIs900RecordingReplaysThroughTheCli) {
   EXPECT_GE(stats["frames_read"].get<int>(), 88);
   EXPECT_LE(stats["frames_read"].get<int>(), 92);
   EXPECT_EQ(stats["uplink"]["accepted"], stats["frames_read"]);
+  // posecast-db solve decodes the same recording offline into the same frames, and solves them.
+  const std::string frames = std::to_string(stats["frames_read"].get<int>());
+  ASSERT_EQ(testing::Run({kDb, "solve", "--recording", dir_.File("raw.pcrec"), "--bvh",
+                          dir_.File("raw.bvh")},
+                         &out, seconds(120)),
+            0)
+      << out;
+  EXPECT_THAT(out, HasSubstr(": " + frames + " frames decoded from "));
+  EXPECT_THAT(out, HasSubstr(frames + " frames solved (0 left out)"));
 }
 
 // The tracker's link goes away mid-take (the simulator exits: its pty hangs up and its symlink

@@ -2,7 +2,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <array>
+
+#include "posecast/agent/is900_replay.h"
 #include "posecast/agent/replay.h"
+#include "posecast/is900/encoder.h"
 
 namespace posecast::agent {
 namespace {
@@ -97,6 +101,79 @@ TEST(ReplayTest, RawRecordingIsNotAFrameReplay) {
   ASSERT_FALSE(source.ok());
   EXPECT_THAT(source.status().message(), HasSubstr("raw tracker bytes"));
   EXPECT_THAT(source.status().message(), HasSubstr("source=is900"));
+}
+
+// A raw IS-900 recording of `frames` cycles of two stations (head on 1, torso on 2), one read per
+// cycle, the reads 25 ms apart from 10 ms after the start.
+Recording Is900Recording(int frames) {
+  Recording rec;
+  rec.header.kind = RecordingKind::kRawBytes;
+  rec.header.start_unix_ns = 1'700'000'000'000'000'000;
+  const is900::OutputList list = is900::OutputList::Recommended();
+  rec.header.metadata = {{"source", "is900"},      {"format", "binary"},
+                         {"units", "centimetres"}, {"output_list", list.ToString()},
+                         {"stations", "1,2"},      {"station_map", "1:head,2:torso"}};
+  std::array<uint8_t, 128> record;
+  for (int f = 0; f < frames; ++f) {
+    const size_t offset = rec.bytes.size();
+    for (int station = 1; station <= 2; ++station) {
+      is900::StationSample sample;
+      sample.station = station;
+      sample.position_m = Eigen::Vector3d(0.01 * f, 0.1 * station, -1.5);
+      const size_t n = is900::EncodeRecord(sample, list, is900::Format::kBinary,
+                                           is900::Units::kCentimetres, record);
+      rec.bytes.append(reinterpret_cast<const char*>(record.data()), n);
+    }
+    rec.chunks.push_back({10'000'000 + 25'000'000LL * f, offset, rec.bytes.size() - offset});
+  }
+  return rec;
+}
+
+TEST(Is900DecodeTest, OfflineDecodingGivesTheReplaysFramesAtTheRecordedTimes) {
+  const Recording rec = Is900Recording(5);
+  absl::StatusOr<DecodedRecording> decoded = DecodeIs900Recording(rec, "");
+  ASSERT_TRUE(decoded.ok()) << decoded.status();
+  ASSERT_EQ(decoded->frames.size(), 5u);
+  EXPECT_EQ(decoded->counters.at("chunks"), 5u);
+  EXPECT_EQ(decoded->counters.at("records"), 10u);
+  EXPECT_EQ(decoded->counters.at("incomplete_frames"), 0u);
+
+  auto replay = MakeIs900ReplaySource(rec, /*realtime=*/false, "");
+  ASSERT_TRUE(replay.ok()) << replay.status();
+  std::vector<AgentFrame> replayed;
+  AgentFrame frame;
+  while (true) {
+    absl::StatusOr<ReadResult> r = (*replay)->Next(milliseconds(100), &frame);
+    ASSERT_TRUE(r.ok()) << r.status();
+    if (*r == ReadResult::kEnd) break;
+    if (*r == ReadResult::kFrame) replayed.push_back(frame);
+  }
+  ASSERT_EQ(replayed.size(), 5u);
+  const int64_t shift = replayed[0].t_capture_ns - decoded->frames[0].t_capture_ns;
+  for (int f = 0; f < 5; ++f) {
+    const AgentFrame& d = decoded->frames[f];
+    // The recording's start + the read's time; the replay is the same shifted to its own start.
+    EXPECT_EQ(d.t_capture_ns, rec.header.start_unix_ns + 10'000'000 + 25'000'000LL * f);
+    EXPECT_EQ(replayed[f].t_capture_ns - d.t_capture_ns, shift);
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      EXPECT_EQ(d.sites[s].position_valid, s < 2) << f << " " << s;
+      EXPECT_EQ(d.sites[s].position_m, replayed[f].sites[s].position_m) << f << " " << s;
+    }
+    // Tracker frame (x forward, y right, z down) to the server frame: y right → −x, z down → −y.
+    EXPECT_NEAR(d.sites[1].position_m.x(), -0.2, 1e-6);
+    EXPECT_NEAR(d.sites[1].position_m.y(), 1.5, 1e-6);
+    EXPECT_NEAR(d.sites[1].position_m.z(), 0.01 * f, 1e-6);
+  }
+
+  Recording frames;
+  frames.header.kind = RecordingKind::kFrames;
+  EXPECT_THAT(DecodeIs900Recording(frames, "").status().message(),
+              HasSubstr("a raw recording must come from the IS-900 source (metadata "
+                        "source=is900)"));
+  Recording bad = rec;
+  bad.header.metadata["tracker_origin"] = "1,2";
+  EXPECT_THAT(DecodeIs900Recording(bad, "").status().message(),
+              HasSubstr("IS-900 recording: bad tracker_origin '1,2'"));
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <array>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -18,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "posecast/agent/recording.h"
 #include "posecast/core/amc.h"
 #include "posecast/core/asf.h"
@@ -26,6 +28,8 @@
 #include "posecast/core/mirror.h"
 #include "posecast/core/procedural.h"
 #include "posecast/core/sensor_signals.h"
+#include "posecast/is900/encoder.h"
+#include "posecast/is900/frame_transform.h"
 
 extern char** environ;
 
@@ -817,8 +821,18 @@ TEST_F(PosecastDbTest, SolveSynthesisesARecordingOfSensorFramesOffline) {
   const ToolResult raw_run =
       Run({"solve", "--recording", Path("raw.pcrec"), "--bvh", Path("r.bvh")});
   EXPECT_EQ(raw_run.exit_code, 1);
-  EXPECT_THAT(raw_run.err, HasSubstr("holds raw tracker bytes, not frames; publish it with "
-                                     "posecast-agent replay"));
+  EXPECT_THAT(raw_run.err,
+              HasSubstr(Path("raw.pcrec") + ": IS-900 recording: metadata has no 'format'"));
+  raw.metadata = {{"source", "hid"}};
+  ASSERT_TRUE(agent::RecordingWriter::Create(Path("hid.pcrec"), raw).value()->Close().ok());
+  EXPECT_THAT(Run({"solve", "--recording", Path("hid.pcrec"), "--bvh", Path("r.bvh")}).err,
+              HasSubstr("a raw recording must come from the IS-900 source (metadata "
+                        "source=is900)"));
+  WriteText(dir_ / "map.txt", "1 head\n");
+  const ToolResult map_on_frames = Run({"solve", "--recording", Path("walk.pcrec"), "--bvh",
+                                        Path("m.bvh"), "--map", Path("map.txt")});
+  EXPECT_EQ(map_on_frames.exit_code, 1);
+  EXPECT_THAT(map_on_frames.err, HasSubstr("--map applies to raw IS-900 recordings"));
   WriteText(dir_ / "cut.pcrec", ReadText(dir_ / "walk.pcrec").substr(0, 500));
   const ToolResult cut = Run({"solve", "--recording", Path("cut.pcrec"), "--bvh", Path("c.bvh")});
   EXPECT_EQ(cut.exit_code, 1);
@@ -829,6 +843,114 @@ TEST_F(PosecastDbTest, SolveSynthesisesARecordingOfSensorFramesOffline) {
                                 "--db", Path("none.pcdb")});
   EXPECT_EQ(no_db.exit_code, 1);
   EXPECT_THAT(no_db.err, HasSubstr(Path("none.pcdb")));
+}
+
+// The walk's signals as an IS-900 agent records them (raw bytes, --record): per frame one read
+// holding every site's binary record (the driver's output list, centimetres, tracker frame),
+// each site on station `first_station` + its index; `garbage` bytes before the first record, as
+// when a recording starts mid-record.
+void WriteRawWalkRecording(const std::string& path, int frames, int first_station, bool store_map,
+                           const std::string& garbage = "") {
+  const std::optional<Motion> walk = GenerateDefaultMotion("walk");
+  ASSERT_TRUE(walk.has_value());
+  absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(walk->skeleton);
+  ASSERT_TRUE(layout.ok());
+  absl::StatusOr<std::vector<SensorFrame>> signals =
+      SynthesizeSignals(*walk, *layout, SignalOptions{});
+  ASSERT_TRUE(signals.ok()) << signals.status();
+  const is900::OutputList list = is900::OutputList::Recommended();
+  agent::RecordingHeader header;
+  header.kind = agent::RecordingKind::kRawBytes;
+  header.start_unix_ns = 1'700'000'000'000'000'000;
+  std::string stations, map;
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    absl::StrAppend(&stations, s ? "," : "", first_station + s);
+    absl::StrAppend(&map, s ? "," : "", first_station + s, ":",
+                    std::string(SensorSiteName(static_cast<SensorSite>(s))));
+  }
+  header.metadata = {{"source", "is900"},      {"format", "binary"},
+                     {"units", "centimetres"}, {"output_list", list.ToString()},
+                     {"stations", stations},   {"min_tracking_status", "1"},
+                     {"actor", "ann"}};
+  if (store_map) header.metadata["station_map"] = map;
+  auto writer = agent::RecordingWriter::Create(path, header);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  std::vector<uint8_t> read(garbage.begin(), garbage.end());
+  std::array<uint8_t, 256> record;
+  for (int f = 0; f < frames; ++f) {
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      const SiteReading& site = (*signals)[f].sites[s];
+      ASSERT_TRUE(site.position_valid && site.orientation_valid);
+      const is900::Pose tracker = is900::ServerToTracker({site.position_m, site.orientation});
+      is900::StationSample sample;
+      sample.station = first_station + s;
+      sample.position_m = tracker.position_m;
+      sample.orientation = tracker.orientation;
+      sample.tracker_time_s = (*signals)[f].time_s;
+      const size_t n = is900::EncodeRecord(sample, list, is900::Format::kBinary,
+                                           is900::Units::kCentimetres, record);
+      ASSERT_GT(n, 0u);
+      read.insert(read.end(), record.begin(), record.begin() + n);
+    }
+    const int64_t t_ns = std::llround((*signals)[f].time_s * 1e9);
+    ASSERT_TRUE((*writer)->AppendChunk(t_ns, read).ok());
+    read.clear();
+  }
+  ASSERT_TRUE((*writer)->Close().ok());
+}
+
+TEST_F(PosecastDbTest, SolveDecodesARawIs900RecordingAsTheAgentWould) {
+  constexpr int kFrames = 80;
+  WriteWalkRecording(Path("frames.pcrec"), kFrames);
+  if (HasFatalFailure()) return;
+  WriteRawWalkRecording(Path("raw.pcrec"), kFrames, 1, true, "\x07\x13junk");
+  if (HasFatalFailure()) return;
+  const ToolResult frames = Run({"solve", "--recording", Path("frames.pcrec"), "--bvh",
+                                 Path("f.bvh"), "--csv", Path("f.csv")});
+  ASSERT_EQ(frames.exit_code, 0) << frames.err;
+  const ToolResult raw = Run(
+      {"solve", "--recording", Path("raw.pcrec"), "--bvh", Path("r.bvh"), "--csv", Path("r.csv")});
+  ASSERT_EQ(raw.exit_code, 0) << raw.err;
+  // Every read of a frame's six records completes that frame at once: the agent's assembler
+  // emits when all six sites are in, at the read's arrival time.
+  EXPECT_THAT(raw.out, HasSubstr(Path("raw.pcrec") +
+                                 ": 80 frames decoded from 80 raw IS-900 chunks (480 records, 1 "
+                                 "resyncs, 6 bytes skipped, 0 incomplete frames)"));
+  EXPECT_THAT(raw.out, HasSubstr("80 frames solved (0 left out)"));
+  // The frames carry the recorded times: frame for frame the same capture times, sites and BVH
+  // frames as the decoded recording of the same signals.
+  EXPECT_EQ(ReadText(dir_ / "r.csv"), ReadText(dir_ / "f.csv"));
+  // And the same poses, up to the tracker's single-precision binary records.
+  absl::StatusOr<Motion> from_frames = ReadBvh(Path("f.bvh"));
+  absl::StatusOr<Motion> from_raw = ReadBvh(Path("r.bvh"));
+  ASSERT_TRUE(from_frames.ok() && from_raw.ok());
+  ASSERT_EQ(from_raw->num_frames(), kFrames);
+  double largest = 0.0;
+  for (size_t i = 0; i < from_raw->poses.size(); ++i) {
+    largest = std::max(largest, std::abs(from_raw->poses[i] - from_frames->poses[i]));
+  }
+  EXPECT_LT(largest, 1e-5);  // degrees, centimetres
+  std::printf("raw solve: largest BVH channel difference %.3g\n", largest);
+
+  // Stations wired elsewhere and a recording without its map: no record is from a station the
+  // default map knows; --map gives the wiring, and the solve is the same again.
+  WriteRawWalkRecording(Path("wired.pcrec"), kFrames, 7, false);
+  if (HasFatalFailure()) return;
+  const ToolResult unmapped =
+      Run({"solve", "--recording", Path("wired.pcrec"), "--bvh", Path("u.bvh")});
+  EXPECT_EQ(unmapped.exit_code, 1);
+  EXPECT_THAT(unmapped.err,
+              HasSubstr(Path("wired.pcrec") +
+                        ": none of its 480 IS-900 records is from a station the station map "
+                        "wires to a site (the recording's map); give the wiring with --map FILE"));
+  WriteText(dir_ / "wiring.txt",
+            "7 head\n8 torso\n9 left_hand\n10 right_hand\n11 left_ankle\n12 right_ankle\n");
+  const ToolResult mapped =
+      Run({"solve", "--recording", Path("wired.pcrec"), "--bvh", Path("w.bvh"), "--csv",
+           Path("w.csv"), "--map", Path("wiring.txt")});
+  ASSERT_EQ(mapped.exit_code, 0) << mapped.err;
+  EXPECT_EQ(ReadText(dir_ / "w.csv"), ReadText(dir_ / "r.csv"));
+  EXPECT_EQ(ReadText(dir_ / "w.bvh"), ReadText(dir_ / "r.bvh"));
 }
 
 TEST_F(PosecastDbTest, CalibrationPosesAreWrittenAsBvhAndJsonToShowTheActor) {

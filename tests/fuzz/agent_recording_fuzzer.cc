@@ -1,13 +1,16 @@
 // Fuzzes the agent's recording reader (posecast::agent::ParseRecording) and its repair. Each
 // input is tried as is and with every checksum it contains recomputed, so that mutations reach
 // the record and frame decoding instead of stopping at the first CRC mismatch. Invariant of the
-// repair: whatever it accepts reads afterwards, with the records it says it kept.
+// repair: whatever it accepts reads afterwards, with the records it says it kept. A raw recording
+// that reads is also decoded as IS-900 bytes (DecodeIs900Recording, as posecast-db solve does):
+// its metadata is checked, and the frames it gives never outnumber the records decoded.
 #include <zlib.h>
 
 #include <cstddef>
 #include <cstdint>
 #include <string>
 
+#include "posecast/agent/is900_replay.h"
 #include "posecast/agent/recording.h"
 
 namespace {
@@ -71,6 +74,16 @@ void Exercise(const std::string& bytes) {
   }
   if (total != rec->bytes.size()) __builtin_trap();
   if (!rec->chunks.empty() && !rec->frames.empty()) __builtin_trap();  // one kind per file
+  if (rec->header.kind == posecast::agent::RecordingKind::kRawBytes) {
+    absl::StatusOr<posecast::agent::DecodedRecording> decoded =
+        posecast::agent::DecodeIs900Recording(*rec, "");
+    if (!decoded.ok()) {
+      if (decoded.status().message().empty()) __builtin_trap();
+    } else {
+      if (decoded->frames.size() > decoded->counters.at("records")) __builtin_trap();
+      if (decoded->counters.at("chunks") != rec->chunks.size()) __builtin_trap();
+    }
+  }
 }
 
 }  // namespace

@@ -14,7 +14,7 @@
 // clock), shifted to the Unix epoch.
 //
 // Raw recordings (--record) hold the bytes read after setup, with the decoder configuration in
-// the metadata; MakeIs900ReplaySource decodes them again chunk by chunk.
+// the metadata (RecordingMetadata); is900_replay.h decodes them again.
 #ifndef POSECAST_AGENT_IS900_SOURCE_H_
 #define POSECAST_AGENT_IS900_SOURCE_H_
 
@@ -24,6 +24,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "posecast/agent/is900_replay.h"
 #include "posecast/agent/recording.h"
 #include "posecast/agent/source.h"
 #include "posecast/agent/station_map.h"
@@ -74,18 +75,6 @@ class Is900Source : public FrameSource {
   uint64_t frames_with_silent_ = 0;
   uint64_t lost_samples_ = 0;  // fresh records with tracking status 0
 };
-
-// A FrameSource decoding a raw IS-900 recording (metadata source=is900) again: each recorded
-// chunk is fed to is900::Decoder as it arrived (ReplayChunks), records are grouped into frames
-// by the station map (FrameAssembler) and converted like the live source. `map_path` empty: the
-// map stored in the recording. Fails naming the missing or malformed metadata key.
-absl::StatusOr<std::unique_ptr<FrameSource>> MakeIs900ReplaySource(Recording recording,
-                                                                   bool realtime,
-                                                                   const std::string& map_path);
-
-// "1:head,2:torso,…" — the station map in one metadata value, and back.
-std::string StationMapToMetadata(const StationMap& map);
-absl::StatusOr<StationMap> StationMapFromMetadata(const std::string& value);
 
 }  // namespace posecast::agent
 
