@@ -227,10 +227,10 @@ absl::StatusOr<CalibrationSessionInfo> Client::StartCalibration(const std::strin
 }
 
 absl::StatusOr<CapturedPose> Client::CapturePose(const std::string& session_id, int pose_index,
-                                                 std::chrono::milliseconds timeout,
-                                                 int min_frames) {
-  if (timeout.count() < 0 || min_frames < 0) {
-    return absl::InvalidArgumentError("CapturePose: timeout and min_frames must be >= 0");
+                                                 std::chrono::milliseconds timeout, int min_frames,
+                                                 int round) {
+  if (timeout.count() < 0 || min_frames < 0 || round < 0) {
+    return absl::InvalidArgumentError("CapturePose: timeout, min_frames and round must be >= 0");
   }
   grpc::ClientContext context;
   core_->Prepare(&context, false);
@@ -242,11 +242,14 @@ absl::StatusOr<CapturedPose> Client::CapturePose(const std::string& session_id, 
   request.set_pose_index(pose_index);
   request.set_timeout_ms(static_cast<uint32_t>(timeout.count()));
   request.set_frames(static_cast<uint32_t>(min_frames));
+  request.set_round(static_cast<uint32_t>(round));
   pb::CapturePoseResponse response;
   grpc::Status status = core_->stub->CapturePose(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, StrCat("CapturePose(", pose_index, ")"));
-  return CapturedPose{response.pose_index(), static_cast<int>(response.frames_used()),
-                      response.poses_captured(), response.poses_remaining(), response.hold_s()};
+  return CapturedPose{response.pose_index(),     static_cast<int>(response.frames_used()),
+                      response.poses_captured(), response.poses_remaining(),
+                      response.hold_s(),         static_cast<int>(response.round()),
+                      response.holds_captured()};
 }
 
 absl::StatusOr<CalibrationOutcome> Client::FinishCalibration(const std::string& session_id,

@@ -482,17 +482,28 @@ posecast_status posecast_calibration_capture_pose(posecast_client* client,
                                                   const posecast_calibration* session,
                                                   int pose_index, int timeout_ms, int min_frames,
                                                   posecast_captured_pose* out) {
+  return posecast_calibration_capture_pose_round(client, session, 0, pose_index, timeout_ms,
+                                                 min_frames, out);
+}
+
+posecast_status posecast_calibration_capture_pose_round(posecast_client* client,
+                                                        const posecast_calibration* session,
+                                                        int round, int pose_index, int timeout_ms,
+                                                        int min_frames,
+                                                        posecast_captured_pose* out) {
   if (client == nullptr || session == nullptr) {
     return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
                 "calibration_capture_pose: client or session is NULL");
   }
-  if (timeout_ms < 0 || min_frames < 0) {
+  if (timeout_ms < 0 || min_frames < 0 || round < 0) {
     return Fail(POSECAST_ERROR_INVALID_ARGUMENT,
-                "calibration_capture_pose: timeout_ms and min_frames must be >= 0, got " +
-                    std::to_string(timeout_ms) + " and " + std::to_string(min_frames));
+                "calibration_capture_pose: timeout_ms, min_frames and round must be >= 0, got " +
+                    std::to_string(timeout_ms) + ", " + std::to_string(min_frames) + " and " +
+                    std::to_string(round));
   }
-  auto captured = client->client->CapturePose(session->info.session_id, pose_index,
-                                              std::chrono::milliseconds(timeout_ms), min_frames);
+  auto captured =
+      client->client->CapturePose(session->info.session_id, pose_index,
+                                  std::chrono::milliseconds(timeout_ms), min_frames, round);
   if (!captured.ok()) return FromCalibrationStatus(captured.status());
   if (out != nullptr) {
     out->pose_index = captured->pose_index;

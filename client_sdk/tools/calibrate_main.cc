@@ -32,14 +32,17 @@ using namespace posecast::client;  // NOLINT
 constexpr char kUsage[] =
     "usage: posecast-calibrate --server HOST:PORT --actor NAME [--token-file F]\n"
     "                          [--tls-ca F [--tls-server-name NAME]] [--timeout-s T]\n"
-    "                          [--attempts N] [--dry-run] [--json FILE] [--poses-bvh FILE]\n"
-    "                          [--quiet]\n"
+    "                          [--attempts N] [--rounds R] [--dry-run] [--json FILE]\n"
+    "                          [--poses-bvh FILE] [--quiet]\n"
     "       posecast-calibrate --server HOST:PORT --actor NAME --reset [--token-file F]\n"
     "       posecast-calibrate --server HOST:PORT --actor NAME --import FILE [--token-file F]\n"
     "       posecast-calibrate --server HOST:PORT --actor NAME --export FILE [--token-file F]\n"
     "Run it while the actor's agent streams. For each of the eight poses it says what to do and\n"
     "waits until the actor holds the pose still (up to T seconds, default 15; a pose not held\n"
-    "is asked again, N attempts in all, default 3). The server then solves; the result is\n"
+    "is asked again, N attempts in all, default 3). --rounds R (1 to 8, default 1) goes through\n"
+    "the eight poses R times: every hold is solved with the others, and the sensor offsets come\n"
+    "out about 1/sqrt(R) as uncertain (docs/calibration.md, \"Rounds\"). The server then\n"
+    "solves; the result is\n"
     "printed and, unless --dry-run, becomes the actor's body. --json writes the result;\n"
     "--poses-bvh writes the eight target poses on the actor's skeleton as BVH (one frame per\n"
     "pose), for a display that shows the performer what to do.\n"
@@ -193,10 +196,11 @@ absl::Status WritePosesBvh(Client& client, const std::string& actor,
 }
 
 int Run(const std::vector<std::string>& args) {
-  auto flags = ToolFlags::Parse(args,
-                                {"server", "actor", "token-file", "tls-ca", "tls-server-name",
-                                 "timeout-s", "attempts", "json", "import", "export", "poses-bvh"},
-                                {"dry-run", "reset", "quiet", "help"});
+  auto flags =
+      ToolFlags::Parse(args,
+                       {"server", "actor", "token-file", "tls-ca", "tls-server-name", "timeout-s",
+                        "attempts", "rounds", "json", "import", "export", "poses-bvh"},
+                       {"dry-run", "reset", "quiet", "help"});
   if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
   if (flags->Has("help")) {
     std::cout << kUsage;
@@ -209,6 +213,8 @@ int Run(const std::vector<std::string>& args) {
   if (!timeout_s.ok()) return Fail(std::string(timeout_s.status().message()), kExitUsage);
   auto attempts = flags->GetInt("attempts", 3, 1, 100);
   if (!attempts.ok()) return Fail(std::string(attempts.status().message()), kExitUsage);
+  auto rounds = flags->GetInt("rounds", 1, 1, 8);
+  if (!rounds.ok()) return Fail(std::string(rounds.status().message()), kExitUsage);
   const int one_shot = flags->Has("reset") + flags->Has("import") + flags->Has("export");
   if (one_shot > 1) {
     return Fail("give one of --reset, --import and --export\n" + std::string(kUsage), kExitUsage);
@@ -280,8 +286,9 @@ int Run(const std::vector<std::string>& args) {
     std::printf("the %d target poses are in %s\n", num_poses,
                 flags->GetString("poses-bvh").c_str());
   }
-  std::printf("calibrating '%s' (session %s): hold each of the %d poses still when asked\n",
-              actor.c_str(), session->session_id.c_str(), num_poses);
+  std::printf("calibrating '%s' (session %s): hold each of the %d poses still when asked%s\n",
+              actor.c_str(), session->session_id.c_str(), num_poses,
+              *rounds > 1 ? absl::StrFormat(", %d times through", *rounds).c_str() : "");
   std::fflush(stdout);
   auto abandon = [&](const std::string& why) {
     if (!interrupts.interrupted()) (void)(*client)->CancelCalibration(session->session_id);
@@ -290,8 +297,11 @@ int Run(const std::vector<std::string>& args) {
                : Fail(why + "; the calibration session was cancelled");
   };
   const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(1e3 * *timeout_s));
-  for (int p = 0; p < num_poses; ++p) {
+  for (int k = 0; k < *rounds * num_poses; ++k) {
+    const int round = k / num_poses;
+    const int p = k % num_poses;
     const CalibrationPoseInfo& pose = session->poses[p];
+    if (*rounds > 1 && p == 0) std::printf("round %d/%d\n", round + 1, static_cast<int>(*rounds));
     std::printf("pose %d/%d '%s'", p + 1, num_poses, pose.name.c_str());
     if (!quiet) std::printf(": %s", pose.instructions.c_str());
     std::printf("\n");
@@ -299,7 +309,8 @@ int Run(const std::vector<std::string>& args) {
     absl::Status last;
     bool captured = false;
     for (int a = 1; a <= *attempts && !captured; ++a) {
-      absl::StatusOr<CapturedPose> got = (*client)->CapturePose(session->session_id, p, timeout);
+      absl::StatusOr<CapturedPose> got =
+          (*client)->CapturePose(session->session_id, p, timeout, 0, round);
       if (interrupts.interrupted()) return abandon("interrupted");
       if (got.ok()) {
         std::printf("  held: %.2f s still, %d frames averaged\n", got->hold_s, got->frames_used);
@@ -314,8 +325,9 @@ int Run(const std::vector<std::string>& args) {
       std::fflush(stdout);
     }
     if (!captured) {
-      return abandon(absl::StrFormat("pose %d '%s' was not held in %d attempt(s): %s", p + 1,
-                                     pose.name, *attempts, last.message()));
+      return abandon(absl::StrFormat("%spose %d '%s' was not held in %d attempt(s): %s",
+                                     *rounds > 1 ? absl::StrFormat("round %d ", round + 1) : "",
+                                     p + 1, pose.name, *attempts, last.message()));
     }
   }
   std::printf("solving...\n");

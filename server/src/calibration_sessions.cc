@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <set>
 #include <utility>
 
 #include "absl/strings/str_format.h"
@@ -114,11 +115,22 @@ absl::StatusOr<std::string> CalibrationSessions::ActorOf(const std::string& sess
   return (*session)->actor_name;
 }
 
-void CalibrationSessions::Capture(const std::string& session_id, int pose_index, int min_frames,
-                                  int timeout_ms, CaptureDone done) {
+int CalibrationSessions::Session::PosesCaptured() const {
+  std::set<int> poses;
+  for (const auto& [key, observation] : observations) poses.insert(key.second);
+  return static_cast<int>(poses.size());
+}
+
+void CalibrationSessions::Capture(const std::string& session_id, int pose_index, int round,
+                                  int min_frames, int timeout_ms, CaptureDone done) {
   if (pose_index < 0 || pose_index >= kNumCalibrationPoses) {
     done(absl::InvalidArgumentError(
         StrCat("pose_index ", pose_index, " is out of range [0, ", kNumCalibrationPoses, ")")));
+    return;
+  }
+  if (round < 0 || round >= kMaxRounds) {
+    done(absl::InvalidArgumentError(
+        StrCat("round ", round, " is out of range [0, ", kMaxRounds, ")")));
     return;
   }
   if (timeout_ms < 0 || timeout_ms > kMaxTimeoutMs) {
@@ -149,6 +161,7 @@ void CalibrationSessions::Capture(const std::string& session_id, int pose_index,
   CaptureJob job;
   job.session_id = session_id;
   job.pose_index = pose_index;
+  job.round = round;
   job.min_frames = min_frames;
   job.deadline = std::chrono::steady_clock::now() +
                  std::chrono::milliseconds(timeout_ms == 0 ? kDefaultTimeoutMs : timeout_ms);
@@ -224,7 +237,9 @@ void CalibrationSessions::EndCapture(CaptureJob& job, absl::StatusOr<CaptureOutc
 bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
   const SkeletonModel& model = *engine_->skeleton_model();
   const std::vector<CalibrationPose> poses = *CalibrationPoses(model.template_skeleton());
-  const std::string label = PoseLabel(job.pose_index, poses);
+  const std::string label =
+      job.round == 0 ? PoseLabel(job.pose_index, poses)
+                     : StrCat("round ", job.round + 1, " ", PoseLabel(job.pose_index, poses));
   if (shutting_down) {
     EndCapture(job,
                absl::UnavailableError(StrCat(label, " not captured: the server is shutting down")));
@@ -287,6 +302,7 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
     }
     CaptureOutcome outcome;
     outcome.pose_index = job.pose_index;
+    outcome.round = job.round;
     outcome.frames_used = hold.last_frame - hold.first_frame + 1;
     outcome.hold_s = hold.end_s - hold.start_s;
     {
@@ -299,9 +315,12 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
       observation.start_s = hold.start_s;
       observation.end_s = hold.end_s;
       observation.signature_rms_m = *rms;
-      it->second.observations[job.pose_index] = observation;  // a recapture replaces
-      outcome.poses_captured = static_cast<int>(it->second.observations.size());
+      observation.round = job.round;
+      // A recapture (same pose, same round) replaces.
+      it->second.observations[{job.round, job.pose_index}] = observation;
+      outcome.poses_captured = it->second.PosesCaptured();
       outcome.poses_remaining = kNumCalibrationPoses - outcome.poses_captured;
+      outcome.holds_captured = static_cast<int>(it->second.observations.size());
     }
     EndCapture(job, outcome);
     return true;
@@ -350,7 +369,7 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
           absl::CancelledError(StrCat("calibration session '", job.session_id, "' was cancelled")));
       return;
     }
-    for (const auto& [pose, observation] : it->second.observations) {
+    for (const auto& [key, observation] : it->second.observations) {  // by round, then pose
       observations.push_back(observation);
     }
     actor = it->second.actor.lock();
@@ -450,7 +469,7 @@ void CalibrationSessions::Import(std::shared_ptr<Actor> actor, std::string text,
                       imported->warnings.push_back(absl::StrFormat(
                           "calibration session '%s' (%d of %d poses captured) was ended: the "
                           "imported calibration replaces it",
-                          open->id, open->observations.size(), kNumCalibrationPoses));
+                          open->id, open->PosesCaptured(), kNumCalibrationPoses));
                       spdlog::info("calibration session '{}' ended by an import", open->id);
                       EndSessionLocked(open->id, "was ended by an imported calibration");
                     }

@@ -831,6 +831,7 @@ void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* 
   for (size_t i = 0; i < r.observations.size(); ++i) {
     v1::PoseResidual* p = out->add_pose_residuals();
     p->set_pose_index(r.observations[i].pose);
+    p->set_round(static_cast<uint32_t>(r.observations[i].round));
     if (poses.ok()) p->set_name((*poses)[r.observations[i].pose].name);
     for (int s = 0; s < kNumSensorSites; ++s) {
       p->add_position_residual_m(1e-3 * r.position_residual_mm[i][s]);
@@ -926,6 +927,7 @@ grpc::ServerUnaryReactor* PoseCastService::CapturePose(grpc::CallbackServerConte
   }
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   calibrations_->Capture(request->session_id(), request->pose_index(),
+                         static_cast<int>(std::min<uint32_t>(request->round(), 1u << 30)),
                          static_cast<int>(std::min<uint32_t>(request->frames(), 1u << 30)),
                          static_cast<int>(std::min<uint32_t>(request->timeout_ms(), 1u << 30)),
                          FinishWith<CaptureOutcome>(reactor, [response](CaptureOutcome& outcome) {
@@ -934,6 +936,8 @@ grpc::ServerUnaryReactor* PoseCastService::CapturePose(grpc::CallbackServerConte
                            response->set_poses_captured(outcome.poses_captured);
                            response->set_poses_remaining(outcome.poses_remaining);
                            response->set_hold_s(outcome.hold_s);
+                           response->set_round(static_cast<uint32_t>(outcome.round));
+                           response->set_holds_captured(outcome.holds_captured);
                          }));
   return reactor;
 }

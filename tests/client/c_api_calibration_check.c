@@ -55,6 +55,18 @@ int c_calibration_check_errors(const char* server, const char* actor, c_calibrat
   out->capture_no_frames = posecast_calibration_capture_pose(client, session, 0, 300, 0, NULL);
   copy_text(out->capture_no_frames_error, sizeof(out->capture_no_frames_error),
             posecast_last_error());
+  out->capture_round_too_far =
+      posecast_calibration_capture_pose_round(client, session, 8, 0, 300, 0, NULL);
+  copy_text(out->capture_round_too_far_error, sizeof(out->capture_round_too_far_error),
+            posecast_last_error());
+  out->capture_round_negative =
+      posecast_calibration_capture_pose_round(client, session, -1, 0, 300, 0, NULL);
+  copy_text(out->capture_round_negative_error, sizeof(out->capture_round_negative_error),
+            posecast_last_error());
+  out->capture_round_no_frames =
+      posecast_calibration_capture_pose_round(client, session, 1, 2, 300, 0, NULL);
+  copy_text(out->capture_round_no_frames_error, sizeof(out->capture_round_no_frames_error),
+            posecast_last_error());
   {
     posecast_calibration_result* result = NULL;
     out->finish_missing = posecast_calibration_finish(client, session, 1, &result);

@@ -14,6 +14,12 @@ typedef struct c_calibration_errors {
   posecast_status empty_actor;       /* start with "" */
   posecast_status capture_no_frames; /* capture with nobody streaming (short timeout) */
   char capture_no_frames_error[512];
+  posecast_status capture_round_too_far; /* round 8 (the server allows 0 … 7) */
+  char capture_round_too_far_error[512];
+  posecast_status capture_round_negative; /* round -1 (refused before the call) */
+  char capture_round_negative_error[512];
+  posecast_status capture_round_no_frames; /* round 1 with nobody streaming */
+  char capture_round_no_frames_error[512];
   posecast_status finish_missing; /* finish before any pose */
   char finish_missing_error[512];
   posecast_status cancel;

@@ -68,6 +68,15 @@ TEST_F(CApiCalibrationTest, ErrorsMapToCStatusesWithTheServersMessage) {
   EXPECT_TRUE(e.out_of_range_dofs_null);
   EXPECT_EQ(e.capture_no_frames, POSECAST_ERROR_FAILED_PRECONDITION);
   EXPECT_THAT(e.capture_no_frames_error, HasSubstr("no frames arrived from actor 'c_quiet'"));
+  EXPECT_EQ(e.capture_round_too_far, POSECAST_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(e.capture_round_too_far_error, HasSubstr("round 8 is out of range [0, 8)"));
+  EXPECT_EQ(e.capture_round_negative, POSECAST_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(e.capture_round_negative_error,
+              HasSubstr("timeout_ms, min_frames and round must be >= 0, got 300, 0 and -1"));
+  // A capture in a later round names its round.
+  EXPECT_EQ(e.capture_round_no_frames, POSECAST_ERROR_FAILED_PRECONDITION);
+  EXPECT_THAT(e.capture_round_no_frames_error,
+              HasSubstr("round 2 pose 3 'arms_forward' not captured: no frames arrived"));
   EXPECT_EQ(e.finish_missing, POSECAST_ERROR_FAILED_PRECONDITION);
   EXPECT_THAT(e.finish_missing_error, HasSubstr("missing pose 1 't_pose'"));
   EXPECT_EQ(e.cancel, POSECAST_OK);

@@ -145,6 +145,41 @@ TEST_F(CalibrateToolTest, CalibratesALiveActorAndAppliesTheResult) {
   }
 }
 
+// --rounds 2: the tool goes through the eight poses twice, capturing each round's holds with
+// its round, and the server solves all sixteen.
+TEST_F(CalibrateToolTest, RoundsGoThroughTheEightPosesAgain) {
+  const std::string actor = "tool_carol";
+  CreateActor(actor);
+  absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream(actor, 6, /*rounds=*/2);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  const std::string log = dir_->File("tool_carol.log");
+  const pid_t pid = SpawnProcess(Tool(actor, {"--rounds", "2", "--dry-run", "--quiet"}), log);
+  ASSERT_TRUE(WaitForOutput(log, "pose 1/8 't_pose'")) << ReadFile(log);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  {
+    Publisher publisher(stub_.get());
+    for (const v1::SensorFrame& f : stream->frames) {
+      v1::PublishAck ack;
+      if (!publisher.Send(f, &ack)) break;
+      std::this_thread::sleep_for(kFramePeriod);
+    }
+    publisher.Finish();
+  }
+  ASSERT_EQ(WaitExit(pid, std::chrono::seconds(60)), 0) << ReadFile(log);
+  const std::string output = ReadFile(log);
+  EXPECT_THAT(output, HasSubstr("hold each of the 8 poses still when asked, 2 times through\n"));
+  EXPECT_THAT(output, HasSubstr("round 1/2\npose 1/8 't_pose'\n"));
+  EXPECT_THAT(output, HasSubstr("round 2/2\npose 1/8 't_pose'\n"));
+  EXPECT_THAT(output, ::testing::Not(HasSubstr("round 3/")));
+  EXPECT_THAT(output, HasSubstr("calibration converged in "));
+  size_t holds = 0;
+  for (size_t at = output.find("  held: "); at != std::string::npos;
+       at = output.find("  held: ", at + 1)) {
+    ++holds;
+  }
+  EXPECT_EQ(holds, 16u);
+}
+
 TEST_F(CalibrateToolTest, AsksAgainForAPoseNotHeldThenCancelsTheSession) {
   const std::string actor = "tool_bob";
   CreateActor(actor);  // nobody streams for bob
@@ -260,6 +295,10 @@ TEST_F(CalibrateToolTest, ResetAndUsageErrors) {
                      std::chrono::seconds(20)),
             2);
   EXPECT_THAT(ReadFile(log), HasSubstr("--timeout-s"));
+  EXPECT_EQ(
+      WaitExit(SpawnProcess(Tool("tool_dave", {"--rounds", "9"}), log), std::chrono::seconds(20)),
+      2);
+  EXPECT_THAT(ReadFile(log), HasSubstr("--rounds"));
   for (const char* flag : {"--dry-run", "--poses-bvh"}) {
     std::vector<std::string> extra = {"--reset", flag};
     if (std::string(flag) == "--poses-bvh") extra.push_back(dir_->File("p.bvh"));

@@ -169,6 +169,68 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
   EXPECT_GT(std::abs(solved["lfemur"] - default_femur), 100 * kForwardKinematicsTolM);
 }
 
+// An actor going through the eight poses twice: sixteen holds, each kept with its round and all
+// solved together, so that the offsets come out more precisely than from one round's holds of
+// the same session (docs/calibration.md, "Rounds").
+TEST_F(CalibrationServerTest, HoldsOfSeveralRoundsAreSolvedTogether) {
+  const std::string actor = "calib_rounds";
+  CreateActor(actor);
+  constexpr int kRounds = 2;
+  absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream(actor, 5, kRounds);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  v1::StartCalibrationResponse started;
+  ASSERT_TRUE(Start(actor, &started).ok());
+  const LiveCaptures captures =
+      CaptureLive(stub_.get(), started.session_id(), stream->frames, kFramePeriod, "", kRounds);
+  ASSERT_TRUE(captures.status.ok())
+      << "hold " << captures.failed_pose << ": " << captures.status.error_message();
+  ASSERT_EQ(captures.responses.size(), static_cast<size_t>(kRounds * kNumCalibrationPoses));
+  for (int k = 0; k < kRounds * kNumCalibrationPoses; ++k) {
+    const v1::CapturePoseResponse& r = captures.responses[k];
+    EXPECT_EQ(r.pose_index(), k % kNumCalibrationPoses) << k;
+    EXPECT_EQ(r.round(), static_cast<uint32_t>(k / kNumCalibrationPoses)) << k;
+    EXPECT_EQ(r.holds_captured(), k + 1) << k;
+    EXPECT_EQ(r.poses_captured(), std::min(k + 1, kNumCalibrationPoses)) << k;
+    EXPECT_EQ(r.poses_remaining(), kNumCalibrationPoses - std::min(k + 1, kNumCalibrationPoses));
+  }
+  v1::CalibrationResult result;
+  grpc::Status finished = Finish(started.session_id(), /*apply=*/false, &result);
+  ASSERT_TRUE(finished.ok()) << finished.error_message();
+  EXPECT_TRUE(result.converged()) << result.message();
+  ASSERT_EQ(result.pose_residuals_size(), kRounds * kNumCalibrationPoses);
+  for (int k = 0; k < result.pose_residuals_size(); ++k) {
+    EXPECT_EQ(result.pose_residuals(k).pose_index(), k % kNumCalibrationPoses) << k;
+    EXPECT_EQ(result.pose_residuals(k).round(), static_cast<uint32_t>(k / kNumCalibrationPoses));
+  }
+
+  // The same session offline: its two rounds solved together, and one round's holds alone.
+  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir_->File("model.skm"));
+  ASSERT_TRUE(model.ok()) << model.status();
+  CalibrationOptions one_round, two_rounds;
+  two_rounds.rounds = kRounds;
+  absl::StatusOr<CalibrationResult> one =
+      CalibrateRecording(*model, stream->sim.recording, one_round);
+  absl::StatusOr<CalibrationResult> two =
+      CalibrateRecording(*model, stream->sim.recording, two_rounds);
+  ASSERT_TRUE(one.ok() && two.ok());
+  ASSERT_EQ(result.sensor_uncertainties_size(), kNumSensorSites);
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    const double live_deg = RadToDeg(result.sensor_uncertainties(s).rotation_sd_rad());
+    // As uncertain as the offline solve of both rounds, and clearly less than one round's.
+    EXPECT_NEAR(live_deg, two->sensors[s].rotation_sd_deg, 0.1 * two->sensors[s].rotation_sd_deg)
+        << s;
+    EXPECT_LT(live_deg, 0.85 * one->sensors[s].rotation_sd_deg) << s;
+    std::printf(
+        "site %d rotation sd: live 2 rounds %.2f deg, offline 2 rounds %.2f, 1 round %.2f\n", s,
+        live_deg, two->sensors[s].rotation_sd_deg, one->sensors[s].rotation_sd_deg);
+    const v1::Transform& got = result.sensor_layout().sites(s).offset();
+    const RigidTransform& want = stream->sim.layout.sites()[s].offset;
+    const Eigen::Vector3d t(got.translation_m().x(), got.translation_m().y(),
+                            got.translation_m().z());
+    EXPECT_LE((t - want.translation_m).norm(), kOffsetTranslationTolM) << s;
+  }
+}
+
 // The error cases, through the C++ SDK's calibration calls.
 TEST_F(CalibrationServerTest, ErrorsNameTheProblemThroughTheSdk) {
   client::ClientOptions options;
@@ -197,6 +259,10 @@ TEST_F(CalibrationServerTest, ErrorsNameTheProblemThroughTheSdk) {
       c.CapturePose(session->session_id, 8, milliseconds(100));
   EXPECT_EQ(bad_pose.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(bad_pose.status().message(), HasSubstr("pose_index 8 is out of range"));
+  absl::StatusOr<client::CapturedPose> bad_round =
+      c.CapturePose(session->session_id, 0, milliseconds(100), 0, 8);
+  EXPECT_EQ(bad_round.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(bad_round.status().message(), HasSubstr("round 8 is out of range [0, 8)"));
   // Nobody streams for bob: the capture times out saying so.
   absl::StatusOr<client::CapturedPose> silent =
       c.CapturePose(session->session_id, 2, milliseconds(300));

@@ -58,11 +58,12 @@ struct SimulatedStream {
   std::vector<v1::SensorFrame> frames;
 };
 inline absl::StatusOr<SimulatedStream> SimulateCalibrationStream(const std::string& actor,
-                                                                 uint32_t seed) {
+                                                                 uint32_t seed, int rounds = 1) {
   SimulatedStream out;
   out.truth = ScaledDefaultSkeleton(seed);
   CalibrationSimulationOptions options;
   options.seed = seed;
+  options.rounds = rounds;
   absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(out.truth, options);
   if (!sim.ok()) return sim.status();
   out.sim = *std::move(sim);
@@ -98,10 +99,11 @@ inline absl::StatusOr<OfflineCalibration> CalibrateOffline(const SkeletonModel& 
   return out;
 }
 
-// Calls CapturePose for poses 0 … 7 of `session` while a publisher streams `frames` (one every
-// `period`): the first capture listens before the stream starts, each later one is issued as
-// soon as the previous returns, i.e. during the previous hold or the transition after it. Stops
-// at the first failed capture (its status and pose index).
+// Calls CapturePose for poses 0 … 7 of `session` (`rounds` times: round r's holds with round r)
+// while a publisher streams `frames` (one every `period`): the first capture listens before the
+// stream starts, each later one is issued as soon as the previous returns, i.e. during the
+// previous hold or the transition after it. Stops at the first failed capture (its status and
+// index in the sequence).
 struct LiveCaptures {
   grpc::Status status;
   int failed_pose = -1;
@@ -109,13 +111,15 @@ struct LiveCaptures {
 };
 inline LiveCaptures CaptureLive(v1::PoseCast::Stub* stub, const std::string& session,
                                 const std::vector<v1::SensorFrame>& frames,
-                                std::chrono::milliseconds period, const std::string& token = "") {
-  auto capture = [&](int pose, v1::CapturePoseResponse* response) {
+                                std::chrono::milliseconds period, const std::string& token = "",
+                                int rounds = 1) {
+  auto capture = [&](int k, v1::CapturePoseResponse* response) {
     grpc::ClientContext context;
     Prepare(&context, token, std::chrono::seconds(60));
     v1::CapturePoseRequest request;
     request.set_session_id(session);
-    request.set_pose_index(pose);
+    request.set_pose_index(k % kNumCalibrationPoses);
+    request.set_round(static_cast<uint32_t>(k / kNumCalibrationPoses));
     return stub->CapturePose(&context, request, response);
   };
   std::future<std::pair<grpc::Status, v1::CapturePoseResponse>> first =
@@ -139,9 +143,9 @@ inline LiveCaptures CaptureLive(v1::PoseCast::Stub* stub, const std::string& ses
   auto [status0, response0] = first.get();
   out.status = status0;
   if (status0.ok()) out.responses.push_back(response0);
-  for (int p = 1; out.status.ok() && p < kNumCalibrationPoses; ++p) {
+  for (int k = 1; out.status.ok() && k < rounds * kNumCalibrationPoses; ++k) {
     v1::CapturePoseResponse response;
-    out.status = capture(p, &response);
+    out.status = capture(k, &response);
     if (out.status.ok()) out.responses.push_back(response);
   }
   if (!out.status.ok()) {

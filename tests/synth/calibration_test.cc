@@ -402,6 +402,10 @@ TEST_F(ProceduralCalibrationTest, MoreRoundsAverageTheImperfectionDown) {
           CalibrateRecording(*model_, sim->recording, calibration);
       ASSERT_TRUE(result.ok()) << result.status();
       ASSERT_EQ(result->observations.size(), 8u * options.rounds);
+      for (size_t o = 0; o < result->observations.size(); ++o) {
+        EXPECT_EQ(result->observations[o].pose, static_cast<int>(o % 8));
+        EXPECT_EQ(result->observations[o].round, static_cast<int>(o / 8));  // MatchHolds says
+      }
       errors[k] = Compare(*result, truth, sim->layout);
       std::cout << "seed " << seed << ", " << options.rounds << " round(s): " << Describe(errors[k])
                 << ", rms " << 1e3 * errors[k].rms_translation_m << " mm "

@@ -334,7 +334,7 @@ absl::StatusOr<std::vector<PoseObservation>> MatchHolds(const SkeletonModel& mod
   for (int k = 0; k < num_targets; ++k) {
     const int p = k % num_poses;
     const HeldStretch& h = holds[matched[k]];
-    out.push_back({p, h.average, h.start_s, h.end_s, cost[p][matched[k]]});
+    out.push_back({p, h.average, h.start_s, h.end_s, cost[p][matched[k]], k / num_poses});
   }
   return out;
 }

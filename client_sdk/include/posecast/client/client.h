@@ -172,9 +172,11 @@ struct ExportedCalibration {
 struct CapturedPose {
   int pose_index = 0;
   int frames_used = 0;
-  int poses_captured = 0;
-  int poses_remaining = 0;
+  int poses_captured = 0;   // poses with at least one hold (Finish needs all eight)
+  int poses_remaining = 0;  // poses with none
   double hold_s = 0.0;
+  int round = 0;
+  int holds_captured = 0;  // over every round
 };
 struct BoneLengthEstimate {
   std::string bone;  // ASF bone name
@@ -313,12 +315,16 @@ class Client {
   absl::StatusOr<ActorSkeleton> GetSkeleton(const std::string& actor);
 
   // Calibration. CapturePose blocks until the actor held the pose (or `timeout`, 0 = the
-  // server's 10 s; FAILED_PRECONDITION saying why); `min_frames` 0 = a 1 s hold. Finish with
-  // missing poses is FAILED_PRECONDITION naming them; `apply` makes the result the actor's body.
+  // server's 10 s; FAILED_PRECONDITION saying why); `min_frames` 0 = a 1 s hold. `round` (0 … 7):
+  // an actor going through the eight poses several times gives each pose a hold per round, all
+  // solved together for more precise sensor offsets; the same pose and round again replaces
+  // that hold. Finish with missing poses is FAILED_PRECONDITION naming them; `apply` makes the
+  // result the actor's body.
   absl::StatusOr<CalibrationSessionInfo> StartCalibration(const std::string& actor);
   absl::StatusOr<CapturedPose> CapturePose(
       const std::string& session_id, int pose_index,
-      std::chrono::milliseconds timeout = std::chrono::milliseconds(0), int min_frames = 0);
+      std::chrono::milliseconds timeout = std::chrono::milliseconds(0), int min_frames = 0,
+      int round = 0);
   absl::StatusOr<CalibrationOutcome> FinishCalibration(const std::string& session_id,
                                                        bool apply = true);
   absl::Status CancelCalibration(const std::string& session_id);

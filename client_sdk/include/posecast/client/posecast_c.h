@@ -237,6 +237,15 @@ posecast_status posecast_calibration_capture_pose(posecast_client* client,
                                                   const posecast_calibration* session,
                                                   int pose_index, int timeout_ms, int min_frames,
                                                   posecast_captured_pose* out);
+/* The same in round `round` (0 … 7; posecast_calibration_capture_pose is round 0): an actor
+ * going through the eight poses several times gives each pose a hold per round, all solved
+ * together for more precise sensor offsets; capturing a pose again in the same round replaces
+ * that hold. poses_captured / poses_remaining count poses with / without any hold. */
+posecast_status posecast_calibration_capture_pose_round(posecast_client* client,
+                                                        const posecast_calibration* session,
+                                                        int round, int pose_index, int timeout_ms,
+                                                        int min_frames,
+                                                        posecast_captured_pose* out);
 /* Solves; apply nonzero makes the result the actor's body. Missing poses:
  * POSECAST_ERROR_FAILED_PRECONDITION naming them (the session stays open). */
 posecast_status posecast_calibration_finish(posecast_client* client,

@@ -28,9 +28,11 @@ namespace posecast::server {
 
 struct CaptureOutcome {
   int pose_index = 0;
+  int round = 0;
   int frames_used = 0;
-  int poses_captured = 0;
-  int poses_remaining = 0;
+  int poses_captured = 0;   // poses with at least one hold
+  int poses_remaining = 0;  // poses with none
+  int holds_captured = 0;   // over every round
   double hold_s = 0.0;
 };
 
@@ -45,6 +47,8 @@ class CalibrationSessions {
   static constexpr int kMaxTimeoutMs = 120000;
   // Frames a capture keeps at most (a minute at 120 Hz).
   static constexpr size_t kMaxCaptureFrames = 7200;
+  // Times through the eight poses a session may hold (CapturePoseRequest.round 0 … kMaxRounds−1).
+  static constexpr int kMaxRounds = 8;
 
   explicit CalibrationSessions(Engine* engine);
   ~CalibrationSessions();  // Shutdown()
@@ -59,9 +63,11 @@ class CalibrationSessions {
   absl::StatusOr<std::string> ActorOf(const std::string& session_id) const;
 
   using CaptureDone = std::function<void(absl::StatusOr<CaptureOutcome>)>;
-  // `done` runs exactly once, on the sessions' thread (or inline for an immediate error).
-  void Capture(const std::string& session_id, int pose_index, int min_frames, int timeout_ms,
-               CaptureDone done);
+  // `done` runs exactly once, on the sessions' thread (or inline for an immediate error). A hold
+  // of pose `pose_index` in `round` replaces an earlier one of the same pose and round; holds of
+  // other rounds are kept, and all of them are solved together.
+  void Capture(const std::string& session_id, int pose_index, int round, int min_frames,
+               int timeout_ms, CaptureDone done);
   using FinishDone = std::function<void(absl::StatusOr<FinishOutcome>)>;
   void Finish(const std::string& session_id, bool apply, FinishDone done);
   absl::Status Cancel(const std::string& session_id);
@@ -87,12 +93,14 @@ class CalibrationSessions {
     std::string id;
     std::weak_ptr<Actor> actor;
     std::string actor_name;
-    std::map<int, PoseObservation> observations;  // by pose index
-    bool busy = false;                            // a capture or finish is running
+    std::map<std::pair<int, int>, PoseObservation> observations;  // by (round, pose index)
+    int PosesCaptured() const;
+    bool busy = false;  // a capture or finish is running
   };
   struct CaptureJob {
     std::string session_id;
     int pose_index = 0;
+    int round = 0;
     int min_frames = 0;
     std::chrono::steady_clock::time_point deadline;
     std::shared_ptr<FrameTap> tap;

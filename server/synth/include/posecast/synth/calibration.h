@@ -74,13 +74,15 @@ struct CalibrationOptions {
   HoldDetectionOptions holds;
 };
 
-// One held pose: which calibration pose, and the averaged readings.
+// One held pose: which calibration pose (in which round through the eight), and the averaged
+// readings.
 struct PoseObservation {
   int pose = 0;
   SensorFrame reading;
   double start_s = 0.0;  // of the held stretch (0 when not from a recording)
   double end_s = 0.0;
   double signature_rms_m = 0.0;
+  int round = 0;  // from 0; informational (every hold gets its own deviation unknowns either way)
 };
 
 struct SensorCalibration {
