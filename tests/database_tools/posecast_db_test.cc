@@ -701,15 +701,19 @@ void PosecastDbTest::MakeWalkSubjectAndModel(const std::string& seconds) {
 
 // A recording of sensor frames as the agent (or a take) writes it: the signals of the first
 // `frames` frames of the default walk, with `edit` applied to each frame.
-void WriteWalkRecording(const std::string& path, int frames,
-                        const std::function<void(int, agent::AgentFrame*)>& edit = {}) {
+// The default walk's IS-900-like sensor signals (default layout and noise).
+std::vector<SensorFrame> WalkSignals() {
   const std::optional<Motion> walk = GenerateDefaultMotion("walk");
-  ASSERT_TRUE(walk.has_value());
   absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(walk->skeleton);
-  ASSERT_TRUE(layout.ok());
   absl::StatusOr<std::vector<SensorFrame>> signals =
       SynthesizeSignals(*walk, *layout, SignalOptions{});
-  ASSERT_TRUE(signals.ok()) << signals.status();
+  return signals.ok() ? *std::move(signals) : std::vector<SensorFrame>{};
+}
+
+void WriteWalkRecording(const std::string& path, int frames,
+                        const std::function<void(int, agent::AgentFrame*)>& edit = {}) {
+  const std::vector<SensorFrame> signals = WalkSignals();
+  ASSERT_GE(signals.size(), static_cast<size_t>(frames));
   agent::RecordingHeader header;
   header.kind = agent::RecordingKind::kFrames;
   header.start_unix_ns = 1'700'000'000'000'000'000;
@@ -719,9 +723,9 @@ void WriteWalkRecording(const std::string& path, int frames,
   for (int f = 0; f < frames; ++f) {
     agent::AgentFrame frame;
     frame.t_capture_ns =
-        header.start_unix_ns + static_cast<int64_t>(std::llround((*signals)[f].time_s * 1e9));
+        header.start_unix_ns + static_cast<int64_t>(std::llround(signals[f].time_s * 1e9));
     for (int s = 0; s < kNumSensorSites; ++s) {
-      frame.sites[s] = (*signals)[f].sites[s];
+      frame.sites[s] = signals[f].sites[s];
       frame.status[s] = agent::TrackerStatus::kOk;
     }
     if (edit) edit(f, &frame);
@@ -851,13 +855,8 @@ TEST_F(PosecastDbTest, SolveSynthesisesARecordingOfSensorFramesOffline) {
 // when a recording starts mid-record.
 void WriteRawWalkRecording(const std::string& path, int frames, int first_station, bool store_map,
                            const std::string& garbage = "") {
-  const std::optional<Motion> walk = GenerateDefaultMotion("walk");
-  ASSERT_TRUE(walk.has_value());
-  absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(walk->skeleton);
-  ASSERT_TRUE(layout.ok());
-  absl::StatusOr<std::vector<SensorFrame>> signals =
-      SynthesizeSignals(*walk, *layout, SignalOptions{});
-  ASSERT_TRUE(signals.ok()) << signals.status();
+  const std::vector<SensorFrame> signals = WalkSignals();
+  ASSERT_GE(signals.size(), static_cast<size_t>(frames));
   const is900::OutputList list = is900::OutputList::Recommended();
   agent::RecordingHeader header;
   header.kind = agent::RecordingKind::kRawBytes;
@@ -879,20 +878,20 @@ void WriteRawWalkRecording(const std::string& path, int frames, int first_statio
   std::array<uint8_t, 256> record;
   for (int f = 0; f < frames; ++f) {
     for (int s = 0; s < kNumSensorSites; ++s) {
-      const SiteReading& site = (*signals)[f].sites[s];
+      const SiteReading& site = signals[f].sites[s];
       ASSERT_TRUE(site.position_valid && site.orientation_valid);
       const is900::Pose tracker = is900::ServerToTracker({site.position_m, site.orientation});
       is900::StationSample sample;
       sample.station = first_station + s;
       sample.position_m = tracker.position_m;
       sample.orientation = tracker.orientation;
-      sample.tracker_time_s = (*signals)[f].time_s;
+      sample.tracker_time_s = signals[f].time_s;
       const size_t n = is900::EncodeRecord(sample, list, is900::Format::kBinary,
                                            is900::Units::kCentimetres, record);
       ASSERT_GT(n, 0u);
       read.insert(read.end(), record.begin(), record.begin() + n);
     }
-    const int64_t t_ns = std::llround((*signals)[f].time_s * 1e9);
+    const int64_t t_ns = std::llround(signals[f].time_s * 1e9);
     ASSERT_TRUE((*writer)->AppendChunk(t_ns, read).ok());
     read.clear();
   }

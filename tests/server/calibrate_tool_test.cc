@@ -54,6 +54,19 @@ class CalibrateToolTest : public CalibrationServerFixture {
     }
     return false;
   }
+  // The performer: starts once the tool asks for the first pose (it is listening by then) and
+  // streams `frames` through a publisher.
+  void Perform(const std::string& log, const std::vector<v1::SensorFrame>& frames) {
+    ASSERT_TRUE(WaitForOutput(log, "pose 1/8 't_pose'")) << ReadFile(log);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    Publisher publisher(stub_.get());
+    for (const v1::SensorFrame& f : frames) {
+      v1::PublishAck ack;
+      if (!publisher.Send(f, &ack)) break;
+      std::this_thread::sleep_for(kFramePeriod);
+    }
+    publisher.Finish();
+  }
   // The session id the tool printed ("calibrating 'A' (session S): …").
   static std::string SessionOf(const std::string& output) {
     std::smatch m;
@@ -79,18 +92,8 @@ TEST_F(CalibrateToolTest, CalibratesALiveActorAndAppliesTheResult) {
   const std::string json = dir_->File("tool_alice.json");
   const std::string poses_bvh = dir_->File("tool_alice_poses.bvh");
   const pid_t pid = SpawnProcess(Tool(actor, {"--json", json, "--poses-bvh", poses_bvh}), log);
-  // The performer starts once the tool asks for the first pose (it is listening by then).
-  ASSERT_TRUE(WaitForOutput(log, "pose 1/8 't_pose'")) << ReadFile(log);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  {
-    Publisher publisher(stub_.get());
-    for (const v1::SensorFrame& f : stream->frames) {
-      v1::PublishAck ack;
-      if (!publisher.Send(f, &ack)) break;
-      std::this_thread::sleep_for(kFramePeriod);
-    }
-    publisher.Finish();
-  }
+  Perform(log, stream->frames);
+  if (HasFatalFailure()) return;
   ASSERT_EQ(WaitExit(pid, std::chrono::seconds(60)), 0) << ReadFile(log);
   const std::string output = ReadFile(log);
   for (const char* pose : {"t_pose", "a_pose", "arms_forward", "elbows_bent", "squat", "lunge",
@@ -154,17 +157,8 @@ TEST_F(CalibrateToolTest, RoundsGoThroughTheEightPosesAgain) {
   ASSERT_TRUE(stream.ok()) << stream.status();
   const std::string log = dir_->File("tool_carol.log");
   const pid_t pid = SpawnProcess(Tool(actor, {"--rounds", "2", "--dry-run", "--quiet"}), log);
-  ASSERT_TRUE(WaitForOutput(log, "pose 1/8 't_pose'")) << ReadFile(log);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  {
-    Publisher publisher(stub_.get());
-    for (const v1::SensorFrame& f : stream->frames) {
-      v1::PublishAck ack;
-      if (!publisher.Send(f, &ack)) break;
-      std::this_thread::sleep_for(kFramePeriod);
-    }
-    publisher.Finish();
-  }
+  Perform(log, stream->frames);
+  if (HasFatalFailure()) return;
   ASSERT_EQ(WaitExit(pid, std::chrono::seconds(60)), 0) << ReadFile(log);
   const std::string output = ReadFile(log);
   EXPECT_THAT(output, HasSubstr("hold each of the 8 poses still when asked, 2 times through\n"));
