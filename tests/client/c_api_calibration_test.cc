@@ -118,15 +118,7 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
     c_calibration_capture_and_finish(client, session, kNumCalibrationPoses, &summary);
   });
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  std::thread publisher_thread([&] {
-    Publisher publisher(stub_.get());
-    for (const v1::SensorFrame& f : frames) {
-      v1::PublishAck ack;
-      if (!publisher.Send(f, &ack)) break;
-      std::this_thread::sleep_for(kFramePeriod);
-    }
-    publisher.Finish();
-  });
+  std::thread publisher_thread([&] { PublishPaced(stub_.get(), frames, kFramePeriod); });
   driver.get();
   publisher_thread.join();
   // The applied calibration exports as a file naming the actor, which imports again.

@@ -59,13 +59,7 @@ class CalibrateToolTest : public CalibrationServerFixture {
   void Perform(const std::string& log, const std::vector<v1::SensorFrame>& frames) {
     ASSERT_TRUE(WaitForOutput(log, "pose 1/8 't_pose'")) << ReadFile(log);
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    Publisher publisher(stub_.get());
-    for (const v1::SensorFrame& f : frames) {
-      v1::PublishAck ack;
-      if (!publisher.Send(f, &ack)) break;
-      std::this_thread::sleep_for(kFramePeriod);
-    }
-    publisher.Finish();
+    PublishPaced(stub_.get(), frames, kFramePeriod);
   }
   // The session id the tool printed ("calibrating 'A' (session S): …").
   static std::string SessionOf(const std::string& output) {

@@ -130,15 +130,7 @@ inline LiveCaptures CaptureLive(v1::PoseCast::Stub* stub, const std::string& ses
       });
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   std::atomic<bool> stop{false};
-  std::thread publisher_thread([&] {
-    Publisher publisher(stub, token);
-    for (const v1::SensorFrame& f : frames) {
-      v1::PublishAck ack;
-      if (stop || !publisher.Send(f, &ack)) break;
-      std::this_thread::sleep_for(period);
-    }
-    publisher.Finish();
-  });
+  std::thread publisher_thread([&] { PublishPaced(stub, frames, period, token, &stop); });
   LiveCaptures out;
   auto [status0, response0] = first.get();
   out.status = status0;

@@ -259,6 +259,21 @@ grpc::Status Publisher::Finish() {
   return stream_->Finish();
 }
 
+size_t PublishPaced(v1::PoseCast::Stub* stub, const std::vector<v1::SensorFrame>& frames,
+                    std::chrono::milliseconds period, const std::string& token,
+                    const std::atomic<bool>* stop) {
+  Publisher publisher(stub, token);
+  size_t sent = 0;
+  for (const v1::SensorFrame& f : frames) {
+    v1::PublishAck ack;
+    if ((stop != nullptr && *stop) || !publisher.Send(f, &ack)) break;
+    ++sent;
+    std::this_thread::sleep_for(period);
+  }
+  publisher.Finish();
+  return sent;
+}
+
 Subscriber::Subscriber(v1::PoseCast::Stub* stub, const v1::SubscribeRequest& request,
                        const std::string& token, bool start_paused)
     : context_(std::make_unique<grpc::ClientContext>()), paused_(start_paused) {

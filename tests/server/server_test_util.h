@@ -6,6 +6,7 @@
 #include <grpcpp/grpcpp.h>
 #include <sys/types.h>
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <memory>
@@ -114,6 +115,13 @@ class Publisher {
   grpc::ClientContext context_;
   std::unique_ptr<grpc::ClientReaderWriter<v1::SensorFrame, v1::PublishAck>> stream_;
 };
+
+// Publishes `frames` on one Publish stream, one every `period` (a performer streaming live),
+// until they are all sent, the stream breaks, or `stop` (when given) becomes true. Returns how
+// many were acknowledged.
+size_t PublishPaced(v1::PoseCast::Stub* stub, const std::vector<v1::SensorFrame>& frames,
+                    std::chrono::milliseconds period, const std::string& token = "",
+                    const std::atomic<bool>* stop = nullptr);
 
 // A Subscribe stream read on its own thread (or not read at all while paused).
 class Subscriber {
