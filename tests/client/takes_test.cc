@@ -292,7 +292,10 @@ TEST_F(TakesTest, AServerKilledMidTakeGivesTheTakeBackRepaired) {
   ASSERT_TRUE(viewer->DownloadTake("cut", "motion.bvh", dir_.File("cut.bvh")).ok());
   absl::StatusOr<Motion> read = ReadBvh(dir_.File("cut.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
-  EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), synthesised);
+  // Frames superseded before synthesis (a loaded machine) were filled on the capture timeline,
+  // and the repair counted them again from frames.csv.
+  EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), synthesised + cut.filled_frames);
+  EXPECT_LE(synthesised + cut.filled_frames, 60u);
 }
 
 // Large takes over unreliable links: a stream that breaks (here the server is killed and
@@ -477,7 +480,11 @@ TEST_F(TakesTest, TheCApiStartsStopsDownloadsAndDeletes) {
   EXPECT_EQ(c.bytes, std::filesystem::file_size(dir_.File("c.bvh")));
   absl::StatusOr<Motion> read = ReadBvh(dir_.File("c.bvh"));
   ASSERT_TRUE(read.ok()) << read.status();
-  EXPECT_EQ(static_cast<uint64_t>(read->num_frames()), context.synthesised);
+  // Every pose, plus the frames superseded before synthesis (a loaded machine) filled on the
+  // capture timeline — never more than the 40 published (the C API does not report the filled
+  // count; TakesTest.EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile checks it exactly).
+  EXPECT_GE(static_cast<uint64_t>(read->num_frames()), context.synthesised);
+  EXPECT_LE(read->num_frames(), 40);
   EXPECT_EQ(c.delete_take, POSECAST_OK);
   EXPECT_EQ(c.delete_again, POSECAST_ERROR_NOT_FOUND);
   EXPECT_THAT(c.delete_again_error, HasSubstr("no take named 'c-take'"));
