@@ -26,8 +26,8 @@ class PoseRecorder {
   int64_t filled() const { return timeline_.filled(); }
   int64_t breaks() const { return timeline_.breaks(); }
 
-  // The frame time is the mean capture interval over the frames; `default_fps` when fewer than
-  // two poses or no timestamps.
+  // The frame time is the mean capture interval (UniformTimeline::frame_time_s); `default_fps`
+  // when fewer than two poses or no timestamps.
   Motion ToMotion(const std::string& name, double default_fps = 40.0) const;
 
  private:

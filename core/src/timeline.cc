@@ -39,13 +39,14 @@ int64_t UniformTimeline::Add(int64_t capture_ns, std::span<const double> pose, E
       emit(scratch_);
     }
     filled_ += missing;
-    if (broken) {
-      ++breaks_;
-      elapsed_ns_ += period;
-      ++slots_;
-    } else {
-      elapsed_ns_ += std::max<int64_t>(interval, 0);
-      slots_ += missing + 1;
+    const int64_t elapsed = broken ? period : std::max<int64_t>(interval, 0);
+    const int64_t slots = broken ? 1 : missing + 1;
+    breaks_ += broken ? 1 : 0;
+    elapsed_ns_ += elapsed;
+    slots_ += slots;
+    if (period > 0) {
+      checked_elapsed_ns_ += elapsed;
+      checked_slots_ += slots;
     }
     if (interval > 0) {
       intervals_[static_cast<size_t>(next_interval_)] = interval;
@@ -61,6 +62,9 @@ int64_t UniformTimeline::Add(int64_t capture_ns, std::span<const double> pose, E
 }
 
 double UniformTimeline::frame_time_s(double fallback_s) const {
+  if (checked_slots_ > 0 && checked_elapsed_ns_ > 0) {
+    return static_cast<double>(checked_elapsed_ns_) * 1e-9 / static_cast<double>(checked_slots_);
+  }
   if (slots_ == 0 || elapsed_ns_ <= 0) return fallback_s;
   return static_cast<double>(elapsed_ns_) * 1e-9 / static_cast<double>(slots_);
 }

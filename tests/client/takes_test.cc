@@ -39,14 +39,19 @@ std::unique_ptr<Client> ConnectTo(const std::string& address, const std::string&
   return client.ok() ? *std::move(client) : nullptr;
 }
 
-// Sends `n` frames of the simulated walk at about 100 Hz and waits for their acks.
+// Sends `n` frames of the simulated walk at about 100 Hz (capture times exactly 10 ms apart) and
+// waits for their acks.
 void PublishFrames(Client& client, const std::string& actor, uint64_t n) {
   auto publisher = client.Publish(actor);
   ASSERT_TRUE(publisher.ok()) << publisher.status();
   const auto& frames = testing::SimulatedWalk();
+  // Capture times on the tracker's regular 10 ms clock (not the send time, which a loaded
+  // machine delays: the take's timeline would take a late send for a missing frame).
+  const int64_t t0 = NowUnixNs();
   auto next = std::chrono::steady_clock::now();
   for (uint64_t i = 0; i < n; ++i) {
-    ASSERT_TRUE((*publisher)->Send(frames[i % frames.size()], i + 1, NowUnixNs()).ok());
+    const int64_t capture_ns = t0 + static_cast<int64_t>(i) * 10'000'000;
+    ASSERT_TRUE((*publisher)->Send(frames[i % frames.size()], i + 1, capture_ns).ok());
     next += milliseconds(10);
     std::this_thread::sleep_until(next);
   }
@@ -130,7 +135,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   EXPECT_EQ(admin_->GetActor("ann")->recording_take, "");
   EXPECT_EQ(stopped->frames, synthesised);
   EXPECT_EQ(stopped->dropped, 0u);
-  EXPECT_NEAR(stopped->frame_time_s, 0.01, 0.003);
+  EXPECT_NEAR(stopped->frame_time_s, 0.01, 1e-9);  // the capture clock's period
   EXPECT_FALSE(stopped->calibrated);
   // Every accepted frame is in sensors.pcrec, a superseded one too.
   EXPECT_EQ(stopped->sensor_frames, 120u);
@@ -148,9 +153,9 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
     }
   }
   const std::string on_disk = testing::ReadWholeFile(takes_dir() + "/walk-1/motion.bvh");
-  // Same hierarchy, and each pose's frame line (at the BVH frame frames.csv gives it; a publisher
-  // stalled by the machine leaves a gap in the capture times, filled with interpolated frames)
-  // is WriteBvh's line for it; only the patched "Frames:"/"Frame Time:" differ in format.
+  // Same hierarchy, and each pose's frame line (at the BVH frame frames.csv gives it; frames
+  // superseded before synthesis leave gaps in the capture times, filled with interpolated
+  // frames) is WriteBvh's line for it; only the patched "Frames:"/"Frame Time:" differ in format.
   const std::string written = WriteBvh(expected);
   EXPECT_EQ(on_disk.substr(0, on_disk.find("MOTION\n")),
             written.substr(0, written.find("MOTION\n")));

@@ -53,8 +53,9 @@ TEST_F(UniformTimelineTest, AStreamWithoutGapsComesOutAsItWent) {
   EXPECT_EQ(timeline.filled(), 0);
   EXPECT_EQ(timeline.breaks(), 0);
   EXPECT_EQ(timeline.skeleton().num_dofs(), skeleton_.num_dofs());
-  // The mean capture interval.
-  EXPECT_DOUBLE_EQ(timeline.frame_time_s(0.5), (times.back() - times.front()) * 1e-9 / 19);
+  // The mean capture interval after the first kLearnIntervals.
+  EXPECT_DOUBLE_EQ(timeline.frame_time_s(0.5),
+                   (times.back() - times[UniformTimeline::kLearnIntervals]) * 1e-9 / 15);
 }
 
 TEST_F(UniformTimelineTest, MissingFramesAreFilledByInterpolationBetweenTheirNeighbours) {
@@ -98,6 +99,9 @@ TEST_F(UniformTimelineTest, TheFirstIntervalsSetThePeriodAndAreNotChecked) {
   Feed(timeline, times);
   EXPECT_EQ(timeline.filled(), 1);  // only the gap after the period is known
   EXPECT_EQ(out_.size(), 7u);
+  // The unfilled early gap does not stretch the frame time (7 periods over 6 frame intervals):
+  // it is the stream's period, from the checked intervals.
+  EXPECT_DOUBLE_EQ(timeline.frame_time_s(0.5), kPeriodNs * 1e-9);
 }
 
 TEST_F(UniformTimelineTest, AGapLongerThanTheFillLimitBreaksTheTimelineInsteadOfFillingIt) {

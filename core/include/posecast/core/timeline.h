@@ -46,7 +46,10 @@ class UniformTimeline {
   int64_t filled() const { return filled_; }
   int64_t breaks() const { return breaks_; }
   // The time between output frames: capture time elapsed over frame intervals (a break counts
-  // as one period); `fallback_s` before two poses or when no time elapsed.
+  // as one period), over the intervals after the first kLearnIntervals once there are any (a
+  // gap among those is not filled, and would otherwise stretch the frame time of a short take
+  // that began with a cold synthesiser superseding frames), else over all of them;
+  // `fallback_s` before two poses or when no time elapsed.
   double frame_time_s(double fallback_s) const;
 
  private:
@@ -61,7 +64,8 @@ class UniformTimeline {
   int next_interval_ = 0;
   int64_t last_ns_ = 0;
   int64_t poses_ = 0, filled_ = 0, breaks_ = 0;
-  int64_t elapsed_ns_ = 0, slots_ = 0;
+  int64_t elapsed_ns_ = 0, slots_ = 0;                  // every interval
+  int64_t checked_elapsed_ns_ = 0, checked_slots_ = 0;  // those checked against the period
 };
 
 }  // namespace posecast
