@@ -185,6 +185,7 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
   SensorFrame frame;
   for (size_t i = 0; i < frames.size(); ++i) {
     const agent::AgentFrame& in = frames[i];
+    timeline.ObserveCapture(in.t_capture_ns);  // every recorded frame is the stream's clock
     std::string why;
     if (!ToSensorFrame(in, &frame, &why)) {
       ++rejected;

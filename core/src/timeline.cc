@@ -15,7 +15,7 @@ UniformTimeline::UniformTimeline(Skeleton skeleton, TimelineOptions options)
 
 int64_t UniformTimeline::Period() const {
   const int n = intervals_seen_;
-  if (n < kLearnIntervals) return 0;
+  if (n < (clock_observed_ ? kLearnClockIntervals : kLearnIntervals)) return 0;
   std::array<int64_t, kWindow> sorted = intervals_;
   std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.begin() + n);
   return sorted[static_cast<size_t>(n / 2)];
@@ -48,17 +48,32 @@ int64_t UniformTimeline::Add(int64_t capture_ns, std::span<const double> pose, E
       checked_elapsed_ns_ += elapsed;
       checked_slots_ += slots;
     }
-    if (interval > 0) {
-      intervals_[static_cast<size_t>(next_interval_)] = interval;
-      next_interval_ = (next_interval_ + 1) % kWindow;
-      intervals_seen_ = std::min(intervals_seen_ + 1, kWindow);
-    }
+    if (interval > 0 && !clock_observed_) PushInterval(interval);
   }
   emit(pose);
   std::copy(pose.begin(), pose.end(), previous_.begin());
   last_ns_ = capture_ns;
   ++poses_;
   return frames() - 1;
+}
+
+void UniformTimeline::PushInterval(int64_t interval_ns) {
+  intervals_[static_cast<size_t>(next_interval_)] = interval_ns;
+  next_interval_ = (next_interval_ + 1) % kWindow;
+  intervals_seen_ = std::min(intervals_seen_ + 1, kWindow);
+}
+
+void UniformTimeline::ObserveCapture(int64_t capture_ns) {
+  if (!clock_observed_) {
+    clock_observed_ = true;  // the poses' intervals learnt so far give way to the clock's
+    intervals_seen_ = 0;
+    next_interval_ = 0;
+    last_observed_ns_ = capture_ns;
+    return;
+  }
+  if (capture_ns <= last_observed_ns_) return;
+  PushInterval(capture_ns - last_observed_ns_);
+  last_observed_ns_ = capture_ns;
 }
 
 double UniformTimeline::frame_time_s(double fallback_s) const {

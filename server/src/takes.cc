@@ -356,6 +356,11 @@ class TakeRecorder final : public PoseSink {
         bvh_text.clear();
         csv_text.clear();
         sensors_text.clear();
+        // Every accepted frame, superseded ones too, is the stream's clock: its period tells
+        // which poses are missing, from the first one on.
+        for (const agent::RecordedFrame& f : input_batch_) {
+          timeline_.ObserveCapture(f.frame.t_capture_ns);
+        }
         for (const std::shared_ptr<const SolvedFrame>& frame : batch) {
           const v1::PoseFrame& pose = frame->base;
           // Missing poses get interpolated frames, so that the BVH keeps the capture timeline.

@@ -104,6 +104,42 @@ TEST_F(UniformTimelineTest, TheFirstIntervalsSetThePeriodAndAreNotChecked) {
   EXPECT_DOUBLE_EQ(timeline.frame_time_s(0.5), kPeriodNs * 1e-9);
 }
 
+TEST_F(UniformTimelineTest, AnObservedCaptureClockFindsTheFirstGapsAndSparsePoses) {
+  // The poses of every third frame only (a cold synthesiser superseding the rest), then of
+  // every frame.
+  std::vector<int64_t> times;
+  for (int f = 0; f < 12; f += 3) times.push_back(f * kPeriodNs);
+  for (int f = 12; f < 20; ++f) times.push_back(f * kPeriodNs);
+  {
+    // From the poses alone the first intervals look like the rate: nothing is filled there.
+    UniformTimeline timeline(skeleton_);
+    Feed(timeline, times);
+    EXPECT_EQ(timeline.filled(), 0);
+    out_.clear();
+  }
+  // With the frames' clock observed as the frames arrive (each frame before its pose, as a
+  // take sees them): the gap before the pose of frame 3 is known from three clock intervals.
+  UniformTimeline timeline(skeleton_);
+  std::vector<int64_t> indices;
+  size_t next = 0;
+  for (int f = 0; f < 20; ++f) {
+    timeline.ObserveCapture(f * kPeriodNs);
+    timeline.ObserveCapture(f * kPeriodNs);  // not advancing: ignored
+    if (next < times.size() && times[next] == f * kPeriodNs) {
+      const std::vector<double> pose = PoseAt(static_cast<int>(next));
+      indices.push_back(timeline.Add(times[next], pose, [&](std::span<const double> frame) {
+        out_.emplace_back(frame.begin(), frame.end());
+      }));
+      ++next;
+    }
+  }
+  EXPECT_EQ(timeline.filled(), 8);  // two before each of the poses of frames 3, 6, 9 and 12
+  EXPECT_EQ(out_.size(), 20u);
+  ASSERT_EQ(indices.size(), times.size());
+  for (size_t i = 0; i < times.size(); ++i) EXPECT_EQ(indices[i], times[i] / kPeriodNs) << i;
+  EXPECT_DOUBLE_EQ(timeline.frame_time_s(0.5), kPeriodNs * 1e-9);
+}
+
 TEST_F(UniformTimelineTest, AGapLongerThanTheFillLimitBreaksTheTimelineInsteadOfFillingIt) {
   UniformTimeline timeline(skeleton_, TimelineOptions{.max_fill_s = 1.0});
   std::vector<int64_t> times;

@@ -460,6 +460,35 @@ TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
   EXPECT_EQ(repaired->frames[10].frame.t_capture_ns, InputOf(10).capture_ns);
 }
 
+// A take started before its actor streams: the cold synthesiser supersedes frames from the very
+// first pose on. The accepted sensor frames are the stream's clock, so those first gaps are
+// filled too and the frame time is the clock's.
+TEST_F(TakeStoreTest, TheSensorFramesClockTheTimelineFromTheFirstPose) {
+  auto store = TakeStore::Open(dir_.File("takes"));
+  ASSERT_TRUE(store.ok());
+  auto ann = std::make_shared<Actor>("ann", kStartNs);
+  ASSERT_TRUE((*store)->Start(ann, walk_.skeleton, "cold").ok());
+  for (int f = 0; f < 40; ++f) {
+    ann->Ingest(InputOf(f), /*stream_id=*/1);
+    if (f >= 12 || f % 3 == 0) ann->Deliver(FrameOf(walk_, f));  // every third pose at first
+  }
+  absl::StatusOr<TakeInfo> stopped = (*store)->Stop("cold");
+  ASSERT_TRUE(stopped.ok()) << stopped.status();
+  EXPECT_EQ(stopped->frames, 32u);
+  EXPECT_EQ(stopped->sensor_frames, 40u);
+  EXPECT_EQ(stopped->filled_frames, 8u);
+  EXPECT_NEAR(stopped->frame_time_s, 0.01, 1e-12);
+  absl::StatusOr<Motion> read = ReadBvh(TakeFile("cold", "motion.bvh"));
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->num_frames(), 40);
+  EXPECT_EQ(read->fps, 100.0);
+  // Pose 12 is BVH frame 12.
+  const std::vector<std::string> rows =
+      absl::StrSplit(ReadFile(TakeFile("cold", "frames.csv")), '\n', absl::SkipEmpty());
+  ASSERT_EQ(rows.size(), 33u);
+  EXPECT_THAT(rows[5], ::testing::EndsWith(",12"));
+}
+
 TEST_F(TakeStoreTest, MissingPosesAreInterpolatedSoThatTheBvhKeepsTheCaptureTimeline) {
   auto store = TakeStore::Open(dir_.File("takes"));
   ASSERT_TRUE(store.ok());

@@ -31,6 +31,10 @@ class UniformTimeline {
   using Emit = absl::FunctionRef<void(std::span<const double> frame)>;
   // Intervals before the period is trusted: a gap among the first ones is not recognised.
   static constexpr int kLearnIntervals = 4;
+  // The same for an observed capture clock (ObserveCapture), which sees every frame: its period
+  // is trusted from two intervals (the larger of the two: a jittery clock is not taken for a
+  // fast one), so that a pose a few frames into the stream has its gap recognised.
+  static constexpr int kLearnClockIntervals = 2;
 
   explicit UniformTimeline(Skeleton skeleton, TimelineOptions options = {});
 
@@ -38,6 +42,14 @@ class UniformTimeline {
   // then `pose` itself; returns the index of `pose`'s frame in the output. A capture time that
   // does not advance is never a gap. `pose` has the skeleton's DOF count. Allocates nothing.
   int64_t Add(int64_t capture_ns, std::span<const double> pose, Emit emit);
+
+  // A capture clock that sees every frame of the stream (a take's accepted sensor frames,
+  // superseded ones too): once it is observed, the period comes from its intervals instead of
+  // the poses' own, which lose the frames the poses lose — so that the first poses' gaps are
+  // recognised as well (a take started before its actor streams begins with a cold synthesiser
+  // superseding frames), and sparse poses are not taken for a slower rate. Times that do not
+  // advance are ignored. Allocates nothing.
+  void ObserveCapture(int64_t capture_ns);
 
   const Skeleton& skeleton() const { return skeleton_; }
   int64_t poses() const { return poses_; }
@@ -54,6 +66,7 @@ class UniformTimeline {
 
  private:
   int64_t Period() const;  // median of the recent intervals (ns); 0 while learning
+  void PushInterval(int64_t interval_ns);
 
   static constexpr int kWindow = 15;
   Skeleton skeleton_;
@@ -63,6 +76,8 @@ class UniformTimeline {
   int intervals_seen_ = 0;  // at most kWindow
   int next_interval_ = 0;
   int64_t last_ns_ = 0;
+  bool clock_observed_ = false;  // the window holds the observed clock's intervals
+  int64_t last_observed_ns_ = 0;
   int64_t poses_ = 0, filled_ = 0, breaks_ = 0;
   int64_t elapsed_ns_ = 0, slots_ = 0;                  // every interval
   int64_t checked_elapsed_ns_ = 0, checked_slots_ = 0;  // those checked against the period
