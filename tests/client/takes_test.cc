@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -174,7 +176,20 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
     ASSERT_EQ(fields.size(), 6u) << rows[i + 1];
     const size_t frame = std::stoul(fields[5]);
     ASSERT_LT(frame, disk_lines.size());
-    EXPECT_EQ(disk_lines[frame], pose_lines[i]) << "pose " << i;
+    if (stopped->filled_frames == 0) {
+      EXPECT_EQ(disk_lines[frame], pose_lines[i]) << "pose " << i;
+      continue;
+    }
+    // With filled frames between the poses the writer's previous frame (the branch it keeps
+    // converted rotations continuous with) differs from WriteBvh's of the poses alone, so the
+    // same pose may differ in the last printed digit.
+    const std::vector<std::string> disk = absl::StrSplit(disk_lines[frame], ' ');
+    const std::vector<std::string> want = absl::StrSplit(pose_lines[i], ' ');
+    ASSERT_EQ(disk.size(), want.size()) << "pose " << i;
+    for (size_t c = 0; c < want.size(); ++c) {
+      const double a = std::stod(disk[c]), b = std::stod(want[c]);
+      EXPECT_NEAR(a, b, 1e-9 * std::max(1.0, std::abs(b))) << "pose " << i << " channel " << c;
+    }
   }
 
   // A viewer downloads every file; each is the server's file byte for byte.
