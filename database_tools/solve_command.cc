@@ -101,7 +101,7 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
   absl::StatusOr<agent::Recording> recording = agent::ReadRecording(recording_path);
   if (!recording.ok()) return Failure(spec, recording.status(), err);
   // The frames to solve: recorded as they are, or decoded from the raw bytes.
-  std::vector<agent::AgentFrame> frames;
+  std::vector<agent::RecordedFrame> frames;
   if (recording->header.kind == agent::RecordingKind::kRawBytes) {
     absl::StatusOr<agent::DecodedRecording> decoded =
         agent::DecodeIs900Recording(*recording, flags->Value("map").value_or(""));
@@ -135,8 +135,7 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
                                   "decoded frames"),
                      err);
     }
-    frames.reserve(recording->frames.size());
-    for (const agent::RecordedFrame& f : recording->frames) frames.push_back(f.frame);
+    frames = std::move(recording->frames);
   }
   if (frames.empty()) {
     return Failure(spec, absl::StrCat(recording_path, ": holds no frames"), err);
@@ -184,7 +183,7 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
   UniformTimeline timeline(body.skeleton);  // as a take's motion.bvh keeps the capture timeline
   SensorFrame frame;
   for (size_t i = 0; i < frames.size(); ++i) {
-    const agent::AgentFrame& in = frames[i];
+    const agent::AgentFrame& in = frames[i].frame;
     timeline.ObserveCapture(in.t_capture_ns);  // every recorded frame is the stream's clock
     std::string why;
     if (!ToSensorFrame(in, &frame, &why)) {

@@ -115,6 +115,7 @@ absl::StatusOr<Is900RecordingDecoder> Is900RecordingDecoder::Create(const Record
 }
 
 void Is900RecordingDecoder::Feed(std::string_view bytes, int64_t arrival_unix_ns, Emit emit) {
+  ++chunks_;
   decoder_.Feed(std::span(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()),
                 [&](const is900::StationRecord& record) {
                   StationSample sample;
@@ -131,7 +132,8 @@ void Is900RecordingDecoder::Finish(Emit emit) {
 
 SourceCounters Is900RecordingDecoder::counters() const {
   const is900::DecoderStats& d = decoder_.stats();
-  return {{"records", d.records},
+  return {{"chunks", chunks_},
+          {"records", d.records},
           {"resyncs", d.resyncs},
           {"bytes_skipped", d.bytes_skipped},
           {"frames", assembler_.counters().frames},
@@ -180,11 +182,7 @@ class Is900ReplaySource : public FrameSource {
                   realtime_ ? " at the recorded pace" : " as fast as possible");
   }
 
-  SourceCounters counters() const override {
-    SourceCounters c = decoder_.counters();
-    c["chunks"] = chunks_.delivered();
-    return c;
-  }
+  SourceCounters counters() const override { return decoder_.counters(); }
 
  private:
   void Push(const AgentFrame& f) {
@@ -224,13 +222,13 @@ absl::StatusOr<DecodedRecording> DecodeIs900Recording(const Recording& recording
       Is900RecordingDecoder::Create(recording.header, map_path);
   if (!decoder.ok()) return decoder.status();
   DecodedRecording out;
-  const auto keep = [&](const AgentFrame& f) { out.frames.push_back(f); };
+  const int64_t start = recording.header.start_unix_ns;
+  const auto keep = [&](const AgentFrame& f) { out.frames.push_back({f.t_capture_ns - start, f}); };
   for (const RecordedChunk& chunk : recording.chunks) {
-    decoder->Feed(recording.chunk_bytes(chunk), recording.header.start_unix_ns + chunk.t_ns, keep);
+    decoder->Feed(recording.chunk_bytes(chunk), start + chunk.t_ns, keep);
   }
   decoder->Finish(keep);
   out.counters = decoder->counters();
-  out.counters["chunks"] = recording.chunks.size();
   return out;
 }
 

@@ -149,9 +149,10 @@ TEST(Is900DecodeTest, OfflineDecodingGivesTheReplaysFramesAtTheRecordedTimes) {
     if (*r == ReadResult::kFrame) replayed.push_back(frame);
   }
   ASSERT_EQ(replayed.size(), 5u);
-  const int64_t shift = replayed[0].t_capture_ns - decoded->frames[0].t_capture_ns;
+  const int64_t shift = replayed[0].t_capture_ns - decoded->frames[0].frame.t_capture_ns;
   for (int f = 0; f < 5; ++f) {
-    const AgentFrame& d = decoded->frames[f];
+    EXPECT_EQ(decoded->frames[f].t_ns, 10'000'000 + 25'000'000LL * f);
+    const AgentFrame& d = decoded->frames[f].frame;
     // The recording's start + the read's time; the replay is the same shifted to its own start.
     EXPECT_EQ(d.t_capture_ns, rec.header.start_unix_ns + 10'000'000 + 25'000'000LL * f);
     EXPECT_EQ(replayed[f].t_capture_ns - d.t_capture_ns, shift);

@@ -20,6 +20,15 @@ static posecast_status connect_to(const char* server, posecast_client** client) 
   return posecast_connect(&options, client);
 }
 
+/* A short capture (300 ms, nobody streaming) of `pose` in `round`; its error text in `error`. */
+static posecast_status capture_round(posecast_client* client, const posecast_calibration* session,
+                                     int round, int pose, char* error, size_t size) {
+  const posecast_status status =
+      posecast_calibration_capture_pose_round(client, session, round, pose, 300, 0, NULL);
+  copy_text(error, size, posecast_last_error());
+  return status;
+}
+
 int c_calibration_check_errors(const char* server, const char* actor, c_calibration_errors* out) {
   posecast_client* client = NULL;
   posecast_calibration* session = NULL;
@@ -56,17 +65,14 @@ int c_calibration_check_errors(const char* server, const char* actor, c_calibrat
   copy_text(out->capture_no_frames_error, sizeof(out->capture_no_frames_error),
             posecast_last_error());
   out->capture_round_too_far =
-      posecast_calibration_capture_pose_round(client, session, 8, 0, 300, 0, NULL);
-  copy_text(out->capture_round_too_far_error, sizeof(out->capture_round_too_far_error),
-            posecast_last_error());
+      capture_round(client, session, 8, 0, out->capture_round_too_far_error,
+                    sizeof(out->capture_round_too_far_error));
   out->capture_round_negative =
-      posecast_calibration_capture_pose_round(client, session, -1, 0, 300, 0, NULL);
-  copy_text(out->capture_round_negative_error, sizeof(out->capture_round_negative_error),
-            posecast_last_error());
+      capture_round(client, session, -1, 0, out->capture_round_negative_error,
+                    sizeof(out->capture_round_negative_error));
   out->capture_round_no_frames =
-      posecast_calibration_capture_pose_round(client, session, 1, 2, 300, 0, NULL);
-  copy_text(out->capture_round_no_frames_error, sizeof(out->capture_round_no_frames_error),
-            posecast_last_error());
+      capture_round(client, session, 1, 2, out->capture_round_no_frames_error,
+                    sizeof(out->capture_round_no_frames_error));
   {
     posecast_calibration_result* result = NULL;
     out->finish_missing = posecast_calibration_finish(client, session, 1, &result);

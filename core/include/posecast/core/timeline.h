@@ -58,8 +58,8 @@ class UniformTimeline {
   int64_t filled() const { return filled_; }
   int64_t breaks() const { return breaks_; }
   // The time between output frames: capture time elapsed over frame intervals (a break counts
-  // as one period), over the intervals after the first kLearnIntervals once there are any (a
-  // gap among those is not filled, and would otherwise stretch the frame time of a short take
+  // as one period), over the intervals checked against a learnt period once there are any (an
+  // unchecked gap is not filled, and would otherwise stretch the frame time of a short take
   // that began with a cold synthesiser superseding frames), else over all of them;
   // `fallback_s` before two poses or when no time elapsed.
   double frame_time_s(double fallback_s) const;

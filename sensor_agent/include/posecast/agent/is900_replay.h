@@ -54,7 +54,7 @@ class Is900RecordingDecoder {
   // The end of the recording: emits the frame collected so far, if any.
   void Finish(Emit emit);
 
-  // records, resyncs, bytes_skipped, frames, incomplete_frames.
+  // chunks (fed), records, resyncs, bytes_skipped, frames, incomplete_frames.
   SourceCounters counters() const;
 
  private:
@@ -66,6 +66,7 @@ class Is900RecordingDecoder {
   FrameAssembler assembler_;
   is900::TrackerFrame frame_;
   AgentFrame scratch_;
+  uint64_t chunks_ = 0;
 };
 
 // A FrameSource decoding a raw IS-900 recording again, chunk by chunk (ReplayChunks: at the
@@ -76,8 +77,10 @@ absl::StatusOr<std::unique_ptr<FrameSource>> MakeIs900ReplaySource(Recording rec
                                                                    const std::string& map_path);
 
 struct DecodedRecording {
-  std::vector<AgentFrame> frames;  // capture times: the recording's start + each chunk's time
-  SourceCounters counters;         // the decoder's, as above
+  // As a frame recording holds them: t_ns the read's time since the recording's start, the
+  // frame's capture time the recording's start + that.
+  std::vector<RecordedFrame> frames;
+  SourceCounters counters;  // the decoder's, as above
 };
 
 // Every frame of a raw IS-900 recording, stamped with the times the agent recorded (the frames a
