@@ -1,8 +1,15 @@
 # Shared helpers for posecast targets.
 
 set(POSECAST_WARNINGS -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+# CI (scripts/test.sh) turns warnings into errors for posecast's own targets; dependencies' headers
+# are included as system headers and do not count.
+option(POSECAST_WERROR "Treat warnings in posecast's own code as errors" OFF)
+message(STATUS "posecast: POSECAST_WERROR=${POSECAST_WERROR}")
+if(POSECAST_WERROR)
+  list(APPEND POSECAST_WARNINGS -Werror)
+endif()
 
-# posecast_add_library(NAME ALIAS SOURCES... [DEPS ...])
+# posecast_target_defaults(TARGET): the warning flags every posecast target compiles with.
 function(posecast_target_defaults target)
   target_compile_options(${target} PRIVATE ${POSECAST_WARNINGS})
 endfunction()

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Configures (once) and builds posecast into build/ with Ninja (and ccache when present).
+# Configures and builds posecast into build/ with Ninja (and ccache when present).
 # Usage: scripts/build.sh [ninja targets...]
-# POSECAST_CMAKE_ARGS (first configure only) adds cmake options, e.g. -DPOSECAST_CPU=baseline.
+# POSECAST_CMAKE_ARGS adds cmake options (e.g. -DPOSECAST_CPU=baseline, -DPOSECAST_WERROR=ON); they
+# are applied to an existing build folder too.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=${POSECAST_BUILD_DIR:-build}
@@ -10,5 +11,8 @@ export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
 if [ ! -f "$BUILD_DIR/build.ninja" ]; then
   # shellcheck disable=SC2086  # word splitting of the options is wanted
   cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo ${POSECAST_CMAKE_ARGS:-}
+elif [ -n "${POSECAST_CMAKE_ARGS:-}" ]; then
+  # shellcheck disable=SC2086
+  cmake "$BUILD_DIR" ${POSECAST_CMAKE_ARGS} >/dev/null
 fi
 cmake --build "$BUILD_DIR" -- -j"$(nproc)" "$@"

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <initializer_list>
 #include <limits>
 #include <memory>
 #include <random>
@@ -46,6 +47,15 @@ Eigen::MatrixXd Gaussian(int rows, int cols, std::mt19937* rng, double sigma = 1
 }
 
 // Orthonormal d × p basis scaled per column, so every latent direction carries clear variance.
+// A dynamic vector of `values`, element by element: copied from a fixed-size Eigen temporary (or
+// a Map of the list), GCC 12's -Warray-bounds misreads Eigen's 4-wide AVX copy of 2 or 3 values.
+Eigen::VectorXd Values(std::initializer_list<double> values) {
+  Eigen::VectorXd v(static_cast<Eigen::Index>(values.size()));
+  Eigen::Index i = 0;
+  for (double x : values) v[i++] = x;
+  return v;
+}
+
 Eigen::MatrixXd ScaledBasis(int d, const Eigen::VectorXd& scales, std::mt19937* rng) {
   Eigen::HouseholderQR<Eigen::MatrixXd> qr(Gaussian(d, static_cast<int>(scales.size()), rng));
   Eigen::MatrixXd q = qr.householderQ() * Eigen::MatrixXd::Identity(d, scales.size());
@@ -60,7 +70,7 @@ struct LinearDynamics {
   Eigen::VectorXd b;       // n
 
   LinearDynamics(int d_in, int n, std::mt19937* rng)
-      : basis(ScaledBasis(d_in, Eigen::Vector3d(3.0, 2.0, 1.5), rng)),
+      : basis(ScaledBasis(d_in, Values({3.0, 2.0, 1.5}), rng)),
         origin(Gaussian(d_in, 1, rng)),
         w(Gaussian(n, d_in, rng, 0.5)),
         b(Gaussian(n, 1, rng)) {}
@@ -427,8 +437,7 @@ TEST(LocalModelTest, LpcaMeanIsTheNeighboursMeanAndPenalisesLeavingTheSubspace) 
   std::mt19937 rng(3);
   Eigen::MatrixXd basis;
   Eigen::VectorXd mu;
-  const Eigen::MatrixXd y =
-      SubspacePoses(kK, kN, Eigen::Vector2d(1.0, 0.5), 0.0, &rng, &basis, &mu);
+  const Eigen::MatrixXd y = SubspacePoses(kK, kN, Values({1.0, 0.5}), 0.0, &rng, &basis, &mu);
   auto model = Create(LocalModelKind::kLpca, kK, 3, kN);
   ASSERT_NE(model, nullptr);
   Prior prior(kN);

@@ -118,7 +118,7 @@ class EmulatorThread {
       : emulator_(options, std::move(source)), link_(std::move(link)) {
     thread_ = std::thread([this] { status_ = emulator_.Run(link_.get(), &stop_); });
   }
-  ~EmulatorThread() { Stop(); }
+  ~EmulatorThread() { Stop().IgnoreError(); }  // a test that cares calls Stop() itself
   absl::Status Stop() {
     stop_ = true;
     if (thread_.joinable()) thread_.join();

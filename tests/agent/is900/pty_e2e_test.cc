@@ -53,7 +53,7 @@ class SimulatorThread {
       cv_.notify_all();
     });
   }
-  ~SimulatorThread() { Stop(); }
+  ~SimulatorThread() { Stop().IgnoreError(); }  // a test that cares calls Stop() itself
   std::string WaitForPath() {
     std::unique_lock<std::mutex> lock(mu_);
     cv_.wait_for(lock, std::chrono::seconds(5), [&] { return !path_.empty() || done_; });
