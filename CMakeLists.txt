@@ -63,30 +63,29 @@ if(POSECAST_BUILD_FUZZERS)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# The components, in dependency order (docs/architecture.md; scripts/check_layering.py checks it):
+#   core ← synth ← server;  core ← is900 ← agent;  proto ← client_sdk ← agent, tools;
+#   core, synth, is900 ← database_tools.
+# The fuzz build takes only the gRPC-free libraries: core, the synthesis engine's file formats
+# (posecast_synth_formats), the IS-900 protocol and the server's token-file parser.
 add_subdirectory(core)
 option(POSECAST_BUILD_SYNTH "Build the synthesis engine (needs Ceres and FLANN)" ON)
-if(NOT POSECAST_BUILD_FUZZERS)
-  add_subdirectory(proto)
+if(POSECAST_BUILD_SYNTH)
+  add_subdirectory(synth)
 endif()
-if(NOT POSECAST_BUILD_FUZZERS)
-  add_subdirectory(client_sdk)
-endif()
-if(POSECAST_BUILD_SYNTH AND NOT POSECAST_BUILD_FUZZERS)
-  add_subdirectory(server)
-elseif(POSECAST_BUILD_SYNTH)
-  # The fuzz build takes only the synthesis engine's parsers (posecast_synth_formats,
-  # server/synth/CMakeLists.txt), not the solver or the service; of the service only the tokens
-  # file parser (server/tokens.cmake).
-  add_subdirectory(server/synth)
+add_subdirectory(sensor_agent/is900)
+if(POSECAST_BUILD_FUZZERS)
   include(server/tokens.cmake)
+else()
+  add_subdirectory(proto)
+  add_subdirectory(client_sdk)
+  if(POSECAST_BUILD_SYNTH)
+    add_subdirectory(server)
+    add_subdirectory(database_tools)
+  endif()
 endif()
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/database_tools/CMakeLists.txt AND NOT POSECAST_BUILD_FUZZERS)
-  add_subdirectory(database_tools)
-endif()
-# The sensor agent: its IS-900 protocol library is gRPC-free and is also built for the fuzzers.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sensor_agent/CMakeLists.txt)
-  add_subdirectory(sensor_agent)
-endif()
+# In the fuzz build: the agent's gRPC-free core only (sensor_agent/CMakeLists.txt).
+add_subdirectory(sensor_agent)
 if(POSECAST_BUILD_FUZZERS)
   add_subdirectory(tests/fuzz)
 endif()

@@ -1,28 +1,31 @@
+# posecast_dbtools: the posecast-db subcommands as a library (posecast/dbtools/commands.h), so
+# that tests and other tools run them in-process; posecast-db only forwards argv. Offline: core,
+# the synthesis engine and the IS-900 recording decoder, no gRPC.
 find_package(nlohmann_json 3 REQUIRED)
-
-# The commands live in a library so that tests and other tools can call them in-process; the
-# executable only forwards argv.
-add_library(posecast_dbtools
-  calibration_body.cc
-  calibration_commands.cc
-  commands.cc
-  compare_command.cc
-  eval_command.cc
-  eval_outputs.cc
-  export_commands.cc
-  flags.cc
-  generate_command.cc
-  import_command.cc
-  info_command.cc
-  inputs.cc
-  solve_command.cc)
-add_library(posecast::dbtools ALIAS posecast_dbtools)
-target_include_directories(posecast_dbtools PUBLIC ${PROJECT_SOURCE_DIR})
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+
+add_library(posecast_dbtools
+  src/calibration_body.cc
+  src/calibration_commands.cc
+  src/commands.cc
+  src/compare_command.cc
+  src/eval_command.cc
+  src/eval_outputs.cc
+  src/export_commands.cc
+  src/flags.cc
+  src/generate_command.cc
+  src/import_command.cc
+  src/info_command.cc
+  src/inputs.cc
+  src/solve_command.cc)
+add_library(posecast::dbtools ALIAS posecast_dbtools)
+target_include_directories(posecast_dbtools
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(posecast_dbtools
-  PUBLIC posecast::core posecast::synth nlohmann_json::nlohmann_json
-  PRIVATE PkgConfig::CAIRO posecast::agent_core)
+  PUBLIC posecast::core
+  PRIVATE posecast::synth posecast::is900 nlohmann_json::nlohmann_json PkgConfig::CAIRO)
 posecast_target_defaults(posecast_dbtools)
 
 add_executable(posecast-db main.cc)

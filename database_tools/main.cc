@@ -1,7 +1,7 @@
 // posecast-db: builds, inspects, exports and compares motion databases (see docs/posecast-db.md).
 #include <iostream>
 
-#include "database_tools/commands.h"
+#include "posecast/dbtools/commands.h"
 
 int main(int argc, char** argv) {
   posecast::dbtools::Args args(argv + 1, argv + argc);

@@ -12,7 +12,7 @@ file(GLOB POSECAST_TOOLS_TEST_SOURCES CONFIGURE_DEPENDS
 if(POSECAST_TOOLS_TEST_SOURCES AND TARGET posecast-db)
   posecast_add_test(database_tools_test
     SOURCES ${POSECAST_TOOLS_TEST_SOURCES}
-    LIBS posecast::core posecast::agent_core nlohmann_json::nlohmann_json
+    LIBS posecast::core posecast::is900 nlohmann_json::nlohmann_json
     LABELS tools)
   target_compile_definitions(database_tools_test PRIVATE
       POSECAST_DB_TOOL="$<TARGET_FILE:posecast-db>" POSECAST_CPU_LEVEL="${POSECAST_CPU_LEVEL}")
@@ -92,7 +92,7 @@ if(TARGET posecast-server)
   posecast_add_test(server_unit_test
     SOURCES server/actor_queue_test.cc server/tokens_test.cc server/takes_test.cc
             server/server_test_util.cc
-    LIBS posecast::service posecast::agent_core nlohmann_json::nlohmann_json PkgConfig::POSECAST_TEST_HTTPLIB
+    LIBS posecast::service nlohmann_json::nlohmann_json PkgConfig::POSECAST_TEST_HTTPLIB
     LABELS server)
   target_include_directories(server_unit_test PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(server_unit_test PRIVATE
@@ -143,3 +143,8 @@ endif()
 # Debian's python3 and python3-matplotlib (scripts/setup.sh), as scripts/perf.sh runs it.
 add_test(NAME PerfToolsTest COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/perf/perf_tools_test.py -v)
 set_tests_properties(PerfToolsTest PROPERTIES LABELS tools)
+
+# The component rules' checker (scripts/check_layering.py), on small trees of its own.
+add_test(NAME LayeringCheckTest
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_layering_test.py -v)
+set_tests_properties(LayeringCheckTest PROPERTIES LABELS tools)

@@ -21,12 +21,12 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "db_format.h"
+#include "posecast/core/database_format.h"
 
 namespace posecast {
 
-using internal::AlignUp;
-using internal::kHeaderSize;
+using pcdb::AlignUp;
+using pcdb::kHeaderSize;
 
 namespace {
 
@@ -112,7 +112,7 @@ void WriteSkeleton(const Skeleton& skeleton, StringTable& strings, ByteWriter& w
       w.Put<double>(joint.asf->length_m);
       PutVec3(w, joint.asf->axis_rad);
     } else {
-      w.PutZeros(internal::kJointRecordSize - 72);
+      w.PutZeros(pcdb::kJointRecordSize - 72);
     }
   }
   for (const RawJoint& joint : raw.joints) {
@@ -157,39 +157,39 @@ std::string BuildPrefix(const std::vector<Skeleton>& skeletons,
   w.PutZeros(kHeaderSize);
   const uint64_t strings_offset = w.size();
   w.bytes() += strings.bytes();
-  w.PadTo(internal::kSectionAlignment);
+  w.PadTo(pcdb::kSectionAlignment);
   const uint64_t skeletons_offset = w.size();
   w.bytes() += skeleton_bytes.bytes();
-  w.PadTo(internal::kSectionAlignment);
+  w.PadTo(pcdb::kSectionAlignment);
   const uint64_t sequences_offset = w.size();
   w.bytes() += sequence_bytes.bytes();
-  w.PadTo(internal::kPosesAlignment);
+  w.PadTo(pcdb::kPosesAlignment);
   const uint64_t poses_offset = w.size();
   const uint64_t poses_size = poses.size() * sizeof(float);
 
-  std::memcpy(w.bytes().data(), internal::kDbMagic.data(), internal::kDbMagic.size());
-  w.PutAt<uint32_t>(internal::kOffVersion, kDatabaseFormatVersion);
-  w.PutAt<uint32_t>(internal::kOffHeaderSize, static_cast<uint32_t>(kHeaderSize));
-  w.PutAt<uint32_t>(internal::kOffFlags, 0);
-  w.PutAt<uint32_t>(internal::kOffNumDofs, num_dofs);
-  w.PutAt<uint64_t>(internal::kOffNumFrames, num_frames);
-  w.PutAt<uint32_t>(internal::kOffNumSequences, static_cast<uint32_t>(sequences.size()));
-  w.PutAt<uint32_t>(internal::kOffNumSkeletons, static_cast<uint32_t>(skeletons.size()));
-  w.PutAt<uint64_t>(internal::kOffStringsOffset, strings_offset);
-  w.PutAt<uint64_t>(internal::kOffStringsOffset + 8, strings.bytes().size());
-  w.PutAt<uint64_t>(internal::kOffSkeletonsOffset, skeletons_offset);
-  w.PutAt<uint64_t>(internal::kOffSkeletonsOffset + 8, skeleton_bytes.size());
-  w.PutAt<uint64_t>(internal::kOffSequencesOffset, sequences_offset);
-  w.PutAt<uint64_t>(internal::kOffSequencesOffset + 8, sequence_bytes.size());
-  w.PutAt<uint64_t>(internal::kOffPosesOffset, poses_offset);
-  w.PutAt<uint64_t>(internal::kOffPosesOffset + 8, poses_size);
-  w.PutAt<uint64_t>(internal::kOffFileSize, poses_offset + poses_size);
+  std::memcpy(w.bytes().data(), pcdb::kDbMagic.data(), pcdb::kDbMagic.size());
+  w.PutAt<uint32_t>(pcdb::kOffVersion, kDatabaseFormatVersion);
+  w.PutAt<uint32_t>(pcdb::kOffHeaderSize, static_cast<uint32_t>(kHeaderSize));
+  w.PutAt<uint32_t>(pcdb::kOffFlags, 0);
+  w.PutAt<uint32_t>(pcdb::kOffNumDofs, num_dofs);
+  w.PutAt<uint64_t>(pcdb::kOffNumFrames, num_frames);
+  w.PutAt<uint32_t>(pcdb::kOffNumSequences, static_cast<uint32_t>(sequences.size()));
+  w.PutAt<uint32_t>(pcdb::kOffNumSkeletons, static_cast<uint32_t>(skeletons.size()));
+  w.PutAt<uint64_t>(pcdb::kOffStringsOffset, strings_offset);
+  w.PutAt<uint64_t>(pcdb::kOffStringsOffset + 8, strings.bytes().size());
+  w.PutAt<uint64_t>(pcdb::kOffSkeletonsOffset, skeletons_offset);
+  w.PutAt<uint64_t>(pcdb::kOffSkeletonsOffset + 8, skeleton_bytes.size());
+  w.PutAt<uint64_t>(pcdb::kOffSequencesOffset, sequences_offset);
+  w.PutAt<uint64_t>(pcdb::kOffSequencesOffset + 8, sequence_bytes.size());
+  w.PutAt<uint64_t>(pcdb::kOffPosesOffset, poses_offset);
+  w.PutAt<uint64_t>(pcdb::kOffPosesOffset + 8, poses_size);
+  w.PutAt<uint64_t>(pcdb::kOffFileSize, poses_offset + poses_size);
 
   // The checksum field is still zero here, which is how the checksum reads it.
-  internal::Xxh64 hash;
+  pcdb::Xxh64 hash;
   hash.Update(w.bytes().data(), w.size());
   hash.Update(poses.data(), poses_size);
-  w.PutAt<uint64_t>(internal::kOffChecksum, hash.Digest());
+  w.PutAt<uint64_t>(pcdb::kOffChecksum, hash.Digest());
   return std::move(w.bytes());
 }
 
@@ -384,11 +384,11 @@ class Validator {
     if (absl::Status s = ReadSkeletons(); !s.ok()) return s;
     if (absl::Status s = ReadSequences(); !s.ok()) return s;
     // Last, so that structural damage gets its specific message first.
-    const uint64_t stored = image_.Get<uint64_t>(internal::kOffChecksum);
+    const uint64_t stored = image_.Get<uint64_t>(pcdb::kOffChecksum);
     const uint64_t computed =
-        internal::DatabaseChecksum(std::span<const unsigned char>(image_.data(), image_.size()));
+        pcdb::DatabaseChecksum(std::span<const unsigned char>(image_.data(), image_.size()));
     if (stored != computed) {
-      return Error(internal::kOffChecksum,
+      return Error(pcdb::kOffChecksum,
                    absl::StrFormat("checksum mismatch: stored 0x%016x, computed 0x%016x (the "
                                    "file is corrupt)",
                                    stored, computed));
@@ -403,7 +403,7 @@ class Validator {
 
   absl::Status CheckHeader() {
     const size_t size = image_.size();
-    const std::string_view magic = internal::kDbMagic;
+    const std::string_view magic = pcdb::kDbMagic;
     const size_t magic_bytes = std::min(size, magic.size());
     const std::string_view got(reinterpret_cast<const char*>(image_.data()), magic_bytes);
     if (got != magic.substr(0, magic_bytes)) {
@@ -418,49 +418,48 @@ class Validator {
       return Error(size, absl::StrCat("file truncated: ", size, " bytes, but the header alone has ",
                                       kHeaderSize));
     }
-    parsed_.version = image_.Get<uint32_t>(internal::kOffVersion);
+    parsed_.version = image_.Get<uint32_t>(pcdb::kOffVersion);
     if (parsed_.version != kDatabaseFormatVersion) {
-      return Error(internal::kOffVersion,
+      return Error(pcdb::kOffVersion,
                    absl::StrCat("unsupported format version ", parsed_.version,
                                 " (this build reads version ", kDatabaseFormatVersion, ")"));
     }
-    const uint32_t header_size = image_.Get<uint32_t>(internal::kOffHeaderSize);
+    const uint32_t header_size = image_.Get<uint32_t>(pcdb::kOffHeaderSize);
     if (header_size != kHeaderSize) {
-      return Error(internal::kOffHeaderSize,
-                   absl::StrCat("header size ", header_size, ", expected ", kHeaderSize,
-                                " for format version 1"));
+      return Error(pcdb::kOffHeaderSize, absl::StrCat("header size ", header_size, ", expected ",
+                                                      kHeaderSize, " for format version 1"));
     }
-    const uint64_t file_size = image_.Get<uint64_t>(internal::kOffFileSize);
+    const uint64_t file_size = image_.Get<uint64_t>(pcdb::kOffFileSize);
     if (file_size != size) {
-      return Error(internal::kOffFileSize,
+      return Error(pcdb::kOffFileSize,
                    size < file_size
                        ? absl::StrCat("file truncated: the header says ", file_size,
                                       " bytes, the file has ", size)
                        : absl::StrCat("the header says ", file_size, " bytes, but the file has ",
                                       size, " (trailing data)"));
     }
-    const uint32_t flags = image_.Get<uint32_t>(internal::kOffFlags);
+    const uint32_t flags = image_.Get<uint32_t>(pcdb::kOffFlags);
     if (flags != 0) {
-      return Error(internal::kOffFlags,
+      return Error(pcdb::kOffFlags,
                    absl::StrFormat("unknown flags 0x%08x (version 1 defines none)", flags));
     }
-    const uint64_t reserved = image_.Get<uint64_t>(internal::kOffReserved);
-    if (reserved != 0) return Error(internal::kOffReserved, "reserved field is not zero");
+    const uint64_t reserved = image_.Get<uint64_t>(pcdb::kOffReserved);
+    if (reserved != 0) return Error(pcdb::kOffReserved, "reserved field is not zero");
 
-    const uint32_t num_dofs = image_.Get<uint32_t>(internal::kOffNumDofs);
+    const uint32_t num_dofs = image_.Get<uint32_t>(pcdb::kOffNumDofs);
     // 6 DOFs per joint at most; the bound keeps int arithmetic safe far beyond real skeletons.
     if (num_dofs == 0 || num_dofs > (1u << 24)) {
-      return Error(internal::kOffNumDofs,
+      return Error(pcdb::kOffNumDofs,
                    absl::StrCat("num_dofs ", num_dofs, " is out of range [1, ", 1u << 24, "]"));
     }
     parsed_.num_dofs = static_cast<int>(num_dofs);
-    const uint64_t num_frames = image_.Get<uint64_t>(internal::kOffNumFrames);
-    if (num_frames == 0) return Error(internal::kOffNumFrames, "num_frames is 0");
-    num_sequences_ = image_.Get<uint32_t>(internal::kOffNumSequences);
-    if (num_sequences_ == 0) return Error(internal::kOffNumSequences, "num_sequences is 0");
-    num_skeletons_ = image_.Get<uint32_t>(internal::kOffNumSkeletons);
+    const uint64_t num_frames = image_.Get<uint64_t>(pcdb::kOffNumFrames);
+    if (num_frames == 0) return Error(pcdb::kOffNumFrames, "num_frames is 0");
+    num_sequences_ = image_.Get<uint32_t>(pcdb::kOffNumSequences);
+    if (num_sequences_ == 0) return Error(pcdb::kOffNumSequences, "num_sequences is 0");
+    num_skeletons_ = image_.Get<uint32_t>(pcdb::kOffNumSkeletons);
     if (num_skeletons_ == 0 || num_skeletons_ > num_sequences_) {
-      return Error(internal::kOffNumSkeletons,
+      return Error(pcdb::kOffNumSkeletons,
                    absl::StrCat("num_skeletons ", num_skeletons_, " is out of range [1, ",
                                 num_sequences_, "] (every skeleton belongs to a sequence)"));
     }
@@ -471,10 +470,10 @@ class Validator {
   absl::Status CheckSections() {
     const uint64_t size = image_.size();
     sections_ = {{
-        {"string table", internal::kOffStringsOffset, 0, 0, internal::kSectionAlignment},
-        {"skeletons", internal::kOffSkeletonsOffset, 0, 0, internal::kSectionAlignment},
-        {"sequences", internal::kOffSequencesOffset, 0, 0, internal::kSectionAlignment},
-        {"poses", internal::kOffPosesOffset, 0, 0, internal::kPosesAlignment},
+        {"string table", pcdb::kOffStringsOffset, 0, 0, pcdb::kSectionAlignment},
+        {"skeletons", pcdb::kOffSkeletonsOffset, 0, 0, pcdb::kSectionAlignment},
+        {"sequences", pcdb::kOffSequencesOffset, 0, 0, pcdb::kSectionAlignment},
+        {"poses", pcdb::kOffPosesOffset, 0, 0, pcdb::kPosesAlignment},
     }};
     for (Section& s : sections_) {
       s.offset = image_.Get<uint64_t>(s.field);
@@ -503,16 +502,16 @@ class Validator {
       }
     }
     const Section& sequences = sections_[2];
-    if (sequences.size != uint64_t{num_sequences_} * internal::kSequenceRecordSize) {
+    if (sequences.size != uint64_t{num_sequences_} * pcdb::kSequenceRecordSize) {
       return Error(
           sequences.field + 8,
           absl::StrCat("sequences section size ", sequences.size, " does not match num_sequences ",
-                       num_sequences_, " x ", internal::kSequenceRecordSize, " bytes"));
+                       num_sequences_, " x ", pcdb::kSequenceRecordSize, " bytes"));
     }
     const Section& poses = sections_[3];
     const uint64_t frame_bytes = uint64_t{static_cast<uint32_t>(parsed_.num_dofs)} * 4;
     if (num_frames_ > poses.size / frame_bytes) {
-      return Error(internal::kOffNumFrames,
+      return Error(pcdb::kOffNumFrames,
                    absl::StrCat("num_frames ", num_frames_, " exceeds the poses section (",
                                 poses.size, " bytes hold ", poses.size / frame_bytes, " frames of ",
                                 parsed_.num_dofs, " float32 DOFs)"));
@@ -523,7 +522,7 @@ class Validator {
                                 num_frames_, " x num_dofs ", parsed_.num_dofs, " x 4 bytes"));
     }
     if (num_frames_ > static_cast<uint64_t>(std::numeric_limits<int64_t>::max())) {
-      return Error(internal::kOffNumFrames, "num_frames is too large");
+      return Error(pcdb::kOffNumFrames, "num_frames is too large");
     }
     parsed_.num_frames = static_cast<int64_t>(num_frames_);
     parsed_.poses_offset = poses.offset;
@@ -550,7 +549,7 @@ class Validator {
     for (uint32_t k = 0; k < num_skeletons_; ++k) {
       const std::string label = absl::StrCat("skeleton ", k);
       const uint64_t start = r.pos();
-      if (absl::Status s = r.Begin(internal::kSkeletonRecordSize, label); !s.ok()) return s;
+      if (absl::Status s = r.Begin(pcdb::kSkeletonRecordSize, label); !s.ok()) return s;
       RawSkeleton raw;
       absl::StatusOr<std::string> name = String(r, 0, absl::StrCat(label, " name"));
       if (!name.ok()) return name.status();
@@ -577,9 +576,9 @@ class Validator {
                                                    " DOFs but the header says ", parsed_.num_dofs));
       }
       // Checked before allocating so that a forged count cannot exhaust memory.
-      const uint64_t needed = uint64_t{num_joints} * internal::kJointRecordSize +
-                              uint64_t{num_dofs} * internal::kDofRecordSize +
-                              uint64_t{num_end_sites} * internal::kEndSiteRecordSize;
+      const uint64_t needed = uint64_t{num_joints} * pcdb::kJointRecordSize +
+                              uint64_t{num_dofs} * pcdb::kDofRecordSize +
+                              uint64_t{num_end_sites} * pcdb::kEndSiteRecordSize;
       if (num_joints == 0 || needed > r.remaining()) {
         return Error(r.record() + 16,
                      absl::StrCat(label, ": ", num_joints, " joints, ", num_dofs, " DOFs and ",
@@ -591,7 +590,7 @@ class Validator {
       uint64_t dof_sum = 0;
       for (uint32_t j = 0; j < num_joints; ++j) {
         const std::string joint_label = absl::StrCat(label, " joint ", j);
-        if (absl::Status s = r.Begin(internal::kJointRecordSize, joint_label); !s.ok()) return s;
+        if (absl::Status s = r.Begin(pcdb::kJointRecordSize, joint_label); !s.ok()) return s;
         RawJoint& joint = raw.joints[j];
         absl::StatusOr<std::string> joint_name = String(r, 0, absl::StrCat(joint_label, " name"));
         if (!joint_name.ok()) return joint_name.status();
@@ -638,7 +637,7 @@ class Validator {
       }
       for (RawJoint& joint : raw.joints) {
         for (RawDof& dof : joint.dofs) {
-          if (absl::Status s = r.Begin(internal::kDofRecordSize, absl::StrCat(label, " DOF"));
+          if (absl::Status s = r.Begin(pcdb::kDofRecordSize, absl::StrCat(label, " DOF"));
               !s.ok()) {
             return s;
           }
@@ -660,7 +659,7 @@ class Validator {
       raw.end_sites.resize(num_end_sites);
       for (uint32_t e = 0; e < num_end_sites; ++e) {
         const std::string site_label = absl::StrCat(label, " end site ", e);
-        if (absl::Status s = r.Begin(internal::kEndSiteRecordSize, site_label); !s.ok()) return s;
+        if (absl::Status s = r.Begin(pcdb::kEndSiteRecordSize, site_label); !s.ok()) return s;
         RawEndSite& site = raw.end_sites[e];
         absl::StatusOr<std::string> site_name = String(r, 0, absl::StrCat(site_label, " name"));
         if (!site_name.ok()) return site_name.status();
@@ -714,7 +713,7 @@ class Validator {
     parsed_.sequences.reserve(num_sequences_);
     for (uint32_t k = 0; k < num_sequences_; ++k) {
       std::string label = absl::StrCat("sequence ", k);
-      if (absl::Status s = r.Begin(internal::kSequenceRecordSize, label); !s.ok()) return s;
+      if (absl::Status s = r.Begin(pcdb::kSequenceRecordSize, label); !s.ok()) return s;
       SequenceInfo seq;
       absl::StatusOr<std::string> name = String(r, 0, absl::StrCat(label, " name"));
       if (!name.ok()) return name.status();
@@ -774,12 +773,12 @@ class Validator {
       parsed_.sequences.push_back(std::move(seq));
     }
     if (next_frame != num_frames_) {
-      return Error(internal::kOffNumFrames, absl::StrCat("num_frames ", num_frames_,
-                                                         " but the sequences cover ", next_frame));
+      return Error(pcdb::kOffNumFrames, absl::StrCat("num_frames ", num_frames_,
+                                                     " but the sequences cover ", next_frame));
     }
     for (uint32_t k = 0; k < num_skeletons_; ++k) {
       if (!used[k]) {
-        return Error(internal::kOffNumSkeletons,
+        return Error(pcdb::kOffNumSkeletons,
                      absl::StrCat("skeleton ", k, " is used by no sequence"));
       }
     }
@@ -886,11 +885,10 @@ absl::StatusOr<MotionDatabase> MotionDatabase::FromBytes(std::string bytes,
   storage->owned = std::move(bytes);
   storage->size = storage->owned.size();
   const auto* data = reinterpret_cast<const unsigned char*>(storage->owned.data());
-  if (reinterpret_cast<uintptr_t>(data) % internal::kPosesAlignment != 0 && storage->size > 0) {
+  if (reinterpret_cast<uintptr_t>(data) % pcdb::kPosesAlignment != 0 && storage->size > 0) {
     // The float poses are read in place, so the image needs the alignment the file has on disk.
-    const size_t rounded = AlignUp(storage->size, internal::kPosesAlignment);
-    auto* copy =
-        static_cast<unsigned char*>(std::aligned_alloc(internal::kPosesAlignment, rounded));
+    const size_t rounded = AlignUp(storage->size, pcdb::kPosesAlignment);
+    auto* copy = static_cast<unsigned char*>(std::aligned_alloc(pcdb::kPosesAlignment, rounded));
     if (copy == nullptr) {
       return absl::ResourceExhaustedError(
           absl::StrCat(std::string(source), ": cannot allocate ", rounded, " bytes"));

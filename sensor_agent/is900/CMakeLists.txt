@@ -1,8 +1,19 @@
 # posecast_is900: the IS-900 protocol (decoder, encoder, status record, setup/device driver,
-# links, clock mapping, emulator + pty simulator). Depends on core, Eigen, abseil and Threads
-# only — no gRPC — so the fuzz build has it too.
-file(GLOB POSECAST_IS900_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
-add_library(posecast_is900 ${POSECAST_IS900_SOURCES})
+# links, clock mapping, emulator + pty simulator) and the decoding of raw IS-900 recordings.
+# Depends on core, Eigen, abseil and Threads only — no gRPC — so that posecast-db and the fuzz
+# build have it too.
+add_library(posecast_is900
+  src/clock.cc
+  src/decoder.cc
+  src/device.cc
+  src/emulator.cc
+  src/encoder.cc
+  src/frame_transform.cc
+  src/link.cc
+  src/protocol.cc
+  src/recording_decoder.cc
+  src/simulator.cc
+  src/status_record.cc)
 add_library(posecast::is900 ALIAS posecast_is900)
 target_include_directories(posecast_is900 PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

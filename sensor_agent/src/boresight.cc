@@ -14,7 +14,7 @@ Eigen::Quaterniond TwistAboutY(const Eigen::Quaterniond& q) {
   return Eigen::Quaterniond(q.w() / norm, 0.0, q.y() / norm, 0.0);
 }
 
-bool Boresight::Capture(const AgentFrame& frame) {
+bool Boresight::Capture(const TrackedFrame& frame) {
   const SiteReading& ref = frame.site(options_.reference);
   if (options_.heading && !ref.orientation_valid) return false;
   if (options_.position && !ref.position_valid) return false;
@@ -27,7 +27,7 @@ bool Boresight::Capture(const AgentFrame& frame) {
   return true;
 }
 
-void Boresight::Apply(AgentFrame* frame) const {
+void Boresight::Apply(TrackedFrame* frame) const {
   if (!active_) return;
   for (SiteReading& s : frame->sites) {
     s.position_m = inverse_heading_ * (s.position_m - origin_m_);

@@ -16,6 +16,7 @@
 #include "absl/time/time.h"
 #include "posecast/agent/flags.h"
 #include "posecast/agent/hid_source.h"
+#include "posecast/agent/is900_replay.h"
 #include "posecast/agent/is900_source.h"
 #include "posecast/agent/reopening_source.h"
 #include "posecast/agent/replay.h"

@@ -123,7 +123,7 @@ absl::StatusOr<std::unique_ptr<HidSource>> HidSource::Open(const HidSourceOption
   return source;
 }
 
-absl::StatusOr<ReadResult> HidSource::Next(std::chrono::milliseconds timeout, AgentFrame* frame) {
+absl::StatusOr<ReadResult> HidSource::Next(std::chrono::milliseconds timeout, TrackedFrame* frame) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (true) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(

@@ -6,11 +6,11 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_split.h"
-#include "posecast/agent/frame_assembler.h"
-#include "posecast/agent/is900_replay.h"
 #include "posecast/agent/runner.h"
+#include "posecast/core/frame_assembler.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/is900/decoder.h"
+#include "posecast/is900/recording_decoder.h"
 
 namespace posecast::agent {
 namespace {
@@ -108,7 +108,8 @@ absl::StatusOr<std::unique_ptr<Is900Source>> Is900Source::Open(const Is900Source
 
 void Is900Source::SetRawTap(RawTap* tap) { tap_link_->set_tap(tap); }
 
-absl::StatusOr<ReadResult> Is900Source::Next(std::chrono::milliseconds timeout, AgentFrame* frame) {
+absl::StatusOr<ReadResult> Is900Source::Next(std::chrono::milliseconds timeout,
+                                             TrackedFrame* frame) {
   absl::Status status = device_->ReadCycle(absl::FromChrono(timeout), &cycle_);
   if (absl::IsDeadlineExceeded(status)) return ReadResult::kTimeout;
   if (!status.ok()) return status;
@@ -126,7 +127,7 @@ absl::StatusOr<ReadResult> Is900Source::Next(std::chrono::milliseconds timeout, 
                                                              : TrackerStatus::kNotTracking;
       continue;
     }
-    Is900SiteReading(state->record, options_.frame, &reading, &frame->status[s]);
+    is900::ToSiteReading(state->record, options_.frame, &reading, &frame->status[s]);
     if (state->record.has_tracking_status && state->record.tracking_status == 0) ++lost_samples_;
   }
   ++frames_;
@@ -163,7 +164,7 @@ std::map<std::string, std::string> Is900Source::RecordingMetadata() const {
           {"output_list", o.output_list.ToString()},
           {"stations", JoinInts(o.stations)},
           {"min_tracking_status", StrCat(o.min_tracking_status)},
-          {"station_map", StationMapToMetadata(options_.map)},
+          {"station_map", is900::StationMapToMetadata(options_.map)},
           {"tracker_origin", StrCat(origin.x(), ",", origin.y(), ",", origin.z())}};
 }
 

@@ -40,7 +40,7 @@ void ReopeningSource::SetRawTap(RawTap* tap) {
 }
 
 absl::StatusOr<ReadResult> ReopeningSource::Next(std::chrono::milliseconds timeout,
-                                                 AgentFrame* frame) {
+                                                 TrackedFrame* frame) {
   if (inner_ == nullptr) {
     TryReopen(timeout);
     return ReadResult::kTimeout;

@@ -54,7 +54,7 @@ absl::StatusOr<std::unique_ptr<ReplayFrameSource>> ReplayFrameSource::Create(Rec
 }
 
 absl::StatusOr<ReadResult> ReplayFrameSource::Next(std::chrono::milliseconds timeout,
-                                                   AgentFrame* frame) {
+                                                   TrackedFrame* frame) {
   if (next_ == recording_.frames.size()) return ReadResult::kEnd;
   const RecordedFrame& f = recording_.frames[next_];
   if (!clock_.WaitUntilDue(f.t_ns, timeout)) return ReadResult::kTimeout;

@@ -58,7 +58,7 @@ RunReport RunAgent(FrameSource& source, FrameSink& sink, RecordingWriter* record
   const auto elapsed = [&] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   };
-  AgentFrame frame;
+  TrackedFrame frame;
   while (true) {
     if (control.stop.load()) {
       report.stop_reason = "signal";

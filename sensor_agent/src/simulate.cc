@@ -106,7 +106,7 @@ absl::StatusOr<std::unique_ptr<SimulateSource>> SimulateSource::Create(
 }
 
 absl::StatusOr<ReadResult> SimulateSource::Next(std::chrono::milliseconds timeout,
-                                                AgentFrame* frame) {
+                                                TrackedFrame* frame) {
   if (next_ == signals_.size()) {
     if (!options_.loop) return ReadResult::kEnd;
     SignalOptions pass = options_.signals;

@@ -295,7 +295,7 @@ bool Uplink::WaitForRoom(milliseconds timeout) {
   }
 }
 
-void Uplink::Submit(const AgentFrame& frame) {
+void Uplink::Submit(const TrackedFrame& frame) {
   BufferedFrame entry;
   entry.sequence = state_->next_sequence.fetch_add(1);
   entry.frame = frame;

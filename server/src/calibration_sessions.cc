@@ -18,7 +18,7 @@ namespace {
 constexpr auto kPollInterval = std::chrono::milliseconds(50);
 constexpr int kMinFramesForFps = 10;
 
-std::string PoseLabel(int p, const std::vector<CalibrationPose>& poses) {
+std::string PoseLabel(int p, const std::vector<synth::CalibrationPose>& poses) {
   return StrCat("pose ", p + 1, " '", poses[p].name, "'");
 }
 
@@ -43,7 +43,7 @@ CalibrationSessions::~CalibrationSessions() { Shutdown(); }
 
 absl::StatusOr<CalibrationSessions::Started> CalibrationSessions::Start(
     const std::shared_ptr<Actor>& actor) {
-  const SkeletonModel* model = engine_->skeleton_model();
+  const synth::SkeletonModel* model = engine_->skeleton_model();
   if (model == nullptr) {
     return absl::FailedPreconditionError(
         StrCat("calibration is unavailable: ", engine_->skeleton_model_error()));
@@ -51,8 +51,8 @@ absl::StatusOr<CalibrationSessions::Started> CalibrationSessions::Start(
   // Posed on the actor's skeleton (its calibrated one, or the database's), so that a client can
   // show each target on the skeleton GetSkeleton(actor) returns.
   std::shared_ptr<const ActorBody> body = actor->body();
-  absl::StatusOr<std::vector<CalibrationPose>> poses =
-      CalibrationPoses(body ? body->skeleton : engine_->skeleton());
+  absl::StatusOr<std::vector<synth::CalibrationPose>> poses =
+      synth::CalibrationPoses(body ? body->skeleton : engine_->skeleton());
   if (!poses.ok()) return poses.status();
   std::lock_guard lock(mu_);
   if (stopping_) return absl::UnavailableError("the server is shutting down");
@@ -123,9 +123,9 @@ int CalibrationSessions::Session::PosesCaptured() const {
 
 void CalibrationSessions::Capture(const std::string& session_id, int pose_index, int round,
                                   int min_frames, int timeout_ms, CaptureDone done) {
-  if (pose_index < 0 || pose_index >= kNumCalibrationPoses) {
-    done(absl::InvalidArgumentError(
-        StrCat("pose_index ", pose_index, " is out of range [0, ", kNumCalibrationPoses, ")")));
+  if (pose_index < 0 || pose_index >= synth::kNumCalibrationPoses) {
+    done(absl::InvalidArgumentError(StrCat("pose_index ", pose_index, " is out of range [0, ",
+                                           synth::kNumCalibrationPoses, ")")));
     return;
   }
   if (round < 0 || round >= kMaxRounds) {
@@ -235,8 +235,9 @@ void CalibrationSessions::EndCapture(CaptureJob& job, absl::StatusOr<CaptureOutc
 }
 
 bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
-  const SkeletonModel& model = *engine_->skeleton_model();
-  const std::vector<CalibrationPose> poses = *CalibrationPoses(model.template_skeleton());
+  const synth::SkeletonModel& model = *engine_->skeleton_model();
+  const std::vector<synth::CalibrationPose> poses =
+      *synth::CalibrationPoses(model.template_skeleton());
   const std::string label =
       job.round == 0 ? PoseLabel(job.pose_index, poses)
                      : StrCat("round ", job.round + 1, " ", PoseLabel(job.pose_index, poses));
@@ -260,10 +261,10 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
   const bool timed_out = std::chrono::steady_clock::now() >= job.deadline;
   const std::vector<FrameTap::Sample> samples = job.tap->Snapshot();
   const double fps = samples.size() >= kMinFramesForFps ? EstimateFps(samples) : 0.0;
-  std::vector<HeldStretch> holds;
+  std::vector<synth::HeldStretch> holds;
   double best_rms = std::numeric_limits<double>::infinity();
-  CalibrationRecording recording;
-  HoldDetectionOptions options;
+  synth::CalibrationRecording recording;
+  synth::HoldDetectionOptions options;
   if (fps > 0.5 && fps < 2000) {
     recording.fps = fps;
     recording.frames.reserve(samples.size());
@@ -272,19 +273,19 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
       recording.frames.back().time_s = i / fps;
     }
     if (job.min_frames > 0) options.min_hold_s = job.min_frames / fps;
-    absl::StatusOr<std::vector<HeldStretch>> found = DetectHolds(recording, options);
+    absl::StatusOr<std::vector<synth::HeldStretch>> found = synth::DetectHolds(recording, options);
     if (found.ok()) holds = *std::move(found);
   }
-  for (const HeldStretch& hold : holds) {
+  for (const synth::HeldStretch& hold : holds) {
     // A hold of another pose (e.g. the previous one, still held when the capture started) is
     // skipped; the first hold matching the requested pose is taken.
-    absl::StatusOr<double> rms = PoseSignatureRms(model, job.pose_index, hold.average);
+    absl::StatusOr<double> rms = synth::PoseSignatureRms(model, job.pose_index, hold.average);
     if (!rms.ok()) {
       EndCapture(job, rms.status());
       return true;
     }
     best_rms = std::min(best_rms, *rms);
-    if (*rms > CalibrationOptions{}.max_signature_rms_m) continue;
+    if (*rms > synth::CalibrationOptions{}.max_signature_rms_m) continue;
     std::string invalid;
     for (int s = 0; s < kNumSensorSites; ++s) {
       const SiteReading& r = hold.average.sites[s];
@@ -309,7 +310,7 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
       std::lock_guard lock(mu_);
       auto it = sessions_.find(job.session_id);
       if (it == sessions_.end()) return false;  // cancelled meanwhile: ends at the next poll
-      PoseObservation observation;
+      synth::PoseObservation observation;
       observation.pose = job.pose_index;
       observation.reading = hold.average;
       observation.start_s = hold.start_s;
@@ -319,7 +320,7 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
       // A recapture (same pose, same round) replaces.
       it->second.observations[{job.round, job.pose_index}] = observation;
       outcome.poses_captured = it->second.PosesCaptured();
-      outcome.poses_remaining = kNumCalibrationPoses - outcome.poses_captured;
+      outcome.poses_remaining = synth::kNumCalibrationPoses - outcome.poses_captured;
       outcome.holds_captured = static_cast<int>(it->second.observations.size());
     }
     EndCapture(job, outcome);
@@ -333,11 +334,12 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
   } else if (holds.empty()) {
     // Longest still stretch, for the message: detect again with no minimum.
     double longest_still_s = 0.0;
-    HoldDetectionOptions any = options;
+    synth::HoldDetectionOptions any = options;
     any.min_hold_s = 0.0;
     if (!recording.frames.empty()) {
-      if (absl::StatusOr<std::vector<HeldStretch>> all = DetectHolds(recording, any); all.ok()) {
-        for (const HeldStretch& h : *all) {
+      if (absl::StatusOr<std::vector<synth::HeldStretch>> all = synth::DetectHolds(recording, any);
+          all.ok()) {
+        for (const synth::HeldStretch& h : *all) {
           longest_still_s = std::max(longest_still_s, h.end_s - h.start_s);
         }
       }
@@ -346,19 +348,20 @@ bool CalibrationSessions::Poll(CaptureJob& job, bool shutting_down) {
         "the actor did not hold still long enough (%d frames received; longest still stretch "
         "%.2f s after trimming, %.2f s needed)",
         samples.size(), longest_still_s,
-        job.min_frames > 0 && fps > 0 ? job.min_frames / fps : HoldDetectionOptions{}.min_hold_s);
+        job.min_frames > 0 && fps > 0 ? job.min_frames / fps
+                                      : synth::HoldDetectionOptions{}.min_hold_s);
   } else {
     why = absl::StrFormat(
         "the actor held still %d time(s) but not in this pose (closest signature RMS %.3f m, "
         "limit %.2f m)",
-        holds.size(), best_rms, CalibrationOptions{}.max_signature_rms_m);
+        holds.size(), best_rms, synth::CalibrationOptions{}.max_signature_rms_m);
   }
   EndCapture(job, absl::FailedPreconditionError(StrCat(label, " not captured: ", why)));
   return true;
 }
 
 void CalibrationSessions::RunFinish(FinishJob& job) {
-  std::vector<PoseObservation> observations;
+  std::vector<synth::PoseObservation> observations;
   std::shared_ptr<Actor> actor;
   std::string actor_name;
   {
@@ -405,8 +408,8 @@ void CalibrationSessions::RunFinish(FinishJob& job) {
       return;
     }
   }
-  absl::StatusOr<CalibrationResult> result =
-      Calibrate(*engine_->skeleton_model(), observations, CalibrationOptions{});
+  absl::StatusOr<synth::CalibrationResult> result =
+      synth::Calibrate(*engine_->skeleton_model(), observations, synth::CalibrationOptions{});
   if (!result.ok()) {
     release(false);  // capture the missing poses and finish again
     job.done(result.status());
@@ -469,7 +472,7 @@ void CalibrationSessions::Import(std::shared_ptr<Actor> actor, std::string text,
                       imported->warnings.push_back(absl::StrFormat(
                           "calibration session '%s' (%d of %d poses captured) was ended: the "
                           "imported calibration replaces it",
-                          open->id, open->PosesCaptured(), kNumCalibrationPoses));
+                          open->id, open->PosesCaptured(), synth::kNumCalibrationPoses));
                       spdlog::info("calibration session '{}' ended by an import", open->id);
                       EndSessionLocked(open->id, "was ended by an imported calibration");
                     }

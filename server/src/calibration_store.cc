@@ -78,7 +78,7 @@ std::vector<CalibrationStore::Entry> CalibrationStore::Load() const {
       entry.body = text.status();
     } else {
       entry.text = *std::move(text);
-      entry.body = ParseCalibrationFile(entry.text, entry.path);
+      entry.body = synth::ParseCalibrationFile(entry.text, entry.path);
     }
     entries.push_back(std::move(entry));
   }

@@ -98,14 +98,14 @@ absl::Status Engine::Load(const std::string& db_path) {
 
   // The calibration prior: its template (the calibrated skeletons' topology) must be the
   // database's, or calibrated bodies could not drive the synthesiser.
-  absl::StatusOr<SkeletonModel> skeleton_model = absl::FailedPreconditionError("");
+  absl::StatusOr<synth::SkeletonModel> skeleton_model = absl::FailedPreconditionError("");
   if (!options_.skeleton_model_path.empty()) {
-    skeleton_model = SkeletonModel::Load(options_.skeleton_model_path);
+    skeleton_model = synth::SkeletonModel::Load(options_.skeleton_model_path);
     if (!skeleton_model.ok()) return skeleton_model.status();
   } else if (db_->num_skeletons() >= 2) {
     std::vector<Skeleton> subjects;
     for (int i = 0; i < db_->num_skeletons(); ++i) subjects.push_back(db_->skeleton(i));
-    skeleton_model = SkeletonModel::Learn(subjects);
+    skeleton_model = synth::SkeletonModel::Learn(subjects);
     if (!skeleton_model.ok()) {
       skeleton_model_error_ =
           StrCat("the server has no skeleton model: learning one from the database's ",
@@ -145,7 +145,7 @@ namespace {
 
 // The body synthesis uses for a calibrated actor (misfits as the calibration reports them) and
 // the calibration file it came from.
-std::shared_ptr<const ActorBody> MakeBody(CalibratedBody body, int64_t calibrated_ns,
+std::shared_ptr<const ActorBody> MakeBody(synth::CalibratedBody body, int64_t calibrated_ns,
                                           std::string file_text) {
   return std::make_shared<ActorBody>(ActorBody{
       std::move(body.skeleton), std::move(body.layout), calibrated_ns, 1e-3 * body.rms_position_mm,
@@ -169,12 +169,12 @@ absl::Status Engine::CheckFits(const Skeleton& skeleton, std::string_view name) 
 }
 
 absl::StatusOr<absl::Status> Engine::ApplyCalibration(Actor& actor,
-                                                      const CalibrationResult& result) {
+                                                      const synth::CalibrationResult& result) {
   const int64_t calibrated_ns = NowNs();
   absl::StatusOr<std::string> text =
       skeleton_model_
-          ? CalibrationFileText(result, *skeleton_model_,
-                                {.actor = actor.name(), .calibrated_unix_ns = calibrated_ns})
+          ? synth::CalibrationFileText(result, *skeleton_model_,
+                                       {.actor = actor.name(), .calibrated_unix_ns = calibrated_ns})
           : absl::FailedPreconditionError("no skeleton model");
   if (absl::Status changed =
           actor.ChangeBody(MakeBody({.skeleton = result.skeleton,
@@ -200,8 +200,8 @@ absl::StatusOr<Engine::Imported> Engine::ImportCalibration(Actor& actor, std::st
   if (absl::Status registered = CheckRegistered(actor); !registered.ok()) return registered;
   constexpr std::string_view kName = "the imported calibration";
   const int64_t calibrated_ns = NowNs();
-  absl::StatusOr<StampedCalibration> stamped =
-      StampCalibration(text, kName, {.actor = actor.name(), .calibrated_unix_ns = calibrated_ns});
+  absl::StatusOr<synth::StampedCalibration> stamped = synth::StampCalibration(
+      text, kName, {.actor = actor.name(), .calibrated_unix_ns = calibrated_ns});
   if (!stamped.ok()) return stamped.status();
   if (absl::Status fits = CheckFits(stamped->body.skeleton, kName); !fits.ok()) return fits;
   const bool was_calibrated = actor.body() != nullptr;
@@ -253,7 +253,7 @@ void Engine::RestoreCalibrations() {
     std::string text = std::move(entry.text);
     if (entry.body->info.actor != entry.actor ||
         entry.body->info.calibrated_unix_ns != calibrated_ns) {
-      absl::StatusOr<std::string> stamped = StampCalibrationFile(
+      absl::StatusOr<std::string> stamped = synth::StampCalibrationFile(
           text, entry.path, {.actor = entry.actor, .calibrated_unix_ns = calibrated_ns});
       if (stamped.ok()) text = *std::move(stamped);
     }

@@ -800,7 +800,7 @@ grpc::ServerUnaryReactor* PoseCastService::GetSkeleton(grpc::CallbackServerConte
 namespace {
 
 void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* out) {
-  const CalibrationResult& r = outcome.result;
+  const synth::CalibrationResult& r = outcome.result;
   out->set_applied(outcome.applied);
   for (size_t b = 0; b < r.bone_names.size(); ++b) {
     v1::BoneLength* bone = out->add_bone_lengths();
@@ -816,7 +816,7 @@ void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* 
   }
   out->set_directions_calibrated(r.directions_calibrated);
   for (int s = 0; s < kNumSensorSites; ++s) {
-    const SensorCalibration& c = r.sensors[s];
+    const synth::SensorCalibration& c = r.sensors[s];
     v1::SiteAttachment* a = out->mutable_sensor_layout()->add_sites();
     a->set_site(static_cast<v1::SensorSite>(s + 1));
     a->set_joint(c.joint);
@@ -827,7 +827,7 @@ void FillCalibrationResult(const FinishOutcome& outcome, v1::CalibrationResult* 
     SetVec3(c.translation_sd_m, u->mutable_translation_sd_m());
     u->set_rotation_sd_rad(DegToRad(c.rotation_sd_deg));
   }
-  absl::StatusOr<std::vector<CalibrationPose>> poses = CalibrationPoses(r.skeleton);
+  absl::StatusOr<std::vector<synth::CalibrationPose>> poses = synth::CalibrationPoses(r.skeleton);
   for (size_t i = 0; i < r.observations.size(); ++i) {
     v1::PoseResidual* p = out->add_pose_residuals();
     p->set_pose_index(r.observations[i].pose);

@@ -15,9 +15,9 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "absl/time/time.h"
-#include "posecast/agent/recording.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
+#include "posecast/core/recording.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/core/timeline.h"
 #include "spdlog/spdlog.h"
@@ -126,16 +126,15 @@ double FrameTime(int64_t intervals, int64_t elapsed_ns) {
 
 // A frame the actor accepted, as the agent's recording holds it: the validity the server
 // applied (a site's status says whether it tracked at all), times since the take's start.
-agent::RecordedFrame ToRecorded(const PendingFrame& frame, int64_t start_unix_ns) {
-  agent::RecordedFrame out;
+RecordedFrame ToRecorded(const PendingFrame& frame, int64_t start_unix_ns) {
+  RecordedFrame out;
   out.t_ns = std::max<int64_t>(0, frame.received_ns - start_unix_ns);
   out.frame.t_capture_ns = frame.capture_ns;
   for (int s = 0; s < kNumSensorSites; ++s) {
     const SiteReading& r = frame.frame.sites[s];
     out.frame.sites[s] = r;
-    out.frame.status[s] = r.position_valid || r.orientation_valid
-                              ? agent::TrackerStatus::kOk
-                              : agent::TrackerStatus::kNotTracking;
+    out.frame.status[s] =
+        r.position_valid || r.orientation_valid ? TrackerStatus::kOk : TrackerStatus::kNotTracking;
   }
   return out;
 }
@@ -203,12 +202,12 @@ class TakeRecorder final : public PoseSink {
     // Unbuffered: each batch is one write(2), so after a failed one the files can be cut back
     // to the last complete batch (nothing left in a stdio buffer to land later).
     for (std::FILE* file : {bvh_, csv_, sensors_}) std::setvbuf(file, nullptr, _IONBF, 0);
-    agent::RecordingHeader sensors_header;
-    sensors_header.kind = agent::RecordingKind::kFrames;
+    RecordingHeader sensors_header;
+    sensors_header.kind = RecordingKind::kFrames;
     sensors_header.start_unix_ns = info_.started_unix_ns;
     sensors_header.metadata = {
         {"source", "posecast-take"}, {"actor", info_.actor}, {"take", info_.take}};
-    absl::StatusOr<std::string> sensors_head = agent::EncodeRecordingHeader(sensors_header);
+    absl::StatusOr<std::string> sensors_head = EncodeRecordingHeader(sensors_header);
     if (!sensors_head.ok()) {
       return absl::InternalError(StrCat(sensors_path, ": ", sensors_head.status().message()));
     }
@@ -358,7 +357,7 @@ class TakeRecorder final : public PoseSink {
         sensors_text.clear();
         // Every accepted frame, superseded ones too, is the stream's clock: its period tells
         // which poses are missing, from the first one on.
-        for (const agent::RecordedFrame& f : input_batch_) {
+        for (const RecordedFrame& f : input_batch_) {
           timeline_.ObserveCapture(f.frame.t_capture_ns);
         }
         for (const std::shared_ptr<const SolvedFrame>& frame : batch) {
@@ -374,9 +373,9 @@ class TakeRecorder final : public PoseSink {
                     bvh_frame, "\n");
         }
         int64_t last_t = last_sensor_t_ns_;
-        for (const agent::RecordedFrame& f : input_batch_) {
+        for (const RecordedFrame& f : input_batch_) {
           last_t = std::max(last_t, f.t_ns);  // two publishers may interleave by a hair
-          agent::AppendFrameRecord(last_t, f.frame, &sensors_text);
+          AppendFrameRecord(last_t, f.frame, &sensors_text);
         }
         if (Write(bvh_, bvh_text) && Write(csv_, csv_text) && Write(sensors_, sensors_text)) {
           bvh_bytes_ += static_cast<long>(bvh_text.size());
@@ -440,7 +439,7 @@ class TakeRecorder final : public PoseSink {
     // The end record makes sensors.pcrec a complete recording (after a failed write too: the
     // file was cut back to its last complete batch).
     std::string end;
-    agent::AppendEndRecord(last_sensor_t_ns_, info_.sensor_frames, &end);
+    AppendEndRecord(last_sensor_t_ns_, info_.sensor_frames, &end);
     if (!Write(sensors_, end) || ::fsync(fileno(sensors_)) != 0) {
       spdlog::error("take '{}': cannot end {}", info_.take, kSensors);
     }
@@ -467,7 +466,7 @@ class TakeRecorder final : public PoseSink {
   std::condition_variable cv_;
   TakeInfo info_;  // under mu_
   std::deque<std::shared_ptr<const SolvedFrame>> queue_;
-  std::vector<agent::RecordedFrame> inputs_;  // reserved to max_backlog_
+  std::vector<RecordedFrame> inputs_;  // reserved to max_backlog_
   bool closing_ = false;
   std::string close_reason_;
   // Writer thread only:
@@ -484,7 +483,7 @@ class TakeRecorder final : public PoseSink {
   long csv_bytes_ = 0;
   long sensors_bytes_ = 0;
   int64_t last_sensor_t_ns_ = 0;
-  std::vector<agent::RecordedFrame> input_batch_;
+  std::vector<RecordedFrame> input_batch_;
   bool write_error_ = false;
   std::shared_ptr<Actor> actor_;
   const size_t max_backlog_;
@@ -554,7 +553,7 @@ void Repair(const std::string& folder, TakeInfo* info) {
   info->sensor_frames = 0;
   const std::string sensors_path = (fs::path(folder) / kSensors).string();
   if (fs::exists(sensors_path)) {
-    absl::StatusOr<agent::RecordingRepair> repair = agent::RepairRecording(sensors_path);
+    absl::StatusOr<RecordingRepair> repair = RepairRecording(sensors_path);
     if (repair.ok()) {
       info->sensor_frames = repair->records;
     } else {

@@ -13,8 +13,8 @@
 
 #include "agent_test_util.h"
 #include "client_test_util.h"
-#include "posecast/agent/recording.h"
 #include "posecast/core/bvh.h"
+#include "posecast/core/recording.h"
 
 namespace posecast::agent {
 namespace {
@@ -321,9 +321,8 @@ TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
   ASSERT_EQ(again.sensor_frames, kFrames);
 
   // The same sensor frames arrived.
-  absl::StatusOr<agent::Recording> first = agent::ReadRecording(dir.File("live.pcrec"));
-  absl::StatusOr<agent::Recording> second =
-      agent::ReadRecording(dir.File("takes") + "/again-1/sensors.pcrec");
+  absl::StatusOr<Recording> first = ReadRecording(dir.File("live.pcrec"));
+  absl::StatusOr<Recording> second = ReadRecording(dir.File("takes") + "/again-1/sensors.pcrec");
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_TRUE(second.ok()) << second.status();
   EXPECT_EQ(second->header.metadata.at("actor"), "again");
@@ -331,8 +330,8 @@ TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
   ASSERT_EQ(second->frames.size(), kFrames);
   int invalid_sites = 0;
   for (size_t f = 0; f < kFrames; ++f) {
-    const AgentFrame& a = first->frames[f].frame;
-    const AgentFrame& b = second->frames[f].frame;
+    const TrackedFrame& a = first->frames[f].frame;
+    const TrackedFrame& b = second->frames[f].frame;
     EXPECT_EQ(b.t_capture_ns - second->frames[0].frame.t_capture_ns,
               a.t_capture_ns - first->frames[0].frame.t_capture_ns)
         << f;
@@ -399,7 +398,7 @@ TEST(AgentRepairTest, AKilledRecordingIsMadeReadableAndInfoSaysWhatItHolds) {
   {
     auto writer = RecordingWriter::Create(path, header);
     ASSERT_TRUE(writer.ok()) << writer.status();
-    AgentFrame frame;
+    TrackedFrame frame;
     for (int i = 0; i < 5; ++i) ASSERT_TRUE((*writer)->AppendFrame(i, frame).ok());
     ASSERT_TRUE((*writer)->Close().ok());
   }

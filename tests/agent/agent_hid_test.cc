@@ -96,7 +96,7 @@ TEST_F(HidSourceTest, ReportsBecomeTransformedSixSiteFrames) {
   fake_hid::Script("/dev/hidraw3", steps);
   auto source = HidSource::Open(Options());
   ASSERT_TRUE(source.ok());
-  AgentFrame frame;
+  TrackedFrame frame;
   auto r = (*source)->Next(milliseconds(250), &frame);
   ASSERT_TRUE(r.ok()) << r.status();
   ASSERT_EQ(*r, ReadResult::kFrame);
@@ -126,7 +126,7 @@ TEST_F(HidSourceTest, TimeoutsStatusLostAndBadReports) {
   fake_hid::Script("/dev/hidraw3", steps);
   auto source = HidSource::Open(Options());
   ASSERT_TRUE(source.ok());
-  AgentFrame frame;
+  TrackedFrame frame;
   EXPECT_EQ(*(*source)->Next(milliseconds(10), &frame), ReadResult::kTimeout);
   ASSERT_EQ(*(*source)->Next(milliseconds(10), &frame), ReadResult::kFrame);
   EXPECT_EQ(frame.status[4], TrackerStatus::kNotTracking);  // station 5, status 0
@@ -149,7 +149,7 @@ TEST_F(HidSourceTest, AReadErrorIsFatalAndNamesTheDevice) {
   fake_hid::Script("/dev/hidraw3", {ReportStep(1, 1), Step{Step::kError, {}}});
   auto source = HidSource::Open(Options());
   ASSERT_TRUE(source.ok());
-  AgentFrame frame;
+  TrackedFrame frame;
   auto r = (*source)->Next(milliseconds(10), &frame);
   ASSERT_FALSE(r.ok());
   EXPECT_THAT(r.status().message(),
@@ -173,7 +173,7 @@ TEST_F(HidSourceTest, AnUnpluggedDeviceIsOpenedAgainByTheAgent) {
   options.log = [&](const std::string& line) { log.push_back(line); };
   ReopeningSource source(*std::move(first), MakeOpener(&HidSource::Open, Options()), options);
   std::vector<double> xs;  // site 0's y after the swap: the report's x
-  AgentFrame frame;
+  TrackedFrame frame;
   for (int i = 0; i < 200 && xs.size() < 2; ++i) {
     auto r = source.Next(milliseconds(10), &frame);
     ASSERT_TRUE(r.ok()) << r.status();
@@ -221,7 +221,7 @@ TEST_F(HidSourceTest, CaptureTimesFollowTheDeviceClockNotTheArrivalJitter) {
     auto source = HidSource::Open(o);
     EXPECT_TRUE(source.ok()) << source.status();
     std::vector<int64_t> captures;
-    AgentFrame frame;
+    TrackedFrame frame;
     for (int i = 0; i < 4 * kCycles && captures.size() < size_t{kCycles}; ++i) {
       auto r = (*source)->Next(milliseconds(10), &frame);
       EXPECT_TRUE(r.ok()) << r.status();

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "is900/is900_test_util.h"
+#include "posecast/agent/is900_replay.h"
 #include "posecast/agent/is900_source.h"
 #include "posecast/agent/reopening_source.h"
 #include "posecast/agent/runner.h"
@@ -80,8 +81,8 @@ class SimulatedTracker {
   std::thread thread_;
 };
 
-AgentFrame NextFrame(FrameSource& source) {
-  AgentFrame frame;
+TrackedFrame NextFrame(FrameSource& source) {
+  TrackedFrame frame;
   for (int i = 0; i < 100; ++i) {
     auto r = source.Next(milliseconds(100), &frame);
     EXPECT_TRUE(r.ok()) << r.status();
@@ -107,7 +108,7 @@ TEST(Is900SourceTest, MapsStationsAndConvertsUnitsAndFrames) {
     ASSERT_TRUE(source.ok()) << source.status();
     EXPECT_THAT((*source)->Describe(),
                 HasSubstr(units == is900::Units::kInches ? "inches" : "centimetres"));
-    const AgentFrame frame = NextFrame(**source);
+    const TrackedFrame frame = NextFrame(**source);
     const std::array<int, kNumSensorSites> station_of_site = {2, 1, 4, 3, 5, 6};
     for (int s = 0; s < kNumSensorSites; ++s) {
       const int n = station_of_site[s];
@@ -146,7 +147,7 @@ TEST(Is900SourceTest, LostAndSilentStationsAndUnmappedSites) {
   options.map = *map;
   auto source = Is900Source::Open(options);
   ASSERT_TRUE(source.ok()) << source.status();
-  AgentFrame frame;
+  TrackedFrame frame;
   for (int i = 0; i < 60; ++i) frame = NextFrame(**source);  // past the silence timeout
   EXPECT_EQ(frame.status[0], TrackerStatus::kOk);
   EXPECT_EQ(frame.status[static_cast<int>(SensorSite::kLeftAnkle)], TrackerStatus::kNotTracking);
@@ -180,7 +181,7 @@ TEST(Is900SourceTest, RawRecordingReplaysToTheSameFrames) {
   ASSERT_TRUE(writer.ok());
   RecorderTap tap(writer->get(), header.start_unix_ns);
   (*source)->SetRawTap(&tap);
-  std::vector<AgentFrame> live;
+  std::vector<TrackedFrame> live;
   for (int i = 0; i < 40; ++i) live.push_back(NextFrame(**source));
   (*source)->SetRawTap(nullptr);
   ASSERT_TRUE((*writer)->Close().ok());
@@ -190,8 +191,8 @@ TEST(Is900SourceTest, RawRecordingReplaysToTheSameFrames) {
   EXPECT_GT(recording->chunks.size(), 10u);
   auto replay = MakeIs900ReplaySource(*std::move(recording), /*realtime=*/false, "");
   ASSERT_TRUE(replay.ok()) << replay.status();
-  std::vector<AgentFrame> replayed;
-  AgentFrame frame;
+  std::vector<TrackedFrame> replayed;
+  TrackedFrame frame;
   while (true) {
     auto r = (*replay)->Next(milliseconds(100), &frame);
     ASSERT_TRUE(r.ok()) << r.status();
@@ -201,7 +202,7 @@ TEST(Is900SourceTest, RawRecordingReplaysToTheSameFrames) {
   // The recording starts at the first read after the tap was set, so it may begin mid-cycle:
   // the first replayed frame can be partial. The rest are the live frames' values.
   ASSERT_GE(replayed.size(), live.size() - 2);
-  const AgentFrame& last = replayed[replayed.size() - 2];
+  const TrackedFrame& last = replayed[replayed.size() - 2];
   for (int s = 0; s < kNumSensorSites; ++s) {
     EXPECT_LT((last.sites[s].position_m - live.back().sites[s].position_m).norm(), 1e-9) << s;
     EXPECT_TRUE(last.sites[s].position_valid);
@@ -296,7 +297,7 @@ TEST(Is900SourceTest, AClosedTcpBridgeIsConnectedAndSetUpAgain) {
   ReopeningSource source(*std::move(first), MakeOpener(&Is900Source::Open, options), reopen);
   const auto frames = [&](int n) {
     int got = 0;
-    AgentFrame frame;
+    TrackedFrame frame;
     for (int i = 0; i < 300 && got < n; ++i) {
       auto r = source.Next(milliseconds(50), &frame);
       EXPECT_TRUE(r.ok()) << r.status();

@@ -8,7 +8,7 @@
 
 #include "agent_test_util.h"
 #include "client_test_util.h"
-#include "posecast/agent/recording.h"
+#include "posecast/core/recording.h"
 
 namespace posecast::agent {
 namespace {
@@ -151,7 +151,7 @@ TEST_F(AgentServerTest, RejectsAreCountedByReasonFromAReplayedRecording) {
     ASSERT_TRUE(writer.ok()) << writer.status();
     const auto& walk = client::testing::SimulatedWalk();
     for (int i = 0; i < 10; ++i) {
-      AgentFrame f;
+      TrackedFrame f;
       f.t_capture_ns = header.start_unix_ns + i * 25'000'000LL;
       f.sites = walk[i].sites;
       f.status.fill(TrackerStatus::kOk);

@@ -1,7 +1,7 @@
 // Per-station samples → six-site frames.
 #include <gtest/gtest.h>
 
-#include "posecast/agent/frame_assembler.h"
+#include "posecast/core/frame_assembler.h"
 
 namespace posecast::agent {
 namespace {
@@ -17,7 +17,7 @@ StationSample Sample(int station, int64_t t_ns, double x) {
 
 TEST(FrameAssemblerTest, EmitsAsSoonAsEveryMappedStationReported) {
   FrameAssembler assembler(StationMap::Default());
-  AgentFrame frame;
+  TrackedFrame frame;
   for (int station = 1; station <= 5; ++station) {
     EXPECT_FALSE(assembler.Add(Sample(station, 1000 + station, station), &frame));
   }
@@ -33,7 +33,7 @@ TEST(FrameAssemblerTest, EmitsAsSoonAsEveryMappedStationReported) {
 
 TEST(FrameAssemblerTest, ASilentStationYieldsFramesWithThatSiteDisconnected) {
   FrameAssembler assembler(StationMap::Default());
-  AgentFrame frame;
+  TrackedFrame frame;
   int frames = 0;
   for (int cycle = 0; cycle < 3; ++cycle) {
     for (int station : {1, 2, 3, 5, 6}) {  // station 4 (right hand) is silent
@@ -59,7 +59,7 @@ TEST(FrameAssemblerTest, UnmappedStationsAreCountedAndIgnored) {
   ASSERT_TRUE(map.ok());
   FrameAssembler assembler(*map);
   EXPECT_EQ(assembler.mapped_stations(), 2);
-  AgentFrame frame;
+  TrackedFrame frame;
   EXPECT_FALSE(assembler.Add(Sample(7, 1, 0), &frame));
   EXPECT_FALSE(assembler.Add(Sample(1, 2, 0), &frame));
   ASSERT_TRUE(assembler.Add(Sample(2, 3, 0), &frame));

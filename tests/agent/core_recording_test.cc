@@ -7,7 +7,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "posecast/agent/recording.h"
+#include "posecast/core/recording.h"
 
 namespace posecast::agent {
 namespace {
@@ -27,8 +27,8 @@ std::string Slurp(const std::string& path) {
   return s.str();
 }
 
-AgentFrame TestFrame(int i) {
-  AgentFrame f;
+TrackedFrame TestFrame(int i) {
+  TrackedFrame f;
   f.t_capture_ns = 1'700'000'000'000'000'000 + i * 25'000'000LL;
   for (int s = 0; s < kNumSensorSites; ++s) {
     f.sites[s].position_m = Eigen::Vector3d(0.1 * s + i, -0.25 * s, 1.0 / (s + 1));
@@ -69,8 +69,8 @@ TEST_F(RecordingTest, FramesRoundTripBitExactly) {
   ASSERT_EQ(rec->frames.size(), 50u);
   EXPECT_TRUE(rec->chunks.empty());
   for (int i = 0; i < 50; ++i) {
-    const AgentFrame want = TestFrame(i);
-    const AgentFrame& got = rec->frames[i].frame;
+    const TrackedFrame want = TestFrame(i);
+    const TrackedFrame& got = rec->frames[i].frame;
     EXPECT_EQ(rec->frames[i].t_ns, i * 1000);
     EXPECT_EQ(got.t_capture_ns, want.t_capture_ns);
     for (int s = 0; s < kNumSensorSites; ++s) {
@@ -307,7 +307,7 @@ TEST(RecordingGoldenTest, Version1FilesParse) {
   auto frames = ReadRecording(dir + "/recording_v1_frames.pcrec");
   ASSERT_TRUE(frames.ok()) << frames.status();
   ASSERT_EQ(frames->frames.size(), 2u);
-  const AgentFrame& f = frames->frames[1].frame;
+  const TrackedFrame& f = frames->frames[1].frame;
   EXPECT_EQ(frames->frames[1].t_ns, 25'000'000);
   EXPECT_EQ(f.t_capture_ns, 1700000000025000000);
   EXPECT_EQ(f.sites[5].position_m, Eigen::Vector3d(0.1, 1.5, -0.2));

@@ -30,7 +30,7 @@ class ScriptedLink : public FrameSource {
  public:
   ScriptedLink(std::vector<Step> steps, std::vector<RawTap*>* taps)
       : steps_(steps.begin(), steps.end()), taps_(taps) {}
-  absl::StatusOr<ReadResult> Next(milliseconds timeout, AgentFrame* frame) override {
+  absl::StatusOr<ReadResult> Next(milliseconds timeout, TrackedFrame* frame) override {
     if (steps_.empty()) {  // a quiet link: waits out the timeout like a real one
       std::this_thread::sleep_for(timeout);
       return ReadResult::kTimeout;
@@ -39,7 +39,7 @@ class ScriptedLink : public FrameSource {
     steps_.pop_front();
     switch (step.kind) {
       case Step::kFrame:
-        *frame = AgentFrame{};
+        *frame = TrackedFrame{};
         frame->t_capture_ns = step.id;
         ++frames_;
         return ReadResult::kFrame;
@@ -100,7 +100,7 @@ class ReopeningSourceTest : public ::testing::Test {
   // Calls Next until `count` frames came out (or 2000 calls); returns their ids.
   std::vector<int64_t> Frames(ReopeningSource& source, size_t count) {
     std::vector<int64_t> ids;
-    AgentFrame frame;
+    TrackedFrame frame;
     for (int i = 0; i < 2000 && ids.size() < count; ++i) {
       absl::StatusOr<ReadResult> r = source.Next(milliseconds(5), &frame);
       EXPECT_TRUE(r.ok()) << r.status();
@@ -162,7 +162,7 @@ TEST_F(ReopeningSourceTest, WhileDownNextTimesOutAndTheCountersSayDown) {
   ReopenOptions o = Fast();
   o.max_backoff = milliseconds(5);
   auto source = Make({Error("gone")}, {{{}, "still gone"}, {{}, "still gone"}}, o);
-  AgentFrame frame;
+  TrackedFrame frame;
   for (int i = 0; i < 8; ++i) {
     absl::StatusOr<ReadResult> r = source->Next(milliseconds(5), &frame);
     ASSERT_TRUE(r.ok()) << r.status();
@@ -214,7 +214,7 @@ TEST_F(ReopeningSourceTest, WithoutReopeningAFailureOrAnEndIsReturned) {
   o.max_backoff = milliseconds(0);
   o.idle_limit = milliseconds(1);
   auto source = Make({Frame(1), {Step::kTimeout, 0, ""}, Error("read failed")}, {}, o);
-  AgentFrame frame;
+  TrackedFrame frame;
   EXPECT_EQ(*source->Next(milliseconds(5), &frame), ReadResult::kFrame);
   EXPECT_EQ(*source->Next(milliseconds(5), &frame), ReadResult::kTimeout);  // never "idle"
   absl::StatusOr<ReadResult> r = source->Next(milliseconds(5), &frame);
@@ -254,7 +254,7 @@ TEST_F(ReopeningSourceTest, ATrackerMissingAtStartIsWaitedForWithBackoff) {
   std::atomic<bool> stop{false};
   absl::StatusOr<std::unique_ptr<FrameSource>> opened = OpenWhenPresent(opener, options, stop);
   ASSERT_TRUE(opened.ok()) << opened.status();
-  AgentFrame frame;
+  TrackedFrame frame;
   EXPECT_EQ(*(*opened)->Next(milliseconds(5), &frame), ReadResult::kFrame);
   EXPECT_EQ(frame.t_capture_ns, 5);
   EXPECT_EQ(open_calls_, 4);

@@ -82,7 +82,7 @@ TEST(ReplayTest, FramesAreRestampedRelativeToTheReplayStart) {
   rec.frames[3].frame.t_capture_ns = 0;  // unknown stays unknown
   auto source = ReplayFrameSource::Create(rec, /*realtime=*/false);
   ASSERT_TRUE(source.ok());
-  AgentFrame frame;
+  TrackedFrame frame;
   std::vector<int64_t> stamps;
   for (int i = 0; i < 4; ++i) {
     ASSERT_EQ(*(*source)->Next(milliseconds(10), &frame), ReadResult::kFrame);
@@ -131,7 +131,7 @@ Recording Is900Recording(int frames) {
 
 TEST(Is900DecodeTest, OfflineDecodingGivesTheReplaysFramesAtTheRecordedTimes) {
   const Recording rec = Is900Recording(5);
-  absl::StatusOr<DecodedRecording> decoded = DecodeIs900Recording(rec, "");
+  absl::StatusOr<is900::DecodedRecording> decoded = is900::DecodeRecording(rec, "");
   ASSERT_TRUE(decoded.ok()) << decoded.status();
   ASSERT_EQ(decoded->frames.size(), 5u);
   EXPECT_EQ(decoded->counters.at("chunks"), 5u);
@@ -140,8 +140,8 @@ TEST(Is900DecodeTest, OfflineDecodingGivesTheReplaysFramesAtTheRecordedTimes) {
 
   auto replay = MakeIs900ReplaySource(rec, /*realtime=*/false, "");
   ASSERT_TRUE(replay.ok()) << replay.status();
-  std::vector<AgentFrame> replayed;
-  AgentFrame frame;
+  std::vector<TrackedFrame> replayed;
+  TrackedFrame frame;
   while (true) {
     absl::StatusOr<ReadResult> r = (*replay)->Next(milliseconds(100), &frame);
     ASSERT_TRUE(r.ok()) << r.status();
@@ -152,7 +152,7 @@ TEST(Is900DecodeTest, OfflineDecodingGivesTheReplaysFramesAtTheRecordedTimes) {
   const int64_t shift = replayed[0].t_capture_ns - decoded->frames[0].frame.t_capture_ns;
   for (int f = 0; f < 5; ++f) {
     EXPECT_EQ(decoded->frames[f].t_ns, 10'000'000 + 25'000'000LL * f);
-    const AgentFrame& d = decoded->frames[f].frame;
+    const TrackedFrame& d = decoded->frames[f].frame;
     // The recording's start + the read's time; the replay is the same shifted to its own start.
     EXPECT_EQ(d.t_capture_ns, rec.header.start_unix_ns + 10'000'000 + 25'000'000LL * f);
     EXPECT_EQ(replayed[f].t_capture_ns - d.t_capture_ns, shift);
@@ -168,12 +168,12 @@ TEST(Is900DecodeTest, OfflineDecodingGivesTheReplaysFramesAtTheRecordedTimes) {
 
   Recording frames;
   frames.header.kind = RecordingKind::kFrames;
-  EXPECT_THAT(DecodeIs900Recording(frames, "").status().message(),
+  EXPECT_THAT(is900::DecodeRecording(frames, "").status().message(),
               HasSubstr("a raw recording must come from the IS-900 source (metadata "
                         "source=is900)"));
   Recording bad = rec;
   bad.header.metadata["tracker_origin"] = "1,2";
-  EXPECT_THAT(DecodeIs900Recording(bad, "").status().message(),
+  EXPECT_THAT(is900::DecodeRecording(bad, "").status().message(),
               HasSubstr("IS-900 recording: bad tracker_origin '1,2'"));
 }
 

@@ -18,7 +18,7 @@ class ScriptedSource : public FrameSource {
  public:
   explicit ScriptedSource(int frames, absl::Status fail_at_end = absl::OkStatus())
       : frames_(frames), fail_(std::move(fail_at_end)) {}
-  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds, AgentFrame* frame) override {
+  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds, TrackedFrame* frame) override {
     if (next_ == frames_) {
       if (!fail_.ok()) return fail_;
       return ReadResult::kEnd;
@@ -28,7 +28,7 @@ class ScriptedSource : public FrameSource {
       return ReadResult::kTimeout;
     }
     timed_out_ = false;
-    *frame = AgentFrame{};
+    *frame = TrackedFrame{};
     frame->t_capture_ns = 1000 + next_;
     for (SiteReading& s : frame->sites) s.position_m = Eigen::Vector3d(next_ + 1.0, 1.0, 2.0);
     ++next_;
@@ -46,7 +46,7 @@ class ScriptedSource : public FrameSource {
 
 class CollectingSink : public FrameSink {
  public:
-  void Submit(const AgentFrame& frame) override {
+  void Submit(const TrackedFrame& frame) override {
     frames.push_back(frame);
     if (on_submit) on_submit(frames.size());
   }
@@ -59,7 +59,7 @@ class CollectingSink : public FrameSink {
   absl::Status fatal_error() const override { return fatal; }
   void Shutdown(std::chrono::milliseconds) override { shut_down = true; }
 
-  std::vector<AgentFrame> frames;
+  std::vector<TrackedFrame> frames;
   absl::Status fatal;
   bool shut_down = false;
   std::function<void(size_t)> on_submit;

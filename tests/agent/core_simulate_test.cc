@@ -37,7 +37,7 @@ TEST(SimulateTest, NoiselessFramesAreTheSensorModelOfTheResampledMotion) {
   ASSERT_TRUE(layout.ok());
   SensorModelWorkspace workspace(expected_motion->skeleton);
   SensorFrame predicted;
-  AgentFrame frame;
+  TrackedFrame frame;
   int64_t first_t = 0;
   for (int f = 0; f < expected_motion->num_frames(); ++f) {
     auto r = (*source)->Next(milliseconds(100), &frame);
@@ -75,7 +75,7 @@ TEST(SimulateTest, NoiseIsCoresSignalModelAndDropoutsAreNotTracking) {
   ASSERT_TRUE(expected.ok());
   auto source = SimulateSource::Create(*motion, Fast(40.0, noise));
   ASSERT_TRUE(source.ok());
-  AgentFrame frame;
+  TrackedFrame frame;
   int not_tracking = 0;
   for (const SensorFrame& want : *expected) {
     ASSERT_EQ(*(*source)->Next(milliseconds(100), &frame), ReadResult::kFrame);
@@ -100,7 +100,7 @@ TEST(SimulateTest, LoopStartsAgainWithTheNextSeedAndContinuousTimestamps) {
   ASSERT_TRUE(source.ok());
   const std::vector<SensorFrame> first_pass = (*source)->pass_frames();
   const size_t n = first_pass.size();
-  AgentFrame frame;
+  TrackedFrame frame;
   int64_t t0 = 0;
   for (size_t i = 0; i < n + 5; ++i) {
     ASSERT_EQ(*(*source)->Next(milliseconds(100), &frame), ReadResult::kFrame) << i;
@@ -123,7 +123,7 @@ TEST(SimulateTest, RealtimePacingReturnsTimeoutsWhenTheNextFrameIsNotDue) {
   options.realtime = true;
   auto source = SimulateSource::Create(*motion, options);
   ASSERT_TRUE(source.ok());
-  AgentFrame frame;
+  TrackedFrame frame;
   EXPECT_EQ(*(*source)->Next(milliseconds(50), &frame), ReadResult::kFrame);  // due at once
   EXPECT_EQ(*(*source)->Next(milliseconds(10), &frame), ReadResult::kTimeout);
 }

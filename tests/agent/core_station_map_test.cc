@@ -6,7 +6,7 @@
 #include <numbers>
 
 #include "posecast/agent/boresight.h"
-#include "posecast/agent/station_map.h"
+#include "posecast/core/station_map.h"
 
 namespace posecast::agent {
 namespace {
@@ -85,8 +85,8 @@ TEST(StationMapTest, ReadNamesAMissingFile) {
   EXPECT_THAT(map.status().message(), HasSubstr("/nonexistent/map.txt"));
 }
 
-AgentFrame FrameWithTorso(const Eigen::Vector3d& p, const Eigen::Quaterniond& q) {
-  AgentFrame f;
+TrackedFrame FrameWithTorso(const Eigen::Vector3d& p, const Eigen::Quaterniond& q) {
+  TrackedFrame f;
   for (SiteReading& s : f.sites) {
     s.position_m = Eigen::Vector3d(1.0, 1.5, 2.0);
     s.orientation = Eigen::Quaterniond::Identity();
@@ -101,7 +101,7 @@ TEST(BoresightTest, ZeroesHeadingAndFloorPositionKeepingHeight) {
   const Eigen::Quaterniond heading(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()));
   // The torso is tilted forward too: the tilt (swing) must survive, only the yaw is removed.
   const Eigen::Quaterniond tilt(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()));
-  AgentFrame frame = FrameWithTorso(Eigen::Vector3d(2.0, 1.2, -3.0), heading * tilt);
+  TrackedFrame frame = FrameWithTorso(Eigen::Vector3d(2.0, 1.2, -3.0), heading * tilt);
   Boresight boresight;
   ASSERT_TRUE(boresight.Capture(frame));
   EXPECT_NEAR(boresight.heading().angularDistance(heading), 0.0, 1e-9);
@@ -121,10 +121,10 @@ TEST(BoresightTest, ZeroesHeadingAndFloorPositionKeepingHeight) {
 }
 
 TEST(BoresightTest, InactiveIsIdentityAndNeedsAValidReference) {
-  AgentFrame frame =
+  TrackedFrame frame =
       FrameWithTorso(Eigen::Vector3d(2.0, 1.2, -3.0),
                      Eigen::Quaterniond(Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitY())));
-  const AgentFrame before = frame;
+  const TrackedFrame before = frame;
   Boresight boresight;
   boresight.Apply(&frame);
   EXPECT_EQ(frame.site(SensorSite::kTorso).position_m, before.site(SensorSite::kTorso).position_m);

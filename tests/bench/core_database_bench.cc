@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "../../core/src/db_format.h"
+#include "posecast/core/database_format.h"
 #include "posecast/core/motion_database.h"
 
 namespace posecast {
@@ -84,7 +84,7 @@ void BM_Checksum(benchmark::State& state) {
   std::vector<unsigned char> bytes(static_cast<size_t>(state.range(0)));
   for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<unsigned char>(i * 131 + 7);
   for (auto _ : state) {
-    benchmark::DoNotOptimize(internal::DatabaseChecksum(bytes));
+    benchmark::DoNotOptimize(pcdb::DatabaseChecksum(bytes));
   }
   state.SetBytesProcessed(state.iterations() * state.range(0));
 }

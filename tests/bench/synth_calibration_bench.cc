@@ -9,7 +9,7 @@
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 
-namespace posecast {
+namespace posecast::synth {
 namespace {
 
 Skeleton Scaled(double scale) {
@@ -57,4 +57,4 @@ void BM_DetectHolds(benchmark::State& state) {
 BENCHMARK(BM_DetectHolds)->Unit(benchmark::kMillisecond);
 
 }  // namespace
-}  // namespace posecast
+}  // namespace posecast::synth

@@ -51,15 +51,15 @@ TEST_F(CApiCalibrationTest, ErrorsMapToCStatusesWithTheServersMessage) {
   ASSERT_EQ(c_calibration_check_errors(server_->address().c_str(), "c_quiet", &e), 0);
   EXPECT_EQ(e.unknown_actor, POSECAST_ERROR_NOT_FOUND);
   EXPECT_EQ(e.empty_actor, POSECAST_ERROR_INVALID_ARGUMENT);
-  EXPECT_EQ(e.num_poses, kNumCalibrationPoses);
+  EXPECT_EQ(e.num_poses, synth::kNumCalibrationPoses);
   EXPECT_STREQ(e.first_pose, "t_pose");
   EXPECT_TRUE(e.instructions_present);
   EXPECT_TRUE(e.out_of_range_pose_name_is_null);
   // Every target pose comes with its DOF values on the actor's (here the database's) skeleton.
   const Skeleton skeleton = MakeDefaultSkeleton();
-  absl::StatusOr<std::vector<CalibrationPose>> targets = CalibrationPoses(skeleton);
+  absl::StatusOr<std::vector<synth::CalibrationPose>> targets = synth::CalibrationPoses(skeleton);
   ASSERT_TRUE(targets.ok()) << targets.status();
-  for (int p = 0; p < kNumCalibrationPoses; ++p) {
+  for (int p = 0; p < synth::kNumCalibrationPoses; ++p) {
     EXPECT_EQ(e.pose_num_dofs[p], skeleton.num_dofs()) << p;
   }
   for (int d = 0; d < skeleton.num_dofs(); ++d) {
@@ -101,7 +101,7 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream(actor, 5);
   ASSERT_TRUE(stream.ok()) << stream.status();
   const Skeleton& truth = stream->truth;
-  const SimulatedCalibration* sim = &stream->sim;
+  const synth::SimulatedCalibration* sim = &stream->sim;
   const std::vector<v1::SensorFrame>& frames = stream->frames;
 
   posecast_client* client = nullptr;
@@ -115,7 +115,7 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   // returns, during the previous hold or the transition after it).
   c_calibration_summary summary;
   std::future<void> driver = std::async(std::launch::async, [&] {
-    c_calibration_capture_and_finish(client, session, kNumCalibrationPoses, &summary);
+    c_calibration_capture_and_finish(client, session, synth::kNumCalibrationPoses, &summary);
   });
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   std::thread publisher_thread([&] { PublishPaced(stub_.get(), frames, kFramePeriod); });
@@ -154,7 +154,7 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   EXPECT_STREQ(posecast_status_name(POSECAST_ERROR_ALREADY_EXISTS), "ALREADY_EXISTS");
   EXPECT_STREQ(posecast_status_name(POSECAST_ERROR_RESOURCE_EXHAUSTED), "RESOURCE_EXHAUSTED");
 
-  for (int p = 0; p < kNumCalibrationPoses; ++p) {
+  for (int p = 0; p < synth::kNumCalibrationPoses; ++p) {
     ASSERT_EQ(summary.captures[p], POSECAST_OK) << "pose " << p << ": " << summary.error;
     EXPECT_EQ(summary.poses_captured_after[p], p + 1);
     EXPECT_GT(summary.hold_s[p], 0.5);
@@ -162,10 +162,10 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
   ASSERT_EQ(summary.finish, POSECAST_OK) << summary.error;
   EXPECT_TRUE(summary.applied);
   EXPECT_TRUE(summary.converged);
-  EXPECT_EQ(summary.num_bones, static_cast<int>(BoneNames(truth)->size()));
+  EXPECT_EQ(summary.num_bones, static_cast<int>(synth::BoneNames(truth)->size()));
   EXPECT_EQ(summary.num_sensors, kNumSensorSites);
   EXPECT_LT(summary.rms_position_error_m, kRmsPositionTolM);
-  const double femur = (*BoneLengths(truth))[1];
+  const double femur = (*synth::BoneLengths(truth))[1];
   EXPECT_NEAR(summary.lfemur_length_m, femur, kLengthErrorTol * femur);
   EXPECT_GT(summary.lfemur_sd_m, 0.0);
   EXPECT_TRUE(summary.lfemur_observed);
@@ -183,7 +183,7 @@ TEST_F(CApiCalibrationTest, CalibratesALiveStreamAndReadsTheResultFromC) {
       std::atan2(direction.cross(model_direction).norm(), direction.dot(model_direction)) * 180.0 /
       std::numbers::pi;
   EXPECT_NEAR(summary.lfemur_direction_change_deg, change_deg, kAngleConsistencyTolDeg);
-  const Eigen::Vector3d true_direction = (*BoneDirections(truth))[1];
+  const Eigen::Vector3d true_direction = (*synth::BoneDirections(truth))[1];
   EXPECT_LT(
       std::acos(std::clamp(direction.dot(true_direction), -1.0, 1.0)) * 180.0 / std::numbers::pi,
       kDirectionErrorTolDeg);

@@ -14,8 +14,8 @@
 #include <random>
 #include <string>
 
-#include "../core/src/db_format.h"
 #include "core/test_util.h"
+#include "posecast/core/database_format.h"
 #include "posecast/core/file_io.h"
 
 namespace posecast {
@@ -230,9 +230,9 @@ T Peek(const std::string& bytes, size_t at) {
   return value;
 }
 void FixChecksum(std::string& bytes) {
-  const uint64_t sum = internal::DatabaseChecksum(
-      {reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size()});
-  Poke<uint64_t>(bytes, internal::kOffChecksum, sum);
+  const uint64_t sum =
+      pcdb::DatabaseChecksum({reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size()});
+  Poke<uint64_t>(bytes, pcdb::kOffChecksum, sum);
 }
 
 std::string ErrorOf(std::string bytes) {
@@ -251,7 +251,7 @@ std::string TempPath(const std::string& name) {
 
 TEST(DatabaseChecksumTest, Xxh64MatchesReferenceVectors) {
   auto hash = [](std::string_view s) {
-    return internal::Xxh64Of({reinterpret_cast<const unsigned char*>(s.data()), s.size()});
+    return pcdb::Xxh64Of({reinterpret_cast<const unsigned char*>(s.data()), s.size()});
   };
   EXPECT_EQ(hash(""), 0xEF46DB3751D8E999ULL);
   EXPECT_EQ(hash("a"), 0xD24EC4F1A98C6E5BULL);
@@ -266,9 +266,9 @@ TEST(DatabaseChecksumTest, StreamingInAnyPiecesEqualsOneShot) {
   std::string data(1000, '\0');
   for (size_t i = 0; i < data.size(); ++i) data[i] = static_cast<char>((i * 131 + 7) % 256);
   const auto* p = reinterpret_cast<const unsigned char*>(data.data());
-  const uint64_t whole = internal::Xxh64Of({p, data.size()});
+  const uint64_t whole = pcdb::Xxh64Of({p, data.size()});
   for (size_t piece : {1u, 3u, 7u, 31u, 32u, 33u, 100u}) {
-    internal::Xxh64 hash;
+    pcdb::Xxh64 hash;
     for (size_t at = 0; at < data.size(); at += piece) {
       hash.Update(p + at, std::min(piece, data.size() - at));
     }
@@ -279,10 +279,9 @@ TEST(DatabaseChecksumTest, StreamingInAnyPiecesEqualsOneShot) {
 TEST(DatabaseChecksumTest, IgnoresOnlyTheChecksumField) {
   std::string bytes = GoldenBytes();
   std::string zeroed = bytes;
-  Poke<uint64_t>(zeroed, internal::kOffChecksum, 0);
-  EXPECT_EQ(
-      Peek<uint64_t>(bytes, internal::kOffChecksum),
-      internal::Xxh64Of({reinterpret_cast<const unsigned char*>(zeroed.data()), zeroed.size()}));
+  Poke<uint64_t>(zeroed, pcdb::kOffChecksum, 0);
+  EXPECT_EQ(Peek<uint64_t>(bytes, pcdb::kOffChecksum),
+            pcdb::Xxh64Of({reinterpret_cast<const unsigned char*>(zeroed.data()), zeroed.size()}));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -536,7 +535,7 @@ TEST_F(MotionDatabaseCorruptionTest, TrailingData) {
 
 TEST_F(MotionDatabaseCorruptionTest, FlippedByteFailsTheChecksum) {
   for (size_t at : {size_t{poses_}, size_t{poses_ + 17}, bytes_.size() - 1, size_t{strings_ + 2},
-                    size_t{internal::kOffChecksum + 3}}) {
+                    size_t{pcdb::kOffChecksum + 3}}) {
     std::string flipped = bytes_;
     flipped[at] = static_cast<char>(flipped[at] ^ 0x10);
     EXPECT_THAT(ErrorOf(flipped), StartsWith("db.pcdb: offset 120: checksum mismatch: stored 0x"))

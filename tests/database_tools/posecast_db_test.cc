@@ -20,13 +20,13 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "posecast/agent/recording.h"
 #include "posecast/core/amc.h"
 #include "posecast/core/asf.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/compare.h"
 #include "posecast/core/mirror.h"
 #include "posecast/core/procedural.h"
+#include "posecast/core/recording.h"
 #include "posecast/core/sensor_signals.h"
 #include "posecast/is900/encoder.h"
 #include "posecast/is900/frame_transform.h"
@@ -711,22 +711,22 @@ std::vector<SensorFrame> WalkSignals() {
 }
 
 void WriteWalkRecording(const std::string& path, int frames,
-                        const std::function<void(int, agent::AgentFrame*)>& edit = {}) {
+                        const std::function<void(int, TrackedFrame*)>& edit = {}) {
   const std::vector<SensorFrame> signals = WalkSignals();
   ASSERT_GE(signals.size(), static_cast<size_t>(frames));
-  agent::RecordingHeader header;
-  header.kind = agent::RecordingKind::kFrames;
+  RecordingHeader header;
+  header.kind = RecordingKind::kFrames;
   header.start_unix_ns = 1'700'000'000'000'000'000;
   header.metadata = {{"source", "test"}, {"actor", "ann"}};
-  auto writer = agent::RecordingWriter::Create(path, header);
+  auto writer = RecordingWriter::Create(path, header);
   ASSERT_TRUE(writer.ok()) << writer.status();
   for (int f = 0; f < frames; ++f) {
-    agent::AgentFrame frame;
+    TrackedFrame frame;
     frame.t_capture_ns =
         header.start_unix_ns + static_cast<int64_t>(std::llround(signals[f].time_s * 1e9));
     for (int s = 0; s < kNumSensorSites; ++s) {
       frame.sites[s] = signals[f].sites[s];
-      frame.status[s] = agent::TrackerStatus::kOk;
+      frame.status[s] = TrackerStatus::kOk;
     }
     if (edit) edit(f, &frame);
     ASSERT_TRUE((*writer)->AppendFrame(frame.t_capture_ns - header.start_unix_ns, frame).ok());
@@ -799,9 +799,9 @@ TEST_F(PosecastDbTest, SolveSynthesisesARecordingOfSensorFramesOffline) {
 
   // A frame the server would reject is left out and named, and its pose interpolated so that
   // the BVH keeps the capture timeline; a site not tracking is invalid.
-  WriteWalkRecording(Path("bad.pcrec"), kFrames, [](int f, agent::AgentFrame* frame) {
+  WriteWalkRecording(Path("bad.pcrec"), kFrames, [](int f, TrackedFrame* frame) {
     if (f == 40) frame->sites[0].orientation.coeffs() *= 2.0;
-    if (f == 5) frame->status[1] = agent::TrackerStatus::kNotTracking;
+    if (f == 5) frame->status[1] = TrackerStatus::kNotTracking;
   });
   const ToolResult bad = Run(
       {"solve", "--recording", Path("bad.pcrec"), "--bvh", Path("b.bvh"), "--csv", Path("b.csv")});
@@ -818,17 +818,17 @@ TEST_F(PosecastDbTest, SolveSynthesisesARecordingOfSensorFramesOffline) {
   EXPECT_NEAR(gap_filled->fps, walk->fps, 1e-6);
 
   // What it cannot solve is refused, naming why.
-  agent::RecordingHeader raw;
-  raw.kind = agent::RecordingKind::kRawBytes;
+  RecordingHeader raw;
+  raw.kind = RecordingKind::kRawBytes;
   raw.metadata = {{"source", "is900"}};
-  ASSERT_TRUE(agent::RecordingWriter::Create(Path("raw.pcrec"), raw).value()->Close().ok());
+  ASSERT_TRUE(RecordingWriter::Create(Path("raw.pcrec"), raw).value()->Close().ok());
   const ToolResult raw_run =
       Run({"solve", "--recording", Path("raw.pcrec"), "--bvh", Path("r.bvh")});
   EXPECT_EQ(raw_run.exit_code, 1);
   EXPECT_THAT(raw_run.err,
               HasSubstr(Path("raw.pcrec") + ": IS-900 recording: metadata has no 'format'"));
   raw.metadata = {{"source", "hid"}};
-  ASSERT_TRUE(agent::RecordingWriter::Create(Path("hid.pcrec"), raw).value()->Close().ok());
+  ASSERT_TRUE(RecordingWriter::Create(Path("hid.pcrec"), raw).value()->Close().ok());
   EXPECT_THAT(Run({"solve", "--recording", Path("hid.pcrec"), "--bvh", Path("r.bvh")}).err,
               HasSubstr("a raw recording must come from the IS-900 source (metadata "
                         "source=is900)"));
@@ -858,8 +858,8 @@ void WriteRawWalkRecording(const std::string& path, int frames, int first_statio
   const std::vector<SensorFrame> signals = WalkSignals();
   ASSERT_GE(signals.size(), static_cast<size_t>(frames));
   const is900::OutputList list = is900::OutputList::Recommended();
-  agent::RecordingHeader header;
-  header.kind = agent::RecordingKind::kRawBytes;
+  RecordingHeader header;
+  header.kind = RecordingKind::kRawBytes;
   header.start_unix_ns = 1'700'000'000'000'000'000;
   std::string stations, map;
   for (int s = 0; s < kNumSensorSites; ++s) {
@@ -872,7 +872,7 @@ void WriteRawWalkRecording(const std::string& path, int frames, int first_statio
                      {"stations", stations},   {"min_tracking_status", "1"},
                      {"actor", "ann"}};
   if (store_map) header.metadata["station_map"] = map;
-  auto writer = agent::RecordingWriter::Create(path, header);
+  auto writer = RecordingWriter::Create(path, header);
   ASSERT_TRUE(writer.ok()) << writer.status();
   std::vector<uint8_t> read(garbage.begin(), garbage.end());
   std::array<uint8_t, 256> record;

@@ -1,8 +1,8 @@
-// Fuzzes the agent's recording reader (posecast::agent::ParseRecording) and its repair. Each
+// Fuzzes the agent's recording reader (posecast::ParseRecording) and its repair. Each
 // input is tried as is and with every checksum it contains recomputed, so that mutations reach
 // the record and frame decoding instead of stopping at the first CRC mismatch. Invariant of the
 // repair: whatever it accepts reads afterwards, with the records it says it kept. A raw recording
-// that reads is also decoded as IS-900 bytes (DecodeIs900Recording, as posecast-db solve does):
+// that reads is also decoded as IS-900 bytes (is900::DecodeRecording, as posecast-db solve does):
 // its metadata is checked, and the frames it gives never outnumber the records decoded.
 #include <zlib.h>
 
@@ -10,8 +10,8 @@
 #include <cstdint>
 #include <string>
 
-#include "posecast/agent/is900_replay.h"
-#include "posecast/agent/recording.h"
+#include "posecast/core/recording.h"
+#include "posecast/is900/recording_decoder.h"
 
 namespace {
 
@@ -50,16 +50,15 @@ std::string Reseal(std::string s) {
 }
 
 void Exercise(const std::string& bytes) {
-  absl::StatusOr<posecast::agent::Recording> rec = posecast::agent::ParseRecording(bytes, "<fuzz>");
+  absl::StatusOr<posecast::Recording> rec = posecast::ParseRecording(bytes, "<fuzz>");
   std::string repaired;
-  absl::StatusOr<posecast::agent::RecordingRepair> repair =
-      posecast::agent::RepairRecordingBytes(bytes, "<fuzz>", &repaired);
+  absl::StatusOr<posecast::RecordingRepair> repair =
+      posecast::RepairRecordingBytes(bytes, "<fuzz>", &repaired);
   if (repair.ok() != rec.ok() && rec.ok()) __builtin_trap();  // a readable file is repairable
   if (repair.ok()) {
     if (repair->was_complete != rec.ok()) __builtin_trap();
     if (repair->bytes_cut > bytes.size()) __builtin_trap();
-    absl::StatusOr<posecast::agent::Recording> again =
-        posecast::agent::ParseRecording(repaired, "<repaired>");
+    absl::StatusOr<posecast::Recording> again = posecast::ParseRecording(repaired, "<repaired>");
     if (!again.ok()) __builtin_trap();
     if (again->frames.size() + again->chunks.size() != repair->records) __builtin_trap();
   }
@@ -68,15 +67,15 @@ void Exercise(const std::string& bytes) {
     return;
   }
   size_t total = 0;
-  for (const posecast::agent::RecordedChunk& c : rec->chunks) {
+  for (const posecast::RecordedChunk& c : rec->chunks) {
     if (c.offset != total || c.size == 0) __builtin_trap();
     total += rec->chunk_bytes(c).size();
   }
   if (total != rec->bytes.size()) __builtin_trap();
   if (!rec->chunks.empty() && !rec->frames.empty()) __builtin_trap();  // one kind per file
-  if (rec->header.kind == posecast::agent::RecordingKind::kRawBytes) {
-    absl::StatusOr<posecast::agent::DecodedRecording> decoded =
-        posecast::agent::DecodeIs900Recording(*rec, "");
+  if (rec->header.kind == posecast::RecordingKind::kRawBytes) {
+    absl::StatusOr<posecast::is900::DecodedRecording> decoded =
+        posecast::is900::DecodeRecording(*rec, "");
     if (!decoded.ok()) {
       if (decoded.status().message().empty()) __builtin_trap();
     } else {

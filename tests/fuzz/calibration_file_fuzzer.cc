@@ -33,7 +33,8 @@ bool Close(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
-  absl::StatusOr<posecast::CalibratedBody> body = posecast::ParseCalibrationFile(text, "fuzz.json");
+  absl::StatusOr<posecast::synth::CalibratedBody> body =
+      posecast::synth::ParseCalibrationFile(text, "fuzz.json");
   if (!body.ok()) {
     posecast::fuzz::CheckErrorNamesSource(body.status(), "fuzz.json");
     return 0;
@@ -59,11 +60,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   for (posecast::SensorSite site : posecast::kAllSensorSites) {
     const posecast::SiteAttachment& a = body->layout.site(site);
     j["sensors"][std::string(posecast::SensorSiteName(site))] =
-        posecast::SensorOffsetJson(a.joint_name, a.offset);
+        posecast::synth::SensorOffsetJson(a.joint_name, a.offset);
   }
   const std::string written = j.dump(1);
-  absl::StatusOr<posecast::CalibratedBody> again =
-      posecast::ParseCalibrationFile(written, "rewritten.json");
+  absl::StatusOr<posecast::synth::CalibratedBody> again =
+      posecast::synth::ParseCalibrationFile(written, "rewritten.json");
   if (!again.ok()) Fail(std::string(again.status().message()).c_str(), written);
   if (again->skeleton.num_joints() != skeleton.num_joints() ||
       again->skeleton.num_dofs() != skeleton.num_dofs()) {
@@ -84,11 +85,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
   }
   // Stamped (as the server keeps an imported file), it is the same body with the new who/when.
-  absl::StatusOr<std::string> stamped = posecast::StampCalibrationFile(
+  absl::StatusOr<std::string> stamped = posecast::synth::StampCalibrationFile(
       text, "fuzz.json", {.actor = "fuzzed", .calibrated_unix_ns = 1});
   if (!stamped.ok()) Fail("a file that parses could not be stamped", std::string(text));
-  absl::StatusOr<posecast::CalibratedBody> restamped =
-      posecast::ParseCalibrationFile(*stamped, "stamped.json");
+  absl::StatusOr<posecast::synth::CalibratedBody> restamped =
+      posecast::synth::ParseCalibrationFile(*stamped, "stamped.json");
   if (!restamped.ok()) Fail(std::string(restamped.status().message()).c_str(), *stamped);
   if (restamped->info.actor != "fuzzed" || restamped->info.calibrated_unix_ns != 1 ||
       restamped->skeleton.num_joints() != skeleton.num_joints() ||

@@ -25,15 +25,15 @@ using posecast::fuzz::Fail;
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
-  absl::StatusOr<posecast::CalibrationRecording> recording =
-      posecast::ParseCalibrationRecording(text, "fuzz.rec");
+  absl::StatusOr<posecast::synth::CalibrationRecording> recording =
+      posecast::synth::ParseCalibrationRecording(text, "fuzz.rec");
   if (!recording.ok()) {
     posecast::fuzz::CheckErrorNamesSource(recording.status(), "fuzz.rec");
     return 0;
   }
-  const std::string written = posecast::WriteCalibrationRecording(*recording);
-  absl::StatusOr<posecast::CalibrationRecording> again =
-      posecast::ParseCalibrationRecording(written, "rewritten.rec");
+  const std::string written = posecast::synth::WriteCalibrationRecording(*recording);
+  absl::StatusOr<posecast::synth::CalibrationRecording> again =
+      posecast::synth::ParseCalibrationRecording(written, "rewritten.rec");
   if (!again.ok()) Fail(std::string(again.status().message()).c_str(), written);
   if (again->frames.size() != recording->frames.size() || !Close(again->fps, recording->fps)) {
     Fail("frame count or rate changed", written);
@@ -60,9 +60,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
   }
   // Hold detection accepts every parsed recording (or fails cleanly on its options).
-  absl::StatusOr<std::vector<posecast::HeldStretch>> holds = posecast::DetectHolds(*recording);
+  absl::StatusOr<std::vector<posecast::synth::HeldStretch>> holds =
+      posecast::synth::DetectHolds(*recording);
   if (holds.ok()) {
-    for (const posecast::HeldStretch& h : *holds) {
+    for (const posecast::synth::HeldStretch& h : *holds) {
       if (h.first_frame < 0 || h.last_frame < h.first_frame ||
           h.last_frame >= static_cast<int>(recording->frames.size())) {
         Fail("hold outside the recording", written);

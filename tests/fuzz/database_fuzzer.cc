@@ -6,7 +6,7 @@
 #include <cstring>
 #include <string>
 
-#include "../../core/src/db_format.h"
+#include "posecast/core/database_format.h"
 #include "posecast/core/motion_database.h"
 
 namespace {
@@ -32,10 +32,10 @@ void Exercise(std::string bytes) {
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::string bytes(reinterpret_cast<const char*>(data), size);
   Exercise(bytes);
-  if (size >= posecast::internal::kHeaderSize) {
-    const uint64_t sum = posecast::internal::DatabaseChecksum(
+  if (size >= posecast::pcdb::kHeaderSize) {
+    const uint64_t sum = posecast::pcdb::DatabaseChecksum(
         {reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size()});
-    std::memcpy(bytes.data() + posecast::internal::kOffChecksum, &sum, sizeof(sum));
+    std::memcpy(bytes.data() + posecast::pcdb::kOffChecksum, &sum, sizeof(sum));
     Exercise(std::move(bytes));
   }
   return 0;

@@ -26,7 +26,8 @@ using posecast::fuzz::Fail;
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
-  absl::StatusOr<posecast::SkeletonModel> model = posecast::SkeletonModel::Parse(text, "fuzz.skm");
+  absl::StatusOr<posecast::synth::SkeletonModel> model =
+      posecast::synth::SkeletonModel::Parse(text, "fuzz.skm");
   if (!model.ok()) {
     posecast::fuzz::CheckErrorNamesSource(model.status(), "fuzz.skm");
     return 0;
@@ -46,8 +47,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                                        !model->direction_prior_matrix().allFinite())) {
     Fail("direction prior malformed", written);
   }
-  absl::StatusOr<posecast::SkeletonModel> again =
-      posecast::SkeletonModel::Parse(written, "rewritten.skm");
+  absl::StatusOr<posecast::synth::SkeletonModel> again =
+      posecast::synth::SkeletonModel::Parse(written, "rewritten.skm");
   if (!again.ok()) Fail(std::string(again.status().message()).c_str(), written);
   if (again->bone_names() != model->bone_names() || again->group_of() != model->group_of() ||
       again->num_subjects() != model->num_subjects() ||

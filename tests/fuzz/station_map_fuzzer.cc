@@ -1,4 +1,4 @@
-// Fuzzes the agent's station map parser (posecast::agent::StationMap::Parse): errors name the
+// Fuzzes the agent's station map parser (posecast::StationMap::Parse): errors name the
 // file, and a map that parses writes back (ToText) to text that parses to the same map.
 #include <cstddef>
 #include <cstdint>
@@ -6,11 +6,11 @@
 #include <string_view>
 
 #include "fuzz_check.h"
-#include "posecast/agent/station_map.h"
+#include "posecast/core/station_map.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  using posecast::agent::kMaxStations;
-  using posecast::agent::StationMap;
+  using posecast::kMaxStations;
+  using posecast::StationMap;
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   absl::StatusOr<StationMap> map = StationMap::Parse(text, "fuzz.map");
   if (!map.ok()) {

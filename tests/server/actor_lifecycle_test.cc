@@ -105,7 +105,7 @@ class ActorLifecycleTest : public ::testing::Test {
  protected:
   void SetUp() override {
     ASSERT_TRUE(SaveProceduralSkeletonModel(dir_.File("model.skm")).ok());
-    absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir_.File("model.skm"));
+    absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(dir_.File("model.skm"));
     ASSERT_TRUE(model.ok()) << model.status();
     absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "erin", 21);
     ASSERT_TRUE(made.ok()) << made.status();

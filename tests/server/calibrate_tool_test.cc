@@ -100,11 +100,11 @@ TEST_F(CalibrateToolTest, CalibratesALiveActorAndAppliesTheResult) {
   EXPECT_THAT(output, HasSubstr("the 8 target poses are in " + poses_bvh));
   absl::StatusOr<Motion> shown = ReadBvh(poses_bvh);
   ASSERT_TRUE(shown.ok()) << shown.status();
-  absl::StatusOr<Motion> targets = CalibrationPoseMotion(MakeDefaultSkeleton());
+  absl::StatusOr<Motion> targets = synth::CalibrationPoseMotion(MakeDefaultSkeleton());
   ASSERT_TRUE(targets.ok()) << targets.status();
   absl::StatusOr<MotionComparison> diff = CompareMotions(*targets, *shown);
   ASSERT_TRUE(diff.ok()) << diff.status();
-  EXPECT_EQ(diff->frames_compared, kNumCalibrationPoses);
+  EXPECT_EQ(diff->frames_compared, synth::kNumCalibrationPoses);
   EXPECT_LT(diff->max_position_mm, 0.01);
   EXPECT_THAT(output, HasSubstr("calibration converged in "));
   EXPECT_THAT(output, HasSubstr("and is now the body of 'tool_alice'"));
@@ -118,8 +118,8 @@ TEST_F(CalibrateToolTest, CalibratesALiveActorAndAppliesTheResult) {
   EXPECT_TRUE(j["applied"].get<bool>());
   EXPECT_TRUE(j["converged"].get<bool>());
   EXPECT_EQ(j["sensors"].size(), static_cast<size_t>(kNumSensorSites));
-  const std::vector<std::string> names = *BoneNames(stream->truth);
-  const std::vector<double> lengths = *BoneLengths(stream->truth);
+  const std::vector<std::string> names = *synth::BoneNames(stream->truth);
+  const std::vector<double> lengths = *synth::BoneLengths(stream->truth);
   ASSERT_EQ(j["bones"].size(), names.size());
   std::vector<double> errors;
   for (size_t b = 0; b < names.size(); ++b) {
@@ -212,11 +212,11 @@ TEST_F(CalibrateToolTest, CtrlCCancelsTheSessionAtOnce) {
 
 TEST_F(CalibrateToolTest, ImportsAndExportsCalibrationFiles) {
   // A calibration made offline, as `posecast-db calibrate --json` writes it.
-  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir_->File("model.skm"));
+  absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(dir_->File("model.skm"));
   ASSERT_TRUE(model.ok()) << model.status();
   absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "tool_erin", 9);
   ASSERT_TRUE(made.ok()) << made.status();
-  const CalibrationResult* offline = &made->result;
+  const synth::CalibrationResult* offline = &made->result;
   const std::string offline_file = dir_->File("offline.json");
   WriteFile(offline_file, made->text);
   CreateActor("tool_erin");
@@ -233,14 +233,14 @@ TEST_F(CalibrateToolTest, ImportsAndExportsCalibrationFiles) {
   EXPECT_TRUE(erin.calibration().calibrated());
   for (const v1::Joint& joint : erin.joints()) {
     if (joint.name() != "lfemur") continue;
-    EXPECT_NEAR(joint.bone_length_m(), (*BoneLengths(offline->skeleton))[1], 1e-9);
+    EXPECT_NEAR(joint.bone_length_m(), (*synth::BoneLengths(offline->skeleton))[1], 1e-9);
   }
 
   // Exported, it names erin; imported for frank, frank has erin's body.
   const std::string exported = dir_->File("erin-export.json");
   ASSERT_EQ(run("tool_erin", {"--export", exported}), 0) << ReadFile(log);
   EXPECT_THAT(ReadFile(log), HasSubstr("calibration of 'tool_erin' written to " + exported));
-  absl::StatusOr<CalibratedBody> body = ReadCalibrationFile(exported);
+  absl::StatusOr<synth::CalibratedBody> body = synth::ReadCalibrationFile(exported);
   ASSERT_TRUE(body.ok()) << body.status();
   EXPECT_EQ(body->info.actor, "tool_erin");
   EXPECT_EQ(body->info.calibrated_unix_ns, erin.calibration().calibrated_ns());

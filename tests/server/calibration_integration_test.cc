@@ -68,12 +68,12 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
   absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream(actor, 3);
   ASSERT_TRUE(stream.ok()) << stream.status();
   const Skeleton& truth = stream->truth;
-  const SimulatedCalibration* sim = &stream->sim;
+  const synth::SimulatedCalibration* sim = &stream->sim;
   const std::vector<v1::SensorFrame>& frames = stream->frames;
 
   v1::StartCalibrationResponse started;
   ASSERT_TRUE(Start(actor, &started).ok());
-  ASSERT_EQ(started.poses_size(), kNumCalibrationPoses);
+  ASSERT_EQ(started.poses_size(), synth::kNumCalibrationPoses);
   EXPECT_EQ(started.poses(0).name(), "t_pose");
   EXPECT_FALSE(started.poses(3).instructions().empty());
 
@@ -81,16 +81,16 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
       CaptureLive(stub_.get(), started.session_id(), frames, kFramePeriod);
   ASSERT_TRUE(captures.status.ok())
       << "pose " << captures.failed_pose << ": " << captures.status.error_message();
-  ASSERT_EQ(captures.responses.size(), static_cast<size_t>(kNumCalibrationPoses));
+  ASSERT_EQ(captures.responses.size(), static_cast<size_t>(synth::kNumCalibrationPoses));
   EXPECT_EQ(captures.responses[0].poses_captured(), 1);
   // The detector takes ceil(min_hold_s · fps) frames, which span one frame period less.
   EXPECT_GE(captures.responses[0].hold_s(),
-            HoldDetectionOptions{}.min_hold_s - 1.0 / sim->recording.fps - 1e-9);
-  for (int p = 1; p < kNumCalibrationPoses; ++p) {
+            synth::HoldDetectionOptions{}.min_hold_s - 1.0 / sim->recording.fps - 1e-9);
+  for (int p = 1; p < synth::kNumCalibrationPoses; ++p) {
     const v1::CapturePoseResponse& response = captures.responses[p];
     EXPECT_EQ(response.pose_index(), p);
     EXPECT_EQ(response.poses_captured(), p + 1);
-    EXPECT_EQ(response.poses_remaining(), kNumCalibrationPoses - p - 1);
+    EXPECT_EQ(response.poses_remaining(), synth::kNumCalibrationPoses - p - 1);
     EXPECT_GT(response.frames_used(), 30u);
   }
 
@@ -99,13 +99,13 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
   ASSERT_TRUE(finished.ok()) << finished.error_message();
   EXPECT_TRUE(result.applied());
   EXPECT_TRUE(result.converged()) << result.message();
-  EXPECT_EQ(result.pose_residuals_size(), kNumCalibrationPoses);
+  EXPECT_EQ(result.pose_residuals_size(), synth::kNumCalibrationPoses);
   EXPECT_EQ(result.sensor_uncertainties_size(), kNumSensorSites);
   EXPECT_LT(result.rms_position_error_m(), 0.01);
 
   // Close to the truth.
-  const std::vector<std::string> names = *BoneNames(truth);
-  const std::vector<double> lengths = *BoneLengths(truth);
+  const std::vector<std::string> names = *synth::BoneNames(truth);
+  const std::vector<double> lengths = *synth::BoneLengths(truth);
   std::map<std::string, double> solved;
   std::vector<double> errors;
   for (const v1::BoneLength& b : result.bone_lengths()) {
@@ -164,7 +164,7 @@ TEST_F(CalibrationServerTest, CalibratesFromALiveStreamAndSynthesisUsesTheCalibr
       SynthesisedFemurLength(stub_.get(), actor, frames, frames.size() + 1, kFramePeriod);
   ASSERT_TRUE(femur_m.ok()) << femur_m.status();
   EXPECT_NEAR(*femur_m, solved["lfemur"], kForwardKinematicsTolM);
-  const double default_femur = (*BoneLengths(
+  const double default_femur = (*synth::BoneLengths(
       MakeDefaultSkeleton()))[std::find(names.begin(), names.end(), "lfemur") - names.begin()];
   EXPECT_GT(std::abs(solved["lfemur"] - default_femur), 100 * kForwardKinematicsTolM);
 }
@@ -184,34 +184,36 @@ TEST_F(CalibrationServerTest, HoldsOfSeveralRoundsAreSolvedTogether) {
       CaptureLive(stub_.get(), started.session_id(), stream->frames, kFramePeriod, "", kRounds);
   ASSERT_TRUE(captures.status.ok())
       << "hold " << captures.failed_pose << ": " << captures.status.error_message();
-  ASSERT_EQ(captures.responses.size(), static_cast<size_t>(kRounds * kNumCalibrationPoses));
-  for (int k = 0; k < kRounds * kNumCalibrationPoses; ++k) {
+  ASSERT_EQ(captures.responses.size(), static_cast<size_t>(kRounds * synth::kNumCalibrationPoses));
+  for (int k = 0; k < kRounds * synth::kNumCalibrationPoses; ++k) {
     const v1::CapturePoseResponse& r = captures.responses[k];
-    EXPECT_EQ(r.pose_index(), k % kNumCalibrationPoses) << k;
-    EXPECT_EQ(r.round(), static_cast<uint32_t>(k / kNumCalibrationPoses)) << k;
+    EXPECT_EQ(r.pose_index(), k % synth::kNumCalibrationPoses) << k;
+    EXPECT_EQ(r.round(), static_cast<uint32_t>(k / synth::kNumCalibrationPoses)) << k;
     EXPECT_EQ(r.holds_captured(), k + 1) << k;
-    EXPECT_EQ(r.poses_captured(), std::min(k + 1, kNumCalibrationPoses)) << k;
-    EXPECT_EQ(r.poses_remaining(), kNumCalibrationPoses - std::min(k + 1, kNumCalibrationPoses));
+    EXPECT_EQ(r.poses_captured(), std::min(k + 1, synth::kNumCalibrationPoses)) << k;
+    EXPECT_EQ(r.poses_remaining(),
+              synth::kNumCalibrationPoses - std::min(k + 1, synth::kNumCalibrationPoses));
   }
   v1::CalibrationResult result;
   grpc::Status finished = Finish(started.session_id(), /*apply=*/false, &result);
   ASSERT_TRUE(finished.ok()) << finished.error_message();
   EXPECT_TRUE(result.converged()) << result.message();
-  ASSERT_EQ(result.pose_residuals_size(), kRounds * kNumCalibrationPoses);
+  ASSERT_EQ(result.pose_residuals_size(), kRounds * synth::kNumCalibrationPoses);
   for (int k = 0; k < result.pose_residuals_size(); ++k) {
-    EXPECT_EQ(result.pose_residuals(k).pose_index(), k % kNumCalibrationPoses) << k;
-    EXPECT_EQ(result.pose_residuals(k).round(), static_cast<uint32_t>(k / kNumCalibrationPoses));
+    EXPECT_EQ(result.pose_residuals(k).pose_index(), k % synth::kNumCalibrationPoses) << k;
+    EXPECT_EQ(result.pose_residuals(k).round(),
+              static_cast<uint32_t>(k / synth::kNumCalibrationPoses));
   }
 
   // The same session offline: its two rounds solved together, and one round's holds alone.
-  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir_->File("model.skm"));
+  absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(dir_->File("model.skm"));
   ASSERT_TRUE(model.ok()) << model.status();
-  CalibrationOptions one_round, two_rounds;
+  synth::CalibrationOptions one_round, two_rounds;
   two_rounds.rounds = kRounds;
-  absl::StatusOr<CalibrationResult> one =
-      CalibrateRecording(*model, stream->sim.recording, one_round);
-  absl::StatusOr<CalibrationResult> two =
-      CalibrateRecording(*model, stream->sim.recording, two_rounds);
+  absl::StatusOr<synth::CalibrationResult> one =
+      synth::CalibrateRecording(*model, stream->sim.recording, one_round);
+  absl::StatusOr<synth::CalibrationResult> two =
+      synth::CalibrateRecording(*model, stream->sim.recording, two_rounds);
   ASSERT_TRUE(one.ok() && two.ok());
   ASSERT_EQ(result.sensor_uncertainties_size(), kNumSensorSites);
   for (int s = 0; s < kNumSensorSites; ++s) {

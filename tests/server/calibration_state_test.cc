@@ -154,7 +154,8 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
               1);
 
     // alice's file is the calibration file posecast-db reads, naming her and the time.
-    absl::StatusOr<CalibratedBody> file = ReadCalibrationFile(calibrations + "/alice.json");
+    absl::StatusOr<synth::CalibratedBody> file =
+        synth::ReadCalibrationFile(calibrations + "/alice.json");
     ASSERT_TRUE(file.ok()) << file.status();
     EXPECT_EQ(file->info.actor, "alice");
     ASSERT_TRUE(GetSkeletonInfo(stub.get(), "alice", &alice_before).ok());
@@ -163,8 +164,8 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
     for (const v1::BoneLength& b : alice.result.bone_lengths()) {
       result_lengths[b.joint()] = b.length_m();
     }
-    const std::vector<std::string> names = *BoneNames(file->skeleton);
-    const std::vector<double> lengths = *BoneLengths(file->skeleton);
+    const std::vector<std::string> names = *synth::BoneNames(file->skeleton);
+    const std::vector<double> lengths = *synth::BoneLengths(file->skeleton);
     ASSERT_EQ(names.size(), result_lengths.size());
     for (size_t b = 0; b < names.size(); ++b) {
       EXPECT_NEAR(lengths[b], result_lengths.at(names[b]), kExactM) << names[b];
@@ -175,13 +176,14 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   // Before the restart: the obstacle goes; a file from `posecast-db calibrate` (no actor, no
   // time) for dave, a truncated file for carol and a file whose name is no actor name appear.
   std::filesystem::remove_all(calibrations + "/bob.json");
-  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
+  absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(dir.File("model.skm"));
   ASSERT_TRUE(model.ok()) << model.status();
   absl::StatusOr<SimulatedStream> dave_stream = SimulateCalibrationStream("dave", 7);
   ASSERT_TRUE(dave_stream.ok()) << dave_stream.status();
-  absl::StatusOr<CalibrationResult> dave = CalibrateRecording(*model, dave_stream->sim.recording);
+  absl::StatusOr<synth::CalibrationResult> dave =
+      synth::CalibrateRecording(*model, dave_stream->sim.recording);
   ASSERT_TRUE(dave.ok()) << dave.status();
-  absl::StatusOr<std::string> dave_text = CalibrationFileText(*dave, *model);
+  absl::StatusOr<std::string> dave_text = synth::CalibrationFileText(*dave, *model);
   ASSERT_TRUE(dave_text.ok()) << dave_text.status();
   WriteFile(calibrations + "/dave.json", *dave_text);
   WriteFile(calibrations + "/carol.json", "{\"format\": \"posecast-calibration\", ");
@@ -207,8 +209,8 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
   // Its export names dave and that time although the dropped-in file named neither.
   v1::ExportCalibrationResponse dave_export;
   ASSERT_TRUE(Export(stub.get(), "dave", &dave_export).ok());
-  absl::StatusOr<CalibratedBody> dave_file =
-      ParseCalibrationFile(dave_export.calibration_json(), "dave export");
+  absl::StatusOr<synth::CalibratedBody> dave_file =
+      synth::ParseCalibrationFile(dave_export.calibration_json(), "dave export");
   ASSERT_TRUE(dave_file.ok()) << dave_file.status();
   EXPECT_EQ(dave_file->info.actor, "dave");
   EXPECT_EQ(dave_file->info.calibrated_unix_ns, dave_info.calibration().calibrated_ns());
@@ -278,12 +280,12 @@ TEST(CalibrationStateTest, AppliedCalibrationsSurviveARestart) {
 TEST(CalibrationStateTest, ImportAndExportMoveCalibrationsInAndOut) {
   TempDir dir;
   ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
-  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
+  absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(dir.File("model.skm"));
   ASSERT_TRUE(model.ok()) << model.status();
   absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "erin", 11);
   ASSERT_TRUE(made.ok()) << made.status();
   const SimulatedStream* stream = &made->stream;
-  const CalibrationResult* offline = &made->result;
+  const synth::CalibrationResult* offline = &made->result;
   const std::string* offline_text = &made->text;
 
   const std::string state = dir.File("state");
@@ -351,7 +353,8 @@ TEST(CalibrationStateTest, ImportAndExportMoveCalibrationsInAndOut) {
     EXPECT_NEAR(*femur, lengths.at("lfemur"), 1e-6);
 
     // Kept, stamped with erin and the time; exported as the same file.
-    absl::StatusOr<CalibratedBody> kept = ReadCalibrationFile(state + "/calibrations/erin.json");
+    absl::StatusOr<synth::CalibratedBody> kept =
+        synth::ReadCalibrationFile(state + "/calibrations/erin.json");
     ASSERT_TRUE(kept.ok()) << kept.status();
     EXPECT_EQ(kept->info.actor, "erin");
     EXPECT_EQ(kept->info.calibrated_unix_ns, erin.calibration().calibrated_ns());
@@ -402,7 +405,7 @@ TEST(CalibrationStateTest, ImportAndExportMoveCalibrationsInAndOut) {
   v1::SkeletonInfo frank;
   ASSERT_TRUE(GetSkeletonInfo(stub.get(), "frank", &frank).ok());
   ExpectSameBody(frank, erin, "frank: ");
-  absl::StatusOr<CalibratedBody> kept = ReadCalibrationFile(frank_file);
+  absl::StatusOr<synth::CalibratedBody> kept = synth::ReadCalibrationFile(frank_file);
   ASSERT_TRUE(kept.ok()) << kept.status();
   EXPECT_EQ(kept->info.actor, "frank");
   EXPECT_EQ(MetricValue(HttpGet(server.metrics_port(), "/metrics"),
@@ -414,7 +417,7 @@ TEST(CalibrationStateTest, ImportAndExportMoveCalibrationsInAndOut) {
 TEST(CalibrationStateTest, ATakeOfACalibratedActorIsOnItsCalibratedSkeleton) {
   TempDir dir;
   ASSERT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
-  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
+  absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(dir.File("model.skm"));
   ASSERT_TRUE(model.ok()) << model.status();
   absl::StatusOr<OfflineCalibration> made = CalibrateOffline(*model, "gwen", 5);
   ASSERT_TRUE(made.ok()) << made.status();

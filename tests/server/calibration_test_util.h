@@ -35,16 +35,16 @@ inline Skeleton ScaledDefaultSkeleton(uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> scale(0.9, 1.1), bone(-0.03, 0.03);
   const double s = scale(rng);
-  std::vector<double> lengths = *BoneLengths(base);
+  std::vector<double> lengths = *synth::BoneLengths(base);
   for (double& l : lengths) l *= s * (1.0 + bone(rng));
-  return *WithBoneLengths(base, lengths);
+  return *synth::WithBoneLengths(base, lengths);
 }
 
 // Learns a skeleton model from ScaledDefaultSkeleton(100 … 119) and saves it at `path`.
 inline absl::Status SaveProceduralSkeletonModel(const std::string& path) {
   std::vector<Skeleton> subjects;
   for (uint32_t i = 100; i < 120; ++i) subjects.push_back(ScaledDefaultSkeleton(i));
-  absl::StatusOr<SkeletonModel> model = SkeletonModel::Learn(subjects);
+  absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Learn(subjects);
   if (!model.ok()) return model.status();
   return model->Save(path);
 }
@@ -54,17 +54,18 @@ inline absl::Status SaveProceduralSkeletonModel(const std::string& path) {
 // captured from now on.
 struct SimulatedStream {
   Skeleton truth;
-  SimulatedCalibration sim;
+  synth::SimulatedCalibration sim;
   std::vector<v1::SensorFrame> frames;
 };
 inline absl::StatusOr<SimulatedStream> SimulateCalibrationStream(const std::string& actor,
                                                                  uint32_t seed, int rounds = 1) {
   SimulatedStream out;
   out.truth = ScaledDefaultSkeleton(seed);
-  CalibrationSimulationOptions options;
+  synth::CalibrationSimulationOptions options;
   options.seed = seed;
   options.rounds = rounds;
-  absl::StatusOr<SimulatedCalibration> sim = SimulateCalibrationSession(out.truth, options);
+  absl::StatusOr<synth::SimulatedCalibration> sim =
+      synth::SimulateCalibrationSession(out.truth, options);
   if (!sim.ok()) return sim.status();
   out.sim = *std::move(sim);
   const int64_t t0 = std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -80,20 +81,21 @@ inline absl::StatusOr<SimulatedStream> SimulateCalibrationStream(const std::stri
 // and its calibration file as `posecast-db calibrate --json` writes it.
 struct OfflineCalibration {
   SimulatedStream stream;
-  CalibrationResult result;
+  synth::CalibrationResult result;
   std::string text;
 };
-inline absl::StatusOr<OfflineCalibration> CalibrateOffline(const SkeletonModel& model,
+inline absl::StatusOr<OfflineCalibration> CalibrateOffline(const synth::SkeletonModel& model,
                                                            const std::string& actor,
                                                            uint32_t seed) {
   OfflineCalibration out;
   absl::StatusOr<SimulatedStream> stream = SimulateCalibrationStream(actor, seed);
   if (!stream.ok()) return stream.status();
   out.stream = *std::move(stream);
-  absl::StatusOr<CalibrationResult> result = CalibrateRecording(model, out.stream.sim.recording);
+  absl::StatusOr<synth::CalibrationResult> result =
+      synth::CalibrateRecording(model, out.stream.sim.recording);
   if (!result.ok()) return result.status();
   out.result = *std::move(result);
-  absl::StatusOr<std::string> text = CalibrationFileText(out.result, model);
+  absl::StatusOr<std::string> text = synth::CalibrationFileText(out.result, model);
   if (!text.ok()) return text.status();
   out.text = *std::move(text);
   return out;
@@ -118,8 +120,8 @@ inline LiveCaptures CaptureLive(v1::PoseCast::Stub* stub, const std::string& ses
     Prepare(&context, token, std::chrono::seconds(60));
     v1::CapturePoseRequest request;
     request.set_session_id(session);
-    request.set_pose_index(k % kNumCalibrationPoses);
-    request.set_round(static_cast<uint32_t>(k / kNumCalibrationPoses));
+    request.set_pose_index(k % synth::kNumCalibrationPoses);
+    request.set_round(static_cast<uint32_t>(k / synth::kNumCalibrationPoses));
     return stub->CapturePose(&context, request, response);
   };
   std::future<std::pair<grpc::Status, v1::CapturePoseResponse>> first =
@@ -135,7 +137,7 @@ inline LiveCaptures CaptureLive(v1::PoseCast::Stub* stub, const std::string& ses
   auto [status0, response0] = first.get();
   out.status = status0;
   if (status0.ok()) out.responses.push_back(response0);
-  for (int k = 1; out.status.ok() && k < rounds * kNumCalibrationPoses; ++k) {
+  for (int k = 1; out.status.ok() && k < rounds * synth::kNumCalibrationPoses; ++k) {
     v1::CapturePoseResponse response;
     out.status = capture(k, &response);
     if (out.status.ok()) out.responses.push_back(response);

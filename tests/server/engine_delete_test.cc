@@ -48,7 +48,7 @@ class RecordingSink : public PoseSink {
 server::EngineOptions CalibratedSetup(const TempDir& dir, const std::string& actor, int seed,
                                       absl::StatusOr<OfflineCalibration>* made) {
   EXPECT_TRUE(SaveProceduralSkeletonModel(dir.File("model.skm")).ok());
-  absl::StatusOr<SkeletonModel> model = SkeletonModel::Load(dir.File("model.skm"));
+  absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(dir.File("model.skm"));
   EXPECT_TRUE(model.ok()) << model.status();
   *made = model.ok() ? CalibrateOffline(*model, actor, seed) : model.status();
   EXPECT_TRUE(made->ok()) << made->status();

@@ -15,9 +15,9 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_split.h"
-#include "posecast/agent/recording.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/procedural.h"
+#include "posecast/core/recording.h"
 #include "posecast/core/resample.h"
 #include "tests/server/server_test_util.h"
 
@@ -169,10 +169,9 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   EXPECT_EQ(stopped->sensor_frames_dropped, 0u);
 
   // sensors.pcrec: the agent's frame recording of every accepted frame, as it was accepted.
-  absl::StatusOr<agent::Recording> sensors =
-      agent::ReadRecording(TakeFile("walk-1", "sensors.pcrec"));
+  absl::StatusOr<Recording> sensors = ReadRecording(TakeFile("walk-1", "sensors.pcrec"));
   ASSERT_TRUE(sensors.ok()) << sensors.status();
-  EXPECT_EQ(sensors->header.kind, agent::RecordingKind::kFrames);
+  EXPECT_EQ(sensors->header.kind, RecordingKind::kFrames);
   EXPECT_EQ(sensors->header.start_unix_ns, started->started_unix_ns);
   EXPECT_EQ(sensors->header.metadata.at("source"), "posecast-take");
   EXPECT_EQ(sensors->header.metadata.at("actor"), "ann");
@@ -180,7 +179,7 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
   ASSERT_EQ(sensors->frames.size(), static_cast<size_t>(kFrames));
   int64_t previous_t = 0;
   for (int f = 0; f < kFrames; ++f) {
-    const agent::RecordedFrame& got = sensors->frames[f];
+    const RecordedFrame& got = sensors->frames[f];
     const PendingFrame want = InputOf(f);
     EXPECT_GE(got.t_ns, previous_t);
     previous_t = got.t_ns;
@@ -193,8 +192,8 @@ TEST_F(TakeStoreTest, EveryDeliveredPoseIsWrittenAsWriteBvhWouldWriteIt) {
       EXPECT_EQ(a.position_valid, b.position_valid) << f << " " << s;
       EXPECT_EQ(a.orientation_valid, b.orientation_valid) << f << " " << s;
       EXPECT_EQ(got.frame.status[s], b.position_valid || b.orientation_valid
-                                         ? agent::TrackerStatus::kOk
-                                         : agent::TrackerStatus::kNotTracking);
+                                         ? TrackerStatus::kOk
+                                         : TrackerStatus::kNotTracking);
     }
   }
   EXPECT_LE(sensors->frames.back().t_ns, stopped->stopped_unix_ns - stopped->started_unix_ns);
@@ -363,8 +362,7 @@ TEST_F(TakeStoreTest, PosesAreWrittenOrCountedAsDroppedNeverLost) {
   EXPECT_EQ(stopped->frames + stopped->dropped, static_cast<uint64_t>(kFrames));
   EXPECT_EQ(stopped->sensor_frames + stopped->sensor_frames_dropped,
             static_cast<uint64_t>(kFrames));
-  absl::StatusOr<agent::Recording> sensors =
-      agent::ReadRecording(TakeFile("burst", "sensors.pcrec"));
+  absl::StatusOr<Recording> sensors = ReadRecording(TakeFile("burst", "sensors.pcrec"));
   ASSERT_TRUE(sensors.ok()) << sensors.status();
   EXPECT_EQ(sensors->frames.size(), stopped->sensor_frames);
   EXPECT_EQ(metrics.take_sensor_frames_written.value(), stopped->sensor_frames);
@@ -424,8 +422,7 @@ TEST_F(TakeStoreTest, AFailedWriteCutsTheTakeShortButKeepsItReadable) {
   const std::vector<std::string> rows =
       absl::StrSplit(ReadFile(TakeFile("full", "frames.csv")), '\n', absl::SkipEmpty());
   EXPECT_EQ(rows.size(), stopped->frames + 1);
-  absl::StatusOr<agent::Recording> sensors =
-      agent::ReadRecording(TakeFile("full", "sensors.pcrec"));
+  absl::StatusOr<Recording> sensors = ReadRecording(TakeFile("full", "sensors.pcrec"));
   ASSERT_TRUE(sensors.ok()) << sensors.status();  // cut back and ended
   EXPECT_EQ(sensors->frames.size(), stopped->sensor_frames);
 }
@@ -453,8 +450,7 @@ TEST_F(TakeStoreTest, ATakeACrashLeftRecordingIsRepairedAndInterrupted) {
   EXPECT_NEAR(info.frame_time_s, 0.01, 1e-12);
   ExpectBvh("crash", 12, 100.0);
   EXPECT_TRUE((*TakeStore::Open(dir_.File("takes")))->FilePath("crash", "motion.bvh").ok());
-  absl::StatusOr<agent::Recording> repaired =
-      agent::ReadRecording(TakeFile("crash", "sensors.pcrec"));
+  absl::StatusOr<Recording> repaired = ReadRecording(TakeFile("crash", "sensors.pcrec"));
   ASSERT_TRUE(repaired.ok()) << repaired.status();
   ASSERT_EQ(repaired->frames.size(), 11u);
   EXPECT_EQ(repaired->frames[10].frame.t_capture_ns, InputOf(10).capture_ns);

@@ -16,7 +16,7 @@
 #include "posecast/core/sensor_model.h"
 #include "posecast/synth/skeleton_model.h"
 
-namespace posecast {
+namespace posecast::synth {
 namespace {
 
 using ::testing::HasSubstr;
@@ -282,4 +282,4 @@ TEST_F(CalibrationCostGradientTest, PositionCostValueIsTheWhitenedMisfit) {
 }
 
 }  // namespace
-}  // namespace posecast
+}  // namespace posecast::synth

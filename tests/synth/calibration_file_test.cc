@@ -12,7 +12,7 @@
 #include "posecast/synth/calibration_file_json.h"
 #include "posecast/synth/skeleton_model.h"
 
-namespace posecast {
+namespace posecast::synth {
 namespace {
 
 using ::testing::HasSubstr;
@@ -185,4 +185,4 @@ TEST(CalibrationFileTest, SensorPlacementNeedsNoSkeleton) {
 }
 
 }  // namespace
-}  // namespace posecast
+}  // namespace posecast::synth

@@ -11,7 +11,7 @@
 #include "core/test_util.h"
 #include "posecast/core/rotation.h"
 
-namespace posecast {
+namespace posecast::synth {
 namespace {
 
 using ::testing::HasSubstr;
@@ -216,4 +216,4 @@ TEST(DetectHoldsTest, ContinuousMotionHasNoHold) {
 }
 
 }  // namespace
-}  // namespace posecast
+}  // namespace posecast::synth

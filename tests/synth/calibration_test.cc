@@ -22,7 +22,7 @@
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 
-namespace posecast {
+namespace posecast::synth {
 namespace {
 
 using ::testing::HasSubstr;
@@ -666,4 +666,4 @@ TEST(CmuCalibrationTest, BoneVectorsOnTheRealSubjectsLeaveOneOut) {
 }
 
 }  // namespace
-}  // namespace posecast
+}  // namespace posecast::synth

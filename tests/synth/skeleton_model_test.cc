@@ -13,7 +13,7 @@
 #include "posecast/core/procedural.h"
 #include "posecast/core/rotation.h"
 
-namespace posecast {
+namespace posecast::synth {
 namespace {
 
 using ::testing::HasSubstr;
@@ -329,4 +329,4 @@ TEST(SkeletonModelTest, LearnsFromTheCmuSubjects) {
 }
 
 }  // namespace
-}  // namespace posecast
+}  // namespace posecast::synth

@@ -13,7 +13,7 @@
 
 #include <Eigen/Geometry>
 
-#include "posecast/agent/frame.h"
+#include "posecast/core/tracked_frame.h"
 
 namespace posecast::agent {
 
@@ -29,12 +29,12 @@ class Boresight {
 
   // Takes the reference from `frame`. False (nothing changes) when the reference site lacks a
   // valid orientation (heading) or position (position) that the options need.
-  bool Capture(const AgentFrame& frame);
+  bool Capture(const TrackedFrame& frame);
   void Clear() { active_ = false; }
   bool active() const { return active_; }
   // Identity while not active. Invalid readings are transformed too (harmless, keeps them
   // consistent when they become valid).
-  void Apply(AgentFrame* frame) const;
+  void Apply(TrackedFrame* frame) const;
 
   const Eigen::Quaterniond& heading() const { return heading_; }
   const Eigen::Vector3d& origin_m() const { return origin_m_; }

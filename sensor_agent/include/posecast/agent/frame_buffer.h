@@ -11,13 +11,13 @@
 #include <mutex>
 #include <vector>
 
-#include "posecast/agent/frame.h"
+#include "posecast/core/tracked_frame.h"
 
 namespace posecast::agent {
 
 struct BufferedFrame {
   uint64_t sequence = 0;
-  AgentFrame frame;
+  TrackedFrame frame;
 };
 
 class FrameBuffer {

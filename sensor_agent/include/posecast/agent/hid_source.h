@@ -19,9 +19,9 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "posecast/agent/frame_assembler.h"
 #include "posecast/agent/hid_report.h"
 #include "posecast/agent/source.h"
+#include "posecast/core/frame_assembler.h"
 #include "posecast/is900/clock.h"
 
 struct hid_device_;
@@ -79,7 +79,7 @@ class HidSource : public FrameSource {
   // VID:PID when nothing matches, or the path when it cannot be opened.
   static absl::StatusOr<std::unique_ptr<HidSource>> Open(const HidSourceOptions& options);
 
-  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, AgentFrame* frame) override;
+  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, TrackedFrame* frame) override;
   std::string Describe() const override;
   SourceCounters counters() const override;
 

@@ -24,12 +24,12 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "posecast/agent/is900_replay.h"
-#include "posecast/agent/recording.h"
 #include "posecast/agent/source.h"
-#include "posecast/agent/station_map.h"
+#include "posecast/core/recording.h"
+#include "posecast/core/station_map.h"
 #include "posecast/is900/device.h"
 #include "posecast/is900/frame_transform.h"
+#include "posecast/is900/recording_decoder.h"
 
 namespace posecast::agent {
 
@@ -51,7 +51,7 @@ class Is900Source : public FrameSource {
   static absl::StatusOr<std::unique_ptr<Is900Source>> Open(const Is900SourceOptions& options);
   ~Is900Source() override;  // sends `c` (stop continuous output)
 
-  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, AgentFrame* frame) override;
+  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, TrackedFrame* frame) override;
   std::string Describe() const override;
   SourceCounters counters() const override;
   bool supports_raw_tap() const override { return true; }

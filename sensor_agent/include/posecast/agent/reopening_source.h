@@ -48,7 +48,7 @@ class ReopeningSource : public FrameSource {
   ReopeningSource(std::unique_ptr<FrameSource> first, Opener reopen, ReopenOptions options);
   ~ReopeningSource() override;
 
-  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, AgentFrame* frame) override;
+  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, TrackedFrame* frame) override;
   std::string Describe() const override { return description_; }
   SourceCounters counters() const override;
   bool supports_raw_tap() const override { return raw_tap_; }

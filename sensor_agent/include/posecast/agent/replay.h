@@ -12,8 +12,8 @@
 #include <string_view>
 
 #include "absl/status/statusor.h"
-#include "posecast/agent/recording.h"
 #include "posecast/agent/source.h"
+#include "posecast/core/recording.h"
 
 namespace posecast::agent {
 
@@ -42,7 +42,7 @@ class ReplayFrameSource : public FrameSource {
   // Fails unless the recording holds frames.
   static absl::StatusOr<std::unique_ptr<ReplayFrameSource>> Create(Recording recording,
                                                                    bool realtime);
-  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, AgentFrame* frame) override;
+  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, TrackedFrame* frame) override;
   std::string Describe() const override;
   SourceCounters counters() const override { return {{"replayed_frames", next_}}; }
 

@@ -14,8 +14,8 @@
 
 #include "absl/status/status.h"
 #include "posecast/agent/boresight.h"
-#include "posecast/agent/recording.h"
 #include "posecast/agent/source.h"
+#include "posecast/core/recording.h"
 
 namespace posecast::agent {
 
@@ -46,7 +46,7 @@ class FrameSink {
  public:
   virtual ~FrameSink() = default;
   // Queues a frame for sending; never blocks.
-  virtual void Submit(const AgentFrame& frame) = 0;
+  virtual void Submit(const TrackedFrame& frame) = 0;
   // For sources that are not live (a replay as fast as possible): waits up to `timeout` while
   // the buffer is full (connected or not: the replay waits for the server instead of dropping),
   // so nothing is dropped for speed. True when there is room or the sink gave up.

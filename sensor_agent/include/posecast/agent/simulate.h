@@ -43,7 +43,7 @@ class SimulateSource : public FrameSource {
   static absl::StatusOr<std::unique_ptr<SimulateSource>> Create(Motion motion,
                                                                 const SimulateOptions& options);
 
-  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, AgentFrame* frame) override;
+  absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, TrackedFrame* frame) override;
   std::string Describe() const override;
   SourceCounters counters() const override;
 

@@ -11,7 +11,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "posecast/agent/frame.h"
+#include "posecast/core/tracked_frame.h"
 
 namespace posecast::agent {
 
@@ -37,7 +37,8 @@ class FrameSource {
   virtual ~FrameSource() = default;
   // Waits up to `timeout` for the next frame. Errors are fatal for the source (the device
   // vanished, a recording is corrupt); a source that can recover by itself does so internally.
-  virtual absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout, AgentFrame* frame) = 0;
+  virtual absl::StatusOr<ReadResult> Next(std::chrono::milliseconds timeout,
+                                          TrackedFrame* frame) = 0;
   // One line for logs, e.g. "simulate walk (procedural default) at 40 Hz".
   virtual std::string Describe() const = 0;
   virtual SourceCounters counters() const { return {}; }

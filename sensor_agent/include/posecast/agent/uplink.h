@@ -44,7 +44,7 @@ class Uplink : public FrameSink {
   static absl::StatusOr<std::unique_ptr<Uplink>> Start(const UplinkOptions& options);
   ~Uplink() override;  // Shutdown(0)
 
-  void Submit(const AgentFrame& frame) override;
+  void Submit(const TrackedFrame& frame) override;
   bool WaitForRoom(std::chrono::milliseconds timeout) override;
   UplinkCounters counters() const override;
   absl::Status fatal_error() const override;

@@ -37,7 +37,7 @@ struct CaptureOutcome {
 };
 
 struct FinishOutcome {
-  CalibrationResult result;
+  synth::CalibrationResult result;
   bool applied = false;
 };
 
@@ -55,7 +55,7 @@ class CalibrationSessions {
 
   struct Started {
     std::string session_id;
-    std::vector<CalibrationPose> poses;  // posed on the actor's current skeleton
+    std::vector<synth::CalibrationPose> poses;  // posed on the actor's current skeleton
   };
   // FAILED_PRECONDITION when the server has no skeleton model.
   absl::StatusOr<Started> Start(const std::shared_ptr<Actor>& actor);
@@ -93,7 +93,7 @@ class CalibrationSessions {
     std::string id;
     std::weak_ptr<Actor> actor;
     std::string actor_name;
-    std::map<std::pair<int, int>, PoseObservation> observations;  // by (round, pose index)
+    std::map<std::pair<int, int>, synth::PoseObservation> observations;  // by (round, pose index)
     int PosesCaptured() const;
     bool busy = false;  // a capture or finish is running
   };

@@ -34,8 +34,8 @@ class CalibrationStore {
   struct Entry {
     std::string actor;  // the file's stem
     std::string path;
-    std::string text;                     // the file as read
-    absl::StatusOr<CalibratedBody> body;  // the parsed file, or why it cannot be used
+    std::string text;                            // the file as read
+    absl::StatusOr<synth::CalibratedBody> body;  // the parsed file, or why it cannot be used
   };
   // Every DIR/calibrations/*.json, sorted by name; a file whose stem is not a valid actor name
   // comes back with an error. Other files (e.g. a temporary left by a crash) are ignored.

@@ -83,7 +83,7 @@ class Engine {
   const SensorLayout& layout() const { return *layout_; }
   int workers() const { return static_cast<int>(threads_.size()); }
   // The calibration prior, or null with the reason in skeleton_model_error().
-  const SkeletonModel* skeleton_model() const {
+  const synth::SkeletonModel* skeleton_model() const {
     return skeleton_model_ ? &*skeleton_model_ : nullptr;
   }
   const std::string& skeleton_model_error() const { return skeleton_model_error_; }
@@ -93,7 +93,8 @@ class Engine {
   // posecast_calibration_state_errors_total and logged when it fails; the body is set anyway).
   // While a take records the actor nothing changes: FAILED_PRECONDITION (Actor::ChangeBody), as
   // for ImportCalibration and ResetCalibration.
-  absl::StatusOr<absl::Status> ApplyCalibration(Actor& actor, const CalibrationResult& result);
+  absl::StatusOr<absl::Status> ApplyCalibration(Actor& actor,
+                                                const synth::CalibrationResult& result);
   // Makes a calibration file (posecast-db calibrate --json, or ExportCalibration's) the actor's
   // body, stamped with the actor and now, and keeps it in the state directory like
   // ApplyCalibration. INVALID_ARGUMENT naming the field for a file that cannot be read,
@@ -181,7 +182,7 @@ class Engine {
   FrameEncoder encoder_;
   std::optional<MotionDatabase> db_;
   std::optional<SensorLayout> layout_;
-  std::optional<SkeletonModel> skeleton_model_;
+  std::optional<synth::SkeletonModel> skeleton_model_;
   std::string skeleton_model_error_;
   std::optional<CalibrationStore> store_;
   std::shared_ptr<const synth::SynthesisModel> model_;

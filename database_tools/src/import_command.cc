@@ -1,0 +1,205 @@
+// posecast-db import: motion files and folders → a database file, written atomically.
+#include <algorithm>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <set>
+#include <string>
+#include <system_error>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "flags.h"
+#include "inputs.h"
+#include "posecast/core/file_io.h"
+#include "posecast/core/motion_database.h"
+#include "posecast/core/resample.h"
+#include "posecast/dbtools/commands.h"
+
+namespace posecast::dbtools {
+namespace fs = std::filesystem;
+namespace {
+
+const CommandSpec& ImportSpec() {
+  static const CommandSpec* const kSpec = new CommandSpec{
+      "import",
+      "Usage: posecast-db import --out DB [options] PATH...\n"
+      "\n"
+      "Imports motion files into a motion database. Each PATH is a file or a folder (searched\n"
+      "recursively, in sorted order): *.asf are skeletons, *.amc / *.amc.gz motions (an AMC uses\n"
+      "NN.asf from its own folder, NN being its name up to the first '_', else the only .asf\n"
+      "there), *.bvh / *.bvh.gz motions. Other files in folders are skipped. Every motion is\n"
+      "resampled to --fps. Nothing is written unless every file imports.\n"
+      "\n"
+      "Labels: --label applies to every sequence; otherwise --labels TSV; otherwise a\n"
+      "MANIFEST.tsv in the file's folder or any ancestor (columns path, behaviour, subject, by\n"
+      "header name; paths relative to the table). Unlabelled sequences get an empty label and\n"
+      "the subject CMU-NN (AMC, from its ASF) or the name of the BVH's folder.\n"
+      "\n"
+      "Options:\n"
+      "  --out DB              database file to write (required)\n"
+      "  --fps N               frame rate of the database (default 40)\n"
+      "  --label L             behaviour label for every imported sequence\n"
+      "  --labels TSV          table of path → behaviour (and subject)\n"
+      "  --append              add to the existing DB instead of replacing it\n"
+      "  --amc-fps N           frame rate of the AMC files (default 120, CMU)\n"
+      "  --bvh-length-to-m S   metres per BVH length unit (default 0.01: centimetres)\n"
+      "  --json                print the summary as JSON\n"
+      "  --help                show this help\n"
+      "\n"
+      "Example:\n"
+      "  posecast-db import --out cmu.pcdb --fps 40 ../shared/data/cmu\n",
+      {{"out"},
+       {"fps"},
+       {"label"},
+       {"labels"},
+       {"append", false},
+       {"amc-fps"},
+       {"bvh-length-to-m"},
+       {"json", false}},
+      1,
+      -1,
+      "PATH (a file or folder to import)"};
+  return *kSpec;
+}
+
+}  // namespace
+
+int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
+  const CommandSpec& spec = ImportSpec();
+  int exit_code = kExitOk;
+  std::optional<ParsedFlags> flags = ParseCommandLine(spec, args, {"out"}, out, err, &exit_code);
+  if (!flags) return exit_code;
+
+  const std::string out_path = *flags->Value("out");
+  if (out_path.empty()) return UsageError(spec, "flag '--out' needs a non-empty value", err);
+  double fps = 40.0;
+  if (auto v = flags->Value("fps")) {
+    std::optional<double> n = ParseNumber(*v);
+    if (!n || *n <= 0)
+      return UsageError(spec, "--fps expects a positive number, got '" + *v + "'", err);
+    fps = *n;
+  }
+  MotionLoadOptions load;
+  if (auto v = flags->Value("amc-fps")) {
+    std::optional<double> n = ParseNumber(*v);
+    if (!n || *n <= 0) {
+      return UsageError(spec, "--amc-fps expects a positive number, got '" + *v + "'", err);
+    }
+    load.amc_fps = *n;
+  }
+  if (auto v = flags->Value("bvh-length-to-m")) {
+    std::optional<double> n = ParseNumber(*v);
+    if (!n || *n <= 0) {
+      return UsageError(spec, "--bvh-length-to-m expects a positive number, got '" + *v + "'", err);
+    }
+    load.bvh_length_to_m = *n;
+  }
+  const std::optional<std::string> fixed_label = flags->Value("label");
+  std::optional<LabelTable> label_table;
+  if (auto v = flags->Value("labels")) {
+    absl::StatusOr<LabelTable> table = LabelTable::Read(*v);
+    if (!table.ok()) return Failure(spec, table.status(), err);
+    label_table = *std::move(table);
+  }
+
+  absl::StatusOr<ExpandedInputs> expanded = ExpandInputPaths(flags->positional);
+  if (!expanded.ok()) return Failure(spec, expanded.status(), err);
+  const std::vector<InputFile>& inputs = expanded->files;
+  const int skipped = expanded->skipped;
+
+  MotionDatabaseBuilder builder;
+  if (flags->Has("append")) {
+    absl::StatusOr<MotionDatabase> existing = MotionDatabase::Open(out_path);
+    if (!existing.ok()) {
+      return Failure(spec, absl::StrCat("--append: ", existing.status().message()), err);
+    }
+    if (absl::Status s = builder.AddAll(*existing); !s.ok()) {
+      return Failure(spec, absl::StrCat(out_path, ": ", s.message()), err);
+    }
+  }
+  const int sequences_before = builder.num_sequences();
+  const int64_t frames_before = builder.num_frames();
+
+  SkeletonCache skeletons;
+  ManifestLookup manifests;
+  int skeleton_files = 0;
+  int motion_files = 0;
+  for (const InputFile& input : inputs) {
+    if (input.kind == InputKind::kAsf) {
+      // Parsed now so that a broken skeleton is reported even when no AMC uses it.
+      absl::StatusOr<const Skeleton*> skeleton = skeletons.Get(input.path);
+      if (!skeleton.ok()) return Failure(spec, skeleton.status(), err);
+      ++skeleton_files;
+      continue;
+    }
+    std::string asf_path;
+    absl::StatusOr<Motion> motion = LoadMotionFile(input.path, &skeletons, load, &asf_path);
+    if (!motion.ok()) return Failure(spec, motion.status(), err);
+    absl::StatusOr<Motion> resampled = Resample(*motion, fps);
+    if (!resampled.ok()) {
+      return Failure(spec, absl::StrCat(input.path, ": ", resampled.status().message()), err);
+    }
+
+    std::string label, subject;
+    const LabelEntry* entry = nullptr;
+    if (label_table) {
+      entry = label_table->Find(NormalPath(input.path));
+    } else if (!fixed_label) {
+      absl::StatusOr<const LabelEntry*> found = manifests.Find(input.path);
+      if (!found.ok()) return Failure(spec, found.status(), err);
+      entry = *found;
+    }
+    if (entry != nullptr) {
+      label = entry->behaviour;
+      subject = entry->subject;
+    }
+    if (fixed_label) label = *fixed_label;
+    if (subject.empty()) {
+      subject = input.kind == InputKind::kAmc
+                    ? "CMU-" + StemOf(asf_path)
+                    : fs::path(NormalPath(input.path)).parent_path().filename().string();
+    }
+    if (absl::Status s = builder.Add(*resampled, label, subject, input.path); !s.ok()) {
+      return Failure(spec, absl::StrCat(input.path, ": ", s.message()), err);
+    }
+    ++motion_files;
+  }
+
+  const int added = builder.num_sequences() - sequences_before;
+  const int64_t frames_added = builder.num_frames() - frames_before;
+  if (builder.num_sequences() == 0) {
+    return Failure(spec, "no motion files (.amc or .bvh) found in the given paths; nothing written",
+                   err);
+  }
+  absl::StatusOr<std::string> bytes = builder.Serialize();
+  if (!bytes.ok()) return Failure(spec, bytes.status(), err);
+  if (absl::Status s = WriteFileBytes(out_path, *bytes); !s.ok()) {
+    return Failure(spec, s, err);
+  }
+
+  if (flags->Has("json")) {
+    nlohmann::ordered_json j;
+    j["out"] = out_path;
+    j["sequences_added"] = added;
+    j["frames_added"] = frames_added;
+    j["motion_files"] = motion_files;
+    j["skeleton_files"] = skeleton_files;
+    j["skipped"] = skipped;
+    j["sequences"] = builder.num_sequences();
+    j["frames"] = builder.num_frames();
+    j["fps"] = fps;
+    out << j.dump(2) << "\n";
+  } else {
+    out << absl::StrFormat(
+        "imported %d sequences (%d frames at %g fps) from %d motion files and %d skeleton "
+        "files; skipped %d other files\n"
+        "wrote %s: %d sequences, %d frames\n",
+        added, frames_added, fps, motion_files, skeleton_files, skipped, out_path,
+        builder.num_sequences(), builder.num_frames());
+  }
+  return kExitOk;
+}
+
+}  // namespace posecast::dbtools
