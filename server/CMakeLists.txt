@@ -7,6 +7,9 @@ pkg_check_modules(POSECAST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 include(${CMAKE_CURRENT_SOURCE_DIR}/tokens.cmake)
 add_library(posecast_service
   src/actor.cc
+  src/actor_handler.cc
+  src/authorizer.cc
+  src/calibration_handler.cc
   src/calibration_sessions.cc
   src/calibration_store.cc
   src/engine.cc
@@ -16,7 +19,11 @@ add_library(posecast_service
   src/pose_wire.cc
   src/server.cc
   src/service.cc
-  src/takes.cc)
+  src/stats_handler.cc
+  src/stream_handler.cc
+  src/take_handler.cc
+  src/takes.cc
+  src/wire_convert.cc)
 add_library(posecast::service ALIAS posecast_service)
 target_include_directories(posecast_service PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

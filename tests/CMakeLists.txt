@@ -92,6 +92,8 @@ if(TARGET posecast-server)
   posecast_add_test(server_unit_test
     SOURCES server/actor_queue_test.cc server/tokens_test.cc server/takes_test.cc
             server/server_test_util.cc
+            server/authorizer_test.cc server/wire_convert_test.cc server/service_test.cc
+            server/service_fixture.cc
     LIBS posecast::service nlohmann_json::nlohmann_json PkgConfig::POSECAST_TEST_HTTPLIB
     LABELS server)
   target_include_directories(server_unit_test PRIVATE ${PROJECT_SOURCE_DIR})

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "posecast/core/str_cat.h"
+#include "posecast/server/wire_convert.h"
 
 namespace posecast::server {
 
@@ -114,21 +115,25 @@ int Actor::DrainSubscribersWith(const absl::Status& status, bool close) {
   return subscriptions_;
 }
 
-void Actor::FillInfo(v1::ActorInfo* info) const {
-  info->set_name(name_);
-  info->set_publishers(publishers());
-  info->set_subscribers(num_subscribers());
-  info->set_frames_received(frames_received_.load(std::memory_order_relaxed));
-  info->set_frames_rejected(frames_rejected_.load(std::memory_order_relaxed));
-  info->set_frames_dropped(frames_dropped_.load(std::memory_order_relaxed));
-  info->set_frames_synthesized(frames_synthesized_.load(std::memory_order_relaxed));
-  info->set_last_sequence(last_sequence_seen_.load(std::memory_order_relaxed));
-  info->set_last_frame_ns(last_frame_ns_.load(std::memory_order_relaxed));
-  info->set_created_ns(created_ns_);
+ActorSnapshot Actor::Snapshot() const {
+  ActorSnapshot out;
+  out.name = name_;
+  out.publishers = publishers();
+  out.subscribers = num_subscribers();
+  out.frames_received = frames_received_.load(std::memory_order_relaxed);
+  out.frames_rejected = frames_rejected_.load(std::memory_order_relaxed);
+  out.frames_dropped = frames_dropped_.load(std::memory_order_relaxed);
+  out.frames_synthesized = frames_synthesized_.load(std::memory_order_relaxed);
+  out.last_sequence = last_sequence_seen_.load(std::memory_order_relaxed);
+  out.last_frame_ns = last_frame_ns_.load(std::memory_order_relaxed);
+  out.created_ns = created_ns_;
   std::lock_guard lock(body_mu_);
-  info->set_calibrated(body_ != nullptr);
-  info->set_recording_take(recording_take_);
+  out.calibrated = body_ != nullptr;
+  out.recording_take = recording_take_;
+  return out;
 }
+
+void Actor::FillInfo(v1::ActorInfo* info) const { ToProto(Snapshot(), nullptr, info); }
 
 std::shared_ptr<const ActorBody> Actor::BeginRecording(const std::string& take) {
   std::lock_guard lock(body_mu_);

@@ -7,50 +7,12 @@
 #include "posecast/core/procedural.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/frame_validation.h"
+#include "posecast/server/wire_convert.h"
 #include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_file.h"
-#include "proto_fill.h"
 #include "spdlog/spdlog.h"
 
 namespace posecast::server {
-namespace {
-
-RejectKind KindOf(v1::RejectReason reason) {
-  switch (reason) {
-    case v1::REJECT_REASON_NON_FINITE:
-      return RejectKind::kNonFinite;
-    case v1::REJECT_REASON_WRONG_SITE_COUNT:
-      return RejectKind::kWrongSiteCount;
-    case v1::REJECT_REASON_NON_UNIT_QUATERNION:
-      return RejectKind::kNonUnitQuaternion;
-    case v1::REJECT_REASON_STALE_SEQUENCE:
-      return RejectKind::kStaleSequence;
-    case v1::REJECT_REASON_DUPLICATE_SEQUENCE:
-      return RejectKind::kDuplicateSequence;
-    case v1::REJECT_REASON_UNKNOWN_ACTOR:
-      return RejectKind::kUnknownActor;
-    case v1::REJECT_REASON_INVALID_ACTOR_NAME:
-      return RejectKind::kInvalidActorName;
-    case v1::REJECT_REASON_TOO_MANY_ACTORS:
-      return RejectKind::kTooManyActors;
-    default:
-      return RejectKind::kNotReady;
-  }
-}
-
-// ASF bone length when known, else the distance to the first child joint or end site.
-double BoneLength(const Skeleton& skeleton, int j) {
-  const RawJoint& joint = skeleton.joint(j);
-  if (joint.asf.has_value()) return joint.asf->length_m;
-  std::span<const int> children = skeleton.children(j);
-  if (!children.empty()) return skeleton.joint(children.front()).offset_m.norm();
-  for (int e = 0; e < skeleton.num_end_sites(); ++e) {
-    if (skeleton.end_site(e).parent == j) return skeleton.end_site(e).offset_m.norm();
-  }
-  return 0.0;
-}
-
-}  // namespace
 
 int64_t NowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -400,7 +362,7 @@ Engine::IngestResult Engine::Ingest(const v1::SensorFrame& frame, uint64_t strea
   auto reject = [&](v1::RejectReason reason, std::string message) {
     result.reason = reason;
     result.message = std::move(message);
-    metrics_->reject(KindOf(reason)).Add();
+    metrics_->reject(FromProto(reason)).Add();
     if (result.actor) result.actor->CountReject();
     return result;
   };
@@ -414,7 +376,7 @@ Engine::IngestResult Engine::Ingest(const v1::SensorFrame& frame, uint64_t strea
   pending.capture_ns = frame.t_capture_ns() > 0 ? frame.t_capture_ns() : received_ns;
   std::string message;
   v1::RejectReason reason =
-      ValidateSensorFrame(frame, pending.capture_ns, &pending.frame, &message);
+      FromProto(frame, pending.capture_ns, &pending.frame, &message);
   // Looked up before the reject too, so that an existing actor's malformed frames count in its
   // ActorInfo.frames_rejected and posecast_actor_frames_rejected_total.
   result.actor = FindActor(frame.actor());
@@ -440,7 +402,7 @@ Engine::IngestResult Engine::Ingest(const v1::SensorFrame& frame, uint64_t strea
   if (outcome.reason != v1::REJECT_REASON_UNSPECIFIED) {
     result.reason = outcome.reason;
     result.message = std::move(outcome.message);
-    metrics_->reject(KindOf(outcome.reason)).Add();
+    metrics_->reject(FromProto(outcome.reason)).Add();
     return result;
   }
   metrics_->frames_in.Add();
@@ -523,7 +485,7 @@ bool Engine::Process(Actor& actor) {
   pf.set_actor(actor.name());
   pf.set_sequence(frame.sequence);
   pf.mutable_dof_values()->Add(ws.pose.begin(), ws.pose.end());
-  SetTransform(ws.global.joints[0], pf.mutable_root());
+  ToProto(ws.global.joints[0], pf.mutable_root());
   v1::PoseStatus* status = pf.mutable_status();
   int missing = 0;
   for (int s = 0; s < kNumSensorSites; ++s) {
@@ -554,7 +516,7 @@ bool Engine::Process(Actor& actor) {
   if (actor.any_wants_globals()) {
     solved->has_globals = true;
     for (const RigidTransform& t : ws.global.joints) {
-      SetTransform(t, solved->globals.add_global_transforms());
+      ToProto(t, solved->globals.add_global_transforms());
     }
   }
   solved->capture_ns = frame.capture_ns;
@@ -592,54 +554,6 @@ void Engine::Stop() {
   idle_cv_.notify_all();
   for (std::thread& t : threads_) t.join();
   threads_.clear();
-}
-
-void Engine::FillSkeleton(const Actor* actor, v1::SkeletonInfo* out) const {
-  const std::shared_ptr<const ActorBody> body = actor != nullptr ? actor->body() : nullptr;
-  const Skeleton& skeleton = body ? body->skeleton : db_->skeleton();
-  const SensorLayout& layout = body ? body->layout : *layout_;
-  out->set_name(skeleton.name());
-  if (actor != nullptr) out->set_actor(actor->name());
-  for (int j = 0; j < skeleton.num_joints(); ++j) {
-    const RawJoint& raw = skeleton.joint(j);
-    v1::Joint* joint = out->add_joints();
-    joint->set_name(raw.name);
-    joint->set_parent(raw.parent);
-    SetVec3(raw.offset_m, joint->mutable_offset_m());
-    SetQuat(raw.pre_rotation, joint->mutable_pre_rotation());
-    joint->set_rotation_order(
-        static_cast<v1::EulerOrder>(static_cast<int>(raw.rotation_order) + 1));
-    joint->set_first_dof(skeleton.first_dof(j));
-    joint->set_dof_count(skeleton.dof_count(j));
-    joint->set_bone_length_m(BoneLength(skeleton, j));
-  }
-  std::span<const Dof> dofs = skeleton.dofs();
-  for (size_t d = 0; d < dofs.size(); ++d) {
-    v1::Dof* dof = out->add_dofs();
-    dof->set_name(skeleton.dof_names()[d]);
-    dof->set_type(static_cast<v1::DofType>(static_cast<int>(dofs[d].type) + 1));
-    dof->set_joint(dofs[d].joint);
-    dof->set_limit_min(dofs[d].limit_min);
-    dof->set_limit_max(dofs[d].limit_max);
-  }
-  for (int e = 0; e < skeleton.num_end_sites(); ++e) {
-    const RawEndSite& site = skeleton.end_site(e);
-    v1::EndSite* end_site = out->add_end_sites();
-    end_site->set_name(site.name);
-    end_site->set_parent(site.parent);
-    SetVec3(site.offset_m, end_site->mutable_offset_m());
-  }
-  std::vector<double> rest = skeleton.RestPose();
-  out->mutable_rest_pose()->Add(rest.begin(), rest.end());
-  for (int s = 0; s < kNumSensorSites; ++s) {
-    SensorSite site = static_cast<SensorSite>(s);
-    v1::SiteAttachment* a = out->mutable_sensor_layout()->add_sites();
-    a->set_site(static_cast<v1::SensorSite>(s + 1));
-    a->set_joint(layout.site(site).joint_name);
-    a->set_joint_index(layout.joint(site));
-    SetTransform(layout.site(site).offset, a->mutable_offset());
-  }
-  SetCalibrationState(body.get(), out->mutable_calibration());
 }
 
 }  // namespace posecast::server

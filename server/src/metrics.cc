@@ -144,6 +144,15 @@ uint64_t ServiceMetrics::frame_rejects() const {
   return total;
 }
 
+StatsSnapshot ServiceMetrics::Snapshot(int64_t time_ns) const {
+  StatsSnapshot s;
+  s.time_ns = time_ns;
+  s.frames_in = frames_in.value();
+  s.frames_out = frames_out.value();
+  for (int i = 0; i < static_cast<int>(Stage::kCount); ++i) s.stages[i] = stages[i].Take();
+  return s;
+}
+
 std::string ServiceMetrics::RenderPrometheus() const {
   std::string out;
   out.reserve(8192);

@@ -108,7 +108,7 @@ namespace {
 
 // Makes `text`, the tokens file as just read, the tokens in force. A file that could not be read
 // or does not load changes nothing (the previous tokens stay in force); streams of removed
-// tokens end at their next frame (PoseCastService::Recheck).
+// tokens end at their next frame (Authorizer::Recheck).
 void ReloadTokens(const std::string& path, const absl::StatusOr<std::string>& text,
                   TokenStore* tokens, ServiceMetrics* metrics) {
   if (tokens == nullptr) {
@@ -243,16 +243,16 @@ int RunServer(const ServerOptions& options) {
     http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
       std::string text = metrics.RenderPrometheus();
       std::vector<std::shared_ptr<Actor>> actors = engine.Actors();
-      std::vector<v1::ActorInfo> infos(actors.size());
+      std::vector<ActorSnapshot> figures(actors.size());
       std::vector<ActorMetricsSample> samples(actors.size());
       for (size_t i = 0; i < actors.size(); ++i) {
-        actors[i]->FillInfo(&infos[i]);
-        samples[i] = {.name = infos[i].name(),
-                      .frames_in = infos[i].frames_received(),
-                      .frames_rejected = infos[i].frames_rejected(),
-                      .frames_solved = infos[i].frames_synthesized(),
-                      .publishers = infos[i].publishers(),
-                      .subscribers = infos[i].subscribers()};
+        figures[i] = actors[i]->Snapshot();
+        samples[i] = {.name = figures[i].name,
+                      .frames_in = figures[i].frames_received,
+                      .frames_rejected = figures[i].frames_rejected,
+                      .frames_solved = figures[i].frames_synthesized,
+                      .publishers = figures[i].publishers,
+                      .subscribers = figures[i].subscribers};
       }
       AppendActorMetrics(samples, &text);
       res.set_content(text, "text/plain; version=0.0.4; charset=utf-8");

@@ -101,6 +101,22 @@ class FrameTap final : public SensorTap {
   std::vector<Sample> samples_;
 };
 
+// An actor's figures at one instant (ActorInfo on the wire, the per-actor metrics).
+struct ActorSnapshot {
+  std::string name;
+  int publishers = 0;   // open Publish streams that sent a frame for it
+  int subscribers = 0;  // open Subscribe streams
+  uint64_t frames_received = 0;  // accepted frames
+  uint64_t frames_rejected = 0;
+  uint64_t frames_dropped = 0;  // superseded in the input queue before synthesis
+  uint64_t frames_synthesized = 0;
+  uint64_t last_sequence = 0;
+  int64_t last_frame_ns = 0;  // receive time of the last accepted frame (0: none yet)
+  int64_t created_ns = 0;
+  bool calibrated = false;
+  std::string recording_take;  // "" when none
+};
+
 class Actor {
  public:
   static constexpr int kMaxInputQueueFrames = 64;
@@ -148,6 +164,8 @@ class Actor {
   void CountSolved() { frames_synthesized_.fetch_add(1, std::memory_order_relaxed); }
   uint64_t frames_dropped() const { return frames_dropped_.load(std::memory_order_relaxed); }
 
+  ActorSnapshot Snapshot() const;
+  // ToProto(Snapshot(), nullptr, info) (posecast/server/wire_convert.h).
   void FillInfo(v1::ActorInfo* info) const;
 
   // The take being recorded of this actor (ActorInfo.recording_take). A take holds one

@@ -159,9 +159,6 @@ class Engine {
   // Joins the workers (pending frames are abandoned).
   void Stop();
 
-  // Fills a SkeletonInfo for the reference skeleton (actor == nullptr) or an actor.
-  void FillSkeleton(const Actor* actor, v1::SkeletonInfo* out) const;
-
  private:
   void WorkerLoop();
   // Load(): the actors' calibrated bodies from the state directory.

@@ -82,6 +82,14 @@ std::string_view RejectKindName(RejectKind kind);  // "non_finite", ...
 enum class Stage : int { kIngest = 0, kQueueWait, kSolve, kFanout, kEndToEnd, kCount };
 std::string_view StageName(Stage stage);  // "ingest", "queue_wait", "solve", "fanout", "end_to_end"
 
+// Counter and histogram values at one instant, for the interval figures of WatchStats.
+struct StatsSnapshot {
+  int64_t time_ns = 0;
+  uint64_t frames_in = 0;
+  uint64_t frames_out = 0;
+  std::array<Histogram::Snapshot, static_cast<int>(Stage::kCount)> stages;
+};
+
 struct ServiceMetrics {
   Counter frames_in;                   // accepted sensor frames
   Counter frames_solved;               // poses synthesised
@@ -112,6 +120,8 @@ struct ServiceMetrics {
   Counter& reject(RejectKind k) { return rejects[static_cast<int>(k)]; }
   Histogram& stage(Stage s) { return stages[static_cast<int>(s)]; }
   uint64_t frame_rejects() const;  // sum of the per-frame reasons (not the call statuses)
+  // frames in/out and every stage histogram now, stamped `time_ns`.
+  StatsSnapshot Snapshot(int64_t time_ns) const;
 
   std::string RenderPrometheus() const;
 };
