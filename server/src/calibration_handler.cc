@@ -51,8 +51,7 @@ grpc::ServerUnaryReactor* CalibrationHandler::Start(grpc::CallbackServerContext*
                                                     const v1::StartCalibrationRequest& request,
                                                     v1::StartCalibrationResponse* response) {
   std::shared_ptr<Actor> actor;
-  if (grpc::Status found = FindActor(request.actor(), /*needs_model=*/true, &actor);
-      !found.ok()) {
+  if (grpc::Status found = FindActor(request.actor(), /*needs_model=*/true, &actor); !found.ok()) {
     return Finished(context, found);
   }
   absl::StatusOr<CalibrationSessions::Started> started = calibrations_->Start(actor);
@@ -129,8 +128,7 @@ grpc::ServerUnaryReactor* CalibrationHandler::Export(grpc::CallbackServerContext
                                                      const v1::ExportCalibrationRequest& request,
                                                      v1::ExportCalibrationResponse* response) {
   std::shared_ptr<Actor> actor;
-  if (grpc::Status found = FindActor(request.actor(), /*needs_model=*/false, &actor);
-      !found.ok()) {
+  if (grpc::Status found = FindActor(request.actor(), /*needs_model=*/false, &actor); !found.ok()) {
     return Finished(context, found);
   }
   std::shared_ptr<const ActorBody> body = actor->body();

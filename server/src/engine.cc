@@ -375,8 +375,7 @@ Engine::IngestResult Engine::Ingest(const v1::SensorFrame& frame, uint64_t strea
   pending.received_ns = received_ns;
   pending.capture_ns = frame.t_capture_ns() > 0 ? frame.t_capture_ns() : received_ns;
   std::string message;
-  v1::RejectReason reason =
-      FromProto(frame, pending.capture_ns, &pending.frame, &message);
+  v1::RejectReason reason = FromProto(frame, pending.capture_ns, &pending.frame, &message);
   // Looked up before the reject too, so that an existing actor's malformed frames count in its
   // ActorInfo.frames_rejected and posecast_actor_frames_rejected_total.
   result.actor = FindActor(frame.actor());

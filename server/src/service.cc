@@ -59,9 +59,8 @@ grpc::Status PoseCastService::Admit(Rpc rpc, const Caller& caller,
   const AccessRule& rule = AccessRuleFor(rpc);
   const bool scoped = rule.actor == ScopeActor::kRequest ||
                       (rule.actor == ScopeActor::kRequestIfSet && !request_actor.empty());
-  return authorizer_.Authorize(rpc, caller,
-                               scoped ? std::optional<std::string_view>(request_actor)
-                                      : std::nullopt);
+  return authorizer_.Authorize(
+      rpc, caller, scoped ? std::optional<std::string_view>(request_actor) : std::nullopt);
 }
 
 template <typename Lookup>
@@ -118,8 +117,7 @@ grpc::ServerUnaryReactor* PoseCastService::GetActor(grpc::CallbackServerContext*
 grpc::ServerUnaryReactor* PoseCastService::CreateActor(grpc::CallbackServerContext* context,
                                                        const v1::CreateActorRequest* request,
                                                        v1::ActorInfo* response) {
-  if (grpc::Status s = Admit(Rpc::kCreateActor, Authenticate(context), request->actor());
-      !s.ok()) {
+  if (grpc::Status s = Admit(Rpc::kCreateActor, Authenticate(context), request->actor()); !s.ok()) {
     return Finished(context, s);
   }
   return actors_->Create(context, *request, response);
@@ -128,8 +126,7 @@ grpc::ServerUnaryReactor* PoseCastService::CreateActor(grpc::CallbackServerConte
 grpc::ServerUnaryReactor* PoseCastService::DeleteActor(grpc::CallbackServerContext* context,
                                                        const v1::DeleteActorRequest* request,
                                                        v1::DeleteActorResponse* response) {
-  if (grpc::Status s = Admit(Rpc::kDeleteActor, Authenticate(context), request->actor());
-      !s.ok()) {
+  if (grpc::Status s = Admit(Rpc::kDeleteActor, Authenticate(context), request->actor()); !s.ok()) {
     return Finished(context, s);
   }
   return actors_->Delete(context, *request, response);
@@ -141,8 +138,7 @@ grpc::ServerUnaryReactor* PoseCastService::DeleteActor(grpc::CallbackServerConte
 grpc::ServerUnaryReactor* PoseCastService::GetSkeleton(grpc::CallbackServerContext* context,
                                                        const v1::GetSkeletonRequest* request,
                                                        v1::SkeletonInfo* response) {
-  if (grpc::Status s = Admit(Rpc::kGetSkeleton, Authenticate(context), request->actor());
-      !s.ok()) {
+  if (grpc::Status s = Admit(Rpc::kGetSkeleton, Authenticate(context), request->actor()); !s.ok()) {
     return Finished(context, s);
   }
   return calibration_->GetSkeleton(context, *request, response);

@@ -17,8 +17,8 @@ constexpr std::chrono::milliseconds kTickerPeriod{20};
 // and no write is in flight.
 class StatsReactor : public grpc::ServerWriteReactor<v1::ServerStats> {
  public:
-  StatsReactor(StatsHandler* service, StreamAccess access,
-               std::chrono::milliseconds interval, bool include_actors)
+  StatsReactor(StatsHandler* service, StreamAccess access, std::chrono::milliseconds interval,
+               bool include_actors)
       : service_(service),
         access_(std::move(access)),
         interval_(interval),
@@ -91,7 +91,6 @@ class StatsReactor : public grpc::ServerWriteReactor<v1::ServerStats> {
   bool finishing_ = false;
 };
 
-
 // ---------------------------------------------------------------------------------------------
 
 StatsHandler::StatsHandler(Engine* engine, ServiceMetrics* metrics, int64_t start_ns)
@@ -148,8 +147,11 @@ StatsSnapshot StatsHandler::TakeSnapshot() const { return metrics_->Snapshot(Now
 
 void StatsHandler::Fill(const StatsSnapshot& previous, const StatsSnapshot& now,
                         bool include_actors, v1::ServerStats* out) const {
-  StatsInterval interval{
-      .previous = previous, .now = now, .start_ns = start_ns_, .serving = engine_->ready()};
+  StatsInterval interval;
+  interval.previous = previous;
+  interval.now = now;
+  interval.start_ns = start_ns_;
+  interval.serving = engine_->ready();
   if (include_actors) {
     for (const std::shared_ptr<Actor>& actor : engine_->Actors()) {
       interval.actors.push_back(actor->Snapshot());

@@ -25,7 +25,9 @@ constexpr size_t kMaxPendingAcks = 64;  // reading pauses beyond this (back-pres
 class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::PublishAck> {
  public:
   PublishReactor(StreamHandler* service, StreamAccess access)
-      : service_(service), access_(std::move(access)), stream_id_(service->engine()->NewStreamId()) {
+      : service_(service),
+        access_(std::move(access)),
+        stream_id_(service->engine()->NewStreamId()) {
     service_->metrics()->publishers.Add(1);
     StartRead(&in_);
   }
@@ -161,7 +163,6 @@ class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::Publi
   grpc::Status pending_status_;
 };
 
-
 // ---------------------------------------------------------------------------------------------
 // Subscribe: the actor's worker offers each pose; the queue keeps the newest `capacity` frames,
 // counting the ones it discards; one write in flight, the next from OnWriteDone. Subscribe is a
@@ -195,8 +196,8 @@ std::shared_ptr<const void> EncodePose(const SolvedFrame& frame) {
 
 class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, public PoseSink {
  public:
-  SubscribeReactor(StreamHandler* service, StreamAccess access,
-                   std::shared_ptr<Actor> actor, bool globals, size_t capacity)
+  SubscribeReactor(StreamHandler* service, StreamAccess access, std::shared_ptr<Actor> actor,
+                   bool globals, size_t capacity)
       : service_(service),
         access_(std::move(access)),
         actor_(std::move(actor)),
@@ -336,11 +337,9 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
   uint64_t delivered_total_ = 0;
 };
 
-
 // ---------------------------------------------------------------------------------------------
 
-StreamHandler::StreamHandler(const ServiceOptions& options, Engine* engine,
-                             ServiceMetrics* metrics)
+StreamHandler::StreamHandler(const ServiceOptions& options, Engine* engine, ServiceMetrics* metrics)
     : options_(options), engine_(engine), metrics_(metrics) {
   engine_->SetFrameEncoder(EncodePose);
 }

@@ -88,7 +88,6 @@ class TakeDownloadReactor : public grpc::ServerWriteReactor<v1::TakeChunk> {
   v1::TakeChunk chunk_;
 };
 
-
 }  // namespace
 
 grpc::Status TakeHandler::Available() const {

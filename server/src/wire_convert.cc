@@ -82,8 +82,8 @@ v1::RejectReason FromProto(const v1::SensorFrame& in, int64_t capture_ns, Sensor
   return v1::REJECT_REASON_UNSPECIFIED;
 }
 
-void ToProto(const Engine::IngestResult& result, const v1::SensorFrame& frame,
-             int64_t received_ns, v1::PublishAck* out) {
+void ToProto(const Engine::IngestResult& result, const v1::SensorFrame& frame, int64_t received_ns,
+             v1::PublishAck* out) {
   out->set_actor(frame.actor());
   out->set_sequence(frame.sequence());
   out->set_accepted(result.reason == v1::REJECT_REASON_UNSPECIFIED);

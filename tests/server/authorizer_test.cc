@@ -36,8 +36,17 @@ TokenStore MakeStore(const std::string& text) {
 }
 
 // The callers of the matrix, in column order.
-enum Who { kNoToken, kMalformed, kUnknown, kAdminCaller, kViewerCaller, kPubAlice, kPubBob, kPubAny };
-constexpr Who kEveryCaller[] = {kNoToken,     kMalformed, kUnknown, kAdminCaller,
+enum Who {
+  kNoToken,
+  kMalformed,
+  kUnknown,
+  kAdminCaller,
+  kViewerCaller,
+  kPubAlice,
+  kPubBob,
+  kPubAny
+};
+constexpr Who kEveryCaller[] = {kNoToken,      kMalformed, kUnknown, kAdminCaller,
                                 kViewerCaller, kPubAlice,  kPubBob,  kPubAny};
 
 std::optional<std::string_view> Header(Who who) {
@@ -158,7 +167,7 @@ TEST_F(AuthorizerTest, EveryRpcForEveryCallerInAndOutOfTheActorsScope) {
         case kUnknown:
           EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAUTHENTICATED);
           EXPECT_EQ(status.error_message(),
-                    who == kNoToken    ? "missing 'authorization: Bearer <token>' metadata"
+                    who == kNoToken     ? "missing 'authorization: Bearer <token>' metadata"
                     : who == kMalformed ? "expected 'authorization: Bearer <token>'"
                                         : "unknown token");
           EXPECT_EQ(Count(RejectKind::kUnauthenticated), unauthenticated + 1);
@@ -269,9 +278,10 @@ TEST_F(AuthorizerTest, AStreamIsCheckedAgainOnlyAfterAReload) {
 
   // The reload: alice's token now publishes bob only, the viewer's became a publisher, the
   // admin's is gone.
-  store_.Replace(*TokenTable::Parse("publish alice-token-0123456789 bob\n"
-                                    "publish viewer-token-0123456789 alice\n",
-                                    "tokens.txt"));
+  store_.Replace(
+      *TokenTable::Parse("publish alice-token-0123456789 bob\n"
+                         "publish viewer-token-0123456789 alice\n",
+                         "tokens.txt"));
   const uint64_t unauthenticated = Count(RejectKind::kUnauthenticated);
   const uint64_t denied = Count(RejectKind::kPermissionDenied);
   grpc::Status moved = publish.Check("alice");
@@ -287,8 +297,7 @@ TEST_F(AuthorizerTest, AStreamIsCheckedAgainOnlyAfterAReload) {
   EXPECT_EQ(Count(RejectKind::kUnauthenticated), unauthenticated + 1);
   EXPECT_EQ(Count(RejectKind::kPermissionDenied), denied + 2);
   // New calls see the new tokens too.
-  EXPECT_EQ(authorizer_.Authenticate(Header(kAdminCaller)).status.error_message(),
-            "unknown token");
+  EXPECT_EQ(authorizer_.Authenticate(Header(kAdminCaller)).status.error_message(), "unknown token");
 }
 
 TEST_F(AuthorizerTest, ACallerKeepsTheGrantItAuthenticatedWithThroughAReload) {

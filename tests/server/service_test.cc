@@ -38,8 +38,7 @@ InProcessServerOptions WithTokens(bool takes = true) {
 
 // One unary call with a deadline; the status, the response in *out.
 template <typename Request, typename Response, typename Method>
-grpc::Status Call(v1::PoseCast::Stub* stub, Method method, const Request& request,
-                  Response* out) {
+grpc::Status Call(v1::PoseCast::Stub* stub, Method method, const Request& request, Response* out) {
   grpc::ClientContext context;
   SetDeadline(&context);
   return (stub->*method)(&context, request, out);
@@ -74,8 +73,8 @@ grpc::Status GetSkeleton(v1::PoseCast::Stub* stub, const std::string& actor,
   return Call(stub, &v1::PoseCast::Stub::GetSkeleton, request, out ? out : &info);
 }
 
-grpc::Status StartTake(v1::PoseCast::Stub* stub, const std::string& actor,
-                       const std::string& name, v1::TakeInfo* out = nullptr) {
+grpc::Status StartTake(v1::PoseCast::Stub* stub, const std::string& actor, const std::string& name,
+                       v1::TakeInfo* out = nullptr) {
   v1::StartTakeRequest request;
   request.set_actor(actor);
   request.set_name(name);
@@ -114,8 +113,7 @@ grpc::Status Download(v1::PoseCast::Stub* stub, const std::string& take, const s
   request.set_file(file);
   grpc::ClientContext context;
   SetDeadline(&context);
-  std::unique_ptr<grpc::ClientReader<v1::TakeChunk>> reader =
-      stub->DownloadTake(&context, request);
+  std::unique_ptr<grpc::ClientReader<v1::TakeChunk>> reader = stub->DownloadTake(&context, request);
   v1::TakeChunk chunk;
   while (reader->Read(&chunk)) {
     EXPECT_EQ(chunk.offset(), bytes->size());
@@ -165,7 +163,9 @@ TEST(ServiceAuthenticationTest, NoMalformedOrUnknownTokensAreRefusedAndCounted) 
 }
 
 TEST(ServiceAuthenticationTest, WithoutTokensEveryCallerMayCallEveryResource) {
-  InProcessServer server(InProcessServerOptions{.takes = true});
+  InProcessServerOptions options;
+  options.takes = true;
+  InProcessServer server(options);
   ASSERT_TRUE(server.ok());
   auto stub = server.Stub();
   EXPECT_TRUE(CreateActor(stub.get(), "alice").ok());
@@ -201,8 +201,7 @@ TEST(ServiceActorsTest, CreateListGetDeleteAndTheirRefusals) {
   grpc::Status again = CreateActor(admin.get(), "alice");
   EXPECT_EQ(again.error_code(), grpc::StatusCode::ALREADY_EXISTS);
   EXPECT_EQ(again.error_message(), "actor 'alice' already exists");
-  EXPECT_EQ(CreateActor(admin.get(), "no spaces").error_code(),
-            grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(CreateActor(admin.get(), "no spaces").error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   ASSERT_TRUE(CreateActor(admin.get(), "bob").ok());
 
   v1::ListActorsResponse listed;
@@ -384,9 +383,9 @@ TEST(ServiceCalibrationTest, SkeletonsAndCalibrationRefusals) {
   v1::CancelCalibrationRequest cancel;
   cancel.set_session_id("no-such-session");
   v1::CancelCalibrationResponse cancelled;
-  EXPECT_EQ(Call(admin.get(), &v1::PoseCast::Stub::CancelCalibration, cancel, &cancelled)
-                .error_code(),
-            grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(
+      Call(admin.get(), &v1::PoseCast::Stub::CancelCalibration, cancel, &cancelled).error_code(),
+      grpc::StatusCode::NOT_FOUND);
 
   v1::ResetCalibrationRequest reset;
   reset.set_actor("alice");
@@ -397,9 +396,9 @@ TEST(ServiceCalibrationTest, SkeletonsAndCalibrationRefusals) {
   import.set_actor("alice");
   import.set_calibration_json("not json");
   v1::ImportCalibrationResponse imported;
-  EXPECT_EQ(Call(alice.get(), &v1::PoseCast::Stub::ImportCalibration, import, &imported)
-                .error_code(),
-            grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(
+      Call(alice.get(), &v1::PoseCast::Stub::ImportCalibration, import, &imported).error_code(),
+      grpc::StatusCode::INVALID_ARGUMENT);
   ExpectDenied(Call(bob.get(), &v1::PoseCast::Stub::ImportCalibration, import, &imported),
                "this token may not calibrate actor 'alice'");
   v1::ExportCalibrationRequest export_request;

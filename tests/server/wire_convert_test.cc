@@ -39,7 +39,8 @@ struct Coverage {
       fields.insert(f);
       if (f->cpp_type() != pb::FieldDescriptor::CPPTYPE_MESSAGE) continue;
       if (f->is_repeated()) {
-        for (int i = 0; i < r->FieldSize(message, f); ++i) Walk(r->GetRepeatedMessage(message, f, i));
+        for (int i = 0; i < r->FieldSize(message, f); ++i)
+          Walk(r->GetRepeatedMessage(message, f, i));
       } else {
         Walk(r->GetMessage(message, f));
       }
@@ -73,14 +74,16 @@ const Skeleton& DefaultSkeleton() {
 }
 
 const SensorLayout& DefaultLayout() {
-  static const SensorLayout* layout = new SensorLayout(*SensorLayout::DefaultFor(DefaultSkeleton()));
+  static const SensorLayout* layout =
+      new SensorLayout(*SensorLayout::DefaultFor(DefaultSkeleton()));
   return *layout;
 }
 
 // A calibrated body: the default skeleton and layout, every figure set.
 std::shared_ptr<const ActorBody> Body() {
-  auto body = std::make_shared<ActorBody>(
-      ActorBody{.skeleton = DefaultSkeleton(), .layout = DefaultLayout()});
+  auto body = std::make_shared<ActorBody>();
+  body->skeleton = DefaultSkeleton();
+  body->layout = DefaultLayout();
   body->calibrated_ns = 1'700'000'000'000'000'000;
   body->rms_position_error_m = 0.012;
   body->rms_orientation_error_rad = 0.034;
@@ -192,8 +195,7 @@ TEST(WireConvertTest, ASensorFrameIsConvertedOrRefusedNamingWhatIsWrong) {
   }
   SensorFrame out;
   std::string message;
-  ASSERT_EQ(FromProto(in, 2'500'000'000, &out, &message), v1::REJECT_REASON_UNSPECIFIED)
-      << message;
+  ASSERT_EQ(FromProto(in, 2'500'000'000, &out, &message), v1::REJECT_REASON_UNSPECIFIED) << message;
   EXPECT_DOUBLE_EQ(out.time_s, 2.5);
   EXPECT_DOUBLE_EQ(out.sites[3].position_m.x(), 0.3);
   EXPECT_TRUE(out.sites[3].position_valid);
@@ -247,7 +249,9 @@ TEST(WireConvertTest, APublishAckCarriesTheFramesIdentityAndTheOutcome) {
   EXPECT_EQ(rejected.actor_frames_dropped(), 1u);
   EXPECT_THAT(MissingFields(rejected, {"PublishAck.accepted"}), ::testing::IsEmpty());
   v1::PublishAck accepted;
-  ToProto(Engine::IngestResult{.actor = actor}, frame, 777, &accepted);
+  Engine::IngestResult ok;
+  ok.actor = actor;
+  ToProto(ok, frame, 777, &accepted);
   EXPECT_TRUE(accepted.accepted());
   EXPECT_EQ(accepted.reason(), v1::REJECT_REASON_UNSPECIFIED);
 }
@@ -319,8 +323,8 @@ TEST(WireConvertTest, CalibrationResponses) {
 
   v1::CalibrationResult result;
   ToProto(Finished(), &result);
-  EXPECT_DOUBLE_EQ(result.rms_position_error_m(), 0.004);                 // mm → m
-  EXPECT_DOUBLE_EQ(result.rms_orientation_error_rad(), DegToRad(2.0));    // deg → rad
+  EXPECT_DOUBLE_EQ(result.rms_position_error_m(), 0.004);               // mm → m
+  EXPECT_DOUBLE_EQ(result.rms_orientation_error_rad(), DegToRad(2.0));  // deg → rad
   EXPECT_DOUBLE_EQ(result.pose_residuals(1).position_residual_m(2), 0.003);
   EXPECT_EQ(result.pose_residuals(1).round(), 1u);
   EXPECT_EQ(result.sensor_layout().sites_size(), kNumSensorSites);
@@ -372,7 +376,10 @@ TEST(WireConvertTest, AStatsFigureFromTwoSnapshots) {
   metrics.frames_dropped.Add(4);
   metrics.frames_missed.Add(5);
   for (int k = 0; k <= static_cast<int>(RejectKind::kNotReady); ++k) metrics.rejects[k].Add(k + 1);
-  StatsInterval interval{.start_ns = 1'000'000'000, .serving = true, .actors = {Snapshot()}};
+  StatsInterval interval;
+  interval.start_ns = 1'000'000'000;
+  interval.serving = true;
+  interval.actors = {Snapshot()};
   interval.previous = metrics.Snapshot(2'000'000'000);
   metrics.frames_in.Add(40);
   metrics.frames_out.Add(80);
@@ -396,11 +403,18 @@ TEST(WireConvertTest, AStatsFigureFromTwoSnapshots) {
 
 // Every response message of the service is made by a converter above, or is one of these.
 TEST(WireConvertTest, EveryResponseOfTheServiceHasItsConverter) {
-  const std::set<std::string> by_converter = {
-      "PublishAck",           "ActorInfo",                "DeleteActorResponse",
-      "SkeletonInfo",         "StartCalibrationResponse", "CapturePoseResponse",
-      "CalibrationResult",    "ResetCalibrationResponse", "ImportCalibrationResponse",
-      "ExportCalibrationResponse", "TakeInfo",            "ServerStats"};
+  const std::set<std::string> by_converter = {"PublishAck",
+                                              "ActorInfo",
+                                              "DeleteActorResponse",
+                                              "SkeletonInfo",
+                                              "StartCalibrationResponse",
+                                              "CapturePoseResponse",
+                                              "CalibrationResult",
+                                              "ResetCalibrationResponse",
+                                              "ImportCalibrationResponse",
+                                              "ExportCalibrationResponse",
+                                              "TakeInfo",
+                                              "ServerStats"};
   const std::map<std::string, std::string> otherwise = {
       {"PoseFrame", "the engine's SolvedFrame and pose_wire.h (the shared fan-out encoding)"},
       {"ListActorsResponse", "repeated ActorInfo"},

@@ -104,8 +104,8 @@ class FrameTap final : public SensorTap {
 // An actor's figures at one instant (ActorInfo on the wire, the per-actor metrics).
 struct ActorSnapshot {
   std::string name;
-  int publishers = 0;   // open Publish streams that sent a frame for it
-  int subscribers = 0;  // open Subscribe streams
+  int publishers = 0;            // open Publish streams that sent a frame for it
+  int subscribers = 0;           // open Subscribe streams
   uint64_t frames_received = 0;  // accepted frames
   uint64_t frames_rejected = 0;
   uint64_t frames_dropped = 0;  // superseded in the input queue before synthesis

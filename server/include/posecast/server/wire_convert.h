@@ -42,8 +42,8 @@ void ToProto(const RigidTransform& t, v1::Transform* out);
 v1::RejectReason FromProto(const v1::SensorFrame& in, int64_t capture_ns, SensorFrame* out,
                            std::string* message);
 // The ack of `frame`, ingested at `received_ns` with `result`.
-void ToProto(const Engine::IngestResult& result, const v1::SensorFrame& frame,
-             int64_t received_ns, v1::PublishAck* out);
+void ToProto(const Engine::IngestResult& result, const v1::SensorFrame& frame, int64_t received_ns,
+             v1::PublishAck* out);
 // The metrics label of a frame's reject reason (anything unknown counts as not ready), and back.
 RejectKind FromProto(v1::RejectReason reason);
 v1::RejectReason ToProto(RejectKind kind);  // kind < kOversized (a frame's reasons)
