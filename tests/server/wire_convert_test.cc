@@ -398,7 +398,10 @@ TEST(WireConvertTest, AStatsFigureFromTwoSnapshots) {
   ASSERT_EQ(stats.stages_size(), static_cast<int>(Stage::kCount));
   EXPECT_EQ(stats.stages(0).stage(), "ingest");
   EXPECT_EQ(stats.stages(0).count(), 1u);
-  EXPECT_THAT(MissingFields(stats), ::testing::IsEmpty());
+  // The per-actor figures carry no skeleton (they never did: the skeleton is GetSkeleton's).
+  EXPECT_THAT(MissingFields(stats, {"ActorInfo.skeleton_name", "ActorInfo.num_dofs"}),
+              ::testing::IsEmpty());
+  EXPECT_EQ(stats.actor_stats(0).name(), "alice");
 }
 
 // Every response message of the service is made by a converter above, or is one of these.
