@@ -10,6 +10,7 @@ find_package(nlohmann_json 3 REQUIRED)
 add_library(posecast_client
     src/backoff.cc
     src/client.cc
+    src/client_types.cc
     src/latency_stats.cc
     src/posecast_c.cc
     src/proto_convert.cc)

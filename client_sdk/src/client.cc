@@ -23,6 +23,7 @@
 namespace posecast::client {
 namespace pb = posecast::v1;
 using internal::FromGrpcStatus;
+using internal::FromProto;
 
 int64_t NowUnixNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -104,7 +105,9 @@ struct Client::Core {
     pb::SkeletonInfo info;
     grpc::Status status = stub->GetSkeleton(&context, request, &info);
     if (!status.ok()) return FromGrpcStatus(status, StrCat("GetSkeleton('", actor, "')"));
-    return internal::SkeletonFromProto(info);
+    ActorSkeleton skeleton;
+    if (absl::Status read = FromProto(info, &skeleton); !read.ok()) return read;
+    return skeleton;
   }
 };
 
@@ -166,8 +169,7 @@ absl::StatusOr<std::vector<ActorInfo>> Client::ListActors() {
   grpc::Status status = core_->stub->ListActors(&context, pb::ListActorsRequest(), &response);
   if (!status.ok()) return FromGrpcStatus(status, "ListActors");
   std::vector<ActorInfo> actors;
-  for (const pb::ActorInfo& a : response.actors())
-    actors.push_back(internal::ActorInfoFromProto(a));
+  FromProto(response, &actors);
   return actors;
 }
 
@@ -179,7 +181,9 @@ absl::StatusOr<ActorInfo> Client::GetActor(const std::string& actor) {
   pb::ActorInfo info;
   grpc::Status status = core_->stub->GetActor(&context, request, &info);
   if (!status.ok()) return FromGrpcStatus(status, StrCat("GetActor('", actor, "')"));
-  return internal::ActorInfoFromProto(info);
+  ActorInfo out;
+  FromProto(info, &out);
+  return out;
 }
 
 absl::StatusOr<ActorInfo> Client::CreateActor(const std::string& actor) {
@@ -190,7 +194,9 @@ absl::StatusOr<ActorInfo> Client::CreateActor(const std::string& actor) {
   pb::ActorInfo info;
   grpc::Status status = core_->stub->CreateActor(&context, request, &info);
   if (!status.ok()) return FromGrpcStatus(status, StrCat("CreateActor('", actor, "')"));
-  return internal::ActorInfoFromProto(info);
+  ActorInfo out;
+  FromProto(info, &out);
+  return out;
 }
 
 absl::StatusOr<DeletedActor> Client::DeleteActor(const std::string& actor) {
@@ -201,8 +207,9 @@ absl::StatusOr<DeletedActor> Client::DeleteActor(const std::string& actor) {
   pb::DeleteActorResponse response;
   grpc::Status status = core_->stub->DeleteActor(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, StrCat("DeleteActor('", actor, "')"));
-  return DeletedActor{response.was_calibrated(), std::move(*response.mutable_calibration_json()),
-                      response.subscribers_ended(), response.calibration_sessions_cancelled()};
+  DeletedActor out;
+  FromProto(response, &out);
+  return out;
 }
 
 absl::StatusOr<ActorSkeleton> Client::GetSkeleton(const std::string& actor) {
@@ -218,11 +225,7 @@ absl::StatusOr<CalibrationSessionInfo> Client::StartCalibration(const std::strin
   grpc::Status status = core_->stub->StartCalibration(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, StrCat("StartCalibration('", actor, "')"));
   CalibrationSessionInfo out;
-  out.session_id = response.session_id();
-  for (const pb::CalibrationPose& p : response.poses()) {
-    out.poses.push_back(
-        {p.index(), p.name(), p.instructions(), {p.dof_values().begin(), p.dof_values().end()}});
-  }
+  FromProto(response, &out);
   return out;
 }
 
@@ -246,10 +249,9 @@ absl::StatusOr<CapturedPose> Client::CapturePose(const std::string& session_id, 
   pb::CapturePoseResponse response;
   grpc::Status status = core_->stub->CapturePose(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, StrCat("CapturePose(", pose_index, ")"));
-  return CapturedPose{response.pose_index(),     static_cast<int>(response.frames_used()),
-                      response.poses_captured(), response.poses_remaining(),
-                      response.hold_s(),         static_cast<int>(response.round()),
-                      response.holds_captured()};
+  CapturedPose out;
+  FromProto(response, &out);
+  return out;
 }
 
 absl::StatusOr<CalibrationOutcome> Client::FinishCalibration(const std::string& session_id,
@@ -262,7 +264,9 @@ absl::StatusOr<CalibrationOutcome> Client::FinishCalibration(const std::string& 
   pb::CalibrationResult r;
   grpc::Status status = core_->stub->FinishCalibration(&context, request, &r);
   if (!status.ok()) return FromGrpcStatus(status, "FinishCalibration");
-  return internal::CalibrationOutcomeFromProto(r);
+  CalibrationOutcome out;
+  FromProto(r, &out);
+  return out;
 }
 
 absl::Status Client::CancelCalibration(const std::string& session_id) {
@@ -284,7 +288,9 @@ absl::StatusOr<bool> Client::ResetCalibration(const std::string& actor) {
   pb::ResetCalibrationResponse response;
   grpc::Status status = core_->stub->ResetCalibration(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, "ResetCalibration");
-  return response.was_calibrated();
+  bool was_calibrated = false;
+  FromProto(response, &was_calibrated);
+  return was_calibrated;
 }
 
 absl::StatusOr<ImportedCalibration> Client::ImportCalibration(const std::string& actor,
@@ -297,9 +303,9 @@ absl::StatusOr<ImportedCalibration> Client::ImportCalibration(const std::string&
   pb::ImportCalibrationResponse response;
   grpc::Status status = core_->stub->ImportCalibration(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, "ImportCalibration");
-  return ImportedCalibration{response.was_calibrated(),
-                             response.calibration().calibrated_ns(),
-                             {response.warnings().begin(), response.warnings().end()}};
+  ImportedCalibration out;
+  FromProto(response, &out);
+  return out;
 }
 
 absl::StatusOr<ExportedCalibration> Client::ExportCalibration(const std::string& actor) {
@@ -310,31 +316,16 @@ absl::StatusOr<ExportedCalibration> Client::ExportCalibration(const std::string&
   pb::ExportCalibrationResponse response;
   grpc::Status status = core_->stub->ExportCalibration(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, "ExportCalibration");
-  return ExportedCalibration{std::move(*response.mutable_calibration_json()),
-                             response.calibration().calibrated_ns()};
+  ExportedCalibration out;
+  FromProto(response, &out);
+  return out;
 }
 
 namespace {
 
-TakeInfo FromProto(const pb::TakeInfo& t) {
+TakeInfo Take(const pb::TakeInfo& message) {
   TakeInfo out;
-  out.take = t.take();
-  out.actor = t.actor();
-  out.state = t.state() == pb::TAKE_RECORDING  ? "recording"
-              : t.state() == pb::TAKE_COMPLETE ? "complete"
-                                               : "interrupted";
-  out.started_unix_ns = t.started_unix_ns();
-  out.stopped_unix_ns = t.stopped_unix_ns();
-  out.frames = t.frames();
-  out.dropped = t.dropped();
-  out.frame_time_s = t.frame_time_s();
-  out.end_reason = t.end_reason();
-  out.calibrated = t.calibrated();
-  out.sensor_frames = t.sensor_frames();
-  out.sensor_frames_dropped = t.sensor_frames_dropped();
-  out.filled_frames = t.filled_frames();
-  out.timeline_breaks = t.timeline_breaks();
-  for (const pb::TakeFile& f : t.files()) out.files.push_back({f.name(), f.bytes()});
+  FromProto(message, &out);
   return out;
 }
 
@@ -349,7 +340,7 @@ absl::StatusOr<TakeInfo> Client::StartTake(const std::string& actor, const std::
   pb::TakeInfo response;
   grpc::Status status = core_->stub->StartTake(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, StrCat("StartTake('", actor, "')"));
-  return FromProto(response);
+  return Take(response);
 }
 
 absl::StatusOr<TakeInfo> Client::StopTake(const std::string& take) {
@@ -360,7 +351,7 @@ absl::StatusOr<TakeInfo> Client::StopTake(const std::string& take) {
   pb::TakeInfo response;
   grpc::Status status = core_->stub->StopTake(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, StrCat("StopTake('", take, "')"));
-  return FromProto(response);
+  return Take(response);
 }
 
 absl::StatusOr<TakeInfo> Client::DeleteTake(const std::string& take) {
@@ -371,7 +362,9 @@ absl::StatusOr<TakeInfo> Client::DeleteTake(const std::string& take) {
   pb::DeleteTakeResponse response;
   grpc::Status status = core_->stub->DeleteTake(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, StrCat("DeleteTake('", take, "')"));
-  return FromProto(response.take());
+  TakeInfo out;
+  FromProto(response, &out);
+  return out;
 }
 
 absl::StatusOr<std::vector<TakeInfo>> Client::ListTakes(const std::string& actor) {
@@ -383,7 +376,7 @@ absl::StatusOr<std::vector<TakeInfo>> Client::ListTakes(const std::string& actor
   grpc::Status status = core_->stub->ListTakes(&context, request, &response);
   if (!status.ok()) return FromGrpcStatus(status, "ListTakes");
   std::vector<TakeInfo> takes;
-  for (const pb::TakeInfo& t : response.takes()) takes.push_back(FromProto(t));
+  FromProto(response, &takes);
   return takes;
 }
 
@@ -551,7 +544,7 @@ struct Subscription::State {
   }
 
   void Deliver(const pb::PoseFrame& frame) {
-    internal::PoseFromProto(frame, NowUnixNs(), &pose);
+    FromProto(frame, NowUnixNs(), &pose);
     bool fk_failed = false;
     if (options.global_transforms && !pose.global_joints_from_server) {
       if (skeleton.has_value() &&
@@ -645,11 +638,7 @@ class SubscribeReactor : public grpc::ClientReadReactor<pb::PoseFrame> {
 void Subscription::State::Run() {
   Backoff backoff(core->options.reconnect);
   pb::SubscribeRequest request;
-  request.set_actor(options.actor);
-  request.set_include_global_transforms(options.global_transforms &&
-                                        options.server_global_transforms);
-  request.set_queue_size(options.server_queue_size);
-  request.set_wait_for_actor(options.wait_for_actor);
+  internal::ToProto(options, &request);
   const bool need_skeleton = options.global_transforms && !options.server_global_transforms;
 
   while (true) {
@@ -851,13 +840,7 @@ void PublishReactor::OnReadDone(bool ok) {
   }
   {
     std::lock_guard<std::mutex> lock(state_->mu);
-    ++state_->stats.acked;
-    if (ack_.accepted()) {
-      ++state_->stats.accepted;
-    } else {
-      ++state_->stats.rejected;
-      state_->stats.last_reject = ack_.message();
-    }
+    internal::CountAck(ack_, &state_->stats);
     state_->cv.notify_all();
   }
   StartRead(&ack_);
@@ -896,8 +879,7 @@ absl::Status Publisher::Send(const SensorFrame& frame, uint64_t sequence, int64_
     state_->write_in_flight = true;
   }
   // The previous write completed, so the reactor no longer reads `message`.
-  internal::SensorFrameToProto(frame, state_->actor, sequence, t_capture_ns,
-                               &state_->reactor.message);
+  internal::ToProto(frame, state_->actor, sequence, t_capture_ns, &state_->reactor.message);
   state_->reactor.StartWrite(&state_->reactor.message);
   return absl::OkStatus();
 }

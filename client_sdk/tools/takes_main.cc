@@ -48,6 +48,8 @@ std::string When(int64_t unix_ns) {
   return absl::FormatTime("%Y-%m-%d %H:%M:%S", absl::FromUnixNanos(unix_ns), absl::UTCTimeZone());
 }
 
+std::string State(const TakeInfo& t) { return std::string(TakeStateName(t.state)); }
+
 // The BVH's length: its frames (poses and interpolated ones) a frame time apart.
 double Seconds(const TakeInfo& t) {
   const uint64_t frames = t.frames + t.filled_frames;
@@ -69,7 +71,7 @@ void Print(const TakeInfo& t) {
   std::printf(
       "take '%s' of actor '%s': %s, %llu poses (%.1f s at %.1f Hz%s), %llu dropped, %llu sensor "
       "frames (%llu dropped)%s%s\n",
-      t.take.c_str(), t.actor.c_str(), t.state.c_str(), static_cast<unsigned long long>(t.frames),
+      t.take.c_str(), t.actor.c_str(), State(t).c_str(), static_cast<unsigned long long>(t.frames),
       Seconds(t), t.frame_time_s > 0 ? 1.0 / t.frame_time_s : 0.0, Gaps(t).c_str(),
       static_cast<unsigned long long>(t.dropped), static_cast<unsigned long long>(t.sensor_frames),
       static_cast<unsigned long long>(t.sensor_frames_dropped),
@@ -84,7 +86,7 @@ int List(Client& client, const std::string& actor, const ToolFlags& flags) {
   nlohmann::ordered_json json = nlohmann::ordered_json::array();
   for (const TakeInfo& t : *takes) {
     std::printf("%-40s %-16s %-12s %-19s %8llu %8.1f %8llu %8llu\n", t.take.c_str(),
-                t.actor.c_str(), t.state.c_str(), When(t.started_unix_ns).c_str(),
+                t.actor.c_str(), State(t).c_str(), When(t.started_unix_ns).c_str(),
                 static_cast<unsigned long long>(t.frames), Seconds(t),
                 static_cast<unsigned long long>(t.dropped),
                 static_cast<unsigned long long>(t.sensor_frames));
@@ -92,7 +94,7 @@ int List(Client& client, const std::string& actor, const ToolFlags& flags) {
     for (const TakeFile& f : t.files) files[f.name] = f.bytes;
     json.push_back({{"take", t.take},
                     {"actor", t.actor},
-                    {"state", t.state},
+                    {"state", State(t)},
                     {"started_unix_ns", t.started_unix_ns},
                     {"stopped_unix_ns", t.stopped_unix_ns},
                     {"frames", t.frames},

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
 
 #include "posecast/core/forward_kinematics.h"
 #include "posecast/core/procedural.h"
@@ -21,7 +22,7 @@ void Vec(const Eigen::Vector3d& v, pb::Vec3* out) {
 }
 
 // What a server sends for `skeleton` (written here independently of the SDK's reader).
-pb::SkeletonInfo ToProto(const Skeleton& skeleton) {
+pb::SkeletonInfo ServerSkeletonInfo(const Skeleton& skeleton) {
   pb::SkeletonInfo info;
   info.set_name(skeleton.name());
   for (int j = 0; j < skeleton.num_joints(); ++j) {
@@ -58,31 +59,37 @@ pb::SkeletonInfo ToProto(const Skeleton& skeleton) {
   return info;
 }
 
+absl::StatusOr<ActorSkeleton> SkeletonFromProto(const pb::SkeletonInfo& info) {
+  ActorSkeleton out;
+  if (absl::Status read = FromProto(info, &out); !read.ok()) return read;
+  return out;
+}
+
 // ---- invalid skeletons first ----------------------------------------------------------------
 
 TEST(SkeletonFromProtoTest, RejectsUnspecifiedEulerOrder) {
-  pb::SkeletonInfo info = ToProto(MakeDefaultSkeleton());
+  pb::SkeletonInfo info = ServerSkeletonInfo(MakeDefaultSkeleton());
   info.mutable_joints(3)->set_rotation_order(pb::EULER_ORDER_UNSPECIFIED);
   EXPECT_THAT(SkeletonFromProto(info).status().message(),
               HasSubstr("joint 3 '" + info.joints(3).name() + "': expected an Euler order, got 0"));
 }
 
 TEST(SkeletonFromProtoTest, RejectsUnspecifiedDofType) {
-  pb::SkeletonInfo info = ToProto(MakeDefaultSkeleton());
+  pb::SkeletonInfo info = ServerSkeletonInfo(MakeDefaultSkeleton());
   info.mutable_dofs(7)->set_type(pb::DOF_TYPE_UNSPECIFIED);
   EXPECT_THAT(SkeletonFromProto(info).status().message(),
               HasSubstr("dof 7 '" + info.dofs(7).name() + "': expected a DOF type, got 0"));
 }
 
 TEST(SkeletonFromProtoTest, RejectsDofOfMissingJoint) {
-  pb::SkeletonInfo info = ToProto(MakeDefaultSkeleton());
+  pb::SkeletonInfo info = ServerSkeletonInfo(MakeDefaultSkeleton());
   info.mutable_dofs(0)->set_joint(1000);
   EXPECT_THAT(SkeletonFromProto(info).status().message(),
               HasSubstr("joint index 1000 out of range"));
 }
 
 TEST(SkeletonFromProtoTest, RejectsDofsNotGroupedByJoint) {
-  pb::SkeletonInfo info = ToProto(MakeDefaultSkeleton());
+  pb::SkeletonInfo info = ServerSkeletonInfo(MakeDefaultSkeleton());
   // Move the last DOF to the front: it still names a valid joint, but the wire order no longer
   // matches the pose layout BuildSkeleton derives.
   pb::Dof last = info.dofs(info.dofs_size() - 1);
@@ -92,7 +99,7 @@ TEST(SkeletonFromProtoTest, RejectsDofsNotGroupedByJoint) {
 }
 
 TEST(SkeletonFromProtoTest, RejectsWhatBuildSkeletonRejects) {
-  pb::SkeletonInfo info = ToProto(MakeDefaultSkeleton());
+  pb::SkeletonInfo info = ServerSkeletonInfo(MakeDefaultSkeleton());
   info.mutable_joints(2)->set_name(info.joints(1).name());  // duplicate joint name
   const absl::Status status = SkeletonFromProto(info).status();
   EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
@@ -110,7 +117,7 @@ TEST(SkeletonFromProtoTest, RejectsEmptySkeleton) {
 
 TEST(SkeletonFromProtoTest, RoundTripKeepsTopologyAndForwardKinematics) {
   const Skeleton original = MakeDefaultSkeleton();
-  pb::SkeletonInfo info = ToProto(original);
+  pb::SkeletonInfo info = ServerSkeletonInfo(original);
   info.set_actor("alice");
   info.mutable_calibration()->set_calibrated(true);
   auto site = info.mutable_sensor_layout()->add_sites();
@@ -147,7 +154,7 @@ TEST(SkeletonFromProtoTest, RoundTripKeepsTopologyAndForwardKinematics) {
 
 TEST(SkeletonFromProtoTest, MissingRestPoseFallsBackToTheSkeletons) {
   const Skeleton original = MakeDefaultSkeleton();
-  pb::SkeletonInfo info = ToProto(original);
+  pb::SkeletonInfo info = ServerSkeletonInfo(original);
   info.clear_rest_pose();
   auto got = SkeletonFromProto(info);
   ASSERT_TRUE(got.ok()) << got.status();
@@ -175,7 +182,7 @@ TEST(PoseFromProtoTest, CopiesFieldsAndComputesLatency) {
   frame.set_missed_total(4);
   Pose pose;
   pose.global_joints.resize(5);  // stale contents from a previous frame must go
-  PoseFromProto(frame, 1'002'500'000, &pose);
+  FromProto(frame, 1'002'500'000, &pose);
   EXPECT_EQ(pose.actor, "bob");
   EXPECT_EQ(pose.sequence, 17u);
   EXPECT_EQ(pose.dof_values, (std::vector<double>{0.5, -1.25}));
@@ -201,7 +208,7 @@ TEST(PoseFromProtoTest, GlobalTransformsFromTheServer) {
   t->mutable_translation_m()->set_y(1.5);
   frame.add_global_transforms();  // unset: identity
   Pose pose;
-  PoseFromProto(frame, 0, &pose);
+  FromProto(frame, 0, &pose);
   ASSERT_EQ(pose.global_joints.size(), 2u);
   EXPECT_TRUE(pose.global_joints_from_server);
   EXPECT_EQ(pose.global_joints[0].rotation.z(), 1.0);
@@ -213,7 +220,7 @@ TEST(PoseFromProtoTest, CaptureUnknownUsesTheReceiveTime) {
   pb::PoseFrame frame;
   frame.mutable_timestamps()->set_received_ns(5'000'000);
   Pose pose;
-  PoseFromProto(frame, 6'000'000, &pose);
+  FromProto(frame, 6'000'000, &pose);
   EXPECT_NEAR(pose.latency_s, 1e-3, 1e-12);
 }
 
@@ -228,8 +235,8 @@ TEST(SensorFrameToProtoTest, SixSitesInOrderWithValidity) {
   frame.sites[4].orientation_valid = false;
   frame.sites[5].orientation_valid = false;
   pb::SensorFrame out;
-  SensorFrameToProto(frame, "carol", 9, 123, &out);
-  SensorFrameToProto(frame, "carol", 10, 456, &out);  // reuse keeps exactly six sites
+  ToProto(frame, "carol", 9, 123, &out);
+  ToProto(frame, "carol", 10, 456, &out);  // reuse keeps exactly six sites
   EXPECT_EQ(out.actor(), "carol");
   EXPECT_EQ(out.sequence(), 10u);
   EXPECT_EQ(out.t_capture_ns(), 456);
@@ -243,6 +250,55 @@ TEST(SensorFrameToProtoTest, SixSitesInOrderWithValidity) {
   EXPECT_TRUE(out.sites(5).position_valid());
   EXPECT_FALSE(out.sites(5).orientation_valid());
   EXPECT_EQ(out.sites(5).status(), pb::TRACKER_STATUS_OK);
+}
+
+TEST(TakeFromProtoTest, StatesAreEnumsNamedAsTheToolsPrintThem) {
+  const std::pair<pb::TakeState, TakeState> states[] = {
+      {pb::TAKE_RECORDING, TakeState::kRecording},
+      {pb::TAKE_COMPLETE, TakeState::kComplete},
+      {pb::TAKE_INTERRUPTED, TakeState::kInterrupted},
+      {pb::TAKE_STATE_UNSPECIFIED, TakeState::kUnspecified},
+      {static_cast<pb::TakeState>(9), TakeState::kUnspecified},  // a newer server's state
+  };
+  for (const auto& [wire, want] : states) {
+    pb::TakeInfo take;
+    take.set_state(wire);
+    TakeInfo got;
+    FromProto(take, &got);
+    EXPECT_EQ(got.state, want) << static_cast<int>(wire);
+  }
+  EXPECT_EQ(TakeStateName(TakeState::kRecording), "recording");
+  EXPECT_EQ(TakeStateName(TakeState::kComplete), "complete");
+  EXPECT_EQ(TakeStateName(TakeState::kInterrupted), "interrupted");
+  EXPECT_EQ(TakeStateName(TakeState::kUnspecified), "unspecified");
+}
+
+TEST(PublishAckTest, CountsAcceptsAndRejectsWithTheLastMessage) {
+  PublisherStats stats;
+  pb::PublishAck ack;
+  ack.set_accepted(true);
+  CountAck(ack, &stats);
+  ack.set_accepted(false);
+  ack.set_message("site 2: orientation |q|=0.5");
+  CountAck(ack, &stats);
+  EXPECT_EQ(stats, (PublisherStats{0, 2, 1, 1, "site 2: orientation |q|=0.5"}));
+}
+
+TEST(SubscribeRequestToProtoTest, ServerTransformsOnlyWhenBothAreAsked) {
+  SubscribeOptions options;
+  options.actor = "alice";
+  options.server_queue_size = 16;
+  options.wait_for_actor = false;
+  options.global_transforms = true;
+  pb::SubscribeRequest request;
+  ToProto(options, &request);
+  EXPECT_EQ(request.actor(), "alice");
+  EXPECT_EQ(request.queue_size(), 16u);
+  EXPECT_FALSE(request.wait_for_actor());
+  EXPECT_FALSE(request.include_global_transforms());  // client-side FK
+  options.server_global_transforms = true;
+  ToProto(options, &request);
+  EXPECT_TRUE(request.include_global_transforms());
 }
 
 TEST(FromGrpcStatusTest, KeepsCodeAndPrefixesTheMessage) {

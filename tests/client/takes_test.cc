@@ -118,7 +118,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   ASSERT_TRUE(started.ok()) << started.status();
   EXPECT_EQ(admin_->GetActor("ann")->subscribers, 1);  // the take is not a subscriber
   EXPECT_EQ(admin_->GetActor("ann")->recording_take, "walk-1");
-  EXPECT_EQ(started->state, "recording");
+  EXPECT_EQ(started->state, TakeState::kRecording) << TakeStateName(started->state);
   EXPECT_EQ(started->actor, "ann");
   PublishFrames(*ann, "ann", 120);
   const uint64_t synthesised = SynthesisedOnceDone(*admin_, "ann", 120);
@@ -132,7 +132,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
       << server_->log();
   absl::StatusOr<TakeInfo> stopped = ann->StopTake("walk-1");
   ASSERT_TRUE(stopped.ok()) << stopped.status();
-  EXPECT_EQ(stopped->state, "complete");
+  EXPECT_EQ(stopped->state, TakeState::kComplete) << TakeStateName(stopped->state);
   EXPECT_EQ(stopped->end_reason, "stopped");
   EXPECT_EQ(admin_->GetActor("ann")->recording_take, "");
   EXPECT_EQ(stopped->frames, synthesised);
@@ -304,7 +304,7 @@ TEST_F(TakesTest, AServerKilledMidTakeGivesTheTakeBackRepaired) {
   ASSERT_TRUE(takes.ok()) << takes.status();
   ASSERT_EQ(takes->size(), 1u);
   const TakeInfo& cut = (*takes)[0];
-  EXPECT_EQ(cut.state, "interrupted");
+  EXPECT_EQ(cut.state, TakeState::kInterrupted) << TakeStateName(cut.state);
   EXPECT_EQ(cut.frames, synthesised);
   EXPECT_EQ(cut.end_reason, "the server stopped while recording (" + std::to_string(synthesised) +
                                 " poses and 60 sensor frames kept)");

@@ -11,6 +11,10 @@
 // Threading: Client methods may be called from any thread. Pose callbacks run on the SDK's
 // network threads, one at a time per subscription, in stream order; they must return quickly
 // (copy what is needed) and must not destroy or Stop() their own subscription.
+//
+// The structs that carry what the server sent compare with == member by member, exactly (doubles
+// by ==, so a NaN is unequal to itself; transforms by their coefficients, skeletons by their raw
+// description).
 #ifndef POSECAST_CLIENT_CLIENT_H_
 #define POSECAST_CLIENT_CLIENT_H_
 
@@ -21,6 +25,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -81,17 +86,30 @@ struct ActorInfo {
   std::string skeleton_name;
   int num_dofs = 0;
   std::string recording_take;  // the take the server is recording of this actor, or empty
+
+  bool operator==(const ActorInfo&) const = default;
 };
 // A take the server recorded or is recording (docs/service.md "Takes").
 struct TakeFile {
   // "motion.bvh", "frames.csv", "sensors.pcrec", "take.json", "calibration.json"
   std::string name;
   uint64_t bytes = 0;
+
+  bool operator==(const TakeFile&) const = default;
 };
+// posecast.v1.TakeState. kUnspecified: the server sent none, or a state this SDK does not know.
+enum class TakeState {
+  kUnspecified = 0,
+  kRecording = 1,
+  kComplete = 2,     // stopped, or ended by the actor's deletion or the server's shutdown
+  kInterrupted = 3,  // the server stopped without ending it (its files were repaired)
+};
+// "recording", "complete", "interrupted" ("unspecified" for kUnspecified).
+std::string_view TakeStateName(TakeState state);
 struct TakeInfo {
   std::string take;
   std::string actor;
-  std::string state;  // "recording", "complete", "interrupted"
+  TakeState state = TakeState::kUnspecified;
   int64_t started_unix_ns = 0;
   int64_t stopped_unix_ns = 0;
   uint64_t frames = 0;
@@ -108,6 +126,8 @@ struct TakeInfo {
   uint64_t filled_frames = 0;
   uint64_t timeline_breaks = 0;
   std::vector<TakeFile> files;
+
+  bool operator==(const TakeInfo&) const = default;
 };
 
 // How DownloadTake goes about a file.
@@ -134,6 +154,8 @@ struct DeletedActor {
   std::string calibration_json;  // its calibration file (ImportCalibration takes it back)
   int subscribers_ended = 0;
   int calibration_sessions_cancelled = 0;
+
+  bool operator==(const DeletedActor&) const = default;
 };
 
 // An actor's skeleton as the server holds it (calibrated bone lengths once calibrated).
@@ -143,6 +165,8 @@ struct ActorSkeleton {
   std::vector<double> rest_pose;
   std::vector<SiteAttachment> sensor_sites;  // in SensorSite order, when the server sent them
   bool calibrated = false;
+
+  bool operator==(const ActorSkeleton&) const;
 };
 
 // Calibration (docs/calibration.md, "Service"): open a session for an actor, capture each of
@@ -153,21 +177,29 @@ struct CalibrationPoseInfo {
   std::string instructions;
   // The target pose on the actor's skeleton (GetSkeleton(actor)), to show the actor.
   std::vector<double> dof_values;
+
+  bool operator==(const CalibrationPoseInfo&) const = default;
 };
 struct CalibrationSessionInfo {
   std::string session_id;
   std::vector<CalibrationPoseInfo> poses;
+
+  bool operator==(const CalibrationSessionInfo&) const = default;
 };
 // A calibration file (JSON; docs/calibration.md, "Calibration files") made the actor's body.
 struct ImportedCalibration {
   bool was_calibrated = false;        // it replaced an earlier calibration
   int64_t calibrated_ns = 0;          // when the server applied it
   std::vector<std::string> warnings;  // e.g. not kept in the server's state directory
+
+  bool operator==(const ImportedCalibration&) const = default;
 };
 // An actor's calibration as a calibration file, stamped with the actor and when it was applied.
 struct ExportedCalibration {
   std::string calibration_json;
   int64_t calibrated_ns = 0;
+
+  bool operator==(const ExportedCalibration&) const = default;
 };
 struct CapturedPose {
   int pose_index = 0;
@@ -177,6 +209,8 @@ struct CapturedPose {
   double hold_s = 0.0;
   int round = 0;
   int holds_captured = 0;  // over every round
+
+  bool operator==(const CapturedPose&) const = default;
 };
 struct BoneLengthEstimate {
   std::string bone;  // ASF bone name
@@ -190,6 +224,8 @@ struct BoneLengthEstimate {
   Eigen::Vector3d model_direction = Eigen::Vector3d::Zero();
   double direction_change_deg = 0.0;
   double direction_sd_deg = 0.0;
+
+  bool operator==(const BoneLengthEstimate&) const = default;
 };
 struct CalibrationOutcome {
   bool applied = false;
@@ -204,6 +240,8 @@ struct CalibrationOutcome {
   double rms_position_error_m = 0.0;
   double rms_orientation_error_rad = 0.0;
   std::vector<std::string> warnings;
+
+  bool operator==(const CalibrationOutcome&) const;
 };
 
 struct PoseStatus {
@@ -217,6 +255,8 @@ struct PoseStatus {
   bool solver_converged = false;
   double position_error_m = 0.0;
   double synth_total_s = 0.0;
+
+  bool operator==(const PoseStatus&) const = default;
 };
 
 // Stage timestamps, ns since the Unix epoch (0 when the server did not set one).
@@ -227,6 +267,8 @@ struct StageTimes {
   int64_t solved_ns = 0;
   int64_t sent_ns = 0;
   int64_t client_received_ns = 0;  // stamped by the SDK when the frame was read
+
+  bool operator==(const StageTimes&) const = default;
 };
 
 struct Pose {
@@ -243,6 +285,8 @@ struct Pose {
   uint64_t delivered_total = 0;
   uint64_t missed_total = 0;
   double latency_s = 0.0;  // client_received_ns − capture_ns, seconds
+
+  bool operator==(const Pose&) const;
 };
 
 using PoseCallback = std::function<void(const Pose&)>;
@@ -381,6 +425,8 @@ struct PublisherStats {
   uint64_t accepted = 0;
   uint64_t rejected = 0;
   std::string last_reject;  // the server's message for the most recent reject
+
+  bool operator==(const PublisherStats&) const = default;
 };
 
 // One Publish stream (gRPC callback API, no thread of its own). Send() starts the frame's write
