@@ -104,9 +104,11 @@ if(TARGET posecast_client)
   posecast_add_test(client_test
     SOURCES client/backoff_test.cc client/latency_stats_test.cc client/proto_convert_test.cc
             client/c_api_test.cc client/c_api_check.c client/tools_test.cc
+            client/wire_fields_test.cc common/wire_fields.cc
     LIBS posecast::client posecast_client_tools posecast::proto
     LABELS client)
-  target_include_directories(client_test PRIVATE ${PROJECT_SOURCE_DIR}/client_sdk/src)
+  target_include_directories(client_test PRIVATE ${PROJECT_SOURCE_DIR}/client_sdk/src
+                                                 ${PROJECT_SOURCE_DIR})
   if(TARGET posecast-server)
     find_package(nlohmann_json 3 REQUIRED)
     posecast_add_test(client_integration_test

@@ -1,5 +1,7 @@
 // The SDK's value types: names of its enums, and == for the structs that hold core types (core
-// defines no == for them, so these are written out; the others are defaulted in client.h).
+// defines no == for them, so these are written out; the others are defaulted in client.h). A
+// member left out here makes tests/client/wire_fields_test.cc report its proto field as
+// unconverted.
 #include <algorithm>
 
 #include "posecast/client/client.h"
@@ -78,7 +80,9 @@ bool Same(const Skeleton& a, const Skeleton& b) {
 
 bool ActorSkeleton::operator==(const ActorSkeleton& o) const {
   return actor == o.actor && Same(skeleton, o.skeleton) && rest_pose == o.rest_pose &&
-         SameAll(sensor_sites, o.sensor_sites) && calibrated == o.calibrated;
+         SameAll(sensor_sites, o.sensor_sites) && calibrated == o.calibrated &&
+         calibrated_ns == o.calibrated_ns && rms_position_error_m == o.rms_position_error_m &&
+         rms_orientation_error_rad == o.rms_orientation_error_rad;
 }
 
 bool CalibrationOutcome::operator==(const CalibrationOutcome& o) const {
@@ -87,7 +91,8 @@ bool CalibrationOutcome::operator==(const CalibrationOutcome& o) const {
          directions_calibrated == o.directions_calibrated &&
          SameAll(sensor_sites, o.sensor_sites) && translation_sd_m == o.translation_sd_m &&
          rotation_sd_rad == o.rotation_sd_rad && rms_position_error_m == o.rms_position_error_m &&
-         rms_orientation_error_rad == o.rms_orientation_error_rad && warnings == o.warnings;
+         rms_orientation_error_rad == o.rms_orientation_error_rad && warnings == o.warnings &&
+         pose_residuals == o.pose_residuals && solve_s == o.solve_s;
 }
 
 bool Pose::operator==(const Pose& o) const {

@@ -153,6 +153,9 @@ absl::Status FromProto(const pb::SkeletonInfo& info, ActorSkeleton* out) {
   FromProto(info.sensor_layout(), &out->sensor_sites);
   const pb::CalibrationState& calibration = info.calibration();
   out->calibrated = calibration.calibrated();
+  out->calibrated_ns = calibration.calibrated_ns();
+  out->rms_position_error_m = calibration.rms_position_error_m();
+  out->rms_orientation_error_rad = calibration.rms_orientation_error_rad();
   return absl::OkStatus();
 }
 
@@ -191,6 +194,15 @@ void FromProto(const pb::BoneLength& b, BoneLengthEstimate* out) {
   out->direction_sd_deg = b.direction_sd_deg();
 }
 
+void FromProto(const pb::PoseResidual& r, CalibrationPoseResidual* out) {
+  out->pose_index = r.pose_index();
+  out->name = r.name();
+  out->round = static_cast<int>(r.round());
+  out->position_residual_m.assign(r.position_residual_m().begin(), r.position_residual_m().end());
+  out->orientation_residual_rad.assign(r.orientation_residual_rad().begin(),
+                                       r.orientation_residual_rad().end());
+}
+
 void FromProto(const pb::CalibrationResult& r, CalibrationOutcome* out) {
   out->applied = r.applied();
   out->converged = r.converged();
@@ -211,6 +223,11 @@ void FromProto(const pb::CalibrationResult& r, CalibrationOutcome* out) {
   out->rms_position_error_m = r.rms_position_error_m();
   out->rms_orientation_error_rad = r.rms_orientation_error_rad();
   out->warnings.assign(r.warnings().begin(), r.warnings().end());
+  out->pose_residuals.resize(r.pose_residuals_size());
+  for (int p = 0; p < r.pose_residuals_size(); ++p) {
+    FromProto(r.pose_residuals(p), &out->pose_residuals[p]);
+  }
+  out->solve_s = r.solve_s();
 }
 
 void FromProto(const pb::ResetCalibrationResponse& response, bool* was_calibrated) {
@@ -221,11 +238,15 @@ void FromProto(const pb::ImportCalibrationResponse& response, ImportedCalibratio
   out->was_calibrated = response.was_calibrated();
   out->calibrated_ns = response.calibration().calibrated_ns();
   out->warnings.assign(response.warnings().begin(), response.warnings().end());
+  out->rms_position_error_m = response.calibration().rms_position_error_m();
+  out->rms_orientation_error_rad = response.calibration().rms_orientation_error_rad();
 }
 
 void FromProto(const pb::ExportCalibrationResponse& response, ExportedCalibration* out) {
   out->calibration_json = response.calibration_json();
   out->calibrated_ns = response.calibration().calibrated_ns();
+  out->rms_position_error_m = response.calibration().rms_position_error_m();
+  out->rms_orientation_error_rad = response.calibration().rms_orientation_error_rad();
 }
 
 void FromProto(pb::TakeState state, TakeState* out) {

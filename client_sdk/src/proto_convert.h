@@ -3,6 +3,10 @@
 // value, &message) for what the client sends. Client methods only call these (requests built
 // from a method's arguments are set where the call is made). Private to the SDK (and its tests):
 // public headers never include Protobuf or gRPC.
+//
+// tests/client/wire_fields_test.cc walks every field of every posecast.v1 message and fails
+// when one is neither converted here nor listed there as deliberately unconverted; a new proto
+// field needs a line here (and a member in client.h) or a line there.
 #ifndef POSECAST_CLIENT_SRC_PROTO_CONVERT_H_
 #define POSECAST_CLIENT_SRC_PROTO_CONVERT_H_
 
@@ -41,6 +45,7 @@ void FromProto(const v1::CalibrationPose& pose, CalibrationPoseInfo* out);
 void FromProto(const v1::StartCalibrationResponse& response, CalibrationSessionInfo* out);
 void FromProto(const v1::CapturePoseResponse& response, CapturedPose* out);
 void FromProto(const v1::BoneLength& bone, BoneLengthEstimate* out);
+void FromProto(const v1::PoseResidual& residual, CalibrationPoseResidual* out);
 void FromProto(const v1::CalibrationResult& result, CalibrationOutcome* out);
 void FromProto(const v1::ResetCalibrationResponse& response, bool* was_calibrated);
 void FromProto(const v1::ImportCalibrationResponse& response, ImportedCalibration* out);

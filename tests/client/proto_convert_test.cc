@@ -252,6 +252,67 @@ TEST(SensorFrameToProtoTest, SixSitesInOrderWithValidity) {
   EXPECT_EQ(out.sites(5).status(), pb::TRACKER_STATUS_OK);
 }
 
+TEST(SkeletonFromProtoTest, KeepsTheCalibrationState) {
+  pb::SkeletonInfo info = ServerSkeletonInfo(MakeDefaultSkeleton());
+  info.mutable_calibration()->set_calibrated(true);
+  info.mutable_calibration()->set_calibrated_ns(1'700'000'000'123'456'789);
+  info.mutable_calibration()->set_rms_position_error_m(0.0042);
+  info.mutable_calibration()->set_rms_orientation_error_rad(0.031);
+  absl::StatusOr<ActorSkeleton> got = SkeletonFromProto(info);
+  ASSERT_TRUE(got.ok()) << got.status();
+  EXPECT_TRUE(got->calibrated);
+  EXPECT_EQ(got->calibrated_ns, 1'700'000'000'123'456'789);
+  EXPECT_EQ(got->rms_position_error_m, 0.0042);
+  EXPECT_EQ(got->rms_orientation_error_rad, 0.031);
+}
+
+TEST(CalibrationFromProtoTest, ImportAndExportKeepTheMisfits) {
+  pb::ImportCalibrationResponse imported;
+  imported.set_was_calibrated(true);
+  imported.mutable_calibration()->set_calibrated_ns(17);
+  imported.mutable_calibration()->set_rms_position_error_m(0.005);
+  imported.mutable_calibration()->set_rms_orientation_error_rad(0.02);
+  imported.add_warnings("not kept");
+  ImportedCalibration in;
+  FromProto(imported, &in);
+  EXPECT_EQ(in, (ImportedCalibration{true, 17, {"not kept"}, 0.005, 0.02}));
+
+  pb::ExportCalibrationResponse exported;
+  exported.set_calibration_json("{}");
+  exported.mutable_calibration()->set_calibrated_ns(18);
+  exported.mutable_calibration()->set_rms_position_error_m(0.006);
+  exported.mutable_calibration()->set_rms_orientation_error_rad(0.03);
+  ExportedCalibration out;
+  FromProto(exported, &out);
+  EXPECT_EQ(out, (ExportedCalibration{"{}", 18, 0.006, 0.03}));
+}
+
+TEST(CalibrationFromProtoTest, ResultKeepsPoseResidualsAndSolveTime) {
+  pb::CalibrationResult result;
+  result.set_solve_s(1.25);
+  pb::PoseResidual* r = result.add_pose_residuals();
+  r->set_pose_index(3);
+  r->set_name("arms_forward");
+  r->set_round(1);
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    r->add_position_residual_m(0.001 * s);
+    r->add_orientation_residual_rad(s == 4 ? std::nan("") : 0.01 * s);
+  }
+  CalibrationOutcome outcome;
+  FromProto(result, &outcome);
+  EXPECT_EQ(outcome.solve_s, 1.25);
+  ASSERT_EQ(outcome.pose_residuals.size(), 1u);
+  const CalibrationPoseResidual& got = outcome.pose_residuals[0];
+  EXPECT_EQ(got.pose_index, 3);
+  EXPECT_EQ(got.name, "arms_forward");
+  EXPECT_EQ(got.round, 1);
+  ASSERT_EQ(got.position_residual_m.size(), 6u);
+  ASSERT_EQ(got.orientation_residual_rad.size(), 6u);
+  EXPECT_EQ(got.position_residual_m[5], 0.005);
+  EXPECT_TRUE(std::isnan(got.orientation_residual_rad[4]));  // an invalid reading stays NaN
+  EXPECT_EQ(got.orientation_residual_rad[2], 0.02);
+}
+
 TEST(TakeFromProtoTest, StatesAreEnumsNamedAsTheToolsPrintThem) {
   const std::pair<pb::TakeState, TakeState> states[] = {
       {pb::TAKE_RECORDING, TakeState::kRecording},

@@ -13,8 +13,8 @@
 // (copy what is needed) and must not destroy or Stop() their own subscription.
 //
 // The structs that carry what the server sent compare with == member by member, exactly (doubles
-// by ==, so a NaN is unequal to itself; transforms by their coefficients, skeletons by their raw
-// description).
+// by ==, so a NaN residual is unequal to itself; transforms by their coefficients, skeletons by
+// their raw description).
 #ifndef POSECAST_CLIENT_CLIENT_H_
 #define POSECAST_CLIENT_CLIENT_H_
 
@@ -165,6 +165,11 @@ struct ActorSkeleton {
   std::vector<double> rest_pose;
   std::vector<SiteAttachment> sensor_sites;  // in SensorSite order, when the server sent them
   bool calibrated = false;
+  // Of the calibration in force (0 when not calibrated): when the server applied it, and its
+  // RMS misfits over the calibration poses.
+  int64_t calibrated_ns = 0;
+  double rms_position_error_m = 0.0;
+  double rms_orientation_error_rad = 0.0;
 
   bool operator==(const ActorSkeleton&) const;
 };
@@ -191,6 +196,9 @@ struct ImportedCalibration {
   bool was_calibrated = false;        // it replaced an earlier calibration
   int64_t calibrated_ns = 0;          // when the server applied it
   std::vector<std::string> warnings;  // e.g. not kept in the server's state directory
+  // The file's RMS misfits over its calibration poses (0 when the file has none).
+  double rms_position_error_m = 0.0;
+  double rms_orientation_error_rad = 0.0;
 
   bool operator==(const ImportedCalibration&) const = default;
 };
@@ -198,6 +206,8 @@ struct ImportedCalibration {
 struct ExportedCalibration {
   std::string calibration_json;
   int64_t calibrated_ns = 0;
+  double rms_position_error_m = 0.0;  // its RMS misfits over the calibration poses
+  double rms_orientation_error_rad = 0.0;
 
   bool operator==(const ExportedCalibration&) const = default;
 };
@@ -227,6 +237,17 @@ struct BoneLengthEstimate {
 
   bool operator==(const BoneLengthEstimate&) const = default;
 };
+// How far one captured hold is from the calibrated body's prediction.
+struct CalibrationPoseResidual {
+  int pose_index = 0;
+  std::string name;  // the pose's, e.g. "t_pose"
+  int round = 0;     // the hold's round (CapturePose's `round`)
+  // Six values each, in SensorSite order (metres, radians); NaN where that reading was invalid.
+  std::vector<double> position_residual_m;
+  std::vector<double> orientation_residual_rad;
+
+  bool operator==(const CalibrationPoseResidual&) const = default;
+};
 struct CalibrationOutcome {
   bool applied = false;
   bool converged = false;
@@ -240,6 +261,8 @@ struct CalibrationOutcome {
   double rms_position_error_m = 0.0;
   double rms_orientation_error_rad = 0.0;
   std::vector<std::string> warnings;
+  std::vector<CalibrationPoseResidual> pose_residuals;  // one per hold
+  double solve_s = 0.0;                                 // the server's solve time
 
   bool operator==(const CalibrationOutcome&) const;
 };
