@@ -304,6 +304,21 @@ TEST(WireFieldsTest, AFieldTheConverterChecksCountsAsConverted) {
   EXPECT_EQ(result.converted, 2);
 }
 
+TEST(WireFieldsTest, ARoundTripThatLosesAFieldIsReported) {
+  // A side with both directions registers ToProto(FromProto(m)): the message must come back.
+  WireSide side("test");
+  side.FromProto(pb::TakeFile(), [](const pb::TakeFile& f) {
+    pb::TakeFile back;
+    back.set_name(f.name());  // bytes lost on the way
+    return back;
+  });
+  const CheckResult result = Check(WireFile(), side);
+  EXPECT_THAT(result.problems,
+              Contains(HasSubstr("test: posecast.v1.TakeFile.bytes: not converted")))
+      << Lines(result.problems);
+  EXPECT_THAT(result.problems, Not(Contains(HasSubstr("posecast.v1.TakeFile.name"))));
+}
+
 TEST(WireFieldsTest, ASampleThatDoesNotConvertIsReported) {
   WireSide side("test");
   side.FromProto(pb::TakeFile(), [](const pb::TakeFile&) -> absl::StatusOr<int> {

@@ -2,6 +2,7 @@
 
 #include <google/protobuf/descriptor.pb.h>
 #include <google/protobuf/text_format.h>
+#include <google/protobuf/util/message_differencer.h>
 
 #include <algorithm>
 #include <cmath>
@@ -457,6 +458,10 @@ WireSide& WireSide::Unconverted(std::string field, std::string reason) {
 WireSide& WireSide::Unused(std::string message, std::string reason) {
   unused_[std::move(message)] = std::move(reason);
   return *this;
+}
+
+bool SameMessage(const Message& a, const Message& b) {
+  return google::protobuf::util::MessageDifferencer::Equals(a, b);
 }
 
 CheckResult Check(const FileDescriptor& file, const WireSide& side) {

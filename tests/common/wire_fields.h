@@ -25,11 +25,12 @@
 //   side.FromProto(SampleSensorFrame(), [](const v1::SensorFrame& m) { return ...; })
 //       .ToProto(TakeInfo{...}, {{"frames", [](TakeInfo* t) { t->frames = 7; }}, ...},
 //                [](const TakeInfo& t, v1::TakeInfo* out) { ToProto(t, out); })
-//       .Unconverted("posecast.v1.TakeInfo.files", "listed by the take's folder, not its info")
-//       .Unused("posecast.v1.TakeChunk", "...");
+//       .Unconverted("posecast.v1.Message.field", "why this side leaves it out")
+//       .Unused("posecast.v1.Message", "why this side never converts it");
 //   EXPECT_THAT(wire_fields::Check(*v1::TakeInfo::descriptor()->file(), side).problems, IsEmpty());
 //
-// The value types of FromProto need ==; the messages are the generated C++ classes.
+// The values FromProto converts to need == (or are messages); the messages are the generated
+// C++ classes.
 #ifndef POSECAST_TESTS_COMMON_WIRE_FIELDS_H_
 #define POSECAST_TESTS_COMMON_WIRE_FIELDS_H_
 
@@ -60,7 +61,9 @@ class WireSide {
  public:
   explicit WireSide(std::string name) : name_(std::move(name)) {}
 
-  // `convert(const M&)` returns a value with ==, or an absl::StatusOr of one.
+  // `convert(const M&)` returns a value with ==, or an absl::StatusOr of one. The value may be a
+  // message too (compared field by field), for a round trip ToProto(FromProto(m)) on a side
+  // that has both.
   template <typename M, typename Convert>
   WireSide& FromProto(M sample, Convert convert);
 
@@ -111,6 +114,17 @@ struct CheckResult {
 
 CheckResult Check(const google::protobuf::FileDescriptor& file, const WireSide& side);
 
+// Messages compare by their fields (MessageDifferencer), anything else by ==.
+bool SameMessage(const Message& a, const Message& b);
+template <typename T>
+bool SameValue(const T& a, const T& b) {
+  if constexpr (std::is_base_of_v<Message, T>) {
+    return SameMessage(a, b);
+  } else {
+    return a == b;
+  }
+}
+
 // ---- implementation of the templates ----------------------------------------------------------
 
 template <typename M, typename Convert>
@@ -124,11 +138,11 @@ WireSide& WireSide::FromProto(M sample, Convert convert) {
       if (!want.ok()) return want.status();
       return SameConversion([convert, want = *std::move(want)](const Message& m) {
         auto got = convert(static_cast<const M&>(m));
-        return got.ok() && *got == want;
+        return got.ok() && SameValue(*got, want);
       });
     } else {
       return SameConversion([convert, want = std::move(want)](const Message& m) {
-        return convert(static_cast<const M&>(m)) == want;
+        return SameValue(convert(static_cast<const M&>(m)), want);
       });
     }
   };
