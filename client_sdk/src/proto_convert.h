@@ -1,8 +1,9 @@
 // Every conversion between the wire messages (posecast.v1) and the SDK's plain types, one
 // function per wire type: FromProto(message, &sdk_value) for what the server sends, ToProto(sdk
 // value, &message) for what the client sends. Client methods only call these (requests built
-// from a method's arguments are set where the call is made). Private to the SDK (and its tests):
-// public headers never include Protobuf or gRPC.
+// from a method's arguments are set where the call is made, and DownloadTake writes TakeChunks'
+// bytes to disk as they come). Private to the SDK (and its tests): public headers never include
+// Protobuf or gRPC.
 //
 // tests/client/wire_fields_test.cc walks every field of every posecast.v1 message and fails
 // when one is neither converted here nor listed there as deliberately unconverted; a new proto
