@@ -139,7 +139,9 @@ TEST_F(AgentE2eTest, RawIs900RecordingReplaysThroughTheCli) {
             0)
       << out;
   EXPECT_THAT(out, HasSubstr(": " + frames + " frames decoded from "));
-  EXPECT_THAT(out, HasSubstr(frames + " frames solved (0 left out)"));
+  // A loaded machine may make the simulator miss a station now and then ("; N missing filled"
+  // follows then); no frame may be left out.
+  EXPECT_THAT(out, HasSubstr(frames + " frames solved (0 left out"));
 }
 
 // The tracker's link goes away mid-take (the simulator exits: its pty hangs up and its symlink

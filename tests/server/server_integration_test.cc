@@ -7,10 +7,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
 #include <memory>
+#include <thread>
 
 #include "posecast/core/procedural.h"
 #include "posecast/core/str_cat.h"
@@ -153,12 +155,19 @@ TEST_F(ServerTest, EverySubscriberThatKeepsUpGetsEveryFrameInOrder) {
   }
   for (const Subscriber::Received& r : with_globals.received()) EXPECT_EQ(r.globals, kNumJoints);
 
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::GetActorRequest request;
-  request.set_actor(actor);
+  // A pose is counted as synthesised after it has been handed to every subscriber's queue, so a
+  // subscriber may hold the last pose a moment before the count shows it: ask until it does.
   v1::ActorInfo info;
-  ASSERT_TRUE(stub_->GetActor(&context, request, &info).ok());
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  do {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::GetActorRequest request;
+    request.set_actor(actor);
+    ASSERT_TRUE(stub_->GetActor(&context, request, &info).ok());
+    if (info.frames_synthesized() >= static_cast<uint64_t>(n)) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  } while (std::chrono::steady_clock::now() < deadline);
   EXPECT_EQ(info.frames_received(), static_cast<uint64_t>(n));
   EXPECT_EQ(info.frames_synthesized(), static_cast<uint64_t>(n));
   EXPECT_EQ(info.frames_dropped(), 0u);
