@@ -27,6 +27,7 @@ find_library(LZ4_LIBRARY lz4 REQUIRED)
 add_library(posecast_synth
   src/calibration.cc
   src/calibration_costs.cc
+  src/calibration_problem.cc
   src/calibration_file_writer.cc
   src/calibration_simulation.cc
   src/canonical.cc

@@ -1,8 +1,5 @@
 #include "posecast/synth/calibration.h"
 
-#include <ceres/ceres.h>
-
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -13,10 +10,10 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "calibration_problem.h"
 #include "posecast/core/forward_kinematics.h"
 #include "posecast/core/rotation.h"
 #include "posecast/core/str_cat.h"
-#include "posecast/synth/calibration_costs.h"
 
 namespace posecast::synth {
 namespace {
@@ -168,16 +165,6 @@ double SignatureRms(const Signature& a, const SignatureMask& ma, const Signature
 
 std::string PoseLabel(int p) { return StrCat("pose ", p + 1, " '", PoseSpecs()[p].name, "'"); }
 
-absl::Status Rejected(std::string_view why) {
-  return absl::FailedPreconditionError(StrCat("calibration rejected: ", why));
-}
-
-// Yaw (about +Y) taking `from` to `to`, measured on the forward axis.
-double YawBetween(const Eigen::Quaterniond& from, const Eigen::Quaterniond& to) {
-  const Eigen::Vector3d f = (to * from.conjugate()) * Eigen::Vector3d::UnitZ();
-  return std::atan2(f.x(), f.z());
-}
-
 }  // namespace
 
 absl::StatusOr<std::vector<CalibrationPose>> CalibrationPoses(const Skeleton& skeleton) {
@@ -323,10 +310,11 @@ absl::StatusOr<std::vector<PoseObservation>> MatchHolds(const SkeletonModel& mod
     std::string list;
     for (size_t i = 0; i < missing.size(); ++i) StrAppend(&list, i ? ", " : "", missing[i]);
     if (num_holds == 0) {
-      return Rejected(StrCat("no pose was held still for at least ", options.holds.min_hold_s,
-                             " s anywhere in the recording; missing: ", list));
+      return CalibrationRejected(StrCat("no pose was held still for at least ",
+                                        options.holds.min_hold_s,
+                                        " s anywhere in the recording; missing: ", list));
     }
-    return Rejected(StrCat(
+    return CalibrationRejected(StrCat(
         list, missing.size() == 1 ? " was" : " were", " not held: no still stretch (of ", num_holds,
         " found) matches it in order (signature RMS limit ", options.max_signature_rms_m, " m)"));
   }
@@ -343,397 +331,14 @@ absl::StatusOr<CalibrationResult> Calibrate(const SkeletonModel& model,
                                             std::span<const PoseObservation> observations,
                                             const CalibrationOptions& options) {
   const auto start = std::chrono::steady_clock::now();
-  if (!(options.position_sigma_m > 0) || !(options.orientation_sigma_deg > 0) ||
-      !(options.pose_sigma_deg > 0) || !(options.prior_weight >= 0) ||
-      !(options.robust_scale > 0) || options.max_iterations < 1 ||
-      !(options.placement_sigma_m >= 0) || !(options.placement_sigma_deg >= 0)) {
-    return absl::InvalidArgumentError(
-        "calibration options: expected positive σs, robust scale and iterations, and α >= 0");
-  }
-  const Skeleton& skeleton = model.template_skeleton();
-  absl::StatusOr<std::vector<CalibrationPose>> targets = CalibrationPoses(skeleton);
-  if (!targets.ok()) return targets.status();
-  absl::StatusOr<SensorLayout> nominal = SensorLayout::DefaultFor(skeleton);
-  if (!nominal.ok()) return nominal.status();
-  absl::StatusOr<BoneLengthKinematics> kinematics = BoneLengthKinematics::Create(skeleton);
-  if (!kinematics.ok()) return kinematics.status();
-  const int num_poses = static_cast<int>(targets->size());
-  const int num_dofs = skeleton.num_dofs();
-  const int num_bones = kinematics->num_bones();
-
-  // Every pose at least once (repeats, e.g. from several rounds, each add their own deviation
-  // unknowns and average the actor's imperfection down).
-  std::vector<int> seen(num_poses, 0);
-  for (const PoseObservation& o : observations) {
-    if (o.pose < 0 || o.pose >= num_poses) {
-      return absl::InvalidArgumentError(StrCat("observation of unknown pose ", o.pose));
-    }
-    ++seen[o.pose];
-  }
-  std::string missing;
-  for (int p = 0; p < num_poses; ++p) {
-    if (seen[p] == 0) StrAppend(&missing, missing.empty() ? "" : ", ", PoseLabel(p));
-  }
-  if (!missing.empty()) {
-    return Rejected(StrCat("missing ", missing, "; all ", num_poses,
-                           " poses are needed to determine every bone length and offset"));
-  }
-  CalibrationResult result;
-  for (int s = 0; s < kNumSensorSites; ++s) {
-    int pos = 0, ori = 0;
-    for (const PoseObservation& o : observations) {
-      pos += o.reading.sites[s].position_valid ? 1 : 0;
-      ori += o.reading.sites[s].orientation_valid ? 1 : 0;
-    }
-    const std::string_view name = SensorSiteName(kAllSensorSites[s]);
-    if (pos == 0 && ori == 0) {
-      return Rejected(StrCat("sensor '", name, "' is never valid in any held pose"));
-    }
-    const int num_held = static_cast<int>(observations.size());
-    if (std::min(pos, ori) < options.min_poses_per_sensor) {
-      return Rejected(StrCat("sensor '", name, "' has a valid ",
-                             pos < ori ? "position" : "orientation", " in only ",
-                             std::min(pos, ori), " of ", num_held, " held poses (at least ",
-                             options.min_poses_per_sensor, " needed)"));
-    }
-    if (std::min(pos, ori) < num_held) {
-      result.warnings.push_back(StrCat("sensor '", name, "' was invalid in ",
-                                       num_held - std::min(pos, ori), " held pose(s)"));
-    }
-    result.sensors[s].poses_used = std::min(pos, ori);
-  }
-
-  // Unknowns.
-  std::vector<double> lengths = model.mean_lengths();
-  const bool with_directions = options.calibrate_directions && model.has_direction_prior();
-  std::vector<double> corrections(2 * num_bones, 0.0);  // w, 2 per bone
-  std::array<Eigen::Vector3d, kNumSensorSites> translation;
-  std::array<Eigen::Vector4d, kNumSensorSites> rotation;  // w x y z
-  std::array<int, kNumSensorSites> site_joint;
-  for (int s = 0; s < kNumSensorSites; ++s) {
-    translation[s] = nominal->sites()[s].offset.translation_m;
-    site_joint[s] = nominal->joint(kAllSensorSites[s]);
-  }
-  std::vector<std::vector<double>> q(observations.size());
-  SensorModelWorkspace workspace(skeleton);
-  const std::array<int, 3> root_t = skeleton.translation_dofs(0);
-  const std::optional<int> heading_dof = skeleton.FindDof("root.ry");
-  const int torso = static_cast<int>(SensorSite::kTorso);
-  // Initial root heading and position from the torso sensor (offsets still nominal), then each
-  // sensor's rotation as the mean of R_joint⁻¹ · R_measured over the poses.
-  std::array<std::vector<Eigen::Quaterniond>, kNumSensorSites> rotation_samples;
-  for (size_t i = 0; i < observations.size(); ++i) {
-    const PoseObservation& o = observations[i];
-    q[i] = (*targets)[o.pose].pose;
-    SensorFrame predicted;
-    const SiteReading& t = o.reading.sites[torso];
-    if (heading_dof && t.orientation_valid) {
-      PredictSites(skeleton, *nominal, q[i], &workspace, &predicted);
-      q[i][*heading_dof] += YawBetween(predicted.sites[torso].orientation, t.orientation);
-    }
-    PredictSites(skeleton, *nominal, q[i], &workspace, &predicted);
-    // Anchor on the torso, or on any valid site.
-    for (int s0 = 0; s0 < kNumSensorSites; ++s0) {
-      const int s = (torso + s0) % kNumSensorSites;
-      if (!o.reading.sites[s].position_valid) continue;
-      const Eigen::Vector3d shift = o.reading.sites[s].position_m - predicted.sites[s].position_m;
-      for (int a = 0; a < 3; ++a) {
-        if (root_t[a] >= 0) q[i][root_t[a]] += shift[a];
-      }
-      break;
-    }
-    PredictSites(skeleton, *nominal, q[i], &workspace, &predicted);
-    for (int s = 0; s < kNumSensorSites; ++s) {
-      if (!o.reading.sites[s].orientation_valid) continue;
-      const Eigen::Quaterniond joint_rotation = workspace.global.joints[site_joint[s]].rotation;
-      rotation_samples[s].push_back(joint_rotation.conjugate() * o.reading.sites[s].orientation);
-    }
-  }
-  for (int s = 0; s < kNumSensorSites; ++s) {
-    const Eigen::Quaterniond r = MeanOrientation(rotation_samples[s]);
-    rotation[s] = Eigen::Vector4d(r.w(), r.x(), r.y(), r.z());
-  }
-
-  ceres::Problem::Options problem_options;
-  ceres::Problem problem(problem_options);
-  const double sigma_o = DegToRad(options.orientation_sigma_deg);
-  const double loss_scale = options.robust_scale;
-  std::vector<int> deviation_dofs;
-  for (int d = 0; d < num_dofs; ++d) {
-    if (IsRotation(skeleton.dofs()[d].type) && (!heading_dof || d != *heading_dof)) {
-      deviation_dofs.push_back(d);
-    }
-  }
-  for (size_t i = 0; i < observations.size(); ++i) {
-    const PoseObservation& o = observations[i];
-    for (int s = 0; s < kNumSensorSites; ++s) {
-      const SiteReading& r = o.reading.sites[s];
-      if (r.position_valid) {
-        ceres::CostFunction* cost = SensorPositionCalibrationCost::Create(
-            &*kinematics, site_joint[s], r.position_m, options.position_sigma_m, with_directions);
-        if (with_directions) {
-          problem.AddResidualBlock(cost, new ceres::CauchyLoss(loss_scale), q[i].data(),
-                                   lengths.data(), translation[s].data(), corrections.data());
-        } else {
-          problem.AddResidualBlock(cost, new ceres::CauchyLoss(loss_scale), q[i].data(),
-                                   lengths.data(), translation[s].data());
-        }
-      }
-      if (r.orientation_valid) {
-        problem.AddResidualBlock(SensorOrientationCalibrationCost::Create(
-                                     &*kinematics, site_joint[s], r.orientation, sigma_o),
-                                 new ceres::CauchyLoss(loss_scale), q[i].data(),
-                                 rotation[s].data());
-      }
-    }
-    problem.AddResidualBlock(PoseDeviationCost::Create((*targets)[o.pose].pose, deviation_dofs,
-                                                       DegToRad(options.pose_sigma_deg)),
-                             nullptr, q[i].data());
-  }
-  problem.AddResidualBlock(
-      LinearPriorCost::Create(model.prior_matrix(), model.prior_offset(), options.prior_weight),
-      nullptr, lengths.data());
-  if (with_directions) {
-    const Eigen::MatrixXd& a = model.direction_prior_matrix();
-    problem.AddResidualBlock(
-        LinearPriorCost::Create(a, Eigen::VectorXd::Zero(a.rows()), options.prior_weight), nullptr,
-        corrections.data());
-  }
-  for (int s = 0; s < kNumSensorSites; ++s) {
-    if (options.placement_sigma_m > 0 && problem.HasParameterBlock(translation[s].data())) {
-      problem.AddResidualBlock(LinearPriorCost::Create(Eigen::Matrix3d::Identity(),
-                                                       -nominal->sites()[s].offset.translation_m,
-                                                       1.0 / options.placement_sigma_m),
-                               nullptr, translation[s].data());
-    }
-    if (options.placement_sigma_deg > 0 && problem.HasParameterBlock(rotation[s].data())) {
-      problem.AddResidualBlock(RotationPriorCost::Create(nominal->sites()[s].offset.rotation,
-                                                         DegToRad(options.placement_sigma_deg)),
-                               nullptr, rotation[s].data());
-    }
-  }
-  for (int b = 0; b < num_bones; ++b) {
-    problem.SetParameterLowerBound(lengths.data(), b, 0.2 * model.mean_lengths()[b]);
-  }
-  for (int s = 0; s < kNumSensorSites; ++s) {
-    if (problem.HasParameterBlock(rotation[s].data())) {
-      problem.SetManifold(rotation[s].data(), new ceres::QuaternionManifold);
-    }
-  }
-
-  ceres::Solver::Options solver_options;
-  solver_options.minimizer_type = ceres::TRUST_REGION;
-  solver_options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-  solver_options.max_num_iterations = options.max_iterations;
-  solver_options.function_tolerance = 1e-10;
-  solver_options.gradient_tolerance = 1e-12;
-  solver_options.parameter_tolerance = 1e-10;
-  solver_options.num_threads = 1;
-  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-  for (auto& pose : q) ordering->AddElementToGroup(pose.data(), 0);
-  ordering->AddElementToGroup(lengths.data(), 1);
-  if (with_directions) ordering->AddElementToGroup(corrections.data(), 1);
-  for (int s = 0; s < kNumSensorSites; ++s) {
-    if (problem.HasParameterBlock(translation[s].data())) {
-      ordering->AddElementToGroup(translation[s].data(), 1);
-    }
-    if (problem.HasParameterBlock(rotation[s].data())) {
-      ordering->AddElementToGroup(rotation[s].data(), 1);
-    }
-  }
-  solver_options.linear_solver_ordering = ordering;
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver_options, &problem, &summary);
-  result.converged = summary.termination_type == ceres::CONVERGENCE;
-  result.iterations = static_cast<int>(summary.iterations.size()) - 1;
-  result.termination = summary.message;
-  result.initial_cost = summary.initial_cost;
-  result.final_cost = summary.final_cost;
-  if (summary.termination_type == ceres::FAILURE || !std::isfinite(summary.final_cost)) {
-    return absl::InternalError(StrCat("calibration solve failed: ", summary.message));
-  }
-
-  // Uncertainty: (JᵀJ)⁻¹ of the whitened, loss-corrected problem at the solution, in tangent
-  // coordinates (a quaternion's tangent δ is a rotation by 2δ).
-  result.bone_length_sd_m.assign(num_bones, 0.0);
-  result.bone_direction_sd_deg.assign(num_bones, 0.0);
-  if (options.compute_uncertainty) {
-    std::vector<double*> blocks;
-    for (auto& pose : q) blocks.push_back(pose.data());
-    blocks.push_back(lengths.data());
-    std::array<int, kNumSensorSites> t_col{}, r_col{};
-    int col = num_dofs * static_cast<int>(q.size());
-    const int lengths_col = col;
-    col += num_bones;
-    const int directions_col = col;
-    if (with_directions) {
-      blocks.push_back(corrections.data());
-      col += 2 * num_bones;
-    }
-    for (int s = 0; s < kNumSensorSites; ++s) {
-      t_col[s] = r_col[s] = -1;
-      if (problem.HasParameterBlock(translation[s].data())) {
-        blocks.push_back(translation[s].data());
-        t_col[s] = col;
-        col += 3;
-      }
-      if (problem.HasParameterBlock(rotation[s].data())) {
-        blocks.push_back(rotation[s].data());
-        r_col[s] = col;
-        col += 3;
-      }
-    }
-    ceres::Problem::EvaluateOptions eval;
-    eval.parameter_blocks = blocks;
-    ceres::CRSMatrix crs;
-    double cost = 0.0;
-    if (problem.Evaluate(eval, &cost, nullptr, nullptr, &crs) && crs.num_cols == col) {
-      // JᵀJ is block-arrow shaped: every residual touches at most one pose block. The marginal
-      // covariance of the shared unknowns is the inverse of the Schur complement
-      // S = H_ss − Σ_p H_sp H_pp⁻¹ H_ps, which costs O(poses · dofs³) instead of inverting the
-      // whole (poses · dofs + shared)² matrix.
-      const int num_blocks = static_cast<int>(q.size());
-      const int shared = col - lengths_col;
-      std::vector<Eigen::MatrixXd> h_pp(num_blocks, Eigen::MatrixXd::Zero(num_dofs, num_dofs));
-      std::vector<Eigen::MatrixXd> h_ps(num_blocks, Eigen::MatrixXd::Zero(num_dofs, shared));
-      Eigen::MatrixXd schur = Eigen::MatrixXd::Zero(shared, shared);
-      for (int row = 0; row < crs.num_rows; ++row) {
-        for (int a = crs.rows[row]; a < crs.rows[row + 1]; ++a) {
-          const int ca = crs.cols[a];
-          for (int b = crs.rows[row]; b < crs.rows[row + 1]; ++b) {
-            const int cb = crs.cols[b];
-            const double v = crs.values[a] * crs.values[b];
-            if (ca >= lengths_col && cb >= lengths_col) {
-              schur(ca - lengths_col, cb - lengths_col) += v;
-            } else if (ca < lengths_col && cb < lengths_col) {
-              h_pp[ca / num_dofs](ca % num_dofs, cb % num_dofs) += v;
-            } else if (ca < lengths_col) {
-              h_ps[ca / num_dofs](ca % num_dofs, cb - lengths_col) += v;
-            }
-          }
-        }
-      }
-      bool positive = true;
-      for (int p = 0; p < num_blocks && positive; ++p) {
-        Eigen::LDLT<Eigen::MatrixXd> pose_ldlt(h_pp[p]);
-        positive = pose_ldlt.info() == Eigen::Success && pose_ldlt.isPositive();
-        if (positive) schur.noalias() -= h_ps[p].transpose() * pose_ldlt.solve(h_ps[p]);
-      }
-      Eigen::LDLT<Eigen::MatrixXd> ldlt(schur);
-      if (positive && ldlt.info() == Eigen::Success && ldlt.isPositive()) {
-        const Eigen::MatrixXd shared_cov = ldlt.solve(Eigen::MatrixXd::Identity(shared, shared));
-        auto cov = [&](int i, int j) { return shared_cov(i - lengths_col, j - lengths_col); };
-        for (int b = 0; b < num_bones; ++b) {
-          result.bone_length_sd_m[b] =
-              std::sqrt(std::max(0.0, cov(lengths_col + b, lengths_col + b)));
-          if (with_directions) {
-            const int c = directions_col + 2 * b;
-            // Gnomonic units are radians at w = 0 (the chart's scale shrinks as cos² away).
-            result.bone_direction_sd_deg[b] =
-                RadToDeg(std::sqrt(std::max(0.0, std::max(cov(c, c), cov(c + 1, c + 1)))));
-          }
-        }
-        for (int s = 0; s < kNumSensorSites; ++s) {
-          if (t_col[s] >= 0) {
-            for (int a = 0; a < 3; ++a) {
-              result.sensors[s].translation_sd_m[a] =
-                  std::sqrt(std::max(0.0, cov(t_col[s] + a, t_col[s] + a)));
-            }
-          }
-          if (r_col[s] >= 0) {
-            double worst = 0.0;
-            for (int a = 0; a < 3; ++a) worst = std::max(worst, cov(r_col[s] + a, r_col[s] + a));
-            result.sensors[s].rotation_sd_deg = RadToDeg(2.0 * std::sqrt(std::max(0.0, worst)));
-          }
-        }
-      } else {
-        result.warnings.push_back("uncertainty not available: the information matrix is singular");
-      }
-    }
-  }
-
-  const std::vector<Eigen::Vector3d> mean_directions = *BoneDirections(skeleton);
-  std::vector<Eigen::Vector3d> directions = mean_directions;
-  result.bone_direction_change_deg.assign(num_bones, 0.0);
-  if (with_directions) {
-    for (int b = 0; b < num_bones; ++b) {
-      directions[b] = CorrectedBoneDirection(
-          mean_directions[b], Eigen::Vector2d(corrections[2 * b], corrections[2 * b + 1]));
-      result.bone_direction_change_deg[b] = RadToDeg(
-          std::acos(std::clamp(directions[b].dot(mean_directions[b].normalized()), -1.0, 1.0)));
-    }
-  }
-  result.directions_calibrated = with_directions;
-  absl::StatusOr<Skeleton> calibrated = with_directions
-                                            ? WithBoneGeometry(skeleton, lengths, directions)
-                                            : WithBoneLengths(skeleton, lengths);
-  if (!calibrated.ok()) return calibrated.status();
-  std::array<SiteAttachment, kNumSensorSites> sites;
-  for (int s = 0; s < kNumSensorSites; ++s) {
-    sites[s].joint_name = nominal->sites()[s].joint_name;
-    sites[s].offset.translation_m = translation[s];
-    sites[s].offset.rotation =
-        Eigen::Quaterniond(rotation[s][0], rotation[s][1], rotation[s][2], rotation[s][3])
-            .normalized();
-    result.sensors[s].site = kAllSensorSites[s];
-    result.sensors[s].joint = sites[s].joint_name;
-    result.sensors[s].offset = sites[s].offset;
-  }
-  absl::StatusOr<SensorLayout> layout = SensorLayout::Create(*calibrated, sites);
-  if (!layout.ok()) return layout.status();
-
-  // Misfits with the calibrated model.
-  SensorModelWorkspace calibrated_workspace(*calibrated);
-  double sum_p = 0.0, sum_o = 0.0;
-  int n_p = 0, n_o = 0;
-  for (size_t i = 0; i < observations.size(); ++i) {
-    SensorFrame predicted;
-    PredictSites(*calibrated, *layout, q[i], &calibrated_workspace, &predicted);
-    std::array<double, kNumSensorSites> pos, ori;
-    for (int s = 0; s < kNumSensorSites; ++s) {
-      const SiteReading& r = observations[i].reading.sites[s];
-      pos[s] = ori[s] = std::numeric_limits<double>::quiet_NaN();
-      if (r.position_valid) {
-        pos[s] = 1e3 * (predicted.sites[s].position_m - r.position_m).norm();
-        sum_p += pos[s] * pos[s];
-        ++n_p;
-      }
-      if (r.orientation_valid) {
-        ori[s] = RadToDeg(GeodesicAngle(predicted.sites[s].orientation, r.orientation));
-        sum_o += ori[s] * ori[s];
-        ++n_o;
-      }
-    }
-    result.position_residual_mm.push_back(pos);
-    result.orientation_residual_deg.push_back(ori);
-    const std::vector<double>& target = (*targets)[observations[i].pose].pose;
-    for (int d : deviation_dofs) {
-      result.max_pose_deviation_deg =
-          std::max(result.max_pose_deviation_deg, RadToDeg(std::abs(q[i][d] - target[d])));
-    }
-  }
-  result.rms_position_mm = n_p ? std::sqrt(sum_p / n_p) : 0.0;
-  result.rms_orientation_deg = n_o ? std::sqrt(sum_o / n_o) : 0.0;
-
-  result.bone_names = model.bone_names();
-  result.bone_lengths_m = lengths;
-  result.prior_lengths_m = model.mean_lengths();
-  result.bone_directions = *BoneDirections(*calibrated);
-  result.prior_directions = mean_directions;
-  result.bone_observed.assign(num_bones, false);
-  for (int s = 0; s < kNumSensorSites; ++s) {
-    for (int j = skeleton.parent(site_joint[s]); j > 0; j = skeleton.parent(j)) {
-      result.bone_observed[j - 1] = true;
-    }
-  }
-  result.model_coefficients = model.Coefficients(lengths);
-  result.observations.assign(observations.begin(), observations.end());
-  result.solved_poses = std::move(q);
-  result.skeleton = *std::move(calibrated);
-  result.layout = *std::move(layout);
-  result.solve_seconds = summary.total_time_in_seconds;
-  result.total_seconds =
+  CalibrationProblem problem(model, observations, options);
+  if (absl::Status s = problem.Validate(); !s.ok()) return s;
+  problem.Initialize();
+  problem.Build();
+  if (absl::Status s = problem.Solve(); !s.ok()) return s;
+  absl::StatusOr<CalibrationResult> result = problem.Summarize();
+  if (!result.ok()) return result.status();
+  result->total_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }
@@ -751,9 +356,9 @@ absl::StatusOr<CalibrationResult> CalibrateRecording(const SkeletonModel& model,
       }
     }
     if (!any) {
-      return Rejected(StrCat("sensor '", SensorSiteName(kAllSensorSites[s]),
-                             "' is never valid in the recording (", recording.frames.size(),
-                             " frames)"));
+      return CalibrationRejected(StrCat("sensor '", SensorSiteName(kAllSensorSites[s]),
+                                        "' is never valid in the recording (",
+                                        recording.frames.size(), " frames)"));
     }
   }
   absl::StatusOr<std::vector<HeldStretch>> holds = DetectHolds(recording, options.holds);
