@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
-#include "flags.h"
+#include "command_line.h"
 #include "posecast/core/asf.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
@@ -24,135 +24,24 @@
 #include "posecast/synth/skeleton_model.h"
 
 namespace posecast::dbtools {
-namespace {
-
-const CommandSpec& SkeletonModelSpec() {
-  static const CommandSpec* const kSpec = new CommandSpec{
-      "skeleton-model",
-      "Usage: posecast-db skeleton-model --out MODEL ASF...\n"
-      "\n"
-      "Learns the calibration prior: the mean bone lengths and their principal components\n"
-      "(left/right bones tied) over the given ASF skeletons. Each ASF argument is a file or a\n"
-      "folder searched recursively for *.asf. All skeletons must share one topology.\n"
-      "\n"
-      "Options:\n"
-      "  --out MODEL   the model file to write (JSON)\n"
-      "  --help        show this help\n"
-      "\n"
-      "Example:\n"
-      "  posecast-db skeleton-model --out cmu.skm ../shared/data/cmu/subjects\n",
-      {{"out"}},
-      1,
-      -1,
-      "ASF (files or folders)"};
-  return *kSpec;
-}
-
-const CommandSpec& SimulateSpec() {
-  static const CommandSpec* const kSpec = new CommandSpec{
-      "simulate-calibration",
-      "Usage: posecast-db simulate-calibration --asf SUBJECT.asf --seed N --out REC "
-      "--truth TRUTH.json\n"
-      "\n"
-      "Simulates a calibration session: the subject goes through the eight calibration poses\n"
-      "(2 s holds, 1 s transitions, 40 Hz) with sensors placed up to 5 cm and 20 degrees off\n"
-      "their nominal spots, each pose held up to 5 degrees off per DOF, IS-900-like noise and 2 %\n"
-      "ultrasonic outliers. Writes the recording and the truth (bone lengths by ASF bone name,\n"
-      "sensor offsets).\n"
-      "\n"
-      "Options:\n"
-      "  --asf FILE      the subject's skeleton\n"
-      "  --seed N        random seed (default 1)\n"
-      "  --out REC       recording to write\n"
-      "  --truth FILE    truth JSON to write\n"
-      "  --rounds N      go through the eight poses N times (default 1)\n"
-      "  --pose-error-deg X  each held pose off its target by up to +-X degrees per DOF\n"
-      "                  (default 5)\n"
-      "  --help          show this help\n",
-      {{"asf"}, {"seed"}, {"out"}, {"truth"}, {"rounds"}, {"pose-error-deg"}},
-      0,
-      0,
-      ""};
-  return *kSpec;
-}
-
-const CommandSpec& PosesSpec() {
-  static const CommandSpec* const kSpec = new CommandSpec{
-      "calibration-poses",
-      "Usage: posecast-db calibration-poses [--asf SUBJECT.asf | --model MODEL] --out POSES.bvh\n"
-      "                                     [--json FILE]\n"
-      "\n"
-      "Writes the eight calibration poses as a BVH motion, one frame per pose (1 fps), so that a\n"
-      "client can show them to the actor; prints each pose's name and why it is there. The\n"
-      "skeleton is the ASF's, the model's template (mean lengths), or without either the\n"
-      "embedded default skeleton. --json also writes the pose vectors (radians, metres) with the\n"
-      "skeleton's DOF names.\n"
-      "\n"
-      "Options:\n"
-      "  --asf FILE      the skeleton to pose\n"
-      "  --model MODEL   a skeleton model (posecast-db skeleton-model): its template skeleton\n"
-      "  --out FILE      the BVH to write\n"
-      "  --json FILE     the poses as JSON (names, purposes, dof_names, pose vectors)\n"
-      "  --help          show this help\n",
-      {{"asf"}, {"model"}, {"out"}, {"json"}},
-      0,
-      0,
-      ""};
-  return *kSpec;
-}
-
-const CommandSpec& CalibrateSpec() {
-  static const CommandSpec* const kSpec = new CommandSpec{
-      "calibrate",
-      "Usage: posecast-db calibrate --model MODEL --recording REC --json OUT [--asf-out FILE]\n"
-      "\n"
-      "Finds the eight held calibration poses in the recording and solves for the actor's bone\n"
-      "lengths and every sensor's local offset. Prints and writes per-bone lengths (m, by ASF\n"
-      "bone name) with uncertainties, sensor offsets (translation m, rotation as quaternion\n"
-      "w x y z and degrees), residuals and convergence. A recording that cannot determine the\n"
-      "unknowns (missing pose, dead sensor, poses not held) is rejected: exit 1 and a message\n"
-      "saying which.\n"
-      "\n"
-      "Options:\n"
-      "  --model MODEL     skeleton model from 'skeleton-model'\n"
-      "  --recording REC   calibration recording\n"
-      "  --json OUT        result JSON to write\n"
-      "  --asf-out FILE    also write the calibrated skeleton as ASF\n"
-      "  --rounds N        the recording goes through the eight poses N times (default 1)\n"
-      "  --pose-sigma-deg X  how far (sd, degrees per DOF) the actor is expected to be off\n"
-      "                    each target pose (default 3; smaller trusts the poses more)\n"
-      "  --prior-weight A  weight alpha on the skeleton model prior (default 1: the learnt\n"
-      "                    Gaussian; larger trusts the model more than the data)\n"
-      "  --position-sigma-mm X     sd of a held pose's averaged sensor position (default 3)\n"
-      "  --orientation-sigma-deg X sd of its averaged orientation (default 0.5)\n"
-      "  --lengths-only    keep the model's mean bone directions (calibrate lengths only;\n"
-      "                    version-1 models, which lack direction statistics, always do)\n"
-      "  --help            show this help\n",
-      {{"model"},
-       {"recording"},
-       {"json"},
-       {"asf-out"},
-       {"rounds"},
-       {"pose-sigma-deg"},
-       {"prior-weight"},
-       {"position-sigma-mm"},
-       {"orientation-sigma-deg"},
-       {"lengths-only", false}},
-      0,
-      0,
-      ""};
-  return *kSpec;
-}
-
-}  // namespace
-
 int RunSkeletonModel(const Args& args, std::ostream& out, std::ostream& err) {
-  const CommandSpec& spec = SkeletonModelSpec();
-  int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags = ParseCommandLine(spec, args, {"out"}, out, err, &exit_code);
-  if (!flags) return exit_code;
+  CommandLine line("skeleton-model",
+                   "Learns the calibration prior: the mean bone lengths and their principal "
+                   "components\n(left/right bones tied) over the given ASF skeletons. Each ASF "
+                   "argument is a file or a\nfolder searched recursively for *.asf. All "
+                   "skeletons must share one topology.\n",
+                   "Example:\n  posecast-db skeleton-model --out cmu.skm "
+                   "../shared/data/cmu/subjects\n");
+  std::vector<std::string> asf_args;
+  std::string model_path;
+  line.app().add_option("ASF", asf_args, "ASF files or folders")->type_name("")->required();
+  line.app()
+      .add_option("--out", model_path, "the model file to write (JSON)")
+      ->type_name("MODEL")
+      ->required();
+  if (std::optional<int> done = line.Parse(args, out, err)) return *done;
   std::vector<std::string> files;
-  for (const std::string& arg : flags->positional) {
+  for (const std::string& arg : asf_args) {
     std::error_code ec;
     if (std::filesystem::is_directory(arg, ec)) {
       std::vector<std::string> found;
@@ -162,7 +51,7 @@ int RunSkeletonModel(const Args& args, std::ostream& out, std::ostream& err) {
         }
       }
       std::sort(found.begin(), found.end());
-      if (found.empty()) return Failure(spec, StrCat(arg, ": no .asf files in this folder"), err);
+      if (found.empty()) return line.Failure(StrCat(arg, ": no .asf files in this folder"), err);
       files.insert(files.end(), found.begin(), found.end());
     } else {
       files.push_back(arg);
@@ -171,12 +60,12 @@ int RunSkeletonModel(const Args& args, std::ostream& out, std::ostream& err) {
   std::vector<Skeleton> subjects;
   for (const std::string& f : files) {
     absl::StatusOr<Skeleton> s = ReadAsf(f);
-    if (!s.ok()) return Failure(spec, s.status(), err);
+    if (!s.ok()) return line.Failure(s.status(), err);
     subjects.push_back(*std::move(s));
   }
   absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Learn(subjects);
-  if (!model.ok()) return Failure(spec, model.status(), err);
-  if (absl::Status s = model->Save(*flags->Value("out")); !s.ok()) return Failure(spec, s, err);
+  if (!model.ok()) return line.Failure(model.status(), err);
+  if (absl::Status s = model->Save(model_path); !s.ok()) return line.Failure(s, err);
   out << absl::StrFormat(
       "skeleton model: %d subjects, %d bones in %d tied groups, %d components, "
       "residual sd %.2f %%\n",
@@ -185,47 +74,50 @@ int RunSkeletonModel(const Args& args, std::ostream& out, std::ostream& err) {
   for (int k = 0; k < model->components().rows(); ++k) {
     out << absl::StrFormat("  component %d: sd %.2f %%\n", k + 1, 100 * model->component_sd()[k]);
   }
-  out << "wrote " << *flags->Value("out") << "\n";
+  out << "wrote " << model_path << "\n";
   return kExitOk;
 }
 
 int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& err) {
-  const CommandSpec& spec = SimulateSpec();
-  int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags =
-      ParseCommandLine(spec, args, {"asf", "out", "truth"}, out, err, &exit_code);
-  if (!flags) return exit_code;
+  CommandLine line(
+      "simulate-calibration",
+      "Simulates a calibration session: the subject goes through the eight calibration poses\n"
+      "(2 s holds, 1 s transitions, 40 Hz) with sensors placed up to 5 cm and 20 degrees off\n"
+      "their nominal spots, each pose held up to --pose-error-deg off per DOF, IS-900-like noise\n"
+      "and 2 % ultrasonic outliers. Writes the recording and the truth (bone lengths by ASF\n"
+      "bone name, sensor offsets).\n",
+      "Example:\n  posecast-db simulate-calibration --asf 02.asf --seed 3 --out s.rec "
+      "--truth truth.json\n");
+  CLI::App& app = line.app();
   synth::CalibrationSimulationOptions options;
-  if (auto v = flags->Value("seed")) {
-    std::optional<long long> n = ParseInteger(*v);
-    if (!n || *n < 0)
-      return UsageError(spec, "--seed expects a non-negative integer, got '" + *v + "'", err);
-    options.seed = static_cast<uint64_t>(*n);
-  }
-  if (auto v = flags->Value("rounds")) {
-    std::optional<long long> n = ParseInteger(*v);
-    if (!n || *n < 1 || *n > 100)
-      return UsageError(spec, "--rounds expects an integer from 1 to 100, got '" + *v + "'", err);
-    options.rounds = static_cast<int>(*n);
-  }
-  if (auto v = flags->Value("pose-error-deg")) {
-    std::optional<double> x = ParseNumber(*v);
-    if (!x || !(*x >= 0) || *x > 45)
-      return UsageError(spec, "--pose-error-deg expects degrees from 0 to 45, got '" + *v + "'",
-                        err);
-    options.max_pose_error_deg = *x;
-  }
-  absl::StatusOr<Skeleton> truth = ReadAsf(*flags->Value("asf"));
-  if (!truth.ok()) return Failure(spec, truth.status(), err);
+  std::string asf_path, out_path, truth_path;
+  app.add_option("--asf", asf_path, "the subject's skeleton")->type_name("FILE")->required();
+  app.add_option("--seed", options.seed, "random seed")
+      ->type_name("N")
+      ->transform(NonNegativeInteger())
+      ->capture_default_str();
+  app.add_option("--out", out_path, "recording to write")->type_name("REC")->required();
+  app.add_option("--truth", truth_path, "truth JSON to write")->type_name("FILE")->required();
+  app.add_option("--rounds", options.rounds, "go through the eight poses N times")
+      ->type_name("N")
+      ->transform(IntegerFrom(1, 100))
+      ->capture_default_str();
+  app.add_option("--pose-error-deg", options.max_pose_error_deg,
+                 "each held pose off its target by up to +-X degrees per DOF")
+      ->type_name("X")
+      ->transform(Number("degrees from 0 to 45", [](double x) { return x >= 0 && x <= 45; }))
+      ->capture_default_str();
+  if (std::optional<int> done = line.Parse(args, out, err)) return *done;
+  absl::StatusOr<Skeleton> truth = ReadAsf(asf_path);
+  if (!truth.ok()) return line.Failure(truth.status(), err);
   absl::StatusOr<synth::SimulatedCalibration> sim =
       synth::SimulateCalibrationSession(*truth, options);
-  if (!sim.ok()) return Failure(spec, sim.status(), err);
-  if (absl::Status s = synth::SaveCalibrationRecording(*flags->Value("out"), sim->recording);
-      !s.ok()) {
-    return Failure(spec, s, err);
+  if (!sim.ok()) return line.Failure(sim.status(), err);
+  if (absl::Status s = synth::SaveCalibrationRecording(out_path, sim->recording); !s.ok()) {
+    return line.Failure(s, err);
   }
   nlohmann::ordered_json j;
-  j["asf"] = *flags->Value("asf");
+  j["asf"] = asf_path;
   j["seed"] = options.seed;
   j["rounds"] = options.rounds;
   j["max_pose_error_deg"] = options.max_pose_error_deg;
@@ -248,41 +140,56 @@ int RunSimulateCalibration(const Args& args, std::ostream& out, std::ostream& er
   j["sensors"] = sensors;
   // The true skeleton, so that the truth is also a body for `eval --calibration` (the oracle).
   absl::StatusOr<std::string> asf = WriteAsf(*truth);
-  if (!asf.ok()) return Failure(spec, asf.status(), err);
+  if (!asf.ok()) return line.Failure(asf.status(), err);
   j["skeleton_asf"] = *asf;
-  if (absl::Status s = WriteFileBytes(*flags->Value("truth"), j.dump(2) + "\n"); !s.ok()) {
-    return Failure(spec, s, err);
+  if (absl::Status s = WriteFileBytes(truth_path, j.dump(2) + "\n"); !s.ok()) {
+    return line.Failure(s, err);
   }
-  out << absl::StrFormat("wrote %s (%d frames at %g Hz) and %s\n", *flags->Value("out"),
-                         sim->recording.frames.size(), sim->recording.fps, *flags->Value("truth"));
+  out << absl::StrFormat("wrote %s (%d frames at %g Hz) and %s\n", out_path,
+                         sim->recording.frames.size(), sim->recording.fps, truth_path);
   return kExitOk;
 }
 
 int RunCalibrationPoses(const Args& args, std::ostream& out, std::ostream& err) {
-  const CommandSpec& spec = PosesSpec();
-  int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags = ParseCommandLine(spec, args, {"out"}, out, err, &exit_code);
-  if (!flags) return exit_code;
-  if (flags->Has("asf") && flags->Has("model")) {
-    return UsageError(spec, "give --asf or --model, not both", err);
-  }
+  CommandLine line(
+      "calibration-poses",
+      "Writes the eight calibration poses as a BVH motion, one frame per pose (1 fps), so that a\n"
+      "client can show them to the actor; prints each pose's name and why it is there. The\n"
+      "skeleton is the ASF's, the model's template (mean lengths), or without either the\n"
+      "embedded default skeleton. --json also writes the pose vectors (radians, metres) with the\n"
+      "skeleton's DOF names.\n",
+      "Example:\n  posecast-db calibration-poses --model cmu.skm --out poses.bvh --json "
+      "poses.json\n");
+  CLI::App& app = line.app();
+  std::optional<std::string> asf_path, model_path, json_path;
+  std::string out_path;
+  app.add_option("--asf", asf_path, "the skeleton to pose")->type_name("FILE");
+  app.add_option("--model", model_path,
+                 "a skeleton model (posecast-db skeleton-model): its template skeleton")
+      ->type_name("MODEL");
+  app.add_option("--out", out_path, "the BVH to write")->type_name("FILE")->required();
+  app.add_option("--json", json_path,
+                 "the poses as JSON (names, purposes, dof_names, pose vectors)")
+      ->type_name("FILE");
+  if (std::optional<int> done = line.Parse(args, out, err)) return *done;
+  if (asf_path && model_path) return line.UsageError("give --asf or --model, not both", err);
   absl::StatusOr<Skeleton> skeleton = MakeDefaultSkeleton();
-  if (auto asf = flags->Value("asf")) {
-    skeleton = ReadAsf(*asf);
-  } else if (auto path = flags->Value("model")) {
-    absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(*path);
-    if (!model.ok()) return Failure(spec, model.status(), err);
+  if (asf_path) {
+    skeleton = ReadAsf(*asf_path);
+  } else if (model_path) {
+    absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(*model_path);
+    if (!model.ok()) return line.Failure(model.status(), err);
     skeleton = model->template_skeleton();
   }
-  if (!skeleton.ok()) return Failure(spec, skeleton.status(), err);
+  if (!skeleton.ok()) return line.Failure(skeleton.status(), err);
   absl::StatusOr<std::vector<synth::CalibrationPose>> poses = synth::CalibrationPoses(*skeleton);
-  if (!poses.ok()) return Failure(spec, poses.status(), err);
+  if (!poses.ok()) return line.Failure(poses.status(), err);
   absl::StatusOr<Motion> motion = synth::CalibrationPoseMotion(*skeleton);
-  if (!motion.ok()) return Failure(spec, motion.status(), err);
-  if (absl::Status s = WriteFileBytes(*flags->Value("out"), WriteBvh(*motion)); !s.ok()) {
-    return Failure(spec, s, err);
+  if (!motion.ok()) return line.Failure(motion.status(), err);
+  if (absl::Status s = WriteFileBytes(out_path, WriteBvh(*motion)); !s.ok()) {
+    return line.Failure(s, err);
   }
-  if (auto json_path = flags->Value("json")) {
+  if (json_path) {
     nlohmann::ordered_json j;
     j["format"] = "posecast-calibration-poses";
     j["skeleton"] = skeleton->name();
@@ -296,80 +203,97 @@ int RunCalibrationPoses(const Args& args, std::ostream& out, std::ostream& err) 
     }
     j["poses"] = list;
     if (absl::Status s = WriteFileBytes(*json_path, j.dump(2) + "\n"); !s.ok()) {
-      return Failure(spec, s, err);
+      return line.Failure(s, err);
     }
   }
   for (size_t p = 0; p < poses->size(); ++p) {
     out << absl::StrFormat("%d %-13s %s\n", p + 1, (*poses)[p].name, (*poses)[p].purpose);
   }
-  out << absl::StrFormat("wrote %s (%d poses on skeleton '%s')\n", *flags->Value("out"),
-                         poses->size(), skeleton->name());
+  out << absl::StrFormat("wrote %s (%d poses on skeleton '%s')\n", out_path, poses->size(),
+                         skeleton->name());
   return kExitOk;
 }
 
 int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
-  const CommandSpec& spec = CalibrateSpec();
-  int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags =
-      ParseCommandLine(spec, args, {"model", "recording", "json"}, out, err, &exit_code);
-  if (!flags) return exit_code;
+  CommandLine line(
+      "calibrate",
+      "Finds the eight held calibration poses in the recording and solves for the actor's bone\n"
+      "lengths and every sensor's local offset. Prints and writes per-bone lengths (m, by ASF\n"
+      "bone name) with uncertainties, sensor offsets (translation m, rotation as quaternion\n"
+      "w x y z and degrees), residuals and convergence. A recording that cannot determine the\n"
+      "unknowns (missing pose, dead sensor, poses not held) is rejected: exit 1 and a message\n"
+      "saying which.\n",
+      "Example:\n  posecast-db calibrate --model cmu.skm --recording s.rec --json cal.json\n");
+  CLI::App& app = line.app();
   synth::CalibrationOptions options;
-  if (auto v = flags->Value("rounds")) {
-    std::optional<long long> n = ParseInteger(*v);
-    if (!n || *n < 1 || *n > 100)
-      return UsageError(spec, "--rounds expects an integer from 1 to 100, got '" + *v + "'", err);
-    options.rounds = static_cast<int>(*n);
-  }
-  if (auto v = flags->Value("pose-sigma-deg")) {
-    std::optional<double> x = ParseNumber(*v);
-    if (!x || !(*x > 0) || *x > 45)
-      return UsageError(
-          spec, "--pose-sigma-deg expects degrees above 0 and at most 45, got '" + *v + "'", err);
-    options.pose_sigma_deg = *x;
-  }
-  if (auto v = flags->Value("prior-weight")) {
-    std::optional<double> x = ParseNumber(*v);
-    if (!x || !(*x >= 0) || *x > 1e3)
-      return UsageError(spec, "--prior-weight expects a number from 0 to 1000, got '" + *v + "'",
-                        err);
-    options.prior_weight = *x;
-  }
-  if (auto v = flags->Value("position-sigma-mm")) {
-    std::optional<double> x = ParseNumber(*v);
-    if (!x || !(*x > 0) || *x > 100)
-      return UsageError(
-          spec, "--position-sigma-mm expects millimetres above 0 and at most 100, got '" + *v + "'",
-          err);
-    options.position_sigma_m = 1e-3 * *x;
-  }
-  if (auto v = flags->Value("orientation-sigma-deg")) {
-    std::optional<double> x = ParseNumber(*v);
-    if (!x || !(*x > 0) || *x > 45)
-      return UsageError(
-          spec, "--orientation-sigma-deg expects degrees above 0 and at most 45, got '" + *v + "'",
-          err);
-    options.orientation_sigma_deg = *x;
-  }
-  options.calibrate_directions = !flags->Has("lengths-only");
-  absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(*flags->Value("model"));
-  if (!model.ok()) return Failure(spec, model.status(), err);
+  std::string model_path, recording_path, json_path;
+  std::optional<std::string> asf_out;
+  double position_sigma_mm = 1e3 * options.position_sigma_m;
+  bool lengths_only = false;
+  app.add_option("--model", model_path, "skeleton model from 'skeleton-model'")
+      ->type_name("MODEL")
+      ->required();
+  app.add_option("--recording", recording_path, "calibration recording")
+      ->type_name("REC")
+      ->required();
+  app.add_option("--json", json_path, "result JSON to write")->type_name("OUT")->required();
+  app.add_option("--asf-out", asf_out, "also write the calibrated skeleton as ASF")
+      ->type_name("FILE");
+  app.add_option("--rounds", options.rounds, "the recording goes through the eight poses N times")
+      ->type_name("N")
+      ->transform(IntegerFrom(1, 100))
+      ->capture_default_str();
+  app.add_option("--pose-sigma-deg", options.pose_sigma_deg,
+                 "how far (sd, degrees per DOF) the actor is expected to be off\n"
+                 "each target pose (smaller trusts the poses more)")
+      ->type_name("X")
+      ->transform(
+          Number("degrees above 0 and at most 45", [](double x) { return x > 0 && x <= 45; }))
+      ->capture_default_str();
+  app.add_option("--prior-weight", options.prior_weight,
+                 "weight alpha on the skeleton model prior (1: the learnt\n"
+                 "Gaussian; larger trusts the model more than the data)")
+      ->type_name("A")
+      ->transform(Number("a number from 0 to 1000", [](double x) { return x >= 0 && x <= 1e3; }))
+      ->capture_default_str();
+  app.add_option("--position-sigma-mm", position_sigma_mm,
+                 "sd of a held pose's averaged sensor position")
+      ->type_name("X")
+      ->transform(
+          Number("millimetres above 0 and at most 100", [](double x) { return x > 0 && x <= 100; }))
+      ->capture_default_str();
+  app.add_option("--orientation-sigma-deg", options.orientation_sigma_deg,
+                 "sd of its averaged orientation")
+      ->type_name("X")
+      ->transform(
+          Number("degrees above 0 and at most 45", [](double x) { return x > 0 && x <= 45; }))
+      ->capture_default_str();
+  app.add_flag("--lengths-only", lengths_only,
+               "keep the model's mean bone directions (calibrate lengths only;\n"
+               "version-1 models, which lack direction statistics, always do)")
+      ->disable_flag_override();
+  if (std::optional<int> done = line.Parse(args, out, err)) return *done;
+  if (line.Has("--position-sigma-mm")) options.position_sigma_m = 1e-3 * position_sigma_mm;
+  options.calibrate_directions = !lengths_only;
+  absl::StatusOr<synth::SkeletonModel> model = synth::SkeletonModel::Load(model_path);
+  if (!model.ok()) return line.Failure(model.status(), err);
   absl::StatusOr<synth::CalibrationRecording> recording =
-      synth::ReadCalibrationRecording(*flags->Value("recording"));
-  if (!recording.ok()) return Failure(spec, recording.status(), err);
+      synth::ReadCalibrationRecording(recording_path);
+  if (!recording.ok()) return line.Failure(recording.status(), err);
   absl::StatusOr<synth::CalibrationResult> r =
       synth::CalibrateRecording(*model, *recording, options);
-  if (!r.ok()) return Failure(spec, r.status(), err);
+  if (!r.ok()) return line.Failure(r.status(), err);
 
   absl::StatusOr<std::string> text = synth::CalibrationFileText(*r, *model);
-  if (!text.ok()) return Failure(spec, text.status(), err);
-  if (absl::Status s = WriteFileBytes(*flags->Value("json"), *text); !s.ok()) {
-    return Failure(spec, s, err);
+  if (!text.ok()) return line.Failure(text.status(), err);
+  if (absl::Status s = WriteFileBytes(json_path, *text); !s.ok()) {
+    return line.Failure(s, err);
   }
-  if (auto path = flags->Value("asf-out")) {
+  if (const std::optional<std::string>& path = asf_out) {
     absl::StatusOr<std::string> skeleton_asf = WriteAsf(r->skeleton);
-    if (!skeleton_asf.ok()) return Failure(spec, skeleton_asf.status(), err);
+    if (!skeleton_asf.ok()) return line.Failure(skeleton_asf.status(), err);
     if (absl::Status s = WriteFileBytes(*path, *skeleton_asf); !s.ok()) {
-      return Failure(spec, s, err);
+      return line.Failure(s, err);
     }
   }
 
@@ -399,7 +323,7 @@ int RunCalibrate(const Args& args, std::ostream& out, std::ostream& err) {
         RadToDeg(GeodesicAngle(q, Eigen::Quaterniond::Identity())), s.rotation_sd_deg);
   }
   for (const std::string& w : r->warnings) out << "warning: " << w << "\n";
-  out << "wrote " << *flags->Value("json") << "\n";
+  out << "wrote " << json_path << "\n";
   return kExitOk;
 }
 

@@ -6,79 +6,61 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
-#include "flags.h"
+#include "command_line.h"
 #include "inputs.h"
 #include "posecast/core/compare.h"
 #include "posecast/dbtools/commands.h"
 
 namespace posecast::dbtools {
-namespace {
-
-const CommandSpec& CompareSpec() {
-  static const CommandSpec* const kSpec = new CommandSpec{
+int RunCompare(const Args& args, std::ostream& out, std::ostream& err) {
+  CommandLine line(
       "compare",
-      "Usage: posecast-db compare [--json] [--worst N] A B\n"
-      "\n"
       "Compares two motions joint by joint (matched by name): mean and max joint position\n"
       "error in millimetres (over the joints and end sites both have) and the mean absolute\n"
       "angle error in degrees per rotation DOF both have. Each of A and B is a motion file\n"
       "(.amc with its ASF found as in 'import', .bvh), DB:SEQUENCE or builtin:LABEL (a\n"
       "procedural default motion: walk, run, boxing, golf, basketball). When frame rates differ,\n"
-      "B is resampled to A's rate; frames beyond the shorter motion are not compared.\n"
-      "\n"
-      "Options:\n"
-      "  --json      print JSON (includes the per-frame position error)\n"
-      "  --worst N   how many of the worst DOFs to list in text output (default 5)\n"
-      "  --amc-fps N frame rate of AMC files (default 120)\n"
-      "  --help      show this help\n"
-      "\n"
+      "B is resampled to A's rate; frames beyond the shorter motion are not compared.\n",
       "Examples:\n"
       "  posecast-db compare cmu.pcdb:02_01 exported/02_01.bvh\n"
-      "  posecast-db compare --json a.pcdb:walk_01 b.pcdb:walk_01\n",
-      {{"json", false}, {"worst"}, {"amc-fps"}},
-      2,
-      2,
-      "A and B (motion files, DB:SEQUENCE or builtin:LABEL)"};
-  return *kSpec;
-}
-
-}  // namespace
-
-int RunCompare(const Args& args, std::ostream& out, std::ostream& err) {
-  const CommandSpec& spec = CompareSpec();
-  int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags = ParseCommandLine(spec, args, {}, out, err, &exit_code);
-  if (!flags) return exit_code;
-  int worst = 5;
-  if (auto v = flags->Value("worst")) {
-    std::optional<long long> n = ParseInteger(*v);
-    if (!n || *n < 0) return UsageError(spec, "--worst expects a count, got '" + *v + "'", err);
-    worst = static_cast<int>(std::min<long long>(*n, 1000000));
-  }
+      "  posecast-db compare --json a.pcdb:walk_01 b.pcdb:walk_01\n");
+  CLI::App& app = line.app();
+  std::string a_spec, b_spec;
+  bool json = false;
+  long long worst_count = 5;
   MotionLoadOptions load;
-  if (auto v = flags->Value("amc-fps")) {
-    std::optional<double> n = ParseNumber(*v);
-    if (!n || *n <= 0) {
-      return UsageError(spec, "--amc-fps expects a positive number, got '" + *v + "'", err);
-    }
-    load.amc_fps = *n;
-  }
+  app.add_option("A", a_spec, "motion file, DB:SEQUENCE or builtin:LABEL")
+      ->type_name("")
+      ->required();
+  app.add_option("B", b_spec, "the motion to compare with A, likewise")->type_name("")->required();
+  app.add_flag("--json", json, "print JSON (includes the per-frame position error)")
+      ->disable_flag_override();
+  app.add_option("--worst", worst_count, "how many of the worst DOFs to list in text output")
+      ->type_name("N")
+      ->transform(Integer("a count", [](long long n) { return n >= 0; }))
+      ->capture_default_str();
+  app.add_option("--amc-fps", load.amc_fps, "frame rate of AMC files")
+      ->type_name("N")
+      ->transform(PositiveNumber())
+      ->capture_default_str();
+  if (std::optional<int> done = line.Parse(args, out, err)) return *done;
+  const int worst = static_cast<int>(std::min<long long>(worst_count, 1000000));
   SkeletonCache skeletons;
-  absl::StatusOr<Motion> a = LoadMotionSpec(flags->positional[0], &skeletons, load);
-  if (!a.ok()) return Failure(spec, a.status(), err);
-  absl::StatusOr<Motion> b = LoadMotionSpec(flags->positional[1], &skeletons, load);
-  if (!b.ok()) return Failure(spec, b.status(), err);
+  absl::StatusOr<Motion> a = LoadMotionSpec(a_spec, &skeletons, load);
+  if (!a.ok()) return line.Failure(a.status(), err);
+  absl::StatusOr<Motion> b = LoadMotionSpec(b_spec, &skeletons, load);
+  if (!b.ok()) return line.Failure(b.status(), err);
   absl::StatusOr<MotionComparison> c = CompareMotions(*a, *b);
-  if (!c.ok()) return Failure(spec, c.status(), err);
+  if (!c.ok()) return line.Failure(c.status(), err);
 
   std::vector<DofError> sorted = c->dof_errors;
   std::stable_sort(sorted.begin(), sorted.end(), [](const DofError& x, const DofError& y) {
     return x.mean_abs_deg > y.mean_abs_deg;
   });
-  if (flags->Has("json")) {
+  if (json) {
     nlohmann::ordered_json j;
-    j["a"] = flags->positional[0];
-    j["b"] = flags->positional[1];
+    j["a"] = a_spec;
+    j["b"] = b_spec;
     j["frames"] = c->frames_compared;
     j["matched_points"] = c->matched_points;
     j["mean_position_mm"] = c->mean_position_mm;

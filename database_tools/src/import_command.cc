@@ -10,7 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "flags.h"
+#include "command_line.h"
 #include "inputs.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/motion_database.h"
@@ -19,13 +19,9 @@
 
 namespace posecast::dbtools {
 namespace fs = std::filesystem;
-namespace {
-
-const CommandSpec& ImportSpec() {
-  static const CommandSpec* const kSpec = new CommandSpec{
+int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
+  CommandLine line(
       "import",
-      "Usage: posecast-db import --out DB [options] PATH...\n"
-      "\n"
       "Imports motion files into a motion database. Each PATH is a file or a folder (searched\n"
       "recursively, in sorted order): *.asf are skeletons, *.amc / *.amc.gz motions (an AMC uses\n"
       "NN.asf from its own folder, NN being its name up to the first '_', else the only .asf\n"
@@ -35,88 +31,59 @@ const CommandSpec& ImportSpec() {
       "Labels: --label applies to every sequence; otherwise --labels TSV; otherwise a\n"
       "MANIFEST.tsv in the file's folder or any ancestor (columns path, behaviour, subject, by\n"
       "header name; paths relative to the table). Unlabelled sequences get an empty label and\n"
-      "the subject CMU-NN (AMC, from its ASF) or the name of the BVH's folder.\n"
-      "\n"
-      "Options:\n"
-      "  --out DB              database file to write (required)\n"
-      "  --fps N               frame rate of the database (default 40)\n"
-      "  --label L             behaviour label for every imported sequence\n"
-      "  --labels TSV          table of path → behaviour (and subject)\n"
-      "  --append              add to the existing DB instead of replacing it\n"
-      "  --amc-fps N           frame rate of the AMC files (default 120, CMU)\n"
-      "  --bvh-length-to-m S   metres per BVH length unit (default 0.01: centimetres)\n"
-      "  --json                print the summary as JSON\n"
-      "  --help                show this help\n"
-      "\n"
-      "Example:\n"
-      "  posecast-db import --out cmu.pcdb --fps 40 ../shared/data/cmu\n",
-      {{"out"},
-       {"fps"},
-       {"label"},
-       {"labels"},
-       {"append", false},
-       {"amc-fps"},
-       {"bvh-length-to-m"},
-       {"json", false}},
-      1,
-      -1,
-      "PATH (a file or folder to import)"};
-  return *kSpec;
-}
-
-}  // namespace
-
-int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
-  const CommandSpec& spec = ImportSpec();
-  int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags = ParseCommandLine(spec, args, {"out"}, out, err, &exit_code);
-  if (!flags) return exit_code;
-
-  const std::string out_path = *flags->Value("out");
-  if (out_path.empty()) return UsageError(spec, "flag '--out' needs a non-empty value", err);
+      "the subject CMU-NN (AMC, from its ASF) or the name of the BVH's folder.\n",
+      "Example:\n  posecast-db import --out cmu.pcdb --fps 40 ../shared/data/cmu\n");
+  CLI::App& app = line.app();
+  std::vector<std::string> paths;
+  std::string out_path;
   double fps = 40.0;
-  if (auto v = flags->Value("fps")) {
-    std::optional<double> n = ParseNumber(*v);
-    if (!n || *n <= 0)
-      return UsageError(spec, "--fps expects a positive number, got '" + *v + "'", err);
-    fps = *n;
-  }
+  std::optional<std::string> fixed_label, labels_path;
+  bool append = false, json = false;
   MotionLoadOptions load;
-  if (auto v = flags->Value("amc-fps")) {
-    std::optional<double> n = ParseNumber(*v);
-    if (!n || *n <= 0) {
-      return UsageError(spec, "--amc-fps expects a positive number, got '" + *v + "'", err);
-    }
-    load.amc_fps = *n;
-  }
-  if (auto v = flags->Value("bvh-length-to-m")) {
-    std::optional<double> n = ParseNumber(*v);
-    if (!n || *n <= 0) {
-      return UsageError(spec, "--bvh-length-to-m expects a positive number, got '" + *v + "'", err);
-    }
-    load.bvh_length_to_m = *n;
-  }
-  const std::optional<std::string> fixed_label = flags->Value("label");
+  app.add_option("PATH", paths, "files or folders to import")->type_name("")->required();
+  app.add_option("--out", out_path, "database file to write")->type_name("DB")->required();
+  app.add_option("--fps", fps, "frame rate of the database")
+      ->type_name("N")
+      ->transform(PositiveNumber())
+      ->capture_default_str();
+  app.add_option("--label", fixed_label, "behaviour label for every imported sequence")
+      ->type_name("L");
+  app.add_option("--labels", labels_path, "table of path → behaviour (and subject)")
+      ->type_name("TSV");
+  app.add_flag("--append", append, "add to the existing DB instead of replacing it")
+      ->disable_flag_override();
+  app.add_option("--amc-fps", load.amc_fps, "frame rate of the AMC files (CMU: 120)")
+      ->type_name("N")
+      ->transform(PositiveNumber())
+      ->capture_default_str();
+  app.add_option("--bvh-length-to-m", load.bvh_length_to_m,
+                 "metres per BVH length unit (0.01: centimetres)")
+      ->type_name("S")
+      ->transform(PositiveNumber())
+      ->capture_default_str();
+  app.add_flag("--json", json, "print the summary as JSON")->disable_flag_override();
+  if (std::optional<int> done = line.Parse(args, out, err)) return *done;
+  if (out_path.empty()) return line.UsageError("flag '--out' needs a non-empty value", err);
   std::optional<LabelTable> label_table;
-  if (auto v = flags->Value("labels")) {
-    absl::StatusOr<LabelTable> table = LabelTable::Read(*v);
-    if (!table.ok()) return Failure(spec, table.status(), err);
+  if (labels_path) {
+    absl::StatusOr<LabelTable> table = LabelTable::Read(*labels_path);
+    if (!table.ok()) return line.Failure(table.status(), err);
     label_table = *std::move(table);
   }
 
-  absl::StatusOr<ExpandedInputs> expanded = ExpandInputPaths(flags->positional);
-  if (!expanded.ok()) return Failure(spec, expanded.status(), err);
+  absl::StatusOr<ExpandedInputs> expanded = ExpandInputPaths(paths);
+  if (!expanded.ok()) return line.Failure(expanded.status(), err);
   const std::vector<InputFile>& inputs = expanded->files;
   const int skipped = expanded->skipped;
 
   MotionDatabaseBuilder builder;
-  if (flags->Has("append")) {
+  if (append) {
     absl::StatusOr<MotionDatabase> existing = MotionDatabase::Open(out_path);
     if (!existing.ok()) {
-      return Failure(spec, absl::StrCat("--append: ", existing.status().message()), err);
+      return line.Failure(absl::StrCat("--append: ", existing.status().message()), err);
     }
     if (absl::Status s = builder.AddAll(*existing); !s.ok()) {
-      return Failure(spec, absl::StrCat(out_path, ": ", s.message()), err);
+      return line.Failure(absl::StrCat(out_path, ": ", s.message()), err);
     }
   }
   const int sequences_before = builder.num_sequences();
@@ -130,16 +97,16 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
     if (input.kind == InputKind::kAsf) {
       // Parsed now so that a broken skeleton is reported even when no AMC uses it.
       absl::StatusOr<const Skeleton*> skeleton = skeletons.Get(input.path);
-      if (!skeleton.ok()) return Failure(spec, skeleton.status(), err);
+      if (!skeleton.ok()) return line.Failure(skeleton.status(), err);
       ++skeleton_files;
       continue;
     }
     std::string asf_path;
     absl::StatusOr<Motion> motion = LoadMotionFile(input.path, &skeletons, load, &asf_path);
-    if (!motion.ok()) return Failure(spec, motion.status(), err);
+    if (!motion.ok()) return line.Failure(motion.status(), err);
     absl::StatusOr<Motion> resampled = Resample(*motion, fps);
     if (!resampled.ok()) {
-      return Failure(spec, absl::StrCat(input.path, ": ", resampled.status().message()), err);
+      return line.Failure(absl::StrCat(input.path, ": ", resampled.status().message()), err);
     }
 
     std::string label, subject;
@@ -148,7 +115,7 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
       entry = label_table->Find(NormalPath(input.path));
     } else if (!fixed_label) {
       absl::StatusOr<const LabelEntry*> found = manifests.Find(input.path);
-      if (!found.ok()) return Failure(spec, found.status(), err);
+      if (!found.ok()) return line.Failure(found.status(), err);
       entry = *found;
     }
     if (entry != nullptr) {
@@ -162,7 +129,7 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
                     : fs::path(NormalPath(input.path)).parent_path().filename().string();
     }
     if (absl::Status s = builder.Add(*resampled, label, subject, input.path); !s.ok()) {
-      return Failure(spec, absl::StrCat(input.path, ": ", s.message()), err);
+      return line.Failure(absl::StrCat(input.path, ": ", s.message()), err);
     }
     ++motion_files;
   }
@@ -170,16 +137,16 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
   const int added = builder.num_sequences() - sequences_before;
   const int64_t frames_added = builder.num_frames() - frames_before;
   if (builder.num_sequences() == 0) {
-    return Failure(spec, "no motion files (.amc or .bvh) found in the given paths; nothing written",
-                   err);
+    return line.Failure("no motion files (.amc or .bvh) found in the given paths; nothing written",
+                        err);
   }
   absl::StatusOr<std::string> bytes = builder.Serialize();
-  if (!bytes.ok()) return Failure(spec, bytes.status(), err);
+  if (!bytes.ok()) return line.Failure(bytes.status(), err);
   if (absl::Status s = WriteFileBytes(out_path, *bytes); !s.ok()) {
-    return Failure(spec, s, err);
+    return line.Failure(s, err);
   }
 
-  if (flags->Has("json")) {
+  if (json) {
     nlohmann::ordered_json j;
     j["out"] = out_path;
     j["sequences_added"] = added;

@@ -8,47 +8,35 @@
 
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
-#include "flags.h"
+#include "command_line.h"
 #include "posecast/core/motion_database.h"
 #include "posecast/dbtools/commands.h"
 
 namespace posecast::dbtools {
 namespace {
 
-const CommandSpec& InfoSpec() {
-  static const CommandSpec* const kSpec = new CommandSpec{
-      "info",
-      "Usage: posecast-db info [--json] [--sequences] DB\n"
-      "\n"
-      "Prints a database's format version, sequence and frame counts, frame rates, DOF layout,\n"
-      "labels (with sequence and frame counts), subjects and skeletons.\n"
-      "\n"
-      "Options:\n"
-      "  --json        print JSON (always includes the sequence list)\n"
-      "  --sequences   also list every sequence (text output)\n"
-      "  --help        show this help\n"
-      "\n"
-      "Example:\n"
-      "  posecast-db info --json cmu.pcdb\n",
-      {{"json", false}, {"sequences", false}},
-      1,
-      1,
-      "DB (the database file)"};
-  return *kSpec;
-}
-
 std::string DisplayLabel(const std::string& label) { return label.empty() ? "(none)" : label; }
 
 }  // namespace
 
 int RunInfo(const Args& args, std::ostream& out, std::ostream& err) {
-  const CommandSpec& spec = InfoSpec();
-  int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags = ParseCommandLine(spec, args, {}, out, err, &exit_code);
-  if (!flags) return exit_code;
-  const std::string& path = flags->positional[0];
+  CommandLine line("info",
+                   "Prints a database's format version, sequence and frame counts, frame rates, "
+                   "DOF layout,\nlabels (with sequence and frame counts), subjects and "
+                   "skeletons.\n",
+                   "Example:\n  posecast-db info --json cmu.pcdb\n");
+  std::string path;
+  bool json = false, sequences = false;
+  line.app().add_option("DB", path, "the database file")->type_name("")->required();
+  line.app()
+      .add_flag("--json", json, "print JSON (always includes the sequence list)")
+      ->disable_flag_override();
+  line.app()
+      .add_flag("--sequences", sequences, "also list every sequence (text output)")
+      ->disable_flag_override();
+  if (std::optional<int> done = line.Parse(args, out, err)) return *done;
   absl::StatusOr<MotionDatabase> db = MotionDatabase::Open(path);
-  if (!db.ok()) return Failure(spec, db.status(), err);
+  if (!db.ok()) return line.Failure(db.status(), err);
 
   struct Count {
     int sequences = 0;
@@ -69,7 +57,7 @@ int RunInfo(const Args& args, std::ostream& out, std::ostream& err) {
     }
   }
 
-  if (flags->Has("json")) {
+  if (json) {
     nlohmann::ordered_json j;
     j["path"] = path;
     j["format_version"] = db->format_version();
@@ -125,7 +113,7 @@ int RunInfo(const Args& args, std::ostream& out, std::ostream& err) {
     out << absl::StrFormat("  %-16s %5d sequences %9d frames\n", DisplayLabel(label), c.sequences,
                            c.frames);
   }
-  if (flags->Has("sequences")) {
+  if (sequences) {
     out << "sequence list:\n";
     for (const SequenceInfo& s : db->sequences()) {
       out << absl::StrFormat("  %-32s %-14s %-24s %6g fps %7d frames  skeleton %d\n", s.name,

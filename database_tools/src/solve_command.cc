@@ -12,7 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "calibration_body.h"
-#include "flags.h"
+#include "command_line.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/motion_database.h"
@@ -25,49 +25,6 @@
 
 namespace posecast::dbtools {
 namespace {
-
-const CommandSpec& SolveSpec() {
-  static const CommandSpec* const kSpec = new CommandSpec{
-      "solve",
-      "Usage: posecast-db solve --recording REC --bvh OUT.bvh [--db DB] [--calibration FILE]\n"
-      "                         [--mirror-db] [--csv OUT.csv] [--map FILE]\n"
-      "\n"
-      "Solves a recording of sensor frames offline, frame by frame with the synthesiser\n"
-      "posecast-server runs for an actor: a take's sensors.pcrec (solve it again with a new\n"
-      "calibration or database), or a posecast-agent --record file: the frames of a decoded\n"
-      "source, or the raw bytes of an IS-900 source, decoded again as posecast-agent replay\n"
-      "decodes them (frames stamped with the recorded arrival times). From a cold start, with\n"
-      "every frame (none superseded), so the poses are those of a server with the same database\n"
-      "and body that kept up.\n"
-      "\n"
-      "Options:\n"
-      "  --recording REC     the recording (required)\n"
-      "  --bvh OUT.bvh       the poses (required), on the body's skeleton, on the capture\n"
-      "                      timeline as a take's motion.bvh: frames missing from the recording\n"
-      "                      (or left out) are interpolated; Frame Time is the mean capture\n"
-      "                      interval\n"
-      "  --db DB             the motion database (default: the embedded procedural one, as\n"
-      "                      posecast-server without --db)\n"
-      "  --calibration FILE  the actor's calibration file (a take's calibration.json,\n"
-      "                      ExportCalibration's, or posecast-db calibrate --json); default: the\n"
-      "                      database skeleton and the default sensor layout\n"
-      "  --mirror-db         learn from the database's mirror images too (posecast-server\n"
-      "                      --mirror-db)\n"
-      "  --csv OUT.csv       per frame solved: frame,capture_unix_ns,sites_missing,prior_only,\n"
-      "                      bvh_frame (its frame in OUT.bvh, from 0)\n"
-      "  --map FILE          a raw IS-900 recording's station map (posecast-agent --map\n"
-      "                      format); default: the map stored in the recording\n"
-      "  --help              show this help\n"
-      "\n"
-      "Example:\n"
-      "  posecast-db solve --db cmu.pcdb --recording walk-1/sensors.pcrec \\\n"
-      "      --calibration ann.json --bvh walk-1-again.bvh\n",
-      {{"recording"}, {"bvh"}, {"db"}, {"calibration"}, {"mirror-db", false}, {"csv"}, {"map"}},
-      0,
-      0,
-      ""};
-  return *kSpec;
-}
 
 // The frame the server's validation would make of a recorded one (AcceptSiteReading: a site
 // that is not tracking is invalid, orientations are normalised). False, with *why, where the
@@ -92,31 +49,69 @@ bool ToSensorFrame(const TrackedFrame& in, SensorFrame* out, std::string* why) {
 }  // namespace
 
 int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
-  const CommandSpec& spec = SolveSpec();
-  int exit_code = kExitOk;
-  std::optional<ParsedFlags> flags =
-      ParseCommandLine(spec, args, {"recording", "bvh"}, out, err, &exit_code);
-  if (!flags) return exit_code;
-  const std::string recording_path = *flags->Value("recording");
+  CommandLine line(
+      "solve",
+      "Solves a recording of sensor frames offline, frame by frame with the synthesiser\n"
+      "posecast-server runs for an actor: a take's sensors.pcrec (solve it again with a new\n"
+      "calibration or database), or a posecast-agent --record file: the frames of a decoded\n"
+      "source, or the raw bytes of an IS-900 source, decoded again as posecast-agent replay\n"
+      "decodes them (frames stamped with the recorded arrival times). From a cold start, with\n"
+      "every frame (none superseded), so the poses are those of a server with the same database\n"
+      "and body that kept up.\n",
+      "Example:\n"
+      "  posecast-db solve --db cmu.pcdb --recording walk-1/sensors.pcrec \\\n"
+      "      --calibration ann.json --bvh walk-1-again.bvh\n");
+  CLI::App& app = line.app();
+  std::string recording_path, bvh_path;
+  std::optional<std::string> db_path, calibration, csv_path, map_path;
+  bool mirror_db = false;
+  app.add_option("--recording", recording_path, "the recording")->type_name("REC")->required();
+  app.add_option("--bvh", bvh_path,
+                 "the poses, on the body's skeleton, on the capture timeline as a\n"
+                 "take's motion.bvh: frames missing from the recording (or left out)\n"
+                 "are interpolated; Frame Time is the mean capture interval")
+      ->type_name("OUT.bvh")
+      ->required();
+  app.add_option("--db", db_path,
+                 "the motion database (default: the embedded procedural one, as\n"
+                 "posecast-server without --db)")
+      ->type_name("DB");
+  app.add_option("--calibration", calibration,
+                 "the actor's calibration file (a take's calibration.json,\n"
+                 "ExportCalibration's, or posecast-db calibrate --json); default: the\n"
+                 "database skeleton and the default sensor layout")
+      ->type_name("FILE");
+  app.add_flag("--mirror-db", mirror_db,
+               "learn from the database's mirror images too (posecast-server\n--mirror-db)")
+      ->disable_flag_override();
+  app.add_option("--csv", csv_path,
+                 "per frame solved: frame,capture_unix_ns,sites_missing,prior_only,\n"
+                 "bvh_frame (its frame in OUT.bvh, from 0)")
+      ->type_name("OUT.csv");
+  app.add_option("--map", map_path,
+                 "a raw IS-900 recording's station map (posecast-agent --map\n"
+                 "format); default: the map stored in the recording")
+      ->type_name("FILE");
+  if (std::optional<int> done = line.Parse(args, out, err)) return *done;
   absl::StatusOr<Recording> recording = ReadRecording(recording_path);
-  if (!recording.ok()) return Failure(spec, recording.status(), err);
+  if (!recording.ok()) return line.Failure(recording.status(), err);
   // The frames to solve: recorded as they are, or decoded from the raw bytes.
   std::vector<RecordedFrame> frames;
   if (recording->header.kind == RecordingKind::kRawBytes) {
     absl::StatusOr<is900::DecodedRecording> decoded =
-        is900::DecodeRecording(*recording, flags->Value("map").value_or(""));
+        is900::DecodeRecording(*recording, map_path.value_or(""));
     if (!decoded.ok()) {
-      return Failure(spec, absl::StrCat(recording_path, ": ", decoded.status().message()), err);
+      return line.Failure(absl::StrCat(recording_path, ": ", decoded.status().message()), err);
     }
     frames = std::move(decoded->frames);
     if (frames.empty() && decoded->counters["records"] > 0) {
-      return Failure(spec,
-                     absl::StrCat(recording_path, ": none of its ", decoded->counters["records"],
-                                  " IS-900 records is from a station the station map wires to a "
-                                  "site (",
-                                  flags->Has("map") ? "--map" : "the recording's map",
-                                  "); give the wiring with --map FILE"),
-                     err);
+      return line.Failure(
+          absl::StrCat(recording_path, ": none of its ", decoded->counters["records"],
+                       " IS-900 records is from a station the station map wires to a "
+                       "site (",
+                       map_path ? "--map" : "the recording's map",
+                       "); give the wiring with --map FILE"),
+          err);
     }
     out << absl::StrFormat(
         "posecast-db solve: %s: %llu frames decoded from %llu raw IS-900 chunks (%llu records, "
@@ -128,39 +123,36 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
         static_cast<unsigned long long>(decoded->counters["bytes_skipped"]),
         static_cast<unsigned long long>(decoded->counters["incomplete_frames"]));
   } else {
-    if (flags->Has("map")) {
-      return Failure(spec,
-                     absl::StrCat(recording_path,
-                                  ": --map applies to raw IS-900 recordings; this one holds "
-                                  "decoded frames"),
-                     err);
+    if (map_path) {
+      return line.Failure(absl::StrCat(recording_path,
+                                       ": --map applies to raw IS-900 recordings; this one holds "
+                                       "decoded frames"),
+                          err);
     }
     frames = std::move(recording->frames);
   }
   if (frames.empty()) {
-    return Failure(spec, absl::StrCat(recording_path, ": holds no frames"), err);
+    return line.Failure(absl::StrCat(recording_path, ": holds no frames"), err);
   }
 
   const auto t0 = std::chrono::steady_clock::now();
-  const std::optional<std::string> db_path = flags->Value("db");
   absl::StatusOr<MotionDatabase> db =
       db_path ? MotionDatabase::Open(*db_path) : BuildDefaultDatabase();
-  if (!db.ok()) return Failure(spec, db.status(), err);
+  if (!db.ok()) return line.Failure(db.status(), err);
   absl::StatusOr<SensorLayout> default_layout = SensorLayout::DefaultFor(db->skeleton());
-  if (!default_layout.ok()) return Failure(spec, default_layout.status(), err);
+  if (!default_layout.ok()) return line.Failure(default_layout.status(), err);
   synth::SynthesisOptions options;
-  options.windows.mirror = flags->Has("mirror-db");
+  options.windows.mirror = mirror_db;
   absl::StatusOr<std::shared_ptr<const synth::SynthesisModel>> model =
       synth::SynthesisModel::Build(*db, *default_layout, options);
-  if (!model.ok()) return Failure(spec, model.status(), err);
+  if (!model.ok()) return line.Failure(model.status(), err);
   synth::EvalBody body{db->skeleton(), *default_layout};
-  if (const std::optional<std::string> calibration = flags->Value("calibration")) {
+  if (calibration) {
     absl::StatusOr<synth::EvalBody> calibrated = ReadCalibratedBody(*calibration);
-    if (!calibrated.ok()) return Failure(spec, calibrated.status(), err);
+    if (!calibrated.ok()) return line.Failure(calibrated.status(), err);
     std::string difference;
     if (!db->skeleton().SameTopology(calibrated->skeleton, &difference)) {
-      return Failure(
-          spec,
+      return line.Failure(
           absl::StrCat(*calibration, ": its skeleton does not match the database's: ", difference),
           err);
     }
@@ -168,7 +160,7 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
   }
   absl::StatusOr<std::unique_ptr<synth::Synthesizer>> synthesizer =
       synth::Synthesizer::Create(*model, body.skeleton, body.layout);
-  if (!synthesizer.ok()) return Failure(spec, synthesizer.status(), err);
+  if (!synthesizer.ok()) return line.Failure(synthesizer.status(), err);
   const auto t1 = std::chrono::steady_clock::now();
 
   Motion motion{recording->header.metadata.count("take") ? recording->header.metadata.at("take")
@@ -207,12 +199,11 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
   }
   const auto t2 = std::chrono::steady_clock::now();
   motion.fps = 1.0 / timeline.frame_time_s(1.0 / 60.0);
-  const std::string bvh_path = *flags->Value("bvh");
   if (absl::Status s = WriteFileBytes(bvh_path, WriteBvh(motion)); !s.ok()) {
-    return Failure(spec, s, err);
+    return line.Failure(s, err);
   }
-  if (const std::optional<std::string> csv_path = flags->Value("csv")) {
-    if (absl::Status s = WriteFileBytes(*csv_path, csv); !s.ok()) return Failure(spec, s, err);
+  if (csv_path) {
+    if (absl::Status s = WriteFileBytes(*csv_path, csv); !s.ok()) return line.Failure(s, err);
   }
   const double solve_s = std::chrono::duration<double>(t2 - t1).count();
   out << absl::StrFormat(
@@ -223,7 +214,7 @@ int RunSolve(const Args& args, std::ostream& out, std::ostream& err) {
           ? absl::StrFormat("; %lld missing filled, %lld gaps over 10 s", timeline.filled(),
                             timeline.breaks())
           : std::string(),
-      flags->Has("calibration") ? "the calibrated body" : "the database skeleton", solve_s,
+      calibration ? "the calibrated body" : "the database skeleton", solve_s,
       solve_s > 0 ? static_cast<double>(solved) / solve_s : 0.0,
       std::chrono::duration<double>(t1 - t0).count(), bvh_path);
   return kExitOk;

@@ -167,34 +167,34 @@ TEST_F(PosecastDbTest, UnknownFlagIsNamed) {
 TEST_F(PosecastDbTest, MissingFlagValueIsNamed) {
   const ToolResult r = Run({"import", "some/folder", "--out"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("flag '--out' needs a value"));
+  EXPECT_THAT(r.err, HasSubstr("--out: 1 required DB missing"));
 }
 
 TEST_F(PosecastDbTest, MissingRequiredFlagIsNamed) {
   ToolResult r = Run({"import", "some/folder"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing required flag --out"));
+  EXPECT_THAT(r.err, HasSubstr("--out is required"));
   r = Run({"generate"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing required flag --out"));
+  EXPECT_THAT(r.err, HasSubstr("--out is required"));
   r = Run({"export-bvh", "db.pcdb", "--out", "x.bvh"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing required flag --sequence"));
+  EXPECT_THAT(r.err, HasSubstr("--sequence is required"));
   r = Run({"export-amc", "db.pcdb", "--sequence", "s"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing required flag --out"));
+  EXPECT_THAT(r.err, HasSubstr("--out is required"));
 }
 
 TEST_F(PosecastDbTest, MissingPositionalArgumentIsNamed) {
   ToolResult r = Run({"import", "--out", Path("a.pcdb")});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing argument PATH"));
+  EXPECT_THAT(r.err, HasSubstr("PATH is required"));
   r = Run({"info"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing argument DB"));
+  EXPECT_THAT(r.err, HasSubstr("DB is required"));
   r = Run({"compare", "a.bvh"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing argument A and B"));
+  EXPECT_THAT(r.err, HasSubstr("B is required"));
   r = Run({"info", "a.pcdb", "b.pcdb"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("unexpected argument 'b.pcdb'"));
@@ -203,16 +203,16 @@ TEST_F(PosecastDbTest, MissingPositionalArgumentIsNamed) {
 TEST_F(PosecastDbTest, MalformedNumbersAreUsageErrors) {
   ToolResult r = Run({"generate", "--out", Path("g.pcdb"), "--fps", "fast"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("--fps expects a positive number"));
+  EXPECT_THAT(r.err, HasSubstr("--fps: expects a positive number"));
   r = Run({"generate", "--out", Path("g.pcdb"), "--variations", "0"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("--variations expects an integer from 1 to 1000, got '0'"));
+  EXPECT_THAT(r.err, HasSubstr("--variations: expects an integer from 1 to 1000, got '0'"));
   r = Run({"import", "--out", Path("g.pcdb"), "--fps=-4", Path("x")});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("--fps expects a positive number, got '-4'"));
+  EXPECT_THAT(r.err, HasSubstr("--fps: expects a positive number, got '-4'"));
   r = Run({"info", "--json=yes", "x"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("flag '--json' takes no value"));
+  EXPECT_THAT(r.err, HasSubstr("json was given a disallowed flag override"));
   EXPECT_FALSE(fs::exists(Path("g.pcdb")));
 }
 
@@ -220,7 +220,8 @@ TEST_F(PosecastDbTest, HelpPrintsUsageAndSucceeds) {
   for (const std::string& command : kCommands) {
     const ToolResult r = Run({command, "--help"});
     EXPECT_EQ(r.exit_code, 0) << command;
-    EXPECT_THAT(r.out, StartsWith("Usage: posecast-db " + command)) << command;
+    EXPECT_THAT(r.out, HasSubstr("\nUsage: posecast-db " + command + " [OPTIONS]")) << command;
+    EXPECT_THAT(r.out, HasSubstr("\nOptions:\n  -h,--help")) << command;
     EXPECT_THAT(r.out, HasSubstr("Example")) << command;
     EXPECT_EQ(r.err, "") << command;
   }
@@ -1146,9 +1147,9 @@ TEST_F(PosecastDbTest, CalibrateCorrectsBoneDirectionsUnlessLengthsOnly) {
       calibrate(Path("m.skm"), {"--position-sigma-mm", "1", "--orientation-sigma-deg", "0.2"});
   EXPECT_NE(tight["bones"]["lfemur"]["length_m"], vectors["bones"]["lfemur"]["length_m"]);
   for (const auto& [flag, message] : std::vector<std::pair<std::string, std::string>>{
-           {"--prior-weight", "--prior-weight expects a number from 0 to 1000"},
-           {"--position-sigma-mm", "--position-sigma-mm expects millimetres above 0"},
-           {"--orientation-sigma-deg", "--orientation-sigma-deg expects degrees above 0"}}) {
+           {"--prior-weight", "--prior-weight: expects a number from 0 to 1000"},
+           {"--position-sigma-mm", "--position-sigma-mm: expects millimetres above 0"},
+           {"--orientation-sigma-deg", "--orientation-sigma-deg: expects degrees above 0"}}) {
     const ToolResult bad = Run({"calibrate", "--model", Path("m.skm"), "--recording", Path("s.rec"),
                                 "--json", Path("x.json"), flag, "-1"});
     EXPECT_EQ(bad.exit_code, 2) << flag;
@@ -1160,11 +1161,11 @@ TEST_F(PosecastDbTest, CalibrateTakesRoundsAndRejectsBadFlags) {
   const ToolResult bad = Run(
       {"simulate-calibration", "--asf", "x.asf", "--out", "x", "--truth", "y", "--rounds", "0"});
   EXPECT_EQ(bad.exit_code, 2);
-  EXPECT_THAT(bad.err, HasSubstr("--rounds expects an integer from 1 to 100, got '0'"));
+  EXPECT_THAT(bad.err, HasSubstr("--rounds: expects an integer from 1 to 100, got '0'"));
   const ToolResult sigma = Run(
       {"calibrate", "--model", "m", "--recording", "r", "--json", "j", "--pose-sigma-deg", "-1"});
   EXPECT_EQ(sigma.exit_code, 2);
-  EXPECT_THAT(sigma.err, HasSubstr("--pose-sigma-deg expects degrees above 0"));
+  EXPECT_THAT(sigma.err, HasSubstr("--pose-sigma-deg: expects degrees above 0"));
 }
 
 }  // namespace
