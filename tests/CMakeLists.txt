@@ -12,7 +12,7 @@ file(GLOB POSECAST_TOOLS_TEST_SOURCES CONFIGURE_DEPENDS
 if(POSECAST_TOOLS_TEST_SOURCES AND TARGET posecast-db)
   posecast_add_test(database_tools_test
     SOURCES ${POSECAST_TOOLS_TEST_SOURCES}
-    LIBS posecast::core posecast::is900 nlohmann_json::nlohmann_json
+    LIBS posecast::dbtools posecast::core posecast::is900 nlohmann_json::nlohmann_json
     LABELS tools)
   target_compile_definitions(database_tools_test PRIVATE
       POSECAST_DB_TOOL="$<TARGET_FILE:posecast-db>" POSECAST_CPU_LEVEL="${POSECAST_CPU_LEVEL}")

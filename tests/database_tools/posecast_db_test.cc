@@ -1,5 +1,8 @@
-// End-to-end tests of the posecast-db executable: each test runs the real binary in a fresh
-// temporary folder and checks its exit code, its messages and its JSON output.
+// Tests of the posecast-db commands: each test runs them in-process, through the library the
+// executable forwards to (posecast/dbtools/commands.h: RunPosecastDb with `out` and `err`
+// captured, the exit code returned), in a fresh temporary folder, and checks the exit codes, the
+// messages and the JSON output. The process tests at the end run the executable itself: its
+// main() and the start-up CPU check.
 #include <fcntl.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -28,6 +31,7 @@
 #include "posecast/core/procedural.h"
 #include "posecast/core/recording.h"
 #include "posecast/core/sensor_signals.h"
+#include "posecast/dbtools/commands.h"
 #include "posecast/is900/encoder.h"
 #include "posecast/is900/frame_transform.h"
 
@@ -75,14 +79,18 @@ class PosecastDbTest : public ::testing::Test {
     if (!HasFailure()) fs::remove_all(dir_);
   }
 
-  // Runs posecast-db with `args`, capturing stdout and stderr.
+  // Runs the posecast-db command line `args` (without the program name) in-process, capturing
+  // what it writes to stdout and stderr.
   ToolResult Run(const std::vector<std::string>& args) {
-    std::vector<std::string> command = {POSECAST_DB_TOOL};
-    command.insert(command.end(), args.begin(), args.end());
-    return RunCommand(command);
+    std::ostringstream out, err;
+    ToolResult result;
+    result.exit_code = dbtools::RunPosecastDb(args, out, err);
+    result.out = out.str();
+    result.err = err.str();
+    return result;
   }
 
-  // Runs `command` (its program found on PATH), capturing stdout and stderr.
+  // Runs `command` as a process (its program found on PATH), capturing stdout and stderr.
   ToolResult RunCommand(std::vector<std::string> command) {
     const std::string out_path = (dir_ / "stdout.txt").string();
     const std::string err_path = (dir_ / "stderr.txt").string();
@@ -1166,6 +1174,28 @@ TEST_F(PosecastDbTest, CalibrateTakesRoundsAndRejectsBadFlags) {
       {"calibrate", "--model", "m", "--recording", "r", "--json", "j", "--pose-sigma-deg", "-1"});
   EXPECT_EQ(sigma.exit_code, 2);
   EXPECT_THAT(sigma.err, HasSubstr("--pose-sigma-deg: expects degrees above 0"));
+}
+
+// ---- the executable (a real process) -----------------------------------------------------------
+
+// main() hands argv without the program name to RunPosecastDb, stdout and stderr as its streams,
+// and exits with what it returns.
+TEST_F(PosecastDbTest, TheExecutableForwardsItsArgumentsStreamsAndExitCode) {
+  const ToolResult help = RunCommand({POSECAST_DB_TOOL, "--help"});
+  EXPECT_EQ(help.exit_code, 0) << help.err;
+  EXPECT_EQ(help.out, Run({"--help"}).out);
+  EXPECT_EQ(help.err, "");
+  const ToolResult usage = RunCommand({POSECAST_DB_TOOL, "info", Path("a.pcdb"), "extra"});
+  EXPECT_EQ(usage.exit_code, 2);
+  EXPECT_THAT(usage.err, HasSubstr("posecast-db info: unexpected argument 'extra'"));
+  EXPECT_EQ(usage.out, "");
+  const ToolResult failed = RunCommand({POSECAST_DB_TOOL, "info", Path("missing.pcdb")});
+  EXPECT_EQ(failed.exit_code, 1);
+  EXPECT_THAT(failed.err, HasSubstr(Path("missing.pcdb")));
+  const ToolResult generated = RunCommand({POSECAST_DB_TOOL, "generate", "--out", Path("g.pcdb"),
+                                           "--seconds", "1", "--variations", "1", "--json"});
+  ASSERT_EQ(generated.exit_code, 0) << generated.err;
+  EXPECT_EQ(nlohmann::json::parse(generated.out)["sequences"], 5);
 }
 
 }  // namespace
