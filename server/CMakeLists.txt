@@ -1,6 +1,7 @@
 # posecast_service: actor registry, ingest, synthesis workers, fan-out, auth, health, metrics.
 find_package(spdlog CONFIG REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 2.1 CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(POSECAST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
@@ -22,7 +23,8 @@ target_include_directories(posecast_service PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(posecast_service
   PUBLIC posecast::synth posecast::proto posecast_tokens spdlog::spdlog
-  PRIVATE posecast_grpcxx_reflection PkgConfig::POSECAST_HTTPLIB nlohmann_json::nlohmann_json)
+  PRIVATE posecast_grpcxx_reflection PkgConfig::POSECAST_HTTPLIB nlohmann_json::nlohmann_json
+          CLI11::CLI11)
 posecast_target_defaults(posecast_service)
 
 add_executable(posecast-server main.cc)

@@ -1,9 +1,8 @@
 #include "posecast/server/options.h"
 
+#include <CLI/CLI.hpp>
 #include <charconv>
-#include <functional>
-#include <map>
-#include <optional>
+#include <memory>
 #include <string_view>
 
 #include "posecast/core/str_cat.h"
@@ -12,20 +11,22 @@
 namespace posecast::server {
 namespace {
 
-absl::Status ParseIntFlag(std::string_view flag, std::string_view value, int min, int max,
-                          int* out) {
-  int parsed = 0;
-  const char* end = value.data() + value.size();
-  auto [ptr, ec] = std::from_chars(value.data(), end, parsed);
-  if (ec != std::errc() || ptr != end) {
-    return absl::InvalidArgumentError(StrCat(flag, ": expected an integer, got '", value, "'"));
-  }
-  if (parsed < min || parsed > max) {
-    return absl::InvalidArgumentError(
-        StrCat(flag, ": expected a value in [", min, ", ", max, "], got ", parsed));
-  }
-  *out = parsed;
-  return absl::OkStatus();
+// An integer flag in [min, max]; CLI11 reports a failure as "--flag: <this message>". Applied
+// with ->transform(): the value is rewritten as read, decimal (CLI11 would read "010" as octal).
+CLI::Validator IntegerIn(int min, int max) {
+  return CLI::Validator(
+      [min, max](std::string& text) -> std::string {
+        int value = 0;
+        const char* end = text.data() + text.size();
+        auto [ptr, ec] = std::from_chars(text.data(), end, value);
+        if (ec != std::errc() || ptr != end) return StrCat("expected an integer, got '", text, "'");
+        if (value < min || value > max) {
+          return StrCat("expected a value in [", min, ", ", max, "], got ", value);
+        }
+        text = StrCat(value);  // what CLI11 converts: decimal (it would read "010" as octal)
+        return "";
+      },
+      StrCat("[", min, ", ", max, "]"));
 }
 
 // Splits "host:port" (host may be "[v6]"). Empty host on failure.
@@ -48,115 +49,114 @@ bool SplitHostPort(const std::string& host_port, std::string* host, std::string*
   return !port->empty() && port->find_first_not_of("0123456789") == std::string::npos;
 }
 
+// The command line, defined once: the parser, its --help and its defaults (those of
+// ServerOptions, shown as "=VALUE") all come from here.
+std::unique_ptr<CLI::App> MakeApp(ServerOptions* o) {
+  auto app = std::make_unique<CLI::App>(
+      "Synthesises full-body poses from the sensor frames agents publish and streams them to\n"
+      "subscribers over gRPC (docs/service.md).\n",
+      "posecast-server");
+  app->get_formatter()->label("Usage", "usage");
+  app->get_formatter()->column_width(30);
+  app->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  const auto text = [&](const std::string& name, std::string* field, const std::string& type,
+                        const std::string& help) {
+    return app->add_option(name, *field, help)->type_name(type);
+  };
+  const auto number = [&](const std::string& name, int* field, int min, int max,
+                          const std::string& help) {
+    return app->add_option(name, *field, help)->type_name("N")->transform(IntegerIn(min, max));
+  };
+  text("--db", &o->db_path, "FILE",
+       "motion database (memory-mapped); default: the embedded procedural one");
+  text("--skeleton-model", &o->skeleton_model_path, "FILE",
+       "calibration prior (posecast-db skeleton-model); default: learnt\n"
+       "from the database's skeletons when it has two or more");
+  text("--state-dir", &o->state_dir, "DIR",
+       "keep every applied calibration in DIR/calibrations/ACTOR.json and\n"
+       "give it back to the actor when the server starts again (default:\n"
+       "none, calibrations are lost with the process)");
+  text("--takes-dir", &o->takes_dir, "DIR",
+       "record takes (StartTake / StopTake, posecast-takes) into DIR/TAKE/:\n"
+       "motion.bvh, frames.csv, take.json (default: none, no takes)");
+  text("--listen", &o->listen, "HOST:PORT", "gRPC address (port 0 picks a free port)")
+      ->capture_default_str();
+  text("--metrics-listen", &o->metrics_listen, "HOST:PORT",
+       "Prometheus /metrics (\"off\" disables)")
+      ->capture_default_str();
+  text("--tokens", &o->tokens_path, "FILE",
+       "bearer tokens (admin / viewer / publish ACTOR); enforces auth;\n"
+       "SIGHUP reloads it (streams of removed tokens end)");
+  number("--tokens-watch-s", &o->tokens_watch_s, 0, 86400,
+         "also reload --tokens when its content changed, checked every N s\n"
+         "(for a Kubernetes Secret; 0: only on SIGHUP)")
+      ->capture_default_str();
+  text("--tls-cert", &o->tls_cert_path, "FILE", "serve TLS with this certificate (with --tls-key)");
+  text("--tls-key", &o->tls_key_path, "FILE", "the TLS certificate's private key");
+  text("--tls-client-ca", &o->tls_client_ca_path, "FILE",
+       "require client certificates signed by this CA");
+  app->add_flag("--insecure", o->insecure, "allow a non-loopback --listen without --tokens")
+      ->disable_flag_override();
+  number("--workers", &o->workers, 0, 256, "synthesis threads (default: one per core)");
+  app->add_flag("--mirror-db", o->mirror_db,
+                "also learn from every database motion's left/right mirror image\n"
+                "(for actors whose handedness the database lacks; docs/synthesis.md)")
+      ->disable_flag_override();
+  app->add_flag("--log-json", o->log_json, "JSON log lines instead of text")
+      ->disable_flag_override();
+  text("--log-level", &o->log_level, "LEVEL", "trace|debug|info|warn|error")->capture_default_str();
+  text("--port-file", &o->port_file, "FILE", "write the chosen ports once listening");
+  app->add_flag_callback(
+         "--no-auto-create", [o] { o->auto_create_actors = false; },
+         "reject frames for actors not created by CreateActor")
+      ->disable_flag_override();
+  number("--max-actors", &o->max_actors, 1, 1000000, "actors at most")->capture_default_str();
+  number("--max-frame-bytes", &o->max_frame_bytes, 256, 1 << 20,
+         "larger SensorFrames end the stream")
+      ->capture_default_str();
+  number("--queue-size", &o->default_queue_size, 1, 1024, "default subscriber queue in frames")
+      ->capture_default_str();
+  number("--input-queue", &o->input_queue_frames, 1, Actor::kMaxInputQueueFrames,
+         "unsynthesised frames kept per actor; when full the oldest is\n"
+         "superseded and counted as dropped")
+      ->capture_default_str();
+  number("--shutdown-grace-ms", &o->shutdown_grace_ms, 0, 600000, "drain budget on SIGINT/SIGTERM")
+      ->capture_default_str();
+  return app;
+}
+
 }  // namespace
 
 static_assert(ServerOptions{}.input_queue_frames == Actor::kDefaultInputQueueFrames);
 
 std::string ServerUsage() {
-  return R"(usage: posecast-server [flags]
-  --db FILE                 motion database (memory-mapped); default: embedded procedural one
-  --skeleton-model FILE     calibration prior (posecast-db skeleton-model); default: learnt
-                            from the database's skeletons when it has two or more
-  --state-dir DIR           keep every applied calibration in DIR/calibrations/ACTOR.json and
-                            give it back to the actor when the server starts again (default:
-                            none, calibrations are lost with the process)
-  --takes-dir DIR           record takes (StartTake / StopTake, posecast-takes) into DIR/TAKE/:
-                            motion.bvh, frames.csv, take.json (default: none, no takes)
-  --listen HOST:PORT        gRPC address (default 127.0.0.1:50051; port 0 picks a free port)
-  --metrics-listen HOST:PORT  Prometheus /metrics (default 127.0.0.1:9464; "off" disables)
-  --tokens FILE             bearer tokens (admin / viewer / publish ACTOR); enforces auth;
-                            SIGHUP reloads it (streams of removed tokens end)
-  --tokens-watch-s N        also reload --tokens when its content changed, checked every N s
-                            (for a Kubernetes Secret; default 0: only on SIGHUP)
-  --tls-cert FILE --tls-key FILE   serve TLS
-  --tls-client-ca FILE      require client certificates signed by this CA
-  --insecure                allow a non-loopback --listen without --tokens
-  --workers N               synthesis threads (default: one per core)
-  --mirror-db               also learn from every database motion's left/right mirror image
-                            (for actors whose handedness the database lacks; docs/synthesis.md)
-  --log-json                JSON log lines instead of text
-  --log-level LEVEL         trace|debug|info|warn|error (default info)
-  --port-file FILE          write the chosen ports once listening
-  --no-auto-create          reject frames for actors not created by CreateActor
-  --max-actors N            (default 1024)
-  --max-frame-bytes N       larger SensorFrames end the stream (default 16384)
-  --queue-size N            default subscriber queue in frames (default 32)
-  --input-queue N           unsynthesised frames kept per actor; when full the oldest is
-                            superseded and counted as dropped (default 4, at most 64)
-  --shutdown-grace-ms N     drain budget on SIGINT/SIGTERM (default 5000)
-  --help
-)";
+  ServerOptions defaults;
+  return MakeApp(&defaults)->help();
 }
 
 absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& args) {
   ServerOptions o;
-  using Setter = std::function<absl::Status(std::string_view)>;
-  auto str = [](std::string* field) {
-    return Setter([field](std::string_view v) {
-      *field = std::string(v);
-      return absl::OkStatus();
-    });
-  };
-  auto num = [](std::string_view flag, int* field, int min, int max) {
-    return Setter([=](std::string_view v) { return ParseIntFlag(flag, v, min, max, field); });
-  };
-  const std::map<std::string_view, Setter> with_value = {
-      {"--db", str(&o.db_path)},
-      {"--skeleton-model", str(&o.skeleton_model_path)},
-      {"--state-dir", str(&o.state_dir)},
-      {"--takes-dir", str(&o.takes_dir)},
-      {"--listen", str(&o.listen)},
-      {"--metrics-listen", str(&o.metrics_listen)},
-      {"--tokens", str(&o.tokens_path)},
-      {"--tls-cert", str(&o.tls_cert_path)},
-      {"--tls-key", str(&o.tls_key_path)},
-      {"--tls-client-ca", str(&o.tls_client_ca_path)},
-      {"--log-level", str(&o.log_level)},
-      {"--port-file", str(&o.port_file)},
-      {"--workers", num("--workers", &o.workers, 0, 256)},
-      {"--max-actors", num("--max-actors", &o.max_actors, 1, 1000000)},
-      {"--max-frame-bytes", num("--max-frame-bytes", &o.max_frame_bytes, 256, 1 << 20)},
-      {"--queue-size", num("--queue-size", &o.default_queue_size, 1, 1024)},
-      {"--input-queue",
-       num("--input-queue", &o.input_queue_frames, 1, Actor::kMaxInputQueueFrames)},
-      {"--shutdown-grace-ms", num("--shutdown-grace-ms", &o.shutdown_grace_ms, 0, 600000)},
-      {"--tokens-watch-s", num("--tokens-watch-s", &o.tokens_watch_s, 0, 86400)},
-  };
-  const std::map<std::string_view, bool*> switches = {
-      {"--insecure", &o.insecure}, {"--log-json", &o.log_json}, {"--mirror-db", &o.mirror_db}};
-
-  for (size_t i = 1; i < args.size(); ++i) {
-    std::string_view arg = args[i];
-    if (arg == "--help" || arg == "-h") return absl::NotFoundError(ServerUsage());
-    if (arg == "--no-auto-create") {
-      o.auto_create_actors = false;
-      continue;
+  std::unique_ptr<CLI::App> app = MakeApp(&o);
+  std::vector<std::string> reversed(args.rbegin(), args.rend());  // CLI11 pops from the back
+  if (!reversed.empty()) reversed.pop_back();                     // argv[0]
+  std::string error;
+  try {
+    app->parse(std::move(reversed));
+  } catch (const CLI::CallForHelp&) {
+    return absl::NotFoundError(app->help());
+  } catch (const CLI::ParseError& e) {
+    // --help wins over a bad value too (CLI11 checks the values before it looks at --help).
+    if (app->get_help_ptr()->count() > 0) {
+      return absl::NotFoundError(app->help());
     }
-    std::string_view name = arg;
-    std::optional<std::string_view> inline_value;
-    if (size_t eq = arg.find('='); eq != std::string_view::npos && arg.starts_with("--")) {
-      name = arg.substr(0, eq);
-      inline_value = arg.substr(eq + 1);
-    }
-    if (auto s = switches.find(name); s != switches.end() && !inline_value) {
-      *s->second = true;
-      continue;
-    }
-    auto it = with_value.find(name);
-    if (it == with_value.end()) {
-      return absl::InvalidArgumentError(StrCat("unknown flag '", arg, "' (see --help)"));
-    }
-    std::string_view value;
-    if (inline_value) {
-      value = *inline_value;
-    } else {
-      if (i + 1 >= args.size()) {
-        return absl::InvalidArgumentError(StrCat(name, ": expected a value"));
-      }
-      value = args[++i];
-    }
-    if (absl::Status s = it->second(value); !s.ok()) return s;
+    error = e.what();
   }
+  // An argument nobody takes is named first: it is likely why anything else went wrong.
+  if (!app->remaining().empty()) {
+    return absl::InvalidArgumentError(
+        StrCat("unknown flag '", app->remaining().front(), "' (see --help)"));
+  }
+  if (!error.empty()) return absl::InvalidArgumentError(error);
   return o;
 }
 
@@ -165,7 +165,6 @@ bool IsLoopbackAddress(const std::string& host_port) {
   if (!SplitHostPort(host_port, &host, &port)) return false;
   return host == "localhost" || host == "::1" || host.starts_with("127.");
 }
-
 absl::Status ValidateServerOptions(const ServerOptions& o) {
   std::string host, port;
   if (!SplitHostPort(o.listen, &host, &port)) {

@@ -43,8 +43,10 @@ struct ServerOptions {
   int keepalive_timeout_ms = 10000;
 };
 
-// Parses argv (argv[0] is the program). Fails naming the flag on an unknown flag, a missing
-// value or a malformed number. `--help` yields a NotFound status whose message is the usage text.
+// Parses argv (argv[0] is the program) with CLI11; the flags, their defaults (ServerOptions')
+// and the --help text are defined once, in options.cc. Fails naming the flag on an unknown flag,
+// a missing value or a malformed number. `--help` yields a NotFound status whose message is the
+// usage text.
 absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& args);
 
 // The usage text printed by --help.
