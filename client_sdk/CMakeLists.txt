@@ -6,6 +6,7 @@ include(CMakePackageConfigHelpers)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(POSECAST_CAIRO REQUIRED IMPORTED_TARGET cairo)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 2.1 CONFIG REQUIRED)
 
 add_library(posecast_client
     src/backoff.cc
@@ -24,10 +25,12 @@ target_link_libraries(posecast_client
     PRIVATE posecast::proto)
 posecast_target_defaults(posecast_client)
 
-# Helpers shared by the tools (BVH recording, stick-figure PNG); not installed.
+# Helpers shared by the tools (command line on CLI11, BVH recording, stick-figure PNG); not
+# installed.
 add_library(posecast_client_tools STATIC src/pose_recorder.cc src/stick_figure.cc src/tool_flags.cc)
 target_include_directories(posecast_client_tools PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(posecast_client_tools PUBLIC posecast::client PkgConfig::POSECAST_CAIRO)
+target_link_libraries(posecast_client_tools
+    PUBLIC posecast::client PkgConfig::POSECAST_CAIRO CLI11::CLI11)
 posecast_target_defaults(posecast_client_tools)
 
 add_executable(posecast-sub tools/sub_main.cc)

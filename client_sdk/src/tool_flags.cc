@@ -3,111 +3,117 @@
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
-#include <iostream>
+#include <utility>
 
+#include "absl/strings/str_format.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
 
 namespace posecast::client {
 
-absl::StatusOr<ToolFlags> ToolFlags::Parse(const std::vector<std::string>& args,
-                                           const std::set<std::string>& valued,
-                                           const std::set<std::string>& switches) {
-  ToolFlags flags;
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& arg = args[i];
-    if (arg.rfind("--", 0) != 0 || arg.size() == 2) {
-      return absl::InvalidArgumentError(StrCat("unexpected argument '", arg, "'"));
-    }
-    std::string name = arg.substr(2);
-    std::optional<std::string> value;
-    if (const size_t eq = name.find('='); eq != std::string::npos) {
-      value = name.substr(eq + 1);
-      name = name.substr(0, eq);
-    }
-    if (switches.count(name) > 0) {
-      if (value.has_value()) {
-        return absl::InvalidArgumentError(StrCat("--", name, " takes no value"));
-      }
-      flags.values_[name] = "true";
-      continue;
-    }
-    if (valued.count(name) == 0) {
-      return absl::InvalidArgumentError(StrCat("unknown flag --", name));
-    }
-    if (!value.has_value()) {
-      if (i + 1 >= args.size()) {
-        return absl::InvalidArgumentError(StrCat("--", name, " needs a value"));
-      }
-      value = args[++i];
-    }
-    flags.values_[name] = *value;
-  }
-  return flags;
+ToolCommandLine::ToolCommandLine(std::string tool, std::string description, int usage_exit_code)
+    : tool_(std::move(tool)),
+      usage_exit_code_(usage_exit_code),
+      app_(std::make_unique<CLI::App>(std::move(description), tool_)) {
+  app_->get_formatter()->label("Usage", "usage");
+  app_->get_formatter()->column_width(30);
+  app_->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
 }
 
-std::string ToolFlags::GetString(const std::string& name, const std::string& fallback) const {
-  auto it = values_.find(name);
-  return it == values_.end() ? fallback : it->second;
+std::optional<int> ToolCommandLine::Parse(const std::vector<std::string>& args, std::ostream& out,
+                                          std::ostream& err) {
+  std::string error;
+  try {
+    app_->parse(std::vector<std::string>(args.rbegin(), args.rend()));  // CLI11 pops the back
+  } catch (const CLI::CallForHelp&) {
+    out << app_->help();
+    return 0;
+  } catch (const CLI::ParseError& e) {
+    // --help wins over a bad value too (CLI11 checks the values before it looks at --help).
+    if (app_->get_help_ptr()->count() > 0) {
+      out << app_->help();
+      return 0;
+    }
+    error = e.what();
+  }
+  // An argument nobody takes is named first: it is likely why anything else went wrong.
+  if (const std::vector<std::string> rest = app_->remaining(); !rest.empty()) {
+    const std::string& arg = rest.front();
+    error = arg.size() > 2 && arg.starts_with("--")
+                ? StrCat("unknown flag ", arg.substr(0, arg.find('=')))
+                : StrCat("unexpected argument '", arg, "'");
+  }
+  if (error.empty()) return std::nullopt;
+  return UsageError(error, err);
 }
 
-absl::StatusOr<int64_t> ToolFlags::GetInt(const std::string& name, int64_t fallback, int64_t min,
-                                          int64_t max) const {
-  auto it = values_.find(name);
-  if (it == values_.end()) return fallback;
-  const std::string& text = it->second;
-  int64_t value = 0;
-  auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-  if (ec != std::errc() || end != text.data() + text.size()) {
-    return absl::InvalidArgumentError(
-        StrCat("--", name, ": expected an integer, got '", text, "'"));
-  }
-  if (value < min || value > max) {
-    return absl::InvalidArgumentError(
-        StrCat("--", name, ": expected a value in [", min, ", ", max, "], got ", value));
-  }
-  return value;
+int ToolCommandLine::UsageError(const std::string& message, std::ostream& err) const {
+  err << tool_ << ": " << message << "\nRun '" << tool_ << " --help' for usage.\n";
+  return usage_exit_code_;
 }
 
-absl::StatusOr<double> ToolFlags::GetDouble(const std::string& name, double fallback, double min,
-                                            double max) const {
-  auto it = values_.find(name);
-  if (it == values_.end()) return fallback;
-  const std::string& text = it->second;
-  char* end = nullptr;
-  const double value = std::strtod(text.c_str(), &end);
-  if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(value)) {
-    return absl::InvalidArgumentError(StrCat("--", name, ": expected a number, got '", text, "'"));
-  }
-  if (value < min || value > max) {
-    return absl::InvalidArgumentError(
-        StrCat("--", name, ": expected a value in [", min, ", ", max, "], got ", text));
-  }
-  return value;
+CLI::Validator IntegerIn(int64_t min, int64_t max) {
+  return CLI::Validator(
+      [min, max](std::string& text) -> std::string {
+        int64_t value = 0;
+        const char* end = text.data() + text.size();
+        auto [ptr, ec] = std::from_chars(text.data(), end, value);
+        if (ec != std::errc() || ptr != end) return StrCat("expected an integer, got '", text, "'");
+        if (value < min || value > max) {
+          return StrCat("expected a value in [", min, ", ", max, "], got ", value);
+        }
+        text = StrCat(value);  // what CLI11 converts: decimal (it would read "010" as octal)
+        return "";
+      },
+      StrCat("[", min, ", ", max, "]"));
 }
 
-absl::Status ToolFlags::Require(const std::vector<std::string>& names) const {
-  for (const std::string& name : names) {
-    if (!Has(name)) return absl::InvalidArgumentError(StrCat("--", name, " is required"));
-  }
-  return absl::OkStatus();
+CLI::Validator NumberIn(double min, double max) {
+  return CLI::Validator(
+      [min, max](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double value = std::strtod(text.c_str(), &end);
+        if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(value)) {
+          return StrCat("expected a number, got '", text, "'");
+        }
+        if (value < min || value > max) {
+          return StrCat("expected a value in [", min, ", ", max, "], got ", text);
+        }
+        text = absl::StrFormat("%a", value);  // exactly this value for CLI11's conversion
+        return "";
+      },
+      StrCat("[", min, ", ", max, "]"));
 }
 
-absl::StatusOr<ClientOptions> ConnectionFromFlags(const ToolFlags& flags) {
+void AddConnectionFlags(CLI::App& app, ConnectionFlags* flags, bool tls) {
+  app.add_option("--server", flags->server, "posecast-server address")
+      ->type_name("HOST:PORT")
+      ->required();
+  app.add_option("--token-file", flags->token_file, "bearer token (the first line of F)")
+      ->type_name("F");
+  if (!tls) return;
+  app.add_option("--tls-ca", flags->tls_ca, "connect with TLS, verifying the server with this CA")
+      ->type_name("F");
+  app.add_option("--tls-server-name", flags->tls_server_name,
+                 "name to check in the server certificate (with --tls-ca)")
+      ->type_name("NAME");
+}
+
+absl::StatusOr<ClientOptions> ConnectionFromFlags(const ConnectionFlags& flags) {
   ClientOptions options;
-  options.server = flags.GetString("server");
-  if (flags.Has("token-file")) {
+  options.server = flags.server;
+  if (flags.token_file) {
     // Checked now for a clear error; the client reads it again per call (a rotated token).
-    absl::StatusOr<std::string> token = ReadTokenFile(flags.GetString("token-file"));
+    absl::StatusOr<std::string> token = ReadTokenFile(*flags.token_file);
     if (!token.ok()) return token.status();
-    options.token_file = flags.GetString("token-file");
+    options.token_file = *flags.token_file;
   }
-  if (flags.Has("tls-ca")) {
-    absl::StatusOr<std::string> pem = ReadFileBytes(flags.GetString("tls-ca"));
+  if (flags.tls_ca) {
+    absl::StatusOr<std::string> pem = ReadFileBytes(*flags.tls_ca);
     if (!pem.ok()) return pem.status();
     options.tls.enabled = true;
     options.tls.root_ca_pem = *pem;
-    options.tls.server_name_override = flags.GetString("tls-server-name");
+    options.tls.server_name_override = flags.tls_server_name;
   }
   return options;
 }
@@ -120,45 +126,9 @@ bool IsLoopbackTarget(const std::string& target) {
          host.rfind("127.", 0) == 0;
 }
 
-void SplitWordsAndFlags(const std::vector<std::string>& args, const std::set<std::string>& valued,
-                        std::vector<std::string>* words, std::vector<std::string>* flags) {
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i].rfind("--", 0) == 0) {
-      flags->push_back(args[i]);
-      if (valued.count(args[i].substr(2)) > 0 && i + 1 < args.size()) flags->push_back(args[++i]);
-    } else {
-      words->push_back(args[i]);
-    }
-  }
-}
-
 int ToolFail(const std::string& tool, const std::string& message, int code) {
   std::cerr << tool << ": " << message << "\n";
   return code;
-}
-
-std::optional<SubcommandLine> ParseSubcommandLine(const std::string& tool,
-                                                  const std::vector<std::string>& args,
-                                                  const std::set<std::string>& valued,
-                                                  std::set<std::string> switches,
-                                                  const std::string& usage, int* exit_code) {
-  std::vector<std::string> words;
-  std::vector<std::string> rest;
-  SplitWordsAndFlags(args, valued, &words, &rest);
-  switches.insert("help");
-  absl::StatusOr<ToolFlags> flags = ToolFlags::Parse(rest, valued, switches);
-  absl::Status problem = flags.ok() ? absl::OkStatus() : flags.status();
-  if (flags.ok() && flags->Has("help")) {
-    std::cout << usage;
-    *exit_code = 0;
-    return std::nullopt;
-  }
-  if (problem.ok()) problem = flags->Require({"server"});
-  if (!problem.ok()) {
-    *exit_code = ToolFail(tool, std::string(problem.message()) + "\n" + usage, kToolExitUsage);
-    return std::nullopt;
-  }
-  return SubcommandLine{std::move(words), *std::move(flags)};
 }
 
 }  // namespace posecast::client

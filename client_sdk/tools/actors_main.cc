@@ -7,7 +7,6 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -21,32 +20,23 @@ namespace {
 using namespace posecast;          // NOLINT
 using namespace posecast::client;  // NOLINT
 
-constexpr char kUsage[] =
-    "usage: posecast-actors --server HOST:PORT [--token-file F] [--tls-ca F [--tls-server-name "
-    "N]]\n"
-    "                       list [--json FILE]\n"
-    "       posecast-actors ... create NAME\n"
-    "       posecast-actors ... delete NAME [--export FILE | --discard-calibration]\n"
-    "list prints every actor (publishers, subscribers, frames, age of its last frame, whether it\n"
-    "is calibrated); --json also writes them as JSON. create and delete need the admin token.\n"
-    "delete ends the actor's subscriptions and frees its name; it refuses while the actor's\n"
-    "agent still publishes. A calibrated actor's calibration is written to FILE first\n"
-    "(--export; import it again with posecast-calibrate --import) or deleted with it\n"
-    "(--discard-calibration); without either, a calibrated actor is not deleted.\n"
-    "Exit: 0 done, 1 failed (the message says why), 2 usage.\n";
-
-constexpr int kExitUsage = kToolExitUsage;
-
 int Fail(const std::string& message, int code = kToolExitFailed) {
   return ToolFail("posecast-actors", message, code);
 }
+
+// The flags of 'list' and 'delete'.
+struct ActorFlags {
+  std::optional<std::string> json;
+  std::optional<std::string> export_path;
+  bool discard_calibration = false;
+};
 
 std::string Age(int64_t then_ns, int64_t now_ns) {
   if (then_ns == 0) return "never";
   return absl::StrFormat("%.1f s ago", std::max<int64_t>(0, now_ns - then_ns) * 1e-9);
 }
 
-int List(Client& client, const ToolFlags& flags) {
+int List(Client& client, const ActorFlags& flags) {
   absl::StatusOr<std::vector<ActorInfo>> actors = client.ListActors();
   if (!actors.ok()) return Fail(actors.status().ToString());
   const int64_t now_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -75,21 +65,21 @@ int List(Client& client, const ToolFlags& flags) {
                     {"recording_take", a.recording_take}});
   }
   std::printf("%zu actor(s)\n", actors->size());
-  if (flags.Has("json")) {
-    if (absl::Status s = WriteFileBytes(flags.GetString("json"), json.dump(2) + "\n"); !s.ok()) {
+  if (flags.json) {
+    if (absl::Status s = WriteFileBytes(*flags.json, json.dump(2) + "\n"); !s.ok()) {
       return Fail(std::string(s.message()));
     }
   }
   return 0;
 }
 
-int Delete(Client& client, const std::string& actor, const ToolFlags& flags) {
-  const std::string export_path = flags.GetString("export");
+int Delete(Client& client, const std::string& actor, const ActorFlags& flags) {
+  const std::string export_path = flags.export_path.value_or("");
   absl::StatusOr<ActorInfo> info = client.GetActor(actor);
   if (!info.ok()) return Fail(info.status().ToString());
   bool exported = false;
   if (info->calibrated) {
-    if (export_path.empty() && !flags.Has("discard-calibration")) {
+    if (export_path.empty() && !flags.discard_calibration) {
       return Fail("actor '" + actor +
                   "' is calibrated; pass --export FILE to keep its calibration or "
                   "--discard-calibration to delete it too (nothing was deleted)");
@@ -126,46 +116,59 @@ int Delete(Client& client, const std::string& actor, const ToolFlags& flags) {
 }
 
 int Run(const std::vector<std::string>& args) {
-  // The command and its operands are the positional words; everything else is a flag.
-  const std::set<std::string> valued = {"server",          "token-file", "tls-ca",
-                                        "tls-server-name", "json",       "export"};
-  int exit_code = 0;
-  std::optional<SubcommandLine> line = ParseSubcommandLine(
-      "posecast-actors", args, valued, {"discard-calibration"}, kUsage, &exit_code);
-  if (!line) return exit_code;
-  const std::vector<std::string>& words = line->words;
-  const ToolFlags* flags = &line->flags;
+  ToolCommandLine line(
+      "posecast-actors",
+      "Lists, creates and deletes a server's actors:\n"
+      "  posecast-actors --server HOST:PORT ... list [--json FILE]\n"
+      "  posecast-actors ... create NAME\n"
+      "  posecast-actors ... delete NAME [--export FILE | "
+      "--discard-calibration]\n"
+      "list prints every actor (publishers, subscribers, frames, age of its last frame, whether\n"
+      "it is calibrated). create and delete need the admin token. delete ends the actor's\n"
+      "subscriptions and frees its name; it refuses while the actor's agent still publishes. A\n"
+      "calibrated actor's calibration is written to FILE first (--export; import it again with\n"
+      "posecast-calibrate --import) or deleted with it (--discard-calibration); without either,\n"
+      "a calibrated actor is not deleted.\n"
+      "Exit: 0 done, 1 failed (the message says why), 2 usage.\n");
+  CLI::App& app = line.app();
+  ConnectionFlags connection;
+  std::vector<std::string> words;  // the command and its operand
+  ActorFlags flags;
+  AddConnectionFlags(app, &connection);
+  app.add_option("COMMAND", words, "list | create NAME | delete NAME")->type_name("");
+  app.add_option("--json", flags.json, "list: also write the actors as JSON")->type_name("FILE");
+  app.add_option("--export", flags.export_path, "delete: write its calibration to FILE first")
+      ->type_name("FILE");
+  app.add_flag("--discard-calibration", flags.discard_calibration,
+               "delete: delete its calibration too")
+      ->disable_flag_override();
+  if (std::optional<int> done = line.Parse(args)) return *done;
   const std::string command = words.empty() ? "" : words[0];
   const size_t want_words = command == "list" ? 1 : 2;
   if ((command != "list" && command != "create" && command != "delete") ||
       words.size() != want_words) {
-    return Fail("expected 'list', 'create NAME' or 'delete NAME'\n" + std::string(kUsage),
-                kExitUsage);
+    return line.UsageError("expected 'list', 'create NAME' or 'delete NAME'");
   }
-  if (command != "list" && flags->Has("json")) {
-    return Fail("--json is for 'list'\n" + std::string(kUsage), kExitUsage);
+  if (command != "list" && flags.json) return line.UsageError("--json is for 'list'");
+  if (command != "delete" && (flags.export_path || flags.discard_calibration)) {
+    return line.UsageError("--export and --discard-calibration are for 'delete'");
   }
-  if (command != "delete" && (flags->Has("export") || flags->Has("discard-calibration"))) {
-    return Fail("--export and --discard-calibration are for 'delete'\n" + std::string(kUsage),
-                kExitUsage);
-  }
-  if (flags->Has("export") && flags->Has("discard-calibration")) {
-    return Fail("give --export or --discard-calibration, not both\n" + std::string(kUsage),
-                kExitUsage);
+  if (flags.export_path && flags.discard_calibration) {
+    return line.UsageError("give --export or --discard-calibration, not both");
   }
 
-  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(*flags);
+  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(connection);
   if (!options.ok()) return Fail(std::string(options.status().message()));
   auto client = Client::Connect(*options);
   if (!client.ok()) return Fail(client.status().ToString());
-  if (command == "list") return List(**client, *flags);
+  if (command == "list") return List(**client, flags);
   if (command == "create") {
     absl::StatusOr<ActorInfo> created = (*client)->CreateActor(words[1]);
     if (!created.ok()) return Fail(created.status().ToString());
     std::printf("actor '%s' created\n", created->name.c_str());
     return 0;
   }
-  return Delete(**client, words[1], *flags);
+  return Delete(**client, words[1], flags);
 }
 
 }  // namespace

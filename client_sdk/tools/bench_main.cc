@@ -29,25 +29,12 @@ using namespace posecast;          // NOLINT
 using namespace posecast::client;  // NOLINT
 using Clock = std::chrono::steady_clock;
 
-constexpr char kUsage[] =
-    "usage: posecast-bench --server HOST:PORT --actors A --subscribers S --rate HZ --seconds T\n"
-    "                      [--token-file F] --json FILE [--warmup T0] [--actor-prefix P]\n"
-    "                      [--malformed-rate HZ] [--aligned]\n"
-    "Publishes for T0 + T seconds (T0 default 1); latencies count frames captured after T0.\n"
-    "--malformed-rate: one more stream sends malformed frames (NaN position, infinite\n"
-    "orientation, non-unit quaternion in turn) for actor P-malformed at HZ alongside the load.\n"
-    "Publishers are staggered over one period, as independent agents are; --aligned makes them\n"
-    "all capture and send at the same instant instead (the worst case for bursts).\n";
-
 // Stage names match the server's metrics (posecast_stage_seconds{stage=...}).
 constexpr int kNumStages = 6;
 constexpr const char* kStageNames[kNumStages] = {"ingest", "queue_wait", "solve",
                                                  "fanout", "delivery",   "end_to_end"};
 
-int Fail(const std::string& message) {
-  std::cerr << "posecast-bench: " << message << "\n";
-  return 1;
-}
+int Fail(const std::string& message) { return ToolFail("posecast-bench", message); }
 
 struct SubscriberRecord {
   std::string actor;
@@ -104,36 +91,60 @@ nlohmann::json Percentiles(const LatencyStats& stats) {
 }
 
 int Run(const std::vector<std::string>& args) {
-  auto flags = ToolFlags::Parse(args,
-                                {"server", "actors", "subscribers", "rate", "seconds", "token-file",
-                                 "json", "warmup", "actor-prefix", "malformed-rate"},
-                                {"help", "aligned"});
-  if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage);
-  if (flags->Has("help")) {
-    std::cout << kUsage;
-    return 0;
-  }
-  if (auto s = flags->Require({"server", "actors", "subscribers", "rate", "seconds", "json"});
-      !s.ok()) {
-    return Fail(std::string(s.message()) + "\n" + kUsage);
-  }
-  auto actors = flags->GetInt("actors", 1, 1, 256);
-  auto subscribers = flags->GetInt("subscribers", 1, 0, 256);
-  auto rate = flags->GetDouble("rate", 40, 0.1, 1000);
-  auto seconds = flags->GetDouble("seconds", 10, 0.1, 3600);
-  auto warmup = flags->GetDouble("warmup", 1.0, 0.0, 60);
-  auto malformed_rate = flags->GetDouble("malformed-rate", 0.0, 0.1, 100000);
-  for (const absl::Status& s : {actors.status(), subscribers.status(), rate.status(),
-                                seconds.status(), warmup.status(), malformed_rate.status()}) {
-    if (!s.ok()) return Fail(std::string(s.message()));
-  }
-  const std::string server = flags->GetString("server");
+  ToolCommandLine line(
+      "posecast-bench",
+      "Publishes A simulated actors at HZ to a loopback server, each watched by S subscribers,\n"
+      "for T0 + T seconds; latencies count frames captured after T0. Publishers are staggered\n"
+      "over one period, as independent agents are. Writes the report (docs/operations.md) as\n"
+      "JSON.\n",
+      kToolExitFailed);
+  CLI::App& app = line.app();
+  ConnectionFlags connection_flags;
+  int64_t actors = 1, subscribers = 1;
+  double rate = 40, seconds = 10, warmup = 1.0, malformed_rate = 0.0;
+  std::string json_path, prefix = "bench";
+  bool aligned = false;
+  AddConnectionFlags(app, &connection_flags, /*tls=*/false);
+  app.add_option("--actors", actors, "simulated actors (each replays another default motion)")
+      ->type_name("A")
+      ->required()
+      ->transform(IntegerIn(1, 256));
+  app.add_option("--subscribers", subscribers, "subscribers per actor")
+      ->type_name("S")
+      ->required()
+      ->transform(IntegerIn(0, 256));
+  app.add_option("--rate", rate, "frames per second of every actor")
+      ->type_name("HZ")
+      ->required()
+      ->transform(NumberIn(0.1, 1000));
+  app.add_option("--seconds", seconds, "measured seconds T, after the warm-up")
+      ->type_name("T")
+      ->required()
+      ->transform(NumberIn(0.1, 3600));
+  app.add_option("--json", json_path, "the report")->type_name("FILE")->required();
+  app.add_option("--warmup", warmup, "seconds T0 before the measurement")
+      ->type_name("T0")
+      ->transform(NumberIn(0.0, 60))
+      ->capture_default_str();
+  app.add_option("--actor-prefix", prefix, "actors are named P-0, P-1, ...")
+      ->type_name("P")
+      ->capture_default_str();
+  app.add_option("--malformed-rate", malformed_rate,
+                 "one more stream sends malformed frames (NaN position, infinite\n"
+                 "orientation, non-unit quaternion in turn) for actor P-malformed at\n"
+                 "HZ alongside the load")
+      ->type_name("HZ")
+      ->transform(NumberIn(0.1, 100000));
+  app.add_flag("--aligned", aligned,
+               "all publishers capture and send at the same instant instead (the\n"
+               "worst case for bursts)")
+      ->disable_flag_override();
+  if (std::optional<int> done = line.Parse(args)) return *done;
+  const std::string& server = connection_flags.server;
   if (!IsLoopbackTarget(server)) {
     return Fail("--server must be a loopback address (127.0.0.1, ::1 or localhost), got " + server);
   }
-  const std::string prefix = flags->GetString("actor-prefix", "bench");
-  const bool aligned = flags->Has("aligned");
-  absl::StatusOr<ClientOptions> connection = ConnectionFromFlags(*flags);
+  absl::StatusOr<ClientOptions> connection = ConnectionFromFlags(connection_flags);
   if (!connection.ok()) return Fail(std::string(connection.status().message()));
   const ClientOptions& options = *connection;
 
@@ -143,8 +154,8 @@ int Run(const std::vector<std::string>& args) {
   if (!db.ok()) return Fail(db.status().ToString());
   auto layout = SensorLayout::DefaultFor(db->skeleton());
   if (!layout.ok()) return Fail(layout.status().ToString());
-  std::vector<PublisherRecord> publishers(*actors);
-  for (int a = 0; a < *actors; ++a) {
+  std::vector<PublisherRecord> publishers(actors);
+  for (int a = 0; a < actors; ++a) {
     publishers[a].actor = prefix + "-" + std::to_string(a);
     const Motion motion = db->ExtractMotion(a % db->num_sequences());
     SignalOptions signal;
@@ -160,7 +171,7 @@ int Run(const std::vector<std::string>& args) {
   auto publish_client = Client::Connect(options);
   if (!publish_client.ok()) return Fail(publish_client.status().ToString());
   std::vector<std::unique_ptr<Client>> sub_clients;
-  for (int s = 0; s < *subscribers; ++s) {
+  for (int s = 0; s < subscribers; ++s) {
     ClientOptions o = options;
     o.dedicated_connection = true;
     auto c = Client::Connect(o);
@@ -168,13 +179,13 @@ int Run(const std::vector<std::string>& args) {
     sub_clients.push_back(*std::move(c));
   }
 
-  const double period_s = 1.0 / *rate;
+  const double period_s = 1.0 / rate;
   const int64_t start_ns = NowUnixNs() + 300'000'000;  // time to open every stream first
-  const int64_t window_start_ns = start_ns + static_cast<int64_t>(*warmup * 1e9);
-  const int64_t end_ns = window_start_ns + static_cast<int64_t>(*seconds * 1e9);
+  const int64_t window_start_ns = start_ns + static_cast<int64_t>(warmup * 1e9);
+  const int64_t end_ns = window_start_ns + static_cast<int64_t>(seconds * 1e9);
   std::vector<std::unique_ptr<SubscriberRecord>> records;
-  for (int a = 0; a < *actors; ++a) {
-    for (int s = 0; s < *subscribers; ++s) {
+  for (int a = 0; a < actors; ++a) {
+    for (int s = 0; s < subscribers; ++s) {
       auto record = std::make_unique<SubscriberRecord>();
       record->actor = publishers[a].actor;
       record->actor_index = a;
@@ -195,10 +206,10 @@ int Run(const std::vector<std::string>& args) {
   std::fprintf(stderr,
                "posecast-bench: %lld actors x %lld subscribers at %.1f Hz for %.1f s "
                "(+%.1f s warm-up) against %s\n",
-               static_cast<long long>(*actors), static_cast<long long>(*subscribers), *rate,
-               *seconds, *warmup, server.c_str());
+               static_cast<long long>(actors), static_cast<long long>(subscribers), rate, seconds,
+               warmup, server.c_str());
   std::vector<std::thread> threads;
-  for (int a = 0; a < *actors; ++a) {
+  for (int a = 0; a < actors; ++a) {
     threads.emplace_back([&, a] {
       PublisherRecord& p = publishers[a];
       auto publisher = (*publish_client)->Publish(p.actor);
@@ -207,7 +218,7 @@ int Run(const std::vector<std::string>& args) {
         return;
       }
       // Stagger the actors over one period, as independent agents would be (unless --aligned).
-      const int64_t phase_ns = aligned ? 0 : static_cast<int64_t>(period_s * 1e9 * a / *actors);
+      const int64_t phase_ns = aligned ? 0 : static_cast<int64_t>(period_s * 1e9 * a / actors);
       const auto steady_start =
           Clock::now() + std::chrono::nanoseconds(start_ns + phase_ns - NowUnixNs());
       for (uint64_t i = 0;; ++i) {
@@ -232,14 +243,14 @@ int Run(const std::vector<std::string>& args) {
   // A misbehaving agent: malformed frames on their own stream, from the start to the end.
   PublisherRecord malformed;
   malformed.actor = prefix + "-malformed";
-  if (*malformed_rate > 0) {
+  if (malformed_rate > 0) {
     threads.emplace_back([&] {
       auto publisher = (*publish_client)->Publish(malformed.actor);
       if (!publisher.ok()) {
         malformed.status = publisher.status();
         return;
       }
-      const double bad_period_s = 1.0 / *malformed_rate;
+      const double bad_period_s = 1.0 / malformed_rate;
       const std::vector<SensorFrame>& good = publishers[0].frames;
       const auto steady_start = Clock::now() + std::chrono::nanoseconds(start_ns - NowUnixNs());
       for (uint64_t i = 0;; ++i) {
@@ -334,11 +345,11 @@ int Run(const std::vector<std::string>& args) {
   }
   nlohmann::json report;
   report["server"] = server;
-  report["actors"] = *actors;
-  report["subscribers_per_actor"] = *subscribers;
-  report["rate_hz"] = *rate;
-  report["seconds"] = *seconds;
-  report["warmup_s"] = *warmup;
+  report["actors"] = actors;
+  report["subscribers_per_actor"] = subscribers;
+  report["rate_hz"] = rate;
+  report["seconds"] = seconds;
+  report["warmup_s"] = warmup;
   report["publishers_aligned"] = aligned;
   report["frames_published"] = published;
   report["frames_published_in_window"] = window_published;
@@ -351,9 +362,9 @@ int Run(const std::vector<std::string>& args) {
   for (int k = 0; k < kNumStages; ++k) stages[kStageNames[k]] = Percentiles(stage_totals[k]);
   report["stages"] = std::move(stages);
   report["publishers"] = std::move(pubs);
-  if (*malformed_rate > 0) {
+  if (malformed_rate > 0) {
     report["malformed"] = {{"actor", malformed.actor},
-                           {"rate_hz", *malformed_rate},
+                           {"rate_hz", malformed_rate},
                            {"sent", malformed.published},
                            {"accepted", malformed.stats.accepted},
                            {"rejected", malformed.stats.rejected},
@@ -361,9 +372,9 @@ int Run(const std::vector<std::string>& args) {
                            {"status", malformed.status.ok() ? "OK" : malformed.status.ToString()}};
   }
   report["subscribers"] = std::move(subs);
-  std::ofstream out(flags->GetString("json"));
+  std::ofstream out(json_path);
   out << report.dump(1) << "\n";
-  if (!out) return Fail(flags->GetString("json") + ": cannot write");
+  if (!out) return Fail(json_path + ": cannot write");
 
   const LatencySummary e2e = stage_totals[5].Summarize();
   std::fprintf(stderr,

@@ -29,30 +29,7 @@ namespace {
 using namespace posecast;          // NOLINT
 using namespace posecast::client;  // NOLINT
 
-constexpr char kUsage[] =
-    "usage: posecast-calibrate --server HOST:PORT --actor NAME [--token-file F]\n"
-    "                          [--tls-ca F [--tls-server-name NAME]] [--timeout-s T]\n"
-    "                          [--attempts N] [--rounds R] [--dry-run] [--json FILE]\n"
-    "                          [--poses-bvh FILE] [--quiet]\n"
-    "       posecast-calibrate --server HOST:PORT --actor NAME --reset [--token-file F]\n"
-    "       posecast-calibrate --server HOST:PORT --actor NAME --import FILE [--token-file F]\n"
-    "       posecast-calibrate --server HOST:PORT --actor NAME --export FILE [--token-file F]\n"
-    "Run it while the actor's agent streams. For each of the eight poses it says what to do and\n"
-    "waits until the actor holds the pose still (up to T seconds, default 15; a pose not held\n"
-    "is asked again, N attempts in all, default 3). --rounds R (1 to 8, default 1) goes through\n"
-    "the eight poses R times: every hold is solved with the others, and the sensor offsets come\n"
-    "out about 1/sqrt(R) as uncertain (docs/calibration.md, \"Rounds\"). The server then\n"
-    "solves; the result is\n"
-    "printed and, unless --dry-run, becomes the actor's body. --json writes the result;\n"
-    "--poses-bvh writes the eight target poses on the actor's skeleton as BVH (one frame per\n"
-    "pose), for a display that shows the performer what to do.\n"
-    "--reset forgets the actor's calibration. --import makes a calibration file (from\n"
-    "'posecast-db calibrate --json', or --export) the actor's body; --export writes the actor's\n"
-    "calibration as one (to keep, or to import on another server). Ctrl-C cancels the session.\n"
-    "Exit: 0 done, 1 failed (the message says why), 2 usage, 130 interrupted.\n";
-
 constexpr int kExitFailed = 1;
-constexpr int kExitUsage = 2;
 constexpr int kExitInterrupted = 130;
 
 int Fail(const std::string& message, int code = kExitFailed) {
@@ -196,44 +173,67 @@ absl::Status WritePosesBvh(Client& client, const std::string& actor,
 }
 
 int Run(const std::vector<std::string>& args) {
-  auto flags =
-      ToolFlags::Parse(args,
-                       {"server", "actor", "token-file", "tls-ca", "tls-server-name", "timeout-s",
-                        "attempts", "rounds", "json", "import", "export", "poses-bvh"},
-                       {"dry-run", "reset", "quiet", "help"});
-  if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage, kExitUsage);
-  if (flags->Has("help")) {
-    std::cout << kUsage;
-    return 0;
-  }
-  if (auto s = flags->Require({"server", "actor"}); !s.ok()) {
-    return Fail(std::string(s.message()) + "\n" + kUsage, kExitUsage);
-  }
-  auto timeout_s = flags->GetDouble("timeout-s", 15.0, 0.1, 120.0);
-  if (!timeout_s.ok()) return Fail(std::string(timeout_s.status().message()), kExitUsage);
-  auto attempts = flags->GetInt("attempts", 3, 1, 100);
-  if (!attempts.ok()) return Fail(std::string(attempts.status().message()), kExitUsage);
-  auto rounds = flags->GetInt("rounds", 1, 1, 8);
-  if (!rounds.ok()) return Fail(std::string(rounds.status().message()), kExitUsage);
-  const int one_shot = flags->Has("reset") + flags->Has("import") + flags->Has("export");
-  if (one_shot > 1) {
-    return Fail("give one of --reset, --import and --export\n" + std::string(kUsage), kExitUsage);
-  }
-  if (one_shot == 1 && (flags->Has("dry-run") || flags->Has("json") || flags->Has("poses-bvh"))) {
-    return Fail("--reset, --import and --export take no --dry-run, --json or --poses-bvh\n" +
-                    std::string(kUsage),
-                kExitUsage);
+  ToolCommandLine line(
+      "posecast-calibrate",
+      "Calibrates an actor; run it while the actor's agent streams. For each of the eight\n"
+      "poses it says what to do and waits until the actor holds the pose still (up to T\n"
+      "seconds; a pose not held is asked again, N attempts in all). --rounds R goes through\n"
+      "the eight poses R times: every hold is solved with the others, and the sensor offsets\n"
+      "come out about 1/sqrt(R) as uncertain (docs/calibration.md, \"Rounds\"). The server\n"
+      "then solves; the result is printed and, unless --dry-run, becomes the actor's body.\n"
+      "Instead of a session: --reset forgets the actor's calibration, --import makes a\n"
+      "calibration file (from 'posecast-db calibrate --json', or --export) the actor's body,\n"
+      "--export writes the actor's calibration as one (to keep, or to import on another\n"
+      "server). Ctrl-C cancels the session.\n"
+      "Exit: 0 done, 1 failed (the message says why), 2 usage, 130 interrupted.\n");
+  CLI::App& app = line.app();
+  ConnectionFlags connection;
+  std::string actor;
+  double timeout_s = 15.0;
+  int64_t attempts = 3, rounds = 1;
+  std::optional<std::string> json_path, import_path, export_path, poses_bvh_path;
+  bool dry_run = false, reset = false, quiet = false;
+  AddConnectionFlags(app, &connection);
+  app.add_option("--actor", actor, "the actor to calibrate")->type_name("NAME")->required();
+  app.add_option("--timeout-s", timeout_s, "how long to wait for each pose to be held")
+      ->type_name("T")
+      ->transform(NumberIn(0.1, 120.0))
+      ->capture_default_str();
+  app.add_option("--attempts", attempts, "times each pose is asked for")
+      ->type_name("N")
+      ->transform(IntegerIn(1, 100))
+      ->capture_default_str();
+  app.add_option("--rounds", rounds, "times through the eight poses")
+      ->type_name("R")
+      ->transform(IntegerIn(1, 8))
+      ->capture_default_str();
+  app.add_flag("--dry-run", dry_run, "print the result, do not apply it")->disable_flag_override();
+  app.add_option("--json", json_path, "write the result as JSON")->type_name("FILE");
+  app.add_option("--poses-bvh", poses_bvh_path,
+                 "write the eight target poses on the actor's skeleton as BVH (one\n"
+                 "frame per pose), for a display that shows the performer what to do")
+      ->type_name("FILE");
+  app.add_flag("--quiet", quiet, "no pose instructions")->disable_flag_override();
+  app.add_flag("--reset", reset, "forget the actor's calibration")->disable_flag_override();
+  app.add_option("--import", import_path, "make this calibration file the actor's body")
+      ->type_name("FILE");
+  app.add_option("--export", export_path, "write the actor's calibration to FILE")
+      ->type_name("FILE");
+  if (std::optional<int> done = line.Parse(args)) return *done;
+  const int one_shot = reset + import_path.has_value() + export_path.has_value();
+  if (one_shot > 1) return line.UsageError("give one of --reset, --import and --export");
+  if (one_shot == 1 && (dry_run || json_path || poses_bvh_path)) {
+    return line.UsageError(
+        "--reset, --import and --export take no --dry-run, --json or --poses-bvh");
   }
   std::string import_text;
-  if (flags->Has("import")) {
-    absl::StatusOr<std::string> text = ReadFileBytes(flags->GetString("import"));
+  if (import_path) {
+    absl::StatusOr<std::string> text = ReadFileBytes(*import_path);
     if (!text.ok()) return Fail(std::string(text.status().message()));
     import_text = *std::move(text);
   }
-  const bool quiet = flags->Has("quiet");
-  const std::string actor = flags->GetString("actor");
 
-  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(*flags);
+  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(connection);
   if (!options.ok()) return Fail(std::string(options.status().message()));
   Interrupts interrupts;  // before the client starts its threads
   auto client = Client::Connect(*options);
@@ -244,32 +244,30 @@ int Run(const std::vector<std::string>& args) {
     ~ForgetSession() { interrupts.SetSession(nullptr, ""); }
   } forget_session{interrupts};
 
-  if (flags->Has("reset")) {
+  if (reset) {
     absl::StatusOr<bool> was = (*client)->ResetCalibration(actor);
     if (!was.ok()) return Fail(was.status().ToString());
     std::printf("%s\n", *was ? ("calibration of '" + actor + "' reset").c_str()
                              : ("'" + actor + "' had no calibration").c_str());
     return 0;
   }
-  if (flags->Has("import")) {
+  if (import_path) {
     absl::StatusOr<ImportedCalibration> imported = (*client)->ImportCalibration(actor, import_text);
     if (!imported.ok()) {
-      return Fail(flags->GetString("import") + ": " + imported.status().ToString());
+      return Fail(*import_path + ": " + imported.status().ToString());
     }
-    std::printf("%s is now the calibration of '%s'%s\n", flags->GetString("import").c_str(),
-                actor.c_str(), imported->was_calibrated ? " (it replaced the previous one)" : "");
+    std::printf("%s is now the calibration of '%s'%s\n", import_path->c_str(), actor.c_str(),
+                imported->was_calibrated ? " (it replaced the previous one)" : "");
     for (const std::string& w : imported->warnings) std::printf("warning: %s\n", w.c_str());
     return 0;
   }
-  if (flags->Has("export")) {
+  if (export_path) {
     absl::StatusOr<ExportedCalibration> exported = (*client)->ExportCalibration(actor);
     if (!exported.ok()) return Fail(exported.status().ToString());
-    if (absl::Status s = WriteFileBytes(flags->GetString("export"), exported->calibration_json);
-        !s.ok()) {
+    if (absl::Status s = WriteFileBytes(*export_path, exported->calibration_json); !s.ok()) {
       return Fail(std::string(s.message()));
     }
-    std::printf("calibration of '%s' written to %s\n", actor.c_str(),
-                flags->GetString("export").c_str());
+    std::printf("calibration of '%s' written to %s\n", actor.c_str(), export_path->c_str());
     return 0;
   }
 
@@ -277,18 +275,17 @@ int Run(const std::vector<std::string>& args) {
   if (!session.ok()) return Fail(session.status().ToString());
   interrupts.SetSession(client->get(), session->session_id);
   const int num_poses = static_cast<int>(session->poses.size());
-  if (flags->Has("poses-bvh")) {
-    absl::Status written = WritePosesBvh(**client, actor, *session, flags->GetString("poses-bvh"));
+  if (poses_bvh_path) {
+    absl::Status written = WritePosesBvh(**client, actor, *session, *poses_bvh_path);
     if (!written.ok()) {
       (void)(*client)->CancelCalibration(session->session_id);
       return Fail(std::string(written.message()) + "; the calibration session was cancelled");
     }
-    std::printf("the %d target poses are in %s\n", num_poses,
-                flags->GetString("poses-bvh").c_str());
+    std::printf("the %d target poses are in %s\n", num_poses, poses_bvh_path->c_str());
   }
   std::printf("calibrating '%s' (session %s): hold each of the %d poses still when asked%s\n",
               actor.c_str(), session->session_id.c_str(), num_poses,
-              *rounds > 1 ? absl::StrFormat(", %d times through", *rounds).c_str() : "");
+              rounds > 1 ? absl::StrFormat(", %d times through", rounds).c_str() : "");
   std::fflush(stdout);
   auto abandon = [&](const std::string& why) {
     if (!interrupts.interrupted()) (void)(*client)->CancelCalibration(session->session_id);
@@ -296,19 +293,19 @@ int Run(const std::vector<std::string>& args) {
                ? Fail("interrupted: the calibration session was cancelled", kExitInterrupted)
                : Fail(why + "; the calibration session was cancelled");
   };
-  const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(1e3 * *timeout_s));
-  for (int k = 0; k < *rounds * num_poses; ++k) {
+  const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(1e3 * timeout_s));
+  for (int k = 0; k < rounds * num_poses; ++k) {
     const int round = k / num_poses;
     const int p = k % num_poses;
     const CalibrationPoseInfo& pose = session->poses[p];
-    if (*rounds > 1 && p == 0) std::printf("round %d/%d\n", round + 1, static_cast<int>(*rounds));
+    if (rounds > 1 && p == 0) std::printf("round %d/%d\n", round + 1, static_cast<int>(rounds));
     std::printf("pose %d/%d '%s'", p + 1, num_poses, pose.name.c_str());
     if (!quiet) std::printf(": %s", pose.instructions.c_str());
     std::printf("\n");
     std::fflush(stdout);
     absl::Status last;
     bool captured = false;
-    for (int a = 1; a <= *attempts && !captured; ++a) {
+    for (int a = 1; a <= attempts && !captured; ++a) {
       absl::StatusOr<CapturedPose> got =
           (*client)->CapturePose(session->session_id, p, timeout, 0, round);
       if (interrupts.interrupted()) return abandon("interrupted");
@@ -317,7 +314,7 @@ int Run(const std::vector<std::string>& args) {
         captured = true;
       } else if (got.status().code() == absl::StatusCode::kFailedPrecondition) {
         last = got.status();
-        std::printf("  not held (attempt %d of %d): %s\n", a, static_cast<int>(*attempts),
+        std::printf("  not held (attempt %d of %d): %s\n", a, static_cast<int>(attempts),
                     std::string(got.status().message()).c_str());
       } else {
         return abandon(got.status().ToString());
@@ -326,21 +323,20 @@ int Run(const std::vector<std::string>& args) {
     }
     if (!captured) {
       return abandon(absl::StrFormat("%spose %d '%s' was not held in %d attempt(s): %s",
-                                     *rounds > 1 ? absl::StrFormat("round %d ", round + 1) : "",
-                                     p + 1, pose.name, *attempts, last.message()));
+                                     rounds > 1 ? absl::StrFormat("round %d ", round + 1) : "",
+                                     p + 1, pose.name, attempts, last.message()));
     }
   }
   std::printf("solving...\n");
   std::fflush(stdout);
   absl::StatusOr<CalibrationOutcome> outcome =
-      (*client)->FinishCalibration(session->session_id, !flags->Has("dry-run"));
+      (*client)->FinishCalibration(session->session_id, !dry_run);
   if (interrupts.interrupted()) return abandon("interrupted");
   if (!outcome.ok()) return abandon(outcome.status().ToString());
-  if (flags->Has("dry-run")) (void)(*client)->CancelCalibration(session->session_id);
+  if (dry_run) (void)(*client)->CancelCalibration(session->session_id);
   PrintResult(actor, *outcome);
-  if (flags->Has("json")) {
-    if (absl::Status s =
-            WriteFileBytes(flags->GetString("json"), ResultJson(actor, *outcome).dump(2) + "\n");
+  if (json_path) {
+    if (absl::Status s = WriteFileBytes(*json_path, ResultJson(actor, *outcome).dump(2) + "\n");
         !s.ok()) {
       return Fail(std::string(s.message()));
     }

@@ -26,12 +26,6 @@ using namespace posecast;          // NOLINT
 using namespace posecast::client;  // NOLINT
 using Clock = std::chrono::steady_clock;
 
-constexpr char kUsage[] =
-    "usage: posecast-sub --server HOST:PORT --actor NAME [--token-file F] [--count N]\n"
-    "                    [--seconds T] [--json FILE] [--bvh FILE] [--png FILE]\n"
-    "                    [--tls-ca F [--tls-server-name NAME]] [--quiet]\n"
-    "Stops after N poses or T seconds (whichever first; neither: until Ctrl-C).\n";
-
 std::atomic<bool> interrupted{false};
 void OnSignal(int) { interrupted = true; }
 
@@ -45,37 +39,46 @@ struct FrameRecord {
   double position_error_m;
 };
 
-int Fail(const std::string& message) {
-  std::cerr << "posecast-sub: " << message << "\n";
-  return 1;
-}
+int Fail(const std::string& message) { return ToolFail("posecast-sub", message); }
 
 int Run(const std::vector<std::string>& args) {
-  auto flags = ToolFlags::Parse(args,
-                                {"server", "actor", "token-file", "count", "seconds", "json", "bvh",
-                                 "png", "tls-ca", "tls-server-name"},
-                                {"quiet", "help"});
-  if (!flags.ok()) return Fail(std::string(flags.status().message()) + "\n" + kUsage);
-  if (flags->Has("help")) {
-    std::cout << kUsage;
-    return 0;
-  }
-  if (auto s = flags->Require({"server", "actor"}); !s.ok()) {
-    return Fail(std::string(s.message()) + "\n" + kUsage);
-  }
-  auto count = flags->GetInt("count", 0, 1, int64_t{1} << 40);
-  if (!count.ok()) return Fail(std::string(count.status().message()));
-  auto seconds = flags->GetDouble("seconds", 0.0, 0.001, 1e7);
-  if (!seconds.ok()) return Fail(std::string(seconds.status().message()));
-  const bool quiet = flags->Has("quiet");
+  ToolCommandLine line("posecast-sub",
+                       "Subscribes to one actor: prints the pose rate and latency percentiles once "
+                       "a second\nand a summary at the end. Stops after N poses or T seconds "
+                       "(whichever first;\nneither: until Ctrl-C); exits 2 when --count was not "
+                       "reached.\n",
+                       kToolExitFailed);
+  CLI::App& app = line.app();
+  ConnectionFlags connection;
+  std::string actor;
+  std::optional<int64_t> count;
+  std::optional<double> seconds;
+  std::optional<std::string> json_path, bvh_path, png_path;
+  bool quiet = false;
+  AddConnectionFlags(app, &connection);
+  app.add_option("--actor", actor, "the actor to subscribe to")->type_name("NAME")->required();
+  app.add_option("--count", count, "stop after N poses")
+      ->type_name("N")
+      ->transform(IntegerIn(1, int64_t{1} << 40));
+  app.add_option("--seconds", seconds, "stop after T seconds")
+      ->type_name("T")
+      ->transform(NumberIn(0.001, 1e7));
+  app.add_option("--json", json_path,
+                 "write every pose's sequence, times, latency, missed count and the\n"
+                 "percentiles as JSON")
+      ->type_name("FILE");
+  app.add_option("--bvh", bvh_path, "record the stream as BVH on the actor's skeleton")
+      ->type_name("FILE");
+  app.add_option("--png", png_path, "render the last pose as a stick figure")->type_name("FILE");
+  app.add_flag("--quiet", quiet, "no per-second lines")->disable_flag_override();
+  if (std::optional<int> done = line.Parse(args)) return *done;
 
-  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(*flags);
+  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(connection);
   if (!options.ok()) return Fail(std::string(options.status().message()));
   auto client = Client::Connect(*options);
   if (!client.ok()) return Fail(client.status().ToString());
 
-  const std::string actor = flags->GetString("actor");
-  const bool want_skeleton = flags->Has("bvh") || flags->Has("png");
+  const bool want_skeleton = bvh_path || png_path;
   std::optional<ActorSkeleton> skeleton;
   if (want_skeleton) {
     auto fetched = (*client)->GetSkeleton(actor);
@@ -95,7 +98,7 @@ int Run(const std::vector<std::string>& args) {
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
   std::optional<PoseRecorder> recorder;
-  if (flags->Has("bvh")) recorder.emplace(skeleton->skeleton);
+  if (bvh_path) recorder.emplace(skeleton->skeleton);
   std::vector<FrameRecord> frames;
   LatencyStats all_ms;
   LatencyStats window_ms;
@@ -104,12 +107,11 @@ int Run(const std::vector<std::string>& args) {
   const Clock::time_point start = Clock::now();
   Clock::time_point window_start = start;
   // Without --seconds there is no deadline (time_point::max(): never reached).
-  const Clock::time_point deadline = flags->Has("seconds")
-                                         ? start + std::chrono::duration_cast<Clock::duration>(
-                                                       std::chrono::duration<double>(*seconds))
-                                         : Clock::time_point::max();
+  const Clock::time_point deadline = seconds ? start + std::chrono::duration_cast<Clock::duration>(
+                                                           std::chrono::duration<double>(*seconds))
+                                             : Clock::time_point::max();
   while (!interrupted) {
-    if (flags->Has("count") && received >= static_cast<uint64_t>(*count)) break;
+    if (count && received >= static_cast<uint64_t>(*count)) break;
     const Clock::time_point now = Clock::now();
     if (now >= deadline) break;
     if (now - window_start >= std::chrono::seconds(1)) {
@@ -144,7 +146,7 @@ int Run(const std::vector<std::string>& args) {
     const double ms = pose->latency_s * 1e3;
     all_ms.Add(ms);
     window_ms.Add(ms);
-    if (flags->Has("json")) {
+    if (json_path) {
       frames.push_back({pose->sequence, pose->times.capture_ns, pose->times.client_received_ns, ms,
                         pose->missed, pose->status.sites_missing, pose->status.position_error_m});
     }
@@ -162,7 +164,7 @@ int Run(const std::vector<std::string>& args) {
                received / std::max(elapsed, 1e-9), static_cast<unsigned long long>(missed),
                stats.reconnects, summary.p50, summary.p90, summary.p99, summary.max);
 
-  if (flags->Has("json")) {
+  if (json_path) {
     nlohmann::json j;
     j["server"] = options->server;
     j["actor"] = actor;
@@ -186,9 +188,9 @@ int Run(const std::vector<std::string>& args) {
                       {"position_error_m", f.position_error_m}});
     }
     j["frames"] = std::move(list);
-    std::ofstream out(flags->GetString("json"));
+    std::ofstream out(*json_path);
     out << j.dump(1) << "\n";
-    if (!out) return Fail(flags->GetString("json") + ": cannot write");
+    if (!out) return Fail(*json_path + ": cannot write");
   }
   if (recorder.has_value()) {
     if (bvh_mismatch > 0) {
@@ -203,11 +205,11 @@ int Run(const std::vector<std::string>& args) {
                         : std::string())
                 << "\n";
     }
-    std::ofstream out(flags->GetString("bvh"));
+    std::ofstream out(*bvh_path);
     out << WriteBvh(recorder->ToMotion(actor));
-    if (!out) return Fail(flags->GetString("bvh") + ": cannot write");
+    if (!out) return Fail(*bvh_path + ": cannot write");
   }
-  if (flags->Has("png")) {
+  if (png_path) {
     if (!last.has_value()) return Fail("--png: no pose received");
     GlobalPose global(skeleton->skeleton);
     if (!ForwardKinematics(skeleton->skeleton, std::span<const double>(last->dof_values),
@@ -216,12 +218,11 @@ int Run(const std::vector<std::string>& args) {
     }
     StickFigureOptions png;
     png.caption = actor + " #" + std::to_string(last->sequence);
-    if (auto s = RenderStickFigurePng(skeleton->skeleton, global, flags->GetString("png"), png);
-        !s.ok()) {
+    if (auto s = RenderStickFigurePng(skeleton->skeleton, global, *png_path, png); !s.ok()) {
       return Fail(std::string(s.message()));
     }
   }
-  if (flags->Has("count") && received < static_cast<uint64_t>(*count)) {
+  if (count && received < static_cast<uint64_t>(*count)) {
     std::cerr << "posecast-sub: only " << received << " of " << *count << " poses arrived\n";
     return 2;
   }

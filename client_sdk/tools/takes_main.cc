@@ -5,7 +5,6 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -20,28 +19,18 @@ namespace {
 using namespace posecast;          // NOLINT
 using namespace posecast::client;  // NOLINT
 
-constexpr char kUsage[] =
-    "usage: posecast-takes --server HOST:PORT [--token-file F] [--tls-ca F [--tls-server-name N]]\n"
-    "                      start ACTOR [--name TAKE]\n"
-    "       posecast-takes ... stop TAKE\n"
-    "       posecast-takes ... list [ACTOR] [--json FILE]\n"
-    "       posecast-takes ... download TAKE [--out DIR] [--file NAME] [--no-resume]\n"
-    "       posecast-takes ... delete TAKE\n"
-    "start records every pose the actor's synthesis makes, on the server, until stop (which\n"
-    "waits until all of them are written and prints the take). list prints the takes, newest\n"
-    "first. download writes an ended take's files (motion.bvh, frames.csv, sensors.pcrec,\n"
-    "take.json, calibration.json) to DIR/TAKE/ (default DIR: .), or only --file NAME; a\n"
-    "dropped connection continues where it stopped, and a FILE.part an interrupted download\n"
-    "left is resumed (--no-resume: start again). delete removes an ended take from the server.\n"
-    "start, stop and delete need the admin or the actor's publish token; list and download a\n"
-    "viewer's.\n"
-    "Exit: 0 done, 1 failed (the message says why), 2 usage.\n";
-
-constexpr int kExitUsage = kToolExitUsage;
-
 int Fail(const std::string& message, int code = kToolExitFailed) {
   return ToolFail("posecast-takes", message, code);
 }
+
+// The flags of 'start', 'list' and 'download'.
+struct TakeFlags {
+  std::string name;  // empty: the server names the take
+  std::optional<std::string> json;
+  std::string out = ".";
+  std::optional<std::string> file;
+  bool no_resume = false;
+};
 
 std::string When(int64_t unix_ns) {
   if (unix_ns == 0) return "-";
@@ -76,7 +65,7 @@ void Print(const TakeInfo& t) {
       t.end_reason.empty() ? "" : ", ended: ", t.end_reason.c_str());
 }
 
-int List(Client& client, const std::string& actor, const ToolFlags& flags) {
+int List(Client& client, const std::string& actor, const TakeFlags& flags) {
   absl::StatusOr<std::vector<TakeInfo>> takes = client.ListTakes(actor);
   if (!takes.ok()) return Fail(takes.status().ToString());
   std::printf("%-40s %-16s %-12s %-19s %8s %8s %8s %8s\n", "take", "actor", "state",
@@ -107,18 +96,18 @@ int List(Client& client, const std::string& actor, const ToolFlags& flags) {
                     {"files", files}});
   }
   std::printf("%zu take(s)\n", takes->size());
-  if (flags.Has("json")) {
-    if (absl::Status s = WriteFileBytes(flags.GetString("json"), json.dump(2) + "\n"); !s.ok()) {
+  if (flags.json) {
+    if (absl::Status s = WriteFileBytes(*flags.json, json.dump(2) + "\n"); !s.ok()) {
       return Fail(std::string(s.message()));
     }
   }
   return 0;
 }
 
-int Download(Client& client, const std::string& take, const ToolFlags& flags) {
+int Download(Client& client, const std::string& take, const TakeFlags& flags) {
   std::vector<std::string> files;
-  if (flags.Has("file")) {
-    files.push_back(flags.GetString("file"));
+  if (flags.file) {
+    files.push_back(*flags.file);
   } else {
     absl::StatusOr<std::vector<TakeInfo>> takes = client.ListTakes();
     if (!takes.ok()) return Fail(takes.status().ToString());
@@ -128,14 +117,14 @@ int Download(Client& client, const std::string& take, const ToolFlags& flags) {
     }
     if (files.empty()) return Fail("no take named '" + take + "'");
   }
-  const std::filesystem::path folder = std::filesystem::path(flags.GetString("out", ".")) / take;
+  const std::filesystem::path folder = std::filesystem::path(flags.out) / take;
   std::error_code ec;
   std::filesystem::create_directories(folder, ec);
   if (ec) return Fail("cannot create " + folder.string() + ": " + ec.message());
   for (const std::string& file : files) {
     const std::string path = (folder / file).string();
     TakeDownloadOptions options;
-    options.resume = !flags.Has("no-resume");
+    options.resume = !flags.no_resume;
     absl::StatusOr<TakeDownload> done = client.DownloadTake(take, file, path, options);
     if (!done.ok()) return Fail(done.status().ToString());
     std::string how;
@@ -150,47 +139,69 @@ int Download(Client& client, const std::string& take, const ToolFlags& flags) {
 }
 
 int Run(const std::vector<std::string>& args) {
-  // The command and its operands are the positional words; everything else is a flag.
-  const std::set<std::string> valued = {"server", "token-file", "tls-ca", "tls-server-name",
-                                        "json",   "name",       "out",    "file"};
-  int exit_code = 0;
-  std::optional<SubcommandLine> line =
-      ParseSubcommandLine("posecast-takes", args, valued, {"no-resume"}, kUsage, &exit_code);
-  if (!line) return exit_code;
-  const std::vector<std::string>& words = line->words;
-  const ToolFlags* flags = &line->flags;
+  ToolCommandLine line(
+      "posecast-takes",
+      "Starts, stops, lists, downloads and deletes the takes a server records:\n"
+      "  posecast-takes --server HOST:PORT ... start ACTOR [--name TAKE]\n"
+      "  posecast-takes ... stop TAKE\n"
+      "  posecast-takes ... list [ACTOR] [--json FILE]\n"
+      "  posecast-takes ... download TAKE [--out DIR] [--file NAME] "
+      "[--no-resume]\n"
+      "  posecast-takes ... delete TAKE\n"
+      "start records every pose the actor's synthesis makes, on the server, until stop (which\n"
+      "waits until all of them are written and prints the take). list prints the takes, newest\n"
+      "first. download writes an ended take's files (motion.bvh, frames.csv, sensors.pcrec,\n"
+      "take.json, calibration.json) to DIR/TAKE/, or only --file NAME; a dropped connection\n"
+      "continues where it stopped, and a FILE.part an interrupted download left is resumed\n"
+      "(--no-resume: start again). delete removes an ended take from the server. start, stop\n"
+      "and delete need the admin or the actor's publish token; list and download a viewer's.\n"
+      "Exit: 0 done, 1 failed (the message says why), 2 usage.\n");
+  CLI::App& app = line.app();
+  ConnectionFlags connection;
+  std::vector<std::string> words;  // the command and its operands
+  TakeFlags flags;
+  AddConnectionFlags(app, &connection);
+  app.add_option("COMMAND", words,
+                 "start ACTOR | stop TAKE | list [ACTOR] | download TAKE | delete TAKE")
+      ->type_name("");
+  app.add_option("--name", flags.name, "start: the take's name (default: ACTOR_YYYYMMDDTHHMMSSZ)")
+      ->type_name("TAKE");
+  app.add_option("--json", flags.json, "list: also write the takes as JSON")->type_name("FILE");
+  app.add_option("--out", flags.out, "download: into DIR/TAKE/")
+      ->type_name("DIR")
+      ->capture_default_str();
+  app.add_option("--file", flags.file, "download: only this file of the take")->type_name("NAME");
+  app.add_flag("--no-resume", flags.no_resume, "download: start a FILE.part left over again")
+      ->disable_flag_override();
+  if (std::optional<int> done = line.Parse(args)) return *done;
   const std::string command = words.empty() ? "" : words[0];
   const bool known = command == "start" || command == "stop" || command == "list" ||
                      command == "download" || command == "delete";
   const bool operands_ok =
       command == "list" ? words.size() <= 2 : words.size() == 2;  // list takes an optional ACTOR
   if (!known || !operands_ok) {
-    return Fail(
+    return line.UsageError(
         "expected 'start ACTOR', 'stop TAKE', 'list [ACTOR]', 'download TAKE' or "
-        "'delete TAKE'\n" +
-            std::string(kUsage),
-        kExitUsage);
+        "'delete TAKE'");
   }
-  const std::vector<std::pair<std::string, std::string>> only = {{"name", "start"},
-                                                                 {"json", "list"},
-                                                                 {"out", "download"},
-                                                                 {"file", "download"},
-                                                                 {"no-resume", "download"}};
+  const std::vector<std::pair<std::string, std::string>> only = {{"--name", "start"},
+                                                                 {"--json", "list"},
+                                                                 {"--out", "download"},
+                                                                 {"--file", "download"},
+                                                                 {"--no-resume", "download"}};
   for (const auto& [flag, for_command] : only) {
-    if (flags->Has(flag) && command != for_command) {
-      return Fail("--" + flag + " is for '" + for_command + "'\n" + std::string(kUsage),
-                  kExitUsage);
+    if (line.Has(flag) && command != for_command) {
+      return line.UsageError(flag + " is for '" + for_command + "'");
     }
   }
 
-  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(*flags);
+  absl::StatusOr<ClientOptions> options = ConnectionFromFlags(connection);
   if (!options.ok()) return Fail(std::string(options.status().message()));
   auto client = Client::Connect(*options);
   if (!client.ok()) return Fail(client.status().ToString());
-  if (command == "list") return List(**client, words.size() == 2 ? words[1] : "", *flags);
-  if (command == "download") return Download(**client, words[1], *flags);
-  absl::StatusOr<TakeInfo> take = command == "start"
-                                      ? (*client)->StartTake(words[1], flags->GetString("name"))
+  if (command == "list") return List(**client, words.size() == 2 ? words[1] : "", flags);
+  if (command == "download") return Download(**client, words[1], flags);
+  absl::StatusOr<TakeInfo> take = command == "start"  ? (*client)->StartTake(words[1], flags.name)
                                   : command == "stop" ? (*client)->StopTake(words[1])
                                                       : (*client)->DeleteTake(words[1]);
   if (!take.ok()) return Fail(take.status().ToString());

@@ -1,4 +1,4 @@
-// The tools' helpers: flag parsing, BVH recording of a stream, the stick-figure PNG.
+// The tools' helpers: the command line (on CLI11), BVH recording of a stream, the stick-figure PNG.
 #include <cairo.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <filesystem>
+#include <optional>
+#include <sstream>
 
 #include "pose_recorder.h"
 #include "posecast/core/bvh.h"
@@ -18,58 +20,142 @@ namespace {
 
 using ::testing::HasSubstr;
 
-absl::StatusOr<ToolFlags> Parse(std::vector<std::string> args) {
-  return ToolFlags::Parse(args, {"server", "count", "rate"}, {"quiet"});
+// A tool's command line as the tools define theirs: --server (required), --count, --rate, --quiet.
+struct TestTool {
+  TestTool() : line("tool", "Does nothing.\n") {
+    CLI::App& app = line.app();
+    app.add_option("--server", server, "where")->type_name("HOST:PORT")->required();
+    app.add_option("--count", count, "how many")->type_name("N")->transform(IntegerIn(0, 100));
+    app.add_option("--rate", rate, "how fast")
+        ->type_name("HZ")
+        ->transform(NumberIn(0, 100))
+        ->capture_default_str();
+    app.add_flag("--quiet", quiet, "say less")->disable_flag_override();
+  }
+  // Parses `args`; the exit code when the tool would stop (help or a usage error), with what it
+  // printed in out / err.
+  std::optional<int> Parse(const std::vector<std::string>& args) {
+    std::ostringstream o, e;
+    std::optional<int> done = line.Parse(args, o, e);
+    out = o.str();
+    err = e.str();
+    return done;
+  }
+
+  ToolCommandLine line;
+  std::string server;
+  std::optional<int64_t> count;
+  double rate = 40.0;
+  bool quiet = false;
+  std::string out, err;
+};
+
+// The usage error `args` give (empty when they parse).
+std::string ErrorOf(const std::vector<std::string>& args) {
+  TestTool tool;
+  EXPECT_EQ(tool.Parse(args), kToolExitUsage) << tool.err;
+  EXPECT_EQ(tool.out, "");
+  return tool.err;
 }
 
-TEST(ToolFlagsTest, RejectsUnknownFlag) {
-  EXPECT_THAT(Parse({"--sever", "x"}).status().message(), HasSubstr("unknown flag --sever"));
+TEST(ToolCommandLineTest, RejectsUnknownFlag) {
+  EXPECT_THAT(ErrorOf({"--sever", "x"}), HasSubstr("tool: unknown flag --sever\n"));
+  EXPECT_THAT(ErrorOf({"--server", "s", "--sever=x"}), HasSubstr("unknown flag --sever\n"));
 }
 
-TEST(ToolFlagsTest, RejectsPositionalArgument) {
-  EXPECT_THAT(Parse({"server"}).status().message(), HasSubstr("unexpected argument 'server'"));
-  EXPECT_THAT(Parse({"--"}).status().message(), HasSubstr("unexpected argument '--'"));
+TEST(ToolCommandLineTest, RejectsPositionalArgument) {
+  EXPECT_THAT(ErrorOf({"server"}), HasSubstr("unexpected argument 'server'"));
+  EXPECT_THAT(ErrorOf({"--"}), HasSubstr("unexpected argument '--'"));
 }
 
-TEST(ToolFlagsTest, RejectsMissingValue) {
-  EXPECT_THAT(Parse({"--server"}).status().message(), HasSubstr("--server needs a value"));
+TEST(ToolCommandLineTest, RejectsMissingValue) {
+  EXPECT_THAT(ErrorOf({"--server"}), HasSubstr("--server: 1 required HOST:PORT missing"));
 }
 
-TEST(ToolFlagsTest, RejectsValueOnSwitch) {
-  EXPECT_THAT(Parse({"--quiet=1"}).status().message(), HasSubstr("--quiet takes no value"));
+TEST(ToolCommandLineTest, RejectsValueOnSwitch) {
+  EXPECT_THAT(ErrorOf({"--server", "s", "--quiet=1"}),
+              HasSubstr("quiet was given a disallowed flag override"));
 }
 
-TEST(ToolFlagsTest, RejectsBadNumbers) {
-  auto f = Parse({"--count", "12x", "--rate", "fast"});
-  ASSERT_TRUE(f.ok());
-  EXPECT_THAT(f->GetInt("count", 0, 0, 100).status().message(),
+TEST(ToolCommandLineTest, RejectsBadNumbers) {
+  EXPECT_THAT(ErrorOf({"--server", "s", "--count", "12x"}),
               HasSubstr("--count: expected an integer, got '12x'"));
-  EXPECT_THAT(f->GetDouble("rate", 0, 0, 100).status().message(),
+  EXPECT_THAT(ErrorOf({"--server", "s", "--rate", "fast"}),
               HasSubstr("--rate: expected a number, got 'fast'"));
-  auto g = Parse({"--count=500", "--rate=nan"});
-  ASSERT_TRUE(g.ok());
-  EXPECT_THAT(g->GetInt("count", 0, 0, 100).status().message(),
+  EXPECT_THAT(ErrorOf({"--server", "s", "--count=500"}),
               HasSubstr("--count: expected a value in [0, 100], got 500"));
-  EXPECT_FALSE(g->GetDouble("rate", 0, 0, 100).ok());
+  EXPECT_THAT(ErrorOf({"--server", "s", "--rate=nan"}),
+              HasSubstr("--rate: expected a number, got 'nan'"));
 }
 
-TEST(ToolFlagsTest, RequireNamesTheMissingFlag) {
-  auto f = Parse({"--count", "3"});
-  ASSERT_TRUE(f.ok());
-  EXPECT_THAT(f->Require({"count", "server"}).message(), HasSubstr("--server is required"));
+TEST(ToolCommandLineTest, RequireNamesTheMissingFlag) {
+  EXPECT_THAT(ErrorOf({"--count", "3"}), HasSubstr("--server is required"));
 }
 
-TEST(ToolFlagsTest, ParsesBothSpellingsAndDefaults) {
-  auto f = Parse({"--server", "127.0.0.1:5", "--count=7", "--quiet"});
-  ASSERT_TRUE(f.ok()) << f.status();
-  EXPECT_EQ(f->GetString("server"), "127.0.0.1:5");
-  EXPECT_EQ(*f->GetInt("count", 0, 0, 100), 7);
-  EXPECT_EQ(*f->GetDouble("rate", 40.0, 0, 100), 40.0);
-  EXPECT_TRUE(f->Has("quiet"));
-  EXPECT_FALSE(f->Has("rate"));
+TEST(ToolCommandLineTest, UsageErrorsPointAtHelpAndExitWithTheToolsCode) {
+  EXPECT_THAT(ErrorOf({"--count", "3"}), HasSubstr("\nRun 'tool --help' for usage.\n"));
+  ToolCommandLine sub("posecast-sub", "", kToolExitFailed);
+  std::ostringstream out, err;
+  EXPECT_EQ(sub.Parse({"--wobble"}, out, err), kToolExitFailed);
+  EXPECT_EQ(err.str(),
+            "posecast-sub: unknown flag --wobble\nRun 'posecast-sub --help' for usage.\n");
+  std::ostringstream err2;
+  EXPECT_EQ(sub.UsageError("give one of --a and --b", err2), kToolExitFailed);
+  EXPECT_EQ(err2.str(),
+            "posecast-sub: give one of --a and --b\nRun 'posecast-sub --help' for usage.\n");
 }
 
-TEST(ToolFlagsTest, LoopbackTargets) {
+TEST(ToolCommandLineTest, HelpListsEveryFlagWithItsDefault) {
+  TestTool tool;
+  EXPECT_EQ(tool.Parse({"--count", "x", "--help"}), 0);
+  EXPECT_EQ(tool.err, "");
+  EXPECT_THAT(tool.out, HasSubstr("usage: tool [OPTIONS]"));
+  EXPECT_THAT(tool.out, HasSubstr("Does nothing."));
+  EXPECT_THAT(tool.out, HasSubstr("--server HOST:PORT REQUIRED"));
+  EXPECT_THAT(tool.out, HasSubstr("--rate HZ:[0, 100]=40"));
+  EXPECT_THAT(tool.out, HasSubstr("--quiet"));
+}
+
+TEST(ToolCommandLineTest, ParsesBothSpellingsAndDefaults) {
+  TestTool tool;
+  EXPECT_EQ(tool.Parse({"--server", "127.0.0.1:5", "--count=7", "--quiet"}), std::nullopt)
+      << tool.err;
+  EXPECT_EQ(tool.server, "127.0.0.1:5");
+  EXPECT_EQ(tool.count, 7);
+  EXPECT_EQ(tool.rate, 40.0);
+  EXPECT_TRUE(tool.quiet);
+  EXPECT_TRUE(tool.line.Has("--quiet"));
+  EXPECT_FALSE(tool.line.Has("--rate"));
+}
+
+TEST(ToolCommandLineTest, ALaterValueWinsAndNumbersAreReadAsWritten) {
+  TestTool tool;
+  EXPECT_EQ(tool.Parse({"--server", "a", "--server=b", "--count", "010", "--rate", "0.1"}),
+            std::nullopt)
+      << tool.err;
+  EXPECT_EQ(tool.server, "b");
+  EXPECT_EQ(tool.count, 10);  // decimal, not octal
+  EXPECT_EQ(tool.rate, 0.1);  // the double strtod reads, bit for bit
+}
+
+TEST(ToolCommandLineTest, ConnectionFlagsDescribeTheConnection) {
+  ToolCommandLine line("tool", "");
+  ConnectionFlags flags;
+  AddConnectionFlags(line.app(), &flags);
+  std::ostringstream out, err;
+  ASSERT_EQ(line.Parse({"--server", "127.0.0.1:1", "--token-file", "/nonexistent/token"}, out, err),
+            std::nullopt)
+      << err.str();
+  EXPECT_EQ(flags.server, "127.0.0.1:1");
+  EXPECT_THAT(ConnectionFromFlags(flags).status().message(), HasSubstr("/nonexistent/token"));
+  flags.token_file.reset();
+  absl::StatusOr<ClientOptions> plain = ConnectionFromFlags(flags);
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  EXPECT_EQ(plain->server, "127.0.0.1:1");
+  EXPECT_FALSE(plain->tls.enabled);
+}
+
+TEST(ToolCommandLineTest, LoopbackTargets) {
   EXPECT_TRUE(IsLoopbackTarget("127.0.0.1:50051"));
   EXPECT_TRUE(IsLoopbackTarget("localhost:1"));
   EXPECT_TRUE(IsLoopbackTarget("[::1]:50051"));
