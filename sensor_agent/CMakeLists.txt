@@ -11,7 +11,6 @@
 find_package(nlohmann_json 3 REQUIRED)
 add_library(posecast_agent_core
   src/boresight.cc
-  src/flags.cc
   src/frame_buffer.cc
   src/hid_report.cc
   src/is900_replay.cc

@@ -2,7 +2,9 @@
 
 #include <signal.h>
 
+#include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <functional>
 #include <iostream>
@@ -14,7 +16,6 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "absl/time/time.h"
-#include "posecast/agent/flags.h"
 #include "posecast/agent/hid_source.h"
 #include "posecast/agent/is900_replay.h"
 #include "posecast/agent/is900_source.h"
@@ -46,147 +47,392 @@ struct SourceContext {
   const std::atomic<bool>* stop = nullptr;
 };
 
-struct Subcommand {
-  std::string name;
-  std::string synopsis;
-  std::string description;
-  std::vector<FlagSpec> flags;  // the subcommand's own
-  bool uplink = true;           // takes the UPLINK flags and runs the agent loop
-  std::vector<std::string> required;
-  std::function<SourceOrError(const Flags&, const SourceContext&)> make_source;
-  // For subcommands without an uplink (simulate-is900): the whole command.
-  std::function<int(const Flags&, std::ostream&, std::ostream&, RunControl&)> run;
+// Every flag's value. A subcommand defines the flags it takes on its CLI::App, bound to these
+// fields, with its own defaults; std::optional fields tell a flag left out.
+struct AgentFlags {
+  // The uplink (DefineUplinkFlags).
+  std::string server;
+  std::string actor;
+  std::optional<std::string> token_file;
+  bool tls = false;
+  std::optional<std::string> tls_ca, tls_cert, tls_key;
+  std::string tls_server_name;
+  int64_t buffer_frames = 64;
+  int64_t reconnect_max_ms = 5000;
+  std::optional<std::string> record;
+  double duration_s = 0.0;
+  int64_t frames = 0;
+  double stats_interval_s = 5.0;
+  std::optional<std::string> stats_json;
+  bool zero = false;
+  std::optional<std::string> zero_site;
+  // A live tracker's link (DefineLinkFlags).
+  int64_t link_retry_max_ms = 5000;
+  int64_t link_idle_ms = 3000;
+  bool wait_for_device = false;
+  // The sources.
+  std::optional<std::string> device, tcp, map, tracker_origin, motion;
+  int64_t baud = 0;
+  std::string units = "cm";
+  std::string format = "binary";
+  int64_t silence_ms = 250;
+  int64_t vid = 0, pid = 0, report_id = 1;
+  std::string path;
+  bool unnumbered = false, arrival_time = false;
+  double rate_hz = 0.0;
+  bool loop = false;
+  std::string noise = "default";
+  std::string file;
+  bool realtime = false;
+  std::string link;
+  std::string faults;
+  int64_t seed = 1;
+  bool once = false;
 };
 
-const std::vector<FlagSpec>& UplinkFlags() {
-  static const std::vector<FlagSpec> flags = {
-      {"server", "HOST:PORT", "posecast-server to publish to (required)"},
-      {"actor", "NAME", "actor (performer) the frames belong to (required)"},
-      {"token-file", "FILE", "bearer token for the actor (first line of FILE)"},
-      {"tls", "", "connect with TLS (system roots unless --tls-ca)"},
-      {"tls-ca", "FILE", "PEM roots to verify the server with (implies --tls)"},
-      {"tls-cert", "FILE", "PEM client certificate (mutual TLS; with --tls-key)"},
-      {"tls-key", "FILE", "PEM client key"},
-      {"tls-server-name", "NAME", "name to check in the server certificate"},
-      {"buffer-frames", "N", "newest frames kept while disconnected (default 64)"},
-      {"reconnect-max-ms", "MS", "longest reconnect backoff (default 5000; starts at 100)"},
-      {"record", "FILE", "save what was read (raw bytes for IS-900, else frames)"},
-      {"duration", "S", "stop after S seconds"},
-      {"frames", "N", "stop after N frames read"},
-      {"stats-interval", "S", "print the counters every S seconds (default 5; 0: never)"},
-      {"stats-json", "FILE", "write the final counters as JSON at exit"},
-      {"zero", "", "boresight at start: zero the heading and floor position (SIGUSR1: again)"},
-      {"zero-site", "SITE", "reference site of the boresight (default torso)"},
-  };
-  return flags;
+struct Subcommand {
+  std::string name;
+  std::string description;
+  bool uplink = true;  // takes the UPLINK flags and runs the agent loop
+  // Defines the subcommand's own flags on `app`, bound to `flags` (and sets their defaults).
+  std::function<void(CLI::App&, AgentFlags*)> define;
+  std::function<SourceOrError(const AgentFlags&, const SourceContext&)> make_source;
+  // For subcommands without an uplink (simulate-is900): the whole command.
+  std::function<int(const AgentFlags&, std::ostream&, std::ostream&, RunControl&)> run;
+};
+
+// Checks of a flag's value; CLI11 reports a failure as "--flag: <message>". They also rewrite the
+// value as they read it, so that the flag gets exactly that (applied with ->transform).
+CLI::Validator IntegerIn(int64_t min, int64_t max) {
+  return CLI::Validator(
+      [min, max](std::string& text) -> std::string {
+        int64_t v = 0;
+        if (!absl::SimpleAtoi(text, &v)) return StrCat("expected an integer, got '", text, "'");
+        if (v < min || v > max) return StrCat(v, " is outside [", min, ", ", max, "]");
+        text = StrCat(v);  // what CLI11 converts: decimal (it would read "010" as octal)
+        return "";
+      },
+      StrCat("[", min, ", ", max, "]"));
 }
 
-std::vector<FlagSpec> AllFlags(const Subcommand& c) {
-  std::vector<FlagSpec> all = c.flags;
-  if (c.uplink) all.insert(all.end(), UplinkFlags().begin(), UplinkFlags().end());
-  return all;
+CLI::Validator NumberIn(double min, double max) {
+  return CLI::Validator(
+      [min, max](std::string& text) -> std::string {
+        double v = 0.0;
+        if (!absl::SimpleAtod(text, &v) || !std::isfinite(v)) {
+          return StrCat("expected a number, got '", text, "'");
+        }
+        if (v < min || v > max) return StrCat(v, " is outside [", min, ", ", max, "]");
+        text = absl::StrFormat("%a", v);  // exactly this value for CLI11's conversion
+        return "";
+      },
+      StrCat("[", min, ", ", max, "]"));
+}
+
+// Also 0x… hexadecimal (USB ids); rewrites the value in decimal for the bound integer.
+CLI::Validator HexOrIntegerIn(int64_t min, int64_t max) {
+  return CLI::Validator(
+      [min, max](std::string& text) -> std::string {
+        int64_t v = 0;
+        const bool ok = text.starts_with("0x") || text.starts_with("0X")
+                            ? absl::SimpleHexAtoi(text.substr(2), &v)
+                            : absl::SimpleAtoi(text, &v);
+        if (!ok || text.empty()) return StrCat("expected a number like 0x1234, got '", text, "'");
+        if (v < min || v > max) return StrCat(text, " is out of range");
+        text = StrCat(v);
+        return "";
+      },
+      "");
+}
+
+// A flag without a value, given once at most (as every agent flag).
+CLI::Option* AddSwitch(CLI::App& app, const std::string& name, bool& value,
+                       const std::string& help) {
+  return app.add_flag(name, value, help)
+      ->disable_flag_override()
+      ->multi_option_policy(CLI::MultiOptionPolicy::Throw);
+}
+
+void DefineUplinkFlags(CLI::App& app, AgentFlags* f) {
+  const std::string group = "Uplink";
+  app.add_option("--server", f->server, "posecast-server to publish to")
+      ->type_name("HOST:PORT")
+      ->required()
+      ->group(group);
+  app.add_option("--actor", f->actor, "actor (performer) the frames belong to")
+      ->type_name("NAME")
+      ->required()
+      ->group(group);
+  app.add_option("--token-file", f->token_file, "bearer token for the actor (first line of FILE)")
+      ->type_name("FILE")
+      ->group(group);
+  AddSwitch(app, "--tls", f->tls, "connect with TLS (system roots unless --tls-ca)")->group(group);
+  app.add_option("--tls-ca", f->tls_ca, "PEM roots to verify the server with (implies --tls)")
+      ->type_name("FILE")
+      ->group(group);
+  app.add_option("--tls-cert", f->tls_cert, "PEM client certificate (mutual TLS; with --tls-key)")
+      ->type_name("FILE")
+      ->group(group);
+  app.add_option("--tls-key", f->tls_key, "PEM client key")->type_name("FILE")->group(group);
+  app.add_option("--tls-server-name", f->tls_server_name, "name to check in the server certificate")
+      ->type_name("NAME")
+      ->group(group);
+  app.add_option("--buffer-frames", f->buffer_frames, "newest frames kept while disconnected")
+      ->type_name("N")
+      ->transform(IntegerIn(1, 1 << 20))
+      ->capture_default_str()
+      ->group(group);
+  app.add_option("--reconnect-max-ms", f->reconnect_max_ms,
+                 "longest reconnect backoff (it starts at 100)")
+      ->type_name("MS")
+      ->transform(IntegerIn(100, 600000))
+      ->capture_default_str()
+      ->group(group);
+  app.add_option("--record", f->record, "save what was read (raw bytes for IS-900, else frames)")
+      ->type_name("FILE")
+      ->group(group);
+  app.add_option("--duration", f->duration_s, "stop after S seconds (0: never)")
+      ->type_name("S")
+      ->transform(NumberIn(0.0, 1e9))
+      ->group(group);
+  app.add_option("--frames", f->frames, "stop after N frames read (0: never)")
+      ->type_name("N")
+      ->transform(IntegerIn(0, INT64_MAX))
+      ->group(group);
+  app.add_option("--stats-interval", f->stats_interval_s,
+                 "print the counters every S seconds (0: never)")
+      ->type_name("S")
+      ->transform(NumberIn(0.0, 86400.0))
+      ->capture_default_str()
+      ->group(group);
+  app.add_option("--stats-json", f->stats_json, "write the final counters as JSON at exit")
+      ->type_name("FILE")
+      ->group(group);
+  AddSwitch(app, "--zero", f->zero,
+            "boresight at start: zero the heading and floor position\n(SIGUSR1: again)")
+      ->group(group);
+  app.add_option("--zero-site", f->zero_site, "reference site of the boresight (default torso)")
+      ->type_name("SITE")
+      ->group(group);
+}
+
+void DefineTrackerOriginFlag(CLI::App& app, AgentFlags* f) {
+  app.add_option("--tracker-origin", f->tracker_origin,
+                 "the tracker origin in the server frame, metres (e.g. 0,3.0,0 for a\n"
+                 "ceiling reference 3 m up; default 0,0,0)")
+      ->type_name("X,Y,Z");
+}
+
+void DefineMapFlag(CLI::App& app, AgentFlags* f, const std::string& help) {
+  app.add_option("--map", f->map, help)->type_name("FILE");
+}
+
+constexpr char kDefaultMapHelp[] =
+    "station -> site map (default 1 head, 2 torso, 3 left_hand,\n"
+    "4 right_hand, 5 left_ankle, 6 right_ankle)";
+
+// A live tracker's link: lost and opened again with backoff (OpenLive).
+void DefineLinkFlags(CLI::App& app, AgentFlags* f) {
+  const std::string group = "Tracker link";
+  app.add_option("--link-retry-max-ms", f->link_retry_max_ms,
+                 "when the tracker link is lost, open it again (setup included) with\n"
+                 "backoff from 250 ms up to MS (0: exit 1 instead)")
+      ->type_name("MS")
+      ->transform(IntegerIn(0, 600000))
+      ->capture_default_str()
+      ->group(group);
+  app.add_option("--link-idle-ms", f->link_idle_ms,
+                 "a link that delivers no frame for MS counts as lost (0: never)")
+      ->type_name("MS")
+      ->transform(IntegerIn(0, 3600000))
+      ->capture_default_str()
+      ->group(group);
+  AddSwitch(app, "--wait-for-device", f->wait_for_device,
+            "at start, wait for a tracker that is not there yet (the same\n"
+            "backoff) instead of exiting 1")
+      ->group(group);
+}
+
+void DefineIs900Flags(CLI::App& app, AgentFlags* f) {
+  f->baud = 115200;
+  app.add_option("--device", f->device,
+                 "serial device, e.g. /dev/ttyUSB0 (or a simulate-is900 --link)")
+      ->type_name("PATH");
+  app.add_option("--baud", f->baud, "serial rate (0: probe 115200 … 9600)")
+      ->type_name("N")
+      ->transform(IntegerIn(0, 4000000))
+      ->capture_default_str();
+  app.add_option("--tcp", f->tcp, "a serial-to-Ethernet bridge carrying the same byte stream")
+      ->type_name("HOST:PORT");
+  DefineMapFlag(app, f, kDefaultMapHelp);
+  app.add_option("--units", f->units, "tracker position units to configure")
+      ->type_name("cm|inches")
+      ->capture_default_str();
+  app.add_option("--format", f->format, "record format to configure")
+      ->type_name("binary|ascii")
+      ->capture_default_str();
+  DefineTrackerOriginFlag(app, f);
+  app.add_option("--silence-ms", f->silence_ms, "a station with no record for this long is silent")
+      ->type_name("MS")
+      ->transform(IntegerIn(10, 60000))
+      ->capture_default_str();
+  DefineLinkFlags(app, f);
+}
+
+void DefineHidFlags(CLI::App& app, AgentFlags* f) {
+  app.add_option("--vid", f->vid, "USB vendor id")
+      ->type_name("0xVVVV")
+      ->required()
+      ->transform(HexOrIntegerIn(0, 0xffff));
+  app.add_option("--pid", f->pid, "USB product id")
+      ->type_name("0xPPPP")
+      ->required()
+      ->transform(HexOrIntegerIn(0, 0xffff));
+  app.add_option("--path", f->path,
+                 "this hidraw device path when several match (default: the first)")
+      ->type_name("P");
+  app.add_option("--report-id", f->report_id, "report id of the tracker reports")
+      ->type_name("N")
+      ->transform(HexOrIntegerIn(0, 255))
+      ->capture_default_str();
+  AddSwitch(app, "--unnumbered", f->unnumbered,
+            "the device does not number its reports (no report id byte)");
+  AddSwitch(app, "--arrival-time", f->arrival_time,
+            "capture time = report arrival (default: the report's device time\n"
+            "mapped to host time; use for devices whose report time is not a\n"
+            "running clock)");
+  DefineMapFlag(app, f, kDefaultMapHelp);
+  DefineTrackerOriginFlag(app, f);
+  DefineLinkFlags(app, f);
+}
+
+void DefineMotionFlag(CLI::App& app, AgentFlags* f, const std::string& help) {
+  app.add_option("--motion", f->motion, help)->type_name("SPEC");
+}
+
+void DefineSimulateFlags(CLI::App& app, AgentFlags* f) {
+  f->rate_hz = 40.0;
+  DefineMotionFlag(app, f,
+                   "a .amc (NN.asf next to it), a .bvh, DB:SEQUENCE, or\n"
+                   "builtin:walk|run|boxing|golf|basketball (default builtin:walk)");
+  app.add_option("--rate", f->rate_hz, "frames per second")
+      ->type_name("HZ")
+      ->transform(NumberIn(0.001, 1000.0))
+      ->capture_default_str();
+  AddSwitch(app, "--loop", f->loop, "start again at the end (next noise seed each pass)");
+  app.add_option("--noise", f->noise,
+                 "none | default | pos=M,ori=DEG,outliers=F,outlier_min=M,\n"
+                 "outlier_max=M,dropouts=F,dropout_frames=N,seed=N")
+      ->type_name("SPEC")
+      ->capture_default_str();
+}
+
+void DefineReplayFlags(CLI::App& app, AgentFlags* f) {
+  app.add_option("--file", f->file, "the recording")->type_name("REC")->required();
+  AddSwitch(app, "--realtime", f->realtime, "replay at the recorded pace");
+  DefineMapFlag(app, f, "station map for a raw IS-900 recording (default: the recorded one)");
+}
+
+void DefineSimulateIs900Flags(CLI::App& app, AgentFlags* f) {
+  f->rate_hz = 60.0;
+  app.add_option("--link", f->link, "symlink to create to the pty (a stale symlink is replaced)")
+      ->type_name("PATH")
+      ->required();
+  DefineMotionFlag(app, f, "as for simulate (default builtin:walk)");
+  app.add_option("--rate", f->rate_hz, "record sets per second")
+      ->type_name("HZ")
+      ->transform(NumberIn(1.0, 1000.0))
+      ->capture_default_str();
+  app.add_option("--baud", f->baud, "also pace the bytes like a serial line at N baud (0: unpaced)")
+      ->type_name("N")
+      ->transform(IntegerIn(0, 4000000));
+  app.add_option("--faults", f->faults,
+                 "garbage[=P], split[=P], lost (station 5 from 2 s for 3 s), silent\n"
+                 "(station 3 from 2 s for 3 s), lost|silent:STATION:START_S:DURATION_S")
+      ->type_name("LIST");
+  app.add_option("--seed", f->seed, "fault randomness")
+      ->type_name("N")
+      ->transform(IntegerIn(0, INT64_MAX))
+      ->capture_default_str();
+  AddSwitch(app, "--once", f->once, "stop at the end of the motion instead of looping");
+  DefineTrackerOriginFlag(app, f);
+  app.add_option("--duration", f->duration_s, "stop after S seconds (0: never)")
+      ->type_name("S")
+      ->transform(NumberIn(0.0, 1e9));
+  app.add_option("--stats-json", f->stats_json, "write the emulator's counters as JSON at exit")
+      ->type_name("FILE");
+}
+
+void DefineFileFlag(CLI::App& app, AgentFlags* f, const std::string& help) {
+  app.add_option("--file", f->file, help)->type_name("REC")->required();
 }
 
 SourceOrError UsageError(absl::Status s) { return {nullptr, std::move(s), true}; }
 SourceOrError RuntimeError(absl::Status s) { return {nullptr, std::move(s), false}; }
 
-SourceOrError MakeSimulate(const Flags& flags, const SourceContext&) {
+SourceOrError MakeSimulate(const AgentFlags& flags, const SourceContext&) {
   SimulateOptions options;
-  absl::StatusOr<double> rate = flags.GetDouble("rate", 40.0, 0.001, 1000.0);
-  if (!rate.ok()) return UsageError(rate.status());
-  options.rate_hz = *rate;
-  options.loop = flags.Has("loop");
-  absl::StatusOr<SignalOptions> noise = ParseNoiseSpec(flags.Get("noise", "default"));
+  options.rate_hz = flags.rate_hz;
+  options.loop = flags.loop;
+  absl::StatusOr<SignalOptions> noise = ParseNoiseSpec(flags.noise);
   if (!noise.ok()) return UsageError(noise.status());
   options.signals = *noise;
-  absl::StatusOr<Motion> motion = LoadAgentMotion(flags.Get("motion"));
+  absl::StatusOr<Motion> motion = LoadAgentMotion(flags.motion.value_or(""));
   if (!motion.ok()) return RuntimeError(motion.status());
   auto source = SimulateSource::Create(*std::move(motion), options);
   if (!source.ok()) {
-    return source.status().code() == absl::StatusCode::kInvalidArgument && !flags.Has("motion")
+    return source.status().code() == absl::StatusCode::kInvalidArgument && !flags.motion
                ? UsageError(source.status())
                : RuntimeError(source.status());
   }
   return {*std::move(source), absl::OkStatus(), false};
 }
 
-SourceOrError MakeReplay(const Flags& flags, const SourceContext&) {
-  absl::StatusOr<Recording> recording = ReadRecording(flags.Get("file"));
+SourceOrError MakeReplay(const AgentFlags& flags, const SourceContext&) {
+  absl::StatusOr<Recording> recording = ReadRecording(flags.file);
   if (!recording.ok()) return RuntimeError(recording.status());
-  const bool realtime = flags.Has("realtime");
   if (recording->header.kind == RecordingKind::kRawBytes) {
-    auto raw = MakeIs900ReplaySource(*std::move(recording), realtime, flags.Get("map"));
+    auto raw = MakeIs900ReplaySource(*std::move(recording), flags.realtime, flags.map.value_or(""));
     if (!raw.ok()) return RuntimeError(raw.status());
     return {*std::move(raw), absl::OkStatus(), false};
   }
-  auto source = ReplayFrameSource::Create(*std::move(recording), realtime);
+  auto source = ReplayFrameSource::Create(*std::move(recording), flags.realtime);
   if (!source.ok()) return RuntimeError(source.status());
   return {*std::move(source), absl::OkStatus(), false};
 }
 
-absl::StatusOr<is900::TrackerFrame> TrackerOrigin(const Flags& flags) {
+absl::StatusOr<is900::TrackerFrame> TrackerOrigin(const AgentFlags& flags) {
   is900::TrackerFrame frame;
-  if (!flags.Has("tracker-origin")) return frame;
-  std::vector<std::string> parts = absl::StrSplit(flags.Get("tracker-origin"), ',');
+  if (!flags.tracker_origin) return frame;
+  std::vector<std::string> parts = absl::StrSplit(*flags.tracker_origin, ',');
   if (parts.size() != 3 || !absl::SimpleAtod(parts[0], &frame.origin_server_m.x()) ||
       !absl::SimpleAtod(parts[1], &frame.origin_server_m.y()) ||
       !absl::SimpleAtod(parts[2], &frame.origin_server_m.z()) ||
       !frame.origin_server_m.allFinite()) {
-    return absl::InvalidArgumentError(StrCat("--tracker-origin: expected X,Y,Z in metres, got '",
-                                             flags.Get("tracker-origin"), "'"));
+    return absl::InvalidArgumentError(
+        StrCat("--tracker-origin: expected X,Y,Z in metres, got '", *flags.tracker_origin, "'"));
   }
   return frame;
 }
 
-const FlagSpec kTrackerOriginFlag = {
-    "tracker-origin", "X,Y,Z",
-    "the tracker origin in the server frame, metres (e.g. 0,3.0,0 for a ceiling reference 3 m "
-    "up; default 0,0,0)"};
-const FlagSpec kMapFlag = {"map", "FILE",
-                           "station -> site map (default 1 head, 2 torso, 3 left_hand, "
-                           "4 right_hand, 5 left_ankle, 6 right_ankle)"};
-
-const std::vector<FlagSpec>& LinkFlags() {
-  static const std::vector<FlagSpec> flags = {
-      {"link-retry-max-ms", "MS",
-       "when the tracker link is lost, open it again (setup included) with backoff from 250 ms "
-       "up to MS (default 5000; 0: exit 1 instead)"},
-      {"link-idle-ms", "MS",
-       "a link that delivers no frame for MS counts as lost (default 3000; 0: never)"},
-      {"wait-for-device", "",
-       "at start, wait for a tracker that is not there yet (the same backoff) instead of "
-       "exiting 1"},
-  };
-  return flags;
-}
-
-std::vector<FlagSpec> WithLinkFlags(std::vector<FlagSpec> flags) {
-  flags.insert(flags.end(), LinkFlags().begin(), LinkFlags().end());
-  return flags;
-}
-
 // Opens a live tracker source with `open(options)`, wrapped so that it survives losing its link
-// (LinkFlags). The flags are checked before the device is touched.
+// (DefineLinkFlags). The flags are checked before the device is touched.
 template <typename Options, typename Source>
-SourceOrError OpenLive(const Flags& flags, const SourceContext& context, const Options& options,
+SourceOrError OpenLive(const AgentFlags& flags, const SourceContext& context,
+                       const Options& options,
                        absl::StatusOr<std::unique_ptr<Source>> (*open)(const Options&)) {
-  absl::StatusOr<int64_t> retry_max = flags.GetInt("link-retry-max-ms", 5000, 0, 600000);
-  absl::StatusOr<int64_t> idle = flags.GetInt("link-idle-ms", 3000, 0, 3600000);
-  for (const absl::Status& s : {retry_max.status(), idle.status()}) {
-    if (!s.ok()) return UsageError(s);
-  }
   ReopenOptions reopen;
-  reopen.max_backoff = std::chrono::milliseconds(*retry_max);
+  reopen.max_backoff = std::chrono::milliseconds(flags.link_retry_max_ms);
   reopen.initial_backoff = std::min(reopen.initial_backoff, reopen.max_backoff);
-  reopen.idle_limit = std::chrono::milliseconds(*idle);
+  reopen.idle_limit = std::chrono::milliseconds(flags.link_idle_ms);
   reopen.log = context.log;
-  if (flags.Has("wait-for-device") && reopen.max_backoff.count() == 0) {
+  if (flags.wait_for_device && reopen.max_backoff.count() == 0) {
     return UsageError(absl::InvalidArgumentError(
         "--wait-for-device needs --link-retry-max-ms above 0 (the backoff it waits with)"));
   }
   ReopeningSource::Opener opener = MakeOpener(open, options);
   ReopenOptions first_open = reopen;
-  if (!flags.Has("wait-for-device")) first_open.max_backoff = std::chrono::milliseconds(0);
+  if (!flags.wait_for_device) first_open.max_backoff = std::chrono::milliseconds(0);
   absl::StatusOr<std::unique_ptr<FrameSource>> first =
       OpenWhenPresent(opener, first_open, *context.stop);
   if (!first.ok()) {
@@ -198,61 +444,49 @@ SourceOrError OpenLive(const Flags& flags, const SourceContext& context, const O
           absl::OkStatus(), false};
 }
 
-absl::StatusOr<StationMap> MapFromFlags(const Flags& flags) {
-  if (!flags.Has("map")) return StationMap::Default();
-  return StationMap::Read(flags.Get("map"));
+absl::StatusOr<StationMap> MapFromFlags(const AgentFlags& flags) {
+  if (!flags.map) return StationMap::Default();
+  return StationMap::Read(*flags.map);
 }
 
-SourceOrError MakeIs900(const Flags& flags, const SourceContext& context) {
+SourceOrError MakeIs900(const AgentFlags& flags, const SourceContext& context) {
   Is900SourceOptions o;
-  if (flags.Has("device") == flags.Has("tcp")) {
+  if (flags.device.has_value() == flags.tcp.has_value()) {
     return UsageError(absl::InvalidArgumentError("give exactly one of --device and --tcp"));
   }
-  o.device = flags.Get("device");
-  o.tcp = flags.Get("tcp");
-  absl::StatusOr<int64_t> baud = flags.GetInt("baud", 115200, 0, 4000000);
-  absl::StatusOr<int64_t> silence = flags.GetInt("silence-ms", 250, 10, 60000);
+  o.device = flags.device.value_or("");
+  o.tcp = flags.tcp.value_or("");
   absl::StatusOr<is900::TrackerFrame> frame = TrackerOrigin(flags);
-  for (const absl::Status& s : {baud.status(), silence.status(), frame.status()}) {
-    if (!s.ok()) return UsageError(s);
-  }
-  o.baud = static_cast<int>(*baud);
-  o.silence_timeout = absl::Milliseconds(*silence);
+  if (!frame.ok()) return UsageError(frame.status());
+  o.baud = static_cast<int>(flags.baud);
+  o.silence_timeout = absl::Milliseconds(flags.silence_ms);
   o.frame = *frame;
-  const std::string units = flags.Get("units", "cm");
-  if (units != "cm" && units != "inches") {
-    return UsageError(
-        absl::InvalidArgumentError(StrCat("--units: expected cm or inches, got '", units, "'")));
-  }
-  o.units = units == "cm" ? is900::Units::kCentimetres : is900::Units::kInches;
-  const std::string format = flags.Get("format", "binary");
-  if (format != "binary" && format != "ascii") {
+  if (flags.units != "cm" && flags.units != "inches") {
     return UsageError(absl::InvalidArgumentError(
-        StrCat("--format: expected binary or ascii, got '", format, "'")));
+        StrCat("--units: expected cm or inches, got '", flags.units, "'")));
   }
-  o.format = format == "binary" ? is900::Format::kBinary : is900::Format::kAscii;
+  o.units = flags.units == "cm" ? is900::Units::kCentimetres : is900::Units::kInches;
+  if (flags.format != "binary" && flags.format != "ascii") {
+    return UsageError(absl::InvalidArgumentError(
+        StrCat("--format: expected binary or ascii, got '", flags.format, "'")));
+  }
+  o.format = flags.format == "binary" ? is900::Format::kBinary : is900::Format::kAscii;
   absl::StatusOr<StationMap> map = MapFromFlags(flags);
   if (!map.ok()) return RuntimeError(map.status());
   o.map = *map;
   return OpenLive(flags, context, o, &Is900Source::Open);
 }
 
-SourceOrError MakeHid(const Flags& flags, const SourceContext& context) {
+SourceOrError MakeHid(const AgentFlags& flags, const SourceContext& context) {
   HidSourceOptions o;
-  absl::StatusOr<int64_t> vid = flags.GetHexOrInt("vid", 0, 0xffff);
-  absl::StatusOr<int64_t> pid = flags.GetHexOrInt("pid", 0, 0xffff);
-  absl::StatusOr<int64_t> report_id =
-      flags.Has("report-id") ? flags.GetHexOrInt("report-id", 0, 255) : absl::StatusOr<int64_t>(1);
   absl::StatusOr<is900::TrackerFrame> frame = TrackerOrigin(flags);
-  for (const absl::Status& s : {vid.status(), pid.status(), report_id.status(), frame.status()}) {
-    if (!s.ok()) return UsageError(s);
-  }
-  o.vendor_id = static_cast<uint16_t>(*vid);
-  o.product_id = static_cast<uint16_t>(*pid);
-  o.path = flags.Get("path");
-  o.format.numbered = !flags.Has("unnumbered");
-  o.format.report_id = static_cast<uint8_t>(*report_id);
-  o.device_time = !flags.Has("arrival-time");
+  if (!frame.ok()) return UsageError(frame.status());
+  o.vendor_id = static_cast<uint16_t>(flags.vid);
+  o.product_id = static_cast<uint16_t>(flags.pid);
+  o.path = flags.path;
+  o.format.numbered = !flags.unnumbered;
+  o.format.report_id = static_cast<uint8_t>(flags.report_id);
+  o.device_time = !flags.arrival_time;
   absl::StatusOr<StationMap> map = MapFromFlags(flags);
   if (!map.ok()) return RuntimeError(map.status());
   o.map = *map;
@@ -264,36 +498,32 @@ SourceOrError MakeHid(const Flags& flags, const SourceContext& context) {
   return OpenLive(flags, context, o, &HidSource::Open);
 }
 
-int RunSimulateIs900(const Flags& flags, std::ostream& out, std::ostream& err,
+int RunSimulateIs900(const AgentFlags& flags, std::ostream& out, std::ostream& err,
                      RunControl& control) {
   const auto fail = [&](int code, const absl::Status& s) {
     err << "posecast-agent simulate-is900: " << s.message() << "\n";
     return code;
   };
-  absl::StatusOr<double> rate = flags.GetDouble("rate", 60.0, 1.0, 1000.0);
-  absl::StatusOr<double> duration = flags.GetDouble("duration", 0.0, 0.0, 1e9);
-  absl::StatusOr<int64_t> baud = flags.GetInt("baud", 0, 0, 4000000);
-  absl::StatusOr<int64_t> seed = flags.GetInt("seed", 1, 0, INT64_MAX);
-  absl::StatusOr<is900::FaultOptions> faults = ParseFaultSpec(flags.Get("faults"));
+  absl::StatusOr<is900::FaultOptions> faults = ParseFaultSpec(flags.faults);
   absl::StatusOr<is900::TrackerFrame> frame = TrackerOrigin(flags);
-  for (const absl::Status& s : {rate.status(), duration.status(), baud.status(), seed.status(),
-                                faults.status(), frame.status()}) {
+  for (const absl::Status& s : {faults.status(), frame.status()}) {
     if (!s.ok()) return fail(kExitUsage, s);
   }
-  absl::StatusOr<Motion> motion = LoadAgentMotion(flags.Get("motion"));
+  const double rate = flags.rate_hz;
+  absl::StatusOr<Motion> motion = LoadAgentMotion(flags.motion.value_or(""));
   if (!motion.ok()) return fail(kExitRuntimeError, motion.status());
   absl::StatusOr<is900::PoseSource> poses =
-      is900::MakeMotionPoseSource(*motion, *frame, /*loop=*/!flags.Has("once"));
+      is900::MakeMotionPoseSource(*motion, *frame, /*loop=*/!flags.once);
   if (!poses.ok()) return fail(kExitRuntimeError, poses.status());
   is900::SimulatorOptions options;
-  options.link_path = flags.Get("link");
-  options.emulator.rate_hz = *rate;
-  options.emulator.baud = static_cast<int>(*baud);
-  options.emulator.seed = static_cast<uint64_t>(*seed);
+  options.link_path = flags.link;
+  options.emulator.rate_hz = rate;
+  options.emulator.baud = static_cast<int>(flags.baud);
+  options.emulator.seed = static_cast<uint64_t>(flags.seed);
   options.emulator.faults = *faults;
   if (absl::Status s = options.emulator.Validate(); !s.ok()) return fail(kExitUsage, s);
   options.on_ready = [&](const std::string& path) {
-    err << "posecast-agent simulate-is900: serving '" << motion->name << "' at " << *rate
+    err << "posecast-agent simulate-is900: serving '" << motion->name << "' at " << rate
         << " Hz on " << path << std::endl;
   };
   nlohmann::json stats;
@@ -319,7 +549,7 @@ int RunSimulateIs900(const Flags& flags, std::ostream& out, std::ostream& err,
     while (!done) {
       const double elapsed =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (control.stop || (*duration > 0 && elapsed >= *duration)) stop = true;
+      if (control.stop || (flags.duration_s > 0 && elapsed >= flags.duration_s)) stop = true;
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
   });
@@ -328,8 +558,8 @@ int RunSimulateIs900(const Flags& flags, std::ostream& out, std::ostream& err,
   watcher.join();
   out << "posecast-agent simulate-is900: stopped: " << (stats.is_null() ? "{}" : stats.dump())
       << std::endl;
-  if (flags.Has("stats-json")) {
-    std::ofstream json(flags.Get("stats-json"), std::ios::binary | std::ios::trunc);
+  if (flags.stats_json) {
+    std::ofstream json(*flags.stats_json, std::ios::binary | std::ios::trunc);
     json << (stats.is_null() ? nlohmann::json::object() : stats).dump(2) << "\n";
   }
   if (!status.ok()) return fail(kExitRuntimeError, status);
@@ -337,8 +567,8 @@ int RunSimulateIs900(const Flags& flags, std::ostream& out, std::ostream& err,
 }
 
 // Makes a recording the agent (or a server's take) could not end readable again.
-int RunRepair(const Flags& flags, std::ostream& out, std::ostream& err, RunControl&) {
-  const std::string path = flags.Get("file");
+int RunRepair(const AgentFlags& flags, std::ostream& out, std::ostream& err, RunControl&) {
+  const std::string& path = flags.file;
   absl::StatusOr<RecordingRepair> repair = RepairRecording(path);
   if (!repair.ok()) {
     err << "posecast-agent repair: " << repair.status().message() << "\n";
@@ -356,8 +586,8 @@ int RunRepair(const Flags& flags, std::ostream& out, std::ostream& err, RunContr
 }
 
 // What a recording holds, for a look before replaying it (a take's sensors.pcrec, --record).
-int RunInfo(const Flags& flags, std::ostream& out, std::ostream& err, RunControl&) {
-  absl::StatusOr<Recording> rec = ReadRecording(flags.Get("file"));
+int RunInfo(const AgentFlags& flags, std::ostream& out, std::ostream& err, RunControl&) {
+  absl::StatusOr<Recording> rec = ReadRecording(flags.file);
   if (!rec.ok()) {
     err << "posecast-agent info: " << rec.status().message() << "\n";
     return kExitRuntimeError;
@@ -368,7 +598,7 @@ int RunInfo(const Flags& flags, std::ostream& out, std::ostream& err, RunControl
                           : frames     ? rec->frames.back().t_ns - rec->frames.front().t_ns
                                        : rec->chunks.back().t_ns - rec->chunks.front().t_ns;
   const double seconds = static_cast<double>(span_ns) * 1e-9;
-  out << flags.Get("file") << ": version " << rec->version << ", "
+  out << flags.file << ": version " << rec->version << ", "
       << (frames ? "decoded frames" : "raw tracker bytes") << ", started "
       << absl::FormatTime("%Y-%m-%d %H:%M:%E3S UTC", absl::FromUnixNanos(rec->header.start_unix_ns),
                           absl::UTCTimeZone())
@@ -400,131 +630,49 @@ int RunInfo(const Flags& flags, std::ostream& out, std::ostream& err, RunControl
 }
 
 const std::vector<Subcommand>& Subcommands() {
-  static const std::vector<Subcommand>* commands = [] {
-    auto* c = new std::vector<Subcommand>;
-    c->push_back(Subcommand{
-        "is900",
-        "posecast-agent is900 --device PATH [--baud 115200] | --tcp HOST:PORT [--map FILE] "
-        "--server HOST:PORT --actor NAME [...]",
-        "Reads an InterSense IS-900 over a serial port (raw 8N1) or a TCP byte stream: runs the\n"
-        "setup sequence for the mapped stations (output list 2,11,21,40,1), decodes the records,\n"
-        "maps stations to sites and converts the tracker frame (X forward, Y right, Z down) to\n"
-        "the server frame (metres, Y up). --record saves the raw bytes with arrival times. A lost\n"
-        "link (adapter unplugged, tracker power-cycled) is opened and set up again with backoff.",
-        WithLinkFlags(
-            {{"device", "PATH", "serial device, e.g. /dev/ttyUSB0 (or a simulate-is900 --link)"},
-             {"baud", "N", "serial rate (default 115200; 0: probe 115200 … 9600)"},
-             {"tcp", "HOST:PORT", "a serial-to-Ethernet bridge carrying the same byte stream"},
-             kMapFlag,
-             {"units", "cm|inches", "tracker position units to configure (default cm)"},
-             {"format", "binary|ascii", "record format to configure (default binary)"},
-             kTrackerOriginFlag,
-             {"silence-ms", "MS",
-              "a station with no record for this long is silent (default 250)"}}),
-        true,
-        {},
-        MakeIs900,
-        nullptr});
-    c->push_back(Subcommand{
-        "hid",
-        "posecast-agent hid --vid 0xVVVV --pid 0xPPPP [--path P] [--map FILE] --server HOST:PORT "
-        "--actor NAME [...]",
-        "Reads an InterSense-style USB tracker through hidapi (hidraw). The report layout is\n"
-        "posecast's own (docs/agent.md: one station per report, 0.1 mm positions, Q14\n"
-        "quaternion, tracker frame). A device that goes away is opened again with backoff.",
-        WithLinkFlags(
-            {{"vid", "0xVVVV", "USB vendor id (required)"},
-             {"pid", "0xPPPP", "USB product id (required)"},
-             {"path", "P", "this hidraw device path when several match (default: the first)"},
-             {"report-id", "N", "report id of the tracker reports (default 1)"},
-             {"unnumbered", "", "the device does not number its reports (no report id byte)"},
-             {"arrival-time", "",
-              "capture time = report arrival (default: the report's device time mapped to host "
-              "time; use for devices whose report time is not a running clock)"},
-             kMapFlag,
-             kTrackerOriginFlag}),
-        true,
-        {"vid", "pid"},
-        MakeHid,
-        nullptr});
-    c->push_back(Subcommand{
-        "simulate",
-        "posecast-agent simulate [--motion FILE|DB:SEQ|builtin:LABEL] [--rate HZ] [--loop] "
-        "[--noise SPEC] --server HOST:PORT --actor NAME [...]",
-        "Drives the six sites from a motion through the sensor model (IS-900-like noise) and\n"
-        "publishes them. Without --motion: the embedded procedural walk.",
-        {{"motion", "SPEC",
-          "a .amc (NN.asf next to it), a .bvh, DB:SEQUENCE, or builtin:walk|run|boxing|golf|"
-          "basketball (default builtin:walk)"},
-         {"rate", "HZ", "frames per second (default 40)"},
-         {"loop", "", "start again at the end (next noise seed each pass)"},
-         {"noise", "SPEC",
-          "none | default | pos=M,ori=DEG,outliers=F,outlier_min=M,outlier_max=M,dropouts=F,"
-          "dropout_frames=N,seed=N"}},
-        true,
-        {},
-        MakeSimulate,
-        nullptr});
-    c->push_back(Subcommand{
-        "replay",
-        "posecast-agent replay --file REC [--realtime] [--map FILE] --server HOST:PORT "
-        "--actor NAME [...]",
-        "Publishes a recording made with --record: decoded frames, or raw IS-900 bytes decoded\n"
-        "again chunk by chunk as they arrived. As fast as possible unless --realtime.",
-        {{"file", "REC", "the recording (required)"},
-         {"realtime", "", "replay at the recorded pace"},
-         {"map", "FILE", "station map for a raw IS-900 recording (default: the recorded one)"}},
-        true,
-        {"file"},
-        MakeReplay,
-        nullptr});
-    c->push_back(Subcommand{
-        "simulate-is900",
-        "posecast-agent simulate-is900 --link PATH [--motion SPEC] [--rate HZ] "
-        "[--faults garbage,split,lost,silent]",
-        "Serves a simulated IS-900 on a pseudo-terminal (raw on both ends) with a symlink at\n"
-        "PATH, its stations 1-6 driven by a motion through the sensor model. Point\n"
-        "`posecast-agent is900 --device PATH` at it. Runs until SIGINT/SIGTERM or --duration.",
-        {{"link", "PATH", "symlink to create to the pty (required; a stale symlink is replaced)"},
-         {"motion", "SPEC", "as for simulate (default builtin:walk)"},
-         {"rate", "HZ", "record sets per second (default 60)"},
-         {"baud", "N", "also pace the bytes like a serial line at N baud (default: unpaced)"},
-         {"faults", "LIST",
-          "garbage[=P], split[=P], lost (station 5 from 2 s for 3 s), silent (station 3 from 2 s "
-          "for 3 s), lost|silent:STATION:START_S:DURATION_S"},
-         {"seed", "N", "fault randomness (default 1)"},
-         {"once", "", "stop at the end of the motion instead of looping"},
-         kTrackerOriginFlag,
-         {"duration", "S", "stop after S seconds"},
-         {"stats-json", "FILE", "write the emulator's counters as JSON at exit"}},
-        false,
-        {"link"},
-        nullptr,
-        RunSimulateIs900});
-    c->push_back(Subcommand{
-        "repair",
-        "posecast-agent repair --file REC",
-        "Makes a recording whose writer was killed readable: keeps every complete record up to\n"
-        "the first one that does not read (a torn or damaged record and what follows are cut)\n"
-        "and writes the end record. Works on --record files and on a take's sensors.pcrec. A\n"
-        "complete recording is left as it is.",
-        {{"file", "REC", "the recording (required; rewritten in place)"}},
-        false,
-        {"file"},
-        nullptr,
-        RunRepair});
-    c->push_back(Subcommand{"info",
-                            "posecast-agent info --file REC",
-                            "Prints what a recording holds: its kind, start, metadata, frames "
-                            "(or chunks),\nduration and rate, and how often each site was "
-                            "valid.",
-                            {{"file", "REC", "the recording (required)"}},
-                            false,
-                            {"file"},
-                            nullptr,
-                            RunInfo});
-    return c;
-  }();
+  static const std::vector<Subcommand>* commands = new std::vector<Subcommand>{
+      {"is900",
+       "Reads an InterSense IS-900 over a serial port (raw 8N1, --device) or a TCP byte stream\n"
+       "(--tcp): runs the setup sequence for the mapped stations (output list 2,11,21,40,1),\n"
+       "decodes the records, maps stations to sites and converts the tracker frame (X forward,\n"
+       "Y right, Z down) to the server frame (metres, Y up). --record saves the raw bytes with\n"
+       "arrival times. A lost link (adapter unplugged, tracker power-cycled) is opened and set\n"
+       "up again with backoff.\n",
+       true, DefineIs900Flags, MakeIs900, nullptr},
+      {"hid",
+       "Reads an InterSense-style USB tracker through hidapi (hidraw). The report layout is\n"
+       "posecast's own (docs/agent.md: one station per report, 0.1 mm positions, Q14\n"
+       "quaternion, tracker frame). A device that goes away is opened again with backoff.\n",
+       true, DefineHidFlags, MakeHid, nullptr},
+      {"simulate",
+       "Drives the six sites from a motion through the sensor model (IS-900-like noise) and\n"
+       "publishes them. Without --motion: the embedded procedural walk.\n",
+       true, DefineSimulateFlags, MakeSimulate, nullptr},
+      {"replay",
+       "Publishes a recording made with --record: decoded frames, or raw IS-900 bytes decoded\n"
+       "again chunk by chunk as they arrived. As fast as possible unless --realtime.\n",
+       true, DefineReplayFlags, MakeReplay, nullptr},
+      {"simulate-is900",
+       "Serves a simulated IS-900 on a pseudo-terminal (raw on both ends) with a symlink at\n"
+       "PATH, its stations 1-6 driven by a motion through the sensor model. Point\n"
+       "`posecast-agent is900 --device PATH` at it. Runs until SIGINT/SIGTERM or --duration.\n",
+       false, DefineSimulateIs900Flags, nullptr, RunSimulateIs900},
+      {"repair",
+       "Makes a recording whose writer was killed readable: keeps every complete record up to\n"
+       "the first one that does not read (a torn or damaged record and what follows are cut)\n"
+       "and writes the end record. Works on --record files and on a take's sensors.pcrec. A\n"
+       "complete recording is left as it is.\n",
+       false,
+       [](CLI::App& app, AgentFlags* f) {
+         DefineFileFlag(app, f, "the recording (rewritten in place)");
+       },
+       nullptr, RunRepair},
+      {"info",
+       "Prints what a recording holds: its kind, start, metadata, frames (or chunks),\n"
+       "duration and rate, and how often each site was valid.\n",
+       false, [](CLI::App& app, AgentFlags* f) { DefineFileFlag(app, f, "the recording"); },
+       nullptr, RunInfo},
+  };
   return *commands;
 }
 
@@ -538,39 +686,29 @@ std::string Overview() {
   return out;
 }
 
-absl::StatusOr<UplinkOptions> UplinkFromFlags(const Flags& flags, bool* usage) {
+absl::StatusOr<UplinkOptions> UplinkFromFlags(const AgentFlags& flags, bool* usage) {
   UplinkOptions o;
-  o.server = flags.Get("server");
-  o.actor = flags.Get("actor");
-  absl::StatusOr<int64_t> buffer = flags.GetInt("buffer-frames", 64, 1, 1 << 20);
-  absl::StatusOr<int64_t> max_ms = flags.GetInt("reconnect-max-ms", 5000, 100, 600000);
-  if (!buffer.ok() || !max_ms.ok()) {
-    *usage = true;
-    return !buffer.ok() ? buffer.status() : max_ms.status();
-  }
-  o.buffer_frames = static_cast<size_t>(*buffer);
-  o.backoff.max_delay = std::chrono::milliseconds(*max_ms);
-  if (flags.Has("token-file")) {
-    absl::StatusOr<std::string> token = client::ReadTokenFile(flags.Get("token-file"));
+  o.server = flags.server;
+  o.actor = flags.actor;
+  o.buffer_frames = static_cast<size_t>(flags.buffer_frames);
+  o.backoff.max_delay = std::chrono::milliseconds(flags.reconnect_max_ms);
+  if (flags.token_file) {
+    absl::StatusOr<std::string> token = client::ReadTokenFile(*flags.token_file);
     if (!token.ok()) return token.status();
     o.token = *token;
-    o.token_file = flags.Get("token-file");  // read again per stream: a rotated token
+    o.token_file = *flags.token_file;  // read again per stream: a rotated token
   }
-  o.tls.enabled = flags.Has("tls") || flags.Has("tls-ca") || flags.Has("tls-cert");
-  const auto read = [&](const std::string& flag, std::string* out) -> absl::Status {
-    if (!flags.Has(flag)) return absl::OkStatus();
-    absl::StatusOr<std::string> pem = ReadFileBytes(flags.Get(flag));
+  o.tls.enabled = flags.tls || flags.tls_ca || flags.tls_cert;
+  for (auto [path, out] : {std::pair{&flags.tls_ca, &o.tls.root_ca_pem},
+                           std::pair{&flags.tls_cert, &o.tls.client_cert_pem},
+                           std::pair{&flags.tls_key, &o.tls.client_key_pem}}) {
+    if (!*path) continue;
+    absl::StatusOr<std::string> pem = ReadFileBytes(**path);
     if (!pem.ok()) return pem.status();
     *out = *pem;
-    return absl::OkStatus();
-  };
-  for (auto [flag, out] :
-       {std::pair{"tls-ca", &o.tls.root_ca_pem}, std::pair{"tls-cert", &o.tls.client_cert_pem},
-        std::pair{"tls-key", &o.tls.client_key_pem}}) {
-    if (absl::Status s = read(flag, out); !s.ok()) return s;
   }
-  o.tls.server_name_override = flags.Get("tls-server-name");
-  if (flags.Has("tls-cert") != flags.Has("tls-key")) {
+  o.tls.server_name_override = flags.tls_server_name;
+  if (flags.tls_cert.has_value() != flags.tls_key.has_value()) {
     *usage = true;
     return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
   }
@@ -581,7 +719,7 @@ absl::StatusOr<UplinkOptions> UplinkFromFlags(const Flags& flags, bool* usage) {
   return o;
 }
 
-int RunWithUplink(const Subcommand& command, const Flags& flags, std::ostream& out,
+int RunWithUplink(const Subcommand& command, const AgentFlags& flags, std::ostream& out,
                   std::ostream& err, RunControl& control) {
   const auto fail = [&](int code, const absl::Status& s) {
     err << "posecast-agent " << command.name << ": " << s.message() << "\n";
@@ -589,23 +727,17 @@ int RunWithUplink(const Subcommand& command, const Flags& flags, std::ostream& o
     return code;
   };
   RunOptions run;
-  absl::StatusOr<double> duration = flags.GetDouble("duration", 0.0, 0.0, 1e9);
-  absl::StatusOr<int64_t> frames = flags.GetInt("frames", 0, 0, INT64_MAX);
-  absl::StatusOr<double> interval = flags.GetDouble("stats-interval", 5.0, 0.0, 86400.0);
-  for (const absl::Status& s : {duration.status(), frames.status(), interval.status()}) {
-    if (!s.ok()) return fail(kExitUsage, s);
-  }
-  run.duration_s = *duration;
-  run.max_frames = static_cast<uint64_t>(*frames);
-  run.stats_interval_s = *interval;
-  run.zero_at_start = flags.Has("zero");
+  run.duration_s = flags.duration_s;
+  run.max_frames = static_cast<uint64_t>(flags.frames);
+  run.stats_interval_s = flags.stats_interval_s;
+  run.zero_at_start = flags.zero;
   // A replay as fast as possible is not live data: pace it to the link instead of dropping.
-  run.wait_for_room = command.name == "replay" && !flags.Has("realtime");
-  if (flags.Has("zero-site")) {
-    std::optional<SensorSite> site = ParseSensorSite(flags.Get("zero-site"));
+  run.wait_for_room = command.name == "replay" && !flags.realtime;
+  if (flags.zero_site) {
+    std::optional<SensorSite> site = ParseSensorSite(*flags.zero_site);
     if (!site) {
-      return fail(kExitUsage, absl::InvalidArgumentError(StrCat("--zero-site: unknown site '",
-                                                                flags.Get("zero-site"), "'")));
+      return fail(kExitUsage, absl::InvalidArgumentError(
+                                  StrCat("--zero-site: unknown site '", *flags.zero_site, "'")));
     }
     run.boresight.reference = *site;
   }
@@ -626,7 +758,7 @@ int RunWithUplink(const Subcommand& command, const Flags& flags, std::ostream& o
 
   std::unique_ptr<RecordingWriter> recorder;
   std::unique_ptr<RecorderTap> tap;
-  if (flags.Has("record")) {
+  if (flags.record) {
     RecordingHeader header;
     header.kind = source.supports_raw_tap() ? RecordingKind::kRawBytes : RecordingKind::kFrames;
     header.start_unix_ns = UnixNowNs();
@@ -634,7 +766,7 @@ int RunWithUplink(const Subcommand& command, const Flags& flags, std::ostream& o
     header.metadata["source"] =
         header.metadata.count("source") ? header.metadata["source"] : command.name;
     header.metadata["actor"] = uplink_options->actor;
-    auto writer = RecordingWriter::Create(flags.Get("record"), header);
+    auto writer = RecordingWriter::Create(*flags.record, header);
     if (!writer.ok()) return fail(kExitRuntimeError, writer.status());
     recorder = *std::move(writer);
     if (source.supports_raw_tap()) {
@@ -654,11 +786,11 @@ int RunWithUplink(const Subcommand& command, const Flags& flags, std::ostream& o
   if (!report.status.ok()) report.stop_reason = "error";
   out << "posecast-agent: stopped (" << report.stop_reason << "): " << FormatStatsLine(report)
       << std::endl;
-  if (flags.Has("stats-json")) {
-    std::ofstream json(flags.Get("stats-json"), std::ios::binary | std::ios::trunc);
+  if (flags.stats_json) {
+    std::ofstream json(*flags.stats_json, std::ios::binary | std::ios::trunc);
     json << StatsJson(report);
     if (!json) {
-      err << "posecast-agent: cannot write " << flags.Get("stats-json") << "\n";
+      err << "posecast-agent: cannot write " << *flags.stats_json << "\n";
       return kExitRuntimeError;
     }
   }
@@ -695,30 +827,40 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
     err << "posecast-agent: unknown command '" << args[0] << "'\n\n" << Overview();
     return kExitUsage;
   }
-  const std::vector<FlagSpec> specs = AllFlags(*command);
-  absl::StatusOr<Flags> flags =
-      Flags::Parse(std::vector<std::string>(args.begin() + 1, args.end()), specs);
-  if (!flags.ok()) {
-    if (flags.status().code() == absl::StatusCode::kNotFound) {
-      out << FlagsHelp(command->synopsis, command->description, specs);
+  // The subcommand's command line, defined once: its parser, defaults and --help.
+  AgentFlags flags;
+  CLI::App app(command->description, "posecast-agent " + command->name);
+  app.get_formatter()->label("Usage", "usage");
+  app.get_formatter()->column_width(30);
+  command->define(app, &flags);
+  if (command->uplink) DefineUplinkFlags(app, &flags);
+  std::string error;
+  try {
+    app.parse(std::vector<std::string>(args.rbegin(), args.rend() - 1));  // CLI11 pops the back
+  } catch (const CLI::CallForHelp&) {
+    out << app.help();
+    return kExitOk;
+  } catch (const CLI::ParseError& e) {
+    // --help wins over a bad value too (CLI11 checks the values before it looks at --help).
+    if (app.get_help_ptr()->count() > 0) {
+      out << app.help();
       return kExitOk;
     }
-    err << "posecast-agent " << command->name << ": " << flags.status().message()
-        << "\n(see posecast-agent " << command->name << " --help)\n";
-    return kExitUsage;
+    error = e.what();
   }
-  std::vector<std::string> required = command->required;
-  if (command->uplink) {
-    required.push_back("server");
-    required.push_back("actor");
+  // An argument nobody takes is named first: it is likely why anything else went wrong.
+  if (const std::vector<std::string> rest = app.remaining(); !rest.empty()) {
+    error = rest.front().starts_with("--") && rest.front().size() > 2
+                ? StrCat("unknown flag ", rest.front().substr(0, rest.front().find('=')))
+                : StrCat("unexpected argument '", rest.front(), "'");
   }
-  if (absl::Status s = flags->Require(required); !s.ok()) {
-    err << "posecast-agent " << command->name << ": " << s.message() << "\n(see posecast-agent "
+  if (!error.empty()) {
+    err << "posecast-agent " << command->name << ": " << error << "\n(see posecast-agent "
         << command->name << " --help)\n";
     return kExitUsage;
   }
-  if (!command->uplink) return command->run(*flags, out, err, control);
-  return RunWithUplink(*command, *flags, out, err, control);
+  if (!command->uplink) return command->run(flags, out, err, control);
+  return RunWithUplink(*command, flags, out, err, control);
 }
 
 int AgentMain(int argc, char** argv) {
