@@ -25,6 +25,11 @@ std::optional<int> CommandLine::Parse(const Args& args, std::ostream& out, std::
     out << app_.help();
     return kExitOk;
   } catch (const CLI::ParseError& e) {
+    // --help wins over a bad value too (CLI11 checks the values before it looks at --help).
+    if (app_.get_help_ptr()->count() > 0) {
+      out << app_.help();
+      return kExitOk;
+    }
     error = e.what();
   }
   // An argument nobody takes is named first: it is likely why anything else went wrong. ("--",

@@ -236,6 +236,10 @@ TEST_F(PosecastDbTest, HelpPrintsUsageAndSucceeds) {
   const ToolResult r = Run({"--help"});
   EXPECT_EQ(r.exit_code, 0);
   for (const std::string& command : kCommands) EXPECT_THAT(r.out, HasSubstr(command));
+  // --help wins over a malformed value.
+  const ToolResult bad_value = Run({"generate", "--fps", "fast", "--help"});
+  EXPECT_EQ(bad_value.exit_code, 0) << bad_value.err;
+  EXPECT_THAT(bad_value.out, HasSubstr("Usage: posecast-db generate [OPTIONS]"));
 }
 
 // ---- runtime errors --------------------------------------------------------------------------
