@@ -27,6 +27,7 @@ endif()
 
 set(POSECAST_PROTO_FILES
     posecast/v1/posecast.proto
+    posecast/v1/cluster.proto
     grpc/health/v1/health.proto)
 set(POSECAST_PROTO_OUT ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${POSECAST_PROTO_OUT})

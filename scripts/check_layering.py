@@ -41,7 +41,8 @@ COMPONENTS = {
     "tests/dbtools": (["tests/database_tools"], {"core", "synth", "is900", "dbtools", "tests"}),
     "tests/is900": (["tests/agent/is900"], {"core", "is900", "tests"}),
     "tests/bench": (["tests/bench"], {"core", "synth", "is900", "tests"}),
-    "tests/e2e": (["tests/server", "tests/client", "tests/agent", "tests/ops", "tests/common"],
+    "tests/e2e": (["tests/server", "tests/client", "tests/agent", "tests/ops", "tests/common",
+                   "tests/cluster"],
                   {"core", "synth", "is900", "server", "client", "agent", "grpc", "tests"}),
 }
 
@@ -52,6 +53,9 @@ RESTRICTED_THIRD_PARTY = {
     "hidapi/": {"agent", "tests/e2e"},
     "spdlog/": {"server"},
     "httplib.h": {"server", "tests/e2e", "client"},
+    # The NATS C client: the server component's cluster and edge only (docs/scale-out.md).
+    "nats/": {"server"},
+    "nats.h": {"server"},
 }
 
 # Library (CMake target) -> the posecast libraries it may link (directly or not).
@@ -64,6 +68,8 @@ LIBRARIES = {
     "posecast_tokens": {"posecast_core"},
     "posecast_service": {"posecast_core", "posecast_synth_formats", "posecast_synth",
                          "posecast_proto", "posecast_tokens"},
+    "posecast_edge": {"posecast_core", "posecast_synth_formats", "posecast_synth",
+                      "posecast_proto", "posecast_tokens", "posecast_service"},
     "posecast_client": {"posecast_core", "posecast_proto"},
     "posecast_agent_core": {"posecast_core", "posecast_is900"},
     "posecast_agent": {"posecast_core", "posecast_is900", "posecast_agent_core",

@@ -13,6 +13,8 @@ PACKAGES=(
   # service, agent, client SDK
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc libhidapi-dev
   libspdlog-dev libcpp-httplib-dev libcairo2-dev nlohmann-json3-dev
+  # the cluster (docs/scale-out.md): the NATS C client; nats-server for its tests and installs
+  libnats-dev nats-server
   # tests and benchmarks
   libgtest-dev libgmock-dev googletest libbenchmark-dev python3 python3-matplotlib
   # service integration tests (self-signed TLS certificates)

@@ -1,8 +1,10 @@
-// posecast-server: flags → ServerOptions → RunServer (docs/service.md).
+// posecast-server: flags → ServerOptions → RunServer, or RunEdge for an edge of a cluster
+// (docs/service.md, docs/scale-out.md).
 #include <cstdio>
 #include <string>
 #include <vector>
 
+#include "posecast/server/edge.h"
 #include "posecast/server/options.h"
 #include "posecast/server/server.h"
 
@@ -17,5 +19,6 @@ int main(int argc, char** argv) {
     return help ? 0 : 2;
   }
   posecast::server::ConfigureLogging(options->log_json, options->log_level);
+  if (options->cluster.role == "edge") return posecast::server::RunEdge(*options);
   return posecast::server::RunServer(*options);
 }

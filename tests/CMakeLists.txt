@@ -141,6 +141,9 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/ops/CMakeLists.txt AND TARGET posecast-ser
   add_subdirectory(ops)
 endif()
 
+# The cluster on NATS (docs/scale-out.md): servers, edges, nats-server and agents as processes.
+add_subdirectory(cluster)
+
 # The performance harness's own logic (tools/perf: repeated-run report, stall probe), run with
 # Debian's python3 and python3-matplotlib (scripts/setup.sh), as scripts/perf.sh runs it.
 add_test(NAME PerfToolsTest COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/perf/perf_tools_test.py -v)

@@ -227,8 +227,21 @@ void Engine::RestoreCalibrations() {
   if (restored > 0) spdlog::info("{} calibrated actor(s) restored", restored);
 }
 
+absl::Status Engine::RestoreCalibration(Actor& actor, std::string_view text,
+                                        std::string_view name) {
+  absl::StatusOr<synth::CalibratedBody> body = synth::ParseCalibrationFile(text, name);
+  if (!body.ok()) return absl::InvalidArgumentError(body.status().message());
+  if (absl::Status fits = CheckFits(body->skeleton, name); !fits.ok()) return fits;
+  const int64_t calibrated_ns = body->info.calibrated_unix_ns;
+  actor.SetBody(MakeBody(*std::move(body), calibrated_ns, std::string(text)));
+  metrics_->calibrations_restored.Add();
+  spdlog::info("actor '{}': calibration restored from {}", actor.name(), name);
+  return absl::OkStatus();
+}
+
 absl::Status Engine::SaveCalibration(const std::string& actor,
                                      const absl::StatusOr<std::string>& text) {
+  if (calibration_observer_ && text.ok()) calibration_observer_(actor, &*text);
   if (!store_) return absl::OkStatus();
   absl::Status saved = text.ok() ? store_->Save(actor, *text) : text.status();
   if (!saved.ok()) {
@@ -259,6 +272,7 @@ absl::StatusOr<bool> Engine::ResetCalibration(Actor& actor) {
       !changed.ok()) {
     return changed;
   }
+  if (calibration_observer_) calibration_observer_(actor.name(), nullptr);
   spdlog::info("actor '{}': calibration reset{}", actor.name(),
                was_calibrated ? "" : " (it had none)");
   return was_calibrated;
@@ -310,6 +324,7 @@ absl::StatusOr<Engine::Deleted> Engine::DeleteActor(const std::string& name) {
     }
     return still_streaming;
   }
+  if (calibration_observer_ && body != nullptr) calibration_observer_(name, nullptr);
   Deleted deleted;
   deleted.was_calibrated = body != nullptr;
   if (body) deleted.calibration_json = body->file_text;
@@ -512,7 +527,7 @@ bool Engine::Process(Actor& actor) {
   status->set_model_s(stats.model_s);
   status->set_solve_s(stats.solve_s);
   status->set_synth_total_s(stats.total_s);
-  if (actor.any_wants_globals()) {
+  if (actor.any_wants_globals() || pose_observer_) {
     solved->has_globals = true;
     for (const RigidTransform& t : ws.global.joints) {
       ToProto(t, solved->globals.add_global_transforms());
@@ -526,6 +541,7 @@ bool Engine::Process(Actor& actor) {
   ts->set_dequeued_ns(dequeued_ns);
   ts->set_solved_ns(solved->solved_ns);
   if (encoder_) solved->encoded = encoder_(*solved);
+  if (pose_observer_) pose_observer_(actor, *solved);
   metrics_->stage(Stage::kSolve).Observe((solved->solved_ns - dequeued_ns) * 1e-9);
   metrics_->frames_solved.Add();
   actor.Deliver(solved);

@@ -15,6 +15,7 @@
 
 #include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
+#include "posecast/server/cluster.h"
 #include "posecast/server/engine.h"
 #include "posecast/server/metrics.h"
 #include "posecast/server/service.h"
@@ -232,6 +233,26 @@ int RunServer(const ServerOptions& options) {
     spdlog::error("cannot listen on {}", options.listen);
     return 1;
   }
+  // A cluster member: NATS first (bad credentials or an unreachable NATS end the server here),
+  // before the engine's workers start (the node observes every pose).
+  std::unique_ptr<ClusterNode> cluster;
+  if (options.cluster.enabled()) {
+    std::string host;
+    int unused = 0;
+    SplitHostPort(options.listen, &host, &unused);
+    if (host.empty() || host == "0.0.0.0" || host == "::") host = "127.0.0.1";
+    absl::StatusOr<std::unique_ptr<ClusterNode>> node = ClusterNode::Start(
+        options.cluster, &engine,
+        StrCat(host.find(':') != std::string::npos ? StrCat("[", host, "]") : host, ":",
+               grpc_port));
+    if (!node.ok()) {
+      spdlog::error("{}", std::string(node.status().message()));
+      grpc_server->Shutdown(std::chrono::system_clock::now());
+      return 1;
+    }
+    cluster = *std::move(node);
+    service->SetCluster(cluster.get());
+  }
   grpc::HealthCheckServiceInterface* health = grpc_server->GetHealthCheckService();
   health->SetServingStatus(false);
   health->SetServingStatus(kServiceName, false);
@@ -255,6 +276,7 @@ int RunServer(const ServerOptions& options) {
                       .subscribers = figures[i].subscribers};
       }
       AppendActorMetrics(samples, &text);
+      if (cluster) cluster->metrics().AppendPrometheus("server", &text);
       res.set_content(text, "text/plain; version=0.0.4; charset=utf-8");
     });
     http.Get("/healthz", [&](const httplib::Request&, httplib::Response& res) {
@@ -359,6 +381,7 @@ int RunServer(const ServerOptions& options) {
   grpc_server->Wait();
   engine.Stop();
   stop_http();
+  cluster.reset();  // after the workers: it observes their poses; releases its leases
   spdlog::info("stopped: {} frames in, {} poses out", metrics.frames_in.value(),
                metrics.frames_out.value());
   return 0;

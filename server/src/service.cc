@@ -32,6 +32,11 @@ void PoseCastService::SetTakeStore(std::unique_ptr<TakeStore> store) {
   takes_->SetStore(std::move(store));
 }
 
+void PoseCastService::SetCluster(ClusterNode* cluster) {
+  streams_->SetCluster(cluster);
+  takes_->SetCluster(cluster);
+}
+
 void PoseCastService::StopPublishers() {
   engine_->StopIngest();
   calibrations_->Shutdown();  // pending captures end with UNAVAILABLE

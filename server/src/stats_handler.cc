@@ -94,7 +94,22 @@ class StatsReactor : public grpc::ServerWriteReactor<v1::ServerStats> {
 // ---------------------------------------------------------------------------------------------
 
 StatsHandler::StatsHandler(Engine* engine, ServiceMetrics* metrics, int64_t start_ns)
-    : engine_(engine), metrics_(metrics), start_ns_(start_ns), ticker_([this] { TickerLoop(); }) {}
+    : StatsHandler(Source{.serving = [engine] { return engine->ready(); },
+                          .actors =
+                              [engine] {
+                                std::vector<ActorSnapshot> out;
+                                for (const std::shared_ptr<Actor>& actor : engine->Actors()) {
+                                  out.push_back(actor->Snapshot());
+                                }
+                                return out;
+                              }},
+                   metrics, start_ns) {}
+
+StatsHandler::StatsHandler(Source source, ServiceMetrics* metrics, int64_t start_ns)
+    : source_(std::move(source)),
+      metrics_(metrics),
+      start_ns_(start_ns),
+      ticker_([this] { TickerLoop(); }) {}
 
 StatsHandler::~StatsHandler() {
   {
@@ -151,12 +166,8 @@ void StatsHandler::Fill(const StatsSnapshot& previous, const StatsSnapshot& now,
   interval.previous = previous;
   interval.now = now;
   interval.start_ns = start_ns_;
-  interval.serving = engine_->ready();
-  if (include_actors) {
-    for (const std::shared_ptr<Actor>& actor : engine_->Actors()) {
-      interval.actors.push_back(actor->Snapshot());
-    }
-  }
+  interval.serving = source_.serving();
+  if (include_actors) interval.actors = source_.actors();
   ToProto(interval, *metrics_, out);
 }
 

@@ -7,9 +7,11 @@
 #include <grpcpp/grpcpp.h>
 
 #include <condition_variable>
+#include <functional>
 #include <mutex>
 #include <set>
 #include <thread>
+#include <vector>
 
 #include "posecast/server/authorizer.h"
 #include "posecast/server/engine.h"
@@ -23,8 +25,15 @@ class StatsReactor;
 
 class StatsHandler {
  public:
-  // Starts the ticker; `start_ns` is the service's start (uptime).
+  // What the figures say beyond the metrics: serving or not, and the actors' figures.
+  struct Source {
+    std::function<bool()> serving;
+    std::function<std::vector<ActorSnapshot>()> actors;
+  };
+  // Starts the ticker; `start_ns` is the service's start (uptime). The server's figures are its
+  // engine's; the edge's its own source.
   StatsHandler(Engine* engine, ServiceMetrics* metrics, int64_t start_ns);
+  StatsHandler(Source source, ServiceMetrics* metrics, int64_t start_ns);
   ~StatsHandler();  // stops and joins the ticker
 
   // A WatchStats stream every request.interval_ms (0: 1000; clamped to 100–60000);
@@ -43,7 +52,7 @@ class StatsHandler {
  private:
   void TickerLoop();
 
-  Engine* const engine_;
+  const Source source_;
   ServiceMetrics* const metrics_;
   const int64_t start_ns_;
 

@@ -10,6 +10,7 @@
 #include "posecast/server/pose_wire.h"
 #include "posecast/server/wire_convert.h"
 #include "rpc_util.h"
+#include "subscribe_reactor.h"
 
 namespace posecast::server {
 namespace {
@@ -55,13 +56,31 @@ class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::Publi
       RequestFinish(std::move(s));
       return;
     }
-    Engine::IngestResult result = service_->engine()->Ingest(in_, stream_id_, received_ns);
-    if (result.actor && !actors_.count(result.actor.get())) {
-      result.actor->AddPublisher(1);
-      actors_.emplace(result.actor.get(), result.actor);
-    }
     v1::PublishAck ack;
-    ToProto(result, in_, received_ns, &ack);
+    ClusterNode::Routed routed;
+    if (ClusterNode* cluster = service_->cluster()) {
+      routed = cluster->RouteFrame(in_, stream_id_, received_ns);
+    }
+    if (routed.route == ClusterNode::Route::kLocal) {
+      Engine::IngestResult result = service_->engine()->Ingest(in_, stream_id_, received_ns);
+      if (result.actor && !actors_.count(result.actor.get())) {
+        result.actor->AddPublisher(1);
+        actors_.emplace(result.actor.get(), result.actor);
+      }
+      ToProto(result, in_, received_ns, &ack);
+    } else {
+      // Forwarded to the actor's owner (accepted here; the owner's own checks apply there),
+      // or refused: nobody owns the actor and it could not be claimed.
+      ack.set_actor(in_.actor());
+      ack.set_sequence(in_.sequence());
+      ack.set_accepted(routed.route == ClusterNode::Route::kForwarded);
+      if (!ack.accepted()) {
+        ack.set_reason(v1::REJECT_REASON_NOT_READY);
+        m->reject(RejectKind::kNotReady).Add();
+      }
+      ack.set_message(std::move(routed.message));
+      ack.set_t_received_ns(received_ns);
+    }
     m->stage(Stage::kIngest)
         .Observe(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
 
@@ -164,180 +183,6 @@ class PublishReactor : public grpc::ServerBidiReactor<v1::SensorFrame, v1::Publi
 };
 
 // ---------------------------------------------------------------------------------------------
-// Subscribe: the actor's worker offers each pose; the queue keeps the newest `capacity` frames,
-// counting the ones it discards; one write in flight, the next from OnWriteDone. Subscribe is a
-// raw method: every write is the pose's shared encoding (EncodedPose, made once per pose) plus
-// this subscriber's own fields as a short suffix (pose_wire.h), so fan-out neither copies nor
-// serialises a PoseFrame per subscriber.
-
-namespace {
-
-// The shared encoding of a SolvedFrame (its `encoded`): slices that every write references.
-struct EncodedPose {
-  grpc::Slice base;
-  grpc::Slice globals;  // empty unless the frame has globals
-};
-
-grpc::Slice SerializeToSlice(const google::protobuf::MessageLite& message) {
-  const size_t size = message.ByteSizeLong();
-  grpc_slice slice = grpc_slice_malloc(size);
-  message.SerializeWithCachedSizesToArray(GRPC_SLICE_START_PTR(slice));
-  return grpc::Slice(slice, grpc::Slice::STEAL_REF);
-}
-
-std::shared_ptr<const void> EncodePose(const SolvedFrame& frame) {
-  auto encoded = std::make_shared<EncodedPose>();
-  encoded->base = SerializeToSlice(frame.base);
-  if (frame.has_globals) encoded->globals = SerializeToSlice(frame.globals);
-  return encoded;
-}
-
-}  // namespace
-
-class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, public PoseSink {
- public:
-  SubscribeReactor(StreamHandler* service, StreamAccess access, std::shared_ptr<Actor> actor,
-                   bool globals, size_t capacity)
-      : service_(service),
-        access_(std::move(access)),
-        actor_(std::move(actor)),
-        globals_(globals),
-        capacity_(capacity) {
-    service_->metrics()->subscribers.Add(1);
-    actor_->AddSubscriber(this);
-  }
-
-  bool wants_globals() const override { return globals_; }
-
-  void Offer(const std::shared_ptr<const SolvedFrame>& frame) override {
-    {
-      std::unique_lock lock(mu_);
-      if (finishing_ || cancelled_) return;
-      if (grpc::Status allowed = access_.Check(); !allowed.ok()) {
-        EndLocked(std::move(lock), std::move(allowed));
-        return;
-      }
-      if (queue_.size() >= capacity_) {
-        queue_.pop_front();
-        ++missed_since_last_;
-        service_->metrics()->frames_missed.Add();
-      }
-      queue_.push_back(frame);
-      if (write_in_flight_) return;
-      write_in_flight_ = true;
-      PrepareLocked();
-    }
-    StartWrite(&out_);
-  }
-
-  void Drain(const absl::Status& status) override {
-    std::unique_lock lock(mu_);
-    if (drain_) return;  // the first reason stands (a deleted actor's, then the shutdown's)
-    drain_ = true;
-    drain_status_ = ToGrpc(status);
-    MaybeFinishLocked(std::move(lock), grpc::Status::OK);
-  }
-
-  void OnWriteDone(bool ok) override {
-    std::unique_lock lock(mu_);
-    write_in_flight_ = false;
-    if (!ok) {
-      cancelled_ = true;
-      queue_.clear();
-      MaybeFinishLocked(std::move(lock), grpc::Status::CANCELLED);
-      return;
-    }
-    service_->metrics()->frames_out.Add();
-    if (!queue_.empty() && !cancelled_) {
-      write_in_flight_ = true;
-      PrepareLocked();
-      lock.unlock();
-      StartWrite(&out_);
-      return;
-    }
-    MaybeFinishLocked(std::move(lock), grpc::Status::OK);
-  }
-
-  void OnCancel() override {
-    std::unique_lock lock(mu_);
-    EndLocked(std::move(lock), grpc::Status::CANCELLED);
-  }
-
-  void OnDone() override {
-    actor_->RemoveSubscriber(this);
-    service_->metrics()->subscribers.Add(-1);
-    delete this;
-  }
-
- private:
-  void PrepareLocked() {
-    std::shared_ptr<const SolvedFrame> frame = std::move(queue_.front());
-    queue_.pop_front();
-    // Every frame the engine delivers was encoded by the service's encoder; encode here only
-    // if one somehow was not.
-    std::shared_ptr<const void> holder = frame->encoded ? frame->encoded : EncodePose(*frame);
-    const auto& encoded = *static_cast<const EncodedPose*>(holder.get());
-    ++delivered_total_;
-    missed_total_ += missed_since_last_;
-    const int64_t sent_ns = NowNs();
-    uint8_t suffix[kMaxSubscriberSuffixBytes];
-    const size_t suffix_size = EncodeSubscriberSuffix({.sent_ns = sent_ns,
-                                                       .missed = missed_since_last_,
-                                                       .delivered_total = delivered_total_,
-                                                       .missed_total = missed_total_},
-                                                      suffix);
-    missed_since_last_ = 0;
-    // The shared slices are referenced, not copied; the suffix (usually under grpc's inline
-    // slice size) is copied.
-    std::array<grpc::Slice, 3> slices;
-    size_t n = 0;
-    slices[n++] = encoded.base;
-    if (globals_ && frame->has_globals) slices[n++] = encoded.globals;
-    slices[n++] = grpc::Slice(suffix, suffix_size);
-    grpc::ByteBuffer message(slices.data(), n);
-    out_.Swap(&message);
-    ServiceMetrics* m = service_->metrics();
-    m->stage(Stage::kFanout).Observe((sent_ns - frame->solved_ns) * 1e-9);
-    m->stage(Stage::kEndToEnd).Observe((sent_ns - frame->capture_ns) * 1e-9);
-  }
-
-  // Drops what is queued and finishes with `status` once no write is in flight.
-  void EndLocked(std::unique_lock<std::mutex> lock, grpc::Status status) {
-    cancelled_ = true;
-    queue_.clear();
-    if (end_status_.ok()) end_status_ = status;
-    MaybeFinishLocked(std::move(lock), std::move(status));
-  }
-
-  void MaybeFinishLocked(std::unique_lock<std::mutex> lock, grpc::Status status) {
-    if (finishing_ || write_in_flight_) return;
-    if (!cancelled_ && !(drain_ && queue_.empty())) return;
-    finishing_ = true;
-    lock.unlock();
-    Finish(!end_status_.ok() ? end_status_ : drain_ ? drain_status_ : status);
-  }
-
-  StreamHandler* const service_;
-  StreamAccess access_;  // under mu_
-  const std::shared_ptr<Actor> actor_;
-  const bool globals_;
-  const size_t capacity_;
-
-  std::mutex mu_;
-  std::deque<std::shared_ptr<const SolvedFrame>> queue_;
-  grpc::ByteBuffer out_;  // the write in flight
-  bool write_in_flight_ = false;
-  bool finishing_ = false;
-  bool cancelled_ = false;
-  bool drain_ = false;
-  grpc::Status drain_status_;  // what a drained stream ends with
-  grpc::Status end_status_;    // why the stream was ended early (OK: it was not)
-  uint64_t missed_since_last_ = 0;
-  uint64_t missed_total_ = 0;
-  uint64_t delivered_total_ = 0;
-};
-
-// ---------------------------------------------------------------------------------------------
 
 StreamHandler::StreamHandler(const ServiceOptions& options, Engine* engine, ServiceMetrics* metrics)
     : options_(options), engine_(engine), metrics_(metrics) {
@@ -396,8 +241,8 @@ grpc::ServerWriteReactor<grpc::ByteBuffer>* StreamHandler::Subscribe(
   size_t capacity = request->queue_size() == 0
                         ? options_.default_queue_size
                         : std::min<size_t>(request->queue_size(), options_.max_queue_size);
-  return new SubscribeReactor(this, std::move(access), std::move(actor),
-                              request->include_global_transforms(), capacity);
+  return NewSubscribeReactor(metrics_, std::move(access), std::move(actor),
+                             request->include_global_transforms(), capacity);
 }
 
 }  // namespace posecast::server

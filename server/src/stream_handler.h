@@ -13,6 +13,7 @@
 #include <set>
 
 #include "posecast/server/authorizer.h"
+#include "posecast/server/cluster.h"
 #include "posecast/server/engine.h"
 #include "posecast/server/metrics.h"
 #include "posecast/server/service.h"
@@ -38,6 +39,10 @@ class StreamHandler {
   // Subscribe calls are refused the same way.
   void StopPublishers();
 
+  // Frames are routed through the cluster (cluster.h) when one is set; set before serving.
+  void SetCluster(ClusterNode* cluster) { cluster_ = cluster; }
+  ClusterNode* cluster() { return cluster_; }
+
   // For the reactors.
   Engine* engine() { return engine_; }
   ServiceMetrics* metrics() { return metrics_; }
@@ -48,6 +53,7 @@ class StreamHandler {
   const ServiceOptions options_;
   Engine* const engine_;
   ServiceMetrics* const metrics_;
+  ClusterNode* cluster_ = nullptr;
 
   std::mutex live_mu_;
   std::set<PublishReactor*> publishers_;

@@ -11,6 +11,7 @@
 #include <string>
 #include <string_view>
 
+#include "posecast/server/cluster.h"
 #include "posecast/server/engine.h"
 #include "posecast/server/takes.h"
 #include "posecast/v1/posecast.grpc.pb.h"
@@ -23,6 +24,11 @@ class TakeHandler {
 
   // Set before serving.
   void SetStore(std::unique_ptr<TakeStore> store) { store_ = std::move(store); }
+  // A cluster member (after SetStore): takes are kept in the cluster while they record (a new
+  // owner of the actor continues them as the next segment), listed from every server, and
+  // downloaded from the server that holds them; this server answers the others' listings and
+  // reads.
+  void SetCluster(ClusterNode* cluster);
 
   // The actor of a take, for its authorisation: FAILED_PRECONDITION without a store,
   // UNAVAILABLE while loading, NOT_FOUND for an unknown take.
@@ -51,8 +57,13 @@ class TakeHandler {
   // The store for a take RPC, or why not (no --takes-dir, not ready).
   grpc::Status Available() const;
 
+  // The take this server records of `take`: itself, or its latest segment here (TAKE.segN,
+  // continued after a failover); `take` when there is none.
+  std::string Resolve(const std::string& take) const;
+
   Engine* const engine_;
   std::unique_ptr<TakeStore> store_;  // null: no --takes-dir
+  ClusterNode* cluster_ = nullptr;
 };
 
 }  // namespace posecast::server

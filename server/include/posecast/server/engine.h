@@ -69,6 +69,24 @@ class Engine {
   // SolvedFrame::encoded). Set it before Load() starts the workers.
   using FrameEncoder = std::function<std::shared_ptr<const void>(const SolvedFrame&)>;
   void SetFrameEncoder(FrameEncoder encoder) { encoder_ = std::move(encoder); }
+  // Sees every solved pose once it is encoded, before the actor's subscribers get it, on the
+  // worker (must not block): the cluster publishes it to NATS (cluster.h). With an observer
+  // every pose carries its global transforms (the cluster's subscribers may want them). Set it
+  // before Load() starts the workers.
+  using PoseObserver = std::function<void(const Actor& actor, const SolvedFrame& frame)>;
+  void SetPoseObserver(PoseObserver observer) { pose_observer_ = std::move(observer); }
+  // Told of every change of an actor's calibration file: the new text (applied or imported),
+  // or null (reset, or the actor deleted). The cluster keeps it in NATS so that the actor's
+  // next owner synthesises on it. Called on the calibration thread. Set before serving.
+  using CalibrationObserver =
+      std::function<void(const std::string& actor, const std::string* calibration_text)>;
+  void SetCalibrationObserver(CalibrationObserver observer) {
+    calibration_observer_ = std::move(observer);
+  }
+  // Makes the calibration file `text` (kept by the cluster for the actor) its body, as a
+  // restart restores one from the state directory; nothing is saved. INVALID_ARGUMENT naming
+  // the field for a file that cannot be read, FAILED_PRECONDITION for another skeleton's.
+  absl::Status RestoreCalibration(Actor& actor, std::string_view text, std::string_view name);
 
   // Opens the state directory when one is configured, opens (memory-maps) `db_path` or builds
   // the embedded default database when empty, builds the shared synthesis model, gives every
@@ -177,6 +195,8 @@ class Engine {
   const EngineOptions options_;
   ServiceMetrics* const metrics_;
   FrameEncoder encoder_;
+  PoseObserver pose_observer_;
+  CalibrationObserver calibration_observer_;
   std::optional<MotionDatabase> db_;
   std::optional<SensorLayout> layout_;
   std::optional<synth::SkeletonModel> skeleton_model_;

@@ -10,6 +10,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "posecast/server/cluster.h"
 
 namespace posecast::server {
 
@@ -41,6 +42,8 @@ struct ServerOptions {
   int shutdown_grace_ms = 5000;  // drain budget on SIGINT/SIGTERM
   int keepalive_time_ms = 20000;
   int keepalive_timeout_ms = 10000;
+  // A member of a cluster on NATS (docs/scale-out.md); cluster.nats.urls empty: a single server.
+  ClusterOptions cluster;
 };
 
 // Parses argv (argv[0] is the program). Fails naming the flag on an unknown flag, a missing

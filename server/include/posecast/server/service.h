@@ -16,6 +16,7 @@
 
 #include "posecast/server/authorizer.h"
 #include "posecast/server/calibration_sessions.h"
+#include "posecast/server/cluster.h"
 #include "posecast/server/engine.h"
 #include "posecast/server/metrics.h"
 #include "posecast/server/takes.h"
@@ -55,6 +56,10 @@ class PoseCastService final
   // Takes are recorded into `store` (posecast-server --takes-dir); without one the take RPCs
   // are FAILED_PRECONDITION. Set before serving.
   void SetTakeStore(std::unique_ptr<TakeStore> store);
+  // A member of a cluster: frames are routed by `cluster` (forwarded to their actor's owner),
+  // takes are listed and downloaded across the cluster and continued by a new owner. Set after
+  // SetTakeStore and before serving; `cluster` outlives the service's streams.
+  void SetCluster(ClusterNode* cluster);
 
   const Authorizer& authorizer() const { return authorizer_; }
 

@@ -1,0 +1,294 @@
+#include "tests/cluster/cluster_test_util.h"
+
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+
+namespace posecast::testing {
+
+int FreePort() {
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  addr.sin_port = 0;
+  int port = 0;
+  if (bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0) {
+    socklen_t len = sizeof(addr);
+    getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+    port = ntohs(addr.sin_port);
+  }
+  close(fd);
+  return port;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+NatsServer::NatsServer(std::string config) : config_(std::move(config)) {
+  port_ = FreePort();
+  monitor_port_ = FreePort();
+  if (!Start()) ADD_FAILURE() << "nats-server did not start; log:\n" << log();
+}
+
+NatsServer::~NatsServer() { Stop(); }
+
+bool NatsServer::Start() {
+  std::vector<std::string> args = {POSECAST_NATS_SERVER_BIN,
+                                   "-a",
+                                   "127.0.0.1",
+                                   "-p",
+                                   std::to_string(port_),
+                                   "-m",
+                                   std::to_string(monitor_port_),
+                                   "-js",
+                                   "-sd",
+                                   dir_.File("store")};
+  if (!config_.empty()) {
+    WriteFile(dir_.File("nats.conf"), config_);
+    args.push_back("-c");
+    args.push_back(dir_.File("nats.conf"));
+  }
+  ++starts_;
+  const std::string log_path = dir_.File("nats-" + std::to_string(starts_) + ".log");
+  pid_ = SpawnProcess(args, log_path);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < deadline) {
+    int status = 0;
+    if (HttpGet(monitor_port_, "/healthz?js-enabled-only=true", &status).find("ok") !=
+            std::string::npos &&
+        status == 200) {
+      return true;
+    }
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      pid_ = -1;
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return false;
+}
+
+void NatsServer::Stop() {
+  if (pid_ <= 0) return;
+  kill(pid_, SIGTERM);
+  WaitExit(pid_, std::chrono::seconds(20));
+  pid_ = -1;
+}
+
+std::string NatsServer::log() const {
+  std::string out;
+  for (int i = 1; i <= starts_; ++i)
+    out += ReadFile(dir_.File("nats-" + std::to_string(i) + ".log"));
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+Node::Node(nlohmann::json options, const std::string& name) {
+  if (!options.contains("listen")) options["listen"] = "127.0.0.1:0";
+  if (!options.contains("metrics_listen")) options["metrics_listen"] = "127.0.0.1:0";
+  if (!options.contains("workers")) options["workers"] = 2;
+  options["port_file"] = dir_.File("ports");
+  WriteFile(dir_.File("options.json"), options.dump(2));
+  pid_ = SpawnProcess({POSECAST_CLUSTER_NODE_BIN, dir_.File("options.json")}, dir_.File("log"));
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (std::chrono::steady_clock::now() < deadline) {
+    std::string ports = ReadFile(dir_.File("ports"));
+    if (!ports.empty()) {
+      std::sscanf(ports.c_str(), "grpc_port=%d\nmetrics_port=%d", &grpc_port_, &metrics_port_);
+      break;
+    }
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      pid_ = -1;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  if (grpc_port_ == 0) {
+    ADD_FAILURE() << name << " did not start; log:\n" << log();
+    return;
+  }
+  if (!WaitServing(InsecureChannel(address()).get(), std::chrono::seconds(60))) {
+    ADD_FAILURE() << name << " is not serving; log:\n" << log();
+  }
+}
+
+Node::~Node() {
+  if (pid_ > 0) Stop();
+}
+
+void Node::Kill() {
+  if (pid_ <= 0) return;
+  kill(pid_, SIGKILL);
+  WaitExit(pid_, std::chrono::seconds(10));
+  pid_ = -1;
+}
+
+int Node::Stop(std::chrono::milliseconds timeout) {
+  if (pid_ <= 0) return -1;
+  kill(pid_, SIGTERM);
+  const int code = WaitExit(pid_, timeout);
+  pid_ = -1;
+  return code;
+}
+
+std::string Node::log() const { return ReadFile(dir_.File("log")); }
+
+bool Node::WaitForLog(const std::string& text, std::chrono::milliseconds timeout) const {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (log().find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return false;
+}
+
+double Node::Metric(const std::string& sample) const {
+  return MetricValue(HttpGet(metrics_port_, "/metrics"), sample);
+}
+
+v1::PoseCast::Stub* Node::stub() {
+  if (!stub_) stub_ = v1::PoseCast::NewStub(InsecureChannel(address()));
+  return stub_.get();
+}
+
+int RunNodeToExit(const nlohmann::json& options, std::string* log,
+                  std::chrono::milliseconds timeout) {
+  TempDir dir;
+  WriteFile(dir.File("options.json"), options.dump(2));
+  pid_t pid = SpawnProcess({POSECAST_CLUSTER_NODE_BIN, dir.File("options.json")}, dir.File("log"));
+  const int code = WaitExit(pid, timeout);
+  *log = ReadFile(dir.File("log"));
+  return code;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+AgentProcess::AgentProcess(std::vector<std::string> args) {
+  args.insert(args.begin(), POSECAST_AGENT_BIN);
+  pid_ = SpawnProcess(args, dir_.File("log"));
+}
+
+AgentProcess::~AgentProcess() {
+  if (pid_ > 0) Stop();
+}
+
+int AgentProcess::Stop(std::chrono::milliseconds timeout) {
+  if (pid_ <= 0) return -1;
+  kill(pid_, SIGTERM);
+  const int code = WaitExit(pid_, timeout);
+  pid_ = -1;
+  return code;
+}
+
+int AgentProcess::Wait(std::chrono::milliseconds timeout) {
+  if (pid_ <= 0) return -1;
+  const int code = WaitExit(pid_, timeout);
+  pid_ = -1;
+  return code;
+}
+
+std::string AgentProcess::log() const { return ReadFile(dir_.File("log")); }
+
+bool RecordSimulation(const std::string& path, const std::string& motion, int seed, int seconds,
+                      std::string* log) {
+  // Nobody listens on the server address: the agent only records (its uplink keeps retrying).
+  AgentProcess agent({"simulate", "--motion", "builtin:" + motion, "--rate", "40", "--noise",
+                      "pos=0.002,ori=0.5,seed=" + std::to_string(seed), "--record", path,
+                      "--duration", std::to_string(seconds), "--server",
+                      "127.0.0.1:" + std::to_string(FreePort()), "--actor", "recorder",
+                      "--stats-interval", "0"});
+  agent.Wait(std::chrono::seconds(seconds + 30));
+  *log = agent.log();
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  return in && in.tellg() > 0;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+PoseReader::PoseReader(const std::string& address, const std::string& actor, bool wait_for_actor,
+                       uint32_t queue_size)
+    : channel_(InsecureChannel(address)), stub_(v1::PoseCast::NewStub(channel_)) {
+  request_.set_actor(actor);
+  request_.set_wait_for_actor(wait_for_actor);
+  request_.set_queue_size(queue_size);
+  thread_ = std::thread([this] { Run(); });
+}
+
+PoseReader::~PoseReader() {
+  context_.TryCancel();
+  if (thread_.joinable()) thread_.join();
+}
+
+void PoseReader::Run() {
+  std::unique_ptr<grpc::ClientReader<v1::PoseFrame>> reader = stub_->Subscribe(&context_, request_);
+  v1::PoseFrame frame;
+  while (reader->Read(&frame)) {
+    Pose pose;
+    pose.sequence = frame.sequence();
+    pose.dofs.assign(frame.dof_values().begin(), frame.dof_values().end());
+    pose.restarted = frame.status().restarted();
+    pose.received_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                           std::chrono::system_clock::now().time_since_epoch())
+                           .count();
+    std::lock_guard lock(mu_);
+    poses_.push_back(std::move(pose));
+    cv_.notify_all();
+  }
+  grpc::Status status = reader->Finish();
+  std::lock_guard lock(mu_);
+  ended_ = true;
+  status_ = status;
+  cv_.notify_all();
+}
+
+bool PoseReader::WaitFor(uint64_t seq, std::chrono::milliseconds timeout) {
+  std::unique_lock lock(mu_);
+  return cv_.wait_for(
+             lock, timeout,
+             [&] { return ended_ || (!poses_.empty() && poses_.back().sequence >= seq); }) &&
+         !poses_.empty() && poses_.back().sequence >= seq;
+}
+
+bool PoseReader::WaitCount(size_t n, std::chrono::milliseconds timeout) {
+  std::unique_lock lock(mu_);
+  return cv_.wait_for(lock, timeout, [&] { return ended_ || poses_.size() >= n; }) &&
+         poses_.size() >= n;
+}
+
+std::vector<Pose> PoseReader::poses() const {
+  std::lock_guard lock(mu_);
+  return poses_;
+}
+
+bool PoseReader::ended() const {
+  std::lock_guard lock(mu_);
+  return ended_;
+}
+
+grpc::Status PoseReader::status() const {
+  std::lock_guard lock(mu_);
+  return status_;
+}
+
+grpc::Status PoseReader::Close() {
+  context_.TryCancel();
+  if (thread_.joinable()) thread_.join();
+  return status();
+}
+
+std::map<uint64_t, const Pose*> BySequence(const std::vector<Pose>& poses) {
+  std::map<uint64_t, const Pose*> out;
+  for (const Pose& pose : poses) out.emplace(pose.sequence, &pose);
+  return out;
+}
+
+}  // namespace posecast::testing
