@@ -184,3 +184,78 @@ groups:
         annotations:
           summary: "posecast metrics endpoint {{ $labels.instance }} is unreachable"
           description: Prometheus could not scrape /metrics for a minute; the server is down or its --metrics-listen address is wrong.
+
+      # The cluster (docs/scale-out.md). A server without --nats exports these families as zero
+      # (posecast_cluster_enabled 0), so they stay quiet on a single server.
+      - alert: PosecastClusterLeaseChurn
+        expr: |
+          sum by (job, instance) (increase(posecast_cluster_lease_gains_total[10m]))
+            > 3 * clamp_min(sum by (job, instance) (posecast_cluster_leases_held), 1)
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast on {{ $labels.instance }} claimed {{ $value | humanize }} actor leases in 10 minutes"
+          description: >-
+            The server gained more than three leases per actor it holds within 10 minutes: actors
+            move back and forth between servers. A failover claims each actor once; repeated claims
+            mean an owner that keeps losing NATS (check posecast_cluster_nats_connected and
+            posecast_cluster_lease_renewal_failures_total on every server), a --lease-ttl-ms too
+            short for the NATS round trip, or agents behind a load balancer bouncing between servers.
+
+      - alert: PosecastClusterLeaseLost
+        expr: sum by (job, instance) (increase(posecast_cluster_lease_losses_total[5m])) > 0
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast on {{ $labels.instance }} lost {{ $value | humanize }} actor leases to another server"
+          description: >-
+            Another server holds an actor this server owned: its renewals did not reach NATS for a
+            whole --lease-ttl-ms (it stopped synthesising the actor then), and the actor's next
+            frames claimed it elsewhere. Subscribers on edges saw a gap and a restart. Check this
+            server's connection to NATS and its load.
+
+      - alert: PosecastClusterNatsDisconnected
+        expr: max by (job, instance) (posecast_cluster_nats_connected == 0 and posecast_cluster_enabled == 1)
+        for: 30s
+        labels:
+          severity: critical
+        annotations:
+          summary: "posecast on {{ $labels.instance }} cannot reach NATS"
+          description: >-
+            A cluster member has been disconnected from NATS for 30 s. A server keeps synthesising
+            the actors it owns for one lease TTL, then refuses their frames (another server may own
+            them by then); an edge keeps its subscribers' streams open but has no poses for them.
+            Check the NATS servers (JetStream needs a majority of its replicas) and the network.
+
+      - alert: PosecastEdgeQueueDrops
+        expr: |
+          (sum by (job, instance) (rate(posecast_frames_missed_total[1m])) > 0)
+            and on (job, instance) (max by (job, instance) (posecast_cluster_enabled{role="edge"}) == 1)
+        for: 2m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast edge {{ $labels.instance }} drops {{ $value | humanize }} poses/s from subscriber queues"
+          description: >-
+            An edge discards poses because its subscribers do not read them as fast as they come
+            (their bounded queues overflow) or because it fell behind NATS itself: too many
+            subscribers for its CPU or network. Scale the edges out (the Deployment's autoscaler
+            counts subscribers) or look for slow clients (posecast_subscribers, per-subscriber
+            missed in PoseFrame.missed).
+
+      - alert: PosecastEdgeBehindNats
+        expr: |
+          histogram_quantile(0.99,
+            sum by (job, instance, le) (rate(posecast_cluster_receive_seconds_bucket{role="edge"}[1m])))
+          > 0.025
+        for: 2m
+        labels:
+          severity: warning
+        annotations:
+          summary: "posecast edge {{ $labels.instance }}: NATS hop p99 {{ $value | humanizeDuration }}"
+          description: >-
+            Poses take more than 25 ms from their owner's publish to this edge (p99 over a minute,
+            posecast_cluster_receive_seconds): the edge is falling behind the stream (CPU starved,
+            its NATS subscription backing up) or NATS is overloaded. Its subscribers' end-to-end
+            latency is over the 20 ms budget. Add edges or CPU; check the NATS servers' load.

@@ -439,3 +439,159 @@ tests:
         eval_time: 15m
         exp_alerts: []
 
+  # Lease churn: server a claims 6 leases per 10 minutes while holding 1 (flapping); server b
+  # claimed its 8 actors once (a failover) and holds them; c is a single server (zeros).
+  - interval: 5s
+    input_series:
+      - series: 'posecast_cluster_lease_gains_total{job="posecast",instance="a:9464",role="server"}'
+        values: '0+0.05x360'
+      - series: 'posecast_cluster_leases_held{job="posecast",instance="a:9464",role="server"}'
+        values: '1x360'
+      - series: 'posecast_cluster_lease_gains_total{job="posecast",instance="b:9464",role="server"}'
+        values: '0x10 8x350'
+      - series: 'posecast_cluster_leases_held{job="posecast",instance="b:9464",role="server"}'
+        values: '0x10 8x350'
+      - series: 'posecast_cluster_lease_gains_total{job="posecast",instance="c:9464",role="server"}'
+        values: '0x360'
+      - series: 'posecast_cluster_leases_held{job="posecast",instance="c:9464",role="server"}'
+        values: '0x360'
+    alert_rule_test:
+      - alertname: PosecastClusterLeaseChurn
+        eval_time: 20m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast on a:9464 claimed 6 actor leases in 10 minutes"
+              description: >-
+                The server gained more than three leases per actor it holds within 10 minutes: actors
+                move back and forth between servers. A failover claims each actor once; repeated claims
+                mean an owner that keeps losing NATS (check posecast_cluster_nats_connected and
+                posecast_cluster_lease_renewal_failures_total on every server), a --lease-ttl-ms too
+                short for the NATS round trip, or agents behind a load balancer bouncing between servers.
+      - alertname: PosecastClusterLeaseChurn
+        eval_time: 3m
+        exp_alerts: []
+
+  # A lease lost once at 1 minute: the alert fires at once and clears 5 minutes later.
+  - interval: 5s
+    input_series:
+      - series: 'posecast_cluster_lease_losses_total{job="posecast",instance="a:9464",role="server"}'
+        values: '0x12 1x120'
+      - series: 'posecast_cluster_lease_losses_total{job="posecast",instance="b:9464",role="server"}'
+        values: '0x132'
+    alert_rule_test:
+      - alertname: PosecastClusterLeaseLost
+        eval_time: 2m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast on a:9464 lost 1 actor leases to another server"
+              description: >-
+                Another server holds an actor this server owned: its renewals did not reach NATS for a
+                whole --lease-ttl-ms (it stopped synthesising the actor then), and the actor's next
+                frames claimed it elsewhere. Subscribers on edges saw a gap and a restart. Check this
+                server's connection to NATS and its load.
+      - alertname: PosecastClusterLeaseLost
+        eval_time: 10m
+        exp_alerts: []
+
+  # NATS: the member a disconnected from 1 minute on; the single server c (not a member) reports 0
+  # and stays quiet.
+  - interval: 5s
+    input_series:
+      - series: 'posecast_cluster_nats_connected{job="posecast",instance="a:9464",role="server"}'
+        values: '1x12 0x60'
+      - series: 'posecast_cluster_enabled{job="posecast",instance="a:9464",role="server"}'
+        values: '1x72'
+      - series: 'posecast_cluster_nats_connected{job="posecast",instance="c:9464",role="server"}'
+        values: '0x72'
+      - series: 'posecast_cluster_enabled{job="posecast",instance="c:9464",role="server"}'
+        values: '0x72'
+    alert_rule_test:
+      - alertname: PosecastClusterNatsDisconnected
+        eval_time: 3m
+        exp_alerts:
+          - exp_labels:
+              severity: critical
+              job: posecast
+              instance: a:9464
+            exp_annotations:
+              summary: "posecast on a:9464 cannot reach NATS"
+              description: >-
+                A cluster member has been disconnected from NATS for 30 s. A server keeps synthesising
+                the actors it owns for one lease TTL, then refuses their frames (another server may own
+                them by then); an edge keeps its subscribers' streams open but has no poses for them.
+                Check the NATS servers (JetStream needs a majority of its replicas) and the network.
+      - alertname: PosecastClusterNatsDisconnected
+        eval_time: 1m
+        exp_alerts: []
+
+  # Edge queue drops: edge e drops 2 poses/s; server s misses poses too (a slow direct subscriber:
+  # PosecastSubscriberFramesMissed's business, not this alert's).
+  - interval: 5s
+    input_series:
+      - series: 'posecast_frames_missed_total{job="posecast",instance="e:9464"}'
+        values: '0+10x60'
+      - series: 'posecast_cluster_enabled{job="posecast",instance="e:9464",role="edge"}'
+        values: '1x60'
+      - series: 'posecast_frames_missed_total{job="posecast",instance="s:9464"}'
+        values: '0+10x60'
+      - series: 'posecast_cluster_enabled{job="posecast",instance="s:9464",role="server"}'
+        values: '1x60'
+    alert_rule_test:
+      - alertname: PosecastEdgeQueueDrops
+        eval_time: 4m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: e:9464
+            exp_annotations:
+              summary: "posecast edge e:9464 drops 2 poses/s from subscriber queues"
+              description: >-
+                An edge discards poses because its subscribers do not read them as fast as they come
+                (their bounded queues overflow) or because it fell behind NATS itself: too many
+                subscribers for its CPU or network. Scale the edges out (the Deployment's autoscaler
+                counts subscribers) or look for slow clients (posecast_subscribers, per-subscriber
+                missed in PoseFrame.missed).
+
+  # The NATS hop: edge slow's poses all take (25 ms, 50 ms]; edge fast's all under 1 ms.
+  - interval: 5s
+    input_series:
+      - series: 'posecast_cluster_receive_seconds_bucket{job="posecast",instance="slow:9464",role="edge",le="0.001"}'
+        values: '0+0x60'
+      - series: 'posecast_cluster_receive_seconds_bucket{job="posecast",instance="slow:9464",role="edge",le="0.025"}'
+        values: '0+0x60'
+      - series: 'posecast_cluster_receive_seconds_bucket{job="posecast",instance="slow:9464",role="edge",le="0.05"}'
+        values: '0+200x60'
+      - series: 'posecast_cluster_receive_seconds_bucket{job="posecast",instance="slow:9464",role="edge",le="+Inf"}'
+        values: '0+200x60'
+      - series: 'posecast_cluster_receive_seconds_bucket{job="posecast",instance="fast:9464",role="edge",le="0.001"}'
+        values: '0+200x60'
+      - series: 'posecast_cluster_receive_seconds_bucket{job="posecast",instance="fast:9464",role="edge",le="0.025"}'
+        values: '0+200x60'
+      - series: 'posecast_cluster_receive_seconds_bucket{job="posecast",instance="fast:9464",role="edge",le="0.05"}'
+        values: '0+200x60'
+      - series: 'posecast_cluster_receive_seconds_bucket{job="posecast",instance="fast:9464",role="edge",le="+Inf"}'
+        values: '0+200x60'
+    alert_rule_test:
+      - alertname: PosecastEdgeBehindNats
+        eval_time: 4m
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: posecast
+              instance: slow:9464
+            exp_annotations:
+              summary: "posecast edge slow:9464: NATS hop p99 49.75ms"
+              description: >-
+                Poses take more than 25 ms from their owner's publish to this edge (p99 over a minute,
+                posecast_cluster_receive_seconds): the edge is falling behind the stream (CPU starved,
+                its NATS subscription backing up) or NATS is overloaded. Its subscribers' end-to-end
+                latency is over the 20 ms budget. Add edges or CPU; check the NATS servers' load.

@@ -203,6 +203,8 @@ void ClusterMetrics::AppendPrometheus(std::string_view role, std::string* out) c
        "Messages from NATS that did not parse.", static_cast<int64_t>(malformed.value())},
       {"posecast_cluster_nats_reconnects_total", "counter", "Reconnections to NATS.",
        static_cast<int64_t>(nats_reconnects.value())},
+      {"posecast_cluster_enabled", "gauge",
+       "1 when this node is a member of a cluster (posecast-server --nats).", enabled.value()},
       {"posecast_cluster_leases_held", "gauge", "Actors this server owns now.",
        leases_held.value()},
       {"posecast_cluster_nats_connected", "gauge", "1 while connected to NATS.",
@@ -260,6 +262,7 @@ absl::Status ClusterNode::Open() {
   if (!link.ok()) return link.status();
   nats_ = *std::move(link);
   metrics_.nats_connected.Set(1);
+  metrics_.enabled.Set(1);
   const std::string& c = options_.name;
   auto open = [&](std::string_view what, milliseconds ttl, std::unique_ptr<KvBucket>* out) {
     absl::StatusOr<std::unique_ptr<KvBucket>> bucket =

@@ -77,6 +77,7 @@ class Edge {
     if (!link.ok()) return link.status();
     nats_ = *std::move(link);
     cluster_metrics_.nats_connected.Set(1);
+    cluster_metrics_.enabled.Set(1);
     absl::StatusOr<std::unique_ptr<KvBucket>> skeletons =
         nats_->OpenBucket(BucketName(options_.cluster.name, "skeletons"), milliseconds(0), 1,
                           options_.cluster.kv_replicas);

@@ -276,7 +276,9 @@ int RunServer(const ServerOptions& options) {
                       .subscribers = figures[i].subscribers};
       }
       AppendActorMetrics(samples, &text);
-      if (cluster) cluster->metrics().AppendPrometheus("server", &text);
+      // The cluster's families, zero without a cluster (dashboards and alerts read them alike).
+      static const ClusterMetrics kNoCluster;
+      (cluster ? cluster->metrics() : kNoCluster).AppendPrometheus("server", &text);
       res.set_content(text, "text/plain; version=0.0.4; charset=utf-8");
     });
     http.Get("/healthz", [&](const httplib::Request&, httplib::Response& res) {

@@ -111,6 +111,7 @@ struct ClusterMetrics {
   Counter owner_changes;     // edges: poses whose owner differs from the actor's previous pose's
   Counter malformed;         // messages from NATS that did not parse
   Counter nats_reconnects;
+  Gauge enabled;  // 1 in a cluster member (the families are exported, zero, without a cluster)
   Gauge leases_held;
   Gauge nats_connected;
   Gauge cluster_actors;       // actors the node knows of in the cluster
