@@ -214,6 +214,7 @@ absl::StatusOr<std::unique_ptr<NatsLink>> NatsLink::Connect(const NatsOptions& o
 }
 
 NatsLink::~NatsLink() {
+  closing_.store(true);  // closing is not a disconnection to report
   if (js_ != nullptr) jsCtx_Destroy(js_);
   if (nc_ != nullptr) {
     natsConnection_FlushTimeout(nc_, 1000);
@@ -224,7 +225,7 @@ NatsLink::~NatsLink() {
 
 void NatsLink::OnDisconnected(natsConnection* /*nc*/, void* closure) {
   auto* link = static_cast<NatsLink*>(closure);
-  if (link->events_.disconnected) link->events_.disconnected();
+  if (!link->closing_.load() && link->events_.disconnected) link->events_.disconnected();
 }
 
 void NatsLink::OnReconnected(natsConnection* /*nc*/, void* closure) {
@@ -390,7 +391,8 @@ absl::StatusOr<std::unique_ptr<KvBucket>> NatsLink::OpenBucket(const std::string
   kvConfig_Init(&config);
   config.Bucket = name.c_str();
   config.History = static_cast<uint8_t>(std::clamp(history, 1, 64));
-  config.TTL = ttl.count();  // milliseconds
+  // libnats 3.4 passes TTL to the stream's max_age as it is: nanoseconds.
+  config.TTL = std::chrono::duration_cast<std::chrono::nanoseconds>(ttl).count();
   config.Replicas = std::clamp(replicas, 1, 5);
   config.StorageType = js_FileStorage;
   s = js_CreateKeyValue(&bucket->kv_, js_, &config);

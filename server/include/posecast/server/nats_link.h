@@ -128,6 +128,7 @@ class NatsLink {
   __jsCtx* js_ = nullptr;
   Events events_;
   std::atomic<uint64_t> reconnects_{0};
+  std::atomic<bool> closing_{false};
 };
 
 class NatsSubscription {
