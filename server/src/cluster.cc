@@ -311,7 +311,8 @@ ClusterNode::~ClusterNode() {
     retired_.clear();
   }
   subscriptions.clear();
-  if (!nats_->connected()) owned.clear();  // nothing to release: the keys expire by themselves
+  // Nothing to release when it never connected, or cannot now: the keys expire by themselves.
+  if (!nats_ || !leases_kv_ || !nats_->connected()) owned.clear();
   for (const std::string& name : owned) {
     absl::StatusOr<std::optional<KvBucket::Entry>> entry = leases_kv_->Get(ActorKey(name));
     v1::ClusterLease lease;

@@ -52,6 +52,7 @@ int main(int argc, char** argv) {
   Take(j, "workers", &o.workers);
   Take(j, "log_level", &o.log_level);
   Take(j, "default_queue_size", &o.default_queue_size);
+  Take(j, "input_queue_frames", &o.input_queue_frames);
   Take(j, "shutdown_grace_ms", &o.shutdown_grace_ms);
   posecast::server::ClusterOptions& c = o.cluster;
   std::string nats;

@@ -18,7 +18,6 @@ using std::chrono::milliseconds;
 using std::chrono::seconds;
 
 constexpr int kRecordingSeconds = 8;
-constexpr int kFramesPerRecording = kRecordingSeconds * 40;
 
 // Eight 40 Hz recordings of different motions, made once for the whole binary.
 class Recordings {
@@ -28,6 +27,8 @@ class Recordings {
     return *recordings;
   }
   const std::string& path(int i) const { return paths_[i]; }
+  // Its frames: every pose a subscriber should get when the recording is replayed.
+  int frames(int i) const { return frames_[i]; }
   bool ok() const { return ok_; }
   const std::string& error() const { return error_; }
 
@@ -37,8 +38,8 @@ class Recordings {
     std::vector<std::thread> threads;
     std::vector<std::string> logs(8);
     std::vector<int> ok(8, 0);
+    for (int i = 0; i < 8; ++i) paths_.push_back(dir_.File("actor" + std::to_string(i) + ".pcrec"));
     for (int i = 0; i < 8; ++i) {
-      paths_.push_back(dir_.File("actor" + std::to_string(i) + ".pcrec"));
       threads.emplace_back([&, i] {
         ok[i] = RecordSimulation(paths_[i], motions[i], 100 + i, kRecordingSeconds, &logs[i]);
       });
@@ -46,7 +47,8 @@ class Recordings {
     for (std::thread& t : threads) t.join();
     ok_ = true;
     for (int i = 0; i < 8; ++i) {
-      if (!ok[i]) {
+      frames_.push_back(ok[i] ? RecordingFrames(paths_[i]) : -1);
+      if (frames_.back() <= 0) {
         ok_ = false;
         error_ += "recording " + std::to_string(i) + " failed: " + logs[i] + "\n";
       }
@@ -54,11 +56,13 @@ class Recordings {
   }
   TempDir dir_;
   std::vector<std::string> paths_;
+  std::vector<int> frames_;
   bool ok_ = false;
   std::string error_;
 };
 
 std::string Actor(int i) { return "actor" + std::to_string(i); }
+int Frames(int recording) { return Recordings::Get().frames(recording); }
 
 nlohmann::json ServerOptions(const NatsServer& nats, const std::string& cluster) {
   return {{"nats", nats.url()}, {"cluster", cluster}, {"role", "server"}};
@@ -112,9 +116,9 @@ TEST_F(ClusterTest, EightActorsOverTwoServersReachSixtyFourEdgeSubscribersAsOneS
     for (auto& agent : agents)
       EXPECT_EQ(agent->Wait(seconds(kRecordingSeconds + 60)), 0) << agent->log();
     for (int i = 0; i < 8; ++i) {
-      ASSERT_TRUE(readers[i]->WaitFor(kFramesPerRecording, seconds(30))) << Actor(i);
+      ASSERT_TRUE(readers[i]->WaitFor(Frames(i), seconds(30))) << Actor(i);
       for (const Pose& pose : readers[i]->poses()) reference[i].emplace(pose.sequence, pose.dofs);
-      EXPECT_EQ(reference[i].size(), static_cast<size_t>(kFramesPerRecording)) << Actor(i);
+      EXPECT_EQ(reference[i].size(), static_cast<size_t>(Frames(i))) << Actor(i);
     }
     EXPECT_EQ(server.Metric("posecast_frames_dropped_total"), 0)
         << "the single server superseded frames: the reference is not every frame's pose";
@@ -143,13 +147,13 @@ TEST_F(ClusterTest, EightActorsOverTwoServersReachSixtyFourEdgeSubscribersAsOneS
 
   for (size_t r = 0; r < readers.size(); ++r) {
     const int actor = static_cast<int>(r / 8);
-    ASSERT_TRUE(readers[r]->WaitFor(kFramesPerRecording, seconds(30)))
+    ASSERT_TRUE(readers[r]->WaitFor(Frames(actor), seconds(30)))
         << "subscriber " << r << " of " << Actor(actor) << " got " << readers[r]->poses().size();
     const std::vector<Pose> poses = readers[r]->poses();
     std::set<uint64_t> sequences;
     for (const Pose& pose : poses) sequences.insert(pose.sequence);
     EXPECT_EQ(sequences.size(), poses.size()) << "a pose arrived twice";
-    EXPECT_EQ(sequences.size(), static_cast<size_t>(kFramesPerRecording))
+    EXPECT_EQ(sequences.size(), static_cast<size_t>(Frames(actor)))
         << "subscriber " << r << " of " << Actor(actor) << " missed poses";
     int differing = 0;
     for (const Pose& pose : poses) {
@@ -173,7 +177,7 @@ TEST_F(ClusterTest, EightActorsOverTwoServersReachSixtyFourEdgeSubscribersAsOneS
       if (server->stub()->GetActor(&context, request, &info).ok() &&
           info.frames_synthesized() > 0) {
         ++synthesising;
-        EXPECT_EQ(info.frames_synthesized(), static_cast<uint64_t>(kFramesPerRecording));
+        EXPECT_EQ(info.frames_synthesized(), static_cast<uint64_t>(Frames(i)));
       }
     }
     EXPECT_EQ(synthesising, 1) << Actor(i);
@@ -183,8 +187,9 @@ TEST_F(ClusterTest, EightActorsOverTwoServersReachSixtyFourEdgeSubscribersAsOneS
             8);
   // One NATS subscription per actor on each edge, 32 local subscribers each.
   EXPECT_EQ(e1.Metric("posecast_subscribers"), 32);
-  EXPECT_EQ(e1.Metric("posecast_cluster_poses_received_total{role=\"edge\"}"),
-            8 * kFramesPerRecording);
+  int all_frames = 0;
+  for (int i = 0; i < 8; ++i) all_frames += Frames(i);
+  EXPECT_EQ(e1.Metric("posecast_cluster_poses_received_total{role=\"edge\"}"), all_frames);
   EXPECT_EQ(e1.Metric("posecast_frames_missed_total"), 0);
   // The edges list every actor.
   grpc::ClientContext context;
@@ -217,13 +222,15 @@ TEST_F(ClusterTest, FramesSentToANonOwnerAreForwardedToTheOwner) {
   const size_t before = reader.poses().size();
   std::unique_ptr<AgentProcess> second = Replay(1, b.address(), "mover");
   EXPECT_EQ(second->Wait(seconds(kRecordingSeconds + 60)), 0) << second->log();
-  ASSERT_TRUE(reader.WaitCount(before + kFramesPerRecording, seconds(30)))
-      << "got " << reader.poses().size() - before << " of " << kFramesPerRecording
-      << " forwarded poses";
-  EXPECT_EQ(b.Metric("posecast_cluster_frames_forwarded_total{role=\"server\"}"),
-            kFramesPerRecording);
-  EXPECT_EQ(a.Metric("posecast_cluster_forwarded_frames_in_total{role=\"server\"}"),
-            kFramesPerRecording);
+  ASSERT_TRUE(reader.WaitCount(before + Frames(1), seconds(30)))
+      << "got " << reader.poses().size() - before << " of " << Frames(1)
+      << " forwarded poses; B forwarded "
+      << b.Metric("posecast_cluster_frames_forwarded_total{role=\"server\"}") << ", A received "
+      << a.Metric("posecast_cluster_forwarded_frames_in_total{role=\"server\"}") << ", A dropped "
+      << a.Metric("posecast_frames_dropped_total") << ", B refused "
+      << b.Metric("posecast_cluster_frames_refused_total{role=\"server\"}");
+  EXPECT_EQ(b.Metric("posecast_cluster_frames_forwarded_total{role=\"server\"}"), Frames(1));
+  EXPECT_EQ(a.Metric("posecast_cluster_forwarded_frames_in_total{role=\"server\"}"), Frames(1));
   EXPECT_EQ(a.Metric("posecast_cluster_leases_held{role=\"server\"}"), 1);
   EXPECT_EQ(b.Metric("posecast_cluster_leases_held{role=\"server\"}"), 0);
   EXPECT_EQ(b.Metric("posecast_frames_solved_total"), 0) << "B synthesised a frame it forwarded";
@@ -277,7 +284,7 @@ TEST_F(ClusterTest, KillingTheOwnerMovesItsActorsWithCalibrationAndTakeAndKeepsE
   a->Kill();
   ASSERT_TRUE(b.WaitForLog("actor 'k0' claimed", seconds(30))) << b.log();
   EXPECT_EQ(agent->Wait(seconds(kRecordingSeconds + 60)), 0) << agent->log();
-  ASSERT_TRUE(reader.WaitFor(kFramesPerRecording, seconds(30))) << b.log();
+  ASSERT_TRUE(reader.WaitFor(Frames(0), seconds(30))) << b.log();
   EXPECT_FALSE(reader.ended()) << reader.status().error_message();
 
   // The gap, in poses (40 Hz): what the agent's reconnect and the lease's expiry cost.
@@ -300,12 +307,12 @@ TEST_F(ClusterTest, KillingTheOwnerMovesItsActorsWithCalibrationAndTakeAndKeepsE
       "failover: last pose from A %llu, first from B %llu: %llu poses lost (%.2f s at "
       "40 Hz); %zu received of %d\n",
       static_cast<unsigned long long>(last_from_a), static_cast<unsigned long long>(first_from_b),
-      static_cast<unsigned long long>(lost), lost / 40.0, poses.size(), kFramesPerRecording);
+      static_cast<unsigned long long>(lost), lost / 40.0, poses.size(), Frames(0));
   EXPECT_LE(lost, 2u * 40u + 20u) << "more than the 2 s lease and a 0.5 s reconnect";
   // After the restart every pose comes (B synthesises every frame the agent sends it).
   std::set<uint64_t> after;
   for (size_t i = restart_index; i < poses.size(); ++i) after.insert(poses[i].sequence);
-  EXPECT_EQ(after.size(), static_cast<size_t>(kFramesPerRecording) - first_from_b + 1);
+  EXPECT_EQ(after.size(), static_cast<size_t>(Frames(0)) - first_from_b + 1);
 
   // B synthesises on the calibrated skeleton, and the edge serves it.
   v1::SkeletonInfo on_b, on_edge;
@@ -396,14 +403,14 @@ TEST_F(ClusterTest, RestartingNatsLosesOnlyThePosesOfTheOutage) {
   ASSERT_TRUE(server.WaitForLog("NATS reconnected", seconds(30))) << server.log();
   ASSERT_TRUE(edge.WaitForLog("NATS reconnected", seconds(30))) << edge.log();
   EXPECT_EQ(agent->Wait(seconds(kRecordingSeconds + 60)), 0) << agent->log();
-  ASSERT_TRUE(reader.WaitFor(kFramesPerRecording, seconds(30)));
+  ASSERT_TRUE(reader.WaitFor(Frames(2), seconds(30)));
   EXPECT_FALSE(reader.ended()) << reader.status().error_message();
   const size_t received = reader.poses().size();
   const size_t direct_received = direct.poses().size();
   std::printf("NATS restart: the edge got %zu of %d poses (%zu lost), a direct subscriber %zu\n",
-              received, kFramesPerRecording, kFramesPerRecording - received, direct_received);
-  EXPECT_LT(received, static_cast<size_t>(kFramesPerRecording)) << "nothing was lost?";
-  EXPECT_GT(received, static_cast<size_t>(kFramesPerRecording) / 2);
+              received, Frames(2), Frames(2) - received, direct_received);
+  EXPECT_LT(received, static_cast<size_t>(Frames(2))) << "nothing was lost?";
+  EXPECT_GT(received, static_cast<size_t>(Frames(2)) / 2);
   EXPECT_GE(server.Metric("posecast_cluster_nats_reconnects_total{role=\"server\"}"), 1);
   EXPECT_GE(edge.Metric("posecast_cluster_nats_reconnects_total{role=\"edge\"}"), 1);
   EXPECT_EQ(server.Metric("posecast_cluster_leases_held{role=\"server\"}"), 1);
@@ -464,15 +471,21 @@ TEST_F(ClusterTest, AnEdgeStartedBeforeAnyServerServesWhenActorsAppear) {
   ASSERT_TRUE(server.started());
   std::unique_ptr<AgentProcess> agent = Replay(3, server.address(), "late");
   EXPECT_EQ(agent->Wait(seconds(kRecordingSeconds + 60)), 0) << agent->log();
-  ASSERT_TRUE(waiting.WaitFor(kFramesPerRecording, seconds(30)));
-  EXPECT_EQ(waiting.poses().size(), static_cast<size_t>(kFramesPerRecording));
-  grpc::ClientContext context;
-  Prepare(&context, "");
-  v1::GetActorRequest request;
-  request.set_actor("late");
+  ASSERT_TRUE(waiting.WaitFor(Frames(3), seconds(30)));
+  EXPECT_EQ(waiting.poses().size(), static_cast<size_t>(Frames(3)));
+  // The owner's figures reach the edge with its next announcement.
   v1::ActorInfo info;
-  ASSERT_TRUE(edge.stub()->GetActor(&context, request, &info).ok());
-  EXPECT_EQ(info.frames_synthesized(), static_cast<uint64_t>(kFramesPerRecording));
+  const auto deadline = std::chrono::steady_clock::now() + seconds(10);
+  while (std::chrono::steady_clock::now() < deadline) {
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::GetActorRequest request;
+    request.set_actor("late");
+    ASSERT_TRUE(edge.stub()->GetActor(&context, request, &info).ok());
+    if (info.frames_synthesized() == static_cast<uint64_t>(Frames(3))) break;
+    std::this_thread::sleep_for(milliseconds(50));
+  }
+  EXPECT_EQ(info.frames_synthesized(), static_cast<uint64_t>(Frames(3)));
   EXPECT_EQ(info.subscribers(), 1);
   v1::SkeletonInfo skeleton;
   ASSERT_TRUE(GetSkeletonInfo(edge.stub(), "late", &skeleton).ok());

@@ -95,6 +95,9 @@ Node::Node(nlohmann::json options, const std::string& name) {
   if (!options.contains("listen")) options["listen"] = "127.0.0.1:0";
   if (!options.contains("metrics_listen")) options["metrics_listen"] = "127.0.0.1:0";
   if (!options.contains("workers")) options["workers"] = 2;
+  // The tests count every pose: on this shared machine a stall must not supersede a frame in
+  // an actor's input queue (the queue's own behaviour is tested in tests/server).
+  if (!options.contains("input_queue_frames")) options["input_queue_frames"] = 64;
   options["port_file"] = dir_.File("ports");
   WriteFile(dir_.File("options.json"), options.dump(2));
   pid_ = SpawnProcess({POSECAST_CLUSTER_NODE_BIN, dir_.File("options.json")}, dir_.File("log"));
@@ -210,6 +213,17 @@ bool RecordSimulation(const std::string& path, const std::string& motion, int se
   *log = agent.log();
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   return in && in.tellg() > 0;
+}
+
+int RecordingFrames(const std::string& path) {
+  AgentProcess info({"info", "--file", path});
+  if (info.Wait(std::chrono::seconds(30)) != 0) return -1;
+  const std::string text = info.log();
+  const size_t at = text.find(" frames over ");
+  if (at == std::string::npos) return -1;
+  size_t start = text.rfind('\n', at);
+  start = start == std::string::npos ? 0 : start + 1;
+  return std::atoi(text.c_str() + start);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -100,6 +100,9 @@ class AgentProcess {
 bool RecordSimulation(const std::string& path, const std::string& motion, int seed, int seconds,
                       std::string* log);
 
+// The number of frames in a recording (posecast-agent info), -1 when it cannot be read.
+int RecordingFrames(const std::string& path);
+
 // One received pose.
 struct Pose {
   uint64_t sequence = 0;
