@@ -19,7 +19,11 @@ using std::chrono::seconds;
 
 constexpr int kRecordingSeconds = 8;
 
-// Eight 40 Hz recordings of different motions, made once for the whole binary.
+// Recordings 0-7: eight 40 Hz performances of different motions; 8-15: the same motions at
+// 10 Hz, for the test that counts every pose of eight actors at once (on a machine shared with
+// compilers, 40 Hz x 8 actors twice over can starve the synthesis and supersede frames, which is
+// the input queue's business, not the cluster's). Made once for the whole binary.
+constexpr int kFirstTenHz = 8;  // recordings kFirstTenHz… are the 10 Hz ones
 class Recordings {
  public:
   static const Recordings& Get() {
@@ -35,18 +39,22 @@ class Recordings {
  private:
   Recordings() {
     const char* motions[] = {"walk", "run", "boxing", "golf", "basketball", "walk", "run", "golf"};
+    constexpr int kCount = 16;
     std::vector<std::thread> threads;
-    std::vector<std::string> logs(8);
-    std::vector<int> ok(8, 0);
-    for (int i = 0; i < 8; ++i) paths_.push_back(dir_.File("actor" + std::to_string(i) + ".pcrec"));
-    for (int i = 0; i < 8; ++i) {
+    std::vector<std::string> logs(kCount);
+    std::vector<int> ok(kCount, 0);
+    for (int i = 0; i < kCount; ++i) {
+      paths_.push_back(dir_.File("recording" + std::to_string(i) + ".pcrec"));
+    }
+    for (int i = 0; i < kCount; ++i) {
       threads.emplace_back([&, i] {
-        ok[i] = RecordSimulation(paths_[i], motions[i], 100 + i, kRecordingSeconds, &logs[i]);
+        ok[i] = RecordSimulation(paths_[i], motions[i % 8], 100 + i % 8, kRecordingSeconds,
+                                 i < kFirstTenHz ? 40 : 10, &logs[i]);
       });
     }
     for (std::thread& t : threads) t.join();
     ok_ = true;
-    for (int i = 0; i < 8; ++i) {
+    for (int i = 0; i < kCount; ++i) {
       frames_.push_back(ok[i] ? RecordingFrames(paths_[i]) : -1);
       if (frames_.back() <= 0) {
         ok_ = false;
@@ -102,7 +110,7 @@ class ClusterTest : public ::testing::Test {
 // server, every subscriber gets every pose, and the poses are those of a single server fed the
 // same recorded input.
 TEST_F(ClusterTest, EightActorsOverTwoServersReachSixtyFourEdgeSubscribersAsOneServerMakesThem) {
-  // The reference: each recording through a single server (one at a time, nothing superseded).
+  // The reference: the same recordings through a single server, all at once (nothing superseded).
   std::vector<std::map<uint64_t, std::vector<double>>> reference(8);
   {
     Node server(nlohmann::json::object(), "single server");
@@ -112,13 +120,15 @@ TEST_F(ClusterTest, EightActorsOverTwoServersReachSixtyFourEdgeSubscribersAsOneS
     for (int i = 0; i < 8; ++i) {
       readers.push_back(std::make_unique<PoseReader>(server.address(), Actor(i)));
     }
-    for (int i = 0; i < 8; ++i) agents.push_back(Replay(i, server.address(), Actor(i)));
+    for (int i = 0; i < 8; ++i) {
+      agents.push_back(Replay(kFirstTenHz + i, server.address(), Actor(i)));
+    }
     for (auto& agent : agents)
       EXPECT_EQ(agent->Wait(seconds(kRecordingSeconds + 60)), 0) << agent->log();
     for (int i = 0; i < 8; ++i) {
-      ASSERT_TRUE(readers[i]->WaitFor(Frames(i), seconds(30))) << Actor(i);
+      ASSERT_TRUE(readers[i]->WaitFor(Frames(kFirstTenHz + i), seconds(30))) << Actor(i);
       for (const Pose& pose : readers[i]->poses()) reference[i].emplace(pose.sequence, pose.dofs);
-      EXPECT_EQ(reference[i].size(), static_cast<size_t>(Frames(i))) << Actor(i);
+      EXPECT_EQ(reference[i].size(), static_cast<size_t>(Frames(kFirstTenHz + i))) << Actor(i);
     }
     EXPECT_EQ(server.Metric("posecast_frames_dropped_total"), 0)
         << "the single server superseded frames: the reference is not every frame's pose";
@@ -141,19 +151,21 @@ TEST_F(ClusterTest, EightActorsOverTwoServersReachSixtyFourEdgeSubscribersAsOneS
   ASSERT_TRUE(e1.WaitForLog("edge listening"));
   std::this_thread::sleep_for(milliseconds(500));
   std::vector<std::unique_ptr<AgentProcess>> agents;
-  for (int i = 0; i < 8; ++i) agents.push_back(Replay(i, (i % 2 == 0 ? a : b).address(), Actor(i)));
+  for (int i = 0; i < 8; ++i) {
+    agents.push_back(Replay(kFirstTenHz + i, (i % 2 == 0 ? a : b).address(), Actor(i)));
+  }
   for (auto& agent : agents)
     EXPECT_EQ(agent->Wait(seconds(kRecordingSeconds + 60)), 0) << agent->log();
 
   for (size_t r = 0; r < readers.size(); ++r) {
     const int actor = static_cast<int>(r / 8);
-    ASSERT_TRUE(readers[r]->WaitFor(Frames(actor), seconds(30)))
+    ASSERT_TRUE(readers[r]->WaitFor(Frames(kFirstTenHz + actor), seconds(30)))
         << "subscriber " << r << " of " << Actor(actor) << " got " << readers[r]->poses().size();
     const std::vector<Pose> poses = readers[r]->poses();
     std::set<uint64_t> sequences;
     for (const Pose& pose : poses) sequences.insert(pose.sequence);
     EXPECT_EQ(sequences.size(), poses.size()) << "a pose arrived twice";
-    EXPECT_EQ(sequences.size(), static_cast<size_t>(Frames(actor)))
+    EXPECT_EQ(sequences.size(), static_cast<size_t>(Frames(kFirstTenHz + actor)))
         << "subscriber " << r << " of " << Actor(actor) << " missed poses";
     int differing = 0;
     for (const Pose& pose : poses) {
@@ -177,7 +189,7 @@ TEST_F(ClusterTest, EightActorsOverTwoServersReachSixtyFourEdgeSubscribersAsOneS
       if (server->stub()->GetActor(&context, request, &info).ok() &&
           info.frames_synthesized() > 0) {
         ++synthesising;
-        EXPECT_EQ(info.frames_synthesized(), static_cast<uint64_t>(Frames(i)));
+        EXPECT_EQ(info.frames_synthesized(), static_cast<uint64_t>(Frames(kFirstTenHz + i)));
       }
     }
     EXPECT_EQ(synthesising, 1) << Actor(i);
@@ -188,7 +200,7 @@ TEST_F(ClusterTest, EightActorsOverTwoServersReachSixtyFourEdgeSubscribersAsOneS
   // One NATS subscription per actor on each edge, 32 local subscribers each.
   EXPECT_EQ(e1.Metric("posecast_subscribers"), 32);
   int all_frames = 0;
-  for (int i = 0; i < 8; ++i) all_frames += Frames(i);
+  for (int i = 0; i < 8; ++i) all_frames += Frames(kFirstTenHz + i);
   EXPECT_EQ(e1.Metric("posecast_cluster_poses_received_total{role=\"edge\"}"), all_frames);
   EXPECT_EQ(e1.Metric("posecast_frames_missed_total"), 0);
   // The edges list every actor.

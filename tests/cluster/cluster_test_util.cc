@@ -202,10 +202,10 @@ int AgentProcess::Wait(std::chrono::milliseconds timeout) {
 std::string AgentProcess::log() const { return ReadFile(dir_.File("log")); }
 
 bool RecordSimulation(const std::string& path, const std::string& motion, int seed, int seconds,
-                      std::string* log) {
+                      int rate, std::string* log) {
   // Nobody listens on the server address: the agent only records (its uplink keeps retrying).
-  AgentProcess agent({"simulate", "--motion", "builtin:" + motion, "--rate", "40", "--noise",
-                      "pos=0.002,ori=0.5,seed=" + std::to_string(seed), "--record", path,
+  AgentProcess agent({"simulate", "--motion", "builtin:" + motion, "--rate", std::to_string(rate),
+                      "--noise", "pos=0.002,ori=0.5,seed=" + std::to_string(seed), "--record", path,
                       "--duration", std::to_string(seconds), "--server",
                       "127.0.0.1:" + std::to_string(FreePort()), "--actor", "recorder",
                       "--stats-interval", "0"});

@@ -95,10 +95,10 @@ class AgentProcess {
   pid_t pid_ = -1;
 };
 
-// Makes a 40 Hz sensor recording of `seconds` with posecast-agent simulate (builtin motion
+// Makes a `rate` Hz sensor recording of `seconds` with posecast-agent simulate (builtin motion
 // `motion`, noise seeded by `seed`) at `path`; false (with the agent's log) when it failed.
 bool RecordSimulation(const std::string& path, const std::string& motion, int seed, int seconds,
-                      std::string* log);
+                      int rate, std::string* log);
 
 // The number of frames in a recording (posecast-agent info), -1 when it cannot be read.
 int RecordingFrames(const std::string& path);
