@@ -19,6 +19,8 @@
 # Before each load run, tools/perf/stall_probe.py measures for 3 s how much time the machine
 # takes from a busy thread on each CPU (other tasks, the hypervisor); the page shows it per run.
 # Every process this script starts is stopped (by its pid) when it exits, also on Ctrl-C.
+# The cluster's figures (NATS, edges, forwarding) come from tools/perf/cluster_perf.py, run on
+# its own; the page includes its last section (tools/perf/cluster.md).
 # Scenarios that need posecast-agent are skipped (and say so in the page) when it is not built.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -26,6 +26,14 @@ elseif(TARGET posecast-server AND TARGET posecast-agent)
   add_dependencies(cluster_test cluster_node_for_tests posecast-server posecast-agent)
 endif()
 
+# The cluster's pieces without processes (framing, names, option refusals).
+if(TARGET posecast_service)
+  posecast_add_test(cluster_unit_test
+    SOURCES cluster_unit_test.cc
+    LIBS posecast::service
+    LABELS cluster)
+endif()
+
 # The cluster's load (docs/performance.md, "Cluster"; tools/perf/cluster_perf.py runs it).
 if(TARGET posecast_client)
   find_package(nlohmann_json 3 REQUIRED)

@@ -460,6 +460,35 @@ TEST_F(ClusterTest, AServerRefusedByNatsCredentialsExitsNamingThem) {
   EXPECT_TRUE(server.started());
 }
 
+// An nkey user (the seed in a file) is let in; the same NATS refuses an unknown one.
+TEST_F(ClusterTest, AServerAuthenticatesToNatsWithAnNkeyFromAFile) {
+  TempDir dir;
+  std::string allowed, other;
+  ASSERT_TRUE(MakeNkeyUser(dir.path(), dir.File("allowed.nk"), &allowed));
+  ASSERT_TRUE(MakeNkeyUser(dir.path(), dir.File("other.nk"), &other));
+  ASSERT_EQ(allowed.size(), 56u) << allowed;
+  ASSERT_EQ(allowed[0], 'U');
+  NatsServer nats("authorization {\n  users: [ { nkey: " + allowed + " } ]\n}\n");
+  ASSERT_TRUE(nats.started()) << nats.log();
+  nlohmann::json options = ServerOptions(nats, "nkey");
+  options["nats_nkey_file"] = dir.File("other.nk");
+  options["metrics_listen"] = "off";
+  std::string log;
+  EXPECT_EQ(RunNodeToExit(options, &log), 1);
+  EXPECT_NE(log.find("refused the credentials (" + dir.File("other.nk") + ")"), std::string::npos)
+      << log;
+  options["nats_nkey_file"] = dir.File("allowed.nk");
+  options.erase("metrics_listen");
+  Node server(options, "server with the nkey");
+  ASSERT_TRUE(server.started());
+  std::unique_ptr<AgentProcess> agent = Replay(4, server.address(), "nk");
+  PoseReader reader(server.address(), "nk");
+  EXPECT_EQ(agent->Wait(seconds(kRecordingSeconds + 60)), 0) << agent->log();
+  // Every pose of the recording reaches NATS (the last ones shortly after the agent's last ack).
+  ASSERT_TRUE(reader.WaitFor(Frames(4), seconds(30)));
+  EXPECT_EQ(server.Metric("posecast_cluster_poses_published_total{role=\"server\"}"), Frames(4));
+}
+
 // An edge started before any server waits, and serves when actors appear.
 TEST_F(ClusterTest, AnEdgeStartedBeforeAnyServerServesWhenActorsAppear) {
   NatsServer nats;

@@ -215,6 +215,73 @@ bool RecordSimulation(const std::string& path, const std::string& motion, int se
   return in && in.tellg() > 0;
 }
 
+namespace {
+
+// nkeys' CRC-16 (XMODEM: polynomial 0x1021, initial 0), appended little-endian.
+uint16_t Crc16(const std::string& bytes) {
+  uint16_t crc = 0;
+  for (unsigned char c : bytes) {
+    crc ^= static_cast<uint16_t>(c) << 8;
+    for (int i = 0; i < 8; ++i) {
+      crc = (crc & 0x8000) ? static_cast<uint16_t>((crc << 1) ^ 0x1021)
+                           : static_cast<uint16_t>(crc << 1);
+    }
+  }
+  return crc;
+}
+
+std::string Base32(const std::string& bytes) {
+  static constexpr char kAlphabet[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZ234567";
+  std::string out;
+  uint32_t buffer = 0;
+  int bits = 0;
+  for (unsigned char c : bytes) {
+    buffer = (buffer << 8) | c;
+    bits += 8;
+    while (bits >= 5) {
+      out.push_back(kAlphabet[(buffer >> (bits - 5)) & 31]);
+      bits -= 5;
+    }
+  }
+  if (bits > 0) out.push_back(kAlphabet[(buffer << (5 - bits)) & 31]);
+  return out;
+}
+
+std::string NkeyEncode(std::string raw) {
+  const uint16_t crc = Crc16(raw);
+  raw.push_back(static_cast<char>(crc & 0xff));
+  raw.push_back(static_cast<char>(crc >> 8));
+  return Base32(raw);
+}
+
+}  // namespace
+
+bool MakeNkeyUser(const std::string& dir, const std::string& path, std::string* public_key) {
+  const std::string key = dir + "/nkey.der", pub = dir + "/nkey.pub.der";
+  if (WaitExit(SpawnProcess({"/usr/bin/openssl", "genpkey", "-algorithm", "ed25519", "-outform",
+                             "DER", "-out", key},
+                            dir + "/openssl.log"),
+               std::chrono::seconds(30)) != 0 ||
+      WaitExit(SpawnProcess({"/usr/bin/openssl", "pkey", "-inform", "DER", "-in", key, "-pubout",
+                             "-outform", "DER", "-out", pub},
+                            dir + "/openssl-pub.log"),
+               std::chrono::seconds(30)) != 0) {
+    return false;
+  }
+  // Both DER encodings end with the raw 32-byte key.
+  const std::string key_der = ReadFile(key), pub_der = ReadFile(pub);
+  if (key_der.size() < 32 || pub_der.size() < 32) return false;
+  const std::string seed = key_der.substr(key_der.size() - 32);
+  const std::string raw_public = pub_der.substr(pub_der.size() - 32);
+  constexpr unsigned char kUser = 20 << 3, kSeed = 18 << 3;
+  *public_key = NkeyEncode(std::string(1, static_cast<char>(kUser)) + raw_public);
+  const std::string encoded_seed = NkeyEncode(
+      std::string{static_cast<char>(kSeed | (kUser >> 5)), static_cast<char>((kUser & 31) << 3)} +
+      seed);
+  WriteFile(path, encoded_seed + "\n" + *public_key + "\n");
+  return true;
+}
+
 int RecordingFrames(const std::string& path) {
   AgentProcess info({"info", "--file", path});
   if (info.Wait(std::chrono::seconds(30)) != 0) return -1;

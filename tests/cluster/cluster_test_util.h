@@ -100,6 +100,11 @@ class AgentProcess {
 bool RecordSimulation(const std::string& path, const std::string& motion, int seed, int seconds,
                       int rate, std::string* log);
 
+// A NATS nkey user made with openssl (an Ed25519 key pair, encoded as nkeys are): its public key
+// ("U…") in *public_key and a file holding its seed and public key, one a line (nk -gen user
+// -pubout's format), at `path`. False when openssl failed.
+bool MakeNkeyUser(const std::string& dir, const std::string& path, std::string* public_key);
+
 // The number of frames in a recording (posecast-agent info), -1 when it cannot be read.
 int RecordingFrames(const std::string& path);
 

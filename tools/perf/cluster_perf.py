@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The cluster's measurements (docs/performance.md, "Cluster"; docs/scale-out.md, "Sizing").
 
 Starts nats-server (JetStream, a temporary store, loopback), posecast servers and edges
@@ -96,6 +96,7 @@ def minus(after, before):
 class Processes:
     def __init__(self, tmp):
         self.tmp = pathlib.Path(tmp)
+        self.tmp.mkdir(parents=True, exist_ok=True)
         self.procs = []
 
     def spawn(self, name, args):
@@ -127,11 +128,14 @@ class Cluster:
         self.tmp = pathlib.Path(tmp)
         self.procs = Processes(tmp)
         self.nats_url = None
+        self.nats_pid = None
+        self.monitor = None
         self.count = 0
         if nats:
             port, monitor = free_port(), free_port()
-            self.procs.spawn("nats", ["nats-server", "-a", "127.0.0.1", "-p", str(port), "-m",
-                                      str(monitor), "-js", "-sd", str(self.tmp / "js")])
+            self.monitor = monitor
+            self.nats_pid = self.procs.spawn("nats", ["nats-server", "-a", "127.0.0.1", "-p", str(port), "-m",
+                                                      str(monitor), "-js", "-sd", str(self.tmp / "js")]).pid
             for _ in range(500):
                 if "ok" in http_get(monitor, "/healthz"):
                     break
@@ -174,6 +178,12 @@ class Cluster:
             raise RuntimeError(f"load {name} failed: {p.stdout}")
         return json.loads(report.read_text())
 
+    def varz(self):
+        """nats-server's message and byte counters and its CPU seconds."""
+        v = json.loads(http_get(self.monitor, "/varz") or "{}")
+        return {k: v.get(k, 0) for k in ("in_msgs", "out_msgs", "in_bytes", "out_bytes")} | \
+            {"cpu_s": cpu_seconds(self.nats_pid)}
+
     def close(self):
         self.procs.stop_all()
 
@@ -211,10 +221,13 @@ def fanout(build, seconds, n, tmp):
                                                               "subscribers": 0, "actor_prefix": "idle"})
         hist_before = [histogram(http_get(e["metrics"], "/metrics"), "posecast_cluster_receive_seconds")
                        for e in edges]
+        varz_before = c.varz()
         out["cluster"] = run_load(c, "cluster", [s] + edges,
                                   {**base, "publish_servers": [s["address"]],
                                    "subscribe_servers": [e["address"] for e in edges],
                                    "subscribers": n, "actor_prefix": "fan"})
+        varz_after = c.varz()
+        out["nats"] = {k: varz_after[k] - varz_before[k] for k in varz_after}
         hop = []
         for e, hb in zip(edges, hist_before):
             hop.append(minus(histogram(http_get(e["metrics"], "/metrics"), "posecast_cluster_receive_seconds"), hb))
@@ -311,6 +324,13 @@ def section(r, n, seconds, commit):
              f"{fmt(f['hop_ms']['p99'], 3)} ms (bucket-interpolated). Server CPU with no subscriber: "
              f"{fmt(f['single_idle']['cpu_s'][0])} s alone, {fmt(f['cluster_idle']['cpu_s'][0])} s "
              "as a cluster member (its publish and announcements included).")
+    nz = f["nats"]
+    if nz.get("in_msgs"):
+        L.append("")
+        L.append(f"NATS during the 1 server + 4 edges run: {int(nz['in_msgs'])} messages in "
+                 f"({nz['in_bytes'] / nz['in_msgs']:.0f} bytes each on average: poses with their global "
+                 f"transforms, announcements, KV renewals), {int(nz['out_msgs'])} out, "
+                 f"nats-server CPU {fmt(nz['cpu_s'])} s.")
     L.append("")
     a = r["actors"]
     L.append("### 32 actors x 2 subscribers at 40 Hz: one server against two")

@@ -828,6 +828,11 @@ def main():
     if os.path.isfile(notes) and not args.quick:
         with open(notes) as f:
             L.append(f.read())
+    # The cluster's section, written by tools/perf/cluster_perf.py (its own run, kept as it is).
+    cluster = os.path.join(os.path.dirname(os.path.abspath(__file__)), "cluster.md")
+    if os.path.isfile(cluster) and not args.quick:
+        with open(cluster) as f:
+            L.append(f.read())
     with open(args.doc, "w") as f:
         f.write("\n".join(L).rstrip() + "\n")
     return 0
