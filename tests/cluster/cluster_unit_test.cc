@@ -49,7 +49,11 @@ TEST(ClusterPoseTest, AFramedPoseDecodesToWhatWasEncodedWithItsBytesUntouched) {
 
 TEST(ClusterPoseTest, APoseWithoutGlobalsHasAnEmptyGlobalsPart) {
   std::string framed;
-  EncodeClusterPose({.owner = "x", .sequence = 1, .base = "abc"}, &framed);
+  ClusterPose pose_in;
+  pose_in.owner = "x";
+  pose_in.sequence = 1;
+  pose_in.base = "abc";
+  EncodeClusterPose(pose_in, &framed);
   absl::StatusOr<ClusterPose> pose = DecodeClusterPose(framed);
   ASSERT_TRUE(pose.ok());
   EXPECT_EQ(pose->base, "abc");
@@ -60,7 +64,12 @@ TEST(ClusterPoseTest, MalformedFramingsAreRefusedNamingWhatIsWrong) {
   EXPECT_THAT(std::string(DecodeClusterPose("hello").status().message()),
               HasSubstr("not a posecast pose framing (5 bytes)"));
   std::string framed;
-  EncodeClusterPose({.owner = "owner", .sequence = 7, .base = std::string(100, 'b')}, &framed);
+  const std::string base(100, 'b');
+  ClusterPose pose_in;
+  pose_in.owner = "owner";
+  pose_in.sequence = 7;
+  pose_in.base = base;
+  EncodeClusterPose(pose_in, &framed);
   absl::StatusOr<ClusterPose> truncated = DecodeClusterPose(framed.substr(0, framed.size() - 10));
   ASSERT_FALSE(truncated.ok());
   EXPECT_EQ(truncated.status().code(), absl::StatusCode::kInvalidArgument);
@@ -133,7 +142,8 @@ TEST(NatsOptionsTest, BadUrlsAndMixedCredentialsAreRefused) {
   EXPECT_TRUE(ValidateNatsOptions(o).ok());
   o.creds_file = "/etc/c.creds";
   EXPECT_THAT(std::string(ValidateNatsOptions(o).message()), HasSubstr("not several"));
-  o = NatsOptions{.urls = {"nats://a:4222"}};
+  o = NatsOptions();
+  o.urls = {"nats://a:4222"};
   o.tls_cert_file = "c.pem";
   EXPECT_THAT(std::string(ValidateNatsOptions(o).message()),
               HasSubstr("needs both --nats-tls-cert and --nats-tls-key"));
