@@ -15,6 +15,8 @@ PACKAGES=(
   libspdlog-dev libcpp-httplib-dev libcairo2-dev nlohmann-json3-dev
   # the command lines of posecast-db, -server, -agent and the client tools (header-only)
   libcli11-dev
+  # the cluster (docs/scale-out.md): the NATS C client; nats-server for its tests and installs
+  libnats-dev nats-server
   # tests and benchmarks
   libgtest-dev libgmock-dev googletest libbenchmark-dev python3 python3-matplotlib
   # service integration tests (self-signed TLS certificates)
