@@ -29,3 +29,12 @@ add_executable(posecast-server main.cc)
 target_link_libraries(posecast-server PRIVATE posecast::service)
 posecast_target_defaults(posecast-server)
 install(TARGETS posecast-server RUNTIME DESTINATION bin)
+
+# The embedded default database's skeleton model (server/data/README.md), compiled in.
+set(POSECAST_DEFAULT_SKM_FILE ${CMAKE_CURRENT_SOURCE_DIR}/data/cmu_skeleton_model.skm)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${POSECAST_DEFAULT_SKM_FILE})
+file(READ ${POSECAST_DEFAULT_SKM_FILE} POSECAST_DEFAULT_SKM)
+configure_file(src/default_skeleton_model.cc.in
+               ${CMAKE_CURRENT_BINARY_DIR}/default_skeleton_model.cc @ONLY)
+target_sources(posecast_service PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/default_skeleton_model.cc)
+target_include_directories(posecast_service PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

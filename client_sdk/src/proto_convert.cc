@@ -182,6 +182,19 @@ void PoseFromProto(const pb::PoseFrame& frame, int64_t client_received_ns, Pose*
   const pb::PoseStatus& s = frame.status();
   out->status.sites_valid = s.sites_valid();
   out->status.sites_missing = s.sites_missing();
+  out->status.site_missing.fill(false);
+  for (int site : s.missing_sites()) {
+    if (site >= 1 && site <= kNumSensorSites) out->status.site_missing[site - 1] = true;
+  }
+  out->sensors.resize(frame.sensors_size());
+  for (int i = 0; i < frame.sensors_size(); ++i) {
+    const pb::SiteReading& in = frame.sensors(i);
+    SiteReading& r = out->sensors[i];
+    r.position_valid = in.position_valid();
+    r.orientation_valid = in.orientation_valid();
+    r.position_m = {in.position_m().x(), in.position_m().y(), in.position_m().z()};
+    r.orientation = FromQuat(in.orientation());
+  }
   out->status.prior_only = s.prior_only();
   out->status.cold_start = s.cold_start();
   out->status.restarted = s.restarted();

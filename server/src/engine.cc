@@ -9,6 +9,7 @@
 #include "posecast/server/frame_validation.h"
 #include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_file.h"
+#include "default_skeleton_model.h"
 #include "proto_fill.h"
 #include "spdlog/spdlog.h"
 
@@ -112,6 +113,12 @@ absl::Status Engine::Load(const std::string& db_path) {
                  db_->num_skeletons(), " skeletons failed (", skeleton_model.status().message(),
                  "); start it with --skeleton-model FILE (posecast-db skeleton-model)");
     }
+  } else if (db_path.empty()) {
+    // The embedded default database comes with the CMU subjects' eigen-skeleton
+    // (server/data/README.md).
+    skeleton_model = synth::SkeletonModel::Parse(DefaultSkeletonModelText(),
+                                                 "<embedded CMU skeleton model>");
+    if (!skeleton_model.ok()) skeleton_model_error_ = skeleton_model.status().message();
   } else {
     skeleton_model_error_ =
         "the server has no skeleton model (the database has a single skeleton): start it with "
@@ -555,6 +562,14 @@ bool Engine::Process(Actor& actor) {
     solved->has_globals = true;
     for (const RigidTransform& t : ws.global.joints) {
       SetTransform(t, solved->globals.add_global_transforms());
+    }
+    for (int s = 0; s < kNumSensorSites; ++s) {
+      const SiteReading& in = frame.frame.sites[s];
+      v1::SiteReading* out = solved->globals.add_sensors();
+      out->set_position_valid(in.position_valid);
+      out->set_orientation_valid(in.orientation_valid);
+      if (out->position_valid()) SetVec3(in.position_m, out->mutable_position_m());
+      if (out->orientation_valid()) SetQuat(in.orientation, out->mutable_orientation());
     }
   }
   solved->capture_ns = frame.capture_ns;

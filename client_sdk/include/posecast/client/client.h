@@ -209,6 +209,7 @@ struct CalibrationOutcome {
 struct PoseStatus {
   int sites_valid = 0;
   int sites_missing = 0;
+  std::array<bool, kNumSensorSites> site_missing{};  // by SensorSite: no valid component
   bool prior_only = false;  // no valid site: the motion model's prediction alone
   bool cold_start = false;
   bool restarted = false;
@@ -237,6 +238,9 @@ struct Pose {
   // Joint frame → world per joint, skeleton order; empty unless SubscribeOptions asked for them.
   std::vector<RigidTransform> global_joints;
   bool global_joints_from_server = false;
+  // The six sensor readings the pose was solved from (SensorSite order; invalid components
+  // zero); sent by the server with its global transforms (server_global_transforms), else empty.
+  std::vector<SiteReading> sensors;
   PoseStatus status;
   StageTimes times;
   uint64_t missed = 0;  // poses this subscriber lost (queue overflow) since its previous pose
