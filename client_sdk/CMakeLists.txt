@@ -50,6 +50,9 @@ add_executable(posecast-bench tools/bench_main.cc)
 target_link_libraries(posecast-bench PRIVATE posecast_client_tools nlohmann_json::nlohmann_json)
 posecast_target_defaults(posecast-bench)
 
+# posecast-web, the live web viewer: client_sdk/web/ (docs/web.md).
+add_subdirectory(web)
+
 # The example a game developer copies; built with everything else so it cannot rot.
 add_executable(posecast-example-game-client examples/game_client.cc)
 target_link_libraries(posecast-example-game-client PRIVATE posecast::client)

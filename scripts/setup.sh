@@ -21,7 +21,12 @@ PACKAGES=(
   qemu-user
   # operations tests (tests/ops: prometheus, promtool)
   prometheus
+  # posecast-web: flags, three.js for the pages, and the browser its tests drive
+  libcli11-dev libjs-three chromium
 )
+# node and npm for the browser tests (tests/web); a node that came from elsewhere is kept.
+command -v node >/dev/null 2>&1 || PACKAGES+=(nodejs)
+command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
 
 missing=()
 for pkg in "${PACKAGES[@]}"; do
@@ -32,12 +37,22 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "setup: all ${#PACKAGES[@]} packages present"
-  exit 0
+else
+  echo "setup: installing ${missing[*]}"
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
-echo "setup: installing ${missing[*]}"
-SUDO=""
-if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -q
-$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+# The browser tests' npm packages (puppeteer-core, no browser download: they drive Debian's
+# chromium), exactly as tests/web/package-lock.json pins them; again only when the lock changed.
+web_tests="$(cd "$(dirname "$0")/.." && pwd)/tests/web"
+stamp="$web_tests/node_modules/.posecast-lock.sha256"
+want=$(sha256sum "$web_tests/package-lock.json" | cut -d' ' -f1)
+if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  echo "setup: npm ci in tests/web"
+  PUPPETEER_SKIP_DOWNLOAD=1 npm ci --prefix "$web_tests" --no-audit --no-fund --loglevel=error
+  echo "$want" >"$stamp"
+fi

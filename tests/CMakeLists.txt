@@ -139,6 +139,9 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/ops/CMakeLists.txt AND TARGET posecast-ser
   add_subdirectory(ops)
 endif()
 
+# posecast-web: the gateway's unit tests and the browser tests (tests/web/CMakeLists.txt).
+add_subdirectory(web)
+
 # The performance harness's own logic (tools/perf: repeated-run report, stall probe), run with
 # Debian's python3 and python3-matplotlib (scripts/setup.sh), as scripts/perf.sh runs it.
 add_test(NAME PerfToolsTest COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/perf/perf_tools_test.py -v)

@@ -118,7 +118,7 @@ absl::Status Engine::Load(const std::string& db_path) {
     // (server/data/README.md).
     skeleton_model = synth::SkeletonModel::Parse(DefaultSkeletonModelText(),
                                                  "<embedded CMU skeleton model>");
-    if (!skeleton_model.ok()) skeleton_model_error_ = skeleton_model.status().message();
+    if (!skeleton_model.ok()) skeleton_model_error_ = std::string(skeleton_model.status().message());
   } else {
     skeleton_model_error_ =
         "the server has no skeleton model (the database has a single skeleton): start it with "
