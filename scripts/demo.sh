@@ -5,6 +5,7 @@
 #   posecast-agent is900           — the sensor agent reading it, publishing actor "demo"
 #   two posecast-sub subscribers   — one writes the motion as BVH, the other a PNG snapshot
 #   a take the server records      — fetched with posecast-takes into OUT/demo-take/
+#   posecast-web                   — the live web viewer; the URL to open is printed
 # prints one live summary line per second and stops everything cleanly after N seconds
 # (default 20) or on Ctrl-C.
 # Usage: scripts/demo.sh [--seconds N] [--out DIR]
@@ -17,25 +18,25 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --seconds) seconds=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
-    -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "demo: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
 case "$seconds" in ''|*[!0-9]*) echo "demo: --seconds expects a whole number, got '$seconds'" >&2; exit 2 ;; esac
 
 if [ -z "${POSECAST_SKIP_SETUP:-}" ]; then scripts/setup.sh; fi
-scripts/build.sh posecast-server posecast-agent posecast-sub posecast-takes >/dev/null
+scripts/build.sh posecast-server posecast-agent posecast-sub posecast-takes posecast-web >/dev/null
 BIN=${POSECAST_BUILD_DIR:-build}
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
-rm -f "$out"/*.log "$out/ports" "$out/is900" "$out"/*.bvh "$out"/*.png "$out"/*.json
+rm -f "$out"/*.log "$out/ports" "$out/web_ports" "$out/is900" "$out"/*.bvh "$out"/*.png "$out"/*.json
 rm -rf "$out/takes" "$out/demo-take"
 
 pids=()
 cleanup() {
   trap - INT TERM EXIT
   # Stop the producers first, then let the subscribers write their files, then the server drains.
-  for name in agent simulator; do
+  for name in agent simulator web; do
     local pid_var="${name}_pid"
     if [ -n "${!pid_var:-}" ]; then kill -TERM "${!pid_var}" 2>/dev/null || true; fi
   done
@@ -81,6 +82,22 @@ takes() { "$ROOT/$BIN/client_sdk/posecast-takes" --server "$server" "$@"; }
 for _ in $(seq 100); do takes start demo --name demo-take >"$out/take.log" 2>&1 && break; sleep 0.1; done
 grep -q "recording" "$out/take.log" || { echo "demo: the take did not start; see $out/take.log" >&2; exit 1; }
 
+# The live web viewer (docs/web.md): port 8080 (POSECAST_WEB_PORT), or a free one when taken.
+start_web() {
+  "$ROOT/$BIN/client_sdk/web/posecast-web" --server "$server" --listen "127.0.0.1:$1" \
+    --port-file "$out/web_ports" >"$out/web.log" 2>&1 &
+  web_pid=$!; pids+=("$web_pid")
+  for _ in $(seq 100); do
+    [ -f "$out/web_ports" ] && return 0
+    kill -0 "$web_pid" 2>/dev/null || return 1
+    sleep 0.1
+  done
+  return 1
+}
+start_web "${POSECAST_WEB_PORT:-8080}" || start_web 0 \
+  || { echo "demo: posecast-web did not start; see $out/web.log" >&2; exit 1; }
+web_url="http://127.0.0.1:$(sed -n 's/^http_port=//p' "$out/web_ports")"
+
 sub_pids=()
 "$ROOT/$BIN/client_sdk/posecast-sub" --server "$server" --actor demo --seconds "$seconds" \
   --bvh "$out/demo.bvh" --json "$out/subscriber1.json" 2>"$out/subscriber1.log" &
@@ -90,6 +107,7 @@ sub_pids+=($!)
 sub_pids+=($!)
 
 echo "demo: server $server (metrics http://127.0.0.1:$metrics_port/metrics), simulated IS-900 at $out/is900, actor 'demo', $seconds s"
+echo "demo: open $web_url/ in a browser (the avatar: $web_url/actor/demo, calibration: $web_url/actor/demo/calibrate)"
 # One line per second: each subscriber's last live report (poses/s, p50/p99, missed).
 summary() {
   local line="" i=1
@@ -108,7 +126,7 @@ summary() {
 for t in $(seq 1 "$seconds"); do
   sleep 1
   summary "$t"
-  for pid in "$server_pid" "$simulator_pid" "$agent_pid"; do
+  for pid in "$server_pid" "$simulator_pid" "$agent_pid" "$web_pid"; do
     if ! kill -0 "$pid" 2>/dev/null; then
       echo; echo "demo: a component stopped early; logs in $out" >&2; exit 1
     fi

@@ -409,6 +409,8 @@ async function startCalibration(opts) {
   const C = P.calibration = {state: 'idle', actor: name, pose: -1, round: 0, rounds: 1,
                              holds: [], outcome: null, message: '', still_s: 0, session: null};
   let target = null;
+  let targetJoints = null, targetRoot = [0, 0, 0];
+  const stillness = new Stillness();
   const viewer = await startViewer({actors: [name], container: opts.container, overlays: opts.overlays,
     cameraSide: 0.6,
     beforeRender: (views) => {
@@ -422,8 +424,6 @@ async function startCalibration(opts) {
         target.update(targetJoints, null, 0);
       }
     }});
-  const stillness = new Stillness();
-  let targetJoints = null, targetRoot = [0, 0, 0];
   const el = (id) => document.getElementById(id);
   const esc = (t) => String(t).replace(/[&<>"]/g, (c) => ({'&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;'}[c]));
   const setTarget = (pose) => {

@@ -400,6 +400,12 @@ struct Gateway::Impl {
                          " streams already (--max-streams); close a tab or raise it")));
       return;
     }
+    // The subscription waits for an actor without frames yet; one that does not exist is an
+    // error here rather than an actor the server would create for the subscriber.
+    if (absl::StatusOr<ActorInfo> info = client->GetActor(actor); !info.ok()) {
+      SendError(res, info.status());
+      return;
+    }
     absl::StatusOr<Feeds::Stream> joined = feeds->Join(actor);
     if (!joined.ok()) {
       SendError(res, joined.status());
@@ -628,6 +634,7 @@ struct Gateway::Impl {
           [this](const httplib::Request& req, httplib::Response& res) {
             ServeThree(req.matches[1], res);
           });
+    s.Get("/favicon.ico", [](const httplib::Request&, httplib::Response& res) { res.status = 204; });
     s.Get("/api/clock", [](const httplib::Request&, httplib::Response& res) {
       SendJson(res, {{"gateway_ns", NowUnixNs()}});
     });
