@@ -41,7 +41,8 @@ COMPONENTS = {
     "tests/dbtools": (["tests/database_tools"], {"core", "synth", "is900", "dbtools", "tests"}),
     "tests/is900": (["tests/agent/is900"], {"core", "is900", "tests"}),
     "tests/bench": (["tests/bench"], {"core", "synth", "is900", "tests"}),
-    "tests/e2e": (["tests/server", "tests/client", "tests/agent", "tests/ops", "tests/common"],
+    "tests/e2e": (["tests/server", "tests/client", "tests/agent", "tests/ops", "tests/common",
+                   "tests/web"],
                   {"core", "synth", "is900", "server", "client", "agent", "grpc", "tests"}),
 }
 
@@ -65,6 +66,7 @@ LIBRARIES = {
     "posecast_service": {"posecast_core", "posecast_synth_formats", "posecast_synth",
                          "posecast_proto", "posecast_tokens"},
     "posecast_client": {"posecast_core", "posecast_proto"},
+    "posecast_web": {"posecast_core", "posecast_proto", "posecast_client"},
     "posecast_agent_core": {"posecast_core", "posecast_is900"},
     "posecast_agent": {"posecast_core", "posecast_is900", "posecast_agent_core",
                        "posecast_client", "posecast_proto"},

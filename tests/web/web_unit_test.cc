@@ -148,9 +148,10 @@ TEST(WebAccessTest, ABadTokensFileNamesTheLineAndWhatWasExpected) {
               HasSubstr("t:2: expected 'admin', 'viewer' or 'publish', got 'root'"));
   EXPECT_THAT(ParseTokens("publish p-0123456789abcdef01\n", "t").status().message(),
               HasSubstr("t:1: expected 'publish <token> <actor> [actor...]'"));
-  EXPECT_THAT(
-      ParseTokens("admin a-0123456789abcdef01\nviewer a-0123456789abcdef01\n", "t").status().message(),
-      HasSubstr("t:2: this token is already declared"));
+  EXPECT_THAT(ParseTokens("admin a-0123456789abcdef01\nviewer a-0123456789abcdef01\n", "t")
+                  .status()
+                  .message(),
+              HasSubstr("t:2: this token is already declared"));
 }
 
 TEST(WebAccessTest, WithoutATokensFileEveryoneIsAdmin) {
@@ -177,8 +178,9 @@ TEST(WebAccessTest, LoopbackIsTheServersRule) {
 TEST(WebFlagsTest, ANonLoopbackListenNeedsTokensOrInsecure) {
   absl::StatusOr<GatewayOptions> refused = ParseGatewayFlags({"--listen", "0.0.0.0:8080"});
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_THAT(refused.status().message(),
-              HasSubstr("refusing to listen on non-loopback address 0.0.0.0:8080 without --tokens"));
+  EXPECT_THAT(
+      refused.status().message(),
+      HasSubstr("refusing to listen on non-loopback address 0.0.0.0:8080 without --tokens"));
   EXPECT_TRUE(ParseGatewayFlags({"--listen", "0.0.0.0:8080", "--insecure"}).ok());
   absl::StatusOr<GatewayOptions> with_tokens =
       ParseGatewayFlags({"--listen", "0.0.0.0:8080", "--tokens", "/etc/posecast/tokens"});

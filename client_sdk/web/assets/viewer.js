@@ -97,8 +97,8 @@ class Body {
         ? new THREE.MeshLambertMaterial({color: TARGET, transparent: true, opacity: 0.75})
         : new THREE.MeshPhongMaterial({color: colour, shininess: 30});
     this.material = material;
-    const joint = new THREE.SphereGeometry(0.035, 16, 12);
-    const bone = new THREE.CylinderGeometry(0.028, 0.028, 1, 12, 1);
+    const joint = new THREE.SphereGeometry(0.035, 12, 8);
+    const bone = new THREE.CylinderGeometry(0.028, 0.028, 1, 10, 1);
     this.jointMeshes = skeleton.joints.map(() => {
       const m = new THREE.Mesh(joint, material);
       this.group.add(m);
@@ -342,6 +342,7 @@ async function startViewer(opts) {
       const centre = new THREE.Vector3();
       for (const v of views) centre.add(v.body.root());
       centre.divideScalar(views.length);
+      centre.x += opts.cameraShiftX || 0;
       if (haveRoot) {
         const d = centre.clone().sub(lastRoot);
         d.y = 0;
@@ -349,7 +350,7 @@ async function startViewer(opts) {
         world.controls.target.add(d);
       } else {
         world.controls.target.set(centre.x, 0.9, centre.z);
-        world.camera.position.set(centre.x + (opts.cameraSide || 0), 1.6, centre.z + 4.5);
+        world.camera.position.set(centre.x, 1.6, centre.z + 4.5);
       }
       lastRoot.copy(centre);
       haveRoot = true;
@@ -382,15 +383,23 @@ async function startViewer(opts) {
 // ---- the calibration page --------------------------------------------------------------------
 // Still for how long: the time since any valid sensor position moved more than 2.5 cm from where
 // it was when the stretch began (the server's own hold detector decides; this guides).
+// Without sensor readings in the stream, the joints stand in for them.
 class Stillness {
   constructor() { this.ref = null; this.since = 0; }
   update(pose, t) {
-    const n = pose.num_sensors;
     const pos = [];
-    for (let i = 0; i < n; ++i) {
-      const k = i * SENSOR_FLOATS;
-      pos.push((pose.sensors[k + 7] & 1) ? [pose.sensors[k], pose.sensors[k + 1], pose.sensors[k + 2]] : null);
+    if (pose.num_sensors > 0) {
+      for (let i = 0; i < pose.num_sensors; ++i) {
+        const k = i * SENSOR_FLOATS;
+        pos.push((pose.sensors[k + 7] & 1) ? [pose.sensors[k], pose.sensors[k + 1], pose.sensors[k + 2]] : null);
+      }
+    } else {
+      for (let j = 0; j < pose.num_joints; ++j) {
+        const k = j * JOINT_FLOATS;
+        pos.push([pose.joints[k], pose.joints[k + 1], pose.joints[k + 2]]);
+      }
     }
+    const n = pos.length;
     let moved = !this.ref;
     if (this.ref) {
       for (let i = 0; i < n; ++i) {
@@ -412,15 +421,16 @@ async function startCalibration(opts) {
   let targetJoints = null, targetRoot = [0, 0, 0];
   const stillness = new Stillness();
   const viewer = await startViewer({actors: [name], container: opts.container, overlays: opts.overlays,
-    cameraSide: 0.6,
+    cameraShiftX: 0.45,  // both figures in the part of the screen the panel leaves free
     beforeRender: (views) => {
       const live = views[0];
       if (live.lastApplied && C.state === 'capturing') C.still_s = stillness.update(live.lastApplied, nowMs());
       if (target) target.group.visible = C.state === 'capturing' && targetJoints !== null;
       if (target && targetJoints && live.lastApplied) {
-        // The target stands beside the live avatar, 1.1 m to its right.
+        // The target stands beside the live avatar, 1.1 m to its left on the screen (the panel
+        // covers the right).
         const r = live.body.root();
-        target.offset.set(r.x + 1.1 - targetRoot[0], 0, r.z - targetRoot[2]);
+        target.offset.set(r.x - 1.1 - targetRoot[0], 0, r.z - targetRoot[2]);
         target.update(targetJoints, null, 0);
       }
     }});

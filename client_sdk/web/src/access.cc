@@ -5,8 +5,8 @@
 #include <charconv>
 #include <system_error>
 
-#include "posecast/core/str_cat.h"
 #include "posecast/core/file_io.h"
+#include "posecast/core/str_cat.h"
 
 namespace posecast::client::web {
 namespace {
@@ -73,7 +73,7 @@ absl::StatusOr<std::vector<TokenEntry>> ParseTokens(std::string_view text,
     const std::string_view token = words[1];
     if (token.size() < kMinTokenLength || token.size() > kMaxTokenLength) {
       return error(StrCat("expected a token of ", kMinTokenLength, "-", kMaxTokenLength,
-                                " characters, got ", token.size()));
+                          " characters, got ", token.size()));
     }
     for (const TokenEntry& e : entries) {
       if (e.token == token) return error("this token is already declared on an earlier line");

@@ -2,8 +2,8 @@
 // gateway itself, since a browser's token is checked before anything reaches the server. Roles
 // as the server's: `viewer` and `admin` tokens may watch every actor, a `publish` token its own;
 // calibration needs `admin` or a `publish` token for that actor (the server checks it again:
-// calibration RPCs carry the browser's own token). The file is read again when it changed (checked at most once a second),
-// as the server reloads its own on SIGHUP.
+// calibration RPCs carry the browser's own token). The file is read again when it changed (checked
+// at most once a second), as the server reloads its own on SIGHUP.
 //
 // Threading: every method may be called from any thread.
 #ifndef POSECAST_CLIENT_WEB_SRC_ACCESS_H_
@@ -29,9 +29,13 @@ struct Grant {
   std::vector<std::string> actors;  // publishers: the actors ("*": any)
   // Viewers and admins: every actor; a publish token: its own actors (as the server lets it
   // read their GetActor / GetSkeleton).
-  bool MayView(std::string_view actor) const { return role != Role::kPublisher || Publishes(actor); }
+  bool MayView(std::string_view actor) const {
+    return role != Role::kPublisher || Publishes(actor);
+  }
   bool MayViewAll() const { return role != Role::kPublisher; }
-  bool MayCalibrate(std::string_view actor) const { return role == Role::kAdmin || Publishes(actor); }
+  bool MayCalibrate(std::string_view actor) const {
+    return role == Role::kAdmin || Publishes(actor);
+  }
   bool Publishes(std::string_view actor) const;
 };
 

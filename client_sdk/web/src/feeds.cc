@@ -108,9 +108,8 @@ absl::StatusOr<Feeds::Stream> Feeds::Join(const std::string& actor) {
   total_streams_.fetch_add(1);
   Stream stream;
   stream.queue = queue;
-  stream.membership = std::shared_ptr<void>(nullptr, [this, actor, queue](void*) {
-    Leave(actor, queue);
-  });
+  stream.membership =
+      std::shared_ptr<void>(nullptr, [this, actor, queue](void*) { Leave(actor, queue); });
   return stream;
 }
 

@@ -58,10 +58,10 @@ class StreamQueue {
 struct FeedStats {
   std::string actor;
   int streams = 0;
-  uint64_t poses = 0;            // received from the server
-  uint64_t server_missed = 0;    // the gateway's own subscription lost them at the server
-  uint64_t delivered = 0;        // offered to streams (summed over streams, ended ones too)
-  uint64_t dropped = 0;          // dropped from stream queues
+  uint64_t poses = 0;          // received from the server
+  uint64_t server_missed = 0;  // the gateway's own subscription lost them at the server
+  uint64_t delivered = 0;      // offered to streams (summed over streams, ended ones too)
+  uint64_t dropped = 0;        // dropped from stream queues
   bool connected = false;
   std::string last_error;
 };

@@ -1,9 +1,9 @@
 // posecast-web's command line, parsed with CLI11, and the options' checks.
 #include <CLI/CLI.hpp>
 
-#include "posecast/core/str_cat.h"
 #include "access.h"
 #include "posecast/client/web/gateway.h"
+#include "posecast/core/str_cat.h"
 
 namespace posecast::client::web {
 namespace {
@@ -67,12 +67,10 @@ absl::Status ValidateGatewayOptions(const GatewayOptions& o) {
   std::string host;
   int port = 0;
   if (!SplitHostPort(o.listen, &host, &port)) {
-    return absl::InvalidArgumentError(
-        StrCat("--listen: expected HOST:PORT, got '", o.listen, "'"));
+    return absl::InvalidArgumentError(StrCat("--listen: expected HOST:PORT, got '", o.listen, "'"));
   }
   if (!SplitHostPort(o.server, &host, &port) || port == 0) {
-    return absl::InvalidArgumentError(
-        StrCat("--server: expected HOST:PORT, got '", o.server, "'"));
+    return absl::InvalidArgumentError(StrCat("--server: expected HOST:PORT, got '", o.server, "'"));
   }
   if (o.tls_cert.empty() != o.tls_key.empty()) {
     return absl::InvalidArgumentError("--tls-cert and --tls-key must be given together");
@@ -91,7 +89,7 @@ absl::Status ValidateGatewayOptions(const GatewayOptions& o) {
   if (!IsLoopbackListen(o.listen) && o.tokens_file.empty() && !o.insecure) {
     return absl::FailedPreconditionError(
         StrCat("refusing to listen on non-loopback address ", o.listen,
-                     " without --tokens; pass --insecure to allow unauthenticated access"));
+               " without --tokens; pass --insecure to allow unauthenticated access"));
   }
   return absl::OkStatus();
 }

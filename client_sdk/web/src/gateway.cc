@@ -14,12 +14,12 @@
 #include <thread>
 #include <utility>
 
-#include "posecast/core/str_cat.h"
 #include "access.h"
 #include "assets.h"
 #include "feeds.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/forward_kinematics.h"
+#include "posecast/core/str_cat.h"
 
 namespace posecast::client::web {
 namespace {
@@ -29,16 +29,14 @@ using Json = nlohmann::json;
 constexpr char kCookie[] = "posecast_token";
 constexpr char kActorPattern[] = "([A-Za-z0-9_.\\-]{1,64})";
 
-std::string ActorPath(std::string_view suffix) {
-  return StrCat("/actor/", kActorPattern, suffix);
-}
+std::string ActorPath(std::string_view suffix) { return StrCat("/actor/", kActorPattern, suffix); }
 std::string ApiActorPath(std::string_view suffix) {
   return StrCat("/api/actor/", kActorPattern, suffix);
 }
 
 Json TransformJson(const RigidTransform& t) {
-  return Json::array({t.translation_m.x(), t.translation_m.y(), t.translation_m.z(),
-                      t.rotation.w(), t.rotation.x(), t.rotation.y(), t.rotation.z()});
+  return Json::array({t.translation_m.x(), t.translation_m.y(), t.translation_m.z(), t.rotation.w(),
+                      t.rotation.x(), t.rotation.y(), t.rotation.z()});
 }
 
 Json ActorJson(const ActorInfo& a, int64_t now_ns) {
@@ -50,9 +48,9 @@ Json ActorJson(const ActorInfo& a, int64_t now_ns) {
               {"frames_dropped", a.frames_dropped},
               {"frames_synthesized", a.frames_synthesized},
               {"last_sequence", a.last_sequence},
-              {"last_frame_age_s",
-               a.last_frame_ns != 0 ? Json(1e-9 * static_cast<double>(now_ns - a.last_frame_ns))
-                                    : Json(nullptr)},
+              {"last_frame_age_s", a.last_frame_ns != 0
+                                       ? Json(1e-9 * static_cast<double>(now_ns - a.last_frame_ns))
+                                       : Json(nullptr)},
               {"calibrated", a.calibrated},
               {"skeleton", a.skeleton_name},
               {"recording_take", a.recording_take}};
@@ -83,8 +81,8 @@ Json SkeletonJson(const ActorSkeleton& s) {
                        {"joint_index", joint ? *joint : -1},
                        {"offset", TransformJson(a.offset)}});
   }
-  return Json{{"actor", s.actor},     {"name", s.skeleton.name()}, {"calibrated", s.calibrated},
-              {"joints", joints},     {"end_sites", end_sites},    {"sensor_sites", sensors}};
+  return Json{{"actor", s.actor}, {"name", s.skeleton.name()}, {"calibrated", s.calibrated},
+              {"joints", joints}, {"end_sites", end_sites},    {"sensor_sites", sensors}};
 }
 
 // A pose (DOF values on `skeleton`) as the joints' world frames, for the pages to draw.
@@ -248,7 +246,7 @@ struct Gateway::Impl {
 
   std::string CookieHeader(const std::string& token) const {
     return StrCat(kCookie, "=", token, "; Path=/; HttpOnly; SameSite=Strict",
-                        options.tls_cert.empty() ? "" : "; Secure");
+                  options.tls_cert.empty() ? "" : "; Secure");
   }
 
   // A page: a viewer (or admin) token, else the login page. A valid ?token= becomes a cookie and
@@ -261,7 +259,7 @@ struct Gateway::Impl {
       SendLogin(res, req.path,
                 c.token.empty() ? ""
                 : c.grant       ? StrCat("this token may not view actor '", actor,
-                                               "' (a publish token sees only its own actors)")
+                                         "' (a publish token sees only its own actors)")
                                 : "unknown token",
                 401);
       return false;
@@ -284,8 +282,8 @@ struct Gateway::Impl {
                  Caller* caller = nullptr) {
     Caller c = Identify(req);
     if (access->enforced() && (!c.grant || (!actor.empty() && !c.grant->MayView(actor)))) {
-      SendError(res, c.grant ? absl::PermissionDeniedError(StrCat(
-                                   "this token may not view actor '", actor, "'"))
+      SendError(res, c.grant ? absl::PermissionDeniedError(
+                                   StrCat("this token may not view actor '", actor, "'"))
                              : absl::UnauthenticatedError("log in with a viewer or admin token"));
       return false;
     }
@@ -323,13 +321,13 @@ struct Gateway::Impl {
         {"three.min.js", "build/three.min.js"},
         {"OrbitControls.js", "examples/js/controls/OrbitControls.js"}};
     auto it = kFiles.find(file);
-    absl::StatusOr<std::string> text =
-        it == kFiles.end() ? absl::NotFoundError("")
-                           : ReadFileBytes(options.three_dir + "/" + it->second);
+    absl::StatusOr<std::string> text = it == kFiles.end()
+                                           ? absl::NotFoundError("")
+                                           : ReadFileBytes(options.three_dir + "/" + it->second);
     if (!text.ok()) {
       res.status = 404;
       res.set_content(StrCat("three.js file '", file, "' is not in ", options.three_dir,
-                                   " (install Debian's libjs-three, or pass --three-dir)\n"),
+                             " (install Debian's libjs-three, or pass --three-dir)\n"),
                       "text/plain");
       return;
     }
@@ -395,9 +393,9 @@ struct Gateway::Impl {
   // ---- the event stream ----------------------------------------------------------------------
   void ServeStream(const std::string& actor, httplib::Response& res) {
     if (feeds->total_streams() >= options.max_streams) {
-      SendError(res, absl::UnavailableError(StrCat(
-                         "the gateway serves ", options.max_streams,
-                         " streams already (--max-streams); close a tab or raise it")));
+      SendError(res, absl::UnavailableError(
+                         StrCat("the gateway serves ", options.max_streams,
+                                " streams already (--max-streams); close a tab or raise it")));
       return;
     }
     // The subscription waits for an actor without frames yet; one that does not exist is an
@@ -432,12 +430,12 @@ struct Gateway::Impl {
           if (!state->hello) {
             state->hello = true;
             ev = StrCat("retry: 1000\nevent: hello\ndata: ",
-                              Json{{"actor", actor},
-                                   {"gateway_ns", NowUnixNs()},
-                                   {"layout_version", 1},
-                                   {"queue_frames", options.queue_frames}}
-                                  .dump(),
-                              "\n\n");
+                        Json{{"actor", actor},
+                             {"gateway_ns", NowUnixNs()},
+                             {"layout_version", 1},
+                             {"queue_frames", options.queue_frames}}
+                            .dump(),
+                        "\n\n");
             return sink.write(ev.data(), ev.size());
           }
           std::optional<StreamQueue::Item> item =
@@ -448,9 +446,8 @@ struct Gateway::Impl {
           }
           state->dropped_total += item->dropped_before;
           ev.clear();
-          StrAppend(&ev, "event: pose\ndata: ", *item->frame, "\ndata: ",
-                          item->dropped_before, " ", state->dropped_total, " ", NowUnixNs(),
-                          "\n\n");
+          StrAppend(&ev, "event: pose\ndata: ", *item->frame, "\ndata: ", item->dropped_before, " ",
+                    state->dropped_total, " ", NowUnixNs(), "\n\n");
           return sink.write(ev.data(), ev.size());
         },
         [state](bool) { state->stream.membership.reset(); });
@@ -459,8 +456,8 @@ struct Gateway::Impl {
   // ---- calibration ---------------------------------------------------------------------------
   absl::StatusOr<Client*> CalibrationClient(const Caller& caller, const std::string& actor) {
     if (access->enforced() && !(caller.grant && caller.grant->MayCalibrate(actor))) {
-      return absl::PermissionDeniedError(StrCat(
-          "calibrating '", actor, "' needs the admin token or a publish token for it"));
+      return absl::PermissionDeniedError(
+          StrCat("calibrating '", actor, "' needs the admin token or a publish token for it"));
     }
     if (!access->enforced()) return client.get();
     std::lock_guard lock(calib_mu);
@@ -634,7 +631,8 @@ struct Gateway::Impl {
           [this](const httplib::Request& req, httplib::Response& res) {
             ServeThree(req.matches[1], res);
           });
-    s.Get("/favicon.ico", [](const httplib::Request&, httplib::Response& res) { res.status = 204; });
+    s.Get("/favicon.ico",
+          [](const httplib::Request&, httplib::Response& res) { res.status = 204; });
     s.Get("/api/clock", [](const httplib::Request&, httplib::Response& res) {
       SendJson(res, {{"gateway_ns", NowUnixNs()}});
     });
@@ -718,12 +716,12 @@ absl::StatusOr<std::unique_ptr<Gateway>> Gateway::Create(const GatewayOptions& o
     for (const std::string& f : {options.tls_cert, options.tls_key}) {
       if (!std::ifstream(f)) return absl::NotFoundError(StrCat("cannot read ", f));
     }
-    auto ssl = std::make_unique<httplib::SSLServer>(options.tls_cert.c_str(),
-                                                    options.tls_key.c_str());
+    auto ssl =
+        std::make_unique<httplib::SSLServer>(options.tls_cert.c_str(), options.tls_key.c_str());
     if (!ssl->is_valid()) {
-      return absl::InvalidArgumentError(StrCat("--tls-cert ", options.tls_cert,
-                                                     " / --tls-key ", options.tls_key,
-                                                     ": not a usable certificate and key"));
+      return absl::InvalidArgumentError(StrCat("--tls-cert ", options.tls_cert, " / --tls-key ",
+                                               options.tls_key,
+                                               ": not a usable certificate and key"));
     }
     impl->http = std::move(ssl);
   } else {
@@ -749,14 +747,14 @@ absl::Status Gateway::Run() {
     bound = -1;
   }
   if (bound <= 0) {
-    return absl::UnavailableError(
-        StrCat("cannot listen on ", impl_->options.listen, " (in use, or not an address "
-                                                                 "of this machine)"));
+    return absl::UnavailableError(StrCat("cannot listen on ", impl_->options.listen,
+                                         " (in use, or not an address "
+                                         "of this machine)"));
   }
   impl_->port = bound;
   if (!impl_->options.port_file.empty()) {
-    if (absl::Status s = WriteFileBytes(impl_->options.port_file,
-                                        StrCat("http_port=", bound, "\n"));
+    if (absl::Status s =
+            WriteFileBytes(impl_->options.port_file, StrCat("http_port=", bound, "\n"));
         !s.ok()) {
       return s;
     }

@@ -15,8 +15,9 @@ namespace posecast::client::web {
 
 inline constexpr uint32_t kPoseLayoutVersion = 1;
 inline constexpr size_t kPoseHeaderBytes = 64;
-inline constexpr size_t kJointFloats = 7;   // x y z qw qx qy qz
-inline constexpr size_t kSensorFloats = 8;  // x y z qw qx qy qz validity (1 position, 2 orientation)
+inline constexpr size_t kJointFloats = 7;  // x y z qw qx qy qz
+inline constexpr size_t kSensorFloats =
+    8;  // x y z qw qx qy qz validity (1 position, 2 orientation)
 
 // Header flag bits.
 inline constexpr uint32_t kFlagPriorOnly = 1;

@@ -35,8 +35,8 @@ struct GatewayOptions {
   bool insecure = false;  // allow a non-loopback listen without --tokens
   std::string tls_cert;   // PEM files: serve HTTPS
   std::string tls_key;
-  std::string port_file;    // written once listening: "http_port=N"
-  std::string assets_dir;   // serve the pages from here instead of the built-in copies
+  std::string port_file;   // written once listening: "http_port=N"
+  std::string assets_dir;  // serve the pages from here instead of the built-in copies
   std::string three_dir = "/usr/share/javascript/three";  // Debian libjs-three
   int queue_frames = 8;           // per browser; the oldest queued frame is dropped when full
   int max_streams = 256;          // event streams at once; more are refused with 503
