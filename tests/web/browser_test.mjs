@@ -52,9 +52,9 @@ try {
 
 // ---- processes --------------------------------------------------------------------------------
 const children = [];
-function start(name, file, args) {
+function start(name, file, args, stdin = 'ignore') {
   const log = fs.openSync(path.join(OUT, name + '.log'), 'w');
-  const child = spawn(file, args, {stdio: ['ignore', log, log]});
+  const child = spawn(file, args, {stdio: [stdin, log, log]});
   child.name = name;
   child.exited = new Promise((resolve) => child.on('exit', (code, signal) => resolve({code, signal})));
   children.push(child);
@@ -322,23 +322,34 @@ test('a calibration run from the page completes and changes the actor\'s skeleto
   const before = JSON.parse(await run(BIN.helper, ['skeleton', '--server', server, '--actor', 'perf', '--token-file', tokenFile('admin')]));
   assert.equal(before.calibrated, false);
   // The actor's publish token may calibrate it (the server checks it again).
-  const page = await openPage(`${base}/actor/perf/calibrate?token=${TOKENS.perf}`);
+  // The performer follows the page as a person follows the guide: it holds each pose until the
+  // page asks for the next one (window.posecastOnCapture, called as each capture starts, writes
+  // the pose to its standard input).
+  let performer = null;
+  const page = await browser.newPage();
+  await page.exposeFunction('posecastOnCapture', (pose) => { if (performer) performer.stdin.write(`${pose}\n`); });
+  await page.goto(`${base}/actor/perf/calibrate?token=${TOKENS.perf}`, {waitUntil: 'load', timeout: 60000});
   await waitFor('the calibration page', () => viewer(page, () => window.posecastViewer?.calibration?.state === 'idle'));
   await page.click('#start');
   await waitFor('the first capture', () => viewer(page, () => window.posecastViewer.calibration.state === 'capturing'), 30000);
   await sleep(700);  // the capture is listening at the server before the performer starts
-  const performer = start('performer', BIN.helper, ['perform', '--server', server, '--actor', 'perf',
-    '--token-file', tokenFile('perf'), '--seed', '7']);
+  performer = start('performer', BIN.helper, ['perform', '--server', server, '--actor', 'perf',
+    '--token-file', tokenFile('perf'), '--seed', '7', '--follow', '1'], 'pipe');
   const result = await waitFor('the result', () => viewer(page, () => {
     const c = window.posecastViewer.calibration;
-    return c.state === 'result' || c.state === 'failed' ? {state: c.state, message: c.message, holds: c.holds, outcome: c.outcome} : null;
-  }), 180000, 250);
+    return c.state === 'result' || c.state === 'failed'
+        ? {state: c.state, message: c.message, holds: c.holds, outcome: c.outcome, log: c.log} : null;
+  }), 240000, 250);
+  performer.stdin.end('end\n');
+  console.log(`# calibration captures: ${JSON.stringify(result.log)}`);
   assert.equal(result.state, 'result', `calibration: ${result.message}`);
   assert.equal(result.holds.length, 8);
   assert.ok(result.outcome.converged, result.outcome.message);
   assert.equal(result.outcome.applied, false, 'not applied before Apply');
   assert.equal(result.outcome.bones.length, 30);
   assert.ok(result.outcome.bones.every((b) => b.sd_m > 0 && b.length_m > 0));
+  // Every hold was the pose asked for: the solve fits them to the noise (3 mm, 0.5°).
+  assert.ok(result.outcome.rms_position_mm < 5, `rms position misfit ${result.outcome.rms_position_mm} mm`);
   assert.match(await page.$eval('#result', (e) => e.textContent), /lfemur/);
   await page.click('#apply');
   const applied = await waitFor('applied', () => viewer(page, () => {
@@ -348,6 +359,8 @@ test('a calibration run from the page completes and changes the actor\'s skeleto
   assert.equal(applied.state, 'applied', applied.message);
   const after = JSON.parse(await run(BIN.helper, ['skeleton', '--server', server, '--actor', 'perf', '--token-file', tokenFile('admin')]));
   assert.equal(after.calibrated, true);
+  assert.ok(Object.keys(before.lengths).length >= 30, 'the skeleton has its bones');
+  assert.deepEqual(Object.keys(after.lengths).sort(), Object.keys(before.lengths).sort());
   const changed = Object.keys(before.lengths).filter((b) => Math.abs(before.lengths[b] - after.lengths[b]) > 1e-3);
   assert.ok(changed.length >= 10, `bones whose length changed: ${changed.join(', ')}`);
   console.log(`# calibration: ${changed.length} bone lengths changed; rms ${result.outcome.rms_position_mm.toFixed(2)} mm`);

@@ -3,17 +3,24 @@
 //   web_test_helper truth --server S --actor A --seconds N --out FILE [--token-file F]
 //       subscribes with the server's global transforms and writes one JSON line per pose:
 //       {"seq": N, "joints": [[x, y, z], …]} — the truth the page's rendered joints are held to.
-//   web_test_helper perform --server S --actor A [--seed N] [--token-file F]
-//       publishes a simulated performer holding the eight calibration poses once
-//       (synth::SimulateCalibrationSession of a scaled default skeleton), at its 40 fps.
+//   web_test_helper perform --server S --actor A [--seed N] [--follow 1] [--token-file F]
+//       publishes a simulated performer holding the eight calibration poses
+//       (synth::SimulateCalibrationSession of a scaled default skeleton), at its 40 fps: once
+//       through; with --follow 1 as a person follows a guide — it holds pose k (playing its held
+//       frames forth and back) until a line on standard input names the next pose to go to
+//       (the pose the page now asks for), and stops at "end" or the end of input.
 //   web_test_helper create --server S --actor A [--token-file F]     CreateActor (admin)
 //   web_test_helper skeleton --server S --actor A [--token-file F]
-//       prints {"calibrated": …, "lengths": {"bone": metres, …}} of GetSkeleton(A).
+//       prints {"calibrated": …, "lengths": {"joint": metres from its parent, …}} of
+//       GetSkeleton(A) (end sites too).
+#include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
@@ -22,6 +29,7 @@
 
 #include "posecast/client/client.h"
 #include "posecast/core/procedural.h"
+#include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 
@@ -74,7 +82,7 @@ int Truth(Client& client, const std::string& actor, double seconds, const std::s
   return n > 0 ? 0 : Fail("no pose arrived");
 }
 
-int Perform(Client& client, const std::string& actor, uint32_t seed) {
+int Perform(Client& client, const std::string& actor, uint32_t seed, bool follow) {
   synth::CalibrationSimulationOptions options;
   options.seed = seed;
   absl::StatusOr<synth::SimulatedCalibration> sim =
@@ -82,14 +90,55 @@ int Perform(Client& client, const std::string& actor, uint32_t seed) {
   if (!sim.ok()) return Fail(sim.status().ToString());
   absl::StatusOr<std::unique_ptr<Publisher>> publisher = client.Publish(actor);
   if (!publisher.ok()) return Fail(publisher.status().ToString());
-  const auto period = std::chrono::duration<double>(1.0 / options.fps);
+  const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(1.0 / options.fps));
   auto next = std::chrono::steady_clock::now();
   uint64_t sequence = 1;
-  for (const SensorFrame& frame : sim->recording.frames) {
+  const std::vector<SensorFrame>& frames = sim->recording.frames;
+  auto send = [&](size_t i) {
     std::this_thread::sleep_until(next);
-    next += std::chrono::duration_cast<std::chrono::steady_clock::duration>(period);
-    if (absl::Status s = (*publisher)->Send(frame, sequence++, NowUnixNs()); !s.ok()) {
-      return Fail(s.ToString());
+    next += period;
+    return (*publisher)->Send(frames[i], sequence++, NowUnixNs());
+  };
+  if (!follow) {
+    for (size_t i = 0; i < frames.size(); ++i) {
+      if (absl::Status s = send(i); !s.ok()) return Fail(s.ToString());
+    }
+  } else {
+    // The session's layout (synth/src/calibration_simulation.cc): pose k held for H frames from
+    // k·(H + T), then T transition frames to pose k + 1.
+    const int hold = static_cast<int>(std::lround(options.hold_s * options.fps));
+    const int transition = static_cast<int>(std::lround(options.transition_s * options.fps));
+    // The pose the guide asks for; -1: the end. Shared with a reader left running if a send fails.
+    auto wanted_ptr = std::make_shared<std::atomic<int>>(0);
+    std::atomic<int>& wanted = *wanted_ptr;
+    std::thread([wanted_ptr] {
+      std::string line;
+      while (std::getline(std::cin, line)) {
+        if (line == "end") break;
+        if (!line.empty()) *wanted_ptr = std::atoi(line.c_str());
+      }
+      *wanted_ptr = -1;
+    }).detach();
+    int pose = 0;
+    size_t i = 0;
+    int step = 1;
+    while (wanted >= 0) {
+      const size_t first = static_cast<size_t>(pose) * (hold + transition);
+      const size_t last = first + hold - 1;
+      if (wanted > pose && pose + 1 < synth::kNumCalibrationPoses && i >= first) {
+        // Move on: finish this hold forwards, then the transition into the next pose.
+        for (; i <= last + transition; ++i) {
+          if (absl::Status s = send(i); !s.ok()) return Fail(s.ToString());
+        }
+        ++pose;
+        step = 1;
+        continue;
+      }
+      if (absl::Status s = send(i); !s.ok()) return Fail(s.ToString());
+      if (i >= last) step = -1;
+      if (i <= first) step = 1;
+      i += step;
     }
   }
   absl::Status finished = (*publisher)->Finish();
@@ -103,9 +152,12 @@ int PrintSkeleton(Client& client, const std::string& actor) {
   absl::StatusOr<ActorSkeleton> s = client.GetSkeleton(actor);
   if (!s.ok()) return Fail(s.status().ToString());
   nlohmann::json lengths = nlohmann::json::object();
-  for (int j = 0; j < s->skeleton.num_joints(); ++j) {
-    const RawJoint& joint = s->skeleton.joint(j);
-    if (joint.asf) lengths[joint.name] = joint.asf->length_m;
+  // Each joint's distance from its parent (the parent bone's length), and the end sites'.
+  for (int j = 1; j < s->skeleton.num_joints(); ++j) {
+    lengths[s->skeleton.joint(j).name] = s->skeleton.joint(j).offset_m.norm();
+  }
+  for (int e = 0; e < s->skeleton.num_end_sites(); ++e) {
+    lengths[s->skeleton.end_site(e).name] = s->skeleton.end_site(e).offset_m.norm();
   }
   std::cout << nlohmann::json{{"calibrated", s->calibrated}, {"lengths", lengths}}.dump() << "\n";
   return 0;
@@ -133,7 +185,8 @@ int main(int argc, char** argv) {
     return Truth(**client, actor, std::stod(flag("--seconds", "10")), flag("--out", "truth.jsonl"));
   }
   if (command == "perform") {
-    return Perform(**client, actor, static_cast<uint32_t>(std::stoul(flag("--seed", "7"))));
+    return Perform(**client, actor, static_cast<uint32_t>(std::stoul(flag("--seed", "7"))),
+                   flag("--follow", "0") == "1");
   }
   if (command == "create") {
     absl::StatusOr<ActorInfo> created = (*client)->CreateActor(actor);

@@ -31,16 +31,28 @@ async function api(path, options) {
   return body;
 }
 
-// The gateway's clock against ours: the sample with the shortest round trip of a few.
+// The gateway's clock against ours: offset = gateway time − the midpoint of the request's send
+// and the response's first byte, both as the network stack timed them (Resource Timing, so a
+// busy page script does not skew them); the sample with the shortest round trip wins, kept
+// across measurements unless it is over a minute old.
+let clockSerial = 0;
 async function measureClock() {
-  let best = null;
+  let best = P.clock && nowMs() - P.clock.at < 60000 ? P.clock : null;
   for (let i = 0; i < 7; ++i) {
+    const url = '/api/clock?n=' + (++clockSerial);
     const t0 = nowMs();
-    const j = await api('/api/clock');
+    const j = await api(url);
     const t1 = nowMs();
-    const sample = {rtt_ms: t1 - t0, offset_ns: j.gateway_ns - (t0 + t1) / 2 * 1e6};
+    let sent = t0, received = t1;
+    const entry = performance.getEntriesByName(new URL(url, location.href).href).pop();
+    if (entry && entry.requestStart > 0 && entry.responseStart > 0) {
+      sent = performance.timeOrigin + entry.requestStart;
+      received = performance.timeOrigin + entry.responseStart;
+    }
+    const sample = {rtt_ms: received - sent, offset_ns: j.gateway_ns - (sent + received) / 2 * 1e6, at: t1};
     if (!best || sample.rtt_ms < best.rtt_ms) best = sample;
   }
+  performance.clearResourceTimings();
   P.clock = best;
   return best;
 }
@@ -220,7 +232,7 @@ class ActorView {
     this.world = world;
     this.index = index;
     this.pending = null;
-    this.times = [];     // arrival times (ms), for poses/s
+    this.times = [];     // arrival times (ms) over the last 5 s, for poses/s
     this.state = P.actors[name] = {poses: 0, dropped: 0, server_missed: 0, rendered: new Map(),
       latency_ms: [], sites: [], last: null, connected: false, info: null, errors: []};
     this.overlay = document.createElement('div');
@@ -268,7 +280,7 @@ class ActorView {
     }
     while (s.latency_ms.length && s.latency_ms[0].t < arrival - 5000) s.latency_ms.shift();
     this.times.push(arrival);
-    while (this.times.length && this.times[0] < arrival - 1000) this.times.shift();
+    while (this.times.length && this.times[0] < arrival - 5000) this.times.shift();
     s.last = {sequence: pose.sequence, flags: pose.flags, missing: pose.missing,
               iterations: pose.iterations, position_error_m: pose.position_error_m};
     this.pending = pose;
@@ -309,7 +321,7 @@ class ActorView {
     const row = (k, v) => '<div class="row"><span class="dim">' + k + '</span><span>' + v + '</span></div>';
     this.overlay.innerHTML = '<h2>' + esc(this.name) + ' <span class="pill ' + (s.connected ? 'ok' : 'bad') + '">' +
         (s.connected ? 'live' : 'connecting') + '</span></h2>' +
-        row('poses/s', this.times.length) +
+        row('poses/s', (this.times.length / 5).toFixed(1)) +
         row('latency p50 / p99', isNaN(s.p50_ms) ? '—' : s.p50_ms.toFixed(1) + ' / ' + s.p99_ms.toFixed(1) + ' ms') +
         row('missing sites', missing.length ? '<span class="bad">' + missing.join(', ') + '</span>' : '<span class="ok">none</span>') +
         row('solver', solver) +
@@ -415,8 +427,9 @@ class Stillness {
 
 async function startCalibration(opts) {
   const name = opts.actor;
-  const C = P.calibration = {state: 'idle', actor: name, pose: -1, round: 0, rounds: 1,
-                             holds: [], outcome: null, message: '', still_s: 0, session: null};
+  const C = P.calibration = {state: 'loading', actor: name, pose: -1, round: 0, rounds: 1,
+                             holds: [], outcome: null, message: '', still_s: 0, session: null,
+                             log: []};  // log: every capture attempt {pose, round, ok | error}
   let target = null;
   let targetJoints = null, targetRoot = [0, 0, 0];
   const stillness = new Stillness();
@@ -503,10 +516,14 @@ async function startCalibration(opts) {
         setTarget(C.poses[C.pose]);
         stillness.ref = null;
         let held = null;
+        // A hook for whoever stands in for the performer (the browser tests' simulated one).
+        if (typeof window.posecastOnCapture === 'function') window.posecastOnCapture(C.pose, C.round);
         for (C.attempt = 1; C.attempt <= 3 && !held; ++C.attempt) {
           try {
             held = await post('/api/calibration/capture?' + qs({session: C.session, pose: C.pose, round: C.round, timeout_s: 20}));
+            C.log.push({pose: C.pose, round: C.round, at: Date.now(), ok: held.hold_s});
           } catch (e) {
+            C.log.push({pose: C.pose, round: C.round, at: Date.now(), error: e.message});
             if (e.status !== 409) throw e;
             C.lastError = e.message;
           }
@@ -542,6 +559,7 @@ async function startCalibration(opts) {
   };
   el('discard').onclick = () => cancel('discarded');
   el('cancel').onclick = () => cancel('cancelled');
+  C.state = 'idle';  // the buttons work from now on
   render();
 }
 

@@ -459,16 +459,21 @@ struct Gateway::Impl {
       return absl::PermissionDeniedError(
           StrCat("calibrating '", actor, "' needs the admin token or a publish token for it"));
     }
-    if (!access->enforced()) return client.get();
+    // Without --tokens, calibration goes with the gateway's own token.
+    const std::string key = access->enforced() ? caller.token : "";
     std::lock_guard lock(calib_mu);
-    std::unique_ptr<Client>& c = calib_clients[caller.token];
+    std::unique_ptr<Client>& c = calib_clients[key];
     if (!c) {
       ClientOptions o = client_options;
-      o.token_file.clear();
-      o.token = caller.token;
+      if (access->enforced()) {
+        o.token_file.clear();
+        o.token = caller.token;
+      }
+      // A solve takes seconds (more on a busy machine); captures carry their own deadline.
+      o.rpc_timeout = std::chrono::milliseconds(120000);
       absl::StatusOr<std::unique_ptr<Client>> made = Client::Connect(o);
       if (!made.ok()) {
-        calib_clients.erase(caller.token);
+        calib_clients.erase(key);
         return made.status();
       }
       c = *std::move(made);
