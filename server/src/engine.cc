@@ -4,12 +4,12 @@
 #include <filesystem>
 #include <numbers>
 
+#include "default_skeleton_model.h"
 #include "posecast/core/procedural.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/frame_validation.h"
 #include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_file.h"
-#include "default_skeleton_model.h"
 #include "proto_fill.h"
 #include "spdlog/spdlog.h"
 
@@ -116,9 +116,10 @@ absl::Status Engine::Load(const std::string& db_path) {
   } else if (db_path.empty()) {
     // The embedded default database comes with the CMU subjects' eigen-skeleton
     // (server/data/README.md).
-    skeleton_model = synth::SkeletonModel::Parse(DefaultSkeletonModelText(),
-                                                 "<embedded CMU skeleton model>");
-    if (!skeleton_model.ok()) skeleton_model_error_ = std::string(skeleton_model.status().message());
+    skeleton_model =
+        synth::SkeletonModel::Parse(DefaultSkeletonModelText(), "<embedded CMU skeleton model>");
+    if (!skeleton_model.ok())
+      skeleton_model_error_ = std::string(skeleton_model.status().message());
   } else {
     skeleton_model_error_ =
         "the server has no skeleton model (the database has a single skeleton): start it with "

@@ -130,7 +130,7 @@ class Body {
       const marker = new THREE.SphereGeometry(0.05, 16, 12);
       for (const s of skeleton.sensor_sites) {
         const mesh = new THREE.Mesh(marker, new THREE.MeshBasicMaterial({color: GREEN}));
-        const axes = new THREE.AxesHelper(0.15);
+        const axes = new THREE.AxesHelper(0.2);
         axes.visible = false;
         this.group.add(mesh);
         this.group.add(axes);
@@ -214,7 +214,7 @@ function makeScene(container) {
   const sun = new THREE.DirectionalLight(0xffffff, 0.6);
   sun.position.set(3, 6, 4);
   scene.add(sun);
-  const grid = new THREE.GridHelper(20, 40, 0x555d68, 0x2d333c);
+  const grid = new THREE.GridHelper(40, 80, 0x555d68, 0x2d333c);
   scene.add(grid);
   window.addEventListener('resize', () => {
     const w = container.clientWidth || window.innerWidth, h = container.clientHeight || window.innerHeight;
@@ -222,7 +222,7 @@ function makeScene(container) {
     camera.aspect = w / h;
     camera.updateProjectionMatrix();
   });
-  return {renderer, scene, camera, controls};
+  return {renderer, scene, camera, controls, grid};
 }
 
 // One actor: its skeleton, its stream, its body and its overlay.
@@ -366,6 +366,11 @@ async function startViewer(opts) {
       }
       lastRoot.copy(centre);
       haveRoot = true;
+    }
+    // The floor moves with the actors in whole metres, so that it is always under them.
+    if (views.length && views[0].lastApplied) {
+      const r = views[0].body.root();
+      world.grid.position.set(Math.round(r.x), 0, Math.round(r.z));
     }
     world.controls.update();
     world.renderer.render(world.scene, world.camera);
