@@ -16,7 +16,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 BIN=${POSECAST_BUILD_DIR:-build}
-scripts/build.sh posecast-server posecast-agent posecast-web >/dev/null
+[ -n "${POSECAST_SKIP_BUILD:-}" ] || scripts/build.sh posecast-server posecast-agent posecast-web >/dev/null
 mkdir -p "$out"; out=$(cd "$out" && pwd)
 rm -f "$out/ports" "$out/web_ports" "$out/is900"
 pids=()
