@@ -11,9 +11,10 @@ endif()
 
 posecast_add_test(web_unit_test
   SOURCES web_unit_test.cc
-  LIBS posecast_web posecast::client
+  LIBS posecast_web posecast::client posecast::proto
   LABELS web)
-target_include_directories(web_unit_test PRIVATE ${PROJECT_SOURCE_DIR}/client_sdk/web/src)
+target_include_directories(web_unit_test PRIVATE ${PROJECT_SOURCE_DIR}/client_sdk/web/src
+                                                 ${PROJECT_SOURCE_DIR}/client_sdk/src)
 
 if(TARGET posecast-server AND TARGET posecast-agent AND TARGET posecast_synth)
   find_package(nlohmann_json 3 REQUIRED)

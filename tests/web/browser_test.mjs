@@ -205,7 +205,13 @@ test('the page receives the live poses and renders the server\'s joint positions
     window.posecastViewer.actors.demo?.poses >= 100 && window.posecastViewer.actors.demo.rendered.size >= 30), 120000);
   const state = await viewer(demoPage, () => {
     const a = window.posecastViewer.actors.demo;
+    const pct = (key, p) => {
+      const v = a.latency_ms.map((x) => x[key]).filter(Number.isFinite).sort((x, y) => x - y);
+      return v[Math.min(v.length - 1, Math.floor(p * v.length))];
+    };
     return {poses: a.poses, rendered: Object.fromEntries(a.rendered), p50: a.p50_ms, p99: a.p99_ms,
+      gateway_p50: pct('gateway_ms', 0.5), gateway_p99: pct('gateway_ms', 0.99),
+      to_page_p50: pct('to_page_ms', 0.5), to_page_p99: pct('to_page_ms', 0.99),
       dropped: a.dropped, clock: window.posecastViewer.clock, sites: a.sites};
   });
   assert.ok(state.poses >= 100, `${state.poses} poses received`);
@@ -232,12 +238,24 @@ test('the page receives the live poses and renders the server\'s joint positions
   assert.ok(Number.isFinite(state.p50) && Number.isFinite(state.p99), 'the overlay has latency figures');
   assert.ok(state.sites.length === 6 && state.sites.every((s) => !s.missing && s.color === '#4fc16f'),
       `every site tracked and green: ${JSON.stringify(state.sites)}`);
+  // The six readings are drawn where the trackers put them: at their sites on the solved body
+  // (the simulated IS-900 is the default layout with 3 mm noise; the solve fits it to ~1 mm).
+  for (const s of state.sites) {
+    assert.ok(s.reading, `${s.site}: its reading is drawn`);
+    const d = Math.hypot(...s.reading.map((v, i) => v - s.marker[i]));
+    assert.ok(d < 0.05, `${s.site}: reading ${(d * 100).toFixed(1)} cm from its site on the body`);
+  }
   assert.deepEqual(demoPage.errors, []);
   const figures = {poses: state.poses, matched, worst_mm: worst * 1e3, latency_p50_ms: state.p50,
-    latency_p99_ms: state.p99, dropped: state.dropped, clock: state.clock};
+    latency_p99_ms: state.p99, capture_to_gateway_ms: [state.gateway_p50, state.gateway_p99],
+    gateway_write_to_page_ms: [state.to_page_p50, state.to_page_p99], dropped: state.dropped,
+    clock: state.clock, load_average: fs.readFileSync('/proc/loadavg', 'utf8').split(' ').slice(0, 3)};
   fs.writeFileSync(path.join(OUT, 'figures.json'), JSON.stringify(figures, null, 2));
   console.log(`# browser: ${state.poses} poses, ${matched} rendered frames matched, worst ${(worst * 1e3).toFixed(4)} mm, ` +
-      `capture→browser latency p50 ${state.p50.toFixed(1)} ms p99 ${state.p99.toFixed(1)} ms`);
+      `capture→browser latency p50 ${state.p50.toFixed(1)} ms p99 ${state.p99.toFixed(1)} ms ` +
+      `(capture→gateway p50 ${state.gateway_p50.toFixed(1)} p99 ${state.gateway_p99.toFixed(1)}; ` +
+      `gateway write→page p50 ${state.to_page_p50.toFixed(1)} p99 ${state.to_page_p99.toFixed(1)}); ` +
+      `load average ${figures.load_average.join(' ')}`);
 });
 
 // Minimal PNG reader (8-bit RGB/RGBA, not interlaced), enough for chromium's screenshots.
@@ -335,6 +353,11 @@ test('a calibration run from the page completes and changes the actor\'s skeleto
   await sleep(700);  // the capture is listening at the server before the performer starts
   performer = start('performer', BIN.helper, ['perform', '--server', server, '--actor', 'perf',
     '--token-file', tokenFile('perf'), '--seed', '7', '--follow', '1'], 'pipe');
+  // A picture of the guide at work for docs/web.md (the third pose, held).
+  await waitFor('the third pose', () => viewer(page, () => window.posecastViewer.calibration.pose >= 2 ||
+      window.posecastViewer.calibration.state !== 'capturing'), 120000, 250);
+  await sleep(1500);
+  await page.screenshot({path: path.join(OUT, 'web-calibrate.png')});
   const result = await waitFor('the result', () => viewer(page, () => {
     const c = window.posecastViewer.calibration;
     return c.state === 'result' || c.state === 'failed'

@@ -11,6 +11,8 @@
 #include "feeds.h"
 #include "pose_codec.h"
 #include "posecast/client/web/gateway.h"
+#include "posecast/v1/posecast.pb.h"
+#include "proto_convert.h"
 
 namespace posecast::client::web {
 namespace {
@@ -85,6 +87,41 @@ TEST(WebPoseCodecTest, Base64MatchesTheRfc4648Vectors) {
   EXPECT_EQ(Base64("fooba"), "Zm9vYmE=");
   EXPECT_EQ(Base64("foobar"), "Zm9vYmFy");
   EXPECT_EQ(Base64(std::string("\xff\x00\xfe", 3)), "/wD+");
+}
+
+// The SDK addition the viewer needs: which sites are missing, and the readings the server sends
+// with its global transforms (PoseFrame.sensors).
+TEST(WebSdkPoseTest, MissingSitesAndSensorReadingsReachThePose) {
+  v1::PoseFrame frame;
+  frame.mutable_status()->add_missing_sites(v1::SENSOR_SITE_LEFT_ANKLE);
+  frame.mutable_status()->add_missing_sites(v1::SENSOR_SITE_HEAD);
+  for (int s = 0; s < kNumSensorSites; ++s) {
+    v1::SiteReading* r = frame.add_sensors();
+    r->set_position_valid(s != 4);
+    r->set_orientation_valid(s != 4 && s != 1);
+    r->mutable_position_m()->set_x(0.1 * s);
+    r->mutable_position_m()->set_y(1.5);
+    if (s == 2) {
+      r->mutable_orientation()->set_w(0.0);
+      r->mutable_orientation()->set_z(1.0);
+    }
+  }
+  Pose pose;
+  internal::PoseFromProto(frame, 0, &pose);
+  EXPECT_EQ(pose.status.site_missing,
+            (std::array<bool, kNumSensorSites>{true, false, false, false, true, false}));
+  ASSERT_EQ(pose.sensors.size(), 6u);
+  EXPECT_DOUBLE_EQ(pose.sensors[3].position_m.x(), 0.3);
+  EXPECT_DOUBLE_EQ(pose.sensors[3].position_m.y(), 1.5);
+  EXPECT_FALSE(pose.sensors[4].position_valid);
+  EXPECT_TRUE(pose.sensors[1].position_valid);
+  EXPECT_FALSE(pose.sensors[1].orientation_valid);
+  EXPECT_DOUBLE_EQ(pose.sensors[2].orientation.z(), 1.0);
+  EXPECT_DOUBLE_EQ(pose.sensors[0].orientation.w(), 1.0);  // unset: identity
+  // A frame without them (no global transforms asked for) leaves the pose's empty.
+  internal::PoseFromProto(v1::PoseFrame(), 0, &pose);
+  EXPECT_TRUE(pose.sensors.empty());
+  EXPECT_EQ(pose.status.site_missing, (std::array<bool, kNumSensorSites>{}));
 }
 
 SharedFrame Frame(const std::string& text) { return std::make_shared<const std::string>(text); }

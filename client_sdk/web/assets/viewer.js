@@ -6,8 +6,10 @@
 //   poses                      poses decoded, every actor
 //   actors[name].rendered      Map sequence → joint world positions [[x,y,z], …] as rendered
 //                              (read back from the scene after the frame was drawn; last 4000)
-//   actors[name].sites         per sensor site {site, missing, color} of the marker drawn
-//   actors[name].latency_ms    capture → browser latency of each pose, last 5 s ({t, ms})
+//   actors[name].sites         per sensor site {site, missing, color, marker, reading}: the
+//                              marker drawn on the body and where the reading's axes were drawn
+//   actors[name].latency_ms    each pose of the last 5 s: {t, ms: capture → page, gateway_ms:
+//                              capture → gateway, to_page_ms: gateway's write → page}
 //   actors[name].dropped       frames the gateway dropped for this tab (it says so)
 //   clock                      {offset_ns, rtt_ms}: gateway clock − browser clock
 //   calibration                the calibration page's state
@@ -276,7 +278,10 @@ class ActorView {
     if (tail.length >= 2) s.dropped = tail[1];
     s.server_missed += pose.server_missed;
     if (P.clock && pose.capture_ns) {
-      s.latency_ms.push({t: arrival, ms: (arrival * 1e6 + P.clock.offset_ns - pose.capture_ns) / 1e6});
+      const here = arrival * 1e6 + P.clock.offset_ns;  // now, on the gateway's clock
+      s.latency_ms.push({t: arrival, ms: (here - pose.capture_ns) / 1e6,
+                         gateway_ms: (pose.gateway_ns - pose.capture_ns) / 1e6,
+                         to_page_ms: tail.length >= 3 ? (here - tail[2]) / 1e6 : NaN});
     }
     while (s.latency_ms.length && s.latency_ms[0].t < arrival - 5000) s.latency_ms.shift();
     this.times.push(arrival);
@@ -299,8 +304,12 @@ class ActorView {
     const s = this.state;
     s.rendered.set(sequence, this.body.renderedPositions());
     if (s.rendered.size > 4000) s.rendered.delete(s.rendered.keys().next().value);
+    // Each site as drawn: the marker on the body and the sensor's reading (axes; null when the
+    // reading had no valid position).
     s.sites = this.body.sites.map((x) => ({site: x.site, missing: x.missing,
-                                           color: '#' + x.mesh.material.color.getHexString()}));
+                                           color: '#' + x.mesh.material.color.getHexString(),
+                                           marker: x.mesh.position.toArray(),
+                                           reading: x.axes.visible ? x.axes.position.toArray() : null}));
   }
   drawOverlay() {
     const s = this.state, info = s.info || {};
