@@ -365,6 +365,7 @@ test('a calibration run from the page completes and changes the actor\'s skeleto
   }), 240000, 250);
   performer.stdin.end('end\n');
   console.log(`# calibration captures: ${JSON.stringify(result.log)}`);
+  fs.writeFileSync(path.join(OUT, 'calibration-result.json'), JSON.stringify(result, null, 2));
   assert.equal(result.state, 'result', `calibration: ${result.message}`);
   assert.equal(result.holds.length, 8);
   assert.ok(result.outcome.converged, result.outcome.message);

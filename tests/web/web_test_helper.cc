@@ -127,8 +127,10 @@ int Perform(Client& client, const std::string& actor, uint32_t seed, bool follow
       const size_t first = static_cast<size_t>(pose) * (hold + transition);
       const size_t last = first + hold - 1;
       if (wanted > pose && pose + 1 < synth::kNumCalibrationPoses && i >= first) {
-        // Move on: finish this hold forwards, then the transition into the next pose.
-        for (; i <= last + transition; ++i) {
+        // Move on at once, as a person does when the guide shows the next pose: from wherever
+        // in the hold (its frames differ only by the sway) into the transition. Finishing the
+        // hold first would show the next capture up to a whole hold of the previous pose.
+        for (i = last + 1; i <= last + transition; ++i) {
           if (absl::Status s = send(i); !s.ok()) return Fail(s.ToString());
         }
         ++pose;
