@@ -1,6 +1,7 @@
 // posecast-web in a real browser (headless Debian chromium, driven by puppeteer-core), against a
 // real posecast-server on the embedded default fed by the simulated IS-900 through the sensor
-// agent, as scripts/demo.sh runs them. Run by CTest (WebBrowserTest) with node's test runner:
+// agent, as scripts/demo.sh runs them (and a second gateway over HTTPS). Run by CTest
+// (WebBrowserTest) with node's test runner:
 //
 //   node --test tests/web/browser_test.mjs   (binaries from POSECAST_*_BIN, see CMakeLists.txt)
 //
@@ -390,4 +391,49 @@ test('a calibration run from the page completes and changes the actor\'s skeleto
   console.log(`# calibration: ${changed.length} bone lengths changed; rms ${result.outcome.rms_position_mm.toFixed(2)} mm`);
   await performer.exited;
   await page.close();
+});
+
+test('several actors share one scene', async () => {
+  const page = await openPage(`${base}/scene?actors=demo,limp&token=${TOKENS.viewer}`);
+  const counts = await waitFor('poses of both actors', () => viewer(page, () => {
+    const a = window.posecastViewer.actors;
+    return a.demo?.poses > 20 && a.limp?.poses > 20 && a.demo.rendered.size > 0 && a.limp.rendered.size > 0
+        ? {demo: a.demo.poses, limp: a.limp.poses, overlays: document.querySelectorAll('.overlay').length} : null;
+  }), 90000);
+  assert.equal(counts.overlays, 2, 'one overlay per actor');
+  // One SDK subscription per actor, however many streams watch it.
+  const stats = await (await fetch(`${base}/api/stats`, {headers: {Authorization: `Bearer ${TOKENS.viewer}`}})).json();
+  for (const actor of ['demo', 'limp']) {
+    const feeds = stats.feeds.filter((f) => f.actor === actor);
+    assert.equal(feeds.length, 1, `${actor}: one feed`);
+    assert.ok(feeds[0].streams >= 1);
+  }
+  await page.close();
+});
+
+test('with --tls-cert and --tls-key the gateway serves HTTPS', async () => {
+  const cert = path.join(OUT, 'web-cert.pem'), key = path.join(OUT, 'web-key.pem');
+  await run('/usr/bin/openssl', ['req', '-x509', '-newkey', 'rsa:2048', '-nodes', '-days', '1',
+    '-subj', '/CN=127.0.0.1', '-keyout', key, '-out', cert]);
+  const portFile = path.join(OUT, 'tls_ports');
+  fs.rmSync(portFile, {force: true});
+  const tls = start('web-tls', BIN.web, ['--server', server, '--listen', '127.0.0.1:0', '--port-file',
+    portFile, '--tokens', path.join(OUT, 'tokens'), '--token-file', tokenFile('viewer'),
+    '--tls-cert', cert, '--tls-key', key]);
+  const port = await waitFor('the TLS gateway', () => readPorts(portFile)?.http_port);
+  const page = await browser.newPage();
+  const client = await page.createCDPSession();
+  await client.send('Security.setIgnoreCertificateErrors', {ignore: true});
+  const response = await page.goto(`https://127.0.0.1:${port}/actor/demo?token=wrong-token-0123456789`, {waitUntil: 'load'});
+  assert.equal(response.status(), 401);
+  assert.ok(await page.$('form#login'), 'the login page, over HTTPS');
+  await page.goto(`https://127.0.0.1:${port}/actor/demo?token=${TOKENS.viewer}`, {waitUntil: 'load'});
+  const cookies = await page.cookies();
+  assert.ok(cookies.some((c) => c.name === 'posecast_token' && c.secure && c.httpOnly), JSON.stringify(cookies));
+  await waitFor('poses over HTTPS', () => viewer(page, () => window.posecastViewer?.actors.demo?.poses > 10), 90000);
+  const plain = await fetch(`http://127.0.0.1:${port}/api/clock`).then(() => 'answered', (e) => 'refused');
+  assert.equal(plain, 'refused', 'no plain HTTP on the TLS port');
+  await page.close();
+  tls.kill('SIGTERM');
+  assert.equal((await tls.exited).code, 0, 'the gateway stops cleanly on SIGTERM');
 });
