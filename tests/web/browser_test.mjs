@@ -158,13 +158,20 @@ after(async () => {
   for (const child of children) if (child.exitCode === null && child.signalCode === null) child.kill('SIGKILL');
 });
 
-async function openPage(url) {
+// A loaded 2-core machine (CI's too) can take tens of seconds to load a page with three.js.
+async function newPage() {
   const page = await browser.newPage();
+  page.setDefaultNavigationTimeout(180000);
+  page.setDefaultTimeout(180000);
+  return page;
+}
+async function openPage(url) {
+  const page = await newPage();
   const errors = [];
   page.on('pageerror', (e) => errors.push(e.message));
   page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
   page.errors = errors;
-  const response = await page.goto(url, {waitUntil: 'load', timeout: 60000});
+  const response = await page.goto(url, {waitUntil: 'load'});
   page.response = response;
   return page;
 }
@@ -345,9 +352,9 @@ test('a calibration run from the page completes and changes the actor\'s skeleto
   // page asks for the next one (window.posecastOnCapture, called as each capture starts, writes
   // the pose to its standard input).
   let performer = null;
-  const page = await browser.newPage();
+  const page = await newPage();
   await page.exposeFunction('posecastOnCapture', (pose) => { if (performer) performer.stdin.write(`${pose}\n`); });
-  await page.goto(`${base}/actor/perf/calibrate?token=${TOKENS.perf}`, {waitUntil: 'load', timeout: 60000});
+  await page.goto(`${base}/actor/perf/calibrate?token=${TOKENS.perf}`, {waitUntil: 'load'});
   await waitFor('the calibration page', () => viewer(page, () => window.posecastViewer?.calibration?.state === 'idle'));
   await page.click('#start');
   await waitFor('the first capture', () => viewer(page, () => window.posecastViewer.calibration.state === 'capturing'), 30000);
@@ -421,7 +428,7 @@ test('with --tls-cert and --tls-key the gateway serves HTTPS', async () => {
     portFile, '--tokens', path.join(OUT, 'tokens'), '--token-file', tokenFile('viewer'),
     '--tls-cert', cert, '--tls-key', key]);
   const port = await waitFor('the TLS gateway', () => readPorts(portFile)?.http_port);
-  const page = await browser.newPage();
+  const page = await newPage();
   const client = await page.createCDPSession();
   await client.send('Security.setIgnoreCertificateErrors', {ignore: true});
   const response = await page.goto(`https://127.0.0.1:${port}/actor/demo?token=wrong-token-0123456789`, {waitUntil: 'load'});
