@@ -456,22 +456,56 @@ TEST_F(ServerTest, ActorsAndSkeletonDescribeTheDefaultDatabase) {
   EXPECT_FALSE(skeleton.calibration().calibrated());
 }
 
-// The embedded database has one skeleton and this server no --skeleton-model: calibration says
-// how to enable it (tests/server/calibration_integration_test.cc covers a calibrating server).
+// The embedded database carries the CMU subjects' skeleton model (server/data/README.md), so
+// calibration starts on it; a database file of one skeleton without --skeleton-model says how to
+// enable it (tests/server/calibration_integration_test.cc covers a calibrating server).
 TEST_F(ServerTest, CalibrationWithoutASkeletonModelNamesTheFix) {
+  {
+    grpc::ClientContext create_context;
+    Prepare(&create_context, "");
+    v1::CreateActorRequest create;
+    create.set_actor("calibratable");
+    v1::ActorInfo created;
+    ASSERT_TRUE(stub_->CreateActor(&create_context, create, &created).ok());
+    grpc::ClientContext context;
+    Prepare(&context, "");
+    v1::StartCalibrationRequest request;
+    request.set_actor("calibratable");
+    v1::StartCalibrationResponse response;
+    grpc::Status status = stub_->StartCalibration(&context, request, &response);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    EXPECT_EQ(response.poses_size(), 8);
+    grpc::ClientContext cancel_context;
+    Prepare(&cancel_context, "");
+    v1::CancelCalibrationRequest cancel;
+    cancel.set_session_id(response.session_id());
+    v1::CancelCalibrationResponse cancelled;
+    EXPECT_TRUE(stub_->CancelCalibration(&cancel_context, cancel, &cancelled).ok());
+  }
+  TempDir dir;
+  absl::StatusOr<MotionDatabase> db = BuildDefaultDatabase();
+  ASSERT_TRUE(db.ok()) << db.status();
+  MotionDatabaseBuilder one;  // the embedded default as a file: one skeleton, no model
+  ASSERT_TRUE(one.AddAll(*db).ok());
+  ASSERT_TRUE(one.WriteFile(dir.File("one.pcdb")).ok());
+  ServerProcess server({"--db", dir.File("one.pcdb"), "--workers", "1"});
+  ASSERT_TRUE(server.started());
+  auto channel = InsecureChannel(server.address());
+  ASSERT_TRUE(WaitServing(channel.get(), std::chrono::seconds(60))) << server.log();
+  auto stub = v1::PoseCast::NewStub(channel);
   grpc::ClientContext context;
   Prepare(&context, "");
   v1::StartCalibrationRequest request;
   request.set_actor("explicit");
   v1::StartCalibrationResponse response;
-  grpc::Status status = stub_->StartCalibration(&context, request, &response);
+  grpc::Status status = stub->StartCalibration(&context, request, &response);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
   EXPECT_THAT(status.error_message(), HasSubstr("--skeleton-model FILE"));
   grpc::ClientContext context2;
   Prepare(&context2, "");
   v1::CalibrationResult result;
   EXPECT_EQ(
-      stub_->FinishCalibration(&context2, v1::FinishCalibrationRequest(), &result).error_code(),
+      stub->FinishCalibration(&context2, v1::FinishCalibrationRequest(), &result).error_code(),
       grpc::StatusCode::NOT_FOUND);
 }
 
