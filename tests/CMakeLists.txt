@@ -145,6 +145,8 @@ endif()
 
 # The cluster on NATS (docs/scale-out.md): servers, edges, nats-server and agents as processes.
 add_subdirectory(cluster)
+# posecast-web: the gateway's unit tests and the browser tests (tests/web/CMakeLists.txt).
+add_subdirectory(web)
 
 # The performance harness's own logic (tools/perf: repeated-run report, stall probe), run with
 # Debian's python3 and python3-matplotlib (scripts/setup.sh), as scripts/perf.sh runs it.

@@ -302,6 +302,10 @@ void FromProto(const pb::DeleteTakeResponse& response, TakeInfo* out) {
 void FromProto(const pb::PoseStatus& s, PoseStatus* out) {
   out->sites_valid = s.sites_valid();
   out->sites_missing = s.sites_missing();
+  out->site_missing.fill(false);
+  for (int site : s.missing_sites()) {
+    if (site >= 1 && site <= kNumSensorSites) out->site_missing[site - 1] = true;
+  }
   out->prior_only = s.prior_only();
   out->cold_start = s.cold_start();
   out->restarted = s.restarted();
@@ -320,6 +324,13 @@ void FromProto(const pb::StageTimestamps& t, StageTimes* out) {
   out->sent_ns = t.sent_ns();
 }
 
+void FromProto(const pb::SiteReading& in, SiteReading* out) {
+  out->position_valid = in.position_valid();
+  out->orientation_valid = in.orientation_valid();
+  out->position_m = {in.position_m().x(), in.position_m().y(), in.position_m().z()};
+  out->orientation = FromQuat(in.orientation());
+}
+
 void FromProto(const pb::PoseFrame& frame, int64_t client_received_ns, Pose* out) {
   out->actor = frame.actor();
   out->sequence = frame.sequence();
@@ -332,6 +343,8 @@ void FromProto(const pb::PoseFrame& frame, int64_t client_received_ns, Pose* out
   }
   FromProto(frame.status(), &out->status);
   FromProto(frame.timestamps(), &out->times);
+  out->sensors.resize(frame.sensors_size());
+  for (int i = 0; i < frame.sensors_size(); ++i) FromProto(frame.sensors(i), &out->sensors[i]);
   out->times.client_received_ns = client_received_ns;
   out->missed = frame.missed();
   out->delivered_total = frame.delivered_total();

@@ -64,6 +64,8 @@ void FromProto(const v1::PoseStatus& status, PoseStatus* out);
 void FromProto(const v1::StageTimestamps& timestamps, StageTimes* out);
 // Fills everything but global_joints when the server did not send them (empty then);
 // client_received_ns stamps times and gives latency_s. Reuses `out`'s vectors.
+// The reading's status is not kept: position_valid/orientation_valid say what it says.
+void FromProto(const v1::SiteReading& reading, SiteReading* out);
 void FromProto(const v1::PoseFrame& frame, int64_t client_received_ns, Pose* out);
 
 // Counts one ack into `stats` (acked, accepted or rejected and the reject's message).

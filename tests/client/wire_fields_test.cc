@@ -204,8 +204,6 @@ WireSide ClientSide() {
                    "always true in a successful import")
       .Unconverted("posecast.v1.ExportCalibrationResponse.calibration.calibrated",
                    "always true: exporting an uncalibrated actor fails")
-      .Unconverted("posecast.v1.PoseStatus.missing_sites",
-                   "PoseStatus keeps how many sites are missing (sites_missing), not which")
       .Unconverted("posecast.v1.PoseStatus.neighbours",
                    "synthesis diagnostics: the SDK's PoseStatus keeps a renderer's summary "
                    "(iterations, final cost, convergence, position error, synth_total_s)")
