@@ -567,7 +567,7 @@ std::vector<std::string> UniqueTokenNames(const Skeleton& s) {
 
 struct WriteChannel {
   DofType type;
-  int dof;  // pose index (exact joints only)
+  int dof;  // pose index (exact joints only); -1: a rotation the joint lacks, written as 0
 };
 
 struct JointPlan {
@@ -598,18 +598,24 @@ JointPlan PlanJoint(const Skeleton& s, int j, const Eigen::Quaterniond& parent_r
   }
   // BVH composes rotation channels in listed order, so the DOFs can be listed as they are only
   // when their axes already follow rotation_order; otherwise list them in rotation_order.
+  // Importers (Blender, MotionBuilder, Unity) accept only 0 or 3 rotation channels per joint,
+  // so a 1- or 2-DOF joint gets all three axes of its rotation_order, the missing ones 0: a zero
+  // angle is the identity in the product, so the rotation is unchanged.
   const std::array<Axis, 3> axes = EulerAxes(joint.rotation_order);
   int slot = 0;
+  int rotations = 0;
   bool in_sequence = true;
   for (const RawDof& dof : joint.dofs) {
     if (!IsRotation(dof.type)) continue;
+    ++rotations;
     while (slot < 3 && axes[slot] != DofAxis(dof.type)) ++slot;
     if (slot == 3) {
       in_sequence = false;
-      break;
+      continue;
     }
     ++slot;
   }
+  if (rotations != 0 && rotations != 3) in_sequence = false;
   const int first = s.first_dof(j);
   for (int k = 0; k < s.dof_count(j); ++k) {
     const DofType type = joint.dofs[k].type;
@@ -618,7 +624,7 @@ JointPlan PlanJoint(const Skeleton& s, int j, const Eigen::Quaterniond& parent_r
   if (!in_sequence) {
     for (int slot_k = 0; slot_k < 3; ++slot_k) {
       const int d = s.rotation_dofs(j)[slot_k];
-      if (d >= 0) plan.channels.push_back({s.dofs()[d].type, d});
+      plan.channels.push_back({static_cast<DofType>(3 + static_cast<int>(axes[slot_k])), d});
     }
   }
   return plan;
@@ -780,6 +786,10 @@ void BvhWriter::AppendFrame(std::span<const double> pose, std::string* out_text)
     const JointPlan& plan = plan_->joints[j];
     if (plan.exact) {
       for (const WriteChannel& c : plan.channels) {
+        if (c.dof < 0) {
+          append_value(0.0, false);
+          continue;
+        }
         append_value(IsRotation(c.type) ? RadToDeg(pose[c.dof]) : pose[c.dof] * to_file, false);
       }
       continue;

@@ -575,6 +575,34 @@ void ExpectPosesNear(const Motion& a, const Motion& b) {
   }
 }
 
+// `b` read back what was written of `a`: every DOF of `a` has its value in `b` (by name), and
+// what `b` has beyond them are the rotation axes that a 1- or 2-rotation joint of `a` was padded
+// with (written as 0, so read as 0): each of b's joints has 0 or 3 rotation DOFs.
+void ExpectSameValuesByName(const Motion& a, const Motion& b) {
+  ASSERT_EQ(a.num_frames(), b.num_frames());
+  for (int j = 0; j < b.skeleton.num_joints(); ++j) {
+    int rotations = 0;
+    for (const RawDof& dof : b.skeleton.joint(j).dofs) rotations += IsRotation(dof.type) ? 1 : 0;
+    EXPECT_TRUE(rotations == 0 || rotations == 3) << b.skeleton.joint_name(j);
+  }
+  for (int d = 0; d < b.num_dofs(); ++d) {
+    const std::optional<int> in_a = a.skeleton.FindDof(b.skeleton.dof_names()[d]);
+    if (!in_a) {
+      EXPECT_TRUE(IsRotation(b.skeleton.dofs()[d].type)) << b.skeleton.dof_names()[d];
+      for (int f = 0; f < b.num_frames(); ++f) EXPECT_EQ(b.frame(f)[d], 0.0);
+      continue;
+    }
+    for (int f = 0; f < a.num_frames(); ++f) {
+      const double want = a.frame(f)[*in_a];
+      EXPECT_NEAR(b.frame(f)[d], want, kRelativeTol * std::max(1.0, std::abs(want)))
+          << b.skeleton.dof_names()[d] << " frame " << f;
+    }
+  }
+  for (const std::string& name : a.skeleton.dof_names()) {
+    EXPECT_TRUE(b.skeleton.FindDof(name).has_value()) << name;
+  }
+}
+
 TEST(WriteBvh, BvhRoundTripIsExact) {
   // The fixture plus random values on every channel layout of OneJoint.
   std::vector<std::string> texts = {
@@ -585,12 +613,25 @@ TEST(WriteBvh, BvhRoundTripIsExact) {
     const Motion a = ParseOrDie(text);
     const std::string written = WriteBvh(a);
     const Motion b = ParseOrDie(written);
-    EXPECT_EQ(b.skeleton.dof_names(), a.skeleton.dof_names()) << written;
-    std::string difference;
-    EXPECT_TRUE(b.skeleton.SameTopology(a.skeleton, &difference)) << difference;
-    EXPECT_EQ(b.fps, a.fps);
-    ExpectPosesNear(a, b);
+    // Joints with 0 or 3 rotation channels keep their DOFs; the others gain the missing axes.
+    bool padded = false;
     for (int j = 0; j < a.skeleton.num_joints(); ++j) {
+      int rotations = 0;
+      for (const RawDof& dof : a.skeleton.joint(j).dofs) rotations += IsRotation(dof.type) ? 1 : 0;
+      padded |= rotations != 0 && rotations != 3;
+    }
+    if (!padded) {
+      EXPECT_EQ(b.skeleton.dof_names(), a.skeleton.dof_names()) << written;
+      std::string difference;
+      EXPECT_TRUE(b.skeleton.SameTopology(a.skeleton, &difference)) << difference;
+      ExpectPosesNear(a, b);
+    }
+    ExpectSameValuesByName(a, b);
+    EXPECT_EQ(b.fps, a.fps);
+    ASSERT_EQ(b.skeleton.num_joints(), a.skeleton.num_joints());
+    for (int j = 0; j < a.skeleton.num_joints(); ++j) {
+      EXPECT_EQ(b.skeleton.joint_name(j), a.skeleton.joint_name(j));
+      EXPECT_EQ(b.skeleton.parent(j), a.skeleton.parent(j));
       EXPECT_EQ(b.skeleton.joint(j).rotation_order, a.skeleton.joint(j).rotation_order);
       EXPECT_THAT(b.skeleton.joint(j).offset_m, VectorNear(a.skeleton.joint(j).offset_m, 1e-12));
     }
@@ -632,10 +673,12 @@ TEST(WriteBvh, KeepsChannelsAndWritesChannelsZero) {
   EXPECT_THAT(written, HasSubstr("ROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition "
                                  "Zposition Zrotation Xrotation Yrotation\n"));
   EXPECT_THAT(written, HasSubstr("CHANNELS 3 Zrotation Xrotation Yrotation\n"));
-  EXPECT_THAT(written, HasSubstr("CHANNELS 1 Xrotation\n"));
+  // The 1-DOF Head is written with the three axes of its rotation order, Y and Z at 0.
+  EXPECT_THAT(written, HasSubstr("JOINT Head\n    {\n      OFFSET 0 20 0\n      CHANNELS 3 "
+                                 "Xrotation Yrotation Zrotation\n"));
   EXPECT_THAT(written, HasSubstr("JOINT LeftLeg\n  {\n    OFFSET 10 0 0\n    CHANNELS 0\n"));
   EXPECT_THAT(written, HasSubstr("MOTION\nFrames: 2\nFrame Time: 0.0333333333333\n"
-                                 "0 0 0 0 0 0 0 0 0 0\n100 90 -50 90 0 0 0 0 0 90\n"));
+                                 "0 0 0 0 0 0 0 0 0 0 0 0\n100 90 -50 90 0 0 0 0 0 90 0 0\n"));
 }
 
 TEST(WriteBvh, LengthUnit) {
@@ -643,7 +686,7 @@ TEST(WriteBvh, LengthUnit) {
   const std::string mm = WriteBvh(a, 0.001);
   EXPECT_THAT(mm, HasSubstr("OFFSET 0 100 0"));
   const Motion b = ParseOrDie(mm, 0.001);
-  ExpectPosesNear(a, b);
+  ExpectSameValuesByName(a, b);
 }
 
 // An ASF-like root (identity pre-rotation, DOFs rx ry rz but rotation order ZYX) keeps its
@@ -671,7 +714,10 @@ TEST(WriteBvh, IdentityRestWithDofsOutOfProductOrder) {
   const std::string written = WriteBvh(m);
   EXPECT_THAT(written, HasSubstr("CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation "
                                  "Xrotation\n"));
-  EXPECT_THAT(written, HasSubstr("CHANNELS 2 Zrotation Xrotation\n"));
+  // Two DOFs are written as three channels in product order, the missing Y at 0.
+  EXPECT_THAT(written, HasSubstr("CHANNELS 3 Zrotation Yrotation Xrotation\n"));
+  EXPECT_THAT(written, HasSubstr("\n10 20 30 34.3774677078 -28.6478897565 22.9183118052 "
+                                 "-45.8366236105 0 40.1070456592\n"));
   const Motion b = ParseOrDie(written);
   EXPECT_EQ(b.fps, 120.0);
   const auto pa = Positions(m, 0);
