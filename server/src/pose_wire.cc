@@ -15,6 +15,10 @@ constexpr uint8_t kVarint = 0;
 constexpr uint8_t kLengthDelimited = 2;
 constexpr uint8_t Tag(int field, uint8_t type) { return static_cast<uint8_t>(field << 3 | type); }
 static_assert(v1::PoseFrame::kTimestampsFieldNumber == 7);
+static_assert(v1::StageTimestamps::kCaptureNsFieldNumber == 1);
+static_assert(v1::StageTimestamps::kReceivedNsFieldNumber == 2);
+static_assert(v1::StageTimestamps::kDequeuedNsFieldNumber == 3);
+static_assert(v1::StageTimestamps::kSolvedNsFieldNumber == 4);
 static_assert(v1::StageTimestamps::kSentNsFieldNumber == 5);
 static_assert(v1::PoseFrame::kMissedFieldNumber == 8);
 static_assert(v1::PoseFrame::kDeliveredTotalFieldNumber == 9);
@@ -30,12 +34,19 @@ uint8_t* PutVarintField(int field, uint64_t value, uint8_t* out) {
 
 size_t EncodeSubscriberSuffix(const SubscriberFields& fields, uint8_t* out) {
   uint8_t* p = out;
-  if (fields.sent_ns != 0) {
-    // int64 fields are varints of the two's-complement value.
-    const uint64_t sent = static_cast<uint64_t>(fields.sent_ns);
+  // int64 fields are varints of the two's-complement value.
+  const StageStamps& t = fields.stamps;
+  const uint64_t stamps[5] = {static_cast<uint64_t>(t.capture_ns),
+                              static_cast<uint64_t>(t.received_ns),
+                              static_cast<uint64_t>(t.dequeued_ns),
+                              static_cast<uint64_t>(t.solved_ns), static_cast<uint64_t>(t.sent_ns)};
+  size_t length = 0;
+  for (uint64_t v : stamps) length += v == 0 ? 0 : 1 + CodedOutputStream::VarintSize64(v);
+  if (length != 0) {
+    // At most 55 bytes: the length is a one-byte varint.
     *p++ = Tag(v1::PoseFrame::kTimestampsFieldNumber, kLengthDelimited);
-    *p++ = static_cast<uint8_t>(1 + CodedOutputStream::VarintSize64(sent));
-    p = PutVarintField(v1::StageTimestamps::kSentNsFieldNumber, sent, p);
+    *p++ = static_cast<uint8_t>(length);
+    for (int k = 0; k < 5; ++k) p = PutVarintField(k + 1, stamps[k], p);
   }
   p = PutVarintField(v1::PoseFrame::kMissedFieldNumber, fields.missed, p);
   p = PutVarintField(v1::PoseFrame::kDeliveredTotalFieldNumber, fields.delivered_total, p);

@@ -336,11 +336,17 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
     missed_total_ += missed_since_last_;
     const int64_t sent_ns = NowNs();
     uint8_t suffix[kMaxSubscriberSuffixBytes];
-    const size_t suffix_size = EncodeSubscriberSuffix({.sent_ns = sent_ns,
-                                                       .missed = missed_since_last_,
-                                                       .delivered_total = delivered_total_,
-                                                       .missed_total = missed_total_},
-                                                      suffix);
+    const v1::StageTimestamps& stages = frame->base.timestamps();
+    const size_t suffix_size =
+        EncodeSubscriberSuffix({.stamps = {.capture_ns = stages.capture_ns(),
+                                           .received_ns = stages.received_ns(),
+                                           .dequeued_ns = stages.dequeued_ns(),
+                                           .solved_ns = stages.solved_ns(),
+                                           .sent_ns = sent_ns},
+                                .missed = missed_since_last_,
+                                .delivered_total = delivered_total_,
+                                .missed_total = missed_total_},
+                               suffix);
     missed_since_last_ = 0;
     // The shared slices are referenced, not copied; the suffix (usually under grpc's inline
     // slice size) is copied.

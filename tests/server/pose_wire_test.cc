@@ -2,6 +2,8 @@
 // a subscriber's suffix parses as the PoseFrame the subscriber would have received whole.
 #include "posecast/server/pose_wire.h"
 
+#include <google/protobuf/io/coded_stream.h>
+#include <google/protobuf/wire_format_lite.h>
 #include <gtest/gtest.h>
 
 #include <cstdint>
@@ -45,11 +47,25 @@ v1::PoseFrame GlobalsPart() {
   return g;
 }
 
+// A subscriber's fields as the service fills them: the shared part's stamps and its own.
+SubscriberFields Fields(int64_t sent_ns, uint64_t missed, uint64_t delivered_total,
+                        uint64_t missed_total) {
+  const v1::StageTimestamps& t = SharedPart().timestamps();
+  return {.stamps = {.capture_ns = t.capture_ns(),
+                     .received_ns = t.received_ns(),
+                     .dequeued_ns = t.dequeued_ns(),
+                     .solved_ns = t.solved_ns(),
+                     .sent_ns = sent_ns},
+          .missed = missed,
+          .delivered_total = delivered_total,
+          .missed_total = missed_total};
+}
+
 // The whole message the former per-subscriber code built: shared part, globals merged, fields.
 v1::PoseFrame Whole(bool globals, const SubscriberFields& s) {
   v1::PoseFrame f = SharedPart();
   if (globals) f.MergeFrom(GlobalsPart());
-  f.mutable_timestamps()->set_sent_ns(s.sent_ns);
+  f.mutable_timestamps()->set_sent_ns(s.stamps.sent_ns);
   f.set_missed(s.missed);
   f.set_delivered_total(s.delivered_total);
   f.set_missed_total(s.missed_total);
@@ -74,7 +90,7 @@ void ExpectParsesAsWhole(bool globals, const SubscriberFields& s) {
       << "parsed:\n"
       << parsed.DebugString() << "expected:\n"
       << expected.DebugString();
-  EXPECT_EQ(parsed.timestamps().sent_ns(), s.sent_ns);
+  EXPECT_EQ(parsed.timestamps().sent_ns(), s.stamps.sent_ns);
   EXPECT_EQ(parsed.timestamps().solved_ns(), SharedPart().timestamps().solved_ns());
   EXPECT_EQ(parsed.missed(), s.missed);
   EXPECT_EQ(parsed.delivered_total(), s.delivered_total);
@@ -83,21 +99,15 @@ void ExpectParsesAsWhole(bool globals, const SubscriberFields& s) {
 }
 
 TEST(PoseWireTest, SharedPartPlusSuffixParsesAsTheWholeFrame) {
-  ExpectParsesAsWhole(
-      false,
-      {.sent_ns = 1'700'000'000'001'000'000, .missed = 0, .delivered_total = 1, .missed_total = 0});
-  ExpectParsesAsWhole(true, {.sent_ns = 1'700'000'000'001'000'000,
-                             .missed = 3,
-                             .delivered_total = 250,
-                             .missed_total = 17});
+  ExpectParsesAsWhole(false, Fields(1'700'000'000'001'000'000, 0, 1, 0));
+  ExpectParsesAsWhole(true, Fields(1'700'000'000'001'000'000, 3, 250, 17));
 }
 
 TEST(PoseWireTest, DifferentSubscribersOfOnePoseGetTheirOwnFields) {
   const std::string shared = SharedPart().SerializeAsString();
   v1::PoseFrame a, b;
-  ASSERT_TRUE(a.ParseFromString(shared + Suffix({.sent_ns = 10, .delivered_total = 5})));
-  ASSERT_TRUE(b.ParseFromString(
-      shared + Suffix({.sent_ns = 20, .missed = 2, .delivered_total = 3, .missed_total = 9})));
+  ASSERT_TRUE(a.ParseFromString(shared + Suffix(Fields(10, 0, 5, 0))));
+  ASSERT_TRUE(b.ParseFromString(shared + Suffix(Fields(20, 2, 3, 9))));
   EXPECT_EQ(a.timestamps().sent_ns(), 10);
   EXPECT_EQ(a.missed(), 0u);
   EXPECT_EQ(a.delivered_total(), 5u);
@@ -108,17 +118,55 @@ TEST(PoseWireTest, DifferentSubscribersOfOnePoseGetTheirOwnFields) {
   EXPECT_EQ(a.dof_values_size(), 62);
 }
 
+// protobufjs (Node's @grpc/proto-loader) decodes a submessage that occurs twice by keeping the
+// last occurrence instead of merging: the suffix's timestamps alone must hold every stamp.
+TEST(PoseWireTest, TheLastTimestampsOccurrenceHoldsEveryStamp) {
+  const std::string wire = SharedPart().SerializeAsString() + GlobalsPart().SerializeAsString() +
+                           Suffix(Fields(1'700'000'000'001'000'000, 1, 2, 3));
+  google::protobuf::io::CodedInputStream in(reinterpret_cast<const uint8_t*>(wire.data()),
+                                            static_cast<int>(wire.size()));
+  std::string last;
+  int occurrences = 0;
+  for (uint32_t tag = in.ReadTag(); tag != 0; tag = in.ReadTag()) {
+    if (tag >> 3 == static_cast<uint32_t>(v1::PoseFrame::kTimestampsFieldNumber)) {
+      uint32_t length = 0;
+      ASSERT_TRUE(in.ReadVarint32(&length));
+      ASSERT_TRUE(in.ReadString(&last, static_cast<int>(length)));
+      ++occurrences;
+      continue;
+    }
+    ASSERT_TRUE(google::protobuf::internal::WireFormatLite::SkipField(&in, tag));
+  }
+  EXPECT_EQ(occurrences, 2);
+  v1::StageTimestamps replaced;
+  ASSERT_TRUE(replaced.ParseFromString(last));
+  const v1::StageTimestamps& shared = SharedPart().timestamps();
+  EXPECT_EQ(replaced.capture_ns(), shared.capture_ns());
+  EXPECT_EQ(replaced.received_ns(), shared.received_ns());
+  EXPECT_EQ(replaced.dequeued_ns(), shared.dequeued_ns());
+  EXPECT_EQ(replaced.solved_ns(), shared.solved_ns());
+  EXPECT_EQ(replaced.sent_ns(), 1'700'000'000'001'000'000);
+}
+
 TEST(PoseWireTest, ZeroFieldsAreOmittedAndExtremesFit) {
   EXPECT_EQ(Suffix({}).size(), 0u);
   // The largest values use every byte of the bound.
   constexpr uint64_t kMax = std::numeric_limits<uint64_t>::max();
-  const SubscriberFields big{.sent_ns = std::numeric_limits<int64_t>::min(),
+  constexpr int64_t kMin = std::numeric_limits<int64_t>::min();
+  const SubscriberFields big{.stamps = {kMin, kMin, kMin, kMin, kMin},
                              .missed = kMax,
                              .delivered_total = kMax,
                              .missed_total = kMax};
-  EXPECT_EQ(Suffix(big).size(), 46u);
-  ExpectParsesAsWhole(true, big);
-  ExpectParsesAsWhole(false, {.sent_ns = -1, .missed = 1, .delivered_total = 1, .missed_total = 1});
+  EXPECT_EQ(Suffix(big).size(), kMaxSubscriberSuffixBytes);
+  EXPECT_EQ(kMaxSubscriberSuffixBytes, 90u);
+  v1::PoseFrame parsed;
+  ASSERT_TRUE(parsed.ParseFromString(Suffix(big)));
+  EXPECT_EQ(parsed.timestamps().capture_ns(), kMin);
+  EXPECT_EQ(parsed.timestamps().sent_ns(), kMin);
+  EXPECT_EQ(parsed.missed_total(), kMax);
+  ExpectParsesAsWhole(false, Fields(-1, 1, 1, 1));
+  // A stamp left 0 is omitted, as proto3 omits it.
+  EXPECT_EQ(Suffix({.stamps = {.sent_ns = 1}}).size(), 4u);
 }
 
 }  // namespace

@@ -1,11 +1,17 @@
 // Fan-out encoding of a PoseFrame. Everything an actor's subscribers share (DOF values, root,
 // status, stage timestamps up to solved_ns, the optional global transforms) is serialised once
-// per pose; each subscriber's write appends only its own fields — sent_ns, missed since its
-// previous pose, and its running totals — as a second, short serialised PoseFrame. Protobuf
-// parses a concatenation of serialised messages as their merge (a later scalar replaces, a
-// repeated field appends, a submessage merges), so every client parses exactly the PoseFrame it
-// would have received serialised whole; the wire contract and the SDK are unchanged. The shared
-// part must leave these per-subscriber fields unset. No gRPC here (protobuf wire format only).
+// per pose; each subscriber's write appends only its own fields as a second, short serialised
+// PoseFrame: the whole StageTimestamps (the shared four stamps again and its own sent_ns), the
+// poses it missed since its previous one, and its running totals.
+//
+// Why the whole StageTimestamps again: runtimes disagree on a submessage that occurs twice.
+// C++ and Python merge the occurrences (as the protobuf spec says); protobufjs (Node's
+// @grpc/proto-loader) keeps only the last one. A last occurrence holding all five stamps gives
+// every runtime the same PoseFrame: merged, the shared stamps are overwritten with equal values;
+// replaced, nothing is lost. Scalars (missed, the totals) are last-one-wins everywhere. So every
+// client parses exactly the PoseFrame it would have received serialised whole; the wire contract
+// and the SDK are unchanged. The shared part must leave missed and the totals unset. No gRPC here
+// (protobuf wire format only).
 #ifndef POSECAST_SERVER_POSE_WIRE_H_
 #define POSECAST_SERVER_POSE_WIRE_H_
 
@@ -14,17 +20,26 @@
 
 namespace posecast::server {
 
+// PoseFrame.timestamps (ns since the Unix epoch; 0: unset).
+struct StageStamps {
+  int64_t capture_ns = 0;
+  int64_t received_ns = 0;
+  int64_t dequeued_ns = 0;
+  int64_t solved_ns = 0;
+  int64_t sent_ns = 0;  // this subscriber's write
+};
+
 // One subscriber's fields of one PoseFrame.
 struct SubscriberFields {
-  int64_t sent_ns = 0;  // PoseFrame.timestamps.sent_ns
+  StageStamps stamps;   // PoseFrame.timestamps, every stamp
   uint64_t missed = 0;  // PoseFrame.missed
   uint64_t delivered_total = 0;
   uint64_t missed_total = 0;
 };
 
-// Room for the longest suffix: timestamps {sent_ns} (2 + 1 + 10 bytes) and three 11-byte
-// varint fields.
-inline constexpr size_t kMaxSubscriberSuffixBytes = 48;
+// Room for the longest suffix: timestamps (tag, length, five 11-byte varint fields) and three
+// 11-byte varint fields.
+inline constexpr size_t kMaxSubscriberSuffixBytes = 2 + 5 * 11 + 3 * 11;
 
 // Serialises `fields` as a PoseFrame holding only them (zero fields omitted, as proto3 does) into
 // `out`, which has room for kMaxSubscriberSuffixBytes, and returns the length. No allocation.
