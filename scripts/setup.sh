@@ -21,7 +21,17 @@ PACKAGES=(
   qemu-user
   # operations tests (tests/ops: prometheus, promtool)
   prometheus
+  # posecast-bridge's flags
+  libcli11-dev
+  # interop tests (tests/interop, tests/python): Blender imports our BVH, liblo's oscdump and
+  # oscsend speak OSC, the Python package runs on Debian's grpcio and protobuf
+  blender liblo-tools python3-grpcio python3-protobuf python3-numpy
 )
+# Node (the interop tests' gRPC and OSC clients): Debian's, unless a node with npm is already
+# installed (another vendor's nodejs package bundles npm and conflicts with Debian's npm).
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  PACKAGES+=(nodejs npm)
+fi
 
 missing=()
 for pkg in "${PACKAGES[@]}"; do
@@ -32,12 +42,23 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "setup: all ${#PACKAGES[@]} packages present"
-  exit 0
+else
+  echo "setup: installing ${missing[*]}"
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
-echo "setup: installing ${missing[*]}"
-SUDO=""
-if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -q
-$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+# The interop tests' npm packages (@grpc/grpc-js, @grpc/proto-loader, osc), exactly as the
+# committed package-lock.json pins them, into tests/interop/node/node_modules; again only when
+# the lock changed since the last install.
+NODE_DIR="$(dirname "$0")/../tests/interop/node"
+if ! cmp -s "$NODE_DIR/package-lock.json" "$NODE_DIR/node_modules/.installed-lock.json"; then
+  echo "setup: npm ci in tests/interop/node"
+  (cd "$NODE_DIR" && npm ci --no-audit --no-fund --ignore-scripts &&
+     cp package-lock.json node_modules/.installed-lock.json)
+else
+  echo "setup: npm packages of tests/interop/node present"
+fi

@@ -148,3 +148,4 @@ set_tests_properties(PerfToolsTest PROPERTIES LABELS tools)
 add_test(NAME LayeringCheckTest
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_layering_test.py -v)
 set_tests_properties(LayeringCheckTest PROPERTIES LABELS tools)
+add_subdirectory(interop)
