@@ -93,3 +93,5 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/posecast_clientConfig.cmake
 configure_file(cmake/posecast_client.pc.in ${CMAKE_CURRENT_BINARY_DIR}/posecast_client.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/posecast_client.pc
     DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+# The Python package (client_sdk/python).
+add_subdirectory(python)

@@ -149,3 +149,4 @@ add_test(NAME LayeringCheckTest
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_layering_test.py -v)
 set_tests_properties(LayeringCheckTest PROPERTIES LABELS tools)
 add_subdirectory(interop)
+add_subdirectory(python)
