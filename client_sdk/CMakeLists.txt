@@ -93,5 +93,6 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/posecast_clientConfig.cmake
 configure_file(cmake/posecast_client.pc.in ${CMAKE_CURRENT_BINARY_DIR}/posecast_client.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/posecast_client.pc
     DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
-# The Python package (client_sdk/python).
+# posecast-bridge (client_sdk/bridge) and the Python package (client_sdk/python).
+include(bridge/bridge.cmake)
 add_subdirectory(python)

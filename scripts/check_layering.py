@@ -31,7 +31,8 @@ COMPONENTS = {
     "is900": (["sensor_agent/is900"], {"core", "is900"}),
     "proto": (["proto"], {"grpc"}),
     "server": (["server"], {"core", "synth", "server", "grpc"}),
-    "client": (["client_sdk"], {"core", "client", "grpc"}),
+    # client_sdk/bridge's public headers are posecast/bridge/… (posecast-bridge's engine).
+    "client": (["client_sdk"], {"core", "client", "bridge", "grpc"}),
     "agent": (["sensor_agent"], {"core", "is900", "agent", "client", "grpc"}),
     "dbtools": (["database_tools"], {"core", "synth", "is900", "dbtools"}),
     # Tests: each folder may use what its library may, plus the shared test helpers.
@@ -41,8 +42,10 @@ COMPONENTS = {
     "tests/dbtools": (["tests/database_tools"], {"core", "synth", "is900", "dbtools", "tests"}),
     "tests/is900": (["tests/agent/is900"], {"core", "is900", "tests"}),
     "tests/bench": (["tests/bench"], {"core", "synth", "is900", "tests"}),
-    "tests/e2e": (["tests/server", "tests/client", "tests/agent", "tests/ops", "tests/common"],
-                  {"core", "synth", "is900", "server", "client", "agent", "grpc", "tests"}),
+    "tests/e2e": (["tests/server", "tests/client", "tests/agent", "tests/ops", "tests/common",
+                   "tests/bridge", "tests/interop"],
+                  {"core", "synth", "is900", "server", "client", "bridge", "agent", "grpc",
+                   "tests"}),
 }
 
 # Third-party headers a component may use (by include prefix); anything not listed is free.
@@ -65,6 +68,7 @@ LIBRARIES = {
     "posecast_service": {"posecast_core", "posecast_synth_formats", "posecast_synth",
                          "posecast_proto", "posecast_tokens"},
     "posecast_client": {"posecast_core", "posecast_proto"},
+    "posecast_bridge": {"posecast_core", "posecast_proto", "posecast_client"},
     "posecast_agent_core": {"posecast_core", "posecast_is900"},
     "posecast_agent": {"posecast_core", "posecast_is900", "posecast_agent_core",
                        "posecast_client", "posecast_proto"},

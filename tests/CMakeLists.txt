@@ -150,3 +150,4 @@ add_test(NAME LayeringCheckTest
 set_tests_properties(LayeringCheckTest PROPERTIES LABELS tools)
 add_subdirectory(interop)
 add_subdirectory(python)
+add_subdirectory(bridge)

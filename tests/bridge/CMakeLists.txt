@@ -1,0 +1,34 @@
+# posecast-bridge: the OSC 1.0 layout and the humanoid rig (unit), and the tool against the real
+# posecast-server with decoders we did not write: the npm `osc` package under node (VMC) and
+# liblo's oscdump (VRChat), both installed by scripts/setup.sh.
+if(TARGET posecast_bridge)
+  posecast_add_test(bridge_unit_test
+    SOURCES osc_test.cc humanoid_test.cc
+    LIBS posecast::bridge
+    LABELS bridge)
+endif()
+
+find_program(POSECAST_OSCDUMP oscdump)
+if(NOT POSECAST_OSCDUMP)
+  set(POSECAST_OSCDUMP /usr/bin/oscdump)  # the test then fails saying so
+endif()
+find_program(POSECAST_NODE node)
+if(NOT POSECAST_NODE)
+  set(POSECAST_NODE /usr/bin/node)
+endif()
+if(TARGET posecast-bridge AND TARGET posecast-server)
+  find_package(nlohmann_json 3 REQUIRED)
+  posecast_add_test(bridge_test
+    SOURCES bridge_test.cc ../client/client_test_util.cc
+    LIBS posecast::bridge posecast::proto nlohmann_json::nlohmann_json
+    LABELS bridge)
+  target_include_directories(bridge_test PRIVATE ${PROJECT_SOURCE_DIR}
+                             ${PROJECT_SOURCE_DIR}/tests/client)
+  target_compile_definitions(bridge_test PRIVATE
+      POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
+      POSECAST_BRIDGE_BIN="$<TARGET_FILE:posecast-bridge>"
+      POSECAST_OSCDUMP="${POSECAST_OSCDUMP}"
+      POSECAST_NODE="${POSECAST_NODE}"
+      POSECAST_NODE_DIR="${PROJECT_SOURCE_DIR}/tests/interop/node")
+  add_dependencies(bridge_test posecast-server posecast-bridge)
+endif()
