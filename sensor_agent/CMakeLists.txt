@@ -18,7 +18,9 @@ add_library(posecast_agent_core
   src/reopening_source.cc
   src/replay.cc
   src/runner.cc
-  src/simulate.cc)
+  src/simulate.cc
+  src/vmc_input.cc
+  src/vmc_source.cc)
 add_library(posecast::agent_core ALIAS posecast_agent_core)
 target_include_directories(posecast_agent_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(posecast_agent_core
