@@ -25,6 +25,7 @@ struct Bridge::Link {
   HumanoidPose humanoid;
   OscWriter vmc_bundle;
   std::optional<VrchatWriter> vrchat;
+  std::vector<std::span<const uint8_t>> vrchat_datagrams;  // reused: one sendmmsg per pose
   std::optional<BvhWriter> bvh;
   std::string bvh_line;
   std::vector<std::unique_ptr<UdpSender>> vmc;
@@ -167,10 +168,12 @@ void Bridge::Link::OnPose(const client::Pose& pose) {
   }
   if (vrchat) {
     vrchat->Write(humanoid);
-    for (const OscWriter& message : vrchat->messages()) {
-      for (auto& to : vrchat_to) {
-        if (!to->Send(message.bytes())) ++stats.send_errors;
-      }
+    vrchat_datagrams.clear();
+    for (const OscWriter& message : vrchat->messages()) vrchat_datagrams.push_back(message.bytes());
+    for (auto& to : vrchat_to) {
+      const uint64_t errors_before = to->counters().errors;
+      to->SendBatch(vrchat_datagrams);
+      stats.send_errors += to->counters().errors - errors_before;
     }
   }
   if (bvh) {

@@ -8,8 +8,10 @@
 #include <netinet/tcp.h>
 #include <poll.h>
 #include <sys/socket.h>
+#include <sys/uio.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cstring>
 
@@ -123,6 +125,36 @@ bool UdpSender::Send(std::span<const uint8_t> datagram) {
   ++counters_.errors;
   counters_.last_error = n < 0 ? Errno() : "short send";
   return false;
+}
+
+size_t UdpSender::SendBatch(std::span<const std::span<const uint8_t>> datagrams) {
+  size_t sent = 0;
+  while (sent < datagrams.size()) {
+    const size_t n = std::min(kMaxBatch, datagrams.size() - sent);
+    iovec iov[kMaxBatch];
+    mmsghdr msgs[kMaxBatch] = {};
+    for (size_t i = 0; i < n; ++i) {
+      const std::span<const uint8_t> d = datagrams[sent + i];
+      iov[i].iov_base = const_cast<uint8_t*>(d.data());
+      iov[i].iov_len = d.size();
+      msgs[i].msg_hdr.msg_iov = &iov[i];
+      msgs[i].msg_hdr.msg_iovlen = 1;
+    }
+    const int done = sendmmsg(fd_, msgs, static_cast<unsigned>(n), MSG_DONTWAIT | MSG_NOSIGNAL);
+    if (done <= 0) {
+      // The first datagram of the batch failed: count it and go on with the next.
+      ++counters_.errors;
+      counters_.last_error = done < 0 ? Errno() : "nothing sent";
+      ++sent;
+      continue;
+    }
+    for (int i = 0; i < done; ++i) {
+      ++counters_.datagrams;
+      counters_.bytes += msgs[i].msg_len;
+    }
+    sent += static_cast<size_t>(done);
+  }
+  return sent;
 }
 
 absl::StatusOr<std::unique_ptr<BvhStreamServer>> BvhStreamServer::Listen(const HostPort& at,

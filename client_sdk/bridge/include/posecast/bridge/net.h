@@ -47,6 +47,10 @@ class UdpSender {
   // One datagram. A failure (e.g. ECONNREFUSED when nothing listens on loopback) is counted,
   // not fatal: the receiver may start later.
   bool Send(std::span<const uint8_t> datagram);
+  // Several datagrams with one system call (sendmmsg); returns how many were sent. Failures are
+  // counted as for Send. At most kMaxBatch per call (more are sent in several calls).
+  static constexpr size_t kMaxBatch = 32;
+  size_t SendBatch(std::span<const std::span<const uint8_t>> datagrams);
   const SendCounters& counters() const { return counters_; }
   const HostPort& destination() const { return to_; }
 
