@@ -100,3 +100,6 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/posecast_clientConfig.cmake
 configure_file(cmake/posecast_client.pc.in ${CMAKE_CURRENT_BINARY_DIR}/posecast_client.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/posecast_client.pc
     DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+# posecast-bridge (client_sdk/bridge) and the Python package (client_sdk/python).
+include(bridge/bridge.cmake)
+add_subdirectory(python)

@@ -25,12 +25,17 @@ PACKAGES=(
   qemu-user
   # operations tests (tests/ops: prometheus, promtool)
   prometheus
-  # posecast-web: flags, three.js for the pages, and the browser its tests drive
-  libcli11-dev libjs-three chromium
+  # posecast-web: three.js for the pages, and the browser its tests drive
+  libjs-three chromium
+  # interop tests (tests/interop, tests/python): Blender imports our BVH, liblo's oscdump and
+  # oscsend speak OSC, the Python package runs on Debian's grpcio and protobuf
+  blender liblo-tools python3-grpcio python3-protobuf python3-numpy
 )
-# node and npm for the browser tests (tests/web); a node that came from elsewhere is kept.
-command -v node >/dev/null 2>&1 || PACKAGES+=(nodejs)
-command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
+# Node (the browser and interop tests' clients): Debian's, unless a node with npm is already
+# installed (another vendor's nodejs package bundles npm and conflicts with Debian's npm).
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  PACKAGES+=(nodejs npm)
+fi
 
 missing=()
 for pkg in "${PACKAGES[@]}"; do
@@ -59,4 +64,16 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "setup: npm ci in tests/web"
   PUPPETEER_SKIP_DOWNLOAD=1 npm ci --prefix "$web_tests" --no-audit --no-fund --loglevel=error
   echo "$want" >"$stamp"
+fi
+
+# The interop tests' npm packages (@grpc/grpc-js, @grpc/proto-loader, osc), exactly as the
+# committed package-lock.json pins them, into tests/interop/node/node_modules; again only when
+# the lock changed since the last install.
+NODE_DIR="$(dirname "$0")/../tests/interop/node"
+if ! cmp -s "$NODE_DIR/package-lock.json" "$NODE_DIR/node_modules/.installed-lock.json"; then
+  echo "setup: npm ci in tests/interop/node"
+  (cd "$NODE_DIR" && npm ci --no-audit --no-fund --ignore-scripts &&
+     cp package-lock.json node_modules/.installed-lock.json)
+else
+  echo "setup: npm packages of tests/interop/node present"
 fi

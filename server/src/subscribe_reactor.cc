@@ -113,11 +113,20 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
     missed_total_ += missed_since_last_;
     const int64_t sent_ns = NowNs();
     uint8_t suffix[kMaxSubscriberSuffixBytes];
-    const size_t suffix_size = EncodeSubscriberSuffix({.sent_ns = sent_ns,
-                                                       .missed = missed_since_last_,
-                                                       .delivered_total = delivered_total_,
-                                                       .missed_total = missed_total_},
-                                                      suffix);
+    // The whole StageTimestamps again (pose_wire.h says why). An edge's frames carry the shared
+    // encoding only (base unparsed): their capture and solve stamps come from the cluster's pose
+    // header, the two in between stay in the shared part.
+    const v1::StageTimestamps& stages = frame->base.timestamps();
+    const size_t suffix_size =
+        EncodeSubscriberSuffix({.stamps = {.capture_ns = frame->capture_ns,
+                                           .received_ns = stages.received_ns(),
+                                           .dequeued_ns = stages.dequeued_ns(),
+                                           .solved_ns = frame->solved_ns,
+                                           .sent_ns = sent_ns},
+                                .missed = missed_since_last_,
+                                .delivered_total = delivered_total_,
+                                .missed_total = missed_total_},
+                               suffix);
     missed_since_last_ = 0;
     // The shared slices are referenced, not copied; the suffix (usually under grpc's inline
     // slice size) is copied.
