@@ -7,6 +7,7 @@
 
 #include "posecast/core/str_cat.h"
 #include "posecast/server/actor.h"
+#include "posecast/server/nats_link.h"
 
 namespace posecast::server {
 namespace {
@@ -47,6 +48,50 @@ bool SplitHostPort(const std::string& host_port, std::string* host, std::string*
     *port = host_port.substr(colon + 1);
   }
   return !port->empty() && port->find_first_not_of("0123456789") == std::string::npos;
+}
+
+// The cluster's flags (docs/scale-out.md), in their own --help section.
+void AddClusterFlags(CLI::App* app, ClusterOptions* c) {
+  const std::string group = "Cluster on NATS (docs/scale-out.md)";
+  const auto text = [&](const std::string& name, std::string* field, const std::string& type,
+                        const std::string& help) {
+    return app->add_option(name, *field, help)->type_name(type)->group(group);
+  };
+  const auto number = [&](const std::string& name, int* field, int min, int max,
+                          const std::string& help) {
+    return app->add_option(name, *field, help)
+        ->type_name("N")
+        ->transform(IntegerIn(min, max))
+        ->group(group)
+        ->capture_default_str();
+  };
+  app->add_option_function<std::string>(
+         "--nats", [c](const std::string& urls) { c->nats.urls = SplitUrls(urls); },
+         "join a cluster: NATS URLs (nats://HOST:PORT or tls://…), comma-\n"
+         "separated (default: none, a single server)")
+      ->type_name("URL[,URL...]")
+      ->group(group);
+  text("--cluster", &c->name, "NAME", "the cluster's name: prefixes every subject and bucket")
+      ->capture_default_str();
+  text("--role", &c->role, "ROLE",
+       "server (owns and synthesises actors) or edge (serves Subscribe,\n"
+       "ListActors, GetActor, GetSkeleton, WatchStats for the cluster)")
+      ->capture_default_str();
+  text("--advertise", &c->advertise, "HOST:PORT",
+       "the gRPC address other nodes and clients are told (default: --listen)");
+  number("--lease-ttl-ms", &c->lease_ttl_ms, 200, 60000,
+         "an actor's lease lapses this long after its owner's last renewal");
+  number("--heartbeat-ms", &c->heartbeat_ms, 10, 300000, "lease renewal period");
+  number("--announce-ms", &c->announce_ms, 10, 300000, "announcement period");
+  number("--kv-replicas", &c->kv_replicas, 1, 5, "JetStream replicas of the buckets");
+  text("--nats-user", &c->nats.user, "USER", "NATS user (with --nats-password-file)");
+  text("--nats-password-file", &c->nats.password_file, "FILE",
+       "the NATS user's password (the file's first line)");
+  text("--nats-nkey-file", &c->nats.nkey_seed_file, "FILE", "NATS nkey seed file (SU...)");
+  text("--nats-creds", &c->nats.creds_file, "FILE", "NATS JWT credentials file (.creds)");
+  text("--nats-tls-ca", &c->nats.tls_ca_file, "FILE", "verify the NATS server with this CA (TLS)");
+  text("--nats-tls-cert", &c->nats.tls_cert_file, "FILE", "client certificate for NATS TLS");
+  text("--nats-tls-key", &c->nats.tls_key_file, "FILE", "its private key");
 }
 
 // The command line, defined once: the parser, its --help and its defaults (those of
@@ -122,6 +167,7 @@ std::unique_ptr<CLI::App> MakeApp(ServerOptions* o) {
       ->capture_default_str();
   number("--shutdown-grace-ms", &o->shutdown_grace_ms, 0, 600000, "drain budget on SIGINT/SIGTERM")
       ->capture_default_str();
+  AddClusterFlags(app.get(), &o->cluster);
   return app;
 }
 
@@ -187,6 +233,17 @@ absl::Status ValidateServerOptions(const ServerOptions& o) {
     return absl::FailedPreconditionError(
         StrCat("refusing to listen on non-loopback address ", o.listen,
                " without --tokens; pass --insecure to allow unauthenticated access"));
+  }
+  if (o.cluster.role != "server" && o.cluster.role != "edge") {
+    return absl::InvalidArgumentError(
+        StrCat("--role: expected server or edge, got '", o.cluster.role, "'"));
+  }
+  if (o.cluster.role == "edge" && !o.cluster.enabled()) {
+    return absl::InvalidArgumentError(
+        "--role edge needs --nats URL[,URL...]: an edge serves a cluster (docs/scale-out.md)");
+  }
+  if (o.cluster.enabled()) {
+    if (absl::Status s = ValidateClusterOptions(o.cluster); !s.ok()) return s;
   }
   static const char* const kLevels[] = {"trace", "debug",    "info", "warn",
                                         "error", "critical", "off"};

@@ -7,11 +7,6 @@ elseif(TARGET posecast-server AND TARGET posecast-agent)
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(POSECAST_CLUSTER_TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
   find_package(nlohmann_json 3 REQUIRED)
-  # The servers and edges the tests start: RunServer / RunEdge on options given as JSON.
-  add_executable(cluster_node_for_tests cluster_node_main.cc)
-  target_link_libraries(cluster_node_for_tests PRIVATE posecast::service posecast::edge
-                        nlohmann_json::nlohmann_json)
-  posecast_target_defaults(cluster_node_for_tests)
   posecast_add_test(cluster_test
     SOURCES cluster_test.cc cluster_test_util.cc ${PROJECT_SOURCE_DIR}/tests/server/server_test_util.cc
     LIBS posecast::synth posecast::proto nlohmann_json::nlohmann_json
@@ -20,10 +15,9 @@ elseif(TARGET posecast-server AND TARGET posecast-agent)
   target_include_directories(cluster_test PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(cluster_test PRIVATE
       POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
-      POSECAST_CLUSTER_NODE_BIN="$<TARGET_FILE:cluster_node_for_tests>"
       POSECAST_AGENT_BIN="$<TARGET_FILE:posecast-agent>"
       POSECAST_NATS_SERVER_BIN="${POSECAST_NATS_SERVER_EXE}")
-  add_dependencies(cluster_test cluster_node_for_tests posecast-server posecast-agent)
+  add_dependencies(cluster_test posecast-server posecast-agent)
 endif()
 
 # The cluster's pieces without processes (framing, names, option refusals).

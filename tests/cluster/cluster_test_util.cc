@@ -10,6 +10,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <map>
 
 namespace posecast::testing {
 
@@ -91,6 +92,49 @@ std::string NatsServer::log() const {
 
 // ---------------------------------------------------------------------------------------------
 
+std::vector<std::string> ServerCommandLine(const nlohmann::json& options) {
+  // The options' names in docs/scale-out.md and ServerOptions, and posecast-server's flag for each.
+  static const std::map<std::string, std::string> kFlags = {
+      {"db_path", "--db"},
+      {"skeleton_model_path", "--skeleton-model"},
+      {"state_dir", "--state-dir"},
+      {"takes_dir", "--takes-dir"},
+      {"listen", "--listen"},
+      {"metrics_listen", "--metrics-listen"},
+      {"tokens_path", "--tokens"},
+      {"port_file", "--port-file"},
+      {"workers", "--workers"},
+      {"log_level", "--log-level"},
+      {"default_queue_size", "--queue-size"},
+      {"input_queue_frames", "--input-queue"},
+      {"shutdown_grace_ms", "--shutdown-grace-ms"},
+      {"nats", "--nats"},
+      {"cluster", "--cluster"},
+      {"role", "--role"},
+      {"advertise", "--advertise"},
+      {"lease_ttl_ms", "--lease-ttl-ms"},
+      {"heartbeat_ms", "--heartbeat-ms"},
+      {"announce_ms", "--announce-ms"},
+      {"kv_replicas", "--kv-replicas"},
+      {"nats_user", "--nats-user"},
+      {"nats_password_file", "--nats-password-file"},
+      {"nats_nkey_file", "--nats-nkey-file"},
+      {"nats_creds", "--nats-creds"},
+      {"nats_tls_ca", "--nats-tls-ca"},
+  };
+  std::vector<std::string> args = {POSECAST_SERVER_BIN};
+  for (const auto& [key, value] : options.items()) {
+    auto flag = kFlags.find(key);
+    if (flag == kFlags.end()) {
+      ADD_FAILURE() << "no posecast-server flag for option '" << key << "'";
+      continue;
+    }
+    args.push_back(flag->second);
+    args.push_back(value.is_string() ? value.get<std::string>() : value.dump());
+  }
+  return args;
+}
+
 Node::Node(nlohmann::json options, const std::string& name) {
   if (!options.contains("listen")) options["listen"] = "127.0.0.1:0";
   if (!options.contains("metrics_listen")) options["metrics_listen"] = "127.0.0.1:0";
@@ -99,8 +143,7 @@ Node::Node(nlohmann::json options, const std::string& name) {
   // an actor's input queue (the queue's own behaviour is tested in tests/server).
   if (!options.contains("input_queue_frames")) options["input_queue_frames"] = 64;
   options["port_file"] = dir_.File("ports");
-  WriteFile(dir_.File("options.json"), options.dump(2));
-  pid_ = SpawnProcess({POSECAST_CLUSTER_NODE_BIN, dir_.File("options.json")}, dir_.File("log"));
+  pid_ = SpawnProcess(ServerCommandLine(options), dir_.File("log"));
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
   while (std::chrono::steady_clock::now() < deadline) {
     std::string ports = ReadFile(dir_.File("ports"));
@@ -166,8 +209,7 @@ v1::PoseCast::Stub* Node::stub() {
 int RunNodeToExit(const nlohmann::json& options, std::string* log,
                   std::chrono::milliseconds timeout) {
   TempDir dir;
-  WriteFile(dir.File("options.json"), options.dump(2));
-  pid_t pid = SpawnProcess({POSECAST_CLUSTER_NODE_BIN, dir.File("options.json")}, dir.File("log"));
+  pid_t pid = SpawnProcess(ServerCommandLine(options), dir.File("log"));
   const int code = WaitExit(pid, timeout);
   *log = ReadFile(dir.File("log"));
   return code;

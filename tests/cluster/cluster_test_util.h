@@ -1,5 +1,5 @@
 // Real processes for the cluster tests (docs/scale-out.md): a nats-server with JetStream in a
-// temporary store on loopback, posecast servers and edges (cluster_node_for_tests, options as
+// temporary store on loopback, posecast servers and edges (posecast-server, options as
 // JSON), sensor agents replaying recordings, and subscribers that keep every pose by sequence.
 #ifndef POSECAST_TESTS_CLUSTER_CLUSTER_TEST_UTIL_H_
 #define POSECAST_TESTS_CLUSTER_CLUSTER_TEST_UTIL_H_
@@ -46,7 +46,11 @@ class NatsServer {
   int starts_ = 0;
 };
 
-// A posecast server or edge: cluster_node_for_tests with `options` (listen, metrics and port
+// posecast-server's command line for `options`: each key (ServerOptions' and ClusterOptions'
+// names, as docs/scale-out.md lists them: "nats", "role", "lease_ttl_ms", …) becomes its flag.
+std::vector<std::string> ServerCommandLine(const nlohmann::json& options);
+
+// A posecast server or edge: posecast-server with `options` as flags (listen, metrics and port
 // file on free loopback ports are added).
 class Node {
  public:
@@ -76,7 +80,7 @@ class Node {
   std::unique_ptr<v1::PoseCast::Stub> stub_;
 };
 
-// Runs cluster_node_for_tests with `options` to its exit (e.g. a refusal): the exit code and
+// Runs posecast-server with `options` to its exit (e.g. a refusal): the exit code and
 // the log in *log.
 int RunNodeToExit(const nlohmann::json& options, std::string* log,
                   std::chrono::milliseconds timeout = std::chrono::seconds(30));

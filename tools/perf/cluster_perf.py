@@ -2,7 +2,7 @@
 """The cluster's measurements (docs/performance.md, "Cluster"; docs/scale-out.md, "Sizing").
 
 Starts nats-server (JetStream, a temporary store, loopback), posecast servers and edges
-(build/tests/cluster/cluster_node_for_tests, options as JSON) and the load
+(build/server/posecast-server with the cluster flags) and the load
 (build/tests/cluster/cluster_load_for_tests), on this machine, one configuration after the other
 in one run, and writes a Markdown section with the figures and their ratios:
 
@@ -146,13 +146,12 @@ class Cluster:
         self.count += 1
         d = self.tmp / f"node{self.count}"
         d.mkdir()
-        options = {"listen": "127.0.0.1:0", "metrics_listen": "127.0.0.1:0",
-                   "port_file": str(d / "ports"), "workers": 2, "log_level": "warn"}
+        args = [str(self.build / "server/posecast-server"), "--listen", "127.0.0.1:0",
+                "--metrics-listen", "127.0.0.1:0", "--port-file", str(d / "ports"),
+                "--workers", "2", "--log-level", "warn"]
         if self.nats_url:
-            options.update({"nats": self.nats_url, "cluster": name, "role": role})
-        (d / "options.json").write_text(json.dumps(options))
-        p = self.procs.spawn(f"node{self.count}", [str(self.build / "tests/cluster/cluster_node_for_tests"),
-                                                   str(d / "options.json")])
+            args += ["--nats", self.nats_url, "--cluster", name, "--role", role]
+        p = self.procs.spawn(f"node{self.count}", args)
         for _ in range(3000):
             if (d / "ports").exists():
                 text = (d / "ports").read_text()
