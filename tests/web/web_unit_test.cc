@@ -107,7 +107,7 @@ TEST(WebSdkPoseTest, MissingSitesAndSensorReadingsReachThePose) {
     }
   }
   Pose pose;
-  internal::PoseFromProto(frame, 0, &pose);
+  internal::FromProto(frame, 0, &pose);
   EXPECT_EQ(pose.status.site_missing,
             (std::array<bool, kNumSensorSites>{true, false, false, false, true, false}));
   ASSERT_EQ(pose.sensors.size(), 6u);
@@ -119,7 +119,7 @@ TEST(WebSdkPoseTest, MissingSitesAndSensorReadingsReachThePose) {
   EXPECT_DOUBLE_EQ(pose.sensors[2].orientation.z(), 1.0);
   EXPECT_DOUBLE_EQ(pose.sensors[0].orientation.w(), 1.0);  // unset: identity
   // A frame without them (no global transforms asked for) leaves the pose's empty.
-  internal::PoseFromProto(v1::PoseFrame(), 0, &pose);
+  internal::FromProto(v1::PoseFrame(), 0, &pose);
   EXPECT_TRUE(pose.sensors.empty());
   EXPECT_EQ(pose.status.site_missing, (std::array<bool, kNumSensorSites>{}));
 }
