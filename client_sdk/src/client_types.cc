@@ -37,6 +37,11 @@ bool Same(const RigidTransform& a, const RigidTransform& b) {
   return Same(a.rotation, b.rotation) && a.translation_m == b.translation_m;
 }
 
+bool Same(const SiteReading& a, const SiteReading& b) {
+  return a.position_m == b.position_m && Same(a.orientation, b.orientation) &&
+         a.position_valid == b.position_valid && a.orientation_valid == b.orientation_valid;
+}
+
 bool Same(const SiteAttachment& a, const SiteAttachment& b) {
   return a.joint_name == b.joint_name && Same(a.offset, b.offset);
 }
@@ -100,7 +105,8 @@ bool Pose::operator==(const Pose& o) const {
          Same(root, o.root) && SameAll(global_joints, o.global_joints) &&
          global_joints_from_server == o.global_joints_from_server && status == o.status &&
          times == o.times && missed == o.missed && delivered_total == o.delivered_total &&
-         missed_total == o.missed_total && latency_s == o.latency_s;
+         missed_total == o.missed_total && latency_s == o.latency_s &&
+         SameAll(sensors, o.sensors);
 }
 
 }  // namespace posecast::client

@@ -204,6 +204,8 @@ WireSide ClientSide() {
                    "always true in a successful import")
       .Unconverted("posecast.v1.ExportCalibrationResponse.calibration.calibrated",
                    "always true: exporting an uncalibrated actor fails")
+      .Unconverted("posecast.v1.PoseFrame.sensors.status",
+                   "Pose::sensors keeps position_valid / orientation_valid, which say the same")
       .Unconverted("posecast.v1.PoseStatus.neighbours",
                    "synthesis diagnostics: the SDK's PoseStatus keeps a renderer's summary "
                    "(iterations, final cost, convergence, position error, synth_total_s)")

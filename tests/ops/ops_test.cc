@@ -406,11 +406,17 @@ TEST_F(OpsStackTest, PrometheusScrapesTheServerUnderLoadEvaluatesTheAlertsAndThe
       continue;
     }
     const std::string expr = Substitute(raw);
+    // This stack is one server, no cluster: an edge's series (the cluster rows' role="edge"
+    // panels) cannot exist here, so those queries need only be valid PromQL; every other query
+    // must return data.
+    const bool needs_an_edge = raw.find("role=\"edge\"") != std::string::npos;
     Json r = QueryUntil(
-        expr, [](const Json& v) { return !v.empty(); }, seconds(10));
+        expr, [](const Json& v) { return !v.empty(); }, needs_an_edge ? seconds(1) : seconds(10));
     ASSERT_TRUE(r.is_object()) << expr;
     EXPECT_EQ(r.value("status", ""), "success") << expr << ": " << r.dump();
-    EXPECT_FALSE(r["data"]["result"].empty()) << expr << " returned no series";
+    if (!needs_an_edge) {
+      EXPECT_FALSE(r["data"]["result"].empty()) << expr << " returned no series";
+    }
   }
 
   // The load ran to completion and nothing was rejected on the authorised streams.
