@@ -27,6 +27,7 @@ import argparse
 import json
 import os
 import pathlib
+import re
 import signal
 import socket
 import subprocess
@@ -65,7 +66,8 @@ def histogram(text, name):
         if not line.startswith(name + "_bucket{"):
             continue
         labels, value = line.rsplit(" ", 1)
-        le = labels.split('le="', 1)[1].split('"', 1)[0]
+        # the label named le, not the tail of another's name (role="edge" ends in 'le="')
+        le = re.search(r'[{,]le="([^"]*)"', labels).group(1)
         bound = float("inf") if le == "+Inf" else float(le)
         buckets[bound] = buckets.get(bound, 0) + float(value)
     return sorted(buckets.items())
