@@ -545,8 +545,8 @@ bool Engine::Process(Actor& actor) {
       v1::SiteReading* out = solved->globals.add_sensors();
       out->set_position_valid(in.position_valid);
       out->set_orientation_valid(in.orientation_valid);
-      if (out->position_valid()) SetVec3(in.position_m, out->mutable_position_m());
-      if (out->orientation_valid()) SetQuat(in.orientation, out->mutable_orientation());
+      if (out->position_valid()) ToProto(in.position_m, out->mutable_position_m());
+      if (out->orientation_valid()) ToProto(in.orientation, out->mutable_orientation());
     }
   }
   solved->capture_ns = frame.capture_ns;
