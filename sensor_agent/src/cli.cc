@@ -24,6 +24,7 @@
 #include "posecast/agent/simulate.h"
 #include "posecast/agent/simulate_is900.h"
 #include "posecast/agent/uplink.h"
+#include "posecast/agent/vmc_source.h"
 #include "posecast/client/client.h"
 #include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
@@ -88,6 +89,8 @@ struct AgentFlags {
   std::string faults;
   int64_t seed = 1;
   bool once = false;
+  std::string listen;  // vmc
+  int64_t stale_ms = 0;
 };
 
 struct Subcommand {
@@ -333,6 +336,27 @@ void DefineReplayFlags(CLI::App& app, AgentFlags* f) {
   DefineMapFlag(app, f, "station map for a raw IS-900 recording (default: the recorded one)");
 }
 
+void DefineVmcFlags(CLI::App& app, AgentFlags* f) {
+  const VmcSourceOptions defaults;
+  f->listen = defaults.listen;
+  f->stale_ms = defaults.stale_after.count();
+  app.add_option("--map", f->map,
+                 "serial -> site map: '<serial> <site>' per line, '#' comments\n"
+                 "(e.g. 'LHR-1A2B3C4D torso')")
+      ->type_name("FILE")
+      ->required();
+  app.add_option("--listen", f->listen,
+                 "UDP address to receive VMC on (whoever can send to it drives\n"
+                 "the actor: keep it on loopback or firewalled)")
+      ->type_name("HOST:PORT")
+      ->capture_default_str();
+  app.add_option("--stale-ms", f->stale_ms,
+                 "a site whose tracker was not heard for MS is sent invalid\n(DISCONNECTED)")
+      ->type_name("MS")
+      ->transform(IntegerIn(1, 60000))
+      ->capture_default_str();
+}
+
 void DefineSimulateIs900Flags(CLI::App& app, AgentFlags* f) {
   f->rate_hz = 60.0;
   app.add_option("--link", f->link, "symlink to create to the pty (a stale symlink is replaced)")
@@ -398,6 +422,26 @@ SourceOrError MakeReplay(const AgentFlags& flags, const SourceContext&) {
   }
   auto source = ReplayFrameSource::Create(*std::move(recording), flags.realtime);
   if (!source.ok()) return RuntimeError(source.status());
+  return {*std::move(source), absl::OkStatus(), false};
+}
+
+SourceOrError MakeVmc(const AgentFlags& flags, const SourceContext&) {
+  // The map names the file and line; the flag is named too, so that the error says where to look.
+  absl::StatusOr<VmcTrackerMap> map = VmcTrackerMap::Read(*flags.map);
+  if (!map.ok()) {
+    return RuntimeError(
+        absl::Status(map.status().code(), StrCat("--map: ", map.status().message())));
+  }
+  VmcSourceOptions options;
+  options.listen = flags.listen;
+  options.stale_after = std::chrono::milliseconds(flags.stale_ms);
+  auto source = VmcSource::Open(*std::move(map), options);
+  if (!source.ok()) {
+    // A --listen that does not parse or resolve is a usage error; one that cannot bind is not.
+    return source.status().code() == absl::StatusCode::kInvalidArgument
+               ? UsageError(source.status())
+               : RuntimeError(source.status());
+  }
   return {*std::move(source), absl::OkStatus(), false};
 }
 
@@ -648,6 +692,14 @@ const std::vector<Subcommand>& Subcommands() {
        "Drives the six sites from a motion through the sensor model (IS-900-like noise) and\n"
        "publishes them. Without --motion: the embedded procedural walk.\n",
        true, DefineSimulateFlags, MakeSimulate, nullptr},
+      {"vmc",
+       "Receives VMC tracker input over UDP (/VMC/Ext/Hmd/Pos, /VMC/Ext/Con/Pos,\n"
+       "/VMC/Ext/Tra/Pos: serial, position, rotation x y z w, Unity axes) from a SteamVR/VMC\n"
+       "tracker app, maps serials to sites (--map), converts Unity's axes to the server frame\n"
+       "(sign flips) and publishes the frames. A bundle is one frame; messages sent one by one\n"
+       "make a frame when a serial repeats. --record saves the frames. UDP carries no token\n"
+       "(docs/bridges.md).\n",
+       true, DefineVmcFlags, MakeVmc, nullptr},
       {"replay",
        "Publishes a recording made with --record: decoded frames, or raw IS-900 bytes decoded\n"
        "again chunk by chunk as they arrived. As fast as possible unless --realtime.\n",

@@ -437,7 +437,7 @@ TEST(AgentRepairTest, AKilledRecordingIsMadeReadableAndInfoSaysWhatItHolds) {
 TEST(AgentCliHelpTest, EveryCommandHasHelpAndHidWithoutADeviceFails) {
   std::string out;
   for (const char* command :
-       {"is900", "hid", "replay", "simulate", "simulate-is900", "repair", "info"}) {
+       {"is900", "hid", "vmc", "replay", "simulate", "simulate-is900", "repair", "info"}) {
     EXPECT_EQ(testing::Run({kAgent, command, "--help"}, &out), 0) << command;
     EXPECT_THAT(out, HasSubstr(std::string("usage: posecast-agent ") + command));
   }
