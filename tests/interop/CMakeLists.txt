@@ -42,3 +42,19 @@ if(TARGET posecast-server AND TARGET posecast_client)
       POSECAST_PROTO_DIR="${PROJECT_SOURCE_DIR}/proto")
   add_dependencies(interop_node_test posecast-server)
 endif()
+
+# posecast-agent vmc fed by a VMC sender on the npm osc package, against posecast-agent replay.
+if(TARGET posecast-server AND TARGET posecast-agent AND TARGET posecast_client)
+  posecast_add_test(interop_vmc_input_test
+    SOURCES vmc_input_test.cc ../client/client_test_util.cc
+    LIBS posecast::client posecast::proto nlohmann_json::nlohmann_json
+    LABELS interop)
+  target_include_directories(interop_vmc_input_test PRIVATE ${PROJECT_SOURCE_DIR}
+                             ${PROJECT_SOURCE_DIR}/tests/client)
+  target_compile_definitions(interop_vmc_input_test PRIVATE
+      POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
+      POSECAST_AGENT_BIN="$<TARGET_FILE:posecast-agent>"
+      POSECAST_NODE="${POSECAST_NODE}"
+      POSECAST_NODE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/node")
+  add_dependencies(interop_vmc_input_test posecast-server posecast-agent)
+endif()
