@@ -216,6 +216,8 @@ TEST(VmcInput, TrackersSentByAnotherOscImplementationGiveTheReplaysPoses) {
                   "--frames", dir.File("frames.jsonl"), "--rate", std::to_string(kRateHz)},
                  &out, seconds(120)),
       0)
+      << "the node VMC sender failed (" POSECAST_NODE
+         "; scripts/setup.sh installs node and the npm packages):\n"
       << out;
   EXPECT_EQ(agent.Wait(seconds(60)), 0) << ReadWholeFile(dir.File("agent.log"));
   const client::ActorInfo from_vmc = vmc.WaitDone(kFrames);
