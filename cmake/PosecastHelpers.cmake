@@ -14,16 +14,62 @@ function(posecast_target_defaults target)
   target_compile_options(${target} PRIVATE ${POSECAST_WARNINGS})
 endfunction()
 
-# posecast_add_test(NAME SOURCES ... LIBS ...): one GoogleTest binary, discovered by CTest.
+# posecast_add_test(NAME SOURCES ... LIBS ... LABELS ... [NO_DISCOVERY]): one GoogleTest binary in
+# build/tests/, with the warning flags and the data folders (POSECAST_SHARED_DATA,
+# POSECAST_TEST_DATA, POSECAST_BINARY_DIR); CTest discovers its tests and labels them LABELS.
+# NO_DISCOVERY leaves that to posecast_discover_suites, for a binary whose suites carry
+# different labels (e2e_test).
 function(posecast_add_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "NO_DISCOVERY" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   posecast_target_defaults(${name})
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gmock GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
       POSECAST_SHARED_DATA="${POSECAST_SHARED_DATA}"
       POSECAST_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data"
       POSECAST_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  if(NOT ARG_NO_DISCOVERY)
+    include(GoogleTest)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
+  endif()
+endfunction()
+
+# posecast_discover_suites(NAME LABELS ... SUITES ...): CTest discovers the tests of NAME's
+# GoogleTest suites SUITES (typed and value-parameterised instances included) and labels them
+# LABELS. posecast_discover_suites(NAME LABELS ... OTHERS), called last, discovers every test of
+# a suite no earlier call named, so that a suite added to a source file without a line here
+# still runs (labelled LABELS only).
+function(posecast_discover_suites name)
+  cmake_parse_arguments(ARG "OTHERS" "" "LABELS;SUITES" ${ARGN})
+  get_property(listed TARGET ${name} PROPERTY POSECAST_DISCOVERED_SUITES)
+  list(LENGTH listed count)
+  set(patterns "")
+  if(ARG_OTHERS)
+    foreach(suite ${listed})
+      list(APPEND patterns "${suite}.*" "*/${suite}.*")
+    endforeach()
+    list(JOIN patterns ":" filter)
+    set(filter "*-${filter}")
+  else()
+    foreach(suite ${ARG_SUITES})
+      list(APPEND patterns "${suite}.*" "*/${suite}.*")
+    endforeach()
+    list(JOIN patterns ":" filter)
+    set_property(TARGET ${name} APPEND PROPERTY POSECAST_DISCOVERED_SUITES ${ARG_SUITES})
+  endif()
   include(GoogleTest)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER "${filter}"
+                       TEST_LIST ${name}_TESTS_${count} PROPERTIES LABELS "${ARG_LABELS}")
+endfunction()
+
+# posecast_add_bench(NAME SOURCES ... LIBS ...): one Google Benchmark program in build/tests/, with
+# the warning flags and POSECAST_SHARED_DATA (benchmarks over the real corpus skip without it).
+function(posecast_add_bench name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  posecast_target_defaults(${name})
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} benchmark::benchmark benchmark::benchmark_main)
+  target_compile_definitions(${name} PRIVATE POSECAST_SHARED_DATA="${POSECAST_SHARED_DATA}")
 endfunction()

@@ -11,20 +11,20 @@
 #include <fstream>
 #include <thread>
 
-#include "agent_test_util.h"
-#include "client_test_util.h"
 #include "posecast/core/bvh.h"
 #include "posecast/core/recording.h"
+#include "tests/agent/agent_test_util.h"
+#include "tests/client/client_test_util.h"
 
 namespace posecast::agent {
 namespace {
 
 using std::chrono::milliseconds;
 using std::chrono::seconds;
-using testing::Eventually;
+using testing::ChildProcess;
 using ::testing::HasSubstr;
-using testing::Process;
 using testing::ReadJson;
+using testing::WaitFor;
 
 const std::string kAgent = POSECAST_AGENT_BIN;
 const std::string kSub = POSECAST_SUB_BIN;
@@ -37,19 +37,18 @@ class AgentE2eTest : public ::testing::Test {
     ASSERT_TRUE(server_.Start(&error)) << error;
   }
   // Starts the simulator and waits for its symlink.
-  std::unique_ptr<Process> StartSimulator(const std::vector<std::string>& extra) {
+  std::unique_ptr<ChildProcess> StartSimulator(const std::vector<std::string>& extra) {
     std::vector<std::string> argv = {
         kAgent,         "simulate-is900",     "--link", link_, "--rate", "60",
         "--stats-json", dir_.File("sim.json")};
     argv.insert(argv.end(), extra.begin(), extra.end());
-    auto sim = std::make_unique<Process>(argv, dir_.File("sim.log"));
-    EXPECT_TRUE(Eventually([&] { return std::filesystem::exists(link_); }, seconds(20)))
-        << sim->log();
+    auto sim = std::make_unique<ChildProcess>(argv, dir_.File("sim.log"));
+    EXPECT_TRUE(WaitFor([&] { return std::filesystem::exists(link_); }, seconds(20))) << sim->log();
     return sim;
   }
   // Stops the agent and the simulator (each must exit 0); returns the agent's --stats-json
   // (agent.json).
-  nlohmann::json StopAgentAndSimulator(Process& agent, Process& sim) {
+  nlohmann::json StopAgentAndSimulator(ChildProcess& agent, ChildProcess& sim) {
     agent.Signal(SIGTERM);
     EXPECT_EQ(agent.Wait(seconds(20)), 0) << agent.log();
     sim.Signal(SIGTERM);
@@ -65,13 +64,14 @@ class AgentE2eTest : public ::testing::Test {
 
 TEST_F(AgentE2eTest, SimulatedIs900ThroughTheAgentReachesASubscriber) {
   auto sim = StartSimulator({});
-  Process agent({kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor",
-                 "e2e", "--stats-interval", "1", "--stats-json", dir_.File("agent.json")},
-                dir_.File("agent.log"));
+  ChildProcess agent({kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor",
+                      "e2e", "--stats-interval", "1", "--stats-json", dir_.File("agent.json")},
+                     dir_.File("agent.log"));
   std::string out;
-  const int sub = testing::Run({kSub, "--server", server_.address(), "--actor", "e2e", "--count",
-                                "60", "--seconds", "40", "--json", dir_.File("sub.json")},
-                               &out, seconds(60));
+  const int sub =
+      testing::RunProcess({kSub, "--server", server_.address(), "--actor", "e2e", "--count", "60",
+                           "--seconds", "40", "--json", dir_.File("sub.json")},
+                          &out, seconds(60));
   EXPECT_EQ(sub, 0) << out << "\nagent:\n" << agent.log();
   agent.Signal(SIGTERM);
   ASSERT_EQ(agent.Wait(seconds(20)), 0) << agent.log();
@@ -93,10 +93,10 @@ TEST_F(AgentE2eTest, SimulatedIs900ThroughTheAgentReachesASubscriber) {
 TEST_F(AgentE2eTest, FaultsAreSurvivedAndCounted) {
   auto sim = StartSimulator({"--faults", "garbage=0.2,split=0.5,lost:5:0.5:30,silent:3:0.5:30"});
   std::string out;
-  const int code =
-      testing::Run({kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor",
-                    "faulty", "--frames", "120", "--stats-json", dir_.File("agent.json")},
-                   &out, seconds(60));
+  const int code = testing::RunProcess(
+      {kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor", "faulty",
+       "--frames", "120", "--stats-json", dir_.File("agent.json")},
+      &out, seconds(60));
   ASSERT_EQ(code, 0) << out;
   sim->Signal(SIGTERM);
   EXPECT_EQ(sim->Wait(seconds(20)), 0);
@@ -112,14 +112,15 @@ TEST_F(AgentE2eTest, FaultsAreSurvivedAndCounted) {
 TEST_F(AgentE2eTest, RawIs900RecordingReplaysThroughTheCli) {
   auto sim = StartSimulator({"--faults", "split=0.5"});
   std::string out;
-  ASSERT_EQ(testing::Run({kAgent, "is900", "--device", link_, "--server", server_.address(),
-                          "--actor", "live", "--frames", "90", "--record", dir_.File("raw.pcrec")},
-                         &out, seconds(60)),
-            0)
+  ASSERT_EQ(
+      testing::RunProcess({kAgent, "is900", "--device", link_, "--server", server_.address(),
+                           "--actor", "live", "--frames", "90", "--record", dir_.File("raw.pcrec")},
+                          &out, seconds(60)),
+      0)
       << out;
   sim->Signal(SIGTERM);
   sim->Wait(seconds(20));
-  ASSERT_EQ(testing::Run(
+  ASSERT_EQ(testing::RunProcess(
                 {kAgent, "replay", "--file", dir_.File("raw.pcrec"), "--server", server_.address(),
                  "--actor", "again", "--stats-json", dir_.File("replay.json")},
                 &out, seconds(60)),
@@ -133,9 +134,9 @@ TEST_F(AgentE2eTest, RawIs900RecordingReplaysThroughTheCli) {
   EXPECT_EQ(stats["uplink"]["accepted"], stats["frames_read"]);
   // posecast-db solve decodes the same recording offline into the same frames, and solves them.
   const std::string frames = std::to_string(stats["frames_read"].get<int>());
-  ASSERT_EQ(testing::Run({kDb, "solve", "--recording", dir_.File("raw.pcrec"), "--bvh",
-                          dir_.File("raw.bvh")},
-                         &out, seconds(120)),
+  ASSERT_EQ(testing::RunProcess({kDb, "solve", "--recording", dir_.File("raw.pcrec"), "--bvh",
+                                 dir_.File("raw.bvh")},
+                                &out, seconds(120)),
             0)
       << out;
   EXPECT_THAT(out, HasSubstr(": " + frames + " frames decoded from "));
@@ -148,17 +149,17 @@ TEST_F(AgentE2eTest, RawIs900RecordingReplaysThroughTheCli) {
 // stayed open all along, and the raw recording spans the outage.
 TEST_F(AgentE2eTest, ALostTrackerLinkIsOpenedAgainWithoutDroppingTheStream) {
   auto sim = StartSimulator({});
-  Process agent({kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor",
-                 "relink", "--link-retry-max-ms", "400", "--stats-interval", "1", "--record",
-                 dir_.File("raw.pcrec"), "--stats-json", dir_.File("agent.json")},
-                dir_.File("agent.log"));
+  ChildProcess agent({kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor",
+                      "relink", "--link-retry-max-ms", "400", "--stats-interval", "1", "--record",
+                      dir_.File("raw.pcrec"), "--stats-json", dir_.File("agent.json")},
+                     dir_.File("agent.log"));
   testing::PoseCounter poses(server_.address(), "relink");
   ASSERT_TRUE(poses.ok());
   ASSERT_TRUE(poses.WaitFor(30, seconds(30))) << agent.log();
   sim->Signal(SIGTERM);
   ASSERT_EQ(sim->Wait(seconds(20)), 0) << sim->log();
   ASSERT_TRUE(
-      Eventually([&] { return agent.log().find("link lost") != std::string::npos; }, seconds(20)))
+      WaitFor([&] { return agent.log().find("link lost") != std::string::npos; }, seconds(20)))
       << agent.log();
   EXPECT_THAT(agent.log(), HasSubstr("link lost: serial " + link_));
   std::this_thread::sleep_for(milliseconds(1500));  // a few failed attempts: no device
@@ -167,8 +168,8 @@ TEST_F(AgentE2eTest, ALostTrackerLinkIsOpenedAgainWithoutDroppingTheStream) {
   EXPECT_THAT(agent.log(), HasSubstr(link_));  // the attempts name the missing device
   const uint64_t before = poses.count();
   sim = StartSimulator({});
-  ASSERT_TRUE(Eventually([&] { return agent.log().find("link open again") != std::string::npos; },
-                         seconds(20)))
+  ASSERT_TRUE(WaitFor([&] { return agent.log().find("link open again") != std::string::npos; },
+                      seconds(20)))
       << agent.log();
   EXPECT_TRUE(poses.WaitFor(before + 30, seconds(30))) << agent.log();
   const nlohmann::json stats = StopAgentAndSimulator(agent, *sim);
@@ -185,7 +186,7 @@ TEST_F(AgentE2eTest, ALostTrackerLinkIsOpenedAgainWithoutDroppingTheStream) {
   // The recording holds both links' bytes: its replay decodes the same frames, give or take a
   // partial cycle at each end and at the junction.
   std::string out;
-  ASSERT_EQ(testing::Run(
+  ASSERT_EQ(testing::RunProcess(
                 {kAgent, "replay", "--file", dir_.File("raw.pcrec"), "--server", server_.address(),
                  "--actor", "relink-replay", "--stats-json", dir_.File("replay.json")},
                 &out, seconds(60)),
@@ -200,13 +201,13 @@ TEST_F(AgentE2eTest, ALostTrackerLinkIsOpenedAgainWithoutDroppingTheStream) {
 // --wait-for-device the agent waits, saying for what, and publishes once the tracker is there;
 // a signal while it waits stops it cleanly.
 TEST_F(AgentE2eTest, WithWaitForDeviceTheAgentWaitsForATrackerThatIsNotThereYet) {
-  Process agent(
+  ChildProcess agent(
       {kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor", "early",
        "--wait-for-device", "--link-retry-max-ms", "400", "--stats-json", dir_.File("agent.json")},
       dir_.File("agent.log"));
   ASSERT_TRUE(
-      Eventually([&] { return agent.log().find("waiting for the tracker") != std::string::npos; },
-                 seconds(20)))
+      WaitFor([&] { return agent.log().find("waiting for the tracker") != std::string::npos; },
+              seconds(20)))
       << agent.log();
   std::this_thread::sleep_for(milliseconds(1000));  // a few attempts: no device
   ASSERT_TRUE(agent.running()) << agent.log();
@@ -214,8 +215,8 @@ TEST_F(AgentE2eTest, WithWaitForDeviceTheAgentWaitsForATrackerThatIsNotThereYet)
   testing::PoseCounter poses(server_.address(), "early");
   ASSERT_TRUE(poses.ok());
   auto sim = StartSimulator({});
-  ASSERT_TRUE(Eventually(
-      [&] { return agent.log().find("tracker found after") != std::string::npos; }, seconds(20)))
+  ASSERT_TRUE(WaitFor([&] { return agent.log().find("tracker found after") != std::string::npos; },
+                      seconds(20)))
       << agent.log();
   EXPECT_TRUE(poses.WaitFor(30, seconds(30))) << agent.log();
   const nlohmann::json stats = StopAgentAndSimulator(agent, *sim);
@@ -224,26 +225,27 @@ TEST_F(AgentE2eTest, WithWaitForDeviceTheAgentWaitsForATrackerThatIsNotThereYet)
   EXPECT_EQ(stats["source_counters"]["link_failures"], 0);  // waiting at start is not a loss
 
   // Stopped while it waits: exit 0, saying so; without --wait-for-device: exit 1 at once.
-  Process waiting({kAgent, "is900", "--device", link_, "--server", server_.address(), "--actor",
-                   "early", "--wait-for-device"},
-                  dir_.File("waiting.log"));
+  ChildProcess waiting({kAgent, "is900", "--device", link_, "--server", server_.address(),
+                        "--actor", "early", "--wait-for-device"},
+                       dir_.File("waiting.log"));
   ASSERT_TRUE(
-      Eventually([&] { return waiting.log().find("waiting for the tracker") != std::string::npos; },
-                 seconds(20)))
+      WaitFor([&] { return waiting.log().find("waiting for the tracker") != std::string::npos; },
+              seconds(20)))
       << waiting.log();
   waiting.Signal(SIGTERM);
   EXPECT_EQ(waiting.Wait(seconds(20)), 0) << waiting.log();
   EXPECT_THAT(waiting.log(), HasSubstr("stopped (signal): stopped while waiting for the tracker"));
   std::string out;
-  EXPECT_EQ(testing::Run({kAgent, "is900", "--device", link_, "--server", server_.address(),
-                          "--actor", "early"},
-                         &out, seconds(30)),
+  EXPECT_EQ(testing::RunProcess({kAgent, "is900", "--device", link_, "--server", server_.address(),
+                                 "--actor", "early"},
+                                &out, seconds(30)),
             1);
   EXPECT_THAT(out, HasSubstr(link_));
-  EXPECT_EQ(testing::Run({kAgent, "is900", "--device", link_, "--server", server_.address(),
-                          "--actor", "early", "--wait-for-device", "--link-retry-max-ms", "0"},
-                         &out, seconds(30)),
-            2);
+  EXPECT_EQ(
+      testing::RunProcess({kAgent, "is900", "--device", link_, "--server", server_.address(),
+                           "--actor", "early", "--wait-for-device", "--link-retry-max-ms", "0"},
+                          &out, seconds(30)),
+      2);
   EXPECT_THAT(out, HasSubstr("--wait-for-device needs --link-retry-max-ms above 0"));
 }
 
@@ -253,7 +255,7 @@ client::TakeInfo RecordTake(client::Client& client, const std::string& actor,
                             const std::function<void()>& publish) {
   EXPECT_TRUE(client.StartTake(actor, take).ok());
   publish();
-  EXPECT_TRUE(Eventually(
+  EXPECT_TRUE(WaitFor(
       [&] {
         absl::StatusOr<client::ActorInfo> info = client.GetActor(actor);
         return info.ok() && info->frames_synthesized + info->frames_dropped >= frames;
@@ -287,11 +289,12 @@ TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
   ASSERT_TRUE((*client)->CreateActor("live").ok());
   const client::TakeInfo live = RecordTake(**client, "live", "live-1", kFrames, [&] {
     std::string out;
-    ASSERT_EQ(testing::Run({kAgent, "simulate", "--motion", "builtin:walk", "--rate", "40",
-                            "--frames", std::to_string(kFrames), "--noise",
-                            "pos=0.003,ori=0.5,outliers=0.02,dropouts=0.05,dropout_frames=4,seed=3",
-                            "--server", server.address(), "--actor", "live"},
-                           &out, seconds(60)),
+    ASSERT_EQ(testing::RunProcess(
+                  {kAgent, "simulate", "--motion", "builtin:walk", "--rate", "40", "--frames",
+                   std::to_string(kFrames), "--noise",
+                   "pos=0.003,ori=0.5,outliers=0.02,dropouts=0.05,dropout_frames=4,seed=3",
+                   "--server", server.address(), "--actor", "live"},
+                  &out, seconds(60)),
               0)
         << out;
   });
@@ -302,14 +305,15 @@ TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
       (*client)->DownloadTake("live-1", "sensors.pcrec", dir.File("live.pcrec"));
   ASSERT_TRUE(bytes.ok()) << bytes.status();
   std::string info;
-  ASSERT_EQ(testing::Run({kAgent, "info", "--file", dir.File("live.pcrec")}, &info), 0) << info;
+  ASSERT_EQ(testing::RunProcess({kAgent, "info", "--file", dir.File("live.pcrec")}, &info), 0)
+      << info;
   EXPECT_THAT(info, HasSubstr("  source=posecast-take\n  take=live-1\n"));
   EXPECT_THAT(info, HasSubstr("80 frames over"));
 
   ASSERT_TRUE((*client)->CreateActor("again").ok());
   const client::TakeInfo again = RecordTake(**client, "again", "again-1", kFrames, [&] {
     std::string out;
-    ASSERT_EQ(testing::Run(
+    ASSERT_EQ(testing::RunProcess(
                   {kAgent, "replay", "--file", dir.File("live.pcrec"), "--realtime", "--server",
                    server.address(), "--actor", "again", "--stats-json", dir.File("replay.json")},
                   &out, seconds(60)),
@@ -364,9 +368,9 @@ TEST(AgentTakeReplayTest, ATakesSensorRecordingReplaysIntoTheSamePoses) {
 
   // Solved offline (no server) from the same recording: the take's poses again.
   std::string out;
-  ASSERT_EQ(testing::Run({kDb, "solve", "--recording", dir.File("live.pcrec"), "--bvh",
-                          dir.File("offline.bvh"), "--csv", dir.File("offline.csv")},
-                         &out, seconds(120)),
+  ASSERT_EQ(testing::RunProcess({kDb, "solve", "--recording", dir.File("live.pcrec"), "--bvh",
+                                 dir.File("offline.bvh"), "--csv", dir.File("offline.csv")},
+                                &out, seconds(120)),
             0)
       << out;
   EXPECT_THAT(out, HasSubstr("80 frames solved (0 left out) on the database skeleton"));
@@ -403,32 +407,32 @@ TEST(AgentRepairTest, AKilledRecordingIsMadeReadableAndInfoSaysWhatItHolds) {
     ASSERT_TRUE((*writer)->Close().ok());
   }
   std::string out;
-  ASSERT_EQ(testing::Run({kAgent, "repair", "--file", path}, &out), 0) << out;
+  ASSERT_EQ(testing::RunProcess({kAgent, "repair", "--file", path}, &out), 0) << out;
   EXPECT_THAT(out, HasSubstr("is complete (5 records); nothing to do"));
   // Killed in the middle of the fourth record: no end record, a torn last record.
   std::filesystem::resize_file(path, std::filesystem::file_size(path) - 25 - 100);
   EXPECT_EQ(
-      testing::Run({kAgent, "replay", "--file", path, "--server", "127.0.0.1:1", "--actor", "a"},
-                   &out),
+      testing::RunProcess(
+          {kAgent, "replay", "--file", path, "--server", "127.0.0.1:1", "--actor", "a"}, &out),
       1);
   EXPECT_THAT(out, HasSubstr("truncated"));
-  ASSERT_EQ(testing::Run({kAgent, "repair", "--file", path}, &out), 0) << out;
+  ASSERT_EQ(testing::RunProcess({kAgent, "repair", "--file", path}, &out), 0) << out;
   EXPECT_THAT(out, HasSubstr("record 5: truncated"));
   EXPECT_THAT(out, HasSubstr("kept 4 records, cut 273 bytes, wrote the end record"));
   absl::StatusOr<Recording> rec = ReadRecording(path);
   ASSERT_TRUE(rec.ok()) << rec.status();
   EXPECT_EQ(rec->frames.size(), 4u);
-  ASSERT_EQ(testing::Run({kAgent, "info", "--file", path}, &out), 0) << out;
+  ASSERT_EQ(testing::RunProcess({kAgent, "info", "--file", path}, &out), 0) << out;
   EXPECT_THAT(out, HasSubstr("version 1, decoded frames"));
   EXPECT_THAT(out, HasSubstr("  actor=a\n  source=simulate\n"));
   EXPECT_THAT(out, HasSubstr("4 frames over 0.000 s"));  // t_ns 0..3
   EXPECT_THAT(out, HasSubstr("head         position valid 100.0 %, orientation valid 100.0 %"));
   std::filesystem::resize_file(path, 10);
-  EXPECT_EQ(testing::Run({kAgent, "info", "--file", path}, &out), 1);
+  EXPECT_EQ(testing::RunProcess({kAgent, "info", "--file", path}, &out), 1);
   EXPECT_THAT(out, HasSubstr("truncated header"));
-  EXPECT_EQ(testing::Run({kAgent, "repair", "--file", path}, &out), 1);
+  EXPECT_EQ(testing::RunProcess({kAgent, "repair", "--file", path}, &out), 1);
   EXPECT_THAT(out, HasSubstr("cannot be repaired"));
-  EXPECT_EQ(testing::Run({kAgent, "repair"}, &out), 2);
+  EXPECT_EQ(testing::RunProcess({kAgent, "repair"}, &out), 2);
   EXPECT_THAT(out, HasSubstr("--file"));
 }
 
@@ -436,39 +440,43 @@ TEST(AgentCliHelpTest, EveryCommandHasHelpAndHidWithoutADeviceFails) {
   std::string out;
   for (const char* command :
        {"is900", "hid", "replay", "simulate", "simulate-is900", "repair", "info"}) {
-    EXPECT_EQ(testing::Run({kAgent, command, "--help"}, &out), 0) << command;
+    EXPECT_EQ(testing::RunProcess({kAgent, command, "--help"}, &out), 0) << command;
     EXPECT_THAT(out, HasSubstr(std::string("usage: posecast-agent ") + command));
   }
-  EXPECT_EQ(testing::Run({kAgent, "hid", "--server", "127.0.0.1:1", "--actor", "a"}, &out), 2);
+  EXPECT_EQ(testing::RunProcess({kAgent, "hid", "--server", "127.0.0.1:1", "--actor", "a"}, &out),
+            2);
   EXPECT_THAT(out, HasSubstr("--vid is required"));
-  EXPECT_EQ(testing::Run({kAgent, "hid", "--vid", "0xzz", "--pid", "1", "--server", "127.0.0.1:1",
-                          "--actor", "a"},
-                         &out),
+  EXPECT_EQ(testing::RunProcess({kAgent, "hid", "--vid", "0xzz", "--pid", "1", "--server",
+                                 "127.0.0.1:1", "--actor", "a"},
+                                &out),
             2);
   EXPECT_THAT(out, HasSubstr("--vid: expected a number like 0x1234, got '0xzz'"));
   // No such device on this machine (real hidapi in the binary).
-  EXPECT_EQ(testing::Run({kAgent, "hid", "--vid", "0xfffe", "--pid", "0xfffd", "--server",
-                          "127.0.0.1:1", "--actor", "a"},
-                         &out),
+  EXPECT_EQ(testing::RunProcess({kAgent, "hid", "--vid", "0xfffe", "--pid", "0xfffd", "--server",
+                                 "127.0.0.1:1", "--actor", "a"},
+                                &out),
             1);
   EXPECT_THAT(out, HasSubstr("no HID device fffe:fffd"));
-  EXPECT_EQ(testing::Run({kAgent, "is900", "--server", "127.0.0.1:1", "--actor", "a"}, &out), 2);
+  EXPECT_EQ(testing::RunProcess({kAgent, "is900", "--server", "127.0.0.1:1", "--actor", "a"}, &out),
+            2);
   EXPECT_THAT(out, HasSubstr("give exactly one of --device and --tcp"));
-  EXPECT_EQ(testing::Run({kAgent, "is900", "--device", "/nonexistent/tty", "--server",
-                          "127.0.0.1:1", "--actor", "a"},
-                         &out),
+  EXPECT_EQ(testing::RunProcess({kAgent, "is900", "--device", "/nonexistent/tty", "--server",
+                                 "127.0.0.1:1", "--actor", "a"},
+                                &out),
             1);
   EXPECT_THAT(out, HasSubstr("/nonexistent/tty"));
   // The link flags are checked before the device is touched.
-  EXPECT_EQ(testing::Run({kAgent, "is900", "--device", "/nonexistent/tty", "--link-retry-max-ms",
-                          "-5", "--server", "127.0.0.1:1", "--actor", "a"},
-                         &out),
-            2);
-  EXPECT_THAT(out, HasSubstr("--link-retry-max-ms"));
-  EXPECT_EQ(testing::Run({kAgent, "is900", "--help"}, &out), 0);
-  EXPECT_THAT(out, HasSubstr("--link-idle-ms"));
   EXPECT_EQ(
-      testing::Run({kAgent, "simulate-is900", "--link", "/tmp/x", "--faults", "meteor"}, &out), 2);
+      testing::RunProcess({kAgent, "is900", "--device", "/nonexistent/tty", "--link-retry-max-ms",
+                           "-5", "--server", "127.0.0.1:1", "--actor", "a"},
+                          &out),
+      2);
+  EXPECT_THAT(out, HasSubstr("--link-retry-max-ms"));
+  EXPECT_EQ(testing::RunProcess({kAgent, "is900", "--help"}, &out), 0);
+  EXPECT_THAT(out, HasSubstr("--link-idle-ms"));
+  EXPECT_EQ(testing::RunProcess(
+                {kAgent, "simulate-is900", "--link", "/tmp/x", "--faults", "meteor"}, &out),
+            2);
   EXPECT_THAT(out, HasSubstr("unknown fault 'meteor'"));
 }
 

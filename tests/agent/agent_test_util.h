@@ -1,43 +1,27 @@
-// Helpers for the agent's process-level tests: run posecast-agent as a child process, read its
-// --stats-json, count poses of an actor through the client SDK.
+// Helpers for the agent's end-to-end tests (e2e_test): read posecast-agent's --stats-json, count
+// an actor's poses through the client SDK. Child processes and waiting are tests/common's,
+// brought into this namespace.
 #ifndef POSECAST_TESTS_AGENT_AGENT_TEST_UTIL_H_
 #define POSECAST_TESTS_AGENT_AGENT_TEST_UTIL_H_
-
-#include <sys/types.h>
 
 #include <atomic>
 #include <chrono>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
-#include <thread>
-#include <vector>
 
 #include "posecast/client/client.h"
+#include "tests/common/process.h"
+#include "tests/common/wait.h"
 
 namespace posecast::agent::testing {
 
-// A child process with stdout+stderr in a log file; SIGKILLed on destruction if still running.
-class Process {
- public:
-  Process(const std::vector<std::string>& argv, std::string log_path);
-  ~Process();
-  void Signal(int signal);
-  // Waits (bounded, then SIGKILL) and returns the exit code, -1 when killed or signalled.
-  int Wait(std::chrono::milliseconds timeout);
-  bool running();
-  std::string log() const;
-  pid_t pid() const { return pid_; }
+using posecast::testing::ChildProcess;
+using posecast::testing::RunProcess;
+using posecast::testing::WaitFor;
 
- private:
-  pid_t pid_ = -1;
-  std::string log_path_;
-};
-
-// Runs to completion; returns the exit code and the output.
-int Run(const std::vector<std::string>& argv, std::string* output,
-        std::chrono::milliseconds timeout = std::chrono::seconds(60));
-
+// The JSON in `path`; a null value when the file is missing or empty, a discarded value when it
+// is not JSON.
 nlohmann::json ReadJson(const std::string& path);
 
 // Counts the poses an actor's subscribers get (SDK subscription, reconnects by itself).
@@ -55,17 +39,6 @@ class PoseCounter {
   std::unique_ptr<client::Subscription> subscription_;
   std::atomic<uint64_t> count_{0};
 };
-
-// Polls `done` every 10 ms up to `timeout`.
-template <typename F>
-bool Eventually(F done, std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return done();
-}
 
 }  // namespace posecast::agent::testing
 

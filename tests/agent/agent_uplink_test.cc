@@ -6,19 +6,19 @@
 
 #include <thread>
 
-#include "agent_test_util.h"
-#include "client_test_util.h"
 #include "posecast/core/recording.h"
+#include "tests/agent/agent_test_util.h"
+#include "tests/client/client_test_util.h"
 
 namespace posecast::agent {
 namespace {
 
 using std::chrono::milliseconds;
 using std::chrono::seconds;
-using testing::Eventually;
+using testing::ChildProcess;
 using ::testing::HasSubstr;
-using testing::Process;
 using testing::ReadJson;
+using testing::WaitFor;
 
 const std::string kAgent = POSECAST_AGENT_BIN;
 
@@ -35,54 +35,55 @@ void ExpectFramesAccountedFor(const nlohmann::json& u) {
 
 TEST(AgentCliTest, UsageErrorsExitTwoAndHelpExitsZero) {
   std::string out;
-  EXPECT_EQ(testing::Run({kAgent}, &out), 2);
+  EXPECT_EQ(testing::RunProcess({kAgent}, &out), 2);
   EXPECT_THAT(out, HasSubstr("usage: posecast-agent <command>"));
-  EXPECT_EQ(testing::Run({kAgent, "--help"}, &out), 0);
+  EXPECT_EQ(testing::RunProcess({kAgent, "--help"}, &out), 0);
   EXPECT_THAT(out, HasSubstr("exit codes: 0 ok, 1 runtime error, 2 usage error"));
   const std::string overview = out;
   for (const char* command : {"simulate", "replay"}) {
     EXPECT_THAT(overview, HasSubstr(std::string("  ") + command + "\n"));
-    EXPECT_EQ(testing::Run({kAgent, command, "--help"}, &out), 0) << command;
+    EXPECT_EQ(testing::RunProcess({kAgent, command, "--help"}, &out), 0) << command;
     EXPECT_THAT(out, HasSubstr(std::string("usage: posecast-agent ") + command));
     EXPECT_THAT(out, HasSubstr("--server HOST:PORT"));
     EXPECT_THAT(out, HasSubstr("--stats-json FILE"));
   }
-  EXPECT_EQ(testing::Run({kAgent, "dance"}, &out), 2);
+  EXPECT_EQ(testing::RunProcess({kAgent, "dance"}, &out), 2);
   EXPECT_THAT(out, HasSubstr("unknown command 'dance'"));
-  EXPECT_EQ(testing::Run({kAgent, "simulate", "--actor", "a"}, &out), 2);
+  EXPECT_EQ(testing::RunProcess({kAgent, "simulate", "--actor", "a"}, &out), 2);
   EXPECT_THAT(out, HasSubstr("--server is required"));
   EXPECT_EQ(
-      testing::Run(
+      testing::RunProcess(
           {kAgent, "simulate", "--server", "127.0.0.1:1", "--actor", "a", "--rate", "fast"}, &out),
       2);
   EXPECT_THAT(out, HasSubstr("--rate: expected a number, got 'fast'"));
-  EXPECT_EQ(testing::Run(
+  EXPECT_EQ(testing::RunProcess(
                 {kAgent, "simulate", "--server", "127.0.0.1:1", "--actor", "a", "--wobble"}, &out),
             2);
   EXPECT_THAT(out, HasSubstr("unknown flag --wobble"));
-  EXPECT_EQ(testing::Run(
+  EXPECT_EQ(testing::RunProcess(
                 {kAgent, "simulate", "--server", "127.0.0.1:1", "--actor", "a", "--noise", "pos=x"},
                 &out),
             2);
-  EXPECT_EQ(testing::Run({kAgent, "replay", "--server", "127.0.0.1:1", "--actor", "a"}, &out), 2);
+  EXPECT_EQ(
+      testing::RunProcess({kAgent, "replay", "--server", "127.0.0.1:1", "--actor", "a"}, &out), 2);
   EXPECT_THAT(out, HasSubstr("--file is required"));
 }
 
 TEST(AgentCliTest, RuntimeErrorsExitOne) {
   std::string out;
-  EXPECT_EQ(testing::Run({kAgent, "simulate", "--server", "127.0.0.1:1", "--actor", "a", "--motion",
-                          "/no/such/walk.bvh"},
-                         &out),
+  EXPECT_EQ(testing::RunProcess({kAgent, "simulate", "--server", "127.0.0.1:1", "--actor", "a",
+                                 "--motion", "/no/such/walk.bvh"},
+                                &out),
             1);
   EXPECT_THAT(out, HasSubstr("/no/such/walk.bvh: no such file"));
-  EXPECT_EQ(testing::Run({kAgent, "replay", "--server", "127.0.0.1:1", "--actor", "a", "--file",
-                          "/no/such.pcrec"},
-                         &out),
+  EXPECT_EQ(testing::RunProcess({kAgent, "replay", "--server", "127.0.0.1:1", "--actor", "a",
+                                 "--file", "/no/such.pcrec"},
+                                &out),
             1);
   EXPECT_THAT(out, HasSubstr("/no/such.pcrec"));
-  EXPECT_EQ(testing::Run({kAgent, "simulate", "--server", "127.0.0.1:1", "--actor", "a",
-                          "--token-file", "/no/token"},
-                         &out),
+  EXPECT_EQ(testing::RunProcess({kAgent, "simulate", "--server", "127.0.0.1:1", "--actor", "a",
+                                 "--token-file", "/no/token"},
+                                &out),
             1);
   EXPECT_THAT(out, HasSubstr("/no/token: cannot open token file"));
 }
@@ -91,7 +92,7 @@ TEST(AgentCliTest, DisconnectedAgentKeepsOnlyTheNewestFramesAndReportsTheDrops) 
   client::testing::TempDir dir;
   // Nothing listens on port 1: the agent never connects.
   std::string out;
-  const int code = testing::Run(
+  const int code = testing::RunProcess(
       {kAgent, "simulate", "--server", "127.0.0.1:1", "--actor", "a", "--rate", "500", "--frames",
        "60", "--buffer-frames", "10", "--stats-json", dir.File("stats.json"), "--noise", "none"},
       &out);
@@ -125,10 +126,10 @@ TEST_F(AgentServerTest, SimulatedFramesAreAcceptedAndSynthesised) {
   testing::PoseCounter poses(server_.address(), "sim-1");
   ASSERT_TRUE(poses.ok());
   std::string out;
-  const int code =
-      testing::Run({kAgent, "simulate", "--server", server_.address(), "--actor", "sim-1", "--rate",
-                    "100", "--frames", "120", "--stats-json", dir_.File("stats.json")},
-                   &out);
+  const int code = testing::RunProcess(
+      {kAgent, "simulate", "--server", server_.address(), "--actor", "sim-1", "--rate", "100",
+       "--frames", "120", "--stats-json", dir_.File("stats.json")},
+      &out);
   ASSERT_EQ(code, 0) << out;
   const nlohmann::json stats = ReadJson(dir_.File("stats.json"));
   const nlohmann::json& u = stats["uplink"];
@@ -160,7 +161,7 @@ TEST_F(AgentServerTest, RejectsAreCountedByReasonFromAReplayedRecording) {
     }
   }
   std::string out;
-  const int code = testing::Run(
+  const int code = testing::RunProcess(
       {kAgent, "replay", "--file", dir_.File("bad.pcrec"), "--server", server_.address(), "--actor",
        "replayed", "--stats-json", dir_.File("stats.json")},
       &out);
@@ -177,10 +178,11 @@ TEST_F(AgentServerTest, RejectsAreCountedByReasonFromAReplayedRecording) {
 
 TEST_F(AgentServerTest, RecordThenReplayPublishesTheSameFrames) {
   std::string out;
-  ASSERT_EQ(testing::Run({kAgent, "simulate", "--server", server_.address(), "--actor", "rec",
-                          "--rate", "200", "--frames", "50", "--record", dir_.File("sim.pcrec")},
-                         &out),
-            0)
+  ASSERT_EQ(
+      testing::RunProcess({kAgent, "simulate", "--server", server_.address(), "--actor", "rec",
+                           "--rate", "200", "--frames", "50", "--record", dir_.File("sim.pcrec")},
+                          &out),
+      0)
       << out;
   auto recording = ReadRecording(dir_.File("sim.pcrec"));
   ASSERT_TRUE(recording.ok()) << recording.status();
@@ -188,11 +190,11 @@ TEST_F(AgentServerTest, RecordThenReplayPublishesTheSameFrames) {
   EXPECT_EQ(recording->header.metadata.at("source"), "simulate");
   EXPECT_EQ(recording->header.metadata.at("actor"), "rec");
   ASSERT_EQ(recording->frames.size(), 50u);
-  ASSERT_EQ(
-      testing::Run({kAgent, "replay", "--file", dir_.File("sim.pcrec"), "--server",
-                    server_.address(), "--actor", "rec2", "--stats-json", dir_.File("stats.json")},
-                   &out),
-      0)
+  ASSERT_EQ(testing::RunProcess(
+                {kAgent, "replay", "--file", dir_.File("sim.pcrec"), "--server", server_.address(),
+                 "--actor", "rec2", "--stats-json", dir_.File("stats.json")},
+                &out),
+            0)
       << out;
   EXPECT_EQ(ReadJson(dir_.File("stats.json"))["uplink"]["accepted"], 50);
 }
@@ -201,16 +203,16 @@ class AgentAuthTest : public ::testing::Test {
  protected:
   AgentAuthTest()
       : server_({"--tokens", [this] {
-                   client::testing::WriteWholeFile(dir_.File("tokens"),
-                                                   "publish aaaaaaaaaaaaaaaaaaaaaaaa alice\n"
-                                                   "viewer  vvvvvvvvvvvvvvvvvvvvvvvv\n");
+                   client::testing::WriteFile(dir_.File("tokens"),
+                                              "publish aaaaaaaaaaaaaaaaaaaaaaaa alice\n"
+                                              "viewer  vvvvvvvvvvvvvvvvvvvvvvvv\n");
                    return dir_.File("tokens");
                  }()}) {}
   void SetUp() override {
     std::string error;
     ASSERT_TRUE(server_.Start(&error)) << error;
-    client::testing::WriteWholeFile(dir_.File("alice.token"), "aaaaaaaaaaaaaaaaaaaaaaaa\n");
-    client::testing::WriteWholeFile(dir_.File("bad.token"), "bbbbbbbbbbbbbbbbbbbbbbbb\n");
+    client::testing::WriteFile(dir_.File("alice.token"), "aaaaaaaaaaaaaaaaaaaaaaaa\n");
+    client::testing::WriteFile(dir_.File("bad.token"), "bbbbbbbbbbbbbbbbbbbbbbbb\n");
   }
   client::testing::TempDir dir_;
   client::testing::ServerProcess server_;
@@ -218,27 +220,27 @@ class AgentAuthTest : public ::testing::Test {
 
 TEST_F(AgentAuthTest, TheActorsTokenPublishesAndABadTokenIsAFatalError) {
   std::string out;
-  EXPECT_EQ(testing::Run({kAgent, "simulate", "--server", server_.address(), "--actor", "alice",
-                          "--token-file", dir_.File("alice.token"), "--rate", "200", "--frames",
-                          "20", "--stats-json", dir_.File("ok.json")},
-                         &out),
+  EXPECT_EQ(testing::RunProcess({kAgent, "simulate", "--server", server_.address(), "--actor",
+                                 "alice", "--token-file", dir_.File("alice.token"), "--rate", "200",
+                                 "--frames", "20", "--stats-json", dir_.File("ok.json")},
+                                &out),
             0)
       << out;
   EXPECT_EQ(ReadJson(dir_.File("ok.json"))["uplink"]["accepted"], 20);
 
-  EXPECT_EQ(testing::Run({kAgent, "simulate", "--server", server_.address(), "--actor", "alice",
-                          "--token-file", dir_.File("bad.token"), "--rate", "100", "--duration",
-                          "30", "--stats-json", dir_.File("bad.json")},
-                         &out, seconds(25)),
+  EXPECT_EQ(testing::RunProcess({kAgent, "simulate", "--server", server_.address(), "--actor",
+                                 "alice", "--token-file", dir_.File("bad.token"), "--rate", "100",
+                                 "--duration", "30", "--stats-json", dir_.File("bad.json")},
+                                &out, seconds(25)),
             1);
   EXPECT_THAT(out, HasSubstr("unknown token"));
   EXPECT_EQ(ReadJson(dir_.File("bad.json"))["ok"], false);
 
-  EXPECT_EQ(
-      testing::Run({kAgent, "simulate", "--server", server_.address(), "--actor", "bob",
-                    "--token-file", dir_.File("alice.token"), "--rate", "100", "--duration", "30"},
-                   &out, seconds(25)),
-      1);
+  EXPECT_EQ(testing::RunProcess(
+                {kAgent, "simulate", "--server", server_.address(), "--actor", "bob",
+                 "--token-file", dir_.File("alice.token"), "--rate", "100", "--duration", "30"},
+                &out, seconds(25)),
+            1);
   EXPECT_THAT(out, HasSubstr("as 'bob' refused (PERMISSION_DENIED)"));
 }
 
@@ -246,15 +248,15 @@ TEST_F(AgentAuthTest, TheActorsTokenPublishesAndABadTokenIsAFatalError) {
 // the server's tokens file, the server reloads (SIGHUP) and ends the stream of the old token;
 // the agent reads its file again and goes on publishing with the new token.
 TEST_F(AgentAuthTest, ARotatedTokenFileKeepsTheAgentPublishing) {
-  client::testing::WriteWholeFile(dir_.File("rotating.token"), "aaaaaaaaaaaaaaaaaaaaaaaa\n");
-  Process agent({kAgent, "simulate", "--server", server_.address(), "--actor", "alice",
-                 "--token-file", dir_.File("rotating.token"), "--rate", "40", "--loop",
-                 "--reconnect-max-ms", "500", "--stats-json", dir_.File("rotated.json")},
-                dir_.File("rotated.log"));
+  client::testing::WriteFile(dir_.File("rotating.token"), "aaaaaaaaaaaaaaaaaaaaaaaa\n");
+  ChildProcess agent({kAgent, "simulate", "--server", server_.address(), "--actor", "alice",
+                      "--token-file", dir_.File("rotating.token"), "--rate", "40", "--loop",
+                      "--reconnect-max-ms", "500", "--stats-json", dir_.File("rotated.json")},
+                     dir_.File("rotated.log"));
   std::this_thread::sleep_for(seconds(2));
   ASSERT_TRUE(agent.running()) << agent.log();
-  client::testing::WriteWholeFile(dir_.File("rotating.token"), "cccccccccccccccccccccccc\n");
-  client::testing::WriteWholeFile(dir_.File("tokens"), "publish cccccccccccccccccccccccc alice\n");
+  client::testing::WriteFile(dir_.File("rotating.token"), "cccccccccccccccccccccccc\n");
+  client::testing::WriteFile(dir_.File("tokens"), "publish cccccccccccccccccccccccc alice\n");
   server_.Signal(SIGHUP);
   std::this_thread::sleep_for(seconds(3));
   EXPECT_TRUE(agent.running()) << agent.log();
@@ -268,8 +270,8 @@ TEST_F(AgentAuthTest, ARotatedTokenFileKeepsTheAgentPublishing) {
   EXPECT_EQ(stats["uplink"]["rejected"], 0) << stats.dump(2);
 
   // Without a rotation (the file still holds the removed token) it is a fatal error, as before.
-  client::testing::WriteWholeFile(dir_.File("tokens"), "publish dddddddddddddddddddddddd alice\n");
-  Process stale(
+  client::testing::WriteFile(dir_.File("tokens"), "publish dddddddddddddddddddddddd alice\n");
+  ChildProcess stale(
       {kAgent, "simulate", "--server", server_.address(), "--actor", "alice", "--token-file",
        dir_.File("rotating.token"), "--rate", "40", "--loop", "--reconnect-max-ms", "500"},
       dir_.File("stale.log"));
@@ -282,10 +284,10 @@ TEST_F(AgentAuthTest, ARotatedTokenFileKeepsTheAgentPublishing) {
 // The agent resumes by itself after the server is killed and restarted on the same port, and
 // poses flow again; what was lost in the outage is reported.
 TEST_F(AgentServerTest, ResumesAfterTheServerIsKilledAndRestarted) {
-  Process agent({kAgent, "simulate", "--server", server_.address(), "--actor", "phoenix", "--rate",
-                 "40", "--loop", "--buffer-frames", "20", "--reconnect-max-ms", "500",
-                 "--stats-interval", "1", "--stats-json", dir_.File("stats.json")},
-                dir_.File("agent.log"));
+  ChildProcess agent({kAgent, "simulate", "--server", server_.address(), "--actor", "phoenix",
+                      "--rate", "40", "--loop", "--buffer-frames", "20", "--reconnect-max-ms",
+                      "500", "--stats-interval", "1", "--stats-json", dir_.File("stats.json")},
+                     dir_.File("agent.log"));
   {
     testing::PoseCounter before(server_.address(), "phoenix");
     ASSERT_TRUE(before.ok());

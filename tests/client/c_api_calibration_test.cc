@@ -20,6 +20,7 @@
 #include "posecast/synth/calibration_simulation.h"
 #include "posecast/synth/skeleton_model.h"
 #include "tests/client/c_api_calibration_check.h"
+#include "tests/server/calibration_server_fixture.h"
 #include "tests/server/calibration_test_util.h"
 #include "tests/server/server_test_util.h"
 

@@ -9,10 +9,10 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "client_test_util.h"
 #include "posecast/client/client.h"
 #include "posecast/client/posecast_c.h"
 #include "posecast/core/bvh.h"
+#include "tests/client/client_test_util.h"
 
 namespace posecast::client {
 namespace {
@@ -346,7 +346,7 @@ TEST(ClientAuthTest, TokensAreSentAndMissingOnesFinishTheSubscription) {
   testing::TempDir dir;
   const std::string admin = "admin-token-0123456789";
   const std::string viewer = "viewer-token-0123456789";
-  testing::WriteWholeFile(dir.File("tokens"), "admin " + admin + "\nviewer " + viewer + "\n");
+  testing::WriteFile(dir.File("tokens"), "admin " + admin + "\nviewer " + viewer + "\n");
   ServerProcess server({"--tokens", dir.File("tokens")});
   std::string error;
   ASSERT_TRUE(server.Start(&error)) << error;
@@ -495,11 +495,11 @@ TEST_F(ClientIntegrationTest, SubToolCountJsonBvhAndPng) {
   BackgroundPublisher publisher(client.get(), "sub-tool");
   const int code = sub.Wait(seconds(90));
   publisher.Stop();
-  const std::string log = testing::ReadWholeFile(dir.File("sub.log"));
+  const std::string log = testing::ReadFile(dir.File("sub.log"));
   ASSERT_EQ(code, 0) << log;
   EXPECT_THAT(log, HasSubstr("sub-tool: 25 poses"));
 
-  const auto json = nlohmann::json::parse(testing::ReadWholeFile(dir.File("out.json")));
+  const auto json = nlohmann::json::parse(testing::ReadFile(dir.File("out.json")));
   EXPECT_EQ(json["actor"], "sub-tool");
   EXPECT_EQ(json["poses"], 25);
   ASSERT_EQ(json["frames"].size(), 25u);
@@ -522,7 +522,7 @@ TEST_F(ClientIntegrationTest, SubToolCountJsonBvhAndPng) {
   }
   EXPECT_EQ(bvh->num_frames(), 25 + filled);
   EXPECT_EQ(bvh->skeleton.num_joints(), 31);
-  const std::string png = testing::ReadWholeFile(dir.File("out.png"));
+  const std::string png = testing::ReadFile(dir.File("out.png"));
   ASSERT_GT(png.size(), 8u);
   EXPECT_EQ(png.substr(1, 3), "PNG");
 }
@@ -546,7 +546,7 @@ TEST_F(ClientIntegrationTest, BenchToolWritesTheReport) {
        "--rate", "40", "--seconds", "1", "--warmup", "0.5", "--json", dir.File("bench.json")},
       &output, seconds(120));
   ASSERT_EQ(code, 0) << output;
-  const auto json = nlohmann::json::parse(testing::ReadWholeFile(dir.File("bench.json")));
+  const auto json = nlohmann::json::parse(testing::ReadFile(dir.File("bench.json")));
   for (const char* key : {"p50", "p90", "p99", "max"}) {
     ASSERT_TRUE(json["latency_ms"].contains(key)) << key;
     EXPECT_GT(json["latency_ms"][key].get<double>(), 0.0) << key;
@@ -583,10 +583,10 @@ TEST(ClientAuthTest, ARotatedTokenFileIsPickedUpWithoutANewClient) {
   const std::string old_viewer = "old-viewer-token-012345";
   const std::string new_viewer = "new-viewer-token-012345";
   const std::string stale_viewer = "stale-viewer-token-0123";
-  testing::WriteWholeFile(dir.File("tokens"), "admin " + admin + "\nviewer " + old_viewer +
-                                                  "\nviewer " + stale_viewer + "\n");
-  testing::WriteWholeFile(dir.File("viewer.token"), old_viewer + "\n");
-  testing::WriteWholeFile(dir.File("stale.token"), stale_viewer + "\n");
+  testing::WriteFile(dir.File("tokens"), "admin " + admin + "\nviewer " + old_viewer + "\nviewer " +
+                                             stale_viewer + "\n");
+  testing::WriteFile(dir.File("viewer.token"), old_viewer + "\n");
+  testing::WriteFile(dir.File("stale.token"), stale_viewer + "\n");
   ServerProcess server({"--tokens", dir.File("tokens")});
   std::string error;
   ASSERT_TRUE(server.Start(&error)) << error;
@@ -613,8 +613,8 @@ TEST(ClientAuthTest, ARotatedTokenFileIsPickedUpWithoutANewClient) {
   ASSERT_TRUE((*stale_sub)->Pop(seconds(30)).has_value()) << server.log();
 
   // Rotation: the viewer's file gets the new token; the server drops both old viewer tokens.
-  testing::WriteWholeFile(dir.File("viewer.token"), new_viewer + "\n");
-  testing::WriteWholeFile(dir.File("tokens"), "admin " + admin + "\nviewer " + new_viewer + "\n");
+  testing::WriteFile(dir.File("viewer.token"), new_viewer + "\n");
+  testing::WriteFile(dir.File("tokens"), "admin " + admin + "\nviewer " + new_viewer + "\n");
   server.Signal(SIGHUP);
   const auto deadline = std::chrono::steady_clock::now() + seconds(30);
   while ((*sub)->stats().reconnects < 1 && std::chrono::steady_clock::now() < deadline) {

@@ -1,35 +1,30 @@
-// Helpers for the client SDK integration tests: the real posecast-server process on a free
-// loopback port (restartable on the same port), child processes for the tools, and simulated
-// sensor frames.
+// Helpers for the client SDK's end-to-end tests (e2e_test): the real posecast-server process on
+// a free loopback port (restartable on the same port), and simulated sensor frames. Processes,
+// files and waiting are tests/common's, brought into this namespace for the tests here and in
+// tests/agent.
 #ifndef POSECAST_TESTS_CLIENT_CLIENT_TEST_UTIL_H_
 #define POSECAST_TESTS_CLIENT_CLIENT_TEST_UTIL_H_
 
-#include <sys/types.h>
-
-#include <chrono>
+#include <memory>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "posecast/core/sensor_model.h"
+#include "tests/common/files.h"
+#include "tests/common/process.h"
+#include "tests/common/wait.h"
 
 namespace posecast::client::testing {
 
-class TempDir {
- public:
-  TempDir();
-  ~TempDir();
-  std::string File(const std::string& name) const { return path_ + "/" + name; }
-
- private:
-  std::string path_;
-};
-
-std::string ReadWholeFile(const std::string& path);
-void WriteWholeFile(const std::string& path, const std::string& text);
+using posecast::testing::ChildProcess;
+using posecast::testing::ReadFile;
+using posecast::testing::RunProcess;
+using posecast::testing::TempDir;
+using posecast::testing::WaitFor;
+using posecast::testing::WriteFile;
 
 // posecast-server on 127.0.0.1 (metrics off). Start() with port 0 picks a free port; a later
-// Start() after Kill() reuses the same one.
+// Start() after Kill() reuses the same one, and the log goes on from the earlier runs.
 class ServerProcess {
  public:
   explicit ServerProcess(std::vector<std::string> extra_args = {});
@@ -43,43 +38,15 @@ class ServerProcess {
   std::string log() const;
 
  private:
-  TempDir dir_;
+  TempDir dir_{"posecast_client_"};
   std::vector<std::string> extra_args_;
-  pid_t pid_ = -1;
+  std::unique_ptr<ChildProcess> process_;
   int port_ = 0;
   int starts_ = 0;
 };
 
-// Runs `argv` to completion (bounded by `timeout`, then SIGKILL); returns the exit code (-1 when
-// killed) and stdout+stderr in *output.
-int RunProcess(const std::vector<std::string>& argv, std::string* output,
-               std::chrono::milliseconds timeout);
-
-// A started child process (for tools that run while the test publishes).
-class ChildProcess {
- public:
-  ChildProcess(const std::vector<std::string>& argv, const std::string& log_path);
-  ~ChildProcess();
-  // Waits for exit (bounded, then SIGKILL); returns the exit code or -1.
-  int Wait(std::chrono::milliseconds timeout);
-
- private:
-  pid_t pid_ = -1;
-};
-
 // Sensor frames of a procedural walk through the default sensor layout (cached; ~10 s at 40 Hz).
 const std::vector<SensorFrame>& SimulatedWalk();
-
-// Polls `done` every 10 ms for up to `timeout`; its last answer.
-template <typename F>
-bool WaitFor(F done, std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return done();
-}
 
 }  // namespace posecast::client::testing
 

@@ -13,10 +13,10 @@
 #include <thread>
 
 #include "absl/strings/str_split.h"
-#include "client_test_util.h"
 #include "posecast/client/client.h"
 #include "posecast/core/bvh.h"
 #include "tests/client/c_api_takes_check.h"
+#include "tests/client/client_test_util.h"
 
 namespace posecast::client {
 namespace {
@@ -79,8 +79,8 @@ uint64_t SynthesisedOnceDone(Client& client, const std::string& actor, uint64_t 
 class TakesTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    testing::WriteWholeFile(dir_.File("tokens"), std::string("admin ") + kAdmin + "\nviewer " +
-                                                     kViewer + "\npublish " + kAnn + " ann\n");
+    testing::WriteFile(dir_.File("tokens"), std::string("admin ") + kAdmin + "\nviewer " + kViewer +
+                                                "\npublish " + kAnn + " ann\n");
     server_ = std::make_unique<ServerProcess>(
         std::vector<std::string>{"--takes-dir", takes_dir(), "--tokens", dir_.File("tokens")});
     std::string error;
@@ -154,7 +154,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
       expected.poses.insert(expected.poses.end(), pose.dof_values.begin(), pose.dof_values.end());
     }
   }
-  const std::string on_disk = testing::ReadWholeFile(takes_dir() + "/walk-1/motion.bvh");
+  const std::string on_disk = testing::ReadFile(takes_dir() + "/walk-1/motion.bvh");
   // Same hierarchy, and each pose's frame line (at the BVH frame frames.csv gives it; frames
   // superseded before synthesis leave gaps in the capture times, filled with interpolated
   // frames) is WriteBvh's line for it; only the patched "Frames:"/"Frame Time:" differ in format.
@@ -169,7 +169,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   const std::vector<std::string> pose_lines = frame_lines(written);
   EXPECT_EQ(disk_lines.size(), pose_lines.size() + stopped->filled_frames);
   const std::vector<std::string> rows = absl::StrSplit(
-      testing::ReadWholeFile(takes_dir() + "/walk-1/frames.csv"), '\n', absl::SkipEmpty());
+      testing::ReadFile(takes_dir() + "/walk-1/frames.csv"), '\n', absl::SkipEmpty());
   ASSERT_EQ(rows.size(), pose_lines.size() + 1);
   for (size_t i = 0; i < pose_lines.size(); ++i) {
     const std::vector<std::string> fields = absl::StrSplit(rows[i + 1], ',');
@@ -202,8 +202,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
     absl::StatusOr<uint64_t> bytes = viewer->DownloadTake("walk-1", file.name, path);
     ASSERT_TRUE(bytes.ok()) << bytes.status();
     EXPECT_EQ(*bytes, file.bytes);
-    EXPECT_EQ(testing::ReadWholeFile(path),
-              testing::ReadWholeFile(takes_dir() + "/walk-1/" + file.name))
+    EXPECT_EQ(testing::ReadFile(path), testing::ReadFile(takes_dir() + "/walk-1/" + file.name))
         << file.name;
   }
   absl::StatusOr<Motion> read = ReadBvh(dir_.File("dl-motion.bvh"));
@@ -211,7 +210,7 @@ TEST_F(TakesTest, EveryPoseIsInTheTakeAndTheDownloadIsTheServersFile) {
   // Superseded poses (the newest frame wins when synthesis falls behind) are interpolated.
   EXPECT_EQ(read->num_frames(), static_cast<int>(synthesised + stopped->filled_frames));
   EXPECT_EQ(
-      absl::StrSplit(testing::ReadWholeFile(dir_.File("dl-frames.csv")), '\n', absl::SkipEmpty())
+      absl::StrSplit(testing::ReadFile(dir_.File("dl-frames.csv")), '\n', absl::SkipEmpty())
           .begin()
           ->size(),
       std::string("sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only,bvh_frame")
@@ -334,7 +333,7 @@ TEST_F(TakesTest, ADownloadContinuesAfterARestartAndResumesOnlyItsOwnPartialFile
     x = x * 6364136223846793005ull + 1442695040888963407ull;
     c = static_cast<char>(x >> 56);
   }
-  testing::WriteWholeFile(server_file, content);
+  testing::WriteFile(server_file, content);
   const std::string path = dir_.File("big.csv");
 
   // The server dies after the first MiB and comes back on the same port.
@@ -355,35 +354,35 @@ TEST_F(TakesTest, ADownloadContinuesAfterARestartAndResumesOnlyItsOwnPartialFile
   EXPECT_EQ(done->bytes, content.size());
   EXPECT_EQ(done->resumed_at, 0u);
   EXPECT_GE(done->attempts, 2);
-  EXPECT_TRUE(testing::ReadWholeFile(path) == content);
+  EXPECT_TRUE(testing::ReadFile(path) == content);
   EXPECT_FALSE(std::filesystem::exists(path + ".part"));
 
   // A partial file of this take: only the rest is fetched.
   options.on_progress = nullptr;
-  testing::WriteWholeFile(path + ".part", content.substr(0, 3'000'000));
+  testing::WriteFile(path + ".part", content.substr(0, 3'000'000));
   done = viewer->DownloadTake("big", "frames.csv", path, options);
   ASSERT_TRUE(done.ok()) << done.status();
   EXPECT_EQ(done->resumed_at, 3'000'000u);
   EXPECT_EQ(done->attempts, 1);
-  EXPECT_TRUE(testing::ReadWholeFile(path) == content);
+  EXPECT_TRUE(testing::ReadFile(path) == content);
   // One of another file (same size, other bytes), or longer than the file: started again.
   for (const std::string& foreign :
        {std::string(3'000'000, 'x'), content + "and more", content.substr(1, 70'000)}) {
-    testing::WriteWholeFile(path + ".part", foreign);
+    testing::WriteFile(path + ".part", foreign);
     done = viewer->DownloadTake("big", "frames.csv", path, options);
     ASSERT_TRUE(done.ok()) << done.status();
     EXPECT_EQ(done->resumed_at, 0u);
     EXPECT_EQ(done->attempts, 2);  // the refused resume, then the whole file
-    EXPECT_TRUE(testing::ReadWholeFile(path) == content);
+    EXPECT_TRUE(testing::ReadFile(path) == content);
   }
   // --no-resume's way: the partial file is ignored.
-  testing::WriteWholeFile(path + ".part", content.substr(0, 1000));
+  testing::WriteFile(path + ".part", content.substr(0, 1000));
   options.resume = false;
   done = viewer->DownloadTake("big", "frames.csv", path, options);
   ASSERT_TRUE(done.ok()) << done.status();
   EXPECT_EQ(done->resumed_at, 0u);
   EXPECT_EQ(done->attempts, 1);
-  EXPECT_TRUE(testing::ReadWholeFile(path) == content);
+  EXPECT_TRUE(testing::ReadFile(path) == content);
   // This machine's side failing is not the server's: no retry, and not UNAVAILABLE.
   done = viewer->DownloadTake("big", "frames.csv", dir_.File("no-such-folder/big.csv"), options);
   EXPECT_EQ(done.status().code(), absl::StatusCode::kInternal) << done.status();
@@ -393,16 +392,16 @@ TEST_F(TakesTest, ADownloadContinuesAfterARestartAndResumesOnlyItsOwnPartialFile
   // for the next one.
   options.resume = true;
   options.max_attempts = 3;
-  testing::WriteWholeFile(path + ".part", content.substr(0, 5000));
+  testing::WriteFile(path + ".part", content.substr(0, 5000));
   server_->Kill();
   done = viewer->DownloadTake("big", "frames.csv", path, options);
   EXPECT_EQ(done.status().code(), absl::StatusCode::kUnavailable) << done.status();
-  EXPECT_EQ(testing::ReadWholeFile(path + ".part"), content.substr(0, 5000));
+  EXPECT_EQ(testing::ReadFile(path + ".part"), content.substr(0, 5000));
 }
 
 TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
   const std::string tool = POSECAST_TAKES_BIN;
-  testing::WriteWholeFile(dir_.File("admin.token"), std::string(kAdmin) + "\n");
+  testing::WriteFile(dir_.File("admin.token"), std::string(kAdmin) + "\n");
   const std::vector<std::string> connect = {tool, "--server", server_->address(), "--token-file",
                                             dir_.File("admin.token")};
   const auto run = [&](std::vector<std::string> words, std::string* out) {
@@ -422,28 +421,27 @@ TEST_F(TakesTest, PosecastTakesStartsStopsListsAndDownloads) {
   ASSERT_EQ(run({"list", "--json", dir_.File("takes.json")}, &out), 0) << out;
   EXPECT_THAT(out, HasSubstr("cli-1"));
   EXPECT_THAT(out, HasSubstr("1 take(s)"));
-  const nlohmann::json json =
-      nlohmann::json::parse(testing::ReadWholeFile(dir_.File("takes.json")));
+  const nlohmann::json json = nlohmann::json::parse(testing::ReadFile(dir_.File("takes.json")));
   ASSERT_EQ(json.size(), 1u);
   EXPECT_EQ(std::to_string(json[0]["frames"].get<uint64_t>()) + " poses", poses);
   EXPECT_EQ(json[0]["state"], "complete");
   ASSERT_EQ(run({"download", "cli-1", "--out", dir_.File("out")}, &out), 0) << out;
   for (const char* file : {"motion.bvh", "frames.csv", "sensors.pcrec", "take.json"}) {
-    EXPECT_EQ(testing::ReadWholeFile(dir_.File("out") + "/cli-1/" + file),
-              testing::ReadWholeFile(takes_dir() + "/cli-1/" + file))
+    EXPECT_EQ(testing::ReadFile(dir_.File("out") + "/cli-1/" + file),
+              testing::ReadFile(takes_dir() + "/cli-1/" + file))
         << file;
   }
   // A partial file left by an interrupted download is resumed.
   std::filesystem::create_directories(dir_.File("one") + "/cli-1");
-  testing::WriteWholeFile(dir_.File("one") + "/cli-1/frames.csv.part",
-                          testing::ReadWholeFile(takes_dir() + "/cli-1/frames.csv").substr(0, 10));
+  testing::WriteFile(dir_.File("one") + "/cli-1/frames.csv.part",
+                     testing::ReadFile(takes_dir() + "/cli-1/frames.csv").substr(0, 10));
   ASSERT_EQ(run({"download", "cli-1", "--out", dir_.File("one"), "--file", "frames.csv"}, &out), 0)
       << out;
   EXPECT_THAT(out, HasSubstr("frames.csv ("));
   EXPECT_THAT(out, HasSubstr(" bytes, resumed at byte 10)"));
-  EXPECT_EQ(testing::ReadWholeFile(dir_.File("one") + "/cli-1/frames.csv"),
-            testing::ReadWholeFile(takes_dir() + "/cli-1/frames.csv"));
-  testing::WriteWholeFile(dir_.File("one") + "/cli-1/frames.csv.part", "0123456789");
+  EXPECT_EQ(testing::ReadFile(dir_.File("one") + "/cli-1/frames.csv"),
+            testing::ReadFile(takes_dir() + "/cli-1/frames.csv"));
+  testing::WriteFile(dir_.File("one") + "/cli-1/frames.csv.part", "0123456789");
   ASSERT_EQ(
       run({"download", "cli-1", "--out", dir_.File("one"), "--file", "frames.csv", "--no-resume"},
           &out),

@@ -1,6 +1,19 @@
 # libFuzzer targets. Configure a separate build with clang and -DPOSECAST_BUILD_FUZZERS=ON
-# (scripts/fuzz.sh does this); every *_fuzzer.cc here becomes one target.
-file(GLOB POSECAST_FUZZERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzzer.cc)
+# (scripts/fuzz.sh does this); each target is one <name>.cc here, with its seed corpus in
+# corpus/<name>/ (docs/testing.md).
+set(POSECAST_FUZZERS
+  agent_recording_fuzzer
+  amc_fuzzer
+  asf_fuzzer
+  bvh_fuzzer
+  calibration_file_fuzzer
+  calibration_recording_fuzzer
+  database_fuzzer
+  hid_report_fuzzer
+  is900_fuzzer
+  skeleton_model_fuzzer
+  station_map_fuzzer
+  tokens_fuzzer)
 # Every gRPC-free library the fuzz build has; a fuzzer links what it uses.
 set(POSECAST_FUZZ_LIBS posecast::core)
 foreach(lib posecast_is900 posecast_agent_core posecast_synth_formats posecast_tokens)
@@ -8,9 +21,9 @@ foreach(lib posecast_is900 posecast_agent_core posecast_synth_formats posecast_t
     list(APPEND POSECAST_FUZZ_LIBS ${lib})
   endif()
 endforeach()
-foreach(source ${POSECAST_FUZZERS})
-  get_filename_component(name ${source} NAME_WE)
-  add_executable(${name} ${source})
+foreach(name ${POSECAST_FUZZERS})
+  add_executable(${name} ${name}.cc)
+  posecast_target_defaults(${name})
   target_link_libraries(${name} PRIVATE ${POSECAST_FUZZ_LIBS})
   target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "tests/ops/ops_test_util.h"
+#include "tests/server/server_process.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast {
@@ -91,17 +92,17 @@ TEST(OpsDeployTest, PromtoolAcceptsTheConfigAndTheRulesPassTheirUnitTests) {
                  << "(scripts/setup.sh does)";
   }
   std::string output;
-  EXPECT_EQ(
-      ops_testing::RunToExit({kPromtool, "check", "config", kDeploy + "/prometheus/prometheus.yml"},
-                             &output, seconds(60)),
-      0)
+  EXPECT_EQ(ops_testing::RunProcess(
+                {kPromtool, "check", "config", kDeploy + "/prometheus/prometheus.yml"}, &output,
+                seconds(60)),
+            0)
       << output;
   // check config also checks the rule files it names.
   EXPECT_THAT(output,
               HasSubstr("SUCCESS: " + std::to_string(AlertNamesInFile().size()) + " rules found"));
   EXPECT_EQ(
-      ops_testing::RunToExit({kPromtool, "test", "rules", kDeploy + "/prometheus/alerts_test.yml"},
-                             &output, seconds(60)),
+      ops_testing::RunProcess({kPromtool, "test", "rules", kDeploy + "/prometheus/alerts_test.yml"},
+                              &output, seconds(60)),
       0)
       << output;
   EXPECT_THAT(output, HasSubstr("SUCCESS"));

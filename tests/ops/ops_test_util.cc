@@ -1,20 +1,9 @@
 #include "tests/ops/ops_test_util.h"
 
-#include <arpa/inet.h>
-#include <fcntl.h>
 #include <httplib.h>
-#include <netinet/in.h>
-#include <signal.h>
-#include <sys/socket.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cctype>
-#include <fstream>
 #include <sstream>
-#include <thread>
-
-#include "tests/server/server_test_util.h"
 
 namespace posecast::ops_testing {
 namespace {
@@ -25,70 +14,6 @@ bool IsNameStart(char c) {
 bool IsNameChar(char c) { return IsNameStart(c) || std::isdigit(static_cast<unsigned char>(c)); }
 
 }  // namespace
-
-ChildProcess::ChildProcess(const std::vector<std::string>& argv, std::string log_path)
-    : pid_(testing::SpawnProcess(argv, log_path)), log_path_(std::move(log_path)) {}
-
-ChildProcess::~ChildProcess() {
-  if (pid_ > 0) Stop(std::chrono::seconds(10));
-}
-
-bool ChildProcess::running() {
-  if (pid_ <= 0) return false;
-  int status = 0;
-  if (waitpid(pid_, &status, WNOHANG) == pid_) {
-    pid_ = -1;
-    return false;
-  }
-  return true;
-}
-
-int ChildProcess::Wait(std::chrono::milliseconds timeout) {
-  if (pid_ <= 0) return -1;
-  const int code = testing::WaitExit(pid_, timeout);
-  pid_ = -1;
-  return code;
-}
-
-int ChildProcess::Stop(std::chrono::milliseconds timeout) {
-  if (pid_ <= 0) return -1;
-  kill(pid_, SIGTERM);
-  return Wait(timeout);
-}
-
-std::string ChildProcess::log() const { return testing::ReadFile(log_path_); }
-
-int RunToExit(const std::vector<std::string>& argv, std::string* output,
-              std::chrono::milliseconds timeout) {
-  char pattern[] = "/tmp/posecast_ops_run_XXXXXX";
-  int fd = mkstemp(pattern);
-  if (fd < 0) return -1;
-  close(fd);
-  pid_t pid = testing::SpawnProcess(argv, pattern);
-  const int code = testing::WaitExit(pid, timeout);
-  *output = testing::ReadFile(pattern);
-  unlink(pattern);
-  return code;
-}
-
-bool IsExecutable(const std::string& path) { return access(path.c_str(), X_OK) == 0; }
-
-int FreeLoopbackPort() {
-  int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return -1;
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  addr.sin_port = 0;
-  socklen_t len = sizeof(addr);
-  int port = -1;
-  if (bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0 &&
-      getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0) {
-    port = ntohs(addr.sin_port);
-  }
-  close(fd);
-  return port;
-}
 
 std::string HttpGet(int port, const std::string& path, int* status) {
   httplib::Client client("127.0.0.1", port);

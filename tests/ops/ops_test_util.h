@@ -1,48 +1,22 @@
-// Helpers for the operations tests: child processes (Prometheus, promtool, posecast-bench), free
-// loopback ports, the Prometheus HTTP API, and metric names in PromQL and exposition text.
+// Helpers for the operations tests (e2e_test): the Prometheus HTTP API, and metric names in PromQL
+// and exposition text. Child processes (Prometheus, promtool, posecast-bench) and free loopback
+// ports are tests/common's, brought into this namespace.
 #ifndef POSECAST_TESTS_OPS_OPS_TEST_UTIL_H_
 #define POSECAST_TESTS_OPS_OPS_TEST_UTIL_H_
 
-#include <sys/types.h>
-
-#include <chrono>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
-#include <vector>
+
+#include "tests/common/net.h"
+#include "tests/common/process.h"
 
 namespace posecast::ops_testing {
 
-// A child process with stdout and stderr in a log file. The destructor stops it (SIGTERM, then
-// SIGKILL after a grace period) so that a failing test leaves nothing running.
-class ChildProcess {
- public:
-  ChildProcess(const std::vector<std::string>& argv, std::string log_path);
-  ~ChildProcess();
-  ChildProcess(const ChildProcess&) = delete;
-  ChildProcess& operator=(const ChildProcess&) = delete;
-
-  bool running();
-  // Waits for exit (bounded, then SIGKILL); the exit code, or -1 when killed or signalled.
-  int Wait(std::chrono::milliseconds timeout);
-  // SIGTERM, then Wait(timeout).
-  int Stop(std::chrono::milliseconds timeout = std::chrono::seconds(15));
-  std::string log() const;
-
- private:
-  pid_t pid_ = -1;
-  std::string log_path_;
-};
-
-// Runs `argv` to completion (bounded, then SIGKILL); the exit code (-1 when killed) and
-// stdout+stderr in *output.
-int RunToExit(const std::vector<std::string>& argv, std::string* output,
-              std::chrono::milliseconds timeout);
-
-bool IsExecutable(const std::string& path);
-
-// A loopback TCP port that was free a moment ago (bind to port 0, read it, close).
-int FreeLoopbackPort();
+using posecast::testing::ChildProcess;
+using posecast::testing::FreeLoopbackPort;
+using posecast::testing::IsExecutable;
+using posecast::testing::RunProcess;
 
 // HTTP on 127.0.0.1. `status` receives the HTTP status (-1 when no answer).
 std::string HttpGet(int port, const std::string& path, int* status = nullptr);

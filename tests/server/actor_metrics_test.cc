@@ -9,6 +9,7 @@
 #include <string>
 #include <thread>
 
+#include "tests/server/server_process.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::testing {

@@ -22,7 +22,9 @@
 #include "posecast/synth/calibration.h"
 #include "posecast/synth/calibration_file.h"
 #include "posecast/synth/skeleton_model.h"
+#include "tests/server/calibration_server_fixture.h"
 #include "tests/server/calibration_test_util.h"
+#include "tests/server/server_process.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::testing {

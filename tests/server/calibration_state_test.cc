@@ -19,6 +19,7 @@
 #include "posecast/synth/calibration_file.h"
 #include "posecast/synth/skeleton_model.h"
 #include "tests/server/calibration_test_util.h"
+#include "tests/server/server_process.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::testing {

@@ -10,6 +10,7 @@
 
 #include "posecast/core/procedural.h"
 #include "posecast/synth/skeleton_model.h"
+#include "tests/server/calibration_server_fixture.h"
 #include "tests/server/calibration_test_util.h"
 #include "tests/server/server_test_util.h"
 

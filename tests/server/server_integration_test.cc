@@ -14,6 +14,7 @@
 
 #include "posecast/core/procedural.h"
 #include "posecast/core/str_cat.h"
+#include "tests/server/server_process.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::testing {

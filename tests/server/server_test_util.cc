@@ -1,146 +1,19 @@
 #include "tests/server/server_test_util.h"
 
-#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <signal.h>
-#include <stdlib.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cstdlib>
-#include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include "posecast/core/procedural.h"
 #include "posecast/core/sensor_model.h"
 #include "posecast/core/sensor_signals.h"
+#include "tests/common/clock.h"
+#include "tests/common/wait.h"
 // After Eigen: <resolv.h> (via httplib) defines a `_res` macro that clashes with Eigen.
 #include <httplib.h>
 
 namespace posecast::testing {
-
-pid_t SpawnProcess(const std::vector<std::string>& args, const std::string& log_path) {
-  pid_t pid = fork();
-  if (pid != 0) return pid;
-  int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd >= 0) {
-    dup2(fd, STDOUT_FILENO);
-    dup2(fd, STDERR_FILENO);
-    close(fd);
-  }
-  int null_in = open("/dev/null", O_RDONLY);
-  if (null_in >= 0) {
-    dup2(null_in, STDIN_FILENO);
-    close(null_in);
-  }
-  std::vector<char*> argv;
-  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  execv(argv[0], argv.data());
-  _exit(127);
-}
-
-int WaitExit(pid_t pid, std::chrono::milliseconds timeout) {
-  auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (true) {
-    int status = 0;
-    pid_t r = waitpid(pid, &status, WNOHANG);
-    if (r == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    if (r < 0) return -1;
-    if (std::chrono::steady_clock::now() > deadline) {
-      kill(pid, SIGKILL);
-      waitpid(pid, &status, 0);
-      return -1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-}
-
-TempDir::TempDir() {
-  std::string pattern =
-      (std::filesystem::temp_directory_path() / "posecast_server_XXXXXX").string();
-  char* made = mkdtemp(pattern.data());
-  path_ = made != nullptr ? made : "";
-}
-
-TempDir::~TempDir() {
-  std::error_code ec;
-  if (!path_.empty()) std::filesystem::remove_all(path_, ec);
-}
-
-void WriteFile(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-ServerProcess::ServerProcess(std::vector<std::string> extra_args, std::string listen) {
-  std::vector<std::string> args = {POSECAST_SERVER_BIN, "--listen",    listen,
-                                   "--metrics-listen",  "127.0.0.1:0", "--port-file",
-                                   dir_.File("ports"),  "--workers",   "2"};
-  args.insert(args.end(), extra_args.begin(), extra_args.end());
-  pid_ = SpawnProcess(args, dir_.File("server.log"));
-  auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (std::chrono::steady_clock::now() < deadline) {
-    std::string ports = ReadFile(dir_.File("ports"));
-    if (!ports.empty()) {
-      std::sscanf(ports.c_str(), "grpc_port=%d\nmetrics_port=%d", &grpc_port_, &metrics_port_);
-      return;
-    }
-    int status = 0;
-    if (waitpid(pid_, &status, WNOHANG) == pid_) {
-      pid_ = -1;
-      break;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  ADD_FAILURE() << "posecast-server did not start; log:\n" << log();
-}
-
-ServerProcess::~ServerProcess() {
-  if (pid_ > 0) Stop();
-}
-
-int ServerProcess::Stop(std::chrono::milliseconds timeout) {
-  if (pid_ <= 0) return -1;
-  kill(pid_, SIGTERM);
-  int code = WaitExit(pid_, timeout);
-  pid_ = -1;
-  return code;
-}
-
-void ServerProcess::Signal(int signal) const {
-  if (pid_ > 0) kill(pid_, signal);
-}
-
-std::string ServerProcess::log() const { return ReadFile(dir_.File("server.log")); }
-
-bool ServerProcess::WaitForLog(const std::string& text, std::chrono::milliseconds timeout) const {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (log().find(text) == std::string::npos) {
-    if (std::chrono::steady_clock::now() >= deadline) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return true;
-}
-
-int RunServerToExit(const std::vector<std::string>& args, std::string* output,
-                    std::chrono::milliseconds timeout) {
-  TempDir dir;
-  std::vector<std::string> full = {POSECAST_SERVER_BIN};
-  full.insert(full.end(), args.begin(), args.end());
-  pid_t pid = SpawnProcess(full, dir.File("log"));
-  int code = WaitExit(pid, timeout);
-  *output = ReadFile(dir.File("log"));
-  return code;
-}
 
 grpc::health::v1::HealthCheckResponse::ServingStatus CheckHealth(grpc::Channel* channel,
                                                                  const std::string& service) {
@@ -157,12 +30,9 @@ grpc::health::v1::HealthCheckResponse::ServingStatus CheckHealth(grpc::Channel* 
 }
 
 bool WaitServing(grpc::Channel* channel, std::chrono::seconds timeout) {
-  auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (CheckHealth(channel, "") == grpc::health::v1::HealthCheckResponse::SERVING) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return false;
+  return WaitFor(
+      [&] { return CheckHealth(channel, "") == grpc::health::v1::HealthCheckResponse::SERVING; },
+      timeout, std::chrono::milliseconds(20));
 }
 
 std::shared_ptr<grpc::Channel> InsecureChannel(const std::string& address,
@@ -210,8 +80,7 @@ std::vector<v1::SensorFrame> SimulatedFrames(const std::string& actor, int n) {
       SynthesizeSignals(motion, *layout, SignalOptions{});
   EXPECT_TRUE(signals.ok()) << signals.status();
   std::vector<v1::SensorFrame> frames;
-  const auto now = std::chrono::system_clock::now().time_since_epoch();
-  const int64_t t0 = std::chrono::duration_cast<std::chrono::nanoseconds>(now).count();
+  const int64_t t0 = NowUnixNs();
   for (int i = 0; i < n && i < static_cast<int>(signals->size()); ++i) {
     frames.push_back(SensorFrameToProto(actor, static_cast<uint64_t>(i + 1), t0, (*signals)[i]));
   }

@@ -1,10 +1,11 @@
-// Helpers for the posecast-server integration tests: run the real server process on loopback,
-// talk to it with the generated stubs, make simulated sensor frames.
+// Helpers for the service's tests, in-process (server_test) and against the real process
+// (e2e_test, with tests/server/server_process.h): talk to a server with the generated stubs, make
+// simulated sensor frames, read its HTTP endpoints and Prometheus text. tests/common's files
+// (TempDir, ReadFile, WriteFile) come with it.
 #ifndef POSECAST_TESTS_SERVER_SERVER_TEST_UTIL_H_
 #define POSECAST_TESTS_SERVER_SERVER_TEST_UTIL_H_
 
 #include <grpcpp/grpcpp.h>
-#include <sys/types.h>
 
 #include <atomic>
 #include <chrono>
@@ -17,6 +18,7 @@
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "posecast/v1/posecast.grpc.pb.h"
+#include "tests/common/files.h"
 
 namespace posecast {
 // posecast/core/sensor_model.h (not included: test files include httplib, whose <resolv.h>
@@ -25,59 +27,6 @@ struct SensorFrame;
 }  // namespace posecast
 
 namespace posecast::testing {
-
-// A temporary directory removed on destruction.
-class TempDir {
- public:
-  TempDir();
-  ~TempDir();
-  const std::string& path() const { return path_; }
-  std::string File(const std::string& name) const { return path_ + "/" + name; }
-
- private:
-  std::string path_;
-};
-
-// Forks and execs args[0] with stdout and stderr to log_path, stdin from /dev/null.
-pid_t SpawnProcess(const std::vector<std::string>& args, const std::string& log_path);
-// waitpid with a timeout; the exit code, or -1 (signalled, or timed out and then SIGKILLed).
-int WaitExit(pid_t pid, std::chrono::milliseconds timeout);
-
-void WriteFile(const std::string& path, const std::string& text);
-std::string ReadFile(const std::string& path);
-
-// The posecast-server process, listening on free loopback ports.
-class ServerProcess {
- public:
-  // Starts the server with `extra_args` (plus --listen/--metrics-listen on port 0 and a port
-  // file) and waits for its ports. Fails the test (ADD_FAILURE) when it does not come up.
-  explicit ServerProcess(std::vector<std::string> extra_args, std::string listen = "127.0.0.1:0");
-  ~ServerProcess();
-
-  bool started() const { return grpc_port_ > 0; }
-  int grpc_port() const { return grpc_port_; }
-  int metrics_port() const { return metrics_port_; }
-  std::string address() const { return "127.0.0.1:" + std::to_string(grpc_port_); }
-  // SIGTERM, then waits (up to `timeout`); returns the exit code, -1 if killed or timed out.
-  int Stop(std::chrono::milliseconds timeout = std::chrono::seconds(20));
-  // Sends `signal` to the server (e.g. SIGHUP: reload the tokens file).
-  void Signal(int signal) const;
-  std::string log() const;
-  // Waits until the log contains `text` (true) or `timeout` passes.
-  bool WaitForLog(const std::string& text,
-                  std::chrono::milliseconds timeout = std::chrono::seconds(20)) const;
-
- private:
-  TempDir dir_;
-  pid_t pid_ = -1;
-  int grpc_port_ = 0;
-  int metrics_port_ = 0;
-};
-
-// Runs the server binary to completion with `args` (for refusals); returns its exit code and
-// stderr in *output.
-int RunServerToExit(const std::vector<std::string>& args, std::string* output,
-                    std::chrono::milliseconds timeout = std::chrono::seconds(20));
 
 // Polls grpc.health.v1 until SERVING (true) or the deadline.
 grpc::health::v1::HealthCheckResponse::ServingStatus CheckHealth(grpc::Channel* channel,

@@ -19,11 +19,13 @@
 #include "posecast/core/procedural.h"
 #include "posecast/core/recording.h"
 #include "posecast/core/resample.h"
-#include "tests/server/server_test_util.h"
+#include "tests/common/clock.h"
+#include "tests/common/files.h"
 
 namespace posecast::server {
 namespace {
 
+using posecast::testing::NowUnixNs;
 using posecast::testing::ReadFile;
 using posecast::testing::TempDir;
 using posecast::testing::WriteFile;
@@ -45,18 +47,12 @@ std::shared_ptr<const SolvedFrame> FrameOf(const Motion& walk, int f, int sites_
   return frame;
 }
 
-int64_t UnixNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
 // Sensor frame `f` as ingest accepts it: every value distinct, some sites not tracking.
 PendingFrame InputOf(int f) {
   PendingFrame in;
   in.sequence = static_cast<uint64_t>(f + 1);
   in.capture_ns = kStartNs + f * kPeriodNs;
-  in.received_ns = UnixNowNs();
+  in.received_ns = NowUnixNs();
   for (int s = 0; s < kNumSensorSites; ++s) {
     SiteReading& r = in.frame.sites[s];
     r.position_m = Eigen::Vector3d(0.01 * f + s, -0.5 * s, 1.0 / (f + s + 1));

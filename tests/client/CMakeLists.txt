@@ -1,0 +1,9 @@
+# client_test: the client SDK without a server — reconnect backoff, latency statistics, proto
+# conversions, the C API's argument checks (from C: c_api_check.c), the tools' flags, recorder
+# and stick figure. The SDK against a real posecast-server is in e2e_test (tests/CMakeLists.txt).
+posecast_add_test(client_test
+  SOURCES backoff_test.cc c_api_check.c c_api_test.cc latency_stats_test.cc
+          proto_convert_test.cc tools_test.cc
+  LIBS posecast::client posecast_client_tools posecast::proto
+  LABELS client)
+target_include_directories(client_test PRIVATE ${PROJECT_SOURCE_DIR}/client_sdk/src)
