@@ -6,10 +6,12 @@ include(CMakePackageConfigHelpers)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(POSECAST_CAIRO REQUIRED IMPORTED_TARGET cairo)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 2.1 CONFIG REQUIRED)
 
 add_library(posecast_client
     src/backoff.cc
     src/client.cc
+    src/client_types.cc
     src/latency_stats.cc
     src/posecast_c.cc
     src/proto_convert.cc)
@@ -24,10 +26,12 @@ target_link_libraries(posecast_client
     PRIVATE posecast::proto)
 posecast_target_defaults(posecast_client)
 
-# Helpers shared by the tools (BVH recording, stick-figure PNG); not installed.
+# Helpers shared by the tools (command line on CLI11, BVH recording, stick-figure PNG); not
+# installed.
 add_library(posecast_client_tools STATIC src/pose_recorder.cc src/stick_figure.cc src/tool_flags.cc)
 target_include_directories(posecast_client_tools PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(posecast_client_tools PUBLIC posecast::client PkgConfig::POSECAST_CAIRO)
+target_link_libraries(posecast_client_tools
+    PUBLIC posecast::client PkgConfig::POSECAST_CAIRO CLI11::CLI11)
 posecast_target_defaults(posecast_client_tools)
 
 add_executable(posecast-sub tools/sub_main.cc)
@@ -49,6 +53,9 @@ posecast_target_defaults(posecast-takes)
 add_executable(posecast-bench tools/bench_main.cc)
 target_link_libraries(posecast-bench PRIVATE posecast_client_tools nlohmann_json::nlohmann_json)
 posecast_target_defaults(posecast-bench)
+
+# posecast-web, the live web viewer: client_sdk/web/ (docs/web.md).
+add_subdirectory(web)
 
 # The example a game developer copies; built with everything else so it cannot rot.
 add_executable(posecast-example-game-client examples/game_client.cc)
@@ -93,3 +100,6 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/posecast_clientConfig.cmake
 configure_file(cmake/posecast_client.pc.in ${CMAKE_CURRENT_BINARY_DIR}/posecast_client.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/posecast_client.pc
     DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+# posecast-bridge (client_sdk/bridge) and the Python package (client_sdk/python).
+include(bridge/bridge.cmake)
+add_subdirectory(python)

@@ -31,8 +31,21 @@ function(posecast_add_test name)
       POSECAST_BINARY_DIR="${PROJECT_BINARY_DIR}")
   if(NOT ARG_NO_DISCOVERY)
     include(GoogleTest)
-    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_LIST ${name}_TESTS)
+    _posecast_label_tests(${name}_TESTS "${ARG_LABELS}")
   endif()
+endfunction()
+
+# Gives every test of the discovered list LIST_VAR the labels LABELS. gtest_discover_tests'
+# PROPERTIES cannot carry a list (LABELS a b becomes LABELS a and a property named b), so a
+# script CTest includes after the discovered tests sets them.
+function(_posecast_label_tests list_var labels)
+  set(script "${CMAKE_CURRENT_BINARY_DIR}/${list_var}_labels.cmake")
+  file(WRITE "${script}"
+       "foreach(test IN LISTS ${list_var})\n"
+       "  set_tests_properties(\"\${test}\" PROPERTIES LABELS \"${labels}\")\n"
+       "endforeach()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")
 endfunction()
 
 # posecast_discover_suites(NAME LABELS ... SUITES ...): CTest discovers the tests of NAME's
@@ -60,7 +73,8 @@ function(posecast_discover_suites name)
   endif()
   include(GoogleTest)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER "${filter}"
-                       TEST_LIST ${name}_TESTS_${count} PROPERTIES LABELS "${ARG_LABELS}")
+                       TEST_LIST ${name}_TESTS_${count})
+  _posecast_label_tests(${name}_TESTS_${count} "${ARG_LABELS}")
 endfunction()
 
 # posecast_add_bench(NAME SOURCES ... LIBS ...): one Google Benchmark program in build/tests/, with

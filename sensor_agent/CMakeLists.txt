@@ -11,14 +11,15 @@
 find_package(nlohmann_json 3 REQUIRED)
 add_library(posecast_agent_core
   src/boresight.cc
-  src/flags.cc
   src/frame_buffer.cc
   src/hid_report.cc
   src/is900_replay.cc
   src/reopening_source.cc
   src/replay.cc
   src/runner.cc
-  src/simulate.cc)
+  src/simulate.cc
+  src/vmc_input.cc
+  src/vmc_source.cc)
 add_library(posecast::agent_core ALIAS posecast_agent_core)
 target_include_directories(posecast_agent_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(posecast_agent_core

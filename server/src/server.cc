@@ -15,6 +15,7 @@
 
 #include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
+#include "posecast/server/cluster.h"
 #include "posecast/server/engine.h"
 #include "posecast/server/metrics.h"
 #include "posecast/server/service.h"
@@ -108,7 +109,7 @@ namespace {
 
 // Makes `text`, the tokens file as just read, the tokens in force. A file that could not be read
 // or does not load changes nothing (the previous tokens stay in force); streams of removed
-// tokens end at their next frame (PoseCastService::Recheck).
+// tokens end at their next frame (Authorizer::Recheck).
 void ReloadTokens(const std::string& path, const absl::StatusOr<std::string>& text,
                   TokenStore* tokens, ServiceMetrics* metrics) {
   if (tokens == nullptr) {
@@ -232,6 +233,26 @@ int RunServer(const ServerOptions& options) {
     spdlog::error("cannot listen on {}", options.listen);
     return 1;
   }
+  // A cluster member: NATS first (bad credentials or an unreachable NATS end the server here),
+  // before the engine's workers start (the node observes every pose).
+  std::unique_ptr<ClusterNode> cluster;
+  if (options.cluster.enabled()) {
+    std::string host;
+    int unused = 0;
+    SplitHostPort(options.listen, &host, &unused);
+    if (host.empty() || host == "0.0.0.0" || host == "::") host = "127.0.0.1";
+    absl::StatusOr<std::unique_ptr<ClusterNode>> node = ClusterNode::Start(
+        options.cluster, &engine,
+        StrCat(host.find(':') != std::string::npos ? StrCat("[", host, "]") : host, ":",
+               grpc_port));
+    if (!node.ok()) {
+      spdlog::error("{}", std::string(node.status().message()));
+      grpc_server->Shutdown(std::chrono::system_clock::now());
+      return 1;
+    }
+    cluster = *std::move(node);
+    service->SetCluster(cluster.get());
+  }
   grpc::HealthCheckServiceInterface* health = grpc_server->GetHealthCheckService();
   health->SetServingStatus(false);
   health->SetServingStatus(kServiceName, false);
@@ -243,18 +264,21 @@ int RunServer(const ServerOptions& options) {
     http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
       std::string text = metrics.RenderPrometheus();
       std::vector<std::shared_ptr<Actor>> actors = engine.Actors();
-      std::vector<v1::ActorInfo> infos(actors.size());
+      std::vector<ActorSnapshot> figures(actors.size());
       std::vector<ActorMetricsSample> samples(actors.size());
       for (size_t i = 0; i < actors.size(); ++i) {
-        actors[i]->FillInfo(&infos[i]);
-        samples[i] = {.name = infos[i].name(),
-                      .frames_in = infos[i].frames_received(),
-                      .frames_rejected = infos[i].frames_rejected(),
-                      .frames_solved = infos[i].frames_synthesized(),
-                      .publishers = infos[i].publishers(),
-                      .subscribers = infos[i].subscribers()};
+        figures[i] = actors[i]->Snapshot();
+        samples[i] = {.name = figures[i].name,
+                      .frames_in = figures[i].frames_received,
+                      .frames_rejected = figures[i].frames_rejected,
+                      .frames_solved = figures[i].frames_synthesized,
+                      .publishers = figures[i].publishers,
+                      .subscribers = figures[i].subscribers};
       }
       AppendActorMetrics(samples, &text);
+      // The cluster's families, zero without a cluster (dashboards and alerts read them alike).
+      static const ClusterMetrics kNoCluster;
+      (cluster ? cluster->metrics() : kNoCluster).AppendPrometheus("server", &text);
       res.set_content(text, "text/plain; version=0.0.4; charset=utf-8");
     });
     http.Get("/healthz", [&](const httplib::Request&, httplib::Response& res) {
@@ -359,6 +383,7 @@ int RunServer(const ServerOptions& options) {
   grpc_server->Wait();
   engine.Stop();
   stop_http();
+  cluster.reset();  // after the workers: it observes their poses; releases its leases
   spdlog::info("stopped: {} frames in, {} poses out", metrics.frames_in.value(),
                metrics.frames_out.value());
   return 0;

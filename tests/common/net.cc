@@ -7,8 +7,8 @@
 
 namespace posecast::testing {
 
-int FreeLoopbackPort() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+int FreeLoopbackPort(int type) {
+  const int fd = socket(AF_INET, type, 0);
   if (fd < 0) return -1;
   sockaddr_in addr{};
   addr.sin_family = AF_INET;

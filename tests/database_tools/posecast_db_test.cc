@@ -1,10 +1,10 @@
-// End-to-end tests of the posecast-db executable: each test runs the real binary in a fresh
-// temporary folder and checks its exit code, its messages and its JSON output.
-#include <fcntl.h>
+// Tests of the posecast-db commands: each test runs them in-process, through the library the
+// executable forwards to (posecast/dbtools/commands.h: RunPosecastDb with `out` and `err`
+// captured, the exit code returned), in a fresh temporary folder, and checks the exit codes, the
+// messages and the JSON output. The executable itself (its main() and the start-up CPU check) is
+// tested as a process in posecast_db_process_test.cc (e2e_test).
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <array>
@@ -28,10 +28,9 @@
 #include "posecast/core/procedural.h"
 #include "posecast/core/recording.h"
 #include "posecast/core/sensor_signals.h"
+#include "posecast/dbtools/commands.h"
 #include "posecast/is900/encoder.h"
 #include "posecast/is900/frame_transform.h"
-
-extern char** environ;
 
 namespace posecast {
 namespace {
@@ -75,39 +74,14 @@ class PosecastDbTest : public ::testing::Test {
     if (!HasFailure()) fs::remove_all(dir_);
   }
 
-  // Runs posecast-db with `args`, capturing stdout and stderr.
+  // Runs the posecast-db command line `args` (without the program name) in-process, capturing
+  // what it writes to stdout and stderr.
   ToolResult Run(const std::vector<std::string>& args) {
-    std::vector<std::string> command = {POSECAST_DB_TOOL};
-    command.insert(command.end(), args.begin(), args.end());
-    return RunCommand(command);
-  }
-
-  // Runs `command` (its program found on PATH), capturing stdout and stderr.
-  ToolResult RunCommand(std::vector<std::string> command) {
-    const std::string out_path = (dir_ / "stdout.txt").string();
-    const std::string err_path = (dir_ / "stderr.txt").string();
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
-                                     0644);
-    posix_spawn_file_actions_addopen(&actions, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
-                                     0644);
-    std::vector<char*> argv;
-    for (std::string& a : command) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    pid_t pid = 0;
+    std::ostringstream out, err;
     ToolResult result;
-    const int spawn = posix_spawnp(&pid, argv[0], &actions, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&actions);
-    if (spawn != 0) {
-      ADD_FAILURE() << "cannot start " << command[0];
-      return result;
-    }
-    int status = 0;
-    waitpid(pid, &status, 0);
-    result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    result.out = ReadText(out_path);
-    result.err = ReadText(err_path);
+    result.exit_code = dbtools::RunPosecastDb(args, out, err);
+    result.out = out.str();
+    result.err = err.str();
     return result;
   }
 
@@ -167,34 +141,34 @@ TEST_F(PosecastDbTest, UnknownFlagIsNamed) {
 TEST_F(PosecastDbTest, MissingFlagValueIsNamed) {
   const ToolResult r = Run({"import", "some/folder", "--out"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("flag '--out' needs a value"));
+  EXPECT_THAT(r.err, HasSubstr("--out: 1 required DB missing"));
 }
 
 TEST_F(PosecastDbTest, MissingRequiredFlagIsNamed) {
   ToolResult r = Run({"import", "some/folder"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing required flag --out"));
+  EXPECT_THAT(r.err, HasSubstr("--out is required"));
   r = Run({"generate"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing required flag --out"));
+  EXPECT_THAT(r.err, HasSubstr("--out is required"));
   r = Run({"export-bvh", "db.pcdb", "--out", "x.bvh"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing required flag --sequence"));
+  EXPECT_THAT(r.err, HasSubstr("--sequence is required"));
   r = Run({"export-amc", "db.pcdb", "--sequence", "s"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing required flag --out"));
+  EXPECT_THAT(r.err, HasSubstr("--out is required"));
 }
 
 TEST_F(PosecastDbTest, MissingPositionalArgumentIsNamed) {
   ToolResult r = Run({"import", "--out", Path("a.pcdb")});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing argument PATH"));
+  EXPECT_THAT(r.err, HasSubstr("PATH is required"));
   r = Run({"info"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing argument DB"));
+  EXPECT_THAT(r.err, HasSubstr("DB is required"));
   r = Run({"compare", "a.bvh"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("missing argument A and B"));
+  EXPECT_THAT(r.err, HasSubstr("B is required"));
   r = Run({"info", "a.pcdb", "b.pcdb"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("unexpected argument 'b.pcdb'"));
@@ -203,16 +177,16 @@ TEST_F(PosecastDbTest, MissingPositionalArgumentIsNamed) {
 TEST_F(PosecastDbTest, MalformedNumbersAreUsageErrors) {
   ToolResult r = Run({"generate", "--out", Path("g.pcdb"), "--fps", "fast"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("--fps expects a positive number"));
+  EXPECT_THAT(r.err, HasSubstr("--fps: expects a positive number"));
   r = Run({"generate", "--out", Path("g.pcdb"), "--variations", "0"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("--variations expects an integer from 1 to 1000, got '0'"));
+  EXPECT_THAT(r.err, HasSubstr("--variations: expects an integer from 1 to 1000, got '0'"));
   r = Run({"import", "--out", Path("g.pcdb"), "--fps=-4", Path("x")});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("--fps expects a positive number, got '-4'"));
+  EXPECT_THAT(r.err, HasSubstr("--fps: expects a positive number, got '-4'"));
   r = Run({"info", "--json=yes", "x"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("flag '--json' takes no value"));
+  EXPECT_THAT(r.err, HasSubstr("json was given a disallowed flag override"));
   EXPECT_FALSE(fs::exists(Path("g.pcdb")));
 }
 
@@ -220,13 +194,18 @@ TEST_F(PosecastDbTest, HelpPrintsUsageAndSucceeds) {
   for (const std::string& command : kCommands) {
     const ToolResult r = Run({command, "--help"});
     EXPECT_EQ(r.exit_code, 0) << command;
-    EXPECT_THAT(r.out, StartsWith("Usage: posecast-db " + command)) << command;
+    EXPECT_THAT(r.out, HasSubstr("\nUsage: posecast-db " + command + " [OPTIONS]")) << command;
+    EXPECT_THAT(r.out, HasSubstr("\nOptions:\n  -h,--help")) << command;
     EXPECT_THAT(r.out, HasSubstr("Example")) << command;
     EXPECT_EQ(r.err, "") << command;
   }
   const ToolResult r = Run({"--help"});
   EXPECT_EQ(r.exit_code, 0);
   for (const std::string& command : kCommands) EXPECT_THAT(r.out, HasSubstr(command));
+  // --help wins over a malformed value.
+  const ToolResult bad_value = Run({"generate", "--fps", "fast", "--help"});
+  EXPECT_EQ(bad_value.exit_code, 0) << bad_value.err;
+  EXPECT_THAT(bad_value.out, HasSubstr("Usage: posecast-db generate [OPTIONS]"));
 }
 
 // ---- runtime errors --------------------------------------------------------------------------
@@ -1146,9 +1125,9 @@ TEST_F(PosecastDbTest, CalibrateCorrectsBoneDirectionsUnlessLengthsOnly) {
       calibrate(Path("m.skm"), {"--position-sigma-mm", "1", "--orientation-sigma-deg", "0.2"});
   EXPECT_NE(tight["bones"]["lfemur"]["length_m"], vectors["bones"]["lfemur"]["length_m"]);
   for (const auto& [flag, message] : std::vector<std::pair<std::string, std::string>>{
-           {"--prior-weight", "--prior-weight expects a number from 0 to 1000"},
-           {"--position-sigma-mm", "--position-sigma-mm expects millimetres above 0"},
-           {"--orientation-sigma-deg", "--orientation-sigma-deg expects degrees above 0"}}) {
+           {"--prior-weight", "--prior-weight: expects a number from 0 to 1000"},
+           {"--position-sigma-mm", "--position-sigma-mm: expects millimetres above 0"},
+           {"--orientation-sigma-deg", "--orientation-sigma-deg: expects degrees above 0"}}) {
     const ToolResult bad = Run({"calibrate", "--model", Path("m.skm"), "--recording", Path("s.rec"),
                                 "--json", Path("x.json"), flag, "-1"});
     EXPECT_EQ(bad.exit_code, 2) << flag;
@@ -1160,37 +1139,12 @@ TEST_F(PosecastDbTest, CalibrateTakesRoundsAndRejectsBadFlags) {
   const ToolResult bad = Run(
       {"simulate-calibration", "--asf", "x.asf", "--out", "x", "--truth", "y", "--rounds", "0"});
   EXPECT_EQ(bad.exit_code, 2);
-  EXPECT_THAT(bad.err, HasSubstr("--rounds expects an integer from 1 to 100, got '0'"));
+  EXPECT_THAT(bad.err, HasSubstr("--rounds: expects an integer from 1 to 100, got '0'"));
   const ToolResult sigma = Run(
       {"calibrate", "--model", "m", "--recording", "r", "--json", "j", "--pose-sigma-deg", "-1"});
   EXPECT_EQ(sigma.exit_code, 2);
-  EXPECT_THAT(sigma.err, HasSubstr("--pose-sigma-deg expects degrees above 0"));
+  EXPECT_THAT(sigma.err, HasSubstr("--pose-sigma-deg: expects degrees above 0"));
 }
 
 }  // namespace
-// A program compiled for x86-64-v3 (the default on a build machine that has it) started on an
-// older CPU, here one qemu-user emulates, says how to rebuild it instead of dying of an illegal
-// instruction (core/cpu_check).
-TEST_F(PosecastDbTest, OnACpuOlderThanItsBuildAProgramSaysHowToRebuildIt) {
-  if (std::string(POSECAST_CPU_LEVEL) != "x86-64-v3") {
-    GTEST_SKIP() << "compiled for " << POSECAST_CPU_LEVEL << ": there is no CPU check";
-  }
-#if defined(__SANITIZE_ADDRESS__)
-  GTEST_SKIP() << "qemu-user cannot run AddressSanitizer programs (their shadow memory mapping)";
-#endif
-  if (std::system("command -v qemu-x86_64 >/dev/null 2>&1") != 0) {
-    GTEST_SKIP() << "qemu-x86_64 is not installed (Debian qemu-user; scripts/setup.sh installs it)";
-  }
-  const ToolResult old =
-      RunCommand({"qemu-x86_64", "-cpu", "Westmere", POSECAST_DB_TOOL, "--help"});
-  EXPECT_EQ(old.exit_code, 1);
-  EXPECT_THAT(old.err, HasSubstr("posecast: this program was compiled for x86-64-v3 CPUs (AVX2, "
-                                 "FMA, BMI2: Intel Haswell, AMD Excavator or newer) and this CPU "
-                                 "is older; rebuild with cmake -DPOSECAST_CPU=baseline"));
-  EXPECT_EQ(old.out, "");  // nothing else ran
-  const ToolResult v3 = RunCommand({"qemu-x86_64", "-cpu", "max", POSECAST_DB_TOOL, "--help"});
-  EXPECT_EQ(v3.exit_code, 0) << v3.err;
-  EXPECT_THAT(v3.out, HasSubstr("Usage: posecast-db"));
-}
-
 }  // namespace posecast

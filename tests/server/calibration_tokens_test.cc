@@ -1,18 +1,22 @@
-// Who may calibrate which actor, with --tokens enforced on the real posecast-server process:
+// Who may calibrate which actor, with tokens enforced by the real service and engine in the test
+// process (InProcessServer, service_fixture.h; the procedural skeleton model, no auto-created
+// actors):
 // the admin token and a publish token of that actor (or "*") may start, capture, finish, cancel
 // and reset (and import; export as GetSkeleton); a viewer, another actor's publisher, an unknown
 // token and no token may not, each with its own gRPC status and message.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "posecast/core/procedural.h"
 #include "posecast/synth/skeleton_model.h"
-#include "tests/server/calibration_server_fixture.h"
 #include "tests/server/calibration_test_util.h"
 #include "tests/server/server_test_util.h"
+#include "tests/server/service_fixture.h"
 
 namespace posecast::testing {
 namespace {
@@ -26,18 +30,40 @@ constexpr char kBob[] = "calib-bob-publish-token-0123";
 constexpr char kAny[] = "calib-any-publish-token-0123";
 constexpr char kUnknown[] = "not-a-known-token-0123456789";
 
-class CalibrationTokensTest : public CalibrationServerFixture {
+class CalibrationTokensTest : public ::testing::Test {
  public:  // the calls are taken by member pointer in the tests
+  // One server for the suite, as posecast-server --skeleton-model MODEL --workers 1
+  // --no-auto-create --tokens FILE.
   static void SetUpTestSuite() {
-    StartServer({"--no-auto-create"}, std::string("admin ") + kAdmin + "\nviewer " + kViewer +
-                                          "\npublish " + kAlice + " alice\npublish " + kBob +
-                                          " bob\npublish " + kAny + " *\n");
+    dir_ = new TempDir();
+    ASSERT_TRUE(SaveProceduralSkeletonModel(dir_->File("model.skm")).ok());
+    InProcessServerOptions options;
+    options.tokens = std::string("admin ") + kAdmin + "\nviewer " + kViewer + "\npublish " +
+                     kAlice + " alice\npublish " + kBob + " bob\npublish " + kAny + " *\n";
+    options.engine.skeleton_model_path = dir_->File("model.skm");
+    options.engine.auto_create_actors = false;
+    server_ = new InProcessServer(std::move(options));
   }
-  static void TearDownTestSuite() { StopServer(); }
+  static void TearDownTestSuite() {
+    delete server_;
+    delete dir_;
+    server_ = nullptr;
+    dir_ = nullptr;
+  }
   void SetUp() override {
-    CalibrationServerFixture::SetUp();
-    if (HasFatalFailure()) return;
+    ASSERT_TRUE(server_ != nullptr && server_->ok());
+    stub_ = server_->Stub();
     for (const char* actor : {"alice", "bob"}) CreateActor(actor, kAdmin);
+  }
+  // Creates `name` with `token`; an existing actor is fine.
+  void CreateActor(const std::string& name, const std::string& token) {
+    grpc::ClientContext context;
+    Prepare(&context, token);
+    v1::CreateActorRequest request;
+    request.set_actor(name);
+    v1::ActorInfo info;
+    const grpc::Status s = stub_->CreateActor(&context, request, &info);
+    ASSERT_TRUE(s.ok() || s.error_code() == grpc::StatusCode::ALREADY_EXISTS) << s.error_message();
   }
 
   // token nullptr: no authorization metadata at all.
@@ -111,6 +137,10 @@ class CalibrationTokensTest : public CalibrationServerFixture {
     v1::ExportCalibrationResponse response;
     return stub_->ExportCalibration(&context, request, &response);
   }
+
+  inline static TempDir* dir_ = nullptr;
+  inline static InProcessServer* server_ = nullptr;
+  std::unique_ptr<v1::PoseCast::Stub> stub_;
 };
 
 TEST_F(CalibrationTokensTest, StartNeedsTheAdminOrTheActorsPublishToken) {

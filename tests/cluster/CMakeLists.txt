@@ -1,0 +1,27 @@
+# cluster_e2e_test: the cluster's real-process tests (docs/scale-out.md): nats-server (Debian's,
+# JetStream in a temporary store on loopback), posecast servers and edges, sensor agents — a
+# real-process suite of its own for nats-server (tests/CMakeLists.txt). The cluster's pieces
+# without processes (framing, names, option refusals) are in server_test, labelled `cluster` too.
+find_program(POSECAST_NATS_SERVER_EXE nats-server PATHS /usr/bin /usr/sbin)
+if(NOT POSECAST_NATS_SERVER_EXE)
+  message(WARNING "nats-server not found (scripts/setup.sh installs it): no cluster tests")
+elseif(TARGET posecast-server AND TARGET posecast-agent)
+  posecast_add_test(cluster_e2e_test
+    SOURCES cluster_test.cc cluster_test_util.cc
+    LIBS posecast_server_test_util posecast::synth posecast::proto nlohmann_json::nlohmann_json
+    LABELS cluster e2e)
+  target_compile_definitions(cluster_e2e_test PRIVATE
+      POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
+      POSECAST_AGENT_BIN="$<TARGET_FILE:posecast-agent>"
+      POSECAST_NATS_SERVER_BIN="${POSECAST_NATS_SERVER_EXE}")
+  add_dependencies(cluster_e2e_test posecast-server posecast-agent)
+endif()
+
+# The cluster's load (docs/performance.md, "Cluster"; tools/perf/cluster_perf.py runs it).
+if(TARGET posecast_client)
+  find_package(nlohmann_json 3 REQUIRED)
+  add_executable(cluster_load_for_tests cluster_load_main.cc)
+  target_link_libraries(cluster_load_for_tests PRIVATE posecast::client posecast::core
+                        nlohmann_json::nlohmann_json)
+  posecast_target_defaults(cluster_load_for_tests)
+endif()
