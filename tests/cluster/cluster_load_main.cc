@@ -32,12 +32,6 @@ using namespace posecast;          // NOLINT
 using namespace posecast::client;  // NOLINT
 using Clock = std::chrono::steady_clock;
 
-int64_t NowUnixNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
 int Fail(const std::string& message) {
   std::cerr << "cluster_load_for_tests: " << message << "\n";
   return 1;
