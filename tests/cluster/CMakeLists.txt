@@ -1,31 +1,20 @@
-# The cluster's real-process tests (docs/scale-out.md): nats-server (Debian's, JetStream in a
-# temporary store on loopback), posecast servers and edges, sensor agents.
+# cluster_e2e_test: the cluster's real-process tests (docs/scale-out.md): nats-server (Debian's,
+# JetStream in a temporary store on loopback), posecast servers and edges, sensor agents — a
+# real-process suite of its own for nats-server (tests/CMakeLists.txt). The cluster's pieces
+# without processes (framing, names, option refusals) are in server_test, labelled `cluster` too.
 find_program(POSECAST_NATS_SERVER_EXE nats-server PATHS /usr/bin /usr/sbin)
 if(NOT POSECAST_NATS_SERVER_EXE)
   message(WARNING "nats-server not found (scripts/setup.sh installs it): no cluster tests")
 elseif(TARGET posecast-server AND TARGET posecast-agent)
-  find_package(PkgConfig REQUIRED)
-  pkg_check_modules(POSECAST_CLUSTER_TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-  find_package(nlohmann_json 3 REQUIRED)
-  posecast_add_test(cluster_test
-    SOURCES cluster_test.cc cluster_test_util.cc ${PROJECT_SOURCE_DIR}/tests/server/server_test_util.cc
-    LIBS posecast::synth posecast::proto nlohmann_json::nlohmann_json
-         PkgConfig::POSECAST_CLUSTER_TEST_HTTPLIB
-    LABELS cluster)
-  target_include_directories(cluster_test PRIVATE ${PROJECT_SOURCE_DIR})
-  target_compile_definitions(cluster_test PRIVATE
+  posecast_add_test(cluster_e2e_test
+    SOURCES cluster_test.cc cluster_test_util.cc
+    LIBS posecast_server_test_util posecast::synth posecast::proto nlohmann_json::nlohmann_json
+    LABELS cluster e2e)
+  target_compile_definitions(cluster_e2e_test PRIVATE
       POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
       POSECAST_AGENT_BIN="$<TARGET_FILE:posecast-agent>"
       POSECAST_NATS_SERVER_BIN="${POSECAST_NATS_SERVER_EXE}")
-  add_dependencies(cluster_test posecast-server posecast-agent)
-endif()
-
-# The cluster's pieces without processes (framing, names, option refusals).
-if(TARGET posecast_service)
-  posecast_add_test(cluster_unit_test
-    SOURCES cluster_unit_test.cc
-    LIBS posecast::service
-    LABELS cluster)
+  add_dependencies(cluster_e2e_test posecast-server posecast-agent)
 endif()
 
 # The cluster's load (docs/performance.md, "Cluster"; tools/perf/cluster_perf.py runs it).

@@ -1,10 +1,7 @@
 #include "tests/cluster/cluster_test_util.h"
 
-#include <arpa/inet.h>
 #include <gtest/gtest.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -14,27 +11,11 @@
 
 namespace posecast::testing {
 
-int FreePort() {
-  int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  addr.sin_port = 0;
-  int port = 0;
-  if (bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0) {
-    socklen_t len = sizeof(addr);
-    getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
-    port = ntohs(addr.sin_port);
-  }
-  close(fd);
-  return port;
-}
-
 // ---------------------------------------------------------------------------------------------
 
 NatsServer::NatsServer(std::string config) : config_(std::move(config)) {
-  port_ = FreePort();
-  monitor_port_ = FreePort();
+  port_ = FreeLoopbackPort();
+  monitor_port_ = FreeLoopbackPort();
   if (!Start()) ADD_FAILURE() << "nats-server did not start; log:\n" << log();
 }
 
@@ -249,7 +230,7 @@ bool RecordSimulation(const std::string& path, const std::string& motion, int se
   AgentProcess agent({"simulate", "--motion", "builtin:" + motion, "--rate", std::to_string(rate),
                       "--noise", "pos=0.002,ori=0.5,seed=" + std::to_string(seed), "--record", path,
                       "--duration", std::to_string(seconds), "--server",
-                      "127.0.0.1:" + std::to_string(FreePort()), "--actor", "recorder",
+                      "127.0.0.1:" + std::to_string(FreeLoopbackPort()), "--actor", "recorder",
                       "--stats-interval", "0"});
   agent.Wait(std::chrono::seconds(seconds + 30));
   *log = agent.log();

@@ -1,6 +1,7 @@
-// Real processes for the cluster tests (docs/scale-out.md): a nats-server with JetStream in a
-// temporary store on loopback, posecast servers and edges (posecast-server, options as
-// JSON), sensor agents replaying recordings, and subscribers that keep every pose by sequence.
+// Real processes for the cluster tests (cluster_e2e_test, docs/scale-out.md): a nats-server with
+// JetStream in a temporary store on loopback, posecast servers and edges (posecast-server,
+// options as JSON), sensor agents replaying recordings, and subscribers that keep every pose by
+// sequence. Spawning, waiting, files and ports are tests/common's.
 #ifndef POSECAST_TESTS_CLUSTER_CLUSTER_TEST_UTIL_H_
 #define POSECAST_TESTS_CLUSTER_CLUSTER_TEST_UTIL_H_
 
@@ -17,12 +18,11 @@
 
 #include "nlohmann/json.hpp"
 #include "posecast/v1/posecast.grpc.pb.h"
+#include "tests/common/net.h"
+#include "tests/common/process.h"
 #include "tests/server/server_test_util.h"
 
 namespace posecast::testing {
-
-// A loopback TCP port nobody listens on right now.
-int FreePort();
 
 // nats-server -js on 127.0.0.1, its store in a temporary folder kept across Restart().
 class NatsServer {

@@ -30,7 +30,7 @@ namespace posecast {
 namespace {
 
 namespace fs = std::filesystem;
-using client::testing::ReadWholeFile;
+using client::testing::ReadFile;
 using client::testing::RunProcess;
 using client::testing::TempDir;
 using client::testing::WaitFor;
@@ -62,7 +62,7 @@ std::map<int, std::map<std::string, Eigen::Vector3d>> BlenderJoints(const std::s
                      << log;
   std::map<int, std::map<std::string, Eigen::Vector3d>> joints;
   if (code != 0) return joints;
-  const nlohmann::json j = nlohmann::json::parse(ReadWholeFile(out));
+  const nlohmann::json j = nlohmann::json::parse(ReadFile(out));
   for (int f : frames) {
     for (const auto& [name, p] : j.at("frames").at(std::to_string(f)).items()) {
       joints[f][name] = FromBlender(p);
@@ -135,7 +135,7 @@ TEST(BlenderImport, ACmuSequenceExportedFromTheDatabaseHasPosecastsJointPosition
                        &log, seconds(120)),
             0)
       << log;
-  ExpectZeroOrThreeRotationChannels(ReadWholeFile(dir.File("02_01.bvh")));
+  ExpectZeroOrThreeRotationChannels(ReadFile(dir.File("02_01.bvh")));
   absl::StatusOr<MotionDatabase> db = MotionDatabase::Open(dir.File("cmu.pcdb"));
   ASSERT_TRUE(db.ok()) << db.status();
   const std::optional<int> s = db->FindSequence("02_01");
@@ -214,13 +214,13 @@ TEST(BlenderImport, ATakesMotionBvhHasTheJointPositionsOfThePosesSubscribersSaw)
   ASSERT_TRUE(stopped.ok()) << stopped.status();
   ASSERT_TRUE(c.DownloadTake("walk-1", "motion.bvh", dir.File("motion.bvh")).ok());
   ASSERT_TRUE(c.DownloadTake("walk-1", "frames.csv", dir.File("frames.csv")).ok());
-  ExpectZeroOrThreeRotationChannels(ReadWholeFile(dir.File("motion.bvh")));
+  ExpectZeroOrThreeRotationChannels(ReadFile(dir.File("motion.bvh")));
   absl::StatusOr<client::ActorSkeleton> skeleton = c.GetSkeleton("ann");
   ASSERT_TRUE(skeleton.ok()) << skeleton.status();
 
   // frames.csv: sequence,capture_unix_ns,solved_unix_ns,sites_missing,prior_only,bvh_frame.
   const std::vector<std::string> rows =
-      absl::StrSplit(ReadWholeFile(dir.File("frames.csv")), '\n', absl::SkipEmpty());
+      absl::StrSplit(ReadFile(dir.File("frames.csv")), '\n', absl::SkipEmpty());
   ASSERT_GT(rows.size(), 20u);
   std::map<int, std::vector<double>> poses;  // BVH frame → pose
   {

@@ -15,7 +15,7 @@
 namespace posecast {
 namespace {
 
-using client::testing::ReadWholeFile;
+using client::testing::ReadFile;
 using client::testing::RunProcess;
 using client::testing::TempDir;
 using std::chrono::seconds;
@@ -36,7 +36,7 @@ nlohmann::json RunJson(const std::vector<std::string>& args) {
 }
 
 TEST(BvhCompat, AFileWithTwoChannelJointsStillImportsAndExportsWithThreeChannels) {
-  const std::string old_text = ReadWholeFile(kOldFile);
+  const std::string old_text = ReadFile(kOldFile);
   ASSERT_THAT(old_text, HasSubstr("CHANNELS 2 Zrotation Yrotation"));  // the old clavicles
   TempDir dir;
   std::string log;
@@ -56,7 +56,7 @@ TEST(BvhCompat, AFileWithTwoChannelJointsStillImportsAndExportsWithThreeChannels
                        &log, seconds(120)),
             0)
       << log;
-  const std::string new_text = ReadWholeFile(dir.File("new.bvh"));
+  const std::string new_text = ReadFile(dir.File("new.bvh"));
   const std::string hierarchy = new_text.substr(0, new_text.find("MOTION"));
   int joints = 0;
   for (absl::string_view line : absl::StrSplit(hierarchy, '\n')) {

@@ -20,7 +20,7 @@ namespace posecast {
 namespace {
 
 using client::testing::ChildProcess;
-using client::testing::ReadWholeFile;
+using client::testing::ReadFile;
 using client::testing::ServerProcess;
 using client::testing::TempDir;
 using client::testing::WaitFor;
@@ -66,7 +66,7 @@ TEST(NodeClient, DecodesEveryStageStampTheDofCountAndTheSolverStats) {
   ASSERT_TRUE(WaitFor([&] { return c.GetActor("ann")->subscribers == 2; }, seconds(30)))
       << "the Node client did not subscribe (" POSECAST_NODE
          "; scripts/setup.sh installs node and the npm packages):\n"
-      << ReadWholeFile(dir.File("node.log"));
+      << ReadFile(dir.File("node.log"));
   {
     auto publisher = c.Publish("ann");
     ASSERT_TRUE(publisher.ok()) << publisher.status();
@@ -80,7 +80,7 @@ TEST(NodeClient, DecodesEveryStageStampTheDofCountAndTheSolverStats) {
     EXPECT_TRUE((*publisher)->WaitForAcks(3 * kPoses, seconds(20)));
     EXPECT_TRUE((*publisher)->Finish().ok());
   }
-  ASSERT_EQ(node.Wait(seconds(60)), 0) << ReadWholeFile(dir.File("node.log"));
+  ASSERT_EQ(node.Wait(seconds(60)), 0) << ReadFile(dir.File("node.log"));
   ASSERT_TRUE(WaitFor(
       [&] {
         std::lock_guard lock(mu);
@@ -88,7 +88,7 @@ TEST(NodeClient, DecodesEveryStageStampTheDofCountAndTheSolverStats) {
       },
       seconds(30)));
 
-  std::istringstream lines(ReadWholeFile(dir.File("poses.jsonl")));
+  std::istringstream lines(ReadFile(dir.File("poses.jsonl")));
   int checked = 0;
   for (std::string line; std::getline(lines, line);) {
     const nlohmann::json pose = nlohmann::json::parse(line);

@@ -36,7 +36,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using client::testing::ChildProcess;
-using client::testing::ReadWholeFile;
+using client::testing::ReadFile;
 using client::testing::RunProcess;
 using client::testing::ServerProcess;
 using client::testing::TempDir;
@@ -201,7 +201,7 @@ TEST(VmcInput, TrackersSentByAnotherOscImplementationGiveTheReplaysPoses) {
   std::string port;
   ASSERT_TRUE(WaitFor(
       [&] {
-        const std::string log = ReadWholeFile(dir.File("agent.log"));
+        const std::string log = ReadFile(dir.File("agent.log"));
         const size_t at = log.find("VMC trackers on udp 127.0.0.1:0 (port ");
         if (at == std::string::npos) return false;
         const size_t start = log.find("(port ", at) + 6;
@@ -209,7 +209,7 @@ TEST(VmcInput, TrackersSentByAnotherOscImplementationGiveTheReplaysPoses) {
         return true;
       },
       seconds(30)))
-      << ReadWholeFile(dir.File("agent.log"));
+      << ReadFile(dir.File("agent.log"));
   ASSERT_NE(std::atoi(port.c_str()), 0) << port;
   EXPECT_EQ(
       RunProcess({POSECAST_NODE, POSECAST_NODE_DIR "/vmc_sender.js", "--to", "127.0.0.1:" + port,
@@ -219,7 +219,7 @@ TEST(VmcInput, TrackersSentByAnotherOscImplementationGiveTheReplaysPoses) {
       << "the node VMC sender failed (" POSECAST_NODE
          "; scripts/setup.sh installs node and the npm packages):\n"
       << out;
-  EXPECT_EQ(agent.Wait(seconds(60)), 0) << ReadWholeFile(dir.File("agent.log"));
+  EXPECT_EQ(agent.Wait(seconds(60)), 0) << ReadFile(dir.File("agent.log"));
   const client::ActorInfo from_vmc = vmc.WaitDone(kFrames);
 
   // Server B: the replay of the float32-rounded signals, at the same pace.
@@ -238,7 +238,7 @@ TEST(VmcInput, TrackersSentByAnotherOscImplementationGiveTheReplaysPoses) {
   ASSERT_EQ(from_replay.frames_received, static_cast<uint64_t>(kFrames));
   ASSERT_EQ(from_vmc.frames_dropped, 0u) << "the server fell behind; rerun on a quieter machine";
   ASSERT_EQ(from_replay.frames_dropped, 0u) << "the server fell behind; rerun on a quieter machine";
-  const nlohmann::json stats = nlohmann::json::parse(ReadWholeFile(dir.File("agent.json")));
+  const nlohmann::json stats = nlohmann::json::parse(ReadFile(dir.File("agent.json")));
   EXPECT_EQ(stats.at("source_counters").at("vmc_frames"), kFrames) << stats.dump();
   EXPECT_EQ(stats.at("source_counters").at("tracker_messages"), kNumSensorSites * kFrames);
   EXPECT_EQ(stats.at("source_counters").at("unknown_serials"), 0);

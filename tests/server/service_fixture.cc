@@ -42,7 +42,7 @@ class AuthorizationInterceptorFactory
 
 }  // namespace
 
-InProcessServer::InProcessServer(InProcessServerOptions options) {
+InProcessServer::InProcessServer(InProcessServerOptions options) : db_path_(options.db_path) {
   if (!options.tokens.empty()) {
     absl::StatusOr<server::TokenTable> table =
         server::TokenTable::Parse(options.tokens, "tokens.txt");
@@ -98,7 +98,7 @@ InProcessServer::~InProcessServer() {
 }
 
 absl::Status InProcessServer::Load() {
-  absl::Status status = engine_->Load("");
+  absl::Status status = engine_->Load(db_path_);
   loaded_ = status.ok();
   return status;
 }

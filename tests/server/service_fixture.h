@@ -1,6 +1,6 @@
 // An in-process posecast server for service unit tests: the real PoseCastService and Engine
-// (the embedded procedural default database, one worker) serving real gRPC on a free loopback
-// port inside the test process, with stubs that send a given bearer token. Unlike
+// (the embedded procedural default database or a given file, one worker) serving real gRPC on a
+// free loopback port inside the test process, with stubs that send a given bearer token. Unlike
 // ServerProcess (server_test_util.h) it needs no binary, and a test can reach the engine, the
 // metrics and the tokens in force directly (e.g. to reload the tokens, as SIGHUP does).
 #ifndef POSECAST_TESTS_SERVER_SERVICE_FIXTURE_H_
@@ -29,6 +29,8 @@ struct InProcessServerOptions {
   bool takes = false;
   // Load the database before serving; false: serve while it is still loading (call Load()).
   bool load = true;
+  // The motion database file (posecast-server --db); empty: the embedded procedural default.
+  std::string db_path;
   server::EngineOptions engine = [] {
     server::EngineOptions options;
     options.workers = 1;
@@ -79,6 +81,7 @@ class InProcessServer {
   std::unique_ptr<server::PoseCastService> service_;
   std::unique_ptr<grpc::Server> server_;
   std::string takes_dir_;
+  std::string db_path_;
   int port_ = 0;
   bool loaded_ = false;
 };

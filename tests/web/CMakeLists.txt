@@ -1,5 +1,5 @@
 # posecast-web's tests (docs/web.md, "Tests"):
-#   web_unit_test      the gateway's pieces: wire layout, per-browser queues, tokens, flags
+#   web_test           posecast_web in-process: wire layout, per-browser queues, tokens, flags
 #   WebBrowserTest     headless Debian chromium (puppeteer-core from npm, tests/web/package-lock.json,
 #                      installed by scripts/setup.sh) against a real posecast-server fed by the
 #                      simulated IS-900; exit 77 = skipped (no browser here; never in CI)
@@ -9,11 +9,11 @@ if(NOT TARGET posecast-web)
   return()
 endif()
 
-posecast_add_test(web_unit_test
+posecast_add_test(web_test
   SOURCES web_unit_test.cc
   LIBS posecast_web posecast::client posecast::proto
   LABELS web)
-target_include_directories(web_unit_test PRIVATE ${PROJECT_SOURCE_DIR}/client_sdk/web/src
+target_include_directories(web_test PRIVATE ${PROJECT_SOURCE_DIR}/client_sdk/web/src
                                                  ${PROJECT_SOURCE_DIR}/client_sdk/src)
 
 if(TARGET posecast-server AND TARGET posecast-agent AND TARGET posecast_synth)
@@ -29,7 +29,7 @@ if(TARGET posecast-server AND TARGET posecast-agent AND TARGET posecast_synth)
              COMMAND ${POSECAST_NODE} --test --test-concurrency=1
                      ${CMAKE_CURRENT_SOURCE_DIR}/browser_test.mjs)
     set_tests_properties(WebBrowserTest PROPERTIES
-      LABELS "web;browser"
+      LABELS "web;browser;e2e"
       SKIP_RETURN_CODE 77
       TIMEOUT 600
       RUN_SERIAL TRUE
@@ -45,6 +45,6 @@ if(TARGET posecast-db)
                    -DCOMMITTED=${PROJECT_SOURCE_DIR}/server/data/cmu_skeleton_model.skm
                    -DOUT=${CMAKE_CURRENT_BINARY_DIR}/cmu_skeleton_model.skm
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/skeleton_model_provenance.cmake)
-  set_tests_properties(WebSkeletonModelProvenanceTest PROPERTIES LABELS "web;data"
+  set_tests_properties(WebSkeletonModelProvenanceTest PROPERTIES LABELS "web;data;e2e"
                        SKIP_REGULAR_EXPRESSION "SKIPPED")
 endif()

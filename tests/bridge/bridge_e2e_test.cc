@@ -41,15 +41,18 @@
 #include "posecast/core/bvh.h"
 #include "posecast/core/rotation.h"
 #include "tests/client/client_test_util.h"
+#include "tests/common/net.h"
 
 namespace posecast::bridge {
 namespace {
 
-using client::testing::ReadWholeFile;
+using client::testing::ChildProcess;
+using client::testing::ReadFile;
 using client::testing::RunProcess;
 using client::testing::ServerProcess;
 using client::testing::TempDir;
 using client::testing::WaitFor;
+using posecast::testing::FreeLoopbackPort;
 using std::chrono::milliseconds;
 using std::chrono::seconds;
 using ::testing::HasSubstr;
@@ -58,66 +61,6 @@ constexpr double kPositionTolM = 0.01;  // DESIGN.md §5
 constexpr double kRotationTolDeg = 1.0;
 // Matching an output to its pose by the hips: float32 of metres (VMC), 6 decimals (oscdump).
 constexpr double kMatchM = 1e-4;
-
-// A child process that the test ends with SIGTERM (and reaps).
-class Process {
- public:
-  Process(const std::vector<std::string>& argv, const std::string& log) {
-    pid_ = fork();
-    if (pid_ == 0) {
-      const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      dup2(fd, 1);
-      dup2(fd, 2);
-      std::vector<char*> args;
-      for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-      args.push_back(nullptr);
-      execv(args[0], args.data());
-      _exit(127);
-    }
-  }
-  ~Process() { Stop(); }
-  // SIGTERM, then the exit code (-1: killed after 20 s or by a signal).
-  int Stop() {
-    if (pid_ <= 0) return code_;
-    kill(pid_, SIGTERM);
-    code_ = Wait(seconds(20));
-    return code_;
-  }
-  int Wait(std::chrono::milliseconds timeout) {
-    if (pid_ <= 0) return code_;
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    int status = 0;
-    while (waitpid(pid_, &status, WNOHANG) == 0) {
-      if (std::chrono::steady_clock::now() > deadline) {
-        kill(pid_, SIGKILL);
-        waitpid(pid_, &status, 0);
-        pid_ = -1;
-        return code_ = -1;
-      }
-      std::this_thread::sleep_for(milliseconds(10));
-    }
-    pid_ = -1;
-    return code_ = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
-  bool running() const { return pid_ > 0 && waitpid(pid_, nullptr, WNOHANG) == 0; }
-
- private:
-  pid_t pid_ = -1;
-  int code_ = -1;
-};
-
-// A port nothing listens on now (bound and released).
-int FreePort(int type) {
-  const int fd = socket(AF_INET, type, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  socklen_t len = sizeof(a);
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  close(fd);
-  return ntohs(a.sin_port);
-}
 
 // One VMC bundle as the npm osc package decoded it.
 struct VmcBundle {
@@ -132,7 +75,7 @@ struct VmcBundle {
 
 std::vector<VmcBundle> ReadVmc(const std::string& path) {
   std::vector<VmcBundle> out;
-  std::istringstream lines(ReadWholeFile(path));
+  std::istringstream lines(ReadFile(path));
   for (std::string line; std::getline(lines, line);) {
     const nlohmann::json j = nlohmann::json::parse(line);
     EXPECT_TRUE(j.at("bundle").get<bool>()) << line.substr(0, 200);
@@ -175,7 +118,7 @@ struct VrchatSample {
 };
 std::vector<VrchatSample> ReadVrchat(const std::string& path) {
   std::vector<VrchatSample> out;
-  std::istringstream lines(ReadWholeFile(path));
+  std::istringstream lines(ReadFile(path));
   for (std::string line; std::getline(lines, line);) {
     const std::vector<std::string> w = absl::StrSplit(line, ' ', absl::SkipEmpty());
     if (w.size() != 6 || w[2] != "fff") continue;  // the probe and anything else
@@ -285,21 +228,22 @@ class BridgeTest : public ::testing::Test {
 };
 
 // Starts the node VMC receiver on `port` and waits until it listens.
-std::unique_ptr<Process> StartVmcReceiver(const TempDir& dir, int port, const std::string& out) {
+std::unique_ptr<ChildProcess> StartVmcReceiver(const TempDir& dir, int port,
+                                               const std::string& out) {
   const std::string ready = out + ".ready";
-  auto p = std::make_unique<Process>(
+  auto p = std::make_unique<ChildProcess>(
       std::vector<std::string>{POSECAST_NODE, POSECAST_NODE_DIR "/osc_receiver.js", "--port",
                                std::to_string(port), "--out", out, "--ready", ready},
       out + ".log");
   EXPECT_TRUE(WaitFor([&] { return std::ifstream(ready).good(); }, seconds(30)))
       << "node osc receiver (scripts/setup.sh installs node and the npm packages): "
-      << ReadWholeFile(out + ".log");
+      << ReadFile(out + ".log");
   return p;
 }
 
 // Starts oscdump on `port` and waits until a probe datagram shows in its output.
-std::unique_ptr<Process> StartOscdump(int port, const std::string& out) {
-  auto p = std::make_unique<Process>(
+std::unique_ptr<ChildProcess> StartOscdump(int port, const std::string& out) {
+  auto p = std::make_unique<ChildProcess>(
       std::vector<std::string>{POSECAST_OSCDUMP, "-L", std::to_string(port)}, out);
   absl::StatusOr<std::unique_ptr<UdpSender>> probe = UdpSender::Open({"127.0.0.1", port});
   EXPECT_TRUE(probe.ok());
@@ -310,26 +254,26 @@ std::unique_ptr<Process> StartOscdump(int port, const std::string& out) {
   EXPECT_TRUE(WaitFor(
       [&] {
         (*probe)->Send(w.bytes());
-        return ReadWholeFile(out).find("/probe") != std::string::npos;
+        return ReadFile(out).find("/probe") != std::string::npos;
       },
       seconds(30)))
-      << POSECAST_OSCDUMP << " (Debian liblo-tools; scripts/setup.sh): " << ReadWholeFile(out);
+      << POSECAST_OSCDUMP << " (Debian liblo-tools; scripts/setup.sh): " << ReadFile(out);
   return p;
 }
 
 TEST_F(BridgeTest, VmcVrchatAndBvhStreamReproduceThePoseThroughIndependentDecoders) {
-  const int vmc_port = FreePort(SOCK_DGRAM);
-  const int vrchat_port = FreePort(SOCK_DGRAM);
-  const int bvh_port = FreePort(SOCK_STREAM);
+  const int vmc_port = FreeLoopbackPort(SOCK_DGRAM);
+  const int vrchat_port = FreeLoopbackPort(SOCK_DGRAM);
+  const int bvh_port = FreeLoopbackPort(SOCK_STREAM);
   auto vmc = StartVmcReceiver(dir_, vmc_port, dir_.File("vmc.jsonl"));
   auto vrchat = StartOscdump(vrchat_port, dir_.File("vrchat.txt"));
-  Process bridge(BridgeArgs({"--vmc", "127.0.0.1:" + std::to_string(vmc_port), "--vrchat",
-                             "127.0.0.1:" + std::to_string(vrchat_port), "--bvh-stream",
-                             "127.0.0.1:" + std::to_string(bvh_port), "--stats-json",
-                             dir_.File("stats.json")}),
-                 dir_.File("bridge.log"));
+  ChildProcess bridge(BridgeArgs({"--vmc", "127.0.0.1:" + std::to_string(vmc_port), "--vrchat",
+                                  "127.0.0.1:" + std::to_string(vrchat_port), "--bvh-stream",
+                                  "127.0.0.1:" + std::to_string(bvh_port), "--stats-json",
+                                  dir_.File("stats.json")}),
+                      dir_.File("bridge.log"));
   ASSERT_TRUE(WaitFor([&] { return Subscribers() == 2; }, seconds(30)))
-      << ReadWholeFile(dir_.File("bridge.log"));
+      << ReadFile(dir_.File("bridge.log"));
   // A BVH stream client: connect, then read the header.
   const int tcp = socket(AF_INET, SOCK_STREAM, 0);
   sockaddr_in at{};
@@ -358,7 +302,7 @@ TEST_F(BridgeTest, VmcVrchatAndBvhStreamReproduceThePoseThroughIndependentDecode
   WaitForSynthesis(120);
   read_available(milliseconds(500));
   close(tcp);
-  EXPECT_EQ(bridge.Stop(), 0) << ReadWholeFile(dir_.File("bridge.log"));
+  EXPECT_EQ(bridge.Stop(seconds(20)), 0) << ReadFile(dir_.File("bridge.log"));
   vmc->Stop();
   vrchat->Stop();
   std::lock_guard lock(mu_);
@@ -522,7 +466,7 @@ TEST_F(BridgeTest, VmcVrchatAndBvhStreamReproduceThePoseThroughIndependentDecode
             << bvh_m * 1e3 << " mm\n";
 
   // ---- the statistics ----
-  const nlohmann::json stats = nlohmann::json::parse(ReadWholeFile(dir_.File("stats.json")));
+  const nlohmann::json stats = nlohmann::json::parse(ReadFile(dir_.File("stats.json")));
   const nlohmann::json& ann = stats.at("actors").at(0);
   EXPECT_EQ(ann.at("actor"), "ann");
   EXPECT_EQ(ann.at("poses_in").get<uint64_t>(), ann.at("poses_out").get<uint64_t>());
@@ -537,16 +481,15 @@ TEST_F(BridgeTest, VmcVrchatAndBvhStreamReproduceThePoseThroughIndependentDecode
             2 * trackers.size() * ann.at("poses_out").get<uint64_t>());
   EXPECT_EQ(stats.at("outputs").at(2).at("kind"), "bvh-stream");
   // The status lines.
-  EXPECT_THAT(ReadWholeFile(dir_.File("bridge.log")),
-              HasSubstr("posecast-bridge: ann connected in "));
+  EXPECT_THAT(ReadFile(dir_.File("bridge.log")), HasSubstr("posecast-bridge: ann connected in "));
 }
 
 TEST_F(BridgeTest, MaxRateThinsThePosesAndReconnectsAfterAServerRestart) {
-  const int vmc_port = FreePort(SOCK_DGRAM);
+  const int vmc_port = FreeLoopbackPort(SOCK_DGRAM);
   auto vmc = StartVmcReceiver(dir_, vmc_port, dir_.File("vmc.jsonl"));
-  Process bridge(BridgeArgs({"--vmc", "127.0.0.1:" + std::to_string(vmc_port), "--max-rate", "20",
-                             "--stats-json", dir_.File("stats.json")}),
-                 dir_.File("bridge.log"));
+  ChildProcess bridge(BridgeArgs({"--vmc", "127.0.0.1:" + std::to_string(vmc_port), "--max-rate",
+                                  "20", "--stats-json", dir_.File("stats.json")}),
+                      dir_.File("bridge.log"));
   ASSERT_TRUE(WaitFor([&] { return Subscribers() == 2; }, seconds(30)));
   Publish(1, 80);
   WaitForSynthesis(80);
@@ -556,7 +499,7 @@ TEST_F(BridgeTest, MaxRateThinsThePosesAndReconnectsAfterAServerRestart) {
   ASSERT_TRUE(server_.Start(&error)) << error;
   // The first subscription to come back creates the actor (wait_for_actor).
   ASSERT_TRUE(WaitFor([&] { return Subscribers() == 2; }, seconds(30)))
-      << ReadWholeFile(dir_.File("bridge.log"));
+      << ReadFile(dir_.File("bridge.log"));
   const size_t before_restart = [&] {
     std::lock_guard lock(mu_);
     return poses_.size();
@@ -569,7 +512,7 @@ TEST_F(BridgeTest, MaxRateThinsThePosesAndReconnectsAfterAServerRestart) {
       },
       seconds(60)));
   std::this_thread::sleep_for(milliseconds(500));
-  EXPECT_EQ(bridge.Stop(), 0);
+  EXPECT_EQ(bridge.Stop(seconds(20)), 0);
   vmc->Stop();
 
   std::lock_guard lock(mu_);
@@ -588,7 +531,7 @@ TEST_F(BridgeTest, MaxRateThinsThePosesAndReconnectsAfterAServerRestart) {
     if (emitted[i] < emitted[i - 1]) continue;  // the restart began a new capture clock
     EXPECT_GE(emitted[i] - emitted[i - 1], 47'500'000) << i;
   }
-  const nlohmann::json stats = nlohmann::json::parse(ReadWholeFile(dir_.File("stats.json")));
+  const nlohmann::json stats = nlohmann::json::parse(ReadFile(dir_.File("stats.json")));
   const nlohmann::json& ann = stats.at("actors").at(0);
   EXPECT_GT(ann.at("skipped_rate").get<uint64_t>(), 0u);
   EXPECT_EQ(ann.at("poses_in").get<uint64_t>(),
@@ -624,7 +567,7 @@ TEST(BridgeTool, HelpAndUsageErrorsNameTheProblem) {
     EXPECT_THAT(out, HasSubstr(message));
   }
   // A server that is not there: a runtime failure (exit 1) naming it.
-  const std::string port = std::to_string(FreePort(SOCK_STREAM));
+  const std::string port = std::to_string(FreeLoopbackPort(SOCK_STREAM));
   EXPECT_EQ(RunProcess({POSECAST_BRIDGE_BIN, "--server", "127.0.0.1:" + port, "--actor", "a",
                         "--vmc", "127.0.0.1:9", "--status-interval", "0"},
                        &out, seconds(60)),
