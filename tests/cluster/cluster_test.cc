@@ -421,8 +421,16 @@ TEST_F(ClusterTest, RestartingNatsLosesOnlyThePosesOfTheOutage) {
   const size_t direct_received = direct.poses().size();
   std::printf("NATS restart: the edge got %zu of %d poses (%zu lost), a direct subscriber %zu\n",
               received, Frames(2), Frames(2) - received, direct_received);
-  EXPECT_LT(received, static_cast<size_t>(Frames(2))) << "nothing was lost?";
+  // The NATS client buffers what the owner publishes while it is disconnected
+  // (NatsOptions::reconnect_buffer_bytes) and sends it once reconnected, so a short outage may
+  // lose nothing: what is lost is the printed count, never more than the outage, and what
+  // arrives is in order, each pose once.
+  EXPECT_LE(received, static_cast<size_t>(Frames(2)));
   EXPECT_GT(received, static_cast<size_t>(Frames(2)) / 2);
+  const std::vector<Pose> poses = reader.poses();
+  for (size_t i = 1; i < poses.size(); ++i) {
+    ASSERT_LT(poses[i - 1].sequence, poses[i].sequence) << "pose " << i << " out of order";
+  }
   EXPECT_GE(server.Metric("posecast_cluster_nats_reconnects_total{role=\"server\"}"), 1);
   EXPECT_GE(edge.Metric("posecast_cluster_nats_reconnects_total{role=\"edge\"}"), 1);
   EXPECT_EQ(server.Metric("posecast_cluster_leases_held{role=\"server\"}"), 1);
