@@ -105,8 +105,7 @@ bool Pose::operator==(const Pose& o) const {
          Same(root, o.root) && SameAll(global_joints, o.global_joints) &&
          global_joints_from_server == o.global_joints_from_server && status == o.status &&
          times == o.times && missed == o.missed && delivered_total == o.delivered_total &&
-         missed_total == o.missed_total && latency_s == o.latency_s &&
-         SameAll(sensors, o.sensors);
+         missed_total == o.missed_total && latency_s == o.latency_s && SameAll(sensors, o.sensors);
 }
 
 }  // namespace posecast::client

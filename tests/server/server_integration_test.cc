@@ -262,6 +262,18 @@ TEST(ServerFlags, RejectsBadFlagsAndBadTokenFiles) {
   EXPECT_THAT(output, HasSubstr("--tokens-watch-s needs --tokens"));
   EXPECT_EQ(RunServerToExit({"--tls-cert", "a.pem"}, &output), 1);
   EXPECT_THAT(output, HasSubstr("--tls-cert and --tls-key must be given together"));
+  // The cluster's flags (docs/scale-out.md).
+  EXPECT_EQ(RunServerToExit({"--role", "edge"}, &output), 1);
+  EXPECT_THAT(output, HasSubstr("--role edge needs --nats URL[,URL...]"));
+  EXPECT_EQ(RunServerToExit({"--role", "bogus"}, &output), 1);
+  EXPECT_THAT(output, HasSubstr("--role: expected server or edge, got 'bogus'"));
+  EXPECT_EQ(RunServerToExit({"--nats", "foo"}, &output), 1);
+  EXPECT_THAT(output, HasSubstr("--nats: 'foo' is not a NATS URL"));
+  EXPECT_EQ(RunServerToExit({"--lease-ttl-ms", "5"}, &output), 2);
+  EXPECT_THAT(output, HasSubstr("--lease-ttl-ms: expected a value in [200, 60000], got 5"));
+  EXPECT_EQ(RunServerToExit({"--nats", "nats://127.0.0.1:4222", "--heartbeat-ms", "1500"}, &output),
+            1);
+  EXPECT_THAT(output, HasSubstr("--heartbeat-ms 1500 must be at least 10 and at most half of"));
   TempDir dir;
   WriteFile(dir.File("tokens"), "# ops\nadmin 0123456789abcdef0123\nwizard 0123456789abcdef9999\n");
   EXPECT_EQ(RunServerToExit({"--tokens", dir.File("tokens"), "--listen", "127.0.0.1:0",
