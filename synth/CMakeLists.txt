@@ -36,6 +36,7 @@ add_library(posecast_synth
   src/costs_sensor_position_cost.cc
   src/evaluation.cc
   src/features.cc
+  src/motion_quality.cc
   src/knn.cc
   src/local_model.cc
   src/so3.cc

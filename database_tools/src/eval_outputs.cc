@@ -3,6 +3,7 @@
 #include <cairo.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <set>
@@ -31,10 +32,45 @@ std::string FileSafe(std::string_view s) {
   return out;
 }
 
-nlohmann::ordered_json MetricsJson(const synth::Metrics& m) {
-  return {{"frames", m.frames},       {"mean_deg", m.mean_deg}, {"mpjpe_cm", m.mpjpe_cm},
-          {"mpjre_deg", m.mpjre_deg}, {"jitter", m.jitter},     {"gt_jitter", m.gt_jitter}};
+nlohmann::ordered_json QualityJson(const synth::MotionQuality& q) {
+  return {{"skating_cm_s", q.skating_cm_s},
+          {"contact_share", q.contact_share},
+          {"penetration_mean_cm", q.penetration_mean_cm},
+          {"penetration_p99_cm", q.penetration_p99_cm},
+          {"jerk_m_s3", q.jerk_m_s3},
+          {"spike_share", q.spike_share},
+          {"lag_frames", q.lag_frames}};
 }
+
+nlohmann::ordered_json MetricsJson(const synth::Metrics& m) {
+  return {{"frames", m.frames},
+          {"mean_deg", m.mean_deg},
+          {"mpjpe_cm", m.mpjpe_cm},
+          {"mpjre_deg", m.mpjre_deg},
+          {"quality", QualityJson(m.quality)},
+          {"truth_quality", QualityJson(m.truth_quality)}};
+}
+
+// The quality figures the table, JSON and plots report, in that order.
+struct QualityColumn {
+  const char* name;   // JSON key and table heading
+  const char* title;  // plot title
+  double (*value)(const synth::MotionQuality&);
+};
+constexpr QualityColumn kQualityColumns[] = {
+    {"skating_cm_s", "Foot skating: horizontal speed in contact (cm/s)",
+     [](const synth::MotionQuality& q) { return q.skating_cm_s; }},
+    {"penetration_mean_cm", "Ground penetration, mean (cm)",
+     [](const synth::MotionQuality& q) { return q.penetration_mean_cm; }},
+    {"penetration_p99_cm", "Ground penetration, 99th percentile (cm)",
+     [](const synth::MotionQuality& q) { return q.penetration_p99_cm; }},
+    {"jerk_m_s3", "Jitter: mean jerk of joint positions (m/s^3)",
+     [](const synth::MotionQuality& q) { return q.jerk_m_s3; }},
+    {"spike_share_pct", "Acceleration above the truth's p99 (% of joint-frames)",
+     [](const synth::MotionQuality& q) { return 100.0 * q.spike_share; }},
+    {"lag_frames", "Lag behind the truth (frames, velocity cross-correlation)",
+     [](const synth::MotionQuality& q) { return q.lag_frames; }},
+};
 
 absl::Status MakeDir(const std::string& dir) {
   std::error_code ec;
@@ -44,24 +80,24 @@ absl::Status MakeDir(const std::string& dir) {
 }
 
 // A colour per method, stable across charts.
-void SetMethodColour(cairo_t* cr, synth::LocalModelKind kind) {
+std::array<double, 3> MethodColour(synth::LocalModelKind kind) {
   switch (kind) {
     case synth::LocalModelKind::kOurs:
-      cairo_set_source_rgb(cr, 0.80, 0.15, 0.15);
-      break;
+      return {0.80, 0.15, 0.15};
     case synth::LocalModelKind::kPaper:
-      cairo_set_source_rgb(cr, 0.95, 0.60, 0.10);
-      break;
+      return {0.95, 0.60, 0.10};
     case synth::LocalModelKind::kLpcr:
-      cairo_set_source_rgb(cr, 0.15, 0.45, 0.80);
-      break;
+      return {0.15, 0.45, 0.80};
     case synth::LocalModelKind::kLpca:
-      cairo_set_source_rgb(cr, 0.20, 0.65, 0.30);
-      break;
+      return {0.20, 0.65, 0.30};
     case synth::LocalModelKind::kIk:
-      cairo_set_source_rgb(cr, 0.55, 0.55, 0.55);
-      break;
+      return {0.55, 0.55, 0.55};
   }
+  return {0, 0, 0};
+}
+void SetMethodColour(cairo_t* cr, synth::LocalModelKind kind) {
+  const std::array<double, 3> rgb = MethodColour(kind);
+  cairo_set_source_rgb(cr, rgb[0], rgb[1], rgb[2]);
 }
 
 void Text(cairo_t* cr, double x, double y, const std::string& text, double size,
@@ -78,7 +114,10 @@ double Axes(cairo_t* cr, double left, double top, double width, double height, d
             const std::string& y_label) {
   cairo_set_source_rgb(cr, 0, 0, 0);
   cairo_set_line_width(cr, 1);
-  const double step = y_max > 8 ? 2 : (y_max > 4 ? 1 : (y_max > 2 ? 0.5 : 0.25));
+  // About five grid lines, at 1, 2 or 5 × a power of ten.
+  const double rough = y_max / 5;
+  const double decade = std::pow(10.0, std::floor(std::log10(rough)));
+  const double step = decade * (rough > 5 * decade ? 10 : rough > 2 * decade ? 5 : 2);
   for (double v = 0; v <= y_max + 1e-9; v += step) {
     const double y = top + height - v / y_max * height;
     cairo_set_source_rgb(cr, 0.88, 0.88, 0.88);
@@ -86,7 +125,7 @@ double Axes(cairo_t* cr, double left, double top, double width, double height, d
     cairo_line_to(cr, left + width, y);
     cairo_stroke(cr);
     cairo_set_source_rgb(cr, 0, 0, 0);
-    Text(cr, left - 36, y + 4, absl::StrFormat("%.2f", v), 11);
+    Text(cr, left - 36, y + 4, absl::StrFormat(step >= 1 ? "%.0f" : "%.2f", v), 11);
   }
   cairo_rectangle(cr, left, top, width, height);
   cairo_stroke(cr);
@@ -126,24 +165,27 @@ absl::Status FinishChart(cairo_surface_t* surface, cairo_t* cr,
   return status;
 }
 
-absl::Status BarChart(const synth::EvalReport& report, synth::ControlMode controls,
-                      const std::string& path) {
-  std::vector<const synth::MethodResult*> results;
-  std::set<std::string> label_set;
-  for (const synth::MethodResult& r : report.results) {
-    if (r.controls != controls) continue;
-    results.push_back(&r);
-    for (const auto& [label, metrics] : r.by_label) label_set.insert(label);
+// One bar series of a grouped chart: a name, a colour and a value per group (NaN: no bar).
+struct Series {
+  std::string name;
+  std::array<double, 3> rgb;
+  std::vector<double> values;
+};
+
+constexpr std::array<double, 3> kTruthColour = {0.10, 0.10, 0.10};
+
+// Grouped bars (one group per label, then "overall"), values printed above the bars.
+absl::Status GroupedBarChart(const std::vector<std::string>& groups,
+                             const std::vector<Series>& series, const std::string& title,
+                             const std::string& y_label, const std::string& path) {
+  if (series.empty() || groups.empty()) return absl::OkStatus();
+  double y_max = 0.0;
+  for (const Series& s : series) {
+    for (double v : s.values) {
+      if (std::isfinite(v)) y_max = std::max(y_max, v);
+    }
   }
-  if (results.empty()) return absl::OkStatus();
-  std::vector<std::string> groups(label_set.begin(), label_set.end());
-  groups.push_back("overall");
-  double y_max = 0.5;
-  for (const auto* r : results) {
-    y_max = std::max(y_max, r->overall.mean_deg);
-    for (const auto& [label, m] : r->by_label) y_max = std::max(y_max, m.mean_deg);
-  }
-  y_max *= 1.15;
+  y_max = y_max > 0 ? y_max * 1.15 : 1.0;
   const int width = 160 + 110 * static_cast<int>(groups.size());
   const int height = 420;
   cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height);
@@ -151,32 +193,117 @@ absl::Status BarChart(const synth::EvalReport& report, synth::ControlMode contro
   cairo_set_source_rgb(cr, 1, 1, 1);
   cairo_paint(cr);
   const double left = 70, top = 50, plot_w = width - 100, plot_h = height - 120;
-  const double scale = Axes(cr, left, top, plot_w, plot_h, y_max, "mean joint-angle error (deg)");
+  const double scale = Axes(cr, left, top, plot_w, plot_h, y_max, y_label);
   cairo_set_source_rgb(cr, 0, 0, 0);
-  Text(cr, width / 2.0, 28,
-       StrCat("Mean error per behaviour (", synth::ControlModeName(controls), ")"), 15, true);
+  Text(cr, width / 2.0, 28, title, 15, true);
   const double group_w = plot_w / groups.size();
-  const double bar_w = group_w * 0.8 / results.size();
+  const double bar_w = group_w * 0.8 / series.size();
   for (size_t g = 0; g < groups.size(); ++g) {
-    for (size_t r = 0; r < results.size(); ++r) {
-      double value = results[r]->overall.mean_deg;
-      if (groups[g] != "overall") {
-        const auto it = results[r]->by_label.find(groups[g]);
-        if (it == results[r]->by_label.end()) continue;
-        value = it->second.mean_deg;
-      }
+    for (size_t r = 0; r < series.size(); ++r) {
+      const double value = g < series[r].values.size() ? series[r].values[g] : NAN;
+      if (!std::isfinite(value)) continue;
       const double x = left + g * group_w + group_w * 0.1 + r * bar_w;
-      SetMethodColour(cr, results[r]->method);
+      cairo_set_source_rgb(cr, series[r].rgb[0], series[r].rgb[1], series[r].rgb[2]);
       cairo_rectangle(cr, x, top + plot_h - value * scale, bar_w - 2, value * scale);
       cairo_fill(cr);
       cairo_set_source_rgb(cr, 0, 0, 0);
-      Text(cr, x + bar_w / 2, top + plot_h - value * scale - 4, absl::StrFormat("%.2f", value), 9,
-           true);
+      Text(cr, x + bar_w / 2, top + plot_h - value * scale - 4,
+           absl::StrFormat(value >= 100 ? "%.0f" : "%.2f", value), 9, true);
     }
     cairo_set_source_rgb(cr, 0, 0, 0);
     Text(cr, left + (g + 0.5) * group_w, top + plot_h + 18, groups[g], 12, true);
   }
-  return FinishChart(surface, cr, results, left, height - 36, path);
+  for (size_t r = 0; r < series.size(); ++r) {
+    const double x = left + r * 110;
+    cairo_set_source_rgb(cr, series[r].rgb[0], series[r].rgb[1], series[r].rgb[2]);
+    cairo_rectangle(cr, x, height - 36, 14, 14);
+    cairo_fill(cr);
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    Text(cr, x + 20, height - 24, series[r].name, 12);
+  }
+  cairo_destroy(cr);
+  absl::Status status = WritePng(surface, path);
+  cairo_surface_destroy(surface);
+  return status;
+}
+
+std::vector<const synth::MethodResult*> ResultsOf(const synth::EvalReport& report,
+                                                  synth::ControlMode controls) {
+  std::vector<const synth::MethodResult*> results;
+  for (const synth::MethodResult& r : report.results) {
+    if (r.controls == controls) results.push_back(&r);
+  }
+  return results;
+}
+
+// The labels of the results, then "overall".
+std::vector<std::string> Groups(const std::vector<const synth::MethodResult*>& results) {
+  std::set<std::string> labels;
+  for (const auto* r : results) {
+    for (const auto& [label, metrics] : r->by_label) labels.insert(label);
+  }
+  std::vector<std::string> groups(labels.begin(), labels.end());
+  groups.push_back("overall");
+  return groups;
+}
+
+// A result's metrics for a group of Groups(); nullptr when it has no such label.
+const synth::Metrics* GroupMetrics(const synth::MethodResult& r, const std::string& group) {
+  if (group == "overall") return &r.overall;
+  const auto it = r.by_label.find(group);
+  return it == r.by_label.end() ? nullptr : &it->second;
+}
+
+absl::Status BarChart(const synth::EvalReport& report, synth::ControlMode controls,
+                      const std::string& path) {
+  const std::vector<const synth::MethodResult*> results = ResultsOf(report, controls);
+  if (results.empty()) return absl::OkStatus();
+  const std::vector<std::string> groups = Groups(results);
+  std::vector<Series> series;
+  for (const auto* r : results) {
+    Series s{std::string(synth::LocalModelName(r->method)), MethodColour(r->method), {}};
+    for (const std::string& g : groups) {
+      const synth::Metrics* m = GroupMetrics(*r, g);
+      s.values.push_back(m ? m->mean_deg : NAN);
+    }
+    series.push_back(std::move(s));
+  }
+  return GroupedBarChart(
+      groups, series, StrCat("Mean error per behaviour (", synth::ControlModeName(controls), ")"),
+      "mean joint-angle error (deg)", path);
+}
+
+// One chart per quality figure: every method and the ground truth, per behaviour.
+absl::Status QualityCharts(const synth::EvalReport& report, synth::ControlMode controls,
+                           const std::string& dir, const std::string& mode_name) {
+  const std::vector<const synth::MethodResult*> results = ResultsOf(report, controls);
+  if (results.empty()) return absl::OkStatus();
+  const std::vector<std::string> groups = Groups(results);
+  for (const QualityColumn& column : kQualityColumns) {
+    std::vector<Series> series;
+    for (const auto* r : results) {
+      Series s{std::string(synth::LocalModelName(r->method)), MethodColour(r->method), {}};
+      for (const std::string& g : groups) {
+        const synth::Metrics* m = GroupMetrics(*r, g);
+        s.values.push_back(m ? column.value(m->quality) : NAN);
+      }
+      series.push_back(std::move(s));
+    }
+    Series truth{"truth", kTruthColour, {}};
+    for (const std::string& g : groups) {
+      const synth::Metrics* m = GroupMetrics(*results.front(), g);
+      truth.values.push_back(m ? column.value(m->truth_quality) : NAN);
+    }
+    series.push_back(std::move(truth));
+    const std::string path = StrCat(dir, "/quality_", column.name, "_", mode_name, ".png");
+    if (absl::Status s = GroupedBarChart(
+            groups, series, StrCat(column.title, " (", synth::ControlModeName(controls), ")"),
+            column.name, path);
+        !s.ok()) {
+      return s;
+    }
+  }
+  return absl::OkStatus();
 }
 
 absl::Status FrameCurves(const synth::EvalReport& report, synth::ControlMode controls,
@@ -236,6 +363,43 @@ absl::Status WriteMotion(const Motion& motion, const std::string& stem) {
   return WriteFileBytes(stem + ".amc", *amc);
 }
 
+// Per quality figure: a row per result and one for the ground truth, a column per label, the
+// pooled overall figure and the plain mean over labels.
+void PrintQualityTables(const synth::EvalReport& report, const std::set<std::string>& labels,
+                        std::ostream& out) {
+  if (report.results.empty()) return;
+  const auto row = [&](const std::string& name, const synth::MethodResult& r, bool truth,
+                       const QualityColumn& column) {
+    const auto value = [&](const synth::Metrics& m) {
+      return column.value(truth ? m.truth_quality : m.quality);
+    };
+    out << absl::StrFormat("%-14s", name);
+    double sum = 0.0;
+    int count = 0;
+    for (const std::string& label : labels) {
+      const auto it = r.by_label.find(label);
+      if (it == r.by_label.end()) {
+        out << absl::StrFormat(" %10s", "-");
+        continue;
+      }
+      out << absl::StrFormat(" %10.3f", value(it->second));
+      sum += value(it->second);
+      ++count;
+    }
+    out << absl::StrFormat(" %10.3f %10.3f\n", value(r.overall), count > 0 ? sum / count : 0.0);
+  };
+  out << "motion quality (docs/evaluation.md): truth contact = toe base or ankle within "
+      << absl::StrFormat("%.0f cm of its floor level and slower than %.0f cm/s\n",
+                         100 * report.contact.height_m, 100 * report.contact.speed_m_s);
+  for (const QualityColumn& column : kQualityColumns) {
+    out << absl::StrFormat("%-14s", column.name);
+    for (const std::string& label : labels) out << absl::StrFormat(" %10s", label);
+    out << absl::StrFormat(" %10s %10s\n", "overall", "mean/label");
+    for (const auto& r : report.results) row(ResultName(r), r, false, column);
+    row("truth", report.results.front(), true, column);
+  }
+}
+
 }  // namespace
 
 void PrintEvalTable(const synth::EvalReport& report, std::ostream& out) {
@@ -264,6 +428,7 @@ void PrintEvalTable(const synth::EvalReport& report, std::ostream& out) {
   }
   out << "(mean absolute joint-angle error in degrees per DOF per frame, root translation "
          "excluded)\n";
+  PrintQualityTables(report, label_set, out);
 }
 
 void PrintWorstDofs(const synth::EvalReport& report, int count, std::ostream& out) {
@@ -299,8 +464,8 @@ nlohmann::ordered_json EvalReportJson(const synth::EvalReport& report) {
     entry["mean_deg"] = r.overall.mean_deg;
     entry["mpjpe_cm"] = r.overall.mpjpe_cm;
     entry["mpjre_deg"] = r.overall.mpjre_deg;
-    entry["jitter"] = r.overall.jitter;
-    entry["gt_jitter"] = r.overall.gt_jitter;
+    entry["quality"] = QualityJson(r.overall.quality);
+    entry["truth_quality"] = QualityJson(r.overall.truth_quality);
     entry["fps"] = r.fps;
     nlohmann::ordered_json by_label = nlohmann::ordered_json::object();
     for (const auto& [label, m] : r.by_label) by_label[label] = MetricsJson(m);
@@ -324,6 +489,19 @@ nlohmann::ordered_json EvalReportJson(const synth::EvalReport& report) {
     results.push_back(entry);
   }
   j["results"] = results;
+  // The ground truth's own quality figures, the reference of every method's.
+  if (!report.results.empty()) {
+    const synth::MethodResult& first = report.results.front();
+    nlohmann::ordered_json truth;
+    truth["contact"] = {{"height_m", report.contact.height_m},
+                        {"speed_m_s", report.contact.speed_m_s},
+                        {"floor_percentile", report.contact.floor_percentile}};
+    truth["quality"] = QualityJson(first.overall.truth_quality);
+    nlohmann::ordered_json by_label = nlohmann::ordered_json::object();
+    for (const auto& [label, m] : first.by_label) by_label[label] = QualityJson(m.truth_quality);
+    truth["by_label"] = by_label;
+    j["truth"] = truth;
+  }
   return j;
 }
 
@@ -337,6 +515,7 @@ absl::Status WriteEvalPlots(const synth::EvalReport& report, const std::string& 
         !s.ok()) {
       return s;
     }
+    if (absl::Status s = QualityCharts(report, mode, dir, mode_name); !s.ok()) return s;
     if (report.results.empty()) continue;
     std::set<std::string> labels_done;
     const auto& sequences = report.results.front().sequences;

@@ -14,13 +14,16 @@
 
 namespace posecast::dbtools {
 
+// The joint-angle table, then one table per motion-quality figure (methods and the truth).
 void PrintEvalTable(const synth::EvalReport& report, std::ostream& out);
 // The `count` DOFs with the largest overall error of each result, worst first, with their share
 // of the total error (mean_deg × rotation DOFs).
 void PrintWorstDofs(const synth::EvalReport& report, int count, std::ostream& out);
 nlohmann::ordered_json EvalReportJson(const synth::EvalReport& report);
-// Writes DIR/error_by_label_<controls>.png (the paper's Fig. 5) and, for the first test sequence
-// of each label, DIR/frames_<sequence>_<controls>.png (Fig. 7). Creates DIR.
+// Writes DIR/error_by_label_<controls>.png (the paper's Fig. 5), one
+// DIR/quality_<figure>_<controls>.png per motion-quality figure (every method and the ground
+// truth per behaviour) and, for the first test sequence of each label,
+// DIR/frames_<sequence>_<controls>.png (Fig. 7). Creates DIR.
 absl::Status WriteEvalPlots(const synth::EvalReport& report, const std::string& dir);
 // Writes DIR/<method>_<controls>/<sequence>.amc (+ .asf), DIR/truth/<sequence>.amc (+ .asf) and
 // DIR/signals/<sequence>.csv. Needs EvalOptions::keep_poses.

@@ -11,8 +11,9 @@ namespace posecast::synth {
 namespace {
 
 struct Accumulator {
-  double frames = 0, deg = 0, mpjpe = 0, mpjre = 0, jitter = 0, gt_jitter = 0;
+  double frames = 0, deg = 0, mpjpe = 0, mpjre = 0;
   std::vector<double> dof_deg;
+  QualitySums quality, truth_quality;
   void Add(const Metrics& m) {
     const double f = static_cast<double>(m.frames);
     if (dof_deg.size() < m.dof_deg.size()) dof_deg.resize(m.dof_deg.size(), 0.0);
@@ -21,8 +22,8 @@ struct Accumulator {
     deg += m.mean_deg * f;
     mpjpe += m.mpjpe_cm * f;
     mpjre += m.mpjre_deg * f;
-    jitter += m.jitter * f;
-    gt_jitter += m.gt_jitter * f;
+    quality.Add(m.quality_sums);
+    truth_quality.Add(m.truth_quality_sums);
   }
   Metrics Mean() const {
     Metrics m;
@@ -31,8 +32,8 @@ struct Accumulator {
     m.mean_deg = deg / frames;
     m.mpjpe_cm = mpjpe / frames;
     m.mpjre_deg = mpjre / frames;
-    m.jitter = jitter / frames;
-    m.gt_jitter = gt_jitter / frames;
+    m.quality = quality.Summary();
+    m.truth_quality = truth_quality.Summary();
     m.dof_deg = dof_deg;
     for (double& v : m.dof_deg) v /= frames;
     return m;
@@ -59,23 +60,10 @@ std::vector<Eigen::Vector3d> Positions(const Skeleton& skeleton, std::span<const
   return out;
 }
 
-double MeanAcceleration(const std::vector<Eigen::Vector3d>& positions, int points, int frames,
-                        double fps) {
-  if (frames < 3) return 0.0;
-  double sum = 0.0;
-  for (int f = 1; f + 1 < frames; ++f) {
-    for (int p = 0; p < points; ++p) {
-      const auto at = [&](int g) { return positions[static_cast<size_t>(g) * points + p]; };
-      sum += (at(f + 1) - 2.0 * at(f) + at(f - 1)).norm();
-    }
-  }
-  return sum / (static_cast<double>(frames - 2) * points) * fps * fps;
-}
-
 }  // namespace
 
 Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
-                       std::vector<double>* per_frame_deg) {
+                       std::vector<double>* per_frame_deg, const ContactOptions& contact) {
   const Skeleton& skeleton = truth.skeleton;
   const int n = skeleton.num_dofs();
   const int frames = std::min<int>(truth.num_frames(), static_cast<int>(poses.size() / n));
@@ -147,8 +135,18 @@ Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
     distance += (positions[i] - truth_positions[i]).norm();
   }
   metrics.mpjpe_cm = 100.0 * distance / static_cast<double>(positions.size());
-  metrics.jitter = MeanAcceleration(positions, points, frames, truth.fps);
-  metrics.gt_jitter = MeanAcceleration(truth_positions, points, frames, truth.fps);
+  FootPoints feet;  // none: no foot figures
+  if (absl::StatusOr<SensorLayout> layout = SensorLayout::DefaultFor(skeleton); layout.ok()) {
+    if (absl::StatusOr<FootPoints> found = FindFootPoints(skeleton, *layout); found.ok()) {
+      feet = *found;
+    }
+  }
+  metrics.quality_sums =
+      MeasureQuality(feet, points, frames, truth.fps, truth_positions, positions, contact);
+  metrics.truth_quality_sums =
+      MeasureQuality(feet, points, frames, truth.fps, truth_positions, truth_positions, contact);
+  metrics.quality = metrics.quality_sums.Summary();
+  metrics.truth_quality = metrics.truth_quality_sums.Summary();
   return metrics;
 }
 
@@ -163,6 +161,7 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
 
   EvalReport report;
   report.db_poses = db.num_frames();
+  report.contact = options.contact;
   for (const Dof& dof : db.skeleton().dofs()) {
     report.dof_names.push_back(
         StrCat(db.skeleton().joint_name(dof.joint), ".", DofTypeName(dof.type)));
@@ -271,7 +270,8 @@ absl::StatusOr<EvalReport> Evaluate(const MotionDatabase& db, std::vector<EvalSe
         sequence.restarts += stats.restarted ? 1 : 0;
       }
       synthesis_seconds[r] += seconds;
-      sequence.metrics = ComputeMetrics(test.truth, poses, &sequence.per_frame_deg);
+      sequence.metrics =
+          ComputeMetrics(test.truth, poses, &sequence.per_frame_deg, options.contact);
       if (options.keep_poses) sequence.poses = poses;
       if (progress) {
         progress(StrCat(test.name, " [", test.label, "] ", LocalModelName(result.method), " ",

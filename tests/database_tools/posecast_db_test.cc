@@ -1044,6 +1044,46 @@ TEST_F(PosecastDbTest, EvalSolvesWithTheCalibratedBodyAndSignalsFromTheTruth) {
   EXPECT_THAT(missing_site.err, HasSubstr("sensors.head: missing"));
 }
 
+// The motion-quality figures of every method come with the ground truth's own, in the table, the
+// JSON and one chart per figure.
+TEST_F(PosecastDbTest, EvalReportsEachMethodsMotionQualityBesideTheTruthsOwn) {
+  ASSERT_EQ(
+      Run({"generate", "--out", Path("g.pcdb"), "--seconds", "2", "--variations", "2"}).exit_code,
+      0);
+  const ToolResult r =
+      Run({"eval", "--db", Path("g.pcdb"), "--test", Path("g.pcdb") + ":*", "--leave-one-out",
+           "--only-labels", "walk,boxing", "--methods", "ours,ik", "--quiet", "--json",
+           Path("e.json"), "--plots", Path("plots")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("truth contact = toe base or ankle within 4 cm of its floor level "
+                               "and slower than 30 cm/s"));
+  for (const char* heading : {"skating_cm_s", "penetration_mean_cm", "penetration_p99_cm",
+                              "jerk_m_s3", "spike_share_pct", "lag_frames"}) {
+    EXPECT_THAT(r.out, HasSubstr(heading));
+    EXPECT_TRUE(fs::exists(dir_ / "plots" / (std::string("quality_") + heading + "_pos_ori.png")))
+        << heading;
+  }
+  EXPECT_THAT(r.out, HasSubstr("\ntruth   "));
+  const nlohmann::json j = nlohmann::json::parse(ReadText(dir_ / "e.json"));
+  const nlohmann::json& truth = j["truth"];
+  EXPECT_EQ(truth["contact"]["height_m"], 0.04);
+  EXPECT_EQ(truth["contact"]["speed_m_s"], 0.3);
+  EXPECT_EQ(truth["quality"]["lag_frames"], 0.0);
+  EXPECT_LT(truth["quality"]["penetration_mean_cm"].get<double>(), 0.1);
+  EXPECT_GT(truth["quality"]["contact_share"].get<double>(), 0.1);
+  EXPECT_GT(truth["quality"]["jerk_m_s3"].get<double>(), 0.0);
+  ASSERT_TRUE(truth["by_label"].contains("boxing"));
+  for (const nlohmann::json& result : j["results"]) {
+    const nlohmann::json& q = result["quality"];
+    // The synthesised motions follow noisy sensors: more jerk than the truth, feet that slide.
+    EXPECT_GT(q["jerk_m_s3"].get<double>(), truth["quality"]["jerk_m_s3"].get<double>());
+    EXPECT_GT(q["skating_cm_s"].get<double>(), truth["quality"]["skating_cm_s"].get<double>());
+    EXPECT_EQ(result["truth_quality"], truth["quality"]);
+    EXPECT_EQ(result["by_label"]["walk"]["truth_quality"], truth["by_label"]["walk"]);
+    EXPECT_TRUE(result["sequences"][0]["quality"].contains("spike_share"));
+  }
+}
+
 // --mirror-tests evaluates a performer of the other handedness; --mirror-db teaches the model
 // the mirror images, and leave-one-out must drop a test's mirror image along with it.
 TEST_F(PosecastDbTest, EvalMirrorsTheTestsAndTheDatabase) {

@@ -361,7 +361,8 @@ TEST(EvaluationTest, ComputeMetricsOfKnownOffsets) {
   }
   EXPECT_GT(metrics.mpjpe_cm, 0.0);
   EXPECT_GT(metrics.mpjre_deg, 0.0);
-  EXPECT_NEAR(metrics.jitter, metrics.gt_jitter, 0.5 * metrics.gt_jitter);
+  EXPECT_NEAR(metrics.quality.jerk_m_s3, metrics.truth_quality.jerk_m_s3,
+              0.5 * metrics.truth_quality.jerk_m_s3);
   // Identity reconstruction: all zero.
   const Metrics exact = ComputeMetrics(truth, truth.poses);
   EXPECT_NEAR(exact.mean_deg, 0.0, 1e-9);

@@ -7,8 +7,9 @@
 //               per frame (root translation excluded; angles wrapped);
 //   mpjpe_cm  — mean per-joint global position error (joints and end sites), centimetres;
 //   mpjre_deg — mean per-joint geodesic error of the local joint rotations, degrees;
-//   jitter    — mean joint acceleration magnitude of the synthesised motion, m/s² (gt_jitter: of
-//               the ground truth, for reference).
+//   quality   — foot skating, ground penetration, jerk, acceleration spikes and lag of the
+//               reconstruction (motion_quality.h), with truth_quality: the ground truth's own
+//               figures under the same rules, every figure's reference.
 #ifndef POSECAST_SYNTH_EVALUATION_H_
 #define POSECAST_SYNTH_EVALUATION_H_
 
@@ -24,6 +25,7 @@
 #include "posecast/core/motion_database.h"
 #include "posecast/core/sensor_model.h"
 #include "posecast/core/sensor_signals.h"
+#include "posecast/synth/motion_quality.h"
 #include "posecast/synth/synthesizer.h"
 
 namespace posecast::synth {
@@ -52,6 +54,7 @@ struct EvalOptions {
   bool leave_one_out = false;
   SynthesisOptions synthesis;
   bool keep_poses = false;  // keep every reconstructed pose (for --save and plots)
+  ContactOptions contact;   // the truth's contact rule of the quality metrics
   // Where the sensors sit on each test's own skeleton when its signals are synthesised (e.g.
   // the true, randomised placement of a simulated calibration session); default: the nominal
   // SensorLayout::DefaultFor.
@@ -66,8 +69,11 @@ struct Metrics {
   double mean_deg = 0.0;
   double mpjpe_cm = 0.0;
   double mpjre_deg = 0.0;
-  double jitter = 0.0;
-  double gt_jitter = 0.0;
+  MotionQuality quality;
+  MotionQuality truth_quality;
+  // What quality and truth_quality summarise; pooled exactly across sequences.
+  QualitySums quality_sums;
+  QualitySums truth_quality_sums;
   // Mean absolute error of each DOF in degrees (skeleton DOF order; 0 for translations). Their
   // mean over the rotation DOFs is mean_deg.
   std::vector<double> dof_deg;
@@ -100,13 +106,17 @@ struct EvalReport {
   // which of them are rotations (counted by mean_deg).
   std::vector<std::string> dof_names;
   std::vector<bool> dof_is_rotation;
+  ContactOptions contact;  // the truth's contact rule the quality figures used
   std::vector<MethodResult> results;
   std::vector<std::vector<SensorFrame>> signals;  // per test sequence
 };
 
 // Per-frame and aggregate metrics of a reconstruction (frame-major poses on truth's skeleton).
+// The feet of the quality metrics are those below the default sensor layout's ankle sites
+// (FindFootPoints); a skeleton without them gets no foot figures.
 Metrics ComputeMetrics(const Motion& truth, std::span<const double> poses,
-                       std::vector<double>* per_frame_deg = nullptr);
+                       std::vector<double>* per_frame_deg = nullptr,
+                       const ContactOptions& contact = {});
 
 using EvalProgress = std::function<void(const std::string& message)>;
 
