@@ -13,7 +13,8 @@ set(POSECAST_FUZZERS
   is900_fuzzer
   skeleton_model_fuzzer
   station_map_fuzzer
-  tokens_fuzzer)
+  tokens_fuzzer
+  vmc_fuzzer)
 # Every gRPC-free library the fuzz build has; a fuzzer links what it uses.
 set(POSECAST_FUZZ_LIBS posecast::core)
 foreach(lib posecast_is900 posecast_agent_core posecast_synth_formats posecast_tokens)
