@@ -18,6 +18,7 @@
 #include "posecast/server/engine.h"
 #include "posecast/server/metrics.h"
 #include "posecast/server/nats_link.h"
+#include "posecast/server/pose_wire.h"
 #include "posecast/server/tokens.h"
 #include "posecast/server/wire_convert.h"
 #include "posecast/v1/cluster.pb.h"
@@ -326,6 +327,16 @@ class Edge {
       last.assign(pose->owner);
     }
     auto solved = std::make_shared<SolvedFrame>();
+    // The base stays unparsed; only its stamps are read, so that each subscriber's suffix can
+    // repeat all five (pose_wire.h: protobufjs keeps only the last timestamps occurrence).
+    StageStamps stamps;
+    if (DecodeStageStamps(pose->base, &stamps)) {
+      v1::StageTimestamps* t = solved->base.mutable_timestamps();
+      t->set_capture_ns(stamps.capture_ns);
+      t->set_received_ns(stamps.received_ns);
+      t->set_dequeued_ns(stamps.dequeued_ns);
+      t->set_solved_ns(stamps.solved_ns);
+    }
     solved->has_globals = !pose->globals.empty();
     solved->capture_ns = pose->capture_ns;
     solved->solved_ns = pose->solved_ns;

@@ -1,12 +1,14 @@
 #include "posecast/server/pose_wire.h"
 
 #include <google/protobuf/io/coded_stream.h>
+#include <google/protobuf/wire_format_lite.h>
 
 #include "posecast/v1/posecast.pb.h"
 
 namespace posecast::server {
 namespace {
 
+using google::protobuf::io::CodedInputStream;
 using google::protobuf::io::CodedOutputStream;
 
 // Wire-format tags (field number << 3 | wire type) of the PoseFrame fields written here; the
@@ -52,6 +54,52 @@ size_t EncodeSubscriberSuffix(const SubscriberFields& fields, uint8_t* out) {
   p = PutVarintField(v1::PoseFrame::kDeliveredTotalFieldNumber, fields.delivered_total, p);
   p = PutVarintField(v1::PoseFrame::kMissedTotalFieldNumber, fields.missed_total, p);
   return static_cast<size_t>(p - out);
+}
+
+bool DecodeStageStamps(std::string_view pose_frame, StageStamps* out) {
+  CodedInputStream in(reinterpret_cast<const uint8_t*>(pose_frame.data()),
+                      static_cast<int>(pose_frame.size()));
+  while (true) {
+    const uint32_t tag = in.ReadTag();
+    if (tag == 0) return in.ConsumedEntireMessage();  // the end, or a malformed tag
+    if (tag != Tag(v1::PoseFrame::kTimestampsFieldNumber, kLengthDelimited)) {
+      if (!google::protobuf::internal::WireFormatLite::SkipField(&in, tag)) return false;
+      continue;
+    }
+    uint32_t length = 0;
+    if (!in.ReadVarint32(&length)) return false;
+    const CodedInputStream::Limit limit = in.PushLimit(static_cast<int>(length));
+    while (const uint32_t field_tag = in.ReadTag()) {
+      uint64_t value = 0;
+      if ((field_tag & 7) != kVarint) {
+        if (!google::protobuf::internal::WireFormatLite::SkipField(&in, field_tag)) return false;
+        continue;
+      }
+      if (!in.ReadVarint64(&value)) return false;
+      const auto ns = static_cast<int64_t>(value);
+      switch (field_tag >> 3) {
+        case v1::StageTimestamps::kCaptureNsFieldNumber:
+          out->capture_ns = ns;
+          break;
+        case v1::StageTimestamps::kReceivedNsFieldNumber:
+          out->received_ns = ns;
+          break;
+        case v1::StageTimestamps::kDequeuedNsFieldNumber:
+          out->dequeued_ns = ns;
+          break;
+        case v1::StageTimestamps::kSolvedNsFieldNumber:
+          out->solved_ns = ns;
+          break;
+        case v1::StageTimestamps::kSentNsFieldNumber:
+          out->sent_ns = ns;
+          break;
+        default:
+          break;
+      }
+    }
+    if (!in.ConsumedEntireMessage()) return false;
+    in.PopLimit(limit);
+  }
 }
 
 }  // namespace posecast::server

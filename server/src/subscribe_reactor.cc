@@ -113,9 +113,8 @@ class SubscribeReactor : public grpc::ServerWriteReactor<grpc::ByteBuffer>, publ
     missed_total_ += missed_since_last_;
     const int64_t sent_ns = NowNs();
     uint8_t suffix[kMaxSubscriberSuffixBytes];
-    // The whole StageTimestamps again (pose_wire.h says why). An edge's frames carry the shared
-    // encoding only (base unparsed): their capture and solve stamps come from the cluster's pose
-    // header, the two in between stay in the shared part.
+    // The whole StageTimestamps again (pose_wire.h says why); an edge's frames hold the stamps
+    // it read from the shared encoding (DecodeStageStamps).
     const v1::StageTimestamps& stages = frame->base.timestamps();
     const size_t suffix_size =
         EncodeSubscriberSuffix({.stamps = {.capture_ns = frame->capture_ns,

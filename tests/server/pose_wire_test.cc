@@ -148,6 +148,41 @@ TEST(PoseWireTest, TheLastTimestampsOccurrenceHoldsEveryStamp) {
   EXPECT_EQ(replaced.sent_ns(), 1'700'000'000'001'000'000);
 }
 
+// An edge relays a pose's shared encoding unparsed; DecodeStageStamps gives it the four shared
+// stamps to put in each subscriber's suffix, and reads a suffixed frame as a parse merges it.
+TEST(PoseWireTest, DecodeStageStampsReadsTheTimestampsWithoutParsingTheRest) {
+  StageStamps shared;
+  ASSERT_TRUE(DecodeStageStamps(SharedPart().SerializeAsString(), &shared));
+  const v1::StageTimestamps& want = SharedPart().timestamps();
+  EXPECT_EQ(shared.capture_ns, want.capture_ns());
+  EXPECT_EQ(shared.received_ns, want.received_ns());
+  EXPECT_EQ(shared.dequeued_ns, want.dequeued_ns());
+  EXPECT_EQ(shared.solved_ns, want.solved_ns());
+  EXPECT_EQ(shared.sent_ns, 0);
+
+  // Shared part + globals + a suffix whose timestamps override two stamps and add sent_ns.
+  std::string wire =
+      SharedPart().SerializeAsString() + GlobalsPart().SerializeAsString() +
+      Suffix({.stamps = {.solved_ns = 42, .sent_ns = 1'700'000'000'001'000'000}, .missed = 3});
+  StageStamps merged;
+  ASSERT_TRUE(DecodeStageStamps(wire, &merged));
+  v1::PoseFrame parsed;
+  ASSERT_TRUE(parsed.ParseFromString(wire));
+  EXPECT_EQ(merged.capture_ns, parsed.timestamps().capture_ns());
+  EXPECT_EQ(merged.received_ns, parsed.timestamps().received_ns());
+  EXPECT_EQ(merged.dequeued_ns, parsed.timestamps().dequeued_ns());
+  EXPECT_EQ(merged.solved_ns, 42);
+  EXPECT_EQ(merged.sent_ns, parsed.timestamps().sent_ns());
+
+  // No timestamps at all: nothing set, still well-formed. Truncated bytes: refused.
+  StageStamps none;
+  EXPECT_TRUE(DecodeStageStamps(GlobalsPart().SerializeAsString(), &none));
+  EXPECT_EQ(none.capture_ns, 0);
+  const std::string whole = SharedPart().SerializeAsString();
+  StageStamps cut;
+  EXPECT_FALSE(DecodeStageStamps(std::string_view(whole).substr(0, whole.size() - 3), &cut));
+}
+
 TEST(PoseWireTest, ZeroFieldsAreOmittedAndExtremesFit) {
   EXPECT_EQ(Suffix({}).size(), 0u);
   // The largest values use every byte of the bound.

@@ -17,6 +17,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <string_view>
 
 namespace posecast::server {
 
@@ -44,6 +45,13 @@ inline constexpr size_t kMaxSubscriberSuffixBytes = 2 + 5 * 11 + 3 * 11;
 // Serialises `fields` as a PoseFrame holding only them (zero fields omitted, as proto3 does) into
 // `out`, which has room for kMaxSubscriberSuffixBytes, and returns the length. No allocation.
 size_t EncodeSubscriberSuffix(const SubscriberFields& fields, uint8_t* out);
+
+// The StageTimestamps of a serialised PoseFrame (a shared encoding, or one with a suffix: later
+// occurrences override earlier ones field by field, as a parse merges them), without parsing the
+// rest. An edge of a cluster uses it to give its subscribers every stamp of a pose it relays
+// unparsed. False (and *out partly set) when the bytes are not a well-formed PoseFrame's.
+// No allocation.
+bool DecodeStageStamps(std::string_view pose_frame, StageStamps* out);
 
 }  // namespace posecast::server
 
