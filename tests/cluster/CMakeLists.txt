@@ -6,6 +6,10 @@ find_program(POSECAST_NATS_SERVER_EXE nats-server PATHS /usr/bin /usr/sbin)
 if(NOT POSECAST_NATS_SERVER_EXE)
   message(WARNING "nats-server not found (scripts/setup.sh installs it): no cluster tests")
 elseif(TARGET posecast-server AND TARGET posecast-agent)
+  find_program(POSECAST_CLUSTER_NODE node)
+  if(NOT POSECAST_CLUSTER_NODE)
+    set(POSECAST_CLUSTER_NODE /usr/bin/node)  # the test then fails saying so
+  endif()
   posecast_add_test(cluster_e2e_test
     SOURCES cluster_test.cc cluster_test_util.cc
     LIBS posecast_server_test_util posecast::synth posecast::proto nlohmann_json::nlohmann_json
@@ -13,7 +17,11 @@ elseif(TARGET posecast-server AND TARGET posecast-agent)
   target_compile_definitions(cluster_e2e_test PRIVATE
       POSECAST_SERVER_BIN="$<TARGET_FILE:posecast-server>"
       POSECAST_AGENT_BIN="$<TARGET_FILE:posecast-agent>"
-      POSECAST_NATS_SERVER_BIN="${POSECAST_NATS_SERVER_EXE}")
+      POSECAST_NATS_SERVER_BIN="${POSECAST_NATS_SERVER_EXE}"
+      # A Node subscriber on an edge (tests/interop/node, installed by scripts/setup.sh).
+      POSECAST_NODE="${POSECAST_CLUSTER_NODE}"
+      POSECAST_NODE_DIR="${PROJECT_SOURCE_DIR}/tests/interop/node"
+      POSECAST_PROTO_DIR="${PROJECT_SOURCE_DIR}/proto")
   add_dependencies(cluster_e2e_test posecast-server posecast-agent)
 endif()
 

@@ -6,7 +6,10 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <set>
+#include <sstream>
+#include <string>
 
 #include "tests/cluster/cluster_test_util.h"
 #include "tests/server/calibration_test_util.h"
@@ -434,6 +437,54 @@ TEST_F(ClusterTest, RestartingNatsLosesOnlyThePosesOfTheOutage) {
   EXPECT_GE(server.Metric("posecast_cluster_nats_reconnects_total{role=\"server\"}"), 1);
   EXPECT_GE(edge.Metric("posecast_cluster_nats_reconnects_total{role=\"edge\"}"), 1);
   EXPECT_EQ(server.Metric("posecast_cluster_leases_held{role=\"server\"}"), 1);
+}
+
+// A subscriber on an edge written with another protobuf runtime (Node's @grpc/grpc-js +
+// protobufjs, which keeps only the last occurrence of a submessage: pose_wire.h) decodes all five
+// stage stamps, the same four shared ones the C++ runtime reads on the owner.
+TEST_F(ClusterTest, ANodeClientOnAnEdgeDecodesEveryStageStamp) {
+  NatsServer nats;
+  ASSERT_TRUE(nats.started());
+  Node server(ServerOptions(nats, "stamps"), "server");
+  Node edge(EdgeOptions(nats, "stamps"), "edge");
+  ASSERT_TRUE(server.started() && edge.started());
+  PoseReader direct(server.address(), "s0");
+  // A live source (the subscriber script checks that the stamps are in stage order; a replay
+  // maps capture stamps from the recording, which this check is not about).
+  auto agent = std::make_unique<AgentProcess>(
+      std::vector<std::string>{"simulate", "--server", server.address(), "--actor", "s0", "--rate",
+                               "40", "--duration", "8", "--stats-interval", "0"});
+  ASSERT_TRUE(direct.WaitFor(10, seconds(30)));
+  TempDir dir;
+  ChildProcess node({POSECAST_NODE, POSECAST_NODE_DIR "/subscribe_client.js", "--server",
+                     edge.address(), "--proto-dir", POSECAST_PROTO_DIR, "--actor", "s0", "--count",
+                     "30", "--out", dir.File("poses.jsonl")},
+                    dir.File("node.log"));
+  ASSERT_EQ(node.Wait(seconds(60)), 0)
+      << "the Node client on the edge (" POSECAST_NODE "; scripts/setup.sh installs node and "
+      << "tests/interop/node's packages):\n"
+      << ReadFile(dir.File("node.log"));
+  EXPECT_EQ(agent->Wait(seconds(60)), 0) << agent->log();
+  std::map<uint64_t, v1::StageTimestamps> on_owner;
+  for (const Pose& p : direct.poses()) on_owner[p.sequence] = p.stamps;
+  std::istringstream lines(ReadFile(dir.File("poses.jsonl")));
+  int checked = 0;
+  for (std::string line; std::getline(lines, line);) {
+    const nlohmann::json pose = nlohmann::json::parse(line);
+    const uint64_t sequence = std::stoull(pose.at("sequence").get<std::string>());
+    const auto it = on_owner.find(sequence);
+    ASSERT_NE(it, on_owner.end()) << "sequence " << sequence << " not seen on the owner";
+    const nlohmann::json& t = pose.at("timestamps");
+    const auto stamp = [&](const char* name) { return std::stoll(t.at(name).get<std::string>()); };
+    EXPECT_EQ(stamp("capture_ns"), it->second.capture_ns()) << sequence;
+    EXPECT_EQ(stamp("received_ns"), it->second.received_ns()) << sequence;
+    EXPECT_EQ(stamp("dequeued_ns"), it->second.dequeued_ns()) << sequence;
+    EXPECT_EQ(stamp("solved_ns"), it->second.solved_ns()) << sequence;
+    EXPECT_GT(it->second.received_ns(), 0);
+    EXPECT_GE(stamp("sent_ns"), stamp("solved_ns")) << sequence;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 30);
 }
 
 // Bad input: a server whose NATS credentials are refused exits with an error saying so; with the

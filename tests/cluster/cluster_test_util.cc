@@ -340,6 +340,7 @@ void PoseReader::Run() {
     pose.sequence = frame.sequence();
     pose.dofs.assign(frame.dof_values().begin(), frame.dof_values().end());
     pose.restarted = frame.status().restarted();
+    pose.stamps = frame.timestamps();
     pose.received_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
                            std::chrono::system_clock::now().time_since_epoch())
                            .count();

@@ -119,6 +119,7 @@ struct Pose {
   bool restarted = false;
   bool calibrated_hint = false;  // unused by the server; kept for symmetry
   int64_t received_ns = 0;
+  v1::StageTimestamps stamps;  // as the C++ runtime decoded them
 };
 
 // A Subscribe stream read on its own thread, every pose kept.
