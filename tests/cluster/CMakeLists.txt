@@ -5,7 +5,8 @@
 find_program(POSECAST_NATS_SERVER_EXE nats-server PATHS /usr/bin /usr/sbin)
 if(NOT POSECAST_NATS_SERVER_EXE)
   message(WARNING "nats-server not found (scripts/setup.sh installs it): no cluster tests")
-elseif(TARGET posecast-server AND TARGET posecast-agent)
+elseif(TARGET posecast-server AND TARGET posecast-agent AND TARGET posecast-bridge
+       AND TARGET posecast-web)
   find_program(POSECAST_CLUSTER_NODE node)
   if(NOT POSECAST_CLUSTER_NODE)
     set(POSECAST_CLUSTER_NODE /usr/bin/node)  # the test then fails saying so
@@ -21,8 +22,10 @@ elseif(TARGET posecast-server AND TARGET posecast-agent)
       # A Node subscriber on an edge (tests/interop/node, installed by scripts/setup.sh).
       POSECAST_NODE="${POSECAST_CLUSTER_NODE}"
       POSECAST_NODE_DIR="${PROJECT_SOURCE_DIR}/tests/interop/node"
-      POSECAST_PROTO_DIR="${PROJECT_SOURCE_DIR}/proto")
-  add_dependencies(cluster_e2e_test posecast-server posecast-agent)
+      POSECAST_PROTO_DIR="${PROJECT_SOURCE_DIR}/proto"
+      POSECAST_BRIDGE_BIN="$<TARGET_FILE:posecast-bridge>"
+      POSECAST_WEB_BIN="$<TARGET_FILE:posecast-web>")
+  add_dependencies(cluster_e2e_test posecast-server posecast-agent posecast-bridge posecast-web)
 endif()
 
 # The cluster's load (docs/performance.md, "Cluster"; tools/perf/cluster_perf.py runs it).

@@ -1,17 +1,26 @@
 // A posecast cluster on NATS with real processes (docs/scale-out.md): nats-server (JetStream in a
 // temporary store on loopback), posecast servers and edges, sensor agents replaying recordings.
 // Each test states what it lost and why; poses are counted by sequence, never by time.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
 #include <signal.h>
+#include <sys/socket.h>
+#include <sys/time.h>
+#include <unistd.h>
 
+#include <atomic>
 #include <cstdio>
 #include <filesystem>
 #include <map>
 #include <set>
 #include <sstream>
 #include <string>
+#include <string_view>
+#include <thread>
 
 #include "tests/cluster/cluster_test_util.h"
+#include "tests/common/wait.h"
 #include "tests/server/calibration_test_util.h"
 
 namespace posecast::testing {
@@ -485,6 +494,87 @@ TEST_F(ClusterTest, ANodeClientOnAnEdgeDecodesEveryStageStamp) {
     ++checked;
   }
   EXPECT_EQ(checked, 30);
+}
+
+// "The web gateway and bridges can point at an edge like at a server": posecast-web lists the
+// cluster's actors through an edge, and posecast-bridge relays an edge's poses as VMC.
+TEST_F(ClusterTest, TheWebGatewayAndTheBridgePointedAtAnEdgeServeTheClustersActors) {
+  NatsServer nats;
+  ASSERT_TRUE(nats.started());
+  Node server(ServerOptions(nats, "tools"), "server");
+  Node edge(EdgeOptions(nats, "tools"), "edge");
+  ASSERT_TRUE(server.started() && edge.started());
+  PoseReader on_edge(edge.address(), "t0");
+  auto agent = std::make_unique<AgentProcess>(
+      std::vector<std::string>{"simulate", "--server", server.address(), "--actor", "t0", "--rate",
+                               "40", "--duration", "10", "--stats-interval", "0"});
+  ASSERT_TRUE(on_edge.WaitFor(10, seconds(30)));
+
+  // A VMC receiver: a UDP socket on loopback, drained on its own thread.
+  const int sink = socket(AF_INET, SOCK_DGRAM, 0);
+  ASSERT_GE(sink, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t addr_len = sizeof(addr);
+  ASSERT_EQ(bind(sink, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+  ASSERT_EQ(getsockname(sink, reinterpret_cast<sockaddr*>(&addr), &addr_len), 0);
+  timeval poll_interval{.tv_sec = 0, .tv_usec = 100'000};
+  setsockopt(sink, SOL_SOCKET, SO_RCVTIMEO, &poll_interval, sizeof(poll_interval));
+  std::atomic<bool> draining{true};
+  std::atomic<int> bundles{0};
+  std::thread receiver([&] {
+    char buf[65536];
+    while (draining) {
+      const ssize_t n = recv(sink, buf, sizeof(buf), 0);
+      if (n >= 8 && std::string_view(buf, 8) == std::string_view("#bundle\0", 8)) ++bundles;
+    }
+  });
+
+  TempDir dir;
+  ChildProcess bridge({POSECAST_BRIDGE_BIN, "--server", edge.address(), "--actor", "t0", "--vmc",
+                       "127.0.0.1:" + std::to_string(ntohs(addr.sin_port)), "--duration", "3",
+                       "--stats-json", dir.File("bridge.json")},
+                      dir.File("bridge.log"));
+  ChildProcess web({POSECAST_WEB_BIN, "--server", edge.address(), "--listen", "127.0.0.1:0",
+                    "--port-file", dir.File("web.port")},
+                   dir.File("web.log"));
+  int web_port = 0;
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        return std::sscanf(ReadFile(dir.File("web.port")).c_str(), "http_port=%d", &web_port) == 1;
+      },
+      seconds(30)))
+      << ReadFile(dir.File("web.log"));
+  nlohmann::json actors;
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        actors = nlohmann::json::parse(HttpGet(web_port, "/api/actors"), nullptr, false);
+        return actors.is_object() && actors["actors"].size() == 1 &&
+               actors["actors"][0].value("frames_synthesized", 0) > 0;
+      },
+      seconds(30)))
+      << actors.dump() << ReadFile(dir.File("web.log"));
+  EXPECT_EQ(actors["actors"][0]["name"], "t0");
+  EXPECT_EQ(actors["server"], edge.address());
+
+  ASSERT_EQ(bridge.Wait(seconds(30)), 0) << ReadFile(dir.File("bridge.log"));
+  const nlohmann::json stats =
+      nlohmann::json::parse(ReadFile(dir.File("bridge.json")), nullptr, false);
+  ASSERT_TRUE(stats.is_object()) << ReadFile(dir.File("bridge.log"));
+  const nlohmann::json& a = stats["actors"][0];
+  EXPECT_GE(a["poses_in"].get<int>(), 40) << stats.dump();  // ≈ 3 s at 40 Hz
+  EXPECT_EQ(a["poses_out"], a["poses_in"]);
+  EXPECT_EQ(a["send_errors"], 0);
+  EXPECT_EQ(stats["outputs"][0]["kind"], "vmc");
+  EXPECT_EQ(stats["outputs"][0]["sent"], a["poses_out"]);
+  std::this_thread::sleep_for(milliseconds(300));
+  draining = false;
+  receiver.join();
+  close(sink);
+  EXPECT_EQ(bundles.load(), a["poses_out"].get<int>()) << "VMC bundles received on loopback";
+  web.Stop();
+  EXPECT_EQ(agent->Wait(seconds(60)), 0) << agent->log();
 }
 
 // Bad input: a server whose NATS credentials are refused exits with an error saying so; with the
