@@ -416,5 +416,37 @@ TEST(WireFieldsTest, AToProtoFieldNoVariantChangesIsReported) {
   EXPECT_THAT(result.problems, Not(Contains(HasSubstr("SubscribeRequest.queue_size"))));
 }
 
+TEST(WireFieldsTest, AFieldNoFilledInputSetsIsReported) {
+  // ToProtoFills: a leaf is converted when some input's message sets it, here only the second's.
+  WireSide side("test");
+  side.ToProtoFills(std::vector<std::string>{"motion.bvh", "frames.csv"},
+                    [](const std::string& name, pb::TakeFile* out) {
+                      out->set_name(name);
+                      if (name == "frames.csv") out->set_bytes(20);
+                    });
+  const CheckResult result = Check(WireFile(), side);
+  EXPECT_THAT(result.problems, Not(Contains(HasSubstr("posecast.v1.TakeFile."))))
+      << Lines(result.problems);
+  EXPECT_EQ(result.converted, 2);
+
+  // A leaf is judged per path: a nested file's bytes left unset are reported, even though the
+  // take's own figures are set.
+  WireSide dropped("test");
+  dropped.ToProtoFills(std::vector<std::string>{"walk-1"},
+                       [](const std::string& take, pb::TakeInfo* out) {
+                         out->set_take(take);
+                         out->set_frames(13);
+                         out->add_files()->set_name("motion.bvh");
+                       });
+  const CheckResult lost = Check(WireFile(), dropped);
+  EXPECT_THAT(lost.problems,
+              Contains(HasSubstr("test: posecast.v1.TakeInfo.files.bytes: not converted "
+                                 "(ToProto(posecast.v1.TakeInfo) (no input's message sets it)")))
+      << Lines(lost.problems);
+  EXPECT_THAT(lost.problems, Not(Contains(HasSubstr("posecast.v1.TakeInfo.files.name"))));
+  EXPECT_THAT(lost.problems, Not(Contains(HasSubstr("posecast.v1.TakeInfo.frames:"))));
+  EXPECT_THAT(lost.problems, Contains(HasSubstr("posecast.v1.TakeInfo.actor: not converted")));
+}
+
 }  // namespace
 }  // namespace posecast::client::internal

@@ -261,6 +261,24 @@ std::vector<std::string> ValuesAt(const Message& m, const Path& path) {
   return out;
 }
 
+// Whether some element on the way to the leaf at `path` (from field i) sets it: a non-default
+// value, an element of a repeated field, a present message.
+bool SetAt(const Message& m, const Path& path, size_t i) {
+  const FieldDescriptor* f = path[i];
+  const Reflection* r = m.GetReflection();
+  const bool last = i + 1 == path.size();
+  if (f->is_repeated()) {
+    const int n = r->FieldSize(m, f);
+    if (last) return n > 0;
+    for (int e = 0; e < n; ++e) {
+      if (SetAt(r->GetRepeatedMessage(m, f, e), path, i + 1)) return true;
+    }
+    return false;
+  }
+  if (!r->HasField(m, f)) return false;
+  return last || SetAt(r->GetMessage(m, f), path, i + 1);
+}
+
 void CollectMessages(const Descriptor* d, std::vector<const Descriptor*>* out) {
   if (d->options().map_entry()) return;  // walked as its map field
   out->push_back(d);
@@ -380,6 +398,16 @@ class Checker {
   void CheckToProto(const WireSide::ToProtoEntry& entry) {
     const Descriptor* root = entry.sample->GetDescriptor();
     const std::string converter = "ToProto(" + root->full_name() + ")";
+    if (entry.filled) {
+      for (const Path& path : Leaves(root)) {
+        bool converted = SetAt(*entry.sample, path, 0);
+        for (const auto& message : entry.more) {
+          converted = converted || SetAt(*message, path, 0);
+        }
+        Verdict(root, path, converted, converter + " (no input's message sets it)");
+      }
+      return;
+    }
     for (const Path& path : Leaves(root)) {
       const std::vector<std::string> base = ValuesAt(*entry.sample, path);
       bool converted = false;

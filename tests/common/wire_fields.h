@@ -12,6 +12,11 @@
 //   fails where the sample's did not (the converter checks the field).
 // * ToProto (value → message): named variants of a sample input each change one thing; a leaf
 //   field is converted when some variant's message differs from the sample's there.
+// * ToProto, filled (value → message, ToProtoFills): for converters whose inputs are too rich to
+//   vary one member at a time (a skeleton, a calibration result), inputs whose every member is
+//   set; a leaf field is converted when some input's message sets it there (a non-default value;
+//   repeated: an element). Weaker than variants (a constant counts), as strong as "every member
+//   set → every field written".
 // A field is deliberately unconverted when listed by its full name ("posecast.v1.PoseStatus.
 // neighbours": wherever its message appears) or by its path from a converter's message
 // ("posecast.v1.SkeletonInfo.calibration.calibrated": only there); a listed message field covers
@@ -71,6 +76,10 @@ class WireSide {
   template <typename In, typename M = void, typename Convert>
   WireSide& ToProto(In sample, const Variants<In>& variants, Convert convert);
 
+  // `convert(const In&, M*)` fills the message from each input (at least one).
+  template <typename In, typename M = void, typename Convert>
+  WireSide& ToProtoFills(std::vector<In> inputs, Convert convert);
+
   WireSide& Unconverted(std::string field, std::string reason);
   WireSide& Unused(std::string message, std::string reason);
 
@@ -83,6 +92,9 @@ class WireSide {
   struct ToProtoEntry {
     std::unique_ptr<Message> sample;  // the converted sample input
     std::vector<std::pair<std::string, std::unique_ptr<Message>>> variants;  // converted
+    // ToProtoFills: the other inputs' messages (the first is `sample`); variants are empty.
+    bool filled = false;
+    std::vector<std::unique_ptr<Message>> more;
   };
   const std::string& name() const { return name_; }
   const std::vector<FromProtoEntry>& from_proto() const { return from_proto_; }
@@ -179,6 +191,27 @@ WireSide& WireSide::ToProto(In sample, const Variants<In>& variants, Convert con
     convert(input, out.get());
     entry.variants.emplace_back(name, std::move(out));
   }
+  to_proto_.push_back(std::move(entry));
+  return *this;
+}
+
+template <typename In, typename M, typename Convert>
+WireSide& WireSide::ToProtoFills(std::vector<In> inputs, Convert convert) {
+  using Out = typename ToProtoMessage<Convert, M>::type;
+  static_assert(std::is_base_of_v<Message, Out>,
+                "ToProtoFills: convert(const In&, M*) with M a message");
+  ToProtoEntry entry;
+  entry.filled = true;
+  for (const In& input : inputs) {
+    auto out = std::make_unique<Out>();
+    convert(input, out.get());
+    if (entry.sample == nullptr) {
+      entry.sample = std::move(out);
+    } else {
+      entry.more.push_back(std::move(out));
+    }
+  }
+  if (entry.sample == nullptr) entry.sample = std::make_unique<Out>();  // Check() reports it
   to_proto_.push_back(std::move(entry));
   return *this;
 }
