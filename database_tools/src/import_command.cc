@@ -26,7 +26,8 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
       "recursively, in sorted order): *.asf are skeletons, *.amc / *.amc.gz motions (an AMC uses\n"
       "NN.asf from its own folder, NN being its name up to the first '_', else the only .asf\n"
       "there), *.bvh / *.bvh.gz motions. Other files in folders are skipped. Every motion is\n"
-      "resampled to --fps. Nothing is written unless every file imports.\n"
+      "resampled to --fps. Nothing is written unless every file imports, or, with\n"
+      "--skip-invalid, unless at least one does (each file skipped is listed with why).\n"
       "\n"
       "Labels: --label applies to every sequence; otherwise --labels TSV; otherwise a\n"
       "MANIFEST.tsv in the file's folder or any ancestor (columns path, behaviour, subject, by\n"
@@ -38,7 +39,7 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
   std::string out_path;
   double fps = 40.0;
   std::optional<std::string> fixed_label, labels_path;
-  bool append = false, json = false;
+  bool append = false, json = false, skip_invalid = false;
   MotionLoadOptions load;
   app.add_option("PATH", paths, "files or folders to import")->type_name("")->required();
   app.add_option("--out", out_path, "database file to write")->type_name("DB")->required();
@@ -61,6 +62,10 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
       ->type_name("S")
       ->transform(PositiveNumber())
       ->capture_default_str();
+  app.add_flag("--skip-invalid", skip_invalid,
+               "skip a file that does not import (listed with the reason in the summary and\n"
+               "--json) instead of failing the whole import")
+      ->disable_flag_override();
   app.add_flag("--json", json, "print the summary as JSON")->disable_flag_override();
   if (std::optional<int> done = line.Parse(args, out, err)) return *done;
   if (out_path.empty()) return line.UsageError("flag '--out' needs a non-empty value", err);
@@ -93,20 +98,37 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
   ManifestLookup manifests;
   int skeleton_files = 0;
   int motion_files = 0;
+  // --skip-invalid: the files left out (path, the error that would have ended the import, which
+  // names the file).
+  std::vector<std::pair<std::string, std::string>> invalid;
+  const auto reject = [&](const std::string& path, const absl::Status& status) {
+    if (!skip_invalid) return false;
+    invalid.emplace_back(path, std::string(status.message()));
+    return true;
+  };
   for (const InputFile& input : inputs) {
     if (input.kind == InputKind::kAsf) {
       // Parsed now so that a broken skeleton is reported even when no AMC uses it.
       absl::StatusOr<const Skeleton*> skeleton = skeletons.Get(input.path);
-      if (!skeleton.ok()) return line.Failure(skeleton.status(), err);
+      if (!skeleton.ok()) {
+        if (reject(input.path, skeleton.status())) continue;
+        return line.Failure(skeleton.status(), err);
+      }
       ++skeleton_files;
       continue;
     }
     std::string asf_path;
     absl::StatusOr<Motion> motion = LoadMotionFile(input.path, &skeletons, load, &asf_path);
-    if (!motion.ok()) return line.Failure(motion.status(), err);
+    if (!motion.ok()) {
+      if (reject(input.path, motion.status())) continue;
+      return line.Failure(motion.status(), err);
+    }
     absl::StatusOr<Motion> resampled = Resample(*motion, fps);
     if (!resampled.ok()) {
-      return line.Failure(absl::StrCat(input.path, ": ", resampled.status().message()), err);
+      const absl::Status named(resampled.status().code(),
+                               absl::StrCat(input.path, ": ", resampled.status().message()));
+      if (reject(input.path, named)) continue;
+      return line.Failure(named, err);
     }
 
     std::string label, subject;
@@ -129,7 +151,9 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
                     : fs::path(NormalPath(input.path)).parent_path().filename().string();
     }
     if (absl::Status s = builder.Add(*resampled, label, subject, input.path); !s.ok()) {
-      return line.Failure(absl::StrCat(input.path, ": ", s.message()), err);
+      const absl::Status named(s.code(), absl::StrCat(input.path, ": ", s.message()));
+      if (reject(input.path, named)) continue;
+      return line.Failure(named, err);
     }
     ++motion_files;
   }
@@ -137,6 +161,12 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
   const int added = builder.num_sequences() - sequences_before;
   const int64_t frames_added = builder.num_frames() - frames_before;
   if (builder.num_sequences() == 0) {
+    if (!invalid.empty()) {
+      return line.Failure(
+          absl::StrCat("no file imported: --skip-invalid left out all ", invalid.size(),
+                       " (the first: ", invalid.front().second, "); nothing written"),
+          err);
+    }
     return line.Failure("no motion files (.amc or .bvh) found in the given paths; nothing written",
                         err);
   }
@@ -154,6 +184,10 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
     j["motion_files"] = motion_files;
     j["skeleton_files"] = skeleton_files;
     j["skipped"] = skipped;
+    j["invalid_skipped"] = invalid.size();
+    nlohmann::ordered_json list = nlohmann::ordered_json::array();
+    for (const auto& [path, why] : invalid) list.push_back({{"path", path}, {"error", why}});
+    j["invalid"] = list;
     j["sequences"] = builder.num_sequences();
     j["frames"] = builder.num_frames();
     j["fps"] = fps;
@@ -165,6 +199,10 @@ int RunImport(const Args& args, std::ostream& out, std::ostream& err) {
         "wrote %s: %d sequences, %d frames\n",
         added, frames_added, fps, motion_files, skeleton_files, skipped, out_path,
         builder.num_sequences(), builder.num_frames());
+    if (!invalid.empty()) {
+      out << absl::StrFormat("left out %d invalid files (--skip-invalid):\n", invalid.size());
+      for (const auto& entry : invalid) out << "  " << entry.second << "\n";  // names the file
+    }
   }
   return kExitOk;
 }

@@ -274,6 +274,53 @@ TEST_F(PosecastDbTest, ImportOfTruncatedAmcFailsNamingFileAndLineAndWritesNothin
   EXPECT_FALSE(fs::exists(Path("bad.pcdb")));
 }
 
+// --skip-invalid keeps the good files and lists every bad one with why; the strict default
+// stays (the tests above).
+TEST_F(PosecastDbTest, SkipInvalidImportsTheRestAndListsEveryFileLeftOut) {
+  const fs::path fixtures = CopyFixtures();
+  fs::create_directories(dir_ / "mixed");
+  fs::copy_file(fixtures / "asf_amc" / "tiny.asf", dir_ / "mixed" / "tiny.asf");
+  fs::copy_file(fixtures / "asf_amc" / "tiny_01.amc", dir_ / "mixed" / "tiny_01.amc");
+  WriteText(dir_ / "mixed" / "tiny_02.amc", FixtureAmcWithLine17(fixtures, "lfemur -16", true));
+  WriteText(dir_ / "mixed" / "tiny_03.amc",
+            FixtureAmcWithLine17(fixtures, "lfemur -16 2x -18", false));
+  WriteText(dir_ / "mixed" / "broken.bvh", "HIERARCHY\nROOT hips\n{\n  OFFSET 0 0\n");
+
+  const ToolResult text =
+      Run({"import", "--skip-invalid", "--out", Path("mixed.pcdb"), Path("mixed")});
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_THAT(text.out, HasSubstr("imported 1 sequences"));
+  EXPECT_THAT(text.out, HasSubstr("left out 3 invalid files (--skip-invalid):"));
+  EXPECT_THAT(text.out, HasSubstr("tiny_02.amc:17:"));
+  EXPECT_THAT(text.out, HasSubstr("tiny_03.amc:17:"));
+  EXPECT_THAT(text.out, HasSubstr("broken.bvh:"));
+  const ToolResult info = Run({"info", Path("mixed.pcdb")});
+  EXPECT_EQ(info.exit_code, 0) << info.err;
+  EXPECT_THAT(info.out, HasSubstr("sequences:      1\n"));
+  EXPECT_THAT(info.out, HasSubstr("subjects:       CMU-tiny\n"));
+
+  const nlohmann::json j =
+      RunJson({"import", "--skip-invalid", "--json", "--out", Path("j.pcdb"), Path("mixed")});
+  EXPECT_EQ(j["sequences_added"], 1);
+  EXPECT_EQ(j["invalid_skipped"], 3);
+  ASSERT_EQ(j["invalid"].size(), 3u);
+  std::set<std::string> names;
+  for (const nlohmann::json& e : j["invalid"]) {
+    names.insert(fs::path(e["path"].get<std::string>()).filename().string());
+    EXPECT_THAT(e["error"].get<std::string>(),
+                HasSubstr(fs::path(e["path"].get<std::string>()).filename().string()));
+  }
+  EXPECT_EQ(names, (std::set<std::string>{"broken.bvh", "tiny_02.amc", "tiny_03.amc"}));
+
+  // Nothing valid: still an error, and nothing written.
+  fs::remove(dir_ / "mixed" / "tiny_01.amc");
+  const ToolResult none =
+      Run({"import", "--skip-invalid", "--out", Path("none.pcdb"), Path("mixed")});
+  EXPECT_EQ(none.exit_code, 1);
+  EXPECT_THAT(none.err, HasSubstr("no file imported: --skip-invalid left out all 3"));
+  EXPECT_FALSE(fs::exists(Path("none.pcdb")));
+}
+
 TEST_F(PosecastDbTest, ImportOfCorruptedAmcFailsNamingFileAndLineAndWritesNothing) {
   const fs::path fixtures = CopyFixtures();
   fs::create_directories(dir_ / "bad");
