@@ -3,7 +3,11 @@
 find_package(CLI11 REQUIRED)
 pkg_check_modules(POSECAST_WEB_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
-file(GLOB POSECAST_WEB_ASSETS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/assets/*)
+# The pages, listed (no GLOB): a new asset is added here.
+set(POSECAST_WEB_ASSETS)
+foreach(asset calibrate.html index.html login.html style.css viewer.html viewer.js)
+  list(APPEND POSECAST_WEB_ASSETS ${CMAKE_CURRENT_SOURCE_DIR}/assets/${asset})
+endforeach()
 set(POSECAST_WEB_ASSETS_CC ${CMAKE_CURRENT_BINARY_DIR}/assets.cc)
 add_custom_command(
   OUTPUT ${POSECAST_WEB_ASSETS_CC}
