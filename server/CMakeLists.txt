@@ -22,6 +22,7 @@ add_library(posecast_service
   src/nats_link.cc
   src/options.cc
   src/pose_wire.cc
+  src/process_setup.cc
   src/server.cc
   src/service.cc
   src/stats_handler.cc

@@ -1,8 +1,6 @@
 #include "posecast/server/edge.h"
 
-#include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
-#include <grpcpp/health_check_service_interface.h>
 #include <pthread.h>
 #include <signal.h>
 
@@ -12,6 +10,7 @@
 #include <sstream>
 #include <thread>
 
+#include "posecast/core/file_io.h"
 #include "posecast/core/str_cat.h"
 #include "posecast/server/authorizer.h"
 #include "posecast/server/cluster.h"
@@ -23,28 +22,17 @@
 #include "posecast/server/wire_convert.h"
 #include "posecast/v1/cluster.pb.h"
 #include "posecast/v1/posecast.grpc.pb.h"
+#include "process_setup.h"
 #include "rpc_util.h"
 #include "spdlog/spdlog.h"
 #include "stats_handler.h"
 #include "subscribe_reactor.h"
-// After Eigen (via posecast headers): httplib's <resolv.h> `_res` macro clashes with Eigen.
-#include <httplib.h>
 
 namespace posecast::server {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
-
-constexpr char kServiceName[] = "posecast.v1.PoseCast";
-
-absl::StatusOr<std::string> ReadText(const std::string& path, std::string_view what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(StrCat(path, ": cannot open the ", what));
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 // The serialised PoseFrame {status {restarted: true}} merged into the first pose of a new owner.
 grpc::Slice RestartedOverride() {
@@ -508,15 +496,6 @@ class EdgeService final
   std::unique_ptr<StatsHandler> stats_;
 };
 
-bool SplitHostPortEdge(const std::string& host_port, std::string* host, int* port) {
-  size_t colon = host_port.rfind(':');
-  if (colon == std::string::npos) return false;
-  *host = host_port.substr(0, colon);
-  if (host->size() >= 2 && host->front() == '[') *host = host->substr(1, host->size() - 2);
-  *port = std::atoi(host_port.c_str() + colon + 1);
-  return true;
-}
-
 }  // namespace
 
 int RunEdge(const ServerOptions& options) {
@@ -539,39 +518,17 @@ int RunEdge(const ServerOptions& options) {
   sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  std::unique_ptr<TokenStore> tokens;
-  if (!options.tokens_path.empty()) {
-    absl::StatusOr<TokenTable> table = TokenTable::Load(options.tokens_path);
-    if (!table.ok()) {
-      spdlog::error("{}", std::string(table.status().message()));
-      return 1;
-    }
-    tokens = std::make_unique<TokenStore>(std::move(*table));
-    spdlog::info("authentication on: {} tokens from {}", tokens->size(), options.tokens_path);
-  } else {
-    spdlog::warn("authentication off (no --tokens): anyone who can reach {} may subscribe",
-                 options.listen);
+  absl::StatusOr<std::unique_ptr<TokenStore>> loaded_tokens = LoadTokenStore(options, "subscribe");
+  if (!loaded_tokens.ok()) {
+    spdlog::error("{}", std::string(loaded_tokens.status().message()));
+    return 1;
   }
-  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
-  if (!options.tls_cert_path.empty()) {
-    absl::StatusOr<std::string> cert = ReadText(options.tls_cert_path, "TLS certificate");
-    absl::StatusOr<std::string> key = ReadText(options.tls_key_path, "TLS key");
-    if (!cert.ok() || !key.ok()) {
-      spdlog::error("{}", std::string((cert.ok() ? key.status() : cert.status()).message()));
-      return 1;
-    }
-    grpc::SslServerCredentialsOptions ssl;
-    ssl.pem_key_cert_pairs.push_back({*key, *cert});
-    if (!options.tls_client_ca_path.empty()) {
-      absl::StatusOr<std::string> ca = ReadText(options.tls_client_ca_path, "client CA");
-      if (!ca.ok()) {
-        spdlog::error("{}", std::string(ca.status().message()));
-        return 1;
-      }
-      ssl.pem_root_certs = *ca;
-      ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
-    }
-    credentials = grpc::SslServerCredentials(ssl);
+  std::unique_ptr<TokenStore> tokens = *std::move(loaded_tokens);
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials =
+      MakeServerCredentials(options);
+  if (!credentials.ok()) {
+    spdlog::error("{}", std::string(credentials.status().message()));
+    return 1;
   }
 
   ServiceMetrics metrics;
@@ -582,96 +539,54 @@ int RunEdge(const ServerOptions& options) {
   }
   EdgeService service(&edge, &metrics, tokens.get());
 
-  grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-  grpc::ServerBuilder builder;
   int grpc_port = 0;
-  builder.AddListeningPort(options.listen, credentials, &grpc_port);
-  builder.RegisterService(&service);
-  builder.SetMaxReceiveMessageSize(options.max_message_bytes);
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, options.keepalive_time_ms);
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, options.keepalive_timeout_ms);
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
-  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);
-  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
-  std::unique_ptr<grpc::Server> grpc_server = builder.BuildAndStart();
-  if (!grpc_server || grpc_port == 0) {
+  std::unique_ptr<grpc::Server> grpc_server =
+      StartGrpcServer(options, *credentials, &service, &grpc_port);
+  if (!grpc_server) {
     spdlog::error("cannot listen on {}", options.listen);
     return 1;
   }
-  grpc::HealthCheckServiceInterface* health = grpc_server->GetHealthCheckService();
-  health->SetServingStatus(true);
-  health->SetServingStatus(kServiceName, true);
+  SetServing(grpc_server.get(), true);
   metrics.ready.Set(1);
 
-  httplib::Server http;
-  std::thread http_thread;
+  MetricsEndpoint http;
   int metrics_port = 0;
   if (options.metrics_listen != "off") {
-    http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
-      std::string text = metrics.RenderPrometheus();
-      edge.cluster_metrics().AppendPrometheus("edge", &text);
-      res.set_content(text, "text/plain; version=0.0.4; charset=utf-8");
-    });
-    http.Get("/healthz", [&](const httplib::Request&, httplib::Response& res) {
-      res.set_content("ok\n", "text/plain");
-    });
-    http.Get("/readyz", [&](const httplib::Request&, httplib::Response& res) {
-      const bool ready = metrics.ready.value() == 1;
-      res.status = ready ? 200 : 503;
-      res.set_content(ready ? "ready\n" : "draining\n", "text/plain");
-    });
-    std::string host;
-    int port = 0;
-    SplitHostPortEdge(options.metrics_listen, &host, &port);
-    metrics_port =
-        port == 0 ? http.bind_to_any_port(host) : (http.bind_to_port(host, port) ? port : -1);
-    if (metrics_port <= 0) {
-      spdlog::error("cannot listen for metrics on {}", options.metrics_listen);
+    absl::StatusOr<int> port = http.Start(
+        options.metrics_listen,
+        [&] {
+          std::string text = metrics.RenderPrometheus();
+          edge.cluster_metrics().AppendPrometheus("edge", &text);
+          return text;
+        },
+        [&] {
+          const bool ready = metrics.ready.value() == 1;
+          return MetricsEndpoint::Readiness{ready, ready ? "ready\n" : "draining\n"};
+        });
+    if (!port.ok()) {
+      spdlog::error("{}", std::string(port.status().message()));
       grpc_server->Shutdown();
       return 1;
     }
-    http_thread = std::thread([&] { http.listen_after_bind(); });
+    metrics_port = *port;
   }
   spdlog::info("edge listening on {} (gRPC port {}), metrics port {}", options.listen, grpc_port,
                metrics_port);
-  if (!options.port_file.empty()) {
-    std::string tmp = options.port_file + ".tmp";
-    {
-      std::ofstream out(tmp);
-      out << "grpc_port=" << grpc_port << "\nmetrics_port=" << metrics_port << "\n";
-    }
-    std::rename(tmp.c_str(), options.port_file.c_str());
-  }
+  if (!options.port_file.empty()) WritePortFile(options.port_file, grpc_port, metrics_port);
 
   int signal_number = 0;
   while (sigwait(&signals, &signal_number) == 0) {
     if (signal_number != SIGHUP) break;
-    if (tokens == nullptr) continue;
-    absl::StatusOr<TokenTable> table = TokenTable::Load(options.tokens_path);
-    if (!table.ok()) {
-      metrics.token_reload_failures.Add();
-      metrics.tokens_stale.Set(1);
-      spdlog::error("tokens not reloaded: {}", std::string(table.status().message()));
-      continue;
-    }
-    tokens->Replace(*std::move(table));
-    metrics.token_reloads.Add();
-    metrics.tokens_stale.Set(0);
-    spdlog::info("tokens reloaded from {}", options.tokens_path);
+    ReloadTokens(options.tokens_path, ReadFileBytes(options.tokens_path), tokens.get(), &metrics);
   }
   spdlog::info("signal {}: draining (grace {} ms)", signal_number, options.shutdown_grace_ms);
-  health->SetServingStatus(false);
-  health->SetServingStatus(kServiceName, false);
+  SetServing(grpc_server.get(), false);
   metrics.ready.Set(0);
   service.Drain();
   grpc_server->Shutdown(std::chrono::system_clock::now() + milliseconds(options.shutdown_grace_ms));
   grpc_server->Wait();
   edge.Stop();
-  if (http_thread.joinable()) {
-    http.stop();
-    http_thread.join();
-  }
+  http.Stop();
   spdlog::info("stopped: {} poses in from NATS, {} out", metrics.frames_in.value(),
                metrics.frames_out.value());
   return 0;

@@ -1,8 +1,6 @@
 #include "posecast/server/server.h"
 
-#include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
-#include <grpcpp/health_check_service_interface.h>
 #include <pthread.h>
 #include <signal.h>
 
@@ -20,17 +18,13 @@
 #include "posecast/server/metrics.h"
 #include "posecast/server/service.h"
 #include "posecast/server/tokens.h"
+#include "process_setup.h"
 #include "spdlog/pattern_formatter.h"
 #include "spdlog/sinks/stdout_sinks.h"
 #include "spdlog/spdlog.h"
-// After Eigen (via posecast headers): httplib pulls in <resolv.h>, whose `_res` macro clashes
-// with an Eigen parameter name.
-#include <httplib.h>
 
 namespace posecast::server {
 namespace {
-
-constexpr char kServiceName[] = "posecast.v1.PoseCast";
 
 // %* in the JSON pattern: the message, escaped as a JSON string body.
 class JsonEscapedMessage : public spdlog::custom_flag_formatter {
@@ -70,23 +64,6 @@ class JsonEscapedMessage : public spdlog::custom_flag_formatter {
   }
 };
 
-absl::StatusOr<std::string> ReadTextFile(const std::string& path, std::string_view what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(StrCat(path, ": cannot open the ", what));
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
-bool SplitHostPort(const std::string& host_port, std::string* host, int* port) {
-  size_t colon = host_port.rfind(':');
-  if (colon == std::string::npos) return false;
-  *host = host_port.substr(0, colon);
-  if (host->size() >= 2 && host->front() == '[') *host = host->substr(1, host->size() - 2);
-  *port = std::atoi(host_port.c_str() + colon + 1);
-  return true;
-}
-
 }  // namespace
 
 void ConfigureLogging(bool json, const std::string& level) {
@@ -105,35 +82,6 @@ void ConfigureLogging(bool json, const std::string& level) {
   spdlog::set_default_logger(logger);
 }
 
-namespace {
-
-// Makes `text`, the tokens file as just read, the tokens in force. A file that could not be read
-// or does not load changes nothing (the previous tokens stay in force); streams of removed
-// tokens end at their next frame (Authorizer::Recheck).
-void ReloadTokens(const std::string& path, const absl::StatusOr<std::string>& text,
-                  TokenStore* tokens, ServiceMetrics* metrics) {
-  if (tokens == nullptr) {
-    spdlog::warn("SIGHUP: authentication is off (no --tokens), nothing to reload");
-    return;
-  }
-  absl::StatusOr<TokenTable> table =
-      text.ok() ? TokenTable::Parse(*text, path) : absl::StatusOr<TokenTable>(text.status());
-  if (!table.ok()) {
-    metrics->token_reload_failures.Add();
-    metrics->tokens_stale.Set(1);
-    spdlog::error("tokens not reloaded: {}; the previous {} tokens stay in force",
-                  std::string(table.status().message()), tokens->size());
-    return;
-  }
-  const int size = table->size();
-  tokens->Replace(*std::move(table));
-  metrics->token_reloads.Add();
-  metrics->tokens_stale.Set(0);
-  spdlog::info("tokens reloaded from {}: {} tokens; streams of removed tokens end", path, size);
-}
-
-}  // namespace
-
 int RunServer(const ServerOptions& options) {
   if (absl::Status s = ValidateServerOptions(options); !s.ok()) {
     spdlog::error("{}", std::string(s.message()));
@@ -148,42 +96,17 @@ int RunServer(const ServerOptions& options) {
   sigaddset(&signals, SIGHUP);  // reloads the tokens file
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  std::unique_ptr<TokenStore> tokens;
-  if (!options.tokens_path.empty()) {
-    absl::StatusOr<TokenTable> table = TokenTable::Load(options.tokens_path);
-    if (!table.ok()) {
-      spdlog::error("{}", std::string(table.status().message()));
-      return 1;
-    }
-    tokens = std::make_unique<TokenStore>(std::move(*table));
-    spdlog::info("authentication on: {} tokens from {}", tokens->size(), options.tokens_path);
-  } else {
-    spdlog::warn("authentication off (no --tokens): anyone who can reach {} may publish",
-                 options.listen);
+  absl::StatusOr<std::unique_ptr<TokenStore>> loaded_tokens = LoadTokenStore(options, "publish");
+  if (!loaded_tokens.ok()) {
+    spdlog::error("{}", std::string(loaded_tokens.status().message()));
+    return 1;
   }
-
-  std::shared_ptr<grpc::ServerCredentials> credentials;
-  if (!options.tls_cert_path.empty()) {
-    absl::StatusOr<std::string> cert = ReadTextFile(options.tls_cert_path, "TLS certificate");
-    absl::StatusOr<std::string> key = ReadTextFile(options.tls_key_path, "TLS key");
-    if (!cert.ok() || !key.ok()) {
-      spdlog::error("{}", std::string((cert.ok() ? key.status() : cert.status()).message()));
-      return 1;
-    }
-    grpc::SslServerCredentialsOptions ssl;
-    ssl.pem_key_cert_pairs.push_back({*key, *cert});
-    if (!options.tls_client_ca_path.empty()) {
-      absl::StatusOr<std::string> ca = ReadTextFile(options.tls_client_ca_path, "client CA");
-      if (!ca.ok()) {
-        spdlog::error("{}", std::string(ca.status().message()));
-        return 1;
-      }
-      ssl.pem_root_certs = *ca;
-      ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
-    }
-    credentials = grpc::SslServerCredentials(ssl);
-  } else {
-    credentials = grpc::InsecureServerCredentials();
+  std::unique_ptr<TokenStore> tokens = *std::move(loaded_tokens);
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials =
+      MakeServerCredentials(options);
+  if (!credentials.ok()) {
+    spdlog::error("{}", std::string(credentials.status().message()));
+    return 1;
   }
 
   ServiceMetrics metrics;
@@ -216,20 +139,10 @@ int RunServer(const ServerOptions& options) {
     service->SetTakeStore(*std::move(takes));
   }
 
-  grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-  grpc::ServerBuilder builder;
   int grpc_port = 0;
-  builder.AddListeningPort(options.listen, credentials, &grpc_port);
-  builder.RegisterService(service.get());
-  builder.SetMaxReceiveMessageSize(options.max_message_bytes);
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, options.keepalive_time_ms);
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, options.keepalive_timeout_ms);
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
-  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);
-  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
-  std::unique_ptr<grpc::Server> grpc_server = builder.BuildAndStart();
-  if (!grpc_server || grpc_port == 0) {
+  std::unique_ptr<grpc::Server> grpc_server =
+      StartGrpcServer(options, *credentials, service.get(), &grpc_port);
+  if (!grpc_server) {
     spdlog::error("cannot listen on {}", options.listen);
     return 1;
   }
@@ -253,15 +166,12 @@ int RunServer(const ServerOptions& options) {
     cluster = *std::move(node);
     service->SetCluster(cluster.get());
   }
-  grpc::HealthCheckServiceInterface* health = grpc_server->GetHealthCheckService();
-  health->SetServingStatus(false);
-  health->SetServingStatus(kServiceName, false);
+  SetServing(grpc_server.get(), false);
 
-  httplib::Server http;
-  std::thread http_thread;
+  MetricsEndpoint http;
   int metrics_port = 0;
   if (options.metrics_listen != "off") {
-    http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
+    const auto render = [&] {
       std::string text = metrics.RenderPrometheus();
       std::vector<std::shared_ptr<Actor>> actors = engine.Actors();
       std::vector<ActorSnapshot> figures(actors.size());
@@ -279,48 +189,25 @@ int RunServer(const ServerOptions& options) {
       // The cluster's families, zero without a cluster (dashboards and alerts read them alike).
       static const ClusterMetrics kNoCluster;
       (cluster ? cluster->metrics() : kNoCluster).AppendPrometheus("server", &text);
-      res.set_content(text, "text/plain; version=0.0.4; charset=utf-8");
-    });
-    http.Get("/healthz", [&](const httplib::Request&, httplib::Response& res) {
-      res.set_content("ok\n", "text/plain");
-    });
-    http.Get("/readyz", [&](const httplib::Request&, httplib::Response& res) {
+      return text;
+    };
+    const auto readiness = [&] {
       // posecast_ready: 0 while loading, 1 while serving, 0 again once the drain began.
-      bool ready = metrics.ready.value() == 1;
-      res.status = ready ? 200 : 503;
-      res.set_content(ready ? "ready\n" : (engine.ready() ? "draining\n" : "loading\n"),
-                      "text/plain");
-    });
-    std::string host;
-    int port = 0;
-    SplitHostPort(options.metrics_listen, &host, &port);
-    metrics_port =
-        port == 0 ? http.bind_to_any_port(host) : (http.bind_to_port(host, port) ? port : -1);
-    if (metrics_port <= 0) {
-      spdlog::error("cannot listen for metrics on {}", options.metrics_listen);
+      const bool ready = metrics.ready.value() == 1;
+      return MetricsEndpoint::Readiness{
+          ready, ready ? "ready\n" : (engine.ready() ? "draining\n" : "loading\n")};
+    };
+    absl::StatusOr<int> port = http.Start(options.metrics_listen, render, readiness);
+    if (!port.ok()) {
+      spdlog::error("{}", std::string(port.status().message()));
       grpc_server->Shutdown();
       return 1;
     }
-    http_thread = std::thread([&] { http.listen_after_bind(); });
+    metrics_port = *port;
   }
   spdlog::info("listening on {} (gRPC port {}, {}), metrics port {}", options.listen, grpc_port,
-               credentials == nullptr || options.tls_cert_path.empty() ? "plaintext" : "TLS",
-               metrics_port);
-  if (!options.port_file.empty()) {
-    std::string tmp = options.port_file + ".tmp";
-    {
-      std::ofstream out(tmp);
-      out << "grpc_port=" << grpc_port << "\nmetrics_port=" << metrics_port << "\n";
-    }
-    std::rename(tmp.c_str(), options.port_file.c_str());
-  }
-
-  auto stop_http = [&] {
-    if (http_thread.joinable()) {
-      http.stop();
-      http_thread.join();
-    }
-  };
+               options.tls_cert_path.empty() ? "plaintext" : "TLS", metrics_port);
+  if (!options.port_file.empty()) WritePortFile(options.port_file, grpc_port, metrics_port);
 
   // Loading runs while health says NOT_SERVING; a signal during loading still exits cleanly.
   std::atomic<bool> load_done{false};
@@ -329,8 +216,7 @@ int RunServer(const ServerOptions& options) {
     load_status = engine.Load(options.db_path);
     load_done.store(true);
     if (load_status.ok()) {
-      health->SetServingStatus(true);
-      health->SetServingStatus(kServiceName, true);
+      SetServing(grpc_server.get(), true);
       spdlog::info("serving: {} DOFs, {} workers", engine.skeleton().num_dofs(), engine.workers());
     } else {
       spdlog::error("cannot start serving: {}", std::string(load_status.message()));
@@ -364,14 +250,13 @@ int RunServer(const ServerOptions& options) {
   loader.join();
   if (!load_status.ok()) {
     grpc_server->Shutdown(std::chrono::system_clock::now());
-    stop_http();
+    http.Stop();
     return 1;
   }
   spdlog::info("signal {}: draining (grace {} ms)", signal_number, options.shutdown_grace_ms);
   const auto grace = std::chrono::milliseconds(options.shutdown_grace_ms);
   const auto steady_deadline = std::chrono::steady_clock::now() + grace;
-  health->SetServingStatus(false);
-  health->SetServingStatus(kServiceName, false);
+  SetServing(grpc_server.get(), false);
   metrics.ready.Set(0);  // mirrors health NOT_SERVING: load balancers and alerts see the drain
   service->StopPublishers();
   if (!engine.WaitIdle(steady_deadline)) spdlog::warn("synthesis did not drain in time");
@@ -382,7 +267,7 @@ int RunServer(const ServerOptions& options) {
                                      steady_deadline - std::chrono::steady_clock::now())));
   grpc_server->Wait();
   engine.Stop();
-  stop_http();
+  http.Stop();
   cluster.reset();  // after the workers: it observes their poses; releases its leases
   spdlog::info("stopped: {} frames in, {} poses out", metrics.frames_in.value(),
                metrics.frames_out.value());
